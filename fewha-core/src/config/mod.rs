@@ -1,0 +1,454 @@
+//! The reconstructor's configuration: telescope, wavefront sensors, layers, deformable
+//! mirrors, mode, solver and control.
+//!
+//! Every type here is plain data, `Copy`, and constructible in `const` context, so a firmware
+//! can hold its whole configuration in a `const` or `static` and size its buffers from it
+//! (see [`crate::layout`]). Lists (WFS, layers, DMs, science directions) are borrowed slices,
+//! which a `const` item can point at `&[...]` literals and a host can point at a `Vec`.
+//!
+//! Units: lengths and heights in metres, angles in radians, phase and slopes in any one unit
+//! (the host uses nanometres of optical path difference, which the physical default of the
+//! regularisation weight assumes; see [`crate::operators::prior`]).
+//!
+//! Nothing here is validated on construction; [`Config::validate`] and the plan constructor
+//! report the first problem as an [`crate::Error`] naming the field.
+
+mod validate;
+
+pub use crate::wavelet::Wavelet;
+
+/// Most wavefront sensors a configuration may have (sizes fixed-capacity tables in the plan).
+pub const MAX_WFS: usize = 16;
+/// Most reconstructed layers.
+pub const MAX_LAYERS: usize = 16;
+/// Most deformable mirrors (also the most MOAO science directions).
+pub const MAX_DMS: usize = 16;
+
+/// The telescope aperture: an annulus.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Telescope {
+    /// Outer diameter D in metres (ELT: 39).
+    pub diameter: f32,
+    /// Central obstruction as a fraction of the diameter, in [0, 1) (ELT: 0.28).
+    pub obstruction: f32,
+}
+
+impl Telescope {
+    /// A telescope of the given diameter and obstruction ratio.
+    pub const fn new(diameter: f32, obstruction: f32) -> Self {
+        Self {
+            diameter,
+            obstruction,
+        }
+    }
+}
+
+/// The guide star a wavefront sensor looks at.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum GuideStar {
+    /// A natural guide star at infinity: no cone effect.
+    Natural,
+    /// A laser guide star at `height` metres (sodium layer: about 90 km): the sensor sees a
+    /// cone, and layer h is compressed by `1 - h / height`.
+    Laser {
+        /// Height of the laser spot above the telescope, in metres.
+        height: f32,
+    },
+}
+
+impl GuideStar {
+    /// The cone compression factor `c = 1 - h / H` at layer height `h` (1 for an NGS).
+    pub fn cone_factor(&self, h: f64) -> f64 {
+        match *self {
+            GuideStar::Natural => 1.0,
+            GuideStar::Laser { height } => 1.0 - h / height as f64,
+        }
+    }
+}
+
+/// One Shack-Hartmann wavefront sensor.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Wfs {
+    /// Subapertures across the full diameter, n_s (subaperture size d = D / n_s).
+    pub subapertures: u32,
+    /// Finite-element nodes per subaperture side, k >= 1 (DESIGN 3.2; 1 is the paper's
+    /// model). See [`default_nodes_per_subaperture`].
+    pub nodes_per_subaperture: u32,
+    /// Direction of the guide star, `[theta_x, theta_y]` in radians from the axis.
+    pub direction: [f32; 2],
+    /// The guide star (natural or laser, with its height).
+    pub guide_star: GuideStar,
+    /// Standard deviation of the slope noise, in the slope unit (OPD difference across one
+    /// subaperture).
+    pub noise_sigma: f32,
+    /// The sensor cannot measure tip and tilt (a laser guide star's up-link jitter): its mean
+    /// x- and y-slopes are projected out of the noise weighting.
+    pub tip_tilt_blind: bool,
+    /// A (fine) cell is illuminated, and a subaperture active, when at least this fraction of
+    /// its area is inside the pupil; in (0, 1], default 0.5.
+    pub illumination_threshold: f32,
+}
+
+impl Wfs {
+    /// A laser-guide-star sensor: k = 1, tip-tilt blind, threshold 0.5.
+    pub const fn laser(subapertures: u32, direction: [f32; 2], height: f32, noise_sigma: f32) -> Self {
+        Self {
+            subapertures,
+            nodes_per_subaperture: 1,
+            direction,
+            guide_star: GuideStar::Laser { height },
+            noise_sigma,
+            tip_tilt_blind: true,
+            illumination_threshold: 0.5,
+        }
+    }
+
+    /// A natural-guide-star sensor: k = 1, measures tip-tilt, threshold 0.5.
+    pub const fn natural(subapertures: u32, direction: [f32; 2], noise_sigma: f32) -> Self {
+        Self {
+            subapertures,
+            nodes_per_subaperture: 1,
+            direction,
+            guide_star: GuideStar::Natural,
+            noise_sigma,
+            tip_tilt_blind: false,
+            illumination_threshold: 0.5,
+        }
+    }
+
+    /// The same sensor with k nodes per subaperture side.
+    pub const fn with_nodes(mut self, nodes_per_subaperture: u32) -> Self {
+        self.nodes_per_subaperture = nodes_per_subaperture;
+        self
+    }
+
+    /// The same sensor with another illumination threshold.
+    pub const fn with_threshold(mut self, illumination_threshold: f32) -> Self {
+        self.illumination_threshold = illumination_threshold;
+        self
+    }
+
+    /// Fine cells per side of the sensor's grid, k n_s.
+    pub const fn fine_cells(&self) -> usize {
+        self.subapertures as usize * self.nodes_per_subaperture as usize
+    }
+
+    /// Nodes per side of the sensor's finite-element grid, k n_s + 1.
+    pub const fn nodes(&self) -> usize {
+        self.fine_cells() + 1
+    }
+
+    /// Slope values of this sensor (x then y, every subaperture present): 2 n_s^2.
+    pub const fn slope_len(&self) -> usize {
+        let n = self.subapertures as usize;
+        2 * n * n
+    }
+}
+
+/// The default k of DESIGN 3.2: the smallest integer with `d / k <=` the finest subaperture
+/// size, i.e. `ceil(finest_subapertures / subapertures)` (1 for the finest sensor itself).
+pub const fn default_nodes_per_subaperture(subapertures: u32, finest_subapertures: u32) -> u32 {
+    if subapertures == 0 {
+        return 1;
+    }
+    let k = finest_subapertures.div_ceil(subapertures);
+    if k == 0 {
+        1
+    } else {
+        k
+    }
+}
+
+/// One reconstructed turbulent layer, discretised on a centred n x n grid.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Layer {
+    /// Height above the telescope in metres.
+    pub height: f32,
+    /// Fraction gamma_l of the total C_n^2 in this layer, in (0, 1].
+    pub cn2_fraction: f32,
+    /// Grid points per side, n = 2^m.
+    pub size: u32,
+    /// Grid spacing in metres.
+    pub spacing: f32,
+}
+
+impl Layer {
+    /// A layer at `height` with C_n^2 fraction, n x n points of `spacing` metres.
+    pub const fn new(height: f32, cn2_fraction: f32, size: u32, spacing: f32) -> Self {
+        Self {
+            height,
+            cn2_fraction,
+            size,
+            spacing,
+        }
+    }
+
+    /// Grid values of the layer, n^2.
+    pub const fn len(&self) -> usize {
+        let n = self.size as usize;
+        n * n
+    }
+
+    /// Whether the layer has no grid points (an invalid configuration).
+    pub const fn is_empty(&self) -> bool {
+        self.size == 0
+    }
+}
+
+/// One deformable mirror: a centred n_a x n_a actuator grid with bilinear influence.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Dm {
+    /// Conjugation height in metres.
+    pub height: f32,
+    /// Actuators per side, n_a.
+    pub actuators: u32,
+    /// Actuator pitch in metres (at the conjugation height).
+    pub pitch: f32,
+}
+
+impl Dm {
+    /// A mirror conjugated at `height` with n_a x n_a actuators of `pitch` metres.
+    pub const fn new(height: f32, actuators: u32, pitch: f32) -> Self {
+        Self {
+            height,
+            actuators,
+            pitch,
+        }
+    }
+
+    /// Actuator commands of this mirror, n_a^2.
+    pub const fn len(&self) -> usize {
+        let n = self.actuators as usize;
+        n * n
+    }
+
+    /// Whether the mirror has no actuators (an invalid configuration).
+    pub const fn is_empty(&self) -> bool {
+        self.actuators == 0
+    }
+}
+
+/// The adaptive-optics mode, which decides how layers are fitted onto mirrors.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Mode<'a> {
+    /// Multi-conjugate AO with as many layers as mirrors: DM m takes layer m, interpolated at
+    /// its actuators. (More layers than mirrors comes with the fitting issue.)
+    Mcao,
+    /// Laser-tomography AO: one mirror (at the ground) corrects one science direction.
+    Ltao {
+        /// Science direction `[theta_x, theta_y]` in radians.
+        direction: [f32; 2],
+    },
+    /// Multi-object AO: mirror m corrects science direction m, each looking through all
+    /// layers.
+    Moao {
+        /// One science direction per mirror, in radians.
+        directions: &'a [[f32; 2]],
+    },
+}
+
+/// Number of decomposition levels of the wavelet transform.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Levels {
+    /// The full decomposition, J = log2 n (one approximation coefficient).
+    Full,
+    /// A fixed J, 1 <= J <= log2 n for every layer.
+    Fixed(u32),
+}
+
+/// The regularisation weight alpha of the prior term.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Regularization {
+    /// `scale` times the physical default derived from r0, the layer domain and the noise
+    /// unit ([`crate::operators::prior::physical_alpha`]); `scale = 1` is the default.
+    Physical {
+        /// Multiplier of the physical default (a tuning knob; must be finite and > 0).
+        scale: f32,
+    },
+    /// An explicit alpha (finite, > 0).
+    Fixed(f32),
+}
+
+/// The iterative solver.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Solver {
+    /// PCG iterations per time step (4 "speed" to 8 "quality").
+    pub iterations: u32,
+    /// The prior weight alpha.
+    pub regularization: Regularization,
+    /// Fried parameter r0 in metres at 500 nm, used by the physical default of alpha.
+    pub r0: f32,
+    /// Wavelet of the layer representation (db3 by default).
+    pub wavelet: Wavelet,
+    /// Decomposition levels.
+    pub levels: Levels,
+}
+
+impl Solver {
+    /// `iterations` PCG steps, the physical alpha, db3, full decomposition, r0 = 0.157 m.
+    pub const fn new(iterations: u32) -> Self {
+        Self {
+            iterations,
+            regularization: Regularization::Physical { scale: 1.0 },
+            r0: 0.157,
+            wavelet: Wavelet::Db3,
+            levels: Levels::Full,
+        }
+    }
+}
+
+/// Open or closed loop.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LoopMode {
+    /// The sensors see the atmosphere corrected by the mirrors; pseudo-open-loop slopes.
+    Closed,
+    /// The sensors see the uncorrected atmosphere.
+    Open,
+}
+
+/// The control law.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Control {
+    /// Open or closed loop.
+    pub loop_mode: LoopMode,
+    /// Integrator gain in (0, 1].
+    pub gain: f32,
+}
+
+impl Control {
+    /// Closed loop with the given gain.
+    pub const fn closed(gain: f32) -> Self {
+        Self {
+            loop_mode: LoopMode::Closed,
+            gain,
+        }
+    }
+
+    /// Open loop with the given gain.
+    pub const fn open(gain: f32) -> Self {
+        Self {
+            loop_mode: LoopMode::Open,
+            gain,
+        }
+    }
+}
+
+/// The whole configuration of a reconstructor.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Config<'a> {
+    /// The telescope.
+    pub telescope: Telescope,
+    /// The wavefront sensors, in slope-vector order.
+    pub wfs: &'a [Wfs],
+    /// The reconstructed layers, in coefficient-vector order.
+    pub layers: &'a [Layer],
+    /// The deformable mirrors, in command-vector order.
+    pub dms: &'a [Dm],
+    /// MCAO, LTAO or MOAO.
+    pub mode: Mode<'a>,
+    /// The PCG and the layer representation.
+    pub solver: Solver,
+    /// The control law.
+    pub control: Control,
+}
+
+impl Config<'_> {
+    /// Total slope values, the concatenation over WFS of `2 n_s^2`.
+    pub const fn slope_len(&self) -> usize {
+        let mut total = 0;
+        let mut g = 0;
+        while g < self.wfs.len() {
+            total += self.wfs[g].slope_len();
+            g += 1;
+        }
+        total
+    }
+
+    /// Offset of WFS g's slopes in the slope vector.
+    pub const fn slope_offset(&self, g: usize) -> usize {
+        let mut total = 0;
+        let mut i = 0;
+        while i < g && i < self.wfs.len() {
+            total += self.wfs[i].slope_len();
+            i += 1;
+        }
+        total
+    }
+
+    /// Total wavelet coefficients (= layer grid values), the sum of n_l^2.
+    pub const fn coefficient_len(&self) -> usize {
+        let mut total = 0;
+        let mut l = 0;
+        while l < self.layers.len() {
+            total += self.layers[l].len();
+            l += 1;
+        }
+        total
+    }
+
+    /// Offset of layer l in the coefficient vector.
+    pub const fn coefficient_offset(&self, l: usize) -> usize {
+        let mut total = 0;
+        let mut i = 0;
+        while i < l && i < self.layers.len() {
+            total += self.layers[i].len();
+            i += 1;
+        }
+        total
+    }
+
+    /// Total actuator commands, the sum of n_a^2.
+    pub const fn command_len(&self) -> usize {
+        let mut total = 0;
+        let mut m = 0;
+        while m < self.dms.len() {
+            total += self.dms[m].len();
+            m += 1;
+        }
+        total
+    }
+
+    /// Offset of DM m in the command vector.
+    pub const fn command_offset(&self, m: usize) -> usize {
+        let mut total = 0;
+        let mut i = 0;
+        while i < m && i < self.dms.len() {
+            total += self.dms[i].len();
+            i += 1;
+        }
+        total
+    }
+
+    /// Decomposition levels J of layer l (0 for an invalid size).
+    pub const fn levels_of(&self, l: usize) -> u32 {
+        let n = self.layers[l].size;
+        let full = if n == 0 { 0 } else { n.trailing_zeros() };
+        match self.solver.levels {
+            Levels::Full => full,
+            Levels::Fixed(j) => j,
+        }
+    }
+
+    /// The layers fitted onto DM m, as a range of layer indices.
+    pub const fn fit_layers(&self, m: usize) -> core::ops::Range<usize> {
+        match self.mode {
+            Mode::Mcao => m..m + 1,
+            Mode::Ltao { .. } | Mode::Moao { .. } => 0..self.layers.len(),
+        }
+    }
+
+    /// The science direction DM m corrects (the axis for MCAO).
+    pub const fn fit_direction(&self, m: usize) -> [f32; 2] {
+        match self.mode {
+            Mode::Mcao => [0.0, 0.0],
+            Mode::Ltao { direction } => direction,
+            Mode::Moao { directions } => {
+                if m < directions.len() {
+                    directions[m]
+                } else {
+                    [0.0, 0.0]
+                }
+            }
+        }
+    }
+}

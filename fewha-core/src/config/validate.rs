@@ -1,0 +1,231 @@
+//! Validation of a [`Config`]: every parameter range and every size relation, reported as
+//! the first [`Error`] found, naming the field. Geometric footprint checks need the
+//! interpolation tables and are done by the plan.
+
+use super::{Config, GuideStar, Levels, Mode, Regularization, MAX_DMS, MAX_LAYERS, MAX_WFS};
+use crate::error::{Error, Field};
+
+/// Largest grid side accepted anywhere (keeps every index and length far from overflow).
+pub const MAX_GRID_SIDE: usize = 8192;
+
+fn finite_positive(value: f32, field: Field) -> Result<(), Error> {
+    if !value.is_finite() {
+        Err(Error::invalid(field, "must be finite"))
+    } else if value <= 0.0 {
+        Err(Error::invalid(field, "must be positive"))
+    } else {
+        Ok(())
+    }
+}
+
+fn finite_non_negative(value: f32, field: Field) -> Result<(), Error> {
+    if !value.is_finite() {
+        Err(Error::invalid(field, "must be finite"))
+    } else if value < 0.0 {
+        Err(Error::invalid(field, "must not be negative"))
+    } else {
+        Ok(())
+    }
+}
+
+fn finite_direction(direction: [f32; 2], field: Field) -> Result<(), Error> {
+    if direction[0].is_finite() && direction[1].is_finite() {
+        Ok(())
+    } else {
+        Err(Error::invalid(field, "must be finite"))
+    }
+}
+
+fn count(len: usize, max: usize, field: Field) -> Result<(), Error> {
+    if len == 0 {
+        Err(Error::invalid(field, "must not be empty"))
+    } else if len > max {
+        Err(Error::invalid(field, "has more entries than the core's capacity"))
+    } else {
+        Ok(())
+    }
+}
+
+impl Config<'_> {
+    /// Checks every parameter range and size relation; the first problem is returned.
+    pub fn validate(&self) -> Result<(), Error> {
+        self.validate_telescope()?;
+        self.validate_layers()?;
+        self.validate_wfs()?;
+        self.validate_dms()?;
+        self.validate_mode()?;
+        self.validate_solver()?;
+        self.validate_control()
+    }
+
+    fn validate_telescope(&self) -> Result<(), Error> {
+        let t = &self.telescope;
+        finite_positive(t.diameter, Field::of("telescope", "diameter"))?;
+        let obstruction = Field::of("telescope", "obstruction");
+        finite_non_negative(t.obstruction, obstruction)?;
+        if t.obstruction >= 1.0 {
+            return Err(Error::invalid(obstruction, "must be below 1 (a fraction of the diameter)"));
+        }
+        Ok(())
+    }
+
+    fn validate_wfs(&self) -> Result<(), Error> {
+        count(self.wfs.len(), MAX_WFS, Field::of("wfs", "list"))?;
+        for (g, w) in self.wfs.iter().enumerate() {
+            if w.subapertures == 0 {
+                return Err(Error::invalid(Field::at("wfs", g, "subapertures"), "must not be zero"));
+            }
+            if w.nodes_per_subaperture == 0 {
+                return Err(Error::invalid(
+                    Field::at("wfs", g, "nodes_per_subaperture"),
+                    "must not be zero",
+                ));
+            }
+            if w.fine_cells() > MAX_GRID_SIDE {
+                return Err(Error::invalid(
+                    Field::at("wfs", g, "nodes_per_subaperture"),
+                    "subapertures x nodes_per_subaperture exceeds the largest grid side (8192)",
+                ));
+            }
+            finite_direction(w.direction, Field::at("wfs", g, "direction"))?;
+            finite_positive(w.noise_sigma, Field::at("wfs", g, "noise_sigma"))?;
+            let threshold = Field::at("wfs", g, "illumination_threshold");
+            finite_positive(w.illumination_threshold, threshold)?;
+            if w.illumination_threshold > 1.0 {
+                return Err(Error::invalid(threshold, "must not exceed 1"));
+            }
+            if let GuideStar::Laser { height } = w.guide_star {
+                let field = Field::at("wfs", g, "guide_star.height");
+                finite_positive(height, field)?;
+                if self.layers.iter().any(|layer| layer.height >= height)
+                    || self.dms.iter().any(|dm| dm.height >= height)
+                {
+                    return Err(Error::invalid(
+                        field,
+                        "must be above every layer and mirror (the cone would invert)",
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn validate_layers(&self) -> Result<(), Error> {
+        count(self.layers.len(), MAX_LAYERS, Field::of("layers", "list"))?;
+        let mut fraction_sum = 0.0f64;
+        for (l, layer) in self.layers.iter().enumerate() {
+            let size = Field::at("layers", l, "size");
+            if layer.size == 0 {
+                return Err(Error::invalid(size, "must not be zero"));
+            }
+            if !layer.size.is_power_of_two() {
+                return Err(Error::invalid(size, "must be a power of two (periodic wavelets)"));
+            }
+            if layer.size < 4 {
+                return Err(Error::invalid(size, "must be at least 4 (interpolation with margin)"));
+            }
+            if layer.size as usize > MAX_GRID_SIDE {
+                return Err(Error::invalid(size, "exceeds the largest grid side (8192)"));
+            }
+            finite_non_negative(layer.height, Field::at("layers", l, "height"))?;
+            finite_positive(layer.spacing, Field::at("layers", l, "spacing"))?;
+            let fraction = Field::at("layers", l, "cn2_fraction");
+            finite_positive(layer.cn2_fraction, fraction)?;
+            if layer.cn2_fraction > 1.0 {
+                return Err(Error::invalid(fraction, "must not exceed 1"));
+            }
+            fraction_sum += layer.cn2_fraction as f64;
+        }
+        if (fraction_sum - 1.0).abs() > 1e-3 {
+            return Err(Error::invalid(
+                Field::of("layers", "cn2_fraction"),
+                "the fractions must sum to 1 (within 1e-3)",
+            ));
+        }
+        Ok(())
+    }
+
+    fn validate_dms(&self) -> Result<(), Error> {
+        count(self.dms.len(), MAX_DMS, Field::of("dms", "list"))?;
+        for (m, dm) in self.dms.iter().enumerate() {
+            let actuators = Field::at("dms", m, "actuators");
+            if dm.actuators < 2 {
+                return Err(Error::invalid(actuators, "must be at least 2"));
+            }
+            if dm.actuators as usize > MAX_GRID_SIDE {
+                return Err(Error::invalid(actuators, "exceeds the largest grid side (8192)"));
+            }
+            finite_non_negative(dm.height, Field::at("dms", m, "height"))?;
+            finite_positive(dm.pitch, Field::at("dms", m, "pitch"))?;
+        }
+        Ok(())
+    }
+
+    fn validate_mode(&self) -> Result<(), Error> {
+        match self.mode {
+            Mode::Mcao => {
+                if self.dms.len() != self.layers.len() {
+                    return Err(Error::invalid(
+                        Field::of("dms", "list"),
+                        "MCAO needs as many mirrors as layers (L > M fitting is not supported yet)",
+                    ));
+                }
+            }
+            Mode::Ltao { direction } => {
+                finite_direction(direction, Field::of("mode", "direction"))?;
+                if self.dms.len() != 1 {
+                    return Err(Error::invalid(Field::of("dms", "list"), "LTAO needs exactly one mirror"));
+                }
+            }
+            Mode::Moao { directions } => {
+                for (i, d) in directions.iter().enumerate() {
+                    finite_direction(*d, Field::at("mode", i, "directions"))?;
+                }
+                if directions.len() != self.dms.len() {
+                    return Err(Error::invalid(
+                        Field::of("mode", "directions"),
+                        "MOAO needs one science direction per mirror",
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn validate_solver(&self) -> Result<(), Error> {
+        let s = &self.solver;
+        let iterations = Field::of("solver", "iterations");
+        if s.iterations == 0 {
+            return Err(Error::invalid(iterations, "must be at least 1"));
+        }
+        if s.iterations > 10_000 {
+            return Err(Error::invalid(iterations, "must not exceed 10000"));
+        }
+        finite_positive(s.r0, Field::of("solver", "r0"))?;
+        match s.regularization {
+            Regularization::Physical { scale } => {
+                finite_positive(scale, Field::of("solver", "regularization.scale"))?
+            }
+            Regularization::Fixed(alpha) => finite_positive(alpha, Field::of("solver", "regularization.alpha"))?,
+        }
+        if let Levels::Fixed(j) = s.levels {
+            let levels = Field::of("solver", "levels");
+            if j == 0 {
+                return Err(Error::invalid(levels, "must be at least 1"));
+            }
+            if self.layers.iter().any(|layer| j > layer.size.trailing_zeros()) {
+                return Err(Error::invalid(levels, "exceeds log2 of a layer's size"));
+            }
+        }
+        Ok(())
+    }
+
+    fn validate_control(&self) -> Result<(), Error> {
+        let gain = Field::of("control", "gain");
+        finite_positive(self.control.gain, gain)?;
+        if self.control.gain > 1.0 {
+            return Err(Error::invalid(gain, "must be in (0, 1]"));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,284 @@
+//! The plan: everything precomputed from a validated configuration, immutable afterwards.
+//!
+//! [`Plan::new`] validates the configuration, measures the pupil illumination of every
+//! sensor, builds the separable interpolation tables for every (WFS, layer), (WFS, DM) and
+//! fitted (DM, layer) pair (rejecting layer footprints that leave their grid), computes alpha
+//! and alpha D, and probes the data term for the preconditioner J. It writes only into the
+//! caller's [`PlanStorage`] and scratch; the resulting [`Plan`] borrows the storage
+//! immutably and is shared by every executor and thread.
+
+pub mod preconditioner;
+pub mod pupil;
+pub mod tables;
+
+use crate::arena::{region, Carver};
+use crate::config::{Config, MAX_WFS};
+use crate::error::{Error, Grid, Target};
+use crate::layout::Layout;
+use crate::operators::noise::NoiseWeighting;
+use crate::operators::prior;
+use crate::operators::propagation::Separable;
+use crate::operators::shack_hartmann::ShackHartmann;
+use crate::wavelet;
+use tables::{AxisGeometry, Edge};
+
+/// The caller's storage for a plan: three arenas of `Layout::plan_f32_len`,
+/// `Layout::plan_u32_len` and `Layout::plan_u8_len` elements.
+pub struct PlanStorage<'a> {
+    /// Weights, scales, alpha D, J^-1.
+    pub f32s: &'a mut [f32],
+    /// Interpolation indices.
+    pub u32s: &'a mut [u32],
+    /// Masks.
+    pub u8s: &'a mut [u8],
+}
+
+/// The immutable, validated plan of a reconstructor.
+#[derive(Clone, Copy, Debug)]
+pub struct Plan<'a> {
+    config: Config<'a>,
+    layout: Layout,
+    alpha: f32,
+    active_count: [u32; MAX_WFS],
+    weights: &'a [f32],
+    preconditioner: &'a [f32],
+    indices: &'a [u32],
+    masks: &'a [u8],
+}
+
+impl<'a> Plan<'a> {
+    /// Builds the plan of `config` in `storage`, using `scratch` (of `Layout::scratch_len`
+    /// elements) for the preconditioner's probing.
+    pub fn new(config: Config<'a>, storage: PlanStorage<'a>, scratch: &mut [f32]) -> Result<Self, Error> {
+        config.validate()?;
+        let layout = Layout::new(&config);
+        Error::check_len("plan.f32", layout.plan_f32_len, storage.f32s.len())?;
+        Error::check_len("plan.u32", layout.plan_u32_len, storage.u32s.len())?;
+        Error::check_len("plan.u8", layout.plan_u8_len, storage.u8s.len())?;
+        Error::check_len("scratch", layout.scratch_len, scratch.len())?;
+
+        let (weights, preconditioner) = storage.f32s.split_at_mut(layout.preconditioner.offset);
+        let indices = storage.u32s;
+        let masks = storage.u8s;
+        let active_count = Self::illuminate(&config, &layout, weights, masks);
+        Self::build_tables(&config, &layout, weights, indices)?;
+
+        let alpha = match config.solver.regularization {
+            crate::config::Regularization::Physical { scale } => prior::physical_alpha(&config) * scale as f64,
+            crate::config::Regularization::Fixed(alpha) => alpha as f64,
+        };
+        if !(alpha.is_finite() && alpha > 0.0 && alpha < f32::MAX as f64) {
+            return Err(Error::invalid(
+                crate::error::Field::of("solver", "regularization"),
+                "the resulting alpha is not a positive finite f32",
+            ));
+        }
+        Self::fill_prior(&config, &layout, alpha, weights);
+
+        let mut plan = Plan {
+            config,
+            layout,
+            alpha: alpha as f32,
+            active_count,
+            weights,
+            preconditioner: &[],
+            indices,
+            masks,
+        };
+        preconditioner::probe(&plan, scratch, preconditioner);
+        plan.preconditioner = preconditioner;
+        Ok(plan)
+    }
+
+    fn illuminate(config: &Config, layout: &Layout, weights: &mut [f32], masks: &mut [u8]) -> [u32; MAX_WFS] {
+        let mut active_count = [0; MAX_WFS];
+        let mut f = Carver::new(weights);
+        let mut b = Carver::new(masks);
+        for (g, wfs) in config.wfs.iter().enumerate() {
+            let scale = f.take(layout.subaperture_scale[g]);
+            let active = b.take(layout.active[g]);
+            let illuminated = b.take(layout.illuminated[g]);
+            active_count[g] = pupil::illuminate(&config.telescope, wfs, illuminated, active, scale);
+        }
+        active_count
+    }
+
+    fn build_tables(config: &Config, layout: &Layout, weights: &mut [f32], indices: &mut [u32]) -> Result<(), Error> {
+        let entries = layout.entries;
+        let (w0, rest) = weights.split_at_mut(entries);
+        let w1 = &mut rest[..entries];
+        let mut build = |offset: usize, geometry: [AxisGeometry; 2], edge: Edge| {
+            let n = geometry[0].target_n;
+            let mut result = Ok(());
+            for (a, g) in geometry.iter().enumerate() {
+                let o = offset + a * n;
+                if let Err(e) = g.build(edge, &mut indices[o..o + n], &mut w0[o..o + n], &mut w1[o..o + n]) {
+                    result = Err(e);
+                }
+            }
+            result
+        };
+        let diameter = config.telescope.diameter as f64;
+        for (g, wfs) in config.wfs.iter().enumerate() {
+            let nodes = wfs.nodes();
+            let spacing = diameter / wfs.fine_cells() as f64;
+            let sensor_axes = |height: f64, source_n: usize, source_spacing: f64| {
+                let scale = wfs.guide_star.cone_factor(height);
+                [0, 1].map(|a| AxisGeometry {
+                    target_n: nodes,
+                    target_spacing: spacing,
+                    scale,
+                    shift: wfs.direction[a] as f64 * height,
+                    source_n,
+                    source_spacing,
+                })
+            };
+            for (l, layer) in config.layers.iter().enumerate() {
+                let axes = sensor_axes(layer.height as f64, layer.size as usize, layer.spacing as f64);
+                build(layout.wfs_layer_axis[g][l], axes, Edge::Inside).map_err(|e| Error::FootprintOutsideGrid {
+                    source: Grid::Layer(l),
+                    target: Target::Wfs(g),
+                    extent: e.extent as f32,
+                    limit: e.limit as f32,
+                })?;
+            }
+            for (m, dm) in config.dms.iter().enumerate() {
+                let axes = sensor_axes(dm.height as f64, dm.actuators as usize, dm.pitch as f64);
+                // Mirrors are finite: beyond their influence they correct nothing.
+                let _ = build(layout.wfs_dm_axis[g][m], axes, Edge::ZeroOutside);
+            }
+        }
+        for (m, dm) in config.dms.iter().enumerate() {
+            let direction = config.fit_direction(m);
+            for l in config.fit_layers(m) {
+                let layer = &config.layers[l];
+                let lever = layer.height as f64 - dm.height as f64;
+                let axes = [0, 1].map(|a| AxisGeometry {
+                    target_n: dm.actuators as usize,
+                    target_spacing: dm.pitch as f64,
+                    scale: 1.0,
+                    shift: direction[a] as f64 * lever,
+                    source_n: layer.size as usize,
+                    source_spacing: layer.spacing as f64,
+                });
+                build(layout.fit_axis[m][l], axes, Edge::Inside).map_err(|e| Error::FootprintOutsideGrid {
+                    source: Grid::Layer(l),
+                    target: Target::Dm(m),
+                    extent: e.extent as f32,
+                    limit: e.limit as f32,
+                })?;
+            }
+        }
+        Ok(())
+    }
+
+    fn fill_prior(config: &Config, layout: &Layout, alpha: f64, weights: &mut [f32]) {
+        let values = &mut weights[layout.prior.range()];
+        for (l, layer) in config.layers.iter().enumerate() {
+            let n = layer.size as usize;
+            let levels = config.levels_of(l);
+            let kappa = prior::layer_factor(config, l);
+            let gamma = layer.cn2_fraction as f64;
+            let offset = config.coefficient_offset(l);
+            for row in 0..n {
+                for col in 0..n {
+                    let (j, _) = wavelet::classify(n, levels, row, col);
+                    values[offset + row * n + col] = (alpha * prior::prior_weight(kappa, gamma, j)) as f32;
+                }
+            }
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &Config<'a> {
+        &self.config
+    }
+
+    /// The buffer layout.
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    /// The prior weight alpha in use.
+    pub fn alpha(&self) -> f32 {
+        self.alpha
+    }
+
+    /// Active subapertures of WFS g.
+    pub fn active_count(&self, g: usize) -> u32 {
+        self.active_count.get(g).copied().unwrap_or(0)
+    }
+
+    /// Per-subaperture active mask of WFS g.
+    pub fn active(&self, g: usize) -> &'a [u8] {
+        region(self.masks, self.layout.active[g])
+    }
+
+    /// Per-fine-cell illumination mask of WFS g.
+    pub fn illuminated(&self, g: usize) -> &'a [u8] {
+        region(self.masks, self.layout.illuminated[g])
+    }
+
+    /// alpha D per coefficient.
+    pub fn prior(&self) -> &'a [f32] {
+        region(self.weights, self.layout.prior)
+    }
+
+    /// J^-1 per coefficient (empty while the plan is being built).
+    pub fn inverse_preconditioner(&self) -> &'a [f32] {
+        self.preconditioner
+    }
+
+    fn separable(&self, offset: usize, target_n: usize, source_n: usize) -> Separable<'a> {
+        let e = self.layout.entries;
+        Separable {
+            source_n,
+            x: tables::axis(self.indices, self.weights, e, offset, target_n),
+            y: tables::axis(self.indices, self.weights, e, offset + target_n, target_n),
+        }
+    }
+
+    /// P_{g,l}: layer l onto the node grid of WFS g.
+    pub fn propagation(&self, g: usize, l: usize) -> Separable<'a> {
+        let nodes = self.config.wfs[g].nodes();
+        let n = self.config.layers[l].size as usize;
+        self.separable(self.layout.wfs_layer_axis[g][l], nodes, n)
+    }
+
+    /// P^DM_{g,m}: mirror m onto the node grid of WFS g.
+    pub fn mirror_propagation(&self, g: usize, m: usize) -> Separable<'a> {
+        let nodes = self.config.wfs[g].nodes();
+        let n = self.config.dms[m].actuators as usize;
+        self.separable(self.layout.wfs_dm_axis[g][m], nodes, n)
+    }
+
+    /// Fitting: layer l onto the actuators of mirror m (only for l in `fit_layers(m)`).
+    pub fn fitting(&self, m: usize, l: usize) -> Separable<'a> {
+        let na = self.config.dms[m].actuators as usize;
+        let n = self.config.layers[l].size as usize;
+        self.separable(self.layout.fit_axis[m][l], na, n)
+    }
+
+    /// Gamma of WFS g.
+    pub fn shack_hartmann(&self, g: usize) -> ShackHartmann<'a> {
+        let wfs = &self.config.wfs[g];
+        ShackHartmann {
+            subapertures: wfs.subapertures as usize,
+            k: wfs.nodes_per_subaperture as usize,
+            illuminated: self.illuminated(g),
+            scale: region(self.weights, self.layout.subaperture_scale[g]),
+        }
+    }
+
+    /// C_eta^-1 of WFS g.
+    pub fn noise(&self, g: usize) -> NoiseWeighting<'a> {
+        let wfs = &self.config.wfs[g];
+        let sigma = wfs.noise_sigma;
+        NoiseWeighting {
+            active: self.active(g),
+            active_count: self.active_count(g),
+            inverse_variance: 1.0 / (sigma * sigma),
+            tip_tilt_blind: wfs.tip_tilt_blind,
+        }
+    }
+}

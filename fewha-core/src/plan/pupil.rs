@@ -1,0 +1,66 @@
+//! Illumination of a sensor's fine cells and subapertures (DESIGN 3.2), measured at setup by
+//! supersampling the annular pupil.
+//!
+//! A fine cell is illuminated when at least `threshold` of its area (estimated on a
+//! `SUPERSAMPLING x SUPERSAMPLING` grid of sample points at sub-cell centres) lies inside the
+//! annulus of outer diameter D and inner diameter `obstruction * D`. A subaperture is active
+//! when its illuminated cells cover at least `threshold` of its area, and its slope scale is
+//! `k / (illuminated cells)` (0 when inactive). Geometry is done in f64, which is IEEE on
+//! every target, so every target builds the same masks.
+
+use crate::config::{Telescope, Wfs};
+
+/// Sample points per fine-cell side when measuring illumination.
+pub const SUPERSAMPLING: usize = 16;
+
+/// Fills the fine-cell mask ((k n_s)^2), the active mask (n_s^2) and the slope scales
+/// (n_s^2); returns the number of active subapertures.
+pub fn illuminate(telescope: &Telescope, wfs: &Wfs, illuminated: &mut [u8], active: &mut [u8], scale: &mut [f32]) -> u32 {
+    let ns = wfs.subapertures as usize;
+    let k = wfs.nodes_per_subaperture as usize;
+    let nf = ns * k;
+    let diameter = telescope.diameter as f64;
+    let outer2 = (diameter / 2.0) * (diameter / 2.0);
+    let inner = telescope.obstruction as f64 * diameter / 2.0;
+    let inner2 = inner * inner;
+    let cell = diameter / nf as f64;
+    let threshold = wfs.illumination_threshold as f64;
+    let samples = (SUPERSAMPLING * SUPERSAMPLING) as f64;
+
+    for i in 0..nf {
+        for j in 0..nf {
+            let y0 = -diameter / 2.0 + i as f64 * cell;
+            let x0 = -diameter / 2.0 + j as f64 * cell;
+            let mut inside = 0usize;
+            for a in 0..SUPERSAMPLING {
+                let y = y0 + (a as f64 + 0.5) * cell / SUPERSAMPLING as f64;
+                for b in 0..SUPERSAMPLING {
+                    let x = x0 + (b as f64 + 0.5) * cell / SUPERSAMPLING as f64;
+                    let r2 = x * x + y * y;
+                    if r2 <= outer2 && r2 >= inner2 {
+                        inside += 1;
+                    }
+                }
+            }
+            illuminated[i * nf + j] = u8::from(inside as f64 >= threshold * samples);
+        }
+    }
+
+    let mut count = 0u32;
+    for si in 0..ns {
+        for sj in 0..ns {
+            let mut cells = 0usize;
+            for a in 0..k {
+                for b in 0..k {
+                    cells += illuminated[(si * k + a) * nf + sj * k + b] as usize;
+                }
+            }
+            let s = si * ns + sj;
+            let is_active = cells > 0 && cells as f64 >= threshold * (k * k) as f64;
+            active[s] = u8::from(is_active);
+            scale[s] = if is_active { (k as f64 / cells as f64) as f32 } else { 0.0 };
+            count += u32::from(is_active);
+        }
+    }
+    count
+}

@@ -1,0 +1,123 @@
+//! The one definition of every sum (DESIGN 3.9).
+//!
+//! A sum over a vector is cut into blocks of [`BLOCK`] elements (a constant of the core,
+//! never derived from a thread count). Each block is summed by a fixed tree: the block is
+//! zero-padded to `BLOCK` values `v`, then for `s = BLOCK/2, BLOCK/4, ..., 1` every
+//! `v[i] = v[i] + v[i + s]` for `i < s`; the block's sum is `v[0]`. This halving tree is what a
+//! GPU workgroup reduction does, and each level is a lane-wise vector add on a CPU. The block
+//! partial sums are then added sequentially in block order, starting from `0.0`.
+//!
+//! Products are rounded before they are added (no fused multiply-add anywhere), so every
+//! executor and every target that follows this definition produces the same bits.
+
+/// Elements per reduction block.
+pub const BLOCK: usize = 256;
+
+/// Number of blocks of a vector of `len` elements.
+pub const fn block_count(len: usize) -> usize {
+    len.div_ceil(BLOCK)
+}
+
+/// Sums one zero-padded block by the fixed halving tree.
+#[inline]
+pub fn tree_sum(v: &mut [f32; BLOCK]) -> f32 {
+    let mut s = BLOCK / 2;
+    while s > 0 {
+        let (lo, hi) = v.split_at_mut(s);
+        for (a, b) in lo.iter_mut().zip(hi.iter()) {
+            *a += *b;
+        }
+        s /= 2;
+    }
+    v[0]
+}
+
+/// The block sum of `x[i] * y[i]` over one block (at most `BLOCK` elements).
+#[inline]
+pub fn block_dot(x: &[f32], y: &[f32]) -> f32 {
+    let mut v = [0.0f32; BLOCK];
+    for ((v, a), b) in v.iter_mut().zip(x).zip(y) {
+        *v = *a * *b;
+    }
+    tree_sum(&mut v)
+}
+
+/// The block sum of the values of one block (at most `BLOCK` elements).
+#[inline]
+pub fn block_sum(x: &[f32]) -> f32 {
+    let mut v = [0.0f32; BLOCK];
+    for (v, a) in v.iter_mut().zip(x) {
+        *v = *a;
+    }
+    tree_sum(&mut v)
+}
+
+/// Writes the block partials of `x . y` into `partials` (one per block).
+pub fn dot_partials(x: &[f32], y: &[f32], partials: &mut [f32]) {
+    for ((p, xb), yb) in partials.iter_mut().zip(x.chunks(BLOCK)).zip(y.chunks(BLOCK)) {
+        *p = block_dot(xb, yb);
+    }
+}
+
+/// Writes the block partials of the sum of `x` into `partials` (one per block).
+pub fn sum_partials(x: &[f32], partials: &mut [f32]) {
+    for (p, xb) in partials.iter_mut().zip(x.chunks(BLOCK)) {
+        *p = block_sum(xb);
+    }
+}
+
+/// Adds block partials sequentially in block order.
+#[inline]
+pub fn combine(partials: &[f32]) -> f32 {
+    let mut total = 0.0f32;
+    for p in partials {
+        total += *p;
+    }
+    total
+}
+
+/// The dot product of two vectors by the core's definition.
+pub fn dot(x: &[f32], y: &[f32]) -> f32 {
+    let mut total = 0.0f32;
+    for (xb, yb) in x.chunks(BLOCK).zip(y.chunks(BLOCK)) {
+        total += block_dot(xb, yb);
+    }
+    total
+}
+
+/// The sum of a vector by the core's definition.
+pub fn sum(x: &[f32]) -> f32 {
+    let mut total = 0.0f32;
+    for xb in x.chunks(BLOCK) {
+        total += block_sum(xb);
+    }
+    total
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn partials_then_combine_equals_dot() {
+        let x: [f32; 1000] = core::array::from_fn(|i| (i as f32 * 0.37).sin());
+        let y: [f32; 1000] = core::array::from_fn(|i| (i as f32 * 0.11).cos());
+        let mut p = [0.0f32; 4];
+        dot_partials(&x, &y, &mut p);
+        assert_eq!(combine(&p).to_bits(), dot(&x, &y).to_bits());
+        let exact: f64 = x.iter().zip(&y).map(|(a, b)| *a as f64 * *b as f64).sum();
+        assert!((dot(&x, &y) as f64 - exact).abs() < 1e-4);
+    }
+
+    #[test]
+    fn tree_order_is_the_halving_tree() {
+        // Values whose sum depends on the order: the halving tree pairs i with i + 128 first.
+        let mut v = [0.0f32; BLOCK];
+        v[0] = 1.0e8;
+        v[128] = 1.0;
+        v[1] = -1.0e8;
+        v[129] = 1.0;
+        // (1e8 + 1) rounds to 1e8, (-1e8 + 1) rounds to -1e8 in f32: the tree gives 0.
+        assert_eq!(block_sum(&v), 0.0);
+    }
+}

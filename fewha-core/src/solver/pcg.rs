@@ -1,0 +1,114 @@
+//! The preconditioned conjugate gradient of the paper's Algorithm 2, warm-started.
+//!
+//! Per iteration: `z = J^-1 r`; `s = M z` (the only application of M); one fused pass for
+//! `rho = (r, z)` and `mu = (s, z)`; then
+//!
+//! ```text
+//! iteration 0: beta = 0,               alpha = rho / mu
+//! iteration k: beta = rho / rho_old,   alpha = rho / (mu - rho beta / alpha_old)
+//! ```
+//!
+//! (`mu - rho beta / alpha_old = (p, M p)` by conjugacy), and one fused pass
+//! `p = z + beta p; q = s + beta q; c += alpha p; r -= alpha q` (q = M p carried recursively).
+//! The PCG's `alpha` is not the prior weight alpha. `r` is the carried residual; it is not
+//! recomputed from `b - M c`.
+//!
+//! A breakdown (non-finite rho, mu or denominator, or a non-positive denominator) stops the
+//! iteration before it touches c or r and is reported; `rho = 0` means r = 0 exactly, a
+//! converged solve, and stops without error.
+
+use super::system::apply_system;
+use super::vector::{dot_pair, precondition, update, Iterate};
+use super::workspace::{PcgWork, Workspace};
+use crate::executor::Executor;
+use crate::plan::Plan;
+use crate::reduce::combine;
+
+/// Why the PCG stopped early.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Breakdown {
+    /// rho, mu or the step denominator was NaN or infinite.
+    NonFinite {
+        /// The iteration (from 0) that broke down.
+        iteration: u32,
+    },
+    /// The curvature `(p, M p)` or `(r, J^-1 r)` was not positive: M or J is not SPD
+    /// numerically.
+    NonPositive {
+        /// The iteration (from 0) that broke down.
+        iteration: u32,
+    },
+}
+
+/// What a PCG run did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PcgInfo {
+    /// Iterations completed (updates of c and r).
+    pub iterations: u32,
+    /// Set when the run stopped on a breakdown.
+    pub breakdown: Option<Breakdown>,
+}
+
+/// Runs `iterations` PCG iterations on `M c = b`, from `c` with carried residual `r`.
+pub fn solve<E: Executor>(plan: &Plan, exec: &E, c: &mut [f32], r: &mut [f32], pcg: &mut PcgWork, ws: &mut Workspace, iterations: u32) -> PcgInfo {
+    let blocks = pcg.partials.len() / 2;
+    let mut rho_old = 0.0f32;
+    let mut alpha_old = 0.0f32;
+    for it in 0..iterations {
+        precondition(exec, plan.inverse_preconditioner(), r, pcg.z);
+        apply_system(plan, exec, pcg.z, pcg.mz, ws);
+        let (rho_partials, mu_partials) = pcg.partials.split_at_mut(blocks);
+        dot_pair(exec, (r, pcg.z), (pcg.mz, pcg.z), rho_partials, mu_partials);
+        let rho = combine(rho_partials);
+        let mu = combine(mu_partials);
+        let broken = |nonfinite: bool| PcgInfo {
+            iterations: it,
+            breakdown: Some(if nonfinite {
+                Breakdown::NonFinite { iteration: it }
+            } else {
+                Breakdown::NonPositive { iteration: it }
+            }),
+        };
+        if !rho.is_finite() || !mu.is_finite() {
+            return broken(true);
+        }
+        if rho == 0.0 {
+            return PcgInfo {
+                iterations: it,
+                breakdown: None,
+            };
+        }
+        if rho < 0.0 {
+            return broken(false);
+        }
+        let (beta, denominator) = if it == 0 {
+            (0.0, mu)
+        } else {
+            let beta = rho / rho_old;
+            (beta, mu - rho * beta / alpha_old)
+        };
+        if !denominator.is_finite() || !beta.is_finite() {
+            return broken(true);
+        }
+        if denominator <= 0.0 {
+            return broken(false);
+        }
+        let alpha = rho / denominator;
+        if !alpha.is_finite() {
+            return broken(true);
+        }
+        let v = Iterate {
+            p: &mut *pcg.p,
+            q: &mut *pcg.q,
+            c: &mut *c,
+            r: &mut *r,
+        };
+        update(exec, pcg.z, pcg.mz, v, alpha, beta, it == 0);
+        rho_old = rho;
+        alpha_old = alpha;
+    }
+    PcgInfo {
+        iterations,
+        breakdown: None,
+    }
+}

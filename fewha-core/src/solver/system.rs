@@ -1,0 +1,255 @@
+//! The system operator M and the right-hand side b, applied in the three phases of DESIGN
+//! 3.7 through an [`Executor`]:
+//!
+//! 1. per layer: `phi_l = W^T c_l`;
+//! 2. per WFS: `psi_g = Gamma_g^T C_g^-1 Gamma_g (sum_l P_{g,l} phi_l)` (layers in order), or,
+//!    for b, `psi_g = Gamma_g^T C_g^-1 s_g` with the pseudo-open-loop slopes
+//!    `s_g = Gamma_g sum_m P^DM_{g,m} a_m + s_meas` in closed loop;
+//! 3. per layer: `y_l = W (sum_g P_{g,l}^T psi_g) + alpha D_l c_l` (sensors in order).
+//!
+//! Fitting (DESIGN 3.8) is one more per-mirror phase after phase 1. Each phase's jobs write
+//! only their own unit's buffers.
+
+use super::workspace::{DmWork, LayerWork, WfsWork, Workspace};
+use crate::config::{MAX_DMS, MAX_LAYERS, MAX_WFS};
+use crate::executor::{Executor, Job};
+use crate::plan::Plan;
+use crate::wavelet;
+use heapless::Vec;
+
+/// What phase 2 reads for each sensor.
+#[derive(Clone, Copy, Debug)]
+pub enum SensorInput<'b> {
+    /// The data term: the layer grids, all layers or only one (probing).
+    Layers {
+        /// The layer grids phi.
+        grids: &'b [f32],
+        /// Propagate only this layer.
+        only: Option<usize>,
+    },
+    /// The right-hand side: the measured slope vector and, in closed loop, a^(-1).
+    Measurements {
+        /// The whole slope vector.
+        slopes: &'b [f32],
+        /// The mirror commands the slopes were measured through (closed loop).
+        commands: Option<&'b [f32]>,
+    },
+}
+
+struct InverseJob<'p, 'b> {
+    plan: &'b Plan<'p>,
+    l: usize,
+    x: &'b [f32],
+    grid: &'b mut [f32],
+    scratch: &'b mut [f32],
+}
+
+impl Job for InverseJob<'_, '_> {
+    fn run(&mut self) {
+        let cfg = self.plan.config();
+        let n = cfg.layers[self.l].size as usize;
+        self.grid.copy_from_slice(self.x);
+        wavelet::inverse_2d(cfg.solver.wavelet, cfg.levels_of(self.l), n, self.grid, self.scratch);
+    }
+}
+
+struct SensorJob<'p, 'w, 'b> {
+    plan: &'b Plan<'p>,
+    g: usize,
+    input: SensorInput<'b>,
+    work: &'b mut WfsWork<'w>,
+}
+
+impl Job for SensorJob<'_, '_, '_> {
+    fn run(&mut self) {
+        let plan = self.plan;
+        let cfg = plan.config();
+        let g = self.g;
+        let w = &mut *self.work;
+        let sh = plan.shack_hartmann(g);
+        match self.input {
+            SensorInput::Layers { grids, only } => {
+                let layers = match only {
+                    Some(l) => l..l + 1,
+                    None => 0..cfg.layers.len(),
+                };
+                for (i, l) in layers.enumerate() {
+                    let offset = cfg.coefficient_offset(l);
+                    let grid = &grids[offset..offset + cfg.layers[l].len()];
+                    plan.propagation(g, l).apply(grid, w.interp, w.wavefront, i > 0);
+                }
+                sh.apply(w.wavefront, w.slopes);
+            }
+            SensorInput::Measurements { slopes, commands } => {
+                let offset = cfg.slope_offset(g);
+                let measured = &slopes[offset..offset + cfg.wfs[g].slope_len()];
+                match commands {
+                    Some(commands) => {
+                        for (m, dm) in cfg.dms.iter().enumerate() {
+                            let offset = cfg.command_offset(m);
+                            let a = &commands[offset..offset + dm.len()];
+                            plan.mirror_propagation(g, m).apply(a, w.interp, w.wavefront, m > 0);
+                        }
+                        sh.apply(w.wavefront, w.slopes);
+                        for (s, m) in w.slopes.iter_mut().zip(measured) {
+                            *s += *m;
+                        }
+                    }
+                    None => w.slopes.copy_from_slice(measured),
+                }
+            }
+        }
+        plan.noise(g).apply(w.slopes, w.partials);
+        sh.apply_adjoint(w.slopes, w.adjoint);
+    }
+}
+
+struct LayerJob<'p, 'w, 'b> {
+    plan: &'b Plan<'p>,
+    l: usize,
+    sensors: &'b [WfsWork<'w>],
+    work: &'b mut LayerWork<'w>,
+    x: Option<&'b [f32]>,
+    out: &'b mut [f32],
+}
+
+impl Job for LayerJob<'_, '_, '_> {
+    fn run(&mut self) {
+        let plan = self.plan;
+        let cfg = plan.config();
+        let l = self.l;
+        let n = cfg.layers[l].size as usize;
+        let w = &mut *self.work;
+        for a in w.accumulator.iter_mut() {
+            *a = 0.0;
+        }
+        for (g, sensor) in self.sensors.iter().enumerate() {
+            plan.propagation(g, l).apply_adjoint(sensor.adjoint, w.interp, w.accumulator);
+        }
+        wavelet::forward_2d(cfg.solver.wavelet, cfg.levels_of(l), n, w.accumulator, w.wavelet);
+        match self.x {
+            Some(x) => {
+                let offset = cfg.coefficient_offset(l);
+                let prior = &plan.prior()[offset..offset + n * n];
+                for (((o, a), d), x) in self.out.iter_mut().zip(w.accumulator.iter()).zip(prior).zip(x) {
+                    *o = *a + *d * *x;
+                }
+            }
+            None => self.out.copy_from_slice(w.accumulator),
+        }
+    }
+}
+
+struct FitJob<'p, 'w, 'b> {
+    plan: &'b Plan<'p>,
+    m: usize,
+    grids: &'b [f32],
+    work: &'b mut DmWork<'w>,
+}
+
+impl Job for FitJob<'_, '_, '_> {
+    fn run(&mut self) {
+        let plan = self.plan;
+        let cfg = plan.config();
+        let w = &mut *self.work;
+        for (i, l) in cfg.fit_layers(self.m).enumerate() {
+            let offset = cfg.coefficient_offset(l);
+            let grid = &self.grids[offset..offset + cfg.layers[l].len()];
+            plan.fitting(self.m, l).apply(grid, w.interp, w.fit, i > 0);
+        }
+    }
+}
+
+/// Splits a coefficient-shaped vector into per-layer slices.
+fn per_layer<'b>(plan: &Plan, mut v: &'b mut [f32]) -> Vec<&'b mut [f32], MAX_LAYERS> {
+    let mut out = Vec::new();
+    for layer in plan.config().layers {
+        let rest = core::mem::take(&mut v);
+        let len = layer.len().min(rest.len());
+        let (head, tail) = rest.split_at_mut(len);
+        let _ = out.push(head);
+        v = tail;
+    }
+    out
+}
+
+fn wanted(only: Option<usize>, l: usize) -> bool {
+    only.is_none_or(|o| o == l)
+}
+
+/// Phase 1: `grids_l = W^T x_l` (for every layer, or only one).
+pub fn inverse_transform<E: Executor>(plan: &Plan, exec: &E, x: &[f32], ws: &mut Workspace, only: Option<usize>) {
+    let cfg = plan.config();
+    let mut jobs: Vec<InverseJob, MAX_LAYERS> = Vec::new();
+    let grids = per_layer(plan, &mut *ws.grids);
+    for ((l, grid), work) in grids.into_iter().enumerate().zip(ws.layers.iter_mut()) {
+        if wanted(only, l) {
+            let offset = cfg.coefficient_offset(l);
+            let x = &x[offset..offset + cfg.layers[l].len()];
+            let _ = jobs.push(InverseJob {
+                plan,
+                l,
+                x,
+                grid,
+                scratch: work.wavelet,
+            });
+        }
+    }
+    exec.run(&mut jobs);
+}
+
+/// Phase 2 for every sensor.
+pub fn sensors<E: Executor>(plan: &Plan, exec: &E, input: SensorInput, wfs: &mut [WfsWork]) {
+    let mut jobs: Vec<SensorJob, MAX_WFS> = Vec::new();
+    for (g, work) in wfs.iter_mut().enumerate() {
+        let _ = jobs.push(SensorJob { plan, g, input, work });
+    }
+    exec.run(&mut jobs);
+}
+
+/// Phase 3: `out_l = W sum_g P^T psi_g (+ alpha D x_l)` (every layer, or only one).
+pub fn layers<E: Executor>(plan: &Plan, exec: &E, ws: &mut Workspace, x: Option<&[f32]>, out: &mut [f32], only: Option<usize>) {
+    let cfg = plan.config();
+    let mut jobs: Vec<LayerJob, MAX_LAYERS> = Vec::new();
+    let outs = per_layer(plan, out);
+    let sensors = &ws.wfs[..];
+    for ((l, out), work) in outs.into_iter().enumerate().zip(ws.layers.iter_mut()) {
+        if wanted(only, l) {
+            let offset = cfg.coefficient_offset(l);
+            let x = x.map(|x| &x[offset..offset + cfg.layers[l].len()]);
+            let _ = jobs.push(LayerJob {
+                plan,
+                l,
+                sensors,
+                work,
+                x,
+                out,
+            });
+        }
+    }
+    exec.run(&mut jobs);
+}
+
+/// `out = M x`.
+pub fn apply_system<E: Executor>(plan: &Plan, exec: &E, x: &[f32], out: &mut [f32], ws: &mut Workspace) {
+    inverse_transform(plan, exec, x, ws, None);
+    sensors(plan, exec, SensorInput::Layers { grids: ws.grids, only: None }, &mut ws.wfs);
+    layers(plan, exec, ws, Some(x), out, None);
+}
+
+/// `out = b = W A^T C^-1 s` with `s` the (pseudo-open-loop when `commands` is given) slopes.
+pub fn right_hand_side<E: Executor>(plan: &Plan, exec: &E, slopes: &[f32], commands: Option<&[f32]>, out: &mut [f32], ws: &mut Workspace) {
+    sensors(plan, exec, SensorInput::Measurements { slopes, commands }, &mut ws.wfs);
+    layers(plan, exec, ws, None, out, None);
+}
+
+/// Fitting: `ws.dms[m].fit = F_m W^T c` for every mirror.
+pub fn fit<E: Executor>(plan: &Plan, exec: &E, c: &[f32], ws: &mut Workspace) {
+    inverse_transform(plan, exec, c, ws, None);
+    let mut jobs: Vec<FitJob, MAX_DMS> = Vec::new();
+    let grids = &*ws.grids;
+    for (m, work) in ws.dms.iter_mut().enumerate() {
+        let _ = jobs.push(FitJob { plan, m, grids, work });
+    }
+    exec.run(&mut jobs);
+}

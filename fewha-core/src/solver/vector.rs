@@ -1,0 +1,176 @@
+//! The vector passes of a step (preconditioning, the fused dot products, the fused PCG
+//! update, the right-hand-side update), as jobs over chunks of whole reduction blocks.
+//!
+//! Chunks only decide where work runs: every element's arithmetic and every block partial
+//! is the same whatever the chunking, so any executor gives the same bits.
+
+use crate::executor::{Executor, Job};
+use crate::reduce::{dot_partials, BLOCK};
+use heapless::Vec;
+
+/// Most chunks a vector pass is cut into.
+pub const MAX_CHUNKS: usize = 64;
+
+/// Chunk length for a vector of `len`: whole blocks, at least 16 of them, at most
+/// `MAX_CHUNKS` chunks.
+pub const fn chunk_len(len: usize) -> usize {
+    let per_chunk = len.div_ceil(MAX_CHUNKS).div_ceil(BLOCK) * BLOCK;
+    if per_chunk > 16 * BLOCK {
+        per_chunk
+    } else {
+        16 * BLOCK
+    }
+}
+
+/// `z = J^-1 r`.
+struct PreconditionJob<'b> {
+    inverse: &'b [f32],
+    r: &'b [f32],
+    z: &'b mut [f32],
+}
+
+impl Job for PreconditionJob<'_> {
+    fn run(&mut self) {
+        for ((z, j), r) in self.z.iter_mut().zip(self.inverse).zip(self.r) {
+            *z = *j * *r;
+        }
+    }
+}
+
+/// Block partials of `a . b` and `c . d` in one pass.
+struct DotJob<'b> {
+    a: &'b [f32],
+    b: &'b [f32],
+    c: &'b [f32],
+    d: &'b [f32],
+    first: &'b mut [f32],
+    second: &'b mut [f32],
+}
+
+impl Job for DotJob<'_> {
+    fn run(&mut self) {
+        dot_partials(self.a, self.b, self.first);
+        dot_partials(self.c, self.d, self.second);
+    }
+}
+
+/// The fused update of Algorithm 2: `p = z + beta p`, `q = s + beta q`, `c = c + alpha p`,
+/// `r = r - alpha q`; in the first iteration `p = z`, `q = s`.
+struct UpdateJob<'b> {
+    z: &'b [f32],
+    mz: &'b [f32],
+    p: &'b mut [f32],
+    q: &'b mut [f32],
+    c: &'b mut [f32],
+    r: &'b mut [f32],
+    alpha: f32,
+    beta: f32,
+    first: bool,
+}
+
+impl Job for UpdateJob<'_> {
+    fn run(&mut self) {
+        let (alpha, beta) = (self.alpha, self.beta);
+        let lanes = self.z.iter().zip(self.mz).zip(self.p.iter_mut().zip(self.q.iter_mut()));
+        for ((((z, s), (p, q)), c), r) in lanes.zip(self.c.iter_mut()).zip(self.r.iter_mut()) {
+            if self.first {
+                *p = *z;
+                *q = *s;
+            } else {
+                *p = *z + beta * *p;
+                *q = *s + beta * *q;
+            }
+            *c += alpha * *p;
+            *r -= alpha * *q;
+        }
+    }
+}
+
+/// The warm restart of Algorithm 1: `r = (b_new - b_old) + r`, then `b_old = b_new`.
+struct RestartJob<'b> {
+    b_new: &'b [f32],
+    b_old: &'b mut [f32],
+    r: &'b mut [f32],
+}
+
+impl Job for RestartJob<'_> {
+    fn run(&mut self) {
+        for ((n, o), r) in self.b_new.iter().zip(self.b_old.iter_mut()).zip(self.r.iter_mut()) {
+            *r += *n - *o;
+            *o = *n;
+        }
+    }
+}
+
+/// `z = J^-1 r`.
+pub fn precondition<E: Executor>(exec: &E, inverse: &[f32], r: &[f32], z: &mut [f32]) {
+    let n = chunk_len(z.len());
+    let mut jobs: Vec<PreconditionJob, MAX_CHUNKS> = Vec::new();
+    for ((z, inverse), r) in z.chunks_mut(n).zip(inverse.chunks(n)).zip(r.chunks(n)) {
+        let _ = jobs.push(PreconditionJob { inverse, r, z });
+    }
+    exec.run(&mut jobs);
+}
+
+/// Block partials of `a . b` into `first` and of `c . d` into `second` (one per block).
+pub fn dot_pair<E: Executor>(exec: &E, ab: (&[f32], &[f32]), cd: (&[f32], &[f32]), first: &mut [f32], second: &mut [f32]) {
+    let n = chunk_len(ab.0.len());
+    let blocks = n / BLOCK;
+    let mut jobs: Vec<DotJob, MAX_CHUNKS> = Vec::new();
+    let pairs = ab.0.chunks(n).zip(ab.1.chunks(n)).zip(cd.0.chunks(n).zip(cd.1.chunks(n)));
+    for (((a, b), (c, d)), (first, second)) in pairs.zip(first.chunks_mut(blocks).zip(second.chunks_mut(blocks))) {
+        let _ = jobs.push(DotJob {
+            a,
+            b,
+            c,
+            d,
+            first,
+            second,
+        });
+    }
+    exec.run(&mut jobs);
+}
+
+/// The PCG vectors updated by [`update`].
+pub struct Iterate<'b> {
+    /// Search direction.
+    pub p: &'b mut [f32],
+    /// M p.
+    pub q: &'b mut [f32],
+    /// Solution.
+    pub c: &'b mut [f32],
+    /// Residual.
+    pub r: &'b mut [f32],
+}
+
+/// The fused update of Algorithm 2 (see [`UpdateJob`]).
+pub fn update<E: Executor>(exec: &E, z: &[f32], mz: &[f32], v: Iterate, alpha: f32, beta: f32, first: bool) {
+    let n = chunk_len(z.len());
+    let mut jobs: Vec<UpdateJob, MAX_CHUNKS> = Vec::new();
+    let inputs = z.chunks(n).zip(mz.chunks(n));
+    let outputs = v.p.chunks_mut(n).zip(v.q.chunks_mut(n)).zip(v.c.chunks_mut(n).zip(v.r.chunks_mut(n)));
+    for ((z, mz), ((p, q), (c, r))) in inputs.zip(outputs) {
+        let _ = jobs.push(UpdateJob {
+            z,
+            mz,
+            p,
+            q,
+            c,
+            r,
+            alpha,
+            beta,
+            first,
+        });
+    }
+    exec.run(&mut jobs);
+}
+
+/// The warm restart `r = (b_new - b_old) + r; b_old = b_new`.
+pub fn restart<E: Executor>(exec: &E, b_new: &[f32], b_old: &mut [f32], r: &mut [f32]) {
+    let n = chunk_len(b_new.len());
+    let mut jobs: Vec<RestartJob, MAX_CHUNKS> = Vec::new();
+    for ((b_new, b_old), r) in b_new.chunks(n).zip(b_old.chunks_mut(n)).zip(r.chunks_mut(n)) {
+        let _ = jobs.push(RestartJob { b_new, b_old, r });
+    }
+    exec.run(&mut jobs);
+}

@@ -1,0 +1,10 @@
+//! fewha-host: FEWHA on a std host.
+//!
+//! Home of the thread-pool executor, the simulation harness (atmosphere, sensors, mirrors,
+//! evaluation), configuration files and presets, telemetry, and the `fewha` command line.
+//! The core reconstructor lives in `fewha-core`; the presets here describe the MAORY
+//! benchmark of DESIGN.md section 5.
+
+pub mod presets;
+
+pub use fewha_core as core;

@@ -1,0 +1,139 @@
+//! Built-in configurations: the MAORY benchmark of DESIGN.md section 5.
+//!
+//! A [`Preset`] owns its lists and lends them to a [`fewha_core::Config`].
+
+use fewha_core::config::{default_nodes_per_subaperture, Control, Dm, Layer, Mode, Solver, Telescope, Wfs};
+use fewha_core::Config;
+
+/// Arcseconds in radians.
+pub const ARCSEC: f64 = core::f64::consts::PI / (180.0 * 3600.0);
+
+/// The ESO 35-layer median profile: heights (m), C_n^2 fractions (%), wind speeds (m/s).
+pub const ESO_HEIGHTS: [f64; 35] = [
+    30.0, 90.0, 150.0, 200.0, 245.0, 300.0, 390.0, 600.0, 1130.0, 1880.0, 2630.0, 3500.0, 4500.0, 5500.0, 6500.0, 7500.0, 8500.0, 9500.0, 10500.0, 11500.0, 12500.0,
+    13500.0, 14500.0, 15500.0, 16500.0, 17500.0, 18500.0, 19500.0, 20500.0, 21500.0, 22500.0, 23500.0, 24500.0, 25500.0, 26500.0,
+];
+/// C_n^2 fractions of the ESO profile, percent.
+pub const ESO_FRACTIONS: [f64; 35] = [
+    24.2, 12.0, 9.68, 5.9, 4.73, 4.73, 4.73, 4.73, 3.99, 3.24, 1.62, 2.6, 1.56, 1.04, 1.0, 1.2, 0.4, 1.4, 1.3, 0.7, 1.6, 2.59, 1.9, 0.99, 0.62, 0.4, 0.25, 0.22, 0.19,
+    0.14, 0.11, 0.06, 0.09, 0.05, 0.04,
+];
+
+/// A configuration that owns its lists.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Preset {
+    /// Telescope.
+    pub telescope: Telescope,
+    /// Sensors.
+    pub wfs: Vec<Wfs>,
+    /// Layers.
+    pub layers: Vec<Layer>,
+    /// Mirrors.
+    pub dms: Vec<Dm>,
+    /// MOAO directions (empty otherwise).
+    pub directions: Vec<[f32; 2]>,
+    /// LTAO direction, when LTAO.
+    pub ltao: Option<[f32; 2]>,
+    /// Solver.
+    pub solver: Solver,
+    /// Control.
+    pub control: Control,
+}
+
+impl Preset {
+    /// The core configuration borrowing this preset's lists.
+    pub fn config(&self) -> Config<'_> {
+        let mode = match (self.ltao, self.directions.is_empty()) {
+            (Some(direction), _) => Mode::Ltao { direction },
+            (None, false) => Mode::Moao { directions: &self.directions },
+            (None, true) => Mode::Mcao,
+        };
+        Config {
+            telescope: self.telescope,
+            wfs: &self.wfs,
+            layers: &self.layers,
+            dms: &self.dms,
+            mode,
+            solver: self.solver,
+            control: self.control,
+        }
+    }
+}
+
+/// Groups the ESO profile into `count` equivalent layers: contiguous groups of roughly equal
+/// C_n^2, each at the 5/3-moment height `(sum c h^(5/3) / sum c)^(3/5)` with the summed
+/// fraction. The lowest group is put at the ground, where the first mirror is conjugated.
+pub fn compress_profile(count: usize) -> Vec<(f64, f64)> {
+    let total: f64 = ESO_FRACTIONS.iter().sum();
+    let mut groups = Vec::with_capacity(count);
+    let mut start = 0;
+    let mut cumulative = 0.0;
+    for g in 0..count {
+        let remaining_groups = count - g;
+        let remaining_layers = ESO_HEIGHTS.len() - start;
+        let target = total * (g + 1) as f64 / count as f64;
+        let mut end = start + 1;
+        cumulative += ESO_FRACTIONS[start];
+        while end < ESO_HEIGHTS.len() && remaining_layers - (end - start) >= remaining_groups && cumulative + ESO_FRACTIONS[end] / 2.0 < target {
+            cumulative += ESO_FRACTIONS[end];
+            end += 1;
+        }
+        if g == count - 1 {
+            while end < ESO_HEIGHTS.len() {
+                cumulative += ESO_FRACTIONS[end];
+                end += 1;
+            }
+        }
+        let c: f64 = ESO_FRACTIONS[start..end].iter().sum();
+        let moment: f64 = (start..end).map(|i| ESO_FRACTIONS[i] * ESO_HEIGHTS[i].powf(5.0 / 3.0)).sum();
+        let height = if g == 0 { 0.0 } else { (moment / c).powf(3.0 / 5.0) };
+        groups.push((height, c / total));
+        start = end;
+    }
+    groups
+}
+
+/// MAORY (DESIGN.md section 5) with L = M = `layers` (3..=9) and `iterations` PCG steps.
+pub fn maory(layers: usize, iterations: u32) -> Preset {
+    let diameter = 39.0f64;
+    let lgs_subapertures = 80;
+    let lgs_radius = 60.0 * ARCSEC;
+    let ngs_radius = 80.0 * ARCSEC;
+    let mut wfs = Vec::new();
+    for i in 0..6 {
+        let phi = (i as f64 * 60.0).to_radians();
+        wfs.push(Wfs::laser(lgs_subapertures, [(lgs_radius * phi.cos()) as f32, (lgs_radius * phi.sin()) as f32], 90_000.0, 20.0));
+    }
+    for (subapertures, azimuth) in [(2u32, 180.0f64), (1, 60.0), (1, -60.0)] {
+        let phi = azimuth.to_radians();
+        let k = default_nodes_per_subaperture(subapertures, lgs_subapertures);
+        wfs.push(Wfs::natural(subapertures, [(ngs_radius * phi.cos()) as f32, (ngs_radius * phi.sin()) as f32], 10.0).with_nodes(k));
+    }
+    let spacing = (diameter / lgs_subapertures as f64) as f32;
+    let profile = compress_profile(layers);
+    let layer_list: Vec<Layer> = profile.iter().map(|&(h, c)| Layer::new(h as f32, c as f32, 128, spacing)).collect();
+    let dms = profile
+        .iter()
+        .enumerate()
+        .map(|(m, &(h, _))| {
+            let actuators = match m {
+                0 => 81,
+                1..=4 => 48,
+                _ => 54,
+            };
+            let metapupil = diameter + 2.0 * lgs_radius * h;
+            let pitch = if m == 0 { diameter / 80.0 } else { metapupil / (actuators - 1) as f64 };
+            Dm::new(h as f32, actuators, pitch as f32)
+        })
+        .collect();
+    Preset {
+        telescope: Telescope::new(diameter as f32, 0.28),
+        wfs,
+        layers: layer_list,
+        dms,
+        directions: Vec::new(),
+        ltao: None,
+        solver: Solver::new(iterations),
+        control: Control::closed(0.4),
+    }
+}

@@ -1,0 +1,240 @@
+//! The 2-D periodized DWT kernels: forward (analysis) and its exact transpose (synthesis).
+//!
+//! See the module docs of [`crate::wavelet`] for the definitions, the pass order and the sum
+//! order; every loop here evaluates exactly those sums, element by element, in that order.
+//! Wrapped indices `(2 o + h - k) mod s` and `(t + k - h) mod s` are computed per row (column
+//! passes) or come from periodically padded polyphase buffers (row passes), which stays exact
+//! when the filter is longer than the signal (the padding then repeats the signal).
+
+use super::{max_levels, scratch_len, Wavelet, PAD};
+
+/// The kernels' preconditions; when false they do nothing.
+fn valid(levels: u32, n: usize, data: &[f32], scratch: &[f32]) -> bool {
+    n.is_power_of_two()
+        && levels <= max_levels(n)
+        && n.checked_mul(n) == Some(data.len())
+        && scratch.len() >= scratch_len(n)
+}
+
+/// `i - 1 mod s` for `i < s`.
+#[inline(always)]
+fn dec_wrap(i: usize, s: usize) -> usize {
+    if i == 0 {
+        s - 1
+    } else {
+        i - 1
+    }
+}
+
+/// `i + 1 mod s` for `i < s`.
+#[inline(always)]
+fn inc_wrap(i: usize, s: usize) -> usize {
+    if i + 1 == s {
+        0
+    } else {
+        i + 1
+    }
+}
+
+/// In place: grid values (`n x n`, row-major, row = y) -> Mallat-layout coefficients. `W`.
+///
+/// `levels` levels of the periodized 2-D DWT with wavelet `w` (see [`crate::wavelet`]): per
+/// level the column pass then the row pass on the top-left `s x s` block, `s = n >> l`.
+/// `scratch` needs [`scratch_len`]`(n)` elements; its contents on entry are irrelevant.
+/// Does nothing when a precondition fails (see the module docs).
+pub fn forward_2d(w: Wavelet, levels: u32, n: usize, data: &mut [f32], scratch: &mut [f32]) {
+    if !valid(levels, n, data, scratch) {
+        return;
+    }
+    let lo = w.dec_lo();
+    let hi = w.dec_hi();
+    for l in 0..levels {
+        let s = n >> l;
+        let (block, tail) = scratch.split_at_mut(s * s);
+        analysis_columns(lo, hi, n, s, data, block);
+        analysis_rows(lo, hi, n, s, block, data, tail);
+    }
+}
+
+/// In place: the exact transpose of [`forward_2d`] (= its inverse up to rounding). `W^T = W^-1`.
+///
+/// Levels from the coarsest to the finest, per level the transposed row pass then the
+/// transposed column pass, each output sample a gather in the documented order.
+/// `scratch` needs [`scratch_len`]`(n)` elements; its contents on entry are irrelevant.
+/// Does nothing when a precondition fails (see the module docs).
+pub fn inverse_2d(w: Wavelet, levels: u32, n: usize, data: &mut [f32], scratch: &mut [f32]) {
+    if !valid(levels, n, data, scratch) {
+        return;
+    }
+    let lo = w.dec_lo();
+    let hi = w.dec_hi();
+    for l in (0..levels).rev() {
+        let s = n >> l;
+        let (block, tail) = scratch.split_at_mut(s * s);
+        synthesis_rows(lo, hi, n, s, data, block, tail);
+        synthesis_columns(lo, hi, n, s, block, data);
+    }
+}
+
+/// Column pass (along y): `src` is the top-left `s x s` block of an array of row stride `n`,
+/// `dst` an `s x s` array of row stride `s`. Output row `o` (low-pass) and `s/2 + o`
+/// (high-pass) accumulate input rows `(2 o + h - k) mod s`, `k` ascending, whole rows at once.
+fn analysis_columns(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32]) {
+    let half = s / 2;
+    let h = lo.len() / 2;
+    let (dst_a, dst_d) = dst.split_at_mut(half * s);
+    for o in 0..half {
+        let out_a = &mut dst_a[o * s..(o + 1) * s];
+        let out_d = &mut dst_d[o * s..(o + 1) * s];
+        out_a.fill(0.0);
+        out_d.fill(0.0);
+        let mut r = (2 * o + h) % s;
+        for (&cl, &ch) in lo.iter().zip(hi) {
+            let row = &src[r * n..r * n + s];
+            for ((a, d), &x) in out_a.iter_mut().zip(out_d.iter_mut()).zip(row) {
+                *a += cl * x;
+                *d += ch * x;
+            }
+            r = dec_wrap(r, s);
+        }
+    }
+}
+
+/// Fills the periodic padding of `ext = [PAD pad | len values | PAD pad]` from its interior:
+/// afterwards `ext[PAD + i] = interior[i mod len]` for every `i` in `-PAD .. len + PAD`.
+fn pad_periodic(ext: &mut [f32], len: usize) {
+    for j in 0..PAD {
+        ext[j] = ext[PAD + (j + PAD * len - PAD) % len];
+        ext[PAD + len + j] = ext[PAD + j % len];
+    }
+}
+
+/// Row pass (along x): `src` is an `s x s` array of row stride `s`, `dst` the top-left
+/// `s x s` block of an array of row stride `n`, `tmp` at least `s + 4 PAD` elements. Within
+/// each row, output `o` (low-pass) and `s/2 + o` (high-pass) accumulate inputs
+/// `x[(2 o + h - k) mod s]`, `k` ascending. With `h - k = 2 q + p` that input is
+/// `phase_p[(o + q) mod s/2]` (`phase_0 = x[0], x[2], ..`, `phase_1 = x[1], x[3], ..`), so each tap
+/// is one contiguous, vectorisable loop over `o`.
+fn analysis_rows(
+    lo: &[f32],
+    hi: &[f32],
+    n: usize,
+    s: usize,
+    src: &[f32],
+    dst: &mut [f32],
+    tmp: &mut [f32],
+) {
+    let half = s / 2;
+    let h = lo.len() / 2;
+    let width = half + 2 * PAD;
+    let (even, rest) = tmp.split_at_mut(width);
+    let odd = &mut rest[..width];
+    for r in 0..s {
+        let x = &src[r * s..(r + 1) * s];
+        for ((e, o), pair) in even[PAD..PAD + half]
+            .iter_mut()
+            .zip(odd[PAD..PAD + half].iter_mut())
+            .zip(x.chunks_exact(2))
+        {
+            *e = pair[0];
+            *o = pair[1];
+        }
+        pad_periodic(even, half);
+        pad_periodic(odd, half);
+        let (out_a, out_d) = dst[r * n..r * n + s].split_at_mut(half);
+        out_a.fill(0.0);
+        out_d.fill(0.0);
+        for (k, (&cl, &ch)) in lo.iter().zip(hi).enumerate() {
+            // h - k + 2 PAD = 2 (q + PAD) + p >= 0.
+            let shifted = h + 2 * PAD - k;
+            let phase: &[f32] = if shifted % 2 == 0 { even } else { odd };
+            let start = shifted / 2;
+            let xs = &phase[start..start + half];
+            for ((a, d), &v) in out_a.iter_mut().zip(out_d.iter_mut()).zip(xs) {
+                *a += cl * v;
+                *d += ch * v;
+            }
+        }
+    }
+}
+
+/// Transposed row pass: `src` is the top-left `s x s` block (row stride `n`) holding, per row,
+/// `s/2` approximations `a` then `s/2` details `d`; `dst` is `s x s` with row stride `s`;
+/// `tmp` at least `2 s + 4 PAD` elements. Output `x[2 u + p]` gathers, `k` ascending over the
+/// taps with `p + k - h = 2 r` even, `lo[k] * a[(u + r) mod s/2]` then
+/// `hi[k] * d[(u + r) mod s/2]`: the documented gather with the odd-`m` taps skipped.
+fn synthesis_rows(
+    lo: &[f32],
+    hi: &[f32],
+    n: usize,
+    s: usize,
+    src: &[f32],
+    dst: &mut [f32],
+    tmp: &mut [f32],
+) {
+    let half = s / 2;
+    let f = lo.len();
+    let h = f / 2;
+    let width = half + 2 * PAD;
+    let (a_ext, rest) = tmp.split_at_mut(width);
+    let (d_ext, rest) = rest.split_at_mut(width);
+    let (y_even, rest) = rest.split_at_mut(half);
+    let y_odd = &mut rest[..half];
+    for r in 0..s {
+        let (a, d) = src[r * n..r * n + s].split_at(half);
+        a_ext[PAD..PAD + half].copy_from_slice(a);
+        d_ext[PAD..PAD + half].copy_from_slice(d);
+        pad_periodic(a_ext, half);
+        pad_periodic(d_ext, half);
+        for p in 0..2 {
+            let y: &mut [f32] = if p == 0 { &mut *y_even } else { &mut *y_odd };
+            y.fill(0.0);
+            let mut k = (h + p) % 2;
+            while k < f {
+                // p + k - h + 2 PAD = 2 (r + PAD) >= 0.
+                let start = (p + k + 2 * PAD - h) / 2;
+                let (cl, ch) = (lo[k], hi[k]);
+                let va = &a_ext[start..start + half];
+                let vd = &d_ext[start..start + half];
+                for ((yv, &ea), &ed) in y.iter_mut().zip(va).zip(vd) {
+                    *yv += cl * ea;
+                    *yv += ch * ed;
+                }
+                k += 2;
+            }
+        }
+        let out = &mut dst[r * s..(r + 1) * s];
+        for ((pair, &e), &o) in out.chunks_exact_mut(2).zip(y_even.iter()).zip(y_odd.iter()) {
+            pair[0] = e;
+            pair[1] = o;
+        }
+    }
+}
+
+/// Transposed column pass: `src` is `s x s` with row stride `s` (rows `0..s/2` low-pass,
+/// `s/2..s` high-pass); `dst` the top-left `s x s` block of an array of row stride `n`.
+/// Output row `t` gathers, `k` ascending, rows `o = ((t + k - h) mod s) / 2` where that index
+/// is even, whole rows at once.
+fn synthesis_columns(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32]) {
+    let half = s / 2;
+    let h = lo.len() / 2;
+    let m0 = s - h % s;
+    let (src_a, src_d) = src.split_at(half * s);
+    for t in 0..s {
+        let out = &mut dst[t * n..t * n + s];
+        out.fill(0.0);
+        let mut m = (t + m0) % s;
+        for (&cl, &ch) in lo.iter().zip(hi) {
+            if m % 2 == 0 {
+                let o = m / 2;
+                let row_a = &src_a[o * s..(o + 1) * s];
+                let row_d = &src_d[o * s..(o + 1) * s];
+                for ((y, &va), &vd) in out.iter_mut().zip(row_a).zip(row_d) {
+                    *y += cl * va;
+                    *y += ch * vd;
+                }
+            }
+            m = inc_wrap(m, s);
+        }
+    }
+}

@@ -1,0 +1,79 @@
+//! Daubechies analysis filters db1..db4, exactly PyWavelets' `Wavelet('dbK').dec_lo` and
+//! `.dec_hi`, each float64 value rounded to the nearest f32.
+//!
+//! The literals are the shortest decimal strings that identify those f32 values (so the
+//! compiler's decimal -> f32 conversion reproduces `np.float32(pywt_value)` exactly); the
+//! float64 values from PyWavelets are given in the comments. Note PyWavelets' order: `dec_lo`
+//! is the *reversed* textbook scaling filter (db2: `h3, h2, h1, h0`), and
+//! `dec_hi[k] = (-1)^(k+1) dec_lo[F-1-k]`. The golden test checks these tables against
+//! `tests/data/wavelet/filters.txt`.
+
+use core::f32::consts::FRAC_1_SQRT_2;
+
+/// db1 (Haar) low-pass analysis filter.
+pub(crate) const DB1_LO: [f32; 2] = [
+    FRAC_1_SQRT_2, // 0.7071067811865476 (f32: 0.70710677)
+    FRAC_1_SQRT_2, // 0.7071067811865476
+];
+/// db1 (Haar) high-pass analysis filter.
+pub(crate) const DB1_HI: [f32; 2] = [
+    -FRAC_1_SQRT_2, // -0.7071067811865476
+    FRAC_1_SQRT_2,  // 0.7071067811865476
+];
+
+/// db2 low-pass analysis filter.
+pub(crate) const DB2_LO: [f32; 4] = [
+    -0.12940952, // -0.12940952255126037
+    0.22414386,  // 0.2241438680420134
+    0.8365163,   // 0.8365163037378079
+    0.4829629,   // 0.48296291314453416
+];
+/// db2 high-pass analysis filter.
+pub(crate) const DB2_HI: [f32; 4] = [
+    -0.4829629,  // -0.48296291314453416
+    0.8365163,   // 0.8365163037378079
+    -0.22414386, // -0.2241438680420134
+    -0.12940952, // -0.12940952255126037
+];
+
+/// db3 low-pass analysis filter.
+pub(crate) const DB3_LO: [f32; 6] = [
+    0.035226293, // 0.03522629188570953
+    -0.08544128, // -0.08544127388202666
+    -0.13501102, // -0.13501102001025458
+    0.4598775,   // 0.45987750211849154
+    0.8068915,   // 0.8068915093110925
+    0.33267054,  // 0.33267055295008263
+];
+/// db3 high-pass analysis filter.
+pub(crate) const DB3_HI: [f32; 6] = [
+    -0.33267054, // -0.33267055295008263
+    0.8068915,   // 0.8068915093110925
+    -0.4598775,  // -0.45987750211849154
+    -0.13501102, // -0.13501102001025458
+    0.08544128,  // 0.08544127388202666
+    0.035226293, // 0.03522629188570953
+];
+
+/// db4 low-pass analysis filter.
+pub(crate) const DB4_LO: [f32; 8] = [
+    -0.010597402, // -0.010597401785069032
+    0.03288301,   // 0.0328830116668852
+    0.030841382,  // 0.030841381835560764
+    -0.18703482,  // -0.18703481171909309
+    -0.02798377,  // -0.027983769416859854
+    0.6308808,    // 0.6308807679298589
+    0.71484655,   // 0.7148465705529157
+    0.23037781,   // 0.2303778133088965
+];
+/// db4 high-pass analysis filter.
+pub(crate) const DB4_HI: [f32; 8] = [
+    -0.23037781,  // -0.2303778133088965
+    0.71484655,   // 0.7148465705529157
+    -0.6308808,   // -0.6308807679298589
+    -0.02798377,  // -0.027983769416859854
+    0.18703482,   // 0.18703481171909309
+    0.030841382,  // 0.030841381835560764
+    -0.03288301,  // -0.0328830116668852
+    -0.010597402, // -0.010597401785069032
+];

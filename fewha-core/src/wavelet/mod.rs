@@ -1,0 +1,225 @@
+//! The wavelet transform `W` (DESIGN 3.4): a 2-D separable orthonormal discrete wavelet
+//! transform with periodic boundaries ("periodization") on an `n x n` grid, `n = 2^m`,
+//! Daubechies filters db1..db4, `J` levels (`0 <= J <= m`). It reproduces PyWavelets
+//! `coeffs_to_array(wavedec2(x, 'dbK', mode='periodization', level=J))` coefficient for
+//! coefficient (checked by `tests/wavelet_golden.rs` against files made by PyWavelets).
+//!
+//! # 1-D analysis step (the definition of every sum)
+//!
+//! For a signal `x` of even length `N`, a filter pair `lo`, `hi` of length `F`
+//! ([`Wavelet::dec_lo`], [`Wavelet::dec_hi`]) and `h = F / 2`, the step produces `N / 2`
+//! approximation and `N / 2` detail coefficients
+//!
+//! ```text
+//! a[o] = sum_{k=0}^{F-1} lo[k] * x[(2 o + h - k) mod N]      o = 0 .. N/2
+//! d[o] = sum_{k=0}^{F-1} hi[k] * x[(2 o + h - k) mod N]
+//! ```
+//!
+//! evaluated as `acc = 0.0; for k in 0..F { acc = acc + lo[k] * x[..] }` (each product rounded
+//! to f32, then each addition; never a fused multiply-add), one accumulator for `a` and one for
+//! `d`. This is exactly PyWavelets' periodization convolution, also when `N < F` (db4 on a 2-
+//! or 4-point sub-band at full depth): PyWavelets warns "level too high" but computes the same
+//! periodic convolution, the index wrapping around the signal more than once.
+//!
+//! # 1-D synthesis step (the exact transpose)
+//!
+//! The transpose is written as a gather, one accumulator per output sample `t = 0 .. N`:
+//!
+//! ```text
+//! acc = 0.0
+//! for k in 0..F:                       (ascending)
+//!     m = (t + k - h) mod N            (in 0 .. N)
+//!     if m is even:
+//!         o = m / 2
+//!         acc = acc + lo[k] * a[o]
+//!         acc = acc + hi[k] * d[o]
+//! x[t] = acc
+//! ```
+//!
+//! (`(2 o + h - k) mod N = t` holds exactly when `2 o = (t + k - h) mod N`, and for each `k`
+//! at most one `o` in `0 .. N/2` satisfies it.) Because the filters are orthonormal this is
+//! also the inverse, up to f32 rounding.
+//!
+//! # 2-D transform and layout
+//!
+//! The grid is row-major (`data[row * n + col]`, row <-> y, col <-> x, DESIGN 2). Level
+//! `l = 0 .. J` works on the top-left `s x s` block, `s = n >> l`, of the `n x n` array (row
+//! stride `n`), in two separable passes, in this order (PyWavelets' `dwtn` order: axis 0 then
+//! axis 1):
+//!
+//! 1. **column pass** (along y, axis 0): every column of the block is analysed; low-pass
+//!    outputs go to rows `0 .. s/2`, high-pass outputs to rows `s/2 .. s`. It is computed a
+//!    whole row at a time (`out_row[c] += lo[k] * in_row[c]` over contiguous `c`), the
+//!    per-element sum order being the 1-D one. It reads `data`, writes `scratch` (stride `s`).
+//! 2. **row pass** (along x, axis 1): every row is analysed; low-pass outputs to columns
+//!    `0 .. s/2`, high-pass outputs to columns `s/2 .. s`. It reads `scratch`, writes `data`.
+//!
+//! After level `l` the block holds, with `b = s / 2`:
+//!
+//! ```text
+//!            cols 0..b                 cols b..s
+//! rows 0..b  approximation (-> l+1)    Vertical   (cV, PyWavelets 'ad': high along x)
+//! rows b..s  Horizontal (cH, 'da':     Diagonal   (cD, 'dd')
+//!            high along y)
+//! ```
+//!
+//! so that after `J` levels the array is the Mallat layout of `pywt.coeffs_to_array`: the
+//! `n/2^J` square approximation top-left, then per level from coarse to fine the three
+//! detail blocks of size `n/2^J, 2n/2^J, .., n/2` ([`classify`] maps an index to its scale and
+//! orientation). The inverse [`inverse_2d`] applies the transposed passes in reverse order:
+//! levels from the coarsest (`s = n >> (J-1)`) to the finest (`s = n`), each the transposed
+//! row pass (`data` -> `scratch`) then the transposed column pass (`scratch` -> `data`), each
+//! output sample by the 1-D synthesis gather above (the column pass again a row at a time).
+//!
+//! # Implementation (same arithmetic, faster loops)
+//!
+//! All four passes keep the sums above element by element (same terms, same order, so the
+//! same bits; `tests/wavelet_props.rs` checks this against a naive transcription of these docs)
+//! but are arranged as loops over contiguous memory that a compiler (or a GPU kernel) can
+//! vectorise: the column passes accumulate whole rows (`out_row[c] += lo[k] * in_row[c]`, `k`
+//! the outer loop); the row passes work on the two polyphase components of a row
+//! (`x[2u]`, `x[2u+1]`, copied into periodically padded buffers so that no index wraps
+//! inside a loop): the analysis tap `k` reads component `(h - k) mod 2` at offset
+//! `floor((h - k) / 2)`, and the synthesis output `x[2u + p]` takes exactly the taps
+//! `k = (h + p) mod 2, +2, ..` (the ones with `m` even) from `a`, `d` at offset
+//! `(p + k - h) / 2`.
+//!
+//! # Buffers
+//!
+//! Both directions work in place on `data` (`n * n` values) with a caller-supplied scratch of
+//! [`scratch_len`]`(n) = n * n + 2 n + 8` values: the `s x s` output of the first pass of a
+//! level, then the row passes' padded polyphase buffers. Scratch is written before it is read,
+//! so its contents on entry (even NaN) never affect the result. No allocation, no panic: when a
+//! precondition does not hold (`n` a power of two, `levels <= log2 n`, `data.len() == n * n`,
+//! `scratch.len() >= scratch_len(n)`, all validated by the caller's plan) the kernels return
+//! without touching `data`.
+
+mod dwt;
+mod filters;
+
+pub use dwt::{forward_2d, inverse_2d};
+
+/// Daubechies wavelet family member (periodic, orthonormal).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Wavelet {
+    /// Haar: 2 taps, one vanishing moment.
+    Db1,
+    /// 4 taps, two vanishing moments.
+    Db2,
+    /// 6 taps, three vanishing moments (the default of DESIGN 3.4).
+    Db3,
+    /// 8 taps, four vanishing moments.
+    Db4,
+}
+
+impl Wavelet {
+    /// Filter length F: 2, 4, 6, 8.
+    pub const fn taps(self) -> usize {
+        match self {
+            Wavelet::Db1 => 2,
+            Wavelet::Db2 => 4,
+            Wavelet::Db3 => 6,
+            Wavelet::Db4 => 8,
+        }
+    }
+
+    /// Low-pass analysis filter: PyWavelets `Wavelet(..).dec_lo`, rounded to f32.
+    pub const fn dec_lo(self) -> &'static [f32] {
+        match self {
+            Wavelet::Db1 => &filters::DB1_LO,
+            Wavelet::Db2 => &filters::DB2_LO,
+            Wavelet::Db3 => &filters::DB3_LO,
+            Wavelet::Db4 => &filters::DB4_LO,
+        }
+    }
+
+    /// High-pass analysis filter: PyWavelets `Wavelet(..).dec_hi`, rounded to f32.
+    pub const fn dec_hi(self) -> &'static [f32] {
+        match self {
+            Wavelet::Db1 => &filters::DB1_HI,
+            Wavelet::Db2 => &filters::DB2_HI,
+            Wavelet::Db3 => &filters::DB3_HI,
+            Wavelet::Db4 => &filters::DB4_HI,
+        }
+    }
+}
+
+/// Orientation of a coefficient in the Mallat layout.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Orientation {
+    /// The top-left `n/2^J` square (low-pass along both axes).
+    Approximation,
+    /// PyWavelets `cH` (`'da'`): high-pass along y (axis 0), low-pass along x; bottom-left
+    /// block of its level. Responds to horizontal edges.
+    Horizontal,
+    /// PyWavelets `cV` (`'ad'`): low-pass along y, high-pass along x (axis 1); top-right
+    /// block of its level. Responds to vertical edges.
+    Vertical,
+    /// PyWavelets `cD` (`'dd'`): high-pass along both axes; bottom-right block of its level.
+    Diagonal,
+}
+
+/// Periodic padding, in elements, on each side of the row passes' polyphase buffers: the
+/// tap offsets `floor((h - k) / 2)` and `(p + k - h) / 2` lie in `-2 ..= 2` for filters of up
+/// to 8 taps.
+const PAD: usize = 2;
+const _: () = assert!(
+    4 * PAD >= Wavelet::Db4.taps(),
+    "PAD too small for the longest filter"
+);
+
+/// Scratch length (f32 elements) needed by [`forward_2d`] / [`inverse_2d`] on an `n x n`
+/// grid: `n * n + 2 n + 8` (saturating).
+pub const fn scratch_len(n: usize) -> usize {
+    n.saturating_mul(n)
+        .saturating_add(n.saturating_mul(2))
+        .saturating_add(4 * PAD)
+}
+
+/// Largest valid number of levels for `n = 2^m`: `m` (`floor(log2 n)` in general, 0 for
+/// `n <= 1`).
+pub const fn max_levels(n: usize) -> u32 {
+    if n <= 1 {
+        0
+    } else {
+        usize::BITS - 1 - n.leading_zeros()
+    }
+}
+
+/// Scale `j` and orientation of the coefficient at Mallat index `(row, col)` for `J = levels`:
+/// `j = 0` for the approximation and the coarsest details, `J - 1` for the finest details
+/// (the `j(lambda)` of the prior, DESIGN 3.5).
+///
+/// With `a = n >> J` (the approximation size), the details of scale `j` are the blocks of size
+/// `b = a * 2^j` at `[b..2b) x [0..b)` (Horizontal), `[0..b) x [b..2b)` (Vertical) and
+/// `[b..2b) x [b..2b)` (Diagonal); so each detail orientation of scale `j` holds `4^j * a^2`
+/// coefficients. For `levels == 0` every index is the approximation. Out-of-range input
+/// (`row` or `col >= n`, `levels > log2 n`) never panics: `levels` is clamped to `log2 n` and
+/// such indices are reported as scale `J - 1`.
+pub const fn classify(n: usize, levels: u32, row: usize, col: usize) -> (u32, Orientation) {
+    let m = max_levels(n);
+    let big_j = if levels > m { m } else { levels };
+    if big_j == 0 {
+        return (0, Orientation::Approximation);
+    }
+    let a = n >> big_j; // >= 1
+    let mx = if row > col { row } else { col };
+    if mx < a {
+        return (0, Orientation::Approximation);
+    }
+    // floor(log2 mx) >= floor(log2 a) = m - J, since mx >= a >= 1.
+    let lg = usize::BITS - 1 - mx.leading_zeros();
+    let mut j = lg.saturating_sub(m - big_j);
+    if j > big_j - 1 {
+        j = big_j - 1;
+    }
+    let b = a << j;
+    let orientation = if row >= b && col < b {
+        Orientation::Horizontal
+    } else if row < b && col >= b {
+        Orientation::Vertical
+    } else {
+        Orientation::Diagonal
+    };
+    (j, orientation)
+}

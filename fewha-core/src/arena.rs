@@ -11,10 +11,7 @@ pub struct Carver<'a, T> {
 impl<'a, T> Carver<'a, T> {
     /// Starts at offset 0 of `arena`.
     pub fn new(arena: &'a mut [T]) -> Self {
-        Self {
-            rest: arena,
-            position: 0,
-        }
+        Self { rest: arena, position: 0 }
     }
 
     /// The region's elements. Regions must be taken in ascending, non-overlapping order (the

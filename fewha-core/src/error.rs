@@ -17,20 +17,12 @@ pub struct Field {
 impl Field {
     /// A field of a section that is not a list.
     pub const fn of(section: &'static str, name: &'static str) -> Self {
-        Self {
-            section,
-            index: None,
-            name,
-        }
+        Self { section, index: None, name }
     }
 
     /// A field of element `index` of a list section.
     pub const fn at(section: &'static str, index: usize, name: &'static str) -> Self {
-        Self {
-            section,
-            index: Some(index),
-            name,
-        }
+        Self { section, index: Some(index), name }
     }
 }
 
@@ -119,11 +111,7 @@ impl Error {
 #[cold]
 #[inline(never)]
 fn length_error(buffer: &'static str, expected: usize, found: usize) -> Error {
-    Error::BufferLength {
-        buffer,
-        expected,
-        found,
-    }
+    Error::BufferLength { buffer, expected, found }
 }
 
 impl fmt::Display for Grid {
@@ -148,21 +136,14 @@ impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Error::InvalidParameter { field, reason } => write!(f, "{field}: {reason}"),
-            Error::FootprintOutsideGrid {
-                source,
-                target,
-                extent,
-                limit,
-            } => write!(
+            Error::FootprintOutsideGrid { source, target, extent, limit } => write!(
                 f,
                 "the footprint of {target} on {source} reaches {extent:.3} m from the centre, \
                  beyond the grid's usable half-width {limit:.3} m (enlarge the grid or its spacing)"
             ),
-            Error::BufferLength {
-                buffer,
-                expected,
-                found,
-            } => write!(f, "buffer `{buffer}` has length {found}, the configuration needs {expected}"),
+            Error::BufferLength { buffer, expected, found } => {
+                write!(f, "buffer `{buffer}` has length {found}, the configuration needs {expected}")
+            }
             Error::PlanMismatch { buffer } => {
                 write!(f, "buffer `{buffer}` was made for another plan")
             }

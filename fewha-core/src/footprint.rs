@@ -54,13 +54,7 @@ const fn sum(regions: &[Region]) -> usize {
 }
 
 const fn f32s(name: &'static str, class: Class, count: usize) -> Buffer {
-    Buffer {
-        name,
-        class,
-        element: "f32",
-        count,
-        bytes: 4 * count,
-    }
+    Buffer { name, class, element: "f32", count, bytes: 4 * count }
 }
 
 impl Footprint {

@@ -54,10 +54,7 @@ struct Cursor {
 
 impl Cursor {
     const fn take(&mut self, len: usize) -> Region {
-        let r = Region {
-            offset: self.next,
-            len,
-        };
+        let r = Region { offset: self.next, len };
         self.next += len;
         r
     }

@@ -44,7 +44,9 @@ pub mod reduce;
 pub mod solver;
 pub mod wavelet;
 
-pub use config::{Config, Control, Dm, GuideStar, Layer, Levels, LoopMode, Mode, Regularization, Solver, Telescope, Wfs};
+pub use config::{
+    Config, Control, Dm, GuideStar, Layer, Levels, LoopMode, Mode, Regularization, Solver, Telescope, Wfs,
+};
 pub use error::{Error, Field};
 pub use executor::{Executor, Job, Serial};
 pub use footprint::Footprint;

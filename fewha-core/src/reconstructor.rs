@@ -19,11 +19,11 @@
 //! b = 0) so that the next good frame starts cold; the commands hold.
 
 use crate::arena::Carver;
+use crate::config::LoopMode;
 use crate::error::Error;
 use crate::executor::Executor;
 use crate::layout::{Layout, Region};
 use crate::plan::Plan;
-use crate::config::LoopMode;
 use crate::reduce::combine;
 use crate::solver::pcg::{self, Breakdown};
 use crate::solver::system::{fit, right_hand_side};
@@ -72,10 +72,7 @@ impl<'a> State<'a> {
     /// resets it: zero coefficients, residual, right-hand side and commands.
     pub fn new(plan: &Plan, buffer: &'a mut [f32]) -> Result<Self, Error> {
         Error::check_len("state", plan.layout().state_len, buffer.len())?;
-        let mut state = Self {
-            buffer,
-            layout: StateLayout::of(plan.layout()),
-        };
+        let mut state = Self { buffer, layout: StateLayout::of(plan.layout()) };
         state.reset();
         Ok(state)
     }
@@ -182,11 +179,7 @@ impl StepStatus {
     }
 
     fn bad(iterations: u32, reason: BadFrame) -> Self {
-        Self {
-            iterations,
-            residual_norm: f32::NAN,
-            frame: Frame::Bad(reason),
-        }
+        Self { iterations, residual_norm: f32::NAN, frame: Frame::Bad(reason) }
     }
 }
 
@@ -214,7 +207,13 @@ impl Plan<'_> {
 
     /// One time step of Algorithm 1 (see the module docs). `scratch` has
     /// `layout().scratch_len` elements; its contents on entry do not matter.
-    pub fn step<E: Executor>(&self, exec: &E, state: &mut State, scratch: &mut [f32], slopes: &[f32]) -> Result<StepStatus, Error> {
+    pub fn step<E: Executor>(
+        &self,
+        exec: &E,
+        state: &mut State,
+        scratch: &mut [f32],
+        slopes: &[f32],
+    ) -> Result<StepStatus, Error> {
         let cfg = self.config();
         let layout = self.layout();
         Error::check_len("slopes", cfg.slope_len(), slopes.len())?;
@@ -276,10 +275,6 @@ impl Plan<'_> {
         let (first, second) = pcg.partials.split_at_mut(blocks);
         dot_pair(exec, (&*s.r, &*s.r), (&*s.r, &*s.r), first, second);
         let residual_norm = libm::sqrtf(combine(first));
-        Ok(StepStatus {
-            iterations: info.iterations,
-            residual_norm,
-            frame: Frame::Good,
-        })
+        Ok(StepStatus { iterations: info.iterations, residual_norm, frame: Frame::Good })
     }
 }

@@ -36,12 +36,7 @@ where
     T::Err: std::fmt::Display,
 {
     let mut lines = text.lines();
-    let header = lines
-        .next()
-        .unwrap_or_default()
-        .split_whitespace()
-        .map(str::to_owned)
-        .collect();
+    let header = lines.next().unwrap_or_default().split_whitespace().map(str::to_owned).collect();
     let values = lines
         .filter(|l| !l.trim().is_empty())
         .map(|l| match l.trim().parse::<T>() {
@@ -79,10 +74,7 @@ fn filters_match_pywavelets() {
             "hi" => w.dec_hi(),
             other => panic!("bad filter kind {other}"),
         };
-        let expected: Vec<f64> = words[2..]
-            .iter()
-            .map(|s| s.parse::<f64>().unwrap_or(f64::NAN))
-            .collect();
+        let expected: Vec<f64> = words[2..].iter().map(|s| s.parse::<f64>().unwrap_or(f64::NAN)).collect();
         assert_eq!(table.len(), expected.len(), "{line}");
         assert_eq!(w.taps(), expected.len(), "{line}");
         for (k, (&got, &want)) in table.iter().zip(&expected).enumerate() {
@@ -131,10 +123,7 @@ fn forward_and_inverse_match_pywavelets() {
         let scale = max_abs(expected.iter().copied());
         let err = max_abs(data.iter().zip(&expected).map(|(&g, &e)| f64::from(g) - e));
         let rel = err / scale;
-        assert!(
-            rel <= TOL,
-            "{name}: forward max rel err {rel:e} (max abs err {err:e}, scale {scale:e})"
-        );
+        assert!(rel <= TOL, "{name}: forward max rel err {rel:e} (max abs err {err:e}, scale {scale:e})");
         if rel >= worst_fwd.0 {
             worst_fwd = (rel, name.clone());
         }

@@ -3,9 +3,7 @@
 //! docs), scratch independence, the Mallat layout of `classify`, and robustness.
 #![allow(clippy::panic)] // a test reports a failure by panicking
 
-use fewha_core::wavelet::{
-    classify, forward_2d, inverse_2d, max_levels, scratch_len, Orientation, Wavelet,
-};
+use fewha_core::wavelet::{classify, forward_2d, inverse_2d, max_levels, scratch_len, Orientation, Wavelet};
 use proptest::prelude::*;
 
 const ALL: [Wavelet; 4] = [Wavelet::Db1, Wavelet::Db2, Wavelet::Db3, Wavelet::Db4];
@@ -48,9 +46,7 @@ fn inv(w: Wavelet, levels: u32, n: usize, x: &[f32]) -> Vec<f32> {
 
 fn max_rel_err(got: &[f32], want: &[f32]) -> f64 {
     let scale = want.iter().fold(0.0f64, |m, &v| m.max(f64::from(v).abs()));
-    let err = got.iter().zip(want).fold(0.0f64, |m, (&g, &w)| {
-        m.max((f64::from(g) - f64::from(w)).abs())
-    });
+    let err = got.iter().zip(want).fold(0.0f64, |m, (&g, &w)| m.max((f64::from(g) - f64::from(w)).abs()));
     if scale == 0.0 {
         err
     } else {
@@ -59,10 +55,7 @@ fn max_rel_err(got: &[f32], want: &[f32]) -> f64 {
 }
 
 fn dot(a: &[f32], b: &[f32]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(&x, &y)| f64::from(x) * f64::from(y))
-        .sum()
+    a.iter().zip(b).map(|(&x, &y)| f64::from(x) * f64::from(y)).sum()
 }
 
 fn bits(v: &[f32]) -> Vec<u32> {
@@ -82,18 +75,12 @@ fn orthogonality_round_trips() {
                 let c = fwd(w, levels, n, &x);
                 let nx = dot(&x, &x);
                 let nc = dot(&c, &c);
-                assert!(
-                    (nx - nc).abs() <= 1e-5 * nx,
-                    "{w:?} n={n} J={levels}: {nx} vs {nc}"
-                );
+                assert!((nx - nc).abs() <= 1e-5 * nx, "{w:?} n={n} J={levels}: {nx} vs {nc}");
                 let e1 = max_rel_err(&inv(w, levels, n, &c), &x);
                 // W W^T y = y.
                 let y = random_vec(seed ^ 0xABCD, n * n);
                 let e2 = max_rel_err(&fwd(w, levels, n, &inv(w, levels, n, &y)), &y);
-                assert!(
-                    e1 <= 1e-5 && e2 <= 1e-5,
-                    "{w:?} n={n} J={levels}: {e1:e} {e2:e}"
-                );
+                assert!(e1 <= 1e-5 && e2 <= 1e-5, "{w:?} n={n} J={levels}: {e1:e} {e2:e}");
                 worst = worst.max(e1).max(e2);
             }
         }
@@ -174,18 +161,10 @@ fn kernels_follow_the_documented_sum_order_bit_for_bit() {
                 let x = random_vec(77 + 100 * wi as u64 + u64::from(m), n * n);
                 let mut r = x.clone();
                 reference(w, levels, n, &mut r, false);
-                assert_eq!(
-                    bits(&fwd(w, levels, n, &x)),
-                    bits(&r),
-                    "fwd {w:?} n={n} J={levels}"
-                );
+                assert_eq!(bits(&fwd(w, levels, n, &x)), bits(&r), "fwd {w:?} n={n} J={levels}");
                 let mut r = x.clone();
                 reference(w, levels, n, &mut r, true);
-                assert_eq!(
-                    bits(&inv(w, levels, n, &x)),
-                    bits(&r),
-                    "inv {w:?} n={n} J={levels}"
-                );
+                assert_eq!(bits(&inv(w, levels, n, &x)), bits(&r), "inv {w:?} n={n} J={levels}");
             }
         }
     }
@@ -210,11 +189,7 @@ fn dirty_scratch_gives_identical_bits() {
                         bits(&d)
                     };
                     let clean = run(0.0, 0);
-                    assert_eq!(
-                        run(f32::NAN, 0),
-                        clean,
-                        "{w:?} n={n} J={levels} inv={inverse}"
-                    );
+                    assert_eq!(run(f32::NAN, 0), clean, "{w:?} n={n} J={levels} inv={inverse}");
                     assert_eq!(run(f32::INFINITY, 3), clean, "{w:?} n={n} J={levels}");
                 }
             }
@@ -234,15 +209,8 @@ fn constant_field_has_only_an_approximation() {
                 let approx = (1u64 << levels) as f32;
                 for (idx, &v) in c.iter().enumerate() {
                     let (_, o) = classify(n, levels, idx / n, idx % n);
-                    let want = if o == Orientation::Approximation {
-                        approx
-                    } else {
-                        0.0
-                    };
-                    assert!(
-                        (v - want).abs() <= 1e-5 * approx,
-                        "{w:?} n={n} J={levels} {idx}: {v}"
-                    );
+                    let want = if o == Orientation::Approximation { approx } else { 0.0 };
+                    assert!((v - want).abs() <= 1e-5 * approx, "{w:?} n={n} J={levels} {idx}: {v}");
                 }
             }
         }
@@ -280,11 +248,7 @@ fn classify_counts_and_blocks() {
                 if j > 0 {
                     assert_eq!(c[0], 0);
                 }
-                let want = if levels == 0 {
-                    0
-                } else {
-                    (1usize << (2 * j)) * a * a
-                };
+                let want = if levels == 0 { 0 } else { (1usize << (2 * j)) * a * a };
                 assert_eq!(&c[1..], &[want; 3], "n={n} J={levels} j={j}");
             }
         }
@@ -318,11 +282,7 @@ fn invalid_preconditions_leave_data_untouched() {
                 } else {
                     forward_2d(w, levels, n, &mut d, &mut s);
                 }
-                assert_eq!(
-                    bits(&d),
-                    bits(&x[..dlen]),
-                    "{w:?} {levels} {n} {dlen} {slen}"
-                );
+                assert_eq!(bits(&d), bits(&x[..dlen]), "{w:?} {levels} {n} {dlen} {slen}");
             }
         }
         // n = 1 at level 0 (scratch of 1, or even empty scratch is too short: untouched).
@@ -336,13 +296,7 @@ fn invalid_preconditions_leave_data_untouched() {
 fn case() -> impl Strategy<Value = (usize, u32, u32, Vec<f32>, Vec<f32>)> {
     (0usize..4, 0u32..=6).prop_flat_map(|(wi, m)| {
         let len = 1usize << (2 * m);
-        (
-            Just(wi),
-            Just(m),
-            0..=m,
-            prop::collection::vec(-1e3f32..1e3, len),
-            prop::collection::vec(-1e3f32..1e3, len),
-        )
+        (Just(wi), Just(m), 0..=m, prop::collection::vec(-1e3f32..1e3, len), prop::collection::vec(-1e3f32..1e3, len))
     })
 }
 

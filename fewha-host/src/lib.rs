@@ -6,5 +6,6 @@
 //! benchmark of DESIGN.md section 5.
 
 pub mod presets;
+pub mod storage;
 
 pub use fewha_core as core;

@@ -11,7 +11,10 @@ fn main() {
     let config = preset.config();
     println!("fewha: the MAORY benchmark configuration (L = M = 6, 4 PCG iterations)");
     for (l, layer) in config.layers.iter().enumerate() {
-        println!("  layer {l}: height {:8.1} m, C_n^2 fraction {:.4}, {} x {} points", layer.height, layer.cn2_fraction, layer.size, layer.size);
+        println!(
+            "  layer {l}: height {:8.1} m, C_n^2 fraction {:.4}, {} x {} points",
+            layer.height, layer.cn2_fraction, layer.size, layer.size
+        );
     }
     let layout = Layout::new(&config);
     println!("{}", fewha_core::Footprint::new(&config));

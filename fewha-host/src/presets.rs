@@ -10,13 +10,14 @@ pub const ARCSEC: f64 = core::f64::consts::PI / (180.0 * 3600.0);
 
 /// The ESO 35-layer median profile: heights (m), C_n^2 fractions (%), wind speeds (m/s).
 pub const ESO_HEIGHTS: [f64; 35] = [
-    30.0, 90.0, 150.0, 200.0, 245.0, 300.0, 390.0, 600.0, 1130.0, 1880.0, 2630.0, 3500.0, 4500.0, 5500.0, 6500.0, 7500.0, 8500.0, 9500.0, 10500.0, 11500.0, 12500.0,
-    13500.0, 14500.0, 15500.0, 16500.0, 17500.0, 18500.0, 19500.0, 20500.0, 21500.0, 22500.0, 23500.0, 24500.0, 25500.0, 26500.0,
+    30.0, 90.0, 150.0, 200.0, 245.0, 300.0, 390.0, 600.0, 1130.0, 1880.0, 2630.0, 3500.0, 4500.0, 5500.0, 6500.0,
+    7500.0, 8500.0, 9500.0, 10500.0, 11500.0, 12500.0, 13500.0, 14500.0, 15500.0, 16500.0, 17500.0, 18500.0, 19500.0,
+    20500.0, 21500.0, 22500.0, 23500.0, 24500.0, 25500.0, 26500.0,
 ];
 /// C_n^2 fractions of the ESO profile, percent.
 pub const ESO_FRACTIONS: [f64; 35] = [
-    24.2, 12.0, 9.68, 5.9, 4.73, 4.73, 4.73, 4.73, 3.99, 3.24, 1.62, 2.6, 1.56, 1.04, 1.0, 1.2, 0.4, 1.4, 1.3, 0.7, 1.6, 2.59, 1.9, 0.99, 0.62, 0.4, 0.25, 0.22, 0.19,
-    0.14, 0.11, 0.06, 0.09, 0.05, 0.04,
+    24.2, 12.0, 9.68, 5.9, 4.73, 4.73, 4.73, 4.73, 3.99, 3.24, 1.62, 2.6, 1.56, 1.04, 1.0, 1.2, 0.4, 1.4, 1.3, 0.7,
+    1.6, 2.59, 1.9, 0.99, 0.62, 0.4, 0.25, 0.22, 0.19, 0.14, 0.11, 0.06, 0.09, 0.05, 0.04,
 ];
 
 /// A configuration that owns its lists.
@@ -74,7 +75,10 @@ pub fn compress_profile(count: usize) -> Vec<(f64, f64)> {
         let target = total * (g + 1) as f64 / count as f64;
         let mut end = start + 1;
         cumulative += ESO_FRACTIONS[start];
-        while end < ESO_HEIGHTS.len() && remaining_layers - (end - start) >= remaining_groups && cumulative + ESO_FRACTIONS[end] / 2.0 < target {
+        while end < ESO_HEIGHTS.len()
+            && remaining_layers - (end - start) >= remaining_groups
+            && cumulative + ESO_FRACTIONS[end] / 2.0 < target
+        {
             cumulative += ESO_FRACTIONS[end];
             end += 1;
         }
@@ -102,12 +106,20 @@ pub fn maory(layers: usize, iterations: u32) -> Preset {
     let mut wfs = Vec::new();
     for i in 0..6 {
         let phi = (i as f64 * 60.0).to_radians();
-        wfs.push(Wfs::laser(lgs_subapertures, [(lgs_radius * phi.cos()) as f32, (lgs_radius * phi.sin()) as f32], 90_000.0, 20.0));
+        wfs.push(Wfs::laser(
+            lgs_subapertures,
+            [(lgs_radius * phi.cos()) as f32, (lgs_radius * phi.sin()) as f32],
+            90_000.0,
+            20.0,
+        ));
     }
     for (subapertures, azimuth) in [(2u32, 180.0f64), (1, 60.0), (1, -60.0)] {
         let phi = azimuth.to_radians();
         let k = default_nodes_per_subaperture(subapertures, lgs_subapertures);
-        wfs.push(Wfs::natural(subapertures, [(ngs_radius * phi.cos()) as f32, (ngs_radius * phi.sin()) as f32], 10.0).with_nodes(k));
+        wfs.push(
+            Wfs::natural(subapertures, [(ngs_radius * phi.cos()) as f32, (ngs_radius * phi.sin()) as f32], 10.0)
+                .with_nodes(k),
+        );
     }
     let spacing = (diameter / lgs_subapertures as f64) as f32;
     let profile = compress_profile(layers);

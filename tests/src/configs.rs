@@ -1,1 +1,73 @@
-//! placeholder
+//! Small configurations shared by the cross-crate tests.
+
+use fewha_core::config::{Control, Dm, Layer, Levels, Solver, Telescope, Wfs};
+use fewha_core::Regularization;
+use fewha_host::presets::{Preset, ARCSEC};
+
+/// The dense-oracle configuration of the core issue: D = 8 m, two LGS (8 x 8) and one NGS
+/// (2 x 2, k = 4), two layers of 16 x 16 at 0 and 4 km, MCAO with two mirrors.
+pub fn small_mcao() -> Preset {
+    let d = 8.0f32;
+    let r = (20.0 * ARCSEC) as f32;
+    Preset {
+        telescope: Telescope::new(d, 0.2),
+        wfs: vec![
+            Wfs::laser(8, [r, 0.0], 90_000.0, 1.0),
+            Wfs::laser(8, [-r, 0.0], 90_000.0, 1.0),
+            Wfs::natural(2, [0.0, r], 0.5).with_nodes(4),
+        ],
+        layers: vec![Layer::new(0.0, 0.6, 16, 1.0), Layer::new(4000.0, 0.4, 16, 1.0)],
+        dms: vec![Dm::new(0.0, 9, 1.0), Dm::new(4000.0, 9, 1.0)],
+        directions: vec![],
+        ltao: None,
+        solver: Solver {
+            iterations: 4,
+            regularization: Regularization::Physical { scale: 1.0 },
+            r0: 0.157,
+            wavelet: fewha_core::Wavelet::Db3,
+            levels: Levels::Full,
+        },
+        control: Control::closed(0.5),
+    }
+}
+
+/// The same system in LTAO: one ground mirror correcting the direction (10", 0).
+pub fn small_ltao() -> Preset {
+    let mut p = small_mcao();
+    p.dms = vec![Dm::new(0.0, 9, 1.0)];
+    p.ltao = Some([(10.0 * ARCSEC) as f32, 0.0]);
+    p
+}
+
+/// The same system in MOAO: two ground mirrors for two science directions.
+pub fn small_moao() -> Preset {
+    let mut p = small_mcao();
+    p.dms = vec![Dm::new(0.0, 9, 1.0), Dm::new(0.0, 9, 1.0)];
+    p.directions = vec![[(10.0 * ARCSEC) as f32, 0.0], [0.0, (-10.0 * ARCSEC) as f32]];
+    p
+}
+
+/// A deterministic pseudo-random generator (SplitMix64) for test inputs.
+#[derive(Clone, Debug)]
+pub struct Rng(pub u64);
+
+impl Rng {
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [-1, 1).
+    pub fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+
+    /// A vector of uniform values in [-1, 1).
+    pub fn vector(&mut self, n: usize) -> Vec<f32> {
+        (0..n).map(|_| self.uniform() as f32).collect()
+    }
+}

@@ -1,1 +1,171 @@
-//! placeholder
+//! Dense f64 assembly of the FEWHA system on small configurations: the oracle that the
+//! matrix-free operators, the PCG and the warm restart are checked against.
+//!
+//! `B = A W^T` is assembled column by column by applying the unit kernels (inverse wavelet
+//! transform, propagation, Shack-Hartmann) to unit coefficient vectors. The noise weighting
+//! `C^-1` and the prior `alpha D` are built independently from their definitions (DESIGN 3.3
+//! and 3.5), not from the core's kernels. Then `M = B^T C^-1 B + alpha D` and
+//! `b = B^T C^-1 s`.
+
+use fewha_core::config::Config;
+use fewha_core::plan::Plan;
+use fewha_core::solver::system::{apply_system, right_hand_side};
+use fewha_core::solver::workspace::carve;
+use fewha_core::wavelet;
+use fewha_core::Serial;
+use nalgebra::{DMatrix, DVector};
+
+/// The dense system of a plan.
+pub struct DenseSystem {
+    /// `A W^T`: slopes x coefficients.
+    pub forward: DMatrix<f64>,
+    /// `C_eta^-1`: slopes x slopes.
+    pub noise: DMatrix<f64>,
+    /// `alpha D` per coefficient.
+    pub prior: DVector<f64>,
+    /// `M`.
+    pub system: DMatrix<f64>,
+}
+
+/// The block of `C^-1` for one sensor from its definition: `sigma^-2` on active slopes, with
+/// the mean over active slopes of each axis removed for a tip-tilt-blind sensor.
+pub fn noise_block(active: &[u8], sigma: f64, tip_tilt_blind: bool) -> DMatrix<f64> {
+    let n = active.len();
+    let count = active.iter().filter(|a| **a != 0).count() as f64;
+    let mut c = DMatrix::zeros(2 * n, 2 * n);
+    for half in 0..2 {
+        for i in 0..n {
+            for j in 0..n {
+                if active[i] == 0 || active[j] == 0 {
+                    continue;
+                }
+                let identity = if i == j { 1.0 } else { 0.0 };
+                let projection = if tip_tilt_blind { 1.0 / count } else { 0.0 };
+                c[(half * n + i, half * n + j)] = (identity - projection) / (sigma * sigma);
+            }
+        }
+    }
+    c
+}
+
+/// `alpha gamma_l^-1 2^((11/3) j)` per coefficient, from the definition (identical layers).
+pub fn prior_from_definition(cfg: &Config, alpha: f64) -> DVector<f64> {
+    let mut d = Vec::new();
+    for (l, layer) in cfg.layers.iter().enumerate() {
+        let n = layer.size as usize;
+        for r in 0..n {
+            for c in 0..n {
+                let (j, _) = wavelet::classify(n, cfg.levels_of(l), r, c);
+                d.push(alpha / layer.cn2_fraction as f64 * 2f64.powf(11.0 / 3.0 * j as f64));
+            }
+        }
+    }
+    DVector::from_vec(d)
+}
+
+impl DenseSystem {
+    /// Assembles the dense system of `plan`.
+    pub fn assemble(plan: &Plan) -> Self {
+        let cfg = plan.config();
+        let n_coef = cfg.coefficient_len();
+        let n_slopes = cfg.slope_len();
+        let mut forward = DMatrix::zeros(n_slopes, n_coef);
+        for (l, layer) in cfg.layers.iter().enumerate() {
+            let n = layer.size as usize;
+            let offset = cfg.coefficient_offset(l);
+            let mut scratch = vec![0.0f32; wavelet::scratch_len(n)];
+            for k in 0..n * n {
+                let mut grid = vec![0.0f32; n * n];
+                grid[k] = 1.0;
+                wavelet::inverse_2d(cfg.solver.wavelet, cfg.levels_of(l), n, &mut grid, &mut scratch);
+                for (g, wfs) in cfg.wfs.iter().enumerate() {
+                    let nodes = wfs.nodes();
+                    let mut tmp = vec![0.0f32; n * nodes];
+                    let mut wave = vec![0.0f32; nodes * nodes];
+                    let mut slopes = vec![0.0f32; wfs.slope_len()];
+                    plan.propagation(g, l).apply(&grid, &mut tmp, &mut wave, false);
+                    plan.shack_hartmann(g).apply(&wave, &mut slopes);
+                    let row0 = cfg.slope_offset(g);
+                    for (i, s) in slopes.iter().enumerate() {
+                        forward[(row0 + i, offset + k)] = *s as f64;
+                    }
+                }
+            }
+        }
+        let mut noise = DMatrix::zeros(n_slopes, n_slopes);
+        for (g, wfs) in cfg.wfs.iter().enumerate() {
+            let block = noise_block(plan.active(g), wfs.noise_sigma as f64, wfs.tip_tilt_blind);
+            let o = cfg.slope_offset(g);
+            noise.view_mut((o, o), (block.nrows(), block.ncols())).copy_from(&block);
+        }
+        let prior = prior_from_definition(cfg, plan.alpha() as f64);
+        let system = forward.transpose() * &noise * &forward + DMatrix::from_diagonal(&prior);
+        Self { forward, noise, prior, system }
+    }
+
+    /// `b = B^T C^-1 s` (non-finite slopes of inactive subapertures are treated as 0, as the
+    /// selection does).
+    pub fn rhs(&self, slopes: &[f32]) -> DVector<f64> {
+        let s =
+            DVector::from_iterator(slopes.len(), slopes.iter().map(|v| if v.is_finite() { *v as f64 } else { 0.0 }));
+        self.forward.transpose() * (&self.noise * s)
+    }
+
+    /// The direct solution of `M c = b` by Cholesky.
+    pub fn solve(&self, b: &DVector<f64>) -> Option<DVector<f64>> {
+        self.system.clone().cholesky().map(|c| c.solve(b))
+    }
+}
+
+/// `M x` by the core's matrix-free phases (serial executor), in f32.
+pub fn apply_matrix_free(plan: &Plan, x: &[f32]) -> Vec<f32> {
+    let cfg = plan.config();
+    let mut scratch = vec![0.0f32; plan.layout().scratch_len];
+    let (_, mut ws) = carve(plan.layout(), cfg.layers.len(), cfg.wfs.len(), cfg.dms.len(), &mut scratch);
+    let mut out = vec![0.0f32; x.len()];
+    apply_system(plan, &Serial, x, &mut out, &mut ws);
+    out
+}
+
+/// `b` by the core's matrix-free phases (open loop), in f32.
+pub fn rhs_matrix_free(plan: &Plan, slopes: &[f32]) -> Vec<f32> {
+    let cfg = plan.config();
+    let mut scratch = vec![0.0f32; plan.layout().scratch_len];
+    let (_, mut ws) = carve(plan.layout(), cfg.layers.len(), cfg.wfs.len(), cfg.dms.len(), &mut scratch);
+    let mut out = vec![0.0f32; cfg.coefficient_len()];
+    right_hand_side(plan, &Serial, slopes, None, &mut out, &mut ws);
+    out
+}
+
+impl DenseSystem {
+    /// `||a - b||_M / ||b||_M`: the relative error in the energy norm that the PCG minimises.
+    ///
+    /// The Euclidean norm of a coefficient error is dominated by modes the data cannot see
+    /// (each layer's piston above all), whose right-hand side is pure f32 rounding amplified by
+    /// `1 / (alpha d)`; they carry no weight in the energy norm, nor in any wavefront a sensor
+    /// or a mirror sees.
+    pub fn energy_error(&self, a: &[f64], b: &[f64]) -> f64 {
+        let d = DVector::from_vec(a.iter().zip(b).map(|(x, y)| x - y).collect());
+        let b = DVector::from_vec(b.to_vec());
+        ((d.dot(&(&self.system * &d))) / b.dot(&(&self.system * &b))).sqrt()
+    }
+
+    /// `||B (a - b)|| / ||B b||`: the relative error of the slopes the coefficients predict.
+    pub fn slope_error(&self, a: &[f64], b: &[f64]) -> f64 {
+        let pa = &self.forward * DVector::from_vec(a.to_vec());
+        let pb = &self.forward * DVector::from_vec(b.to_vec());
+        relative_error(pa.as_slice(), pb.as_slice())
+    }
+}
+
+/// `||a - b|| / ||b||` in f64.
+pub fn relative_error(a: &[f64], b: &[f64]) -> f64 {
+    let num: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
+    let den: f64 = b.iter().map(|y| y * y).sum();
+    (num / den).sqrt()
+}
+
+/// f32 to f64.
+pub fn widen(v: &[f32]) -> Vec<f64> {
+    v.iter().map(|x| *x as f64).collect()
+}

@@ -36,10 +36,7 @@ pub struct Telescope {
 impl Telescope {
     /// A telescope of the given diameter and obstruction ratio.
     pub const fn new(diameter: f32, obstruction: f32) -> Self {
-        Self {
-            diameter,
-            obstruction,
-        }
+        Self { diameter, obstruction }
     }
 }
 
@@ -175,12 +172,7 @@ pub struct Layer {
 impl Layer {
     /// A layer at `height` with C_n^2 fraction, n x n points of `spacing` metres.
     pub const fn new(height: f32, cn2_fraction: f32, size: u32, spacing: f32) -> Self {
-        Self {
-            height,
-            cn2_fraction,
-            size,
-            spacing,
-        }
+        Self { height, cn2_fraction, size, spacing }
     }
 
     /// Grid values of the layer, n^2.
@@ -209,11 +201,7 @@ pub struct Dm {
 impl Dm {
     /// A mirror conjugated at `height` with n_a x n_a actuators of `pitch` metres.
     pub const fn new(height: f32, actuators: u32, pitch: f32) -> Self {
-        Self {
-            height,
-            actuators,
-            pitch,
-        }
+        Self { height, actuators, pitch }
     }
 
     /// Actuator commands of this mirror, n_a^2.
@@ -318,18 +306,12 @@ pub struct Control {
 impl Control {
     /// Closed loop with the given gain.
     pub const fn closed(gain: f32) -> Self {
-        Self {
-            loop_mode: LoopMode::Closed,
-            gain,
-        }
+        Self { loop_mode: LoopMode::Closed, gain }
     }
 
     /// Open loop with the given gain.
     pub const fn open(gain: f32) -> Self {
-        Self {
-            loop_mode: LoopMode::Open,
-            gain,
-        }
+        Self { loop_mode: LoopMode::Open, gain }
     }
 }
 

@@ -76,10 +76,7 @@ impl Config<'_> {
                 return Err(Error::invalid(Field::at("wfs", g, "subapertures"), "must not be zero"));
             }
             if w.nodes_per_subaperture == 0 {
-                return Err(Error::invalid(
-                    Field::at("wfs", g, "nodes_per_subaperture"),
-                    "must not be zero",
-                ));
+                return Err(Error::invalid(Field::at("wfs", g, "nodes_per_subaperture"), "must not be zero"));
             }
             if w.fine_cells() > MAX_GRID_SIDE {
                 return Err(Error::invalid(
@@ -100,10 +97,7 @@ impl Config<'_> {
                 if self.layers.iter().any(|layer| layer.height >= height)
                     || self.dms.iter().any(|dm| dm.height >= height)
                 {
-                    return Err(Error::invalid(
-                        field,
-                        "must be above every layer and mirror (the cone would invert)",
-                    ));
+                    return Err(Error::invalid(field, "must be above every layer and mirror (the cone would invert)"));
                 }
             }
         }
@@ -203,9 +197,7 @@ impl Config<'_> {
         }
         finite_positive(s.r0, Field::of("solver", "r0"))?;
         match s.regularization {
-            Regularization::Physical { scale } => {
-                finite_positive(scale, Field::of("solver", "regularization.scale"))?
-            }
+            Regularization::Physical { scale } => finite_positive(scale, Field::of("solver", "regularization.scale"))?,
             Regularization::Fixed(alpha) => finite_positive(alpha, Field::of("solver", "regularization.alpha"))?,
         }
         if let Levels::Fixed(j) = s.levels {

@@ -75,16 +75,8 @@ impl<'a> Plan<'a> {
         }
         Self::fill_prior(&config, &layout, alpha, weights);
 
-        let mut plan = Plan {
-            config,
-            layout,
-            alpha: alpha as f32,
-            active_count,
-            weights,
-            preconditioner: &[],
-            indices,
-            masks,
-        };
+        let mut plan =
+            Plan { config, layout, alpha: alpha as f32, active_count, weights, preconditioner: &[], indices, masks };
         preconditioner::probe(&plan, scratch, preconditioner);
         plan.preconditioner = preconditioner;
         Ok(plan)

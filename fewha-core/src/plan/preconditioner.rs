@@ -94,11 +94,7 @@ pub fn probe(plan: &Plan, scratch: &mut [f32], out: &mut [f32]) {
             for c in 0..n {
                 let (j, o) = wavelet::classify(n, levels, r, c);
                 let (j, o) = ((j as usize).min(MAX_LEVELS - 1), orientation_index(o));
-                let data = if counts[j][o] > 0 {
-                    sums[j][o] / counts[j][o] as f64
-                } else {
-                    0.0
-                };
+                let data = if counts[j][o] > 0 { sums[j][o] / counts[j][o] as f64 } else { 0.0 };
                 let k = r * n + c;
                 let diagonal = prior[k] as f64 + data.max(0.0);
                 out[offset + k] = (1.0 / diagonal) as f32;

@@ -15,7 +15,13 @@ pub const SUPERSAMPLING: usize = 16;
 
 /// Fills the fine-cell mask ((k n_s)^2), the active mask (n_s^2) and the slope scales
 /// (n_s^2); returns the number of active subapertures.
-pub fn illuminate(telescope: &Telescope, wfs: &Wfs, illuminated: &mut [u8], active: &mut [u8], scale: &mut [f32]) -> u32 {
+pub fn illuminate(
+    telescope: &Telescope,
+    wfs: &Wfs,
+    illuminated: &mut [u8],
+    active: &mut [u8],
+    scale: &mut [f32],
+) -> u32 {
     let ns = wfs.subapertures as usize;
     let k = wfs.nodes_per_subaperture as usize;
     let nf = ns * k;

@@ -50,7 +50,15 @@ pub struct PcgInfo {
 }
 
 /// Runs `iterations` PCG iterations on `M c = b`, from `c` with carried residual `r`.
-pub fn solve<E: Executor>(plan: &Plan, exec: &E, c: &mut [f32], r: &mut [f32], pcg: &mut PcgWork, ws: &mut Workspace, iterations: u32) -> PcgInfo {
+pub fn solve<E: Executor>(
+    plan: &Plan,
+    exec: &E,
+    c: &mut [f32],
+    r: &mut [f32],
+    pcg: &mut PcgWork,
+    ws: &mut Workspace,
+    iterations: u32,
+) -> PcgInfo {
     let blocks = pcg.partials.len() / 2;
     let mut rho_old = 0.0f32;
     let mut alpha_old = 0.0f32;
@@ -73,10 +81,7 @@ pub fn solve<E: Executor>(plan: &Plan, exec: &E, c: &mut [f32], r: &mut [f32], p
             return broken(true);
         }
         if rho == 0.0 {
-            return PcgInfo {
-                iterations: it,
-                breakdown: None,
-            };
+            return PcgInfo { iterations: it, breakdown: None };
         }
         if rho < 0.0 {
             return broken(false);
@@ -97,18 +102,10 @@ pub fn solve<E: Executor>(plan: &Plan, exec: &E, c: &mut [f32], r: &mut [f32], p
         if !alpha.is_finite() {
             return broken(true);
         }
-        let v = Iterate {
-            p: &mut *pcg.p,
-            q: &mut *pcg.q,
-            c: &mut *c,
-            r: &mut *r,
-        };
+        let v = Iterate { p: &mut *pcg.p, q: &mut *pcg.q, c: &mut *c, r: &mut *r };
         update(exec, pcg.z, pcg.mz, v, alpha, beta, it == 0);
         rho_old = rho;
         alpha_old = alpha;
     }
-    PcgInfo {
-        iterations,
-        breakdown: None,
-    }
+    PcgInfo { iterations, breakdown: None }
 }

@@ -186,13 +186,7 @@ pub fn inverse_transform<E: Executor>(plan: &Plan, exec: &E, x: &[f32], ws: &mut
         if wanted(only, l) {
             let offset = cfg.coefficient_offset(l);
             let x = &x[offset..offset + cfg.layers[l].len()];
-            let _ = jobs.push(InverseJob {
-                plan,
-                l,
-                x,
-                grid,
-                scratch: work.wavelet,
-            });
+            let _ = jobs.push(InverseJob { plan, l, x, grid, scratch: work.wavelet });
         }
     }
     exec.run(&mut jobs);
@@ -208,7 +202,14 @@ pub fn sensors<E: Executor>(plan: &Plan, exec: &E, input: SensorInput, wfs: &mut
 }
 
 /// Phase 3: `out_l = W sum_g P^T psi_g (+ alpha D x_l)` (every layer, or only one).
-pub fn layers<E: Executor>(plan: &Plan, exec: &E, ws: &mut Workspace, x: Option<&[f32]>, out: &mut [f32], only: Option<usize>) {
+pub fn layers<E: Executor>(
+    plan: &Plan,
+    exec: &E,
+    ws: &mut Workspace,
+    x: Option<&[f32]>,
+    out: &mut [f32],
+    only: Option<usize>,
+) {
     let cfg = plan.config();
     let mut jobs: Vec<LayerJob, MAX_LAYERS> = Vec::new();
     let outs = per_layer(plan, out);
@@ -217,14 +218,7 @@ pub fn layers<E: Executor>(plan: &Plan, exec: &E, ws: &mut Workspace, x: Option<
         if wanted(only, l) {
             let offset = cfg.coefficient_offset(l);
             let x = x.map(|x| &x[offset..offset + cfg.layers[l].len()]);
-            let _ = jobs.push(LayerJob {
-                plan,
-                l,
-                sensors,
-                work,
-                x,
-                out,
-            });
+            let _ = jobs.push(LayerJob { plan, l, sensors, work, x, out });
         }
     }
     exec.run(&mut jobs);
@@ -238,7 +232,14 @@ pub fn apply_system<E: Executor>(plan: &Plan, exec: &E, x: &[f32], out: &mut [f3
 }
 
 /// `out = b = W A^T C^-1 s` with `s` the (pseudo-open-loop when `commands` is given) slopes.
-pub fn right_hand_side<E: Executor>(plan: &Plan, exec: &E, slopes: &[f32], commands: Option<&[f32]>, out: &mut [f32], ws: &mut Workspace) {
+pub fn right_hand_side<E: Executor>(
+    plan: &Plan,
+    exec: &E,
+    slopes: &[f32],
+    commands: Option<&[f32]>,
+    out: &mut [f32],
+    ws: &mut Workspace,
+) {
     sensors(plan, exec, SensorInput::Measurements { slopes, commands }, &mut ws.wfs);
     layers(plan, exec, ws, None, out, None);
 }

@@ -113,20 +113,19 @@ pub fn precondition<E: Executor>(exec: &E, inverse: &[f32], r: &[f32], z: &mut [
 }
 
 /// Block partials of `a . b` into `first` and of `c . d` into `second` (one per block).
-pub fn dot_pair<E: Executor>(exec: &E, ab: (&[f32], &[f32]), cd: (&[f32], &[f32]), first: &mut [f32], second: &mut [f32]) {
+pub fn dot_pair<E: Executor>(
+    exec: &E,
+    ab: (&[f32], &[f32]),
+    cd: (&[f32], &[f32]),
+    first: &mut [f32],
+    second: &mut [f32],
+) {
     let n = chunk_len(ab.0.len());
     let blocks = n / BLOCK;
     let mut jobs: Vec<DotJob, MAX_CHUNKS> = Vec::new();
     let pairs = ab.0.chunks(n).zip(ab.1.chunks(n)).zip(cd.0.chunks(n).zip(cd.1.chunks(n)));
     for (((a, b), (c, d)), (first, second)) in pairs.zip(first.chunks_mut(blocks).zip(second.chunks_mut(blocks))) {
-        let _ = jobs.push(DotJob {
-            a,
-            b,
-            c,
-            d,
-            first,
-            second,
-        });
+        let _ = jobs.push(DotJob { a, b, c, d, first, second });
     }
     exec.run(&mut jobs);
 }
@@ -150,17 +149,7 @@ pub fn update<E: Executor>(exec: &E, z: &[f32], mz: &[f32], v: Iterate, alpha: f
     let inputs = z.chunks(n).zip(mz.chunks(n));
     let outputs = v.p.chunks_mut(n).zip(v.q.chunks_mut(n)).zip(v.c.chunks_mut(n).zip(v.r.chunks_mut(n)));
     for ((z, mz), ((p, q), (c, r))) in inputs.zip(outputs) {
-        let _ = jobs.push(UpdateJob {
-            z,
-            mz,
-            p,
-            q,
-            c,
-            r,
-            alpha,
-            beta,
-            first,
-        });
+        let _ = jobs.push(UpdateJob { z, mz, p, q, c, r, alpha, beta, first });
     }
     exec.run(&mut jobs);
 }

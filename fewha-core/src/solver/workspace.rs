@@ -64,7 +64,13 @@ pub struct Workspace<'a> {
 }
 
 /// Carves a scratch arena (already checked to be `layout.scratch_len` long).
-pub fn carve<'a>(layout: &Layout, n_layers: usize, n_wfs: usize, n_dms: usize, scratch: &'a mut [f32]) -> (PcgWork<'a>, Workspace<'a>) {
+pub fn carve<'a>(
+    layout: &Layout,
+    n_layers: usize,
+    n_wfs: usize,
+    n_dms: usize,
+    scratch: &'a mut [f32],
+) -> (PcgWork<'a>, Workspace<'a>) {
     let mut c = Carver::new(scratch);
     // Regions are taken in the layout's (ascending) order.
     let z = c.take(layout.pcg_z);
@@ -94,18 +100,7 @@ pub fn carve<'a>(layout: &Layout, n_layers: usize, n_wfs: usize, n_dms: usize, s
     }
     let mut dms = Vec::new();
     for m in 0..n_dms.min(MAX_DMS) {
-        let _ = dms.push(DmWork {
-            fit: c.take(layout.dm_fit[m]),
-            interp: c.take(layout.dm_interp[m]),
-        });
+        let _ = dms.push(DmWork { fit: c.take(layout.dm_fit[m]), interp: c.take(layout.dm_interp[m]) });
     }
-    (
-        pcg,
-        Workspace {
-            grids,
-            layers,
-            wfs,
-            dms,
-        },
-    )
+    (pcg, Workspace { grids, layers, wfs, dms })
 }

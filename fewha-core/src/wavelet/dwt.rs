@@ -115,15 +115,7 @@ fn pad_periodic(ext: &mut [f32], len: usize) {
 /// `x[(2 o + h - k) mod s]`, `k` ascending. With `h - k = 2 q + p` that input is
 /// `phase_p[(o + q) mod s/2]` (`phase_0 = x[0], x[2], ..`, `phase_1 = x[1], x[3], ..`), so each tap
 /// is one contiguous, vectorisable loop over `o`.
-fn analysis_rows(
-    lo: &[f32],
-    hi: &[f32],
-    n: usize,
-    s: usize,
-    src: &[f32],
-    dst: &mut [f32],
-    tmp: &mut [f32],
-) {
+fn analysis_rows(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32], tmp: &mut [f32]) {
     let half = s / 2;
     let h = lo.len() / 2;
     let width = half + 2 * PAD;
@@ -131,10 +123,8 @@ fn analysis_rows(
     let odd = &mut rest[..width];
     for r in 0..s {
         let x = &src[r * s..(r + 1) * s];
-        for ((e, o), pair) in even[PAD..PAD + half]
-            .iter_mut()
-            .zip(odd[PAD..PAD + half].iter_mut())
-            .zip(x.chunks_exact(2))
+        for ((e, o), pair) in
+            even[PAD..PAD + half].iter_mut().zip(odd[PAD..PAD + half].iter_mut()).zip(x.chunks_exact(2))
         {
             *e = pair[0];
             *o = pair[1];
@@ -163,15 +153,7 @@ fn analysis_rows(
 /// `tmp` at least `2 s + 4 PAD` elements. Output `x[2 u + p]` gathers, `k` ascending over the
 /// taps with `p + k - h = 2 r` even, `lo[k] * a[(u + r) mod s/2]` then
 /// `hi[k] * d[(u + r) mod s/2]`: the documented gather with the odd-`m` taps skipped.
-fn synthesis_rows(
-    lo: &[f32],
-    hi: &[f32],
-    n: usize,
-    s: usize,
-    src: &[f32],
-    dst: &mut [f32],
-    tmp: &mut [f32],
-) {
+fn synthesis_rows(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32], tmp: &mut [f32]) {
     let half = s / 2;
     let f = lo.len();
     let h = f / 2;

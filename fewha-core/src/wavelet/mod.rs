@@ -163,17 +163,12 @@ pub enum Orientation {
 /// tap offsets `floor((h - k) / 2)` and `(p + k - h) / 2` lie in `-2 ..= 2` for filters of up
 /// to 8 taps.
 const PAD: usize = 2;
-const _: () = assert!(
-    4 * PAD >= Wavelet::Db4.taps(),
-    "PAD too small for the longest filter"
-);
+const _: () = assert!(4 * PAD >= Wavelet::Db4.taps(), "PAD too small for the longest filter");
 
 /// Scratch length (f32 elements) needed by [`forward_2d`] / [`inverse_2d`] on an `n x n`
 /// grid: `n * n + 2 n + 8` (saturating).
 pub const fn scratch_len(n: usize) -> usize {
-    n.saturating_mul(n)
-        .saturating_add(n.saturating_mul(2))
-        .saturating_add(4 * PAD)
+    n.saturating_mul(n).saturating_add(n.saturating_mul(2)).saturating_add(4 * PAD)
 }
 
 /// Largest valid number of levels for `n = 2^m`: `m` (`floor(log2 n)` in general, 0 for

@@ -1,0 +1,98 @@
+//! Project automation for fewha, in matklad's `cargo xtask` style: one std-only binary with
+//! subcommands, reached through the cargo alias in `.cargo/config.toml`.
+//!
+//! - `cargo xtask test [--strict] [-- ARGS]`: every check, in order, with a summary table.
+//! - `cargo xtask cross`: builds `fewha-core` alone for the bare-metal targets.
+//! - `cargo xtask tidy`: the source-hygiene checks (also run by `cargo test` as a `#[test]`).
+
+mod steps;
+mod tidy;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+const USAGE: &str = "\
+usage: cargo xtask <command> [options]
+
+commands:
+  test [--strict] [-- ARGS]  run every check in order: toolchain (targets, rustfmt, clippy),
+                             fmt, clippy (core with -D warnings, then the rest), the test
+                             suite (`cargo test --workspace ARGS`), and the cross build;
+                             prints a summary table. Exits non-zero if a step failed, or,
+                             with --strict, if a step was skipped.
+  cross                      build fewha-core alone, in release, for the bare-metal targets
+                             (thumbv7em-none-eabihf, thumbv7m-none-eabi, aarch64-unknown-none,
+                             riscv32imac-unknown-none-elf), installing missing targets first
+  tidy                       run the source-hygiene checks (module docs, no std/alloc, no
+                             panics or FMA in the core, whitespace) and list the findings
+  help                       print this text
+";
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let (command, rest) = match args.split_first() {
+        Some((command, rest)) => (command.as_str(), rest),
+        None => ("help", &[][..]),
+    };
+    match command {
+        "help" | "-h" | "--help" => {
+            print!("{USAGE}");
+            ExitCode::SUCCESS
+        }
+        "test" => {
+            let mut strict = false;
+            let mut extra = Vec::new();
+            let mut iter = rest.iter();
+            while let Some(arg) = iter.next() {
+                match arg.as_str() {
+                    "--strict" => strict = true,
+                    "--" => {
+                        extra.extend(iter.by_ref().cloned());
+                    }
+                    other => return usage_error(&format!("unknown option to `test`: {other}")),
+                }
+            }
+            let ctx = steps::Ctx::new(workspace_root(), extra);
+            steps::run_all(&ctx, steps::TEST_STEPS, strict)
+        }
+        "cross" => {
+            if let Some(other) = rest.first() {
+                return usage_error(&format!("`cross` takes no arguments, got {other}"));
+            }
+            let ctx = steps::Ctx::new(workspace_root(), Vec::new());
+            steps::run_all(&ctx, steps::CROSS_STEPS, false)
+        }
+        "tidy" => {
+            if let Some(other) = rest.first() {
+                return usage_error(&format!("`tidy` takes no arguments, got {other}"));
+            }
+            let problems = tidy::check_all(&workspace_root());
+            if problems.is_empty() {
+                println!("tidy: ok");
+                ExitCode::SUCCESS
+            } else {
+                for problem in &problems {
+                    eprintln!("{problem}");
+                }
+                eprintln!("tidy: {} problem(s)", problems.len());
+                ExitCode::FAILURE
+            }
+        }
+        other => usage_error(&format!("unknown command: {other}")),
+    }
+}
+
+fn usage_error(message: &str) -> ExitCode {
+    eprintln!("error: {message}\n");
+    eprint!("{USAGE}");
+    ExitCode::from(2)
+}
+
+/// The workspace root: the parent of this crate's manifest directory.
+pub fn workspace_root() -> PathBuf {
+    let manifest_dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    match manifest_dir.parent() {
+        Some(root) => root.to_path_buf(),
+        None => manifest_dir,
+    }
+}

@@ -1,0 +1,161 @@
+//! The reconstruction loop of Algorithm 1: the closed- and open-loop control laws with the
+//! two-step delay, the pseudo-open-loop slopes through a^(-1), and the fitting geometry of
+//! MCAO, LTAO and MOAO.
+
+use fewha_core::config::Dm;
+use fewha_core::solver::system::fit;
+use fewha_core::solver::workspace::carve;
+use fewha_core::{wavelet, Control, Plan, Serial};
+use fewha_host::presets::Preset;
+use fewha_host::storage::Storage;
+use fewha_tests::configs::{small_ltao, small_mcao, small_moao, Rng};
+use fewha_tests::dense::{relative_error, rhs_matrix_free, widen};
+
+/// The fitted commands a~ = F W^T c of the core's fitting phase.
+fn fitted(plan: &Plan, c: &[f32]) -> Vec<f32> {
+    let cfg = plan.config();
+    let mut scratch = vec![0.0; plan.layout().scratch_len];
+    let (_, mut ws) = carve(plan.layout(), cfg.layers.len(), cfg.wfs.len(), cfg.dms.len(), &mut scratch);
+    fit(plan, &Serial, c, &mut ws);
+    ws.dms.iter().flat_map(|d| d.fit.iter().copied()).collect()
+}
+
+fn check_control_law(preset: Preset) {
+    let gain = preset.control.gain;
+    let closed = preset.control.loop_mode == fewha_core::LoopMode::Closed;
+    let mut storage = Storage::new(&preset.config());
+    let mut r = storage.build(preset.config()).expect("plan");
+    let mut rng = Rng(21);
+    for step in 0..6 {
+        let s: Vec<f32> = rng.vector(preset.config().slope_len()).iter().map(|v| v * 5.0).collect();
+        let a0 = r.state.commands().to_vec();
+        let am1 = r.state.previous_commands().to_vec();
+        let status = r.plan.step(&Serial, &mut r.state, r.scratch, &s).expect("step");
+        assert!(!status.is_bad());
+        let tilde = fitted(&r.plan, r.state.coefficients());
+        for i in 0..a0.len() {
+            let expected =
+                if closed { a0[i] + gain * (tilde[i] - am1[i]) } else { (1.0 - gain) * a0[i] + gain * tilde[i] };
+            assert_eq!(r.state.commands()[i].to_bits(), expected.to_bits(), "step {step}, command {i}");
+            assert_eq!(r.state.previous_commands()[i].to_bits(), a0[i].to_bits(), "a^(-1) must become a^(0)");
+        }
+    }
+}
+
+#[test]
+fn closed_loop_control_law_with_two_step_delay() {
+    for preset in [small_mcao(), small_ltao(), small_moao()] {
+        check_control_law(preset);
+    }
+}
+
+#[test]
+fn open_loop_control_law() {
+    for mut preset in [small_mcao(), small_ltao(), small_moao()] {
+        preset.control = Control::open(0.3);
+        check_control_law(preset);
+    }
+}
+
+#[test]
+fn pseudo_open_loop_slopes_use_the_commands_of_two_steps_before() {
+    // Mirrors whose actuator grids are the layer grids without their border points: then the
+    // mirror surface of commands a (bilinear, zero one pitch beyond the edge actuators) is
+    // the layer phi = a embedded in a zero border, and the closed-loop right-hand side must
+    // be b(s + A phi(a^(-1))).
+    let mut preset = small_mcao();
+    preset.dms = preset.layers.iter().map(|l| Dm::new(l.height, l.size - 2, l.spacing)).collect();
+    let mut storage = Storage::new(&preset.config());
+    let mut r = storage.build(preset.config()).expect("plan");
+    let cfg = preset.config();
+    let mut rng = Rng(4);
+    for step in 0..4 {
+        let s: Vec<f32> = rng.vector(cfg.slope_len()).iter().map(|v| v * 5.0).collect();
+        let am1 = r.state.commands().to_vec(); // becomes a^(-1) of the next step
+        let mut through_mirrors = vec![0.0f32; cfg.coefficient_len()];
+        for (l, layer) in cfg.layers.iter().enumerate() {
+            let (n, na) = (layer.size as usize, layer.size as usize - 2);
+            let (o, om) = (cfg.coefficient_offset(l), cfg.command_offset(l));
+            for i in 0..na {
+                for j in 0..na {
+                    through_mirrors[o + (i + 1) * n + j + 1] = r.state.previous_commands()[om + i * na + j];
+                }
+            }
+        }
+        if step >= 2 {
+            assert!(through_mirrors.iter().any(|v| *v != 0.0), "a^(-1) must be non-zero from step 2 on");
+        }
+        r.plan.step(&Serial, &mut r.state, r.scratch, &s).expect("step");
+        // Slopes of the layers phi = a^(-1) used in this step, by the layer operators.
+        let mut pol = s.clone();
+        for (g, wfs) in cfg.wfs.iter().enumerate() {
+            let nodes = wfs.nodes();
+            let mut wave = vec![0.0f32; nodes * nodes];
+            for (l, layer) in cfg.layers.iter().enumerate() {
+                let n = layer.size as usize;
+                let o = cfg.coefficient_offset(l);
+                let mut tmp = vec![0.0; n * nodes];
+                r.plan.propagation(g, l).apply(&through_mirrors[o..o + n * n], &mut tmp, &mut wave, l > 0);
+            }
+            let mut slopes = vec![0.0; wfs.slope_len()];
+            r.plan.shack_hartmann(g).apply(&wave, &mut slopes);
+            let o = cfg.slope_offset(g);
+            for (p, v) in pol[o..o + slopes.len()].iter_mut().zip(&slopes) {
+                *p += *v;
+            }
+        }
+        let expected = widen(&rhs_matrix_free(&r.plan, &pol));
+        let e = relative_error(&widen(r.state.rhs()), &expected);
+        println!("step {step}: closed-loop b vs b(s + A a^(-1)): relative difference {e:.2e}");
+        assert!(e < 1e-5, "step {step}: {e}");
+        assert_eq!(r.state.previous_commands(), &am1[..]);
+    }
+}
+
+#[test]
+fn fitting_follows_each_mode_geometry() {
+    // Linear layers phi_l(x, y) = a_l + b_l x + c_l y; the fitted commands at actuator (x, y)
+    // of a mirror at height h_m correcting direction theta are
+    // sum over the fitted layers of phi_l(x + theta (h_l - h_m), y + ...).
+    for preset in [small_mcao(), small_ltao(), small_moao()] {
+        let mut storage = Storage::new(&preset.config());
+        let r = storage.build(preset.config()).expect("plan");
+        let cfg = preset.config();
+        let coefficients_of = |l: usize| [1.0 + l as f64, 0.3 - 0.2 * l as f64, -0.1 + 0.25 * l as f64];
+        let mut c = vec![0.0f32; cfg.coefficient_len()];
+        for (l, layer) in cfg.layers.iter().enumerate() {
+            let n = layer.size as usize;
+            let o = cfg.coefficient_offset(l);
+            let [a, b, cc] = coefficients_of(l);
+            let x = |i: usize| (i as f64 - (n as f64 - 1.0) / 2.0) * layer.spacing as f64;
+            for i in 0..n {
+                for j in 0..n {
+                    c[o + i * n + j] = (a + b * x(j) + cc * x(i)) as f32;
+                }
+            }
+            let mut scratch = vec![0.0; wavelet::scratch_len(n)];
+            wavelet::forward_2d(cfg.solver.wavelet, cfg.levels_of(l), n, &mut c[o..o + n * n], &mut scratch);
+        }
+        let got = fitted(&r.plan, &c);
+        for (m, dm) in cfg.dms.iter().enumerate() {
+            let na = dm.actuators as usize;
+            let theta = cfg.fit_direction(m);
+            let x = |i: usize| (i as f64 - (na as f64 - 1.0) / 2.0) * dm.pitch as f64;
+            for i in 0..na {
+                for j in 0..na {
+                    let mut expected = 0.0;
+                    for l in cfg.fit_layers(m) {
+                        let lever = cfg.layers[l].height as f64 - dm.height as f64;
+                        let [a, b, cc] = coefficients_of(l);
+                        expected += a + b * (x(j) + theta[0] as f64 * lever) + cc * (x(i) + theta[1] as f64 * lever);
+                    }
+                    let value = got[cfg.command_offset(m) + i * na + j] as f64;
+                    assert!(
+                        (value - expected).abs() < 1e-4 * (1.0 + expected.abs()),
+                        "DM {m} ({i},{j}): {value} vs {expected}"
+                    );
+                }
+            }
+        }
+    }
+}

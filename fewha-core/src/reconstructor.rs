@@ -184,12 +184,14 @@ impl StepStatus {
 }
 
 impl Plan<'_> {
-    /// Finds the first non-finite slope of an active subaperture.
+    /// Finds the first non-finite slope of an active subaperture, in configuration order.
+    /// A vector shorter than the configuration's is checked as far as it goes ([`Self::step`]
+    /// rejects it first).
     pub fn check_slopes(&self, slopes: &[f32]) -> Option<BadFrame> {
         let cfg = self.config();
         for g in 0..cfg.wfs.len() {
             let offset = cfg.slope_offset(g);
-            let own = &slopes[offset..offset + cfg.wfs[g].slope_len()];
+            let own = slopes.get(offset..offset + cfg.wfs[g].slope_len()).unwrap_or(&[]);
             let active = self.active(g);
             for (half, values) in own.chunks_exact(active.len()).enumerate() {
                 for (i, (s, a)) in values.iter().zip(active).enumerate() {

@@ -85,7 +85,12 @@ impl Config<'_> {
                 ));
             }
             finite_direction(w.direction, Field::at("wfs", g, "direction"))?;
-            finite_positive(w.noise_sigma, Field::at("wfs", g, "noise_sigma"))?;
+            let sigma = Field::at("wfs", g, "noise_sigma");
+            finite_positive(w.noise_sigma, sigma)?;
+            let weight = 1.0 / (w.noise_sigma * w.noise_sigma);
+            if !weight.is_finite() || weight == 0.0 {
+                return Err(Error::invalid(sigma, "is so small or large that sigma^-2 is not a finite positive f32"));
+            }
             let threshold = Field::at("wfs", g, "illumination_threshold");
             finite_positive(w.illumination_threshold, threshold)?;
             if w.illumination_threshold > 1.0 {

@@ -13,7 +13,7 @@ pub mod tables;
 
 use crate::arena::{region, Carver};
 use crate::config::{Config, MAX_WFS};
-use crate::error::{Error, Grid, Target};
+use crate::error::{Error, Field, Grid, Target};
 use crate::layout::Layout;
 use crate::operators::noise::NoiseWeighting;
 use crate::operators::prior;
@@ -61,19 +61,32 @@ impl<'a> Plan<'a> {
         let indices = storage.u32s;
         let masks = storage.u8s;
         let active_count = Self::illuminate(&config, &layout, weights, masks);
+        if let Some(g) = (0..config.wfs.len()).find(|&g| active_count[g] == 0) {
+            return Err(Error::invalid(
+                Field::at("wfs", g, "subapertures"),
+                "no subaperture is active (the pupil leaves each below the illumination threshold)",
+            ));
+        }
         Self::build_tables(&config, &layout, weights, indices)?;
 
         let alpha = match config.solver.regularization {
             crate::config::Regularization::Physical { scale } => prior::physical_alpha(&config) * scale as f64,
             crate::config::Regularization::Fixed(alpha) => alpha as f64,
         };
-        if !(alpha.is_finite() && alpha > 0.0 && alpha < f32::MAX as f64) {
+        // alpha and every alpha D must be normal positive f32 values.
+        let normal = |v: f64| v.is_finite() && v >= f32::MIN_POSITIVE as f64 && v < f32::MAX as f64;
+        if !normal(alpha) {
             return Err(Error::invalid(
-                crate::error::Field::of("solver", "regularization"),
-                "the resulting alpha is not a positive finite f32",
+                Field::of("solver", "regularization"),
+                "the resulting alpha is not a positive finite (normal) f32",
             ));
         }
-        Self::fill_prior(&config, &layout, alpha, weights);
+        if !Self::fill_prior(&config, &layout, alpha, weights) {
+            return Err(Error::invalid(
+                Field::of("layers", "cn2_fraction"),
+                "alpha D overflows or underflows f32 for these fractions and this alpha",
+            ));
+        }
 
         let mut plan =
             Plan { config, layout, alpha: alpha as f32, active_count, weights, preconditioner: &[], indices, masks };
@@ -164,8 +177,10 @@ impl<'a> Plan<'a> {
         Ok(())
     }
 
-    fn fill_prior(config: &Config, layout: &Layout, alpha: f64, weights: &mut [f32]) {
+    /// Writes alpha D; false when a value is not a normal positive f32.
+    fn fill_prior(config: &Config, layout: &Layout, alpha: f64, weights: &mut [f32]) -> bool {
         let values = &mut weights[layout.prior.range()];
+        let mut normal = true;
         for (l, layer) in config.layers.iter().enumerate() {
             let n = layer.size as usize;
             let levels = config.levels_of(l);
@@ -175,10 +190,13 @@ impl<'a> Plan<'a> {
             for row in 0..n {
                 for col in 0..n {
                     let (j, _) = wavelet::classify(n, levels, row, col);
-                    values[offset + row * n + col] = (alpha * prior::prior_weight(kappa, gamma, j)) as f32;
+                    let value = (alpha * prior::prior_weight(kappa, gamma, j)) as f32;
+                    normal &= value.is_normal() && value > 0.0;
+                    values[offset + row * n + col] = value;
                 }
             }
         }
+        normal
     }
 
     /// The configuration.

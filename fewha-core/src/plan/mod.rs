@@ -22,6 +22,11 @@ use crate::operators::shack_hartmann::ShackHartmann;
 use crate::wavelet;
 use tables::{AxisGeometry, Edge};
 
+/// The error for a footprint of `target` that leaves `source`.
+fn outside(source: Grid, target: Target) -> impl Fn(tables::OutsideGrid) -> Error {
+    move |e| Error::FootprintOutsideGrid { source, target, extent: e.extent as f32, limit: e.limit as f32 }
+}
+
 /// The caller's storage for a plan: three arenas of `Layout::plan_f32_len`,
 /// `Layout::plan_u32_len` and `Layout::plan_u8_len` elements.
 pub struct PlanStorage<'a> {
@@ -140,12 +145,8 @@ impl<'a> Plan<'a> {
             };
             for (l, layer) in config.layers.iter().enumerate() {
                 let axes = sensor_axes(layer.height as f64, layer.size as usize, layer.spacing as f64);
-                build(layout.wfs_layer_axis[g][l], axes, Edge::Inside).map_err(|e| Error::FootprintOutsideGrid {
-                    source: Grid::Layer(l),
-                    target: Target::Wfs(g),
-                    extent: e.extent as f32,
-                    limit: e.limit as f32,
-                })?;
+                build(layout.wfs_layer_axis[g][l], axes, Edge::Inside)
+                    .map_err(outside(Grid::Layer(l), Target::Wfs(g)))?;
             }
             for (m, dm) in config.dms.iter().enumerate() {
                 let axes = sensor_axes(dm.height as f64, dm.actuators as usize, dm.pitch as f64);
@@ -166,12 +167,7 @@ impl<'a> Plan<'a> {
                     source_n: layer.size as usize,
                     source_spacing: layer.spacing as f64,
                 });
-                build(layout.fit_axis[m][l], axes, Edge::Inside).map_err(|e| Error::FootprintOutsideGrid {
-                    source: Grid::Layer(l),
-                    target: Target::Dm(m),
-                    extent: e.extent as f32,
-                    limit: e.limit as f32,
-                })?;
+                build(layout.fit_axis[m][l], axes, Edge::Inside).map_err(outside(Grid::Layer(l), Target::Dm(m)))?;
             }
         }
         Ok(())

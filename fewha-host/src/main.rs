@@ -39,7 +39,8 @@ fn main() {
             std::process::exit(1);
         }
     };
-    let slopes = vec![0.0f32; config.slope_len()];
+    // Deterministic non-zero slopes, so the PCG runs its iterations.
+    let slopes: Vec<f32> = (0..config.slope_len()).map(|i| 100.0 * (i as f32 * 0.37).sin()).collect();
     for _ in 0..5 {
         let started = Instant::now();
         match plan.step(&Serial, &mut state, &mut scratch, &slopes) {

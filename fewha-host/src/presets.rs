@@ -1,9 +1,151 @@
-//! Built-in configurations: the MAORY benchmark of DESIGN.md section 5.
+//! Built-in configurations: the MAORY benchmark of DESIGN.md section 5 and a small LTAO
+//! system, each as a [`Scenario`] (the reconstructor's configuration plus the simulation's
+//! settings).
 //!
-//! A [`Preset`] owns its lists and lends them to a [`fewha_core::Config`].
+//! A [`Preset`] owns the reconstructor's lists and lends them to a [`fewha_core::Config`].
 
 use fewha_core::config::{default_nodes_per_subaperture, Control, Dm, Layer, Mode, Solver, Telescope, Wfs};
 use fewha_core::Config;
+
+use crate::sim::settings::{Atmosphere, Simulation, TurbulentLayer};
+
+/// The ESO 35-layer median wind speeds, m/s.
+pub const ESO_WIND: [f64; 35] = [
+    5.5, 5.5, 5.1, 5.5, 5.6, 5.7, 5.8, 6.0, 6.5, 7.0, 7.5, 8.5, 9.5, 11.5, 17.5, 23.0, 26.0, 29.0, 32.0, 27.0, 22.0,
+    14.5, 9.5, 6.3, 5.5, 6.0, 6.5, 7.0, 7.5, 8.0, 8.5, 9.0, 9.5, 10.0, 10.0,
+];
+
+/// Wind direction of layer i: the golden angle apart, a deterministic spread of directions.
+fn wind_direction(i: usize) -> f64 {
+    (i as f64 * 137.507_764f64).rem_euclid(360.0).to_radians()
+}
+
+/// The ESO 35-layer median atmosphere (r0 = 0.157 m at 500 nm, L0 = 25 m).
+pub fn eso35() -> Atmosphere {
+    let total: f64 = ESO_FRACTIONS.iter().sum();
+    Atmosphere {
+        r0: 0.157,
+        outer_scale: 25.0,
+        layers: (0..35)
+            .map(|i| TurbulentLayer {
+                height: ESO_HEIGHTS[i],
+                fraction: ESO_FRACTIONS[i] / total,
+                wind_speed: ESO_WIND[i],
+                wind_direction: wind_direction(i),
+            })
+            .collect(),
+    }
+}
+
+/// A short three-layer atmosphere for tests (r0 = 0.157 m, L0 = 25 m).
+pub fn three_layers() -> Atmosphere {
+    let layer = |height, fraction, wind_speed, i| TurbulentLayer {
+        height,
+        fraction,
+        wind_speed,
+        wind_direction: wind_direction(i),
+    };
+    Atmosphere {
+        r0: 0.157,
+        outer_scale: 25.0,
+        layers: vec![layer(0.0, 0.6, 8.0, 0), layer(4000.0, 0.25, 12.0, 1), layer(10_000.0, 0.15, 20.0, 2)],
+    }
+}
+
+/// A reconstructor configuration with the simulation around it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    /// The reconstructor.
+    pub reconstructor: Preset,
+    /// The simulation.
+    pub simulation: Simulation,
+}
+
+/// The names of the built-in scenarios, with a line each.
+pub const SCENARIOS: [(&str, &str); 3] = [
+    ("maory", "MAORY MCAO on the ELT: 6 LGS + 3 NGS, L = M = 6, 4 PCG iterations (DESIGN.md 5)"),
+    ("maory-quality", "MAORY with 8 PCG iterations"),
+    ("ltao-small", "an 8 m LTAO system (4 LGS, 1 NGS, 3 layers) that runs in seconds"),
+];
+
+/// A built-in scenario by name.
+pub fn scenario(name: &str) -> Option<Scenario> {
+    match name {
+        "maory" => Some(maory_scenario(4)),
+        "maory-quality" => Some(maory_scenario(8)),
+        "ltao-small" => Some(ltao_small()),
+        _ => None,
+    }
+}
+
+fn maory_scenario(iterations: u32) -> Scenario {
+    Scenario {
+        reconstructor: maory(6, iterations),
+        simulation: Simulation {
+            atmosphere: eso35(),
+            loop_rate: 500.0,
+            steps: 800,
+            settle: 100,
+            evaluate_every: 5,
+            wavelength: 2.2e-6,
+            probes: Simulation::probe_grid(5, 120.0 * ARCSEC),
+            pupil_samples: 160,
+            wfs_oversampling: 4,
+            lgs_jitter: 0.1 * ARCSEC,
+            noise: true,
+            seed: 1,
+            psf: false,
+        },
+    }
+}
+
+/// The small LTAO scenario: D = 8 m, four LGS (16 x 16) on a 30" radius, one NGS (2 x 2)
+/// at 20", three reconstructed layers of 32 x 32, one ground mirror of 17 x 17.
+pub fn ltao_small() -> Scenario {
+    let diameter = 8.0f64;
+    let subapertures = 16;
+    let mut wfs = Vec::new();
+    for i in 0..4 {
+        let phi = (45.0 + 90.0 * i as f64).to_radians();
+        let r = 30.0 * ARCSEC;
+        wfs.push(Wfs::laser(subapertures, [(r * phi.cos()) as f32, (r * phi.sin()) as f32], 90_000.0, 15.0));
+    }
+    let k = default_nodes_per_subaperture(2, subapertures);
+    wfs.push(Wfs::natural(2, [(20.0 * ARCSEC) as f32, 0.0], 10.0).with_nodes(k));
+    let spacing = (diameter / subapertures as f64) as f32;
+    let layers = vec![
+        Layer::new(0.0, 0.6, 32, spacing),
+        Layer::new(4000.0, 0.25, 32, spacing),
+        Layer::new(10_000.0, 0.15, 32, spacing),
+    ];
+    Scenario {
+        reconstructor: Preset {
+            telescope: Telescope::new(diameter as f32, 0.14),
+            wfs,
+            layers,
+            dms: vec![Dm::new(0.0, subapertures + 1, spacing)],
+            directions: Vec::new(),
+            ltao: Some([0.0, 0.0]),
+            solver: Solver::new(4),
+            control: Control::closed(0.5),
+        },
+        simulation: Simulation {
+            atmosphere: three_layers(),
+            loop_rate: 500.0,
+            steps: 300,
+            settle: 50,
+            evaluate_every: 2,
+            wavelength: 2.2e-6,
+            probes: vec![[0.0, 0.0]],
+            pupil_samples: 64,
+            wfs_oversampling: 4,
+            lgs_jitter: 0.1 * ARCSEC,
+            noise: true,
+            seed: 1,
+            psf: false,
+        },
+    }
+}
 
 /// Arcseconds in radians.
 pub const ARCSEC: f64 = core::f64::consts::PI / (180.0 * 3600.0);

@@ -1,0 +1,170 @@
+//! The closed (or open) loop: frozen-flow atmosphere, sensors, the core's reconstructor,
+//! mirrors with the two-step delay, and the evaluation in the probe directions.
+//!
+//! Timing of step t (DESIGN 3.8, the paper's Fig. 1): the slopes read at t were integrated
+//! while the mirrors held the shape applied at t - 1; the reconstructor turns them into the
+//! shape applied at t + 1; the residual evaluated at t is the atmosphere at t minus the shape
+//! applied at t. In open loop the sensors see the atmosphere alone.
+
+use super::atmosphere::Turbulence;
+use super::evaluation::{self, ProbeStatistics};
+use super::pupil::PupilGrid;
+use super::sensors::SensorModel;
+use crate::presets::Scenario;
+use crate::storage::Storage;
+use fewha_core::{Error, LoopMode, Serial};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// What a run measured.
+#[derive(Clone, Debug)]
+pub struct RunResult {
+    /// Long-exposure statistics per probe direction.
+    pub probes: Vec<ProbeStatistics>,
+    /// Time (s) of each evaluation.
+    pub times: Vec<f64>,
+    /// Corrected residual RMS (nm) per evaluation, per probe.
+    pub rms_series: Vec<Vec<f64>>,
+    /// Reconstruction time of each step, ms.
+    pub step_ms: Vec<f64>,
+    /// Frames the reconstructor rejected.
+    pub bad_frames: usize,
+    /// The prior weight used.
+    pub alpha: f32,
+    /// Samples that fell outside the phase screens (0 for a correct run).
+    pub out_of_screen: u64,
+}
+
+/// Something that watches a run: called after every step with (step, steps).
+pub trait Observer {
+    /// A step finished.
+    fn step(&mut self, _step: usize, _steps: usize) {}
+    /// The slopes and commands of a step (for telemetry).
+    fn frame(&mut self, _step: usize, _slopes: &[f32], _commands: &[f32], _rms: Option<&[f64]>) {}
+}
+
+/// An observer that ignores everything.
+pub struct Quiet;
+impl Observer for Quiet {}
+
+/// Runs `scenario` for its configured number of steps.
+pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult, Error> {
+    let preset = &scenario.reconstructor;
+    let sim = &scenario.simulation;
+    let cfg = preset.config();
+    let mut storage = Storage::new(&cfg);
+    let mut recon = storage.build(cfg)?;
+
+    let telescope = &preset.telescope;
+    let diameter = telescope.diameter as f64;
+    let finest = preset
+        .wfs
+        .iter()
+        .map(|w| diameter / (w.subapertures as f64 * sim.wfs_oversampling as f64))
+        .fold(f64::INFINITY, f64::min);
+    let sensors: Vec<SensorModel> =
+        preset.wfs.iter().map(|w| SensorModel::new(telescope, w, sim.wfs_oversampling, finest)).collect();
+    let grid = PupilGrid::cell_centres(diameter, telescope.obstruction as f64, sim.pupil_samples);
+
+    // Every direction any light comes from: sensors and probes.
+    let max_angle = sensors
+        .iter()
+        .map(|s| s.direction)
+        .chain(sim.probes.iter().copied())
+        .map(|d| (d[0] * d[0] + d[1] * d[1]).sqrt())
+        .fold(0.0, f64::max);
+    let duration = sim.steps as f64 / sim.loop_rate;
+    let radius = move |h: f64| diameter / 2.0 + max_angle * h + 2.0 * finest;
+    let mut turbulence = Turbulence::new(&sim.atmosphere, finest, &radius, duration, sim.seed);
+
+    let dt = 1.0 / sim.loop_rate;
+    let n_act = cfg.command_len();
+    let mut current = vec![0.0f32; n_act];
+    let mut previous = vec![0.0f32; n_act];
+    let mut slopes = vec![0.0f32; cfg.slope_len()];
+    let mut waves: Vec<Vec<f32>> = sensors.iter().map(|s| vec![0.0; s.nodes() * s.nodes()]).collect();
+    let mut rngs: Vec<ChaCha8Rng> =
+        (0..sensors.len()).map(|g| ChaCha8Rng::seed_from_u64(sim.seed ^ (0x5EED_0000 + g as u64))).collect();
+    let mut probe_waves: Vec<Vec<f32>> = sim.probes.iter().map(|_| vec![0.0; grid.n * grid.n]).collect();
+    let mut stats = vec![ProbeStatistics::default(); sim.probes.len()];
+    let mut result = RunResult {
+        probes: Vec::new(),
+        times: Vec::new(),
+        rms_series: Vec::new(),
+        step_ms: Vec::with_capacity(sim.steps),
+        bad_frames: 0,
+        alpha: recon.plan.alpha(),
+        out_of_screen: 0,
+    };
+    let closed = preset.control.loop_mode == LoopMode::Closed;
+    let dms = &preset.dms[..];
+
+    for t in 0..sim.steps {
+        if t > 0 {
+            turbulence.advance(dt);
+        }
+        // Sensors, in parallel; each has its own random stream, so results do not depend on
+        // the thread count.
+        {
+            let mut chunks = Vec::with_capacity(sensors.len());
+            let mut rest = &mut slopes[..];
+            for s in &sensors {
+                let (head, tail) = rest.split_at_mut(s.slope_len());
+                chunks.push(head);
+                rest = tail;
+            }
+            let mirrors = if closed { Some((dms, &previous[..])) } else { None };
+            let turbulence = &turbulence;
+            sensors.par_iter().zip(waves.par_iter_mut()).zip(rngs.par_iter_mut()).zip(chunks.into_par_iter()).for_each(
+                |(((sensor, wave), rng), out)| {
+                    sensor.wavefront(turbulence, mirrors, wave);
+                    sensor.slopes(wave, out);
+                    sensor.perturb(rng, sim.lgs_jitter, sim.noise, out);
+                },
+            );
+        }
+
+        // Evaluation of the shape on the mirrors now.
+        let mut rms_now = None;
+        if t % sim.evaluate_every.max(1) == 0 {
+            let turbulence = &turbulence;
+            let grid = &grid;
+            let current = &current[..];
+            let values: Vec<(f64, f64)> = sim
+                .probes
+                .par_iter()
+                .zip(probe_waves.par_iter_mut())
+                .map(|(theta, wave)| {
+                    evaluation::wavefront(grid, turbulence, *theta, None, wave);
+                    let open = evaluation::rms(grid, wave);
+                    evaluation::wavefront(grid, turbulence, *theta, Some((dms, current)), wave);
+                    (evaluation::rms(grid, wave), open)
+                })
+                .collect();
+            if t >= sim.settle {
+                for (s, (corrected, open)) in stats.iter_mut().zip(&values) {
+                    s.add(*corrected, *open, sim.wavelength);
+                }
+            }
+            result.times.push(t as f64 * dt);
+            result.rms_series.push(values.iter().map(|v| v.0).collect());
+            rms_now = result.rms_series.last().map(|v| v.as_slice());
+        }
+
+        let started = Instant::now();
+        let status = recon.plan.step(&Serial, &mut recon.state, recon.scratch, &slopes)?;
+        result.step_ms.push(started.elapsed().as_secs_f64() * 1e3);
+        if status.is_bad() {
+            result.bad_frames += 1;
+        }
+        std::mem::swap(&mut previous, &mut current);
+        current.copy_from_slice(recon.state.commands());
+        observer.frame(t, &slopes, &current, rms_now);
+        observer.step(t, sim.steps);
+    }
+    result.probes = stats;
+    result.out_of_screen = turbulence.out_of_screen_samples();
+    Ok(result)
+}

@@ -1,0 +1,76 @@
+//! What the simulation needs beyond the reconstructor's configuration: the true atmosphere,
+//! the loop rate and length, the evaluation (probe directions, wavelength, pupil sampling),
+//! the sensor model's fidelity and noise sources, and the random seed.
+//!
+//! Units here are SI (metres, seconds, radians) except where a field says otherwise; phase
+//! and slopes are nanometres of optical path difference, as in the core.
+
+/// One layer of the simulated (true) atmosphere.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TurbulentLayer {
+    /// Height above the telescope, metres.
+    pub height: f64,
+    /// Fraction of the total C_n^2 (the fractions of a profile sum to 1).
+    pub fraction: f64,
+    /// Wind speed, m/s.
+    pub wind_speed: f64,
+    /// Wind direction, radians from +x towards +y.
+    pub wind_direction: f64,
+}
+
+/// The simulated atmosphere.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Atmosphere {
+    /// Fried parameter at 500 nm, metres (the whole profile).
+    pub r0: f64,
+    /// Von Karman outer scale, metres.
+    pub outer_scale: f64,
+    /// The layers.
+    pub layers: Vec<TurbulentLayer>,
+}
+
+/// Settings of one simulation run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Simulation {
+    /// The true atmosphere.
+    pub atmosphere: Atmosphere,
+    /// Loop rate, Hz (frozen flow moves each layer by `wind / rate` per step).
+    pub loop_rate: f64,
+    /// Time steps to run.
+    pub steps: usize,
+    /// Steps discarded before the long-exposure averages start.
+    pub settle: usize,
+    /// Evaluate the residual every this many steps.
+    pub evaluate_every: usize,
+    /// Evaluation wavelength, metres (K band: 2.2e-6).
+    pub wavelength: f64,
+    /// Probe directions `[theta_x, theta_y]`, radians.
+    pub probes: Vec<[f64; 2]>,
+    /// Samples across the diameter of the evaluation pupil grid.
+    pub pupil_samples: usize,
+    /// Samples per subaperture side of the geometric sensors (at least 4).
+    pub wfs_oversampling: usize,
+    /// RMS tip and tilt jitter of each laser guide star per axis, radians (up-link jitter:
+    /// the laser sensor sees it, cannot tell it from turbulence, and is tip-tilt blind).
+    pub lgs_jitter: f64,
+    /// Add Gaussian measurement noise of each sensor's `noise_sigma`.
+    pub noise: bool,
+    /// Random seed of the atmosphere, jitter and noise.
+    pub seed: u64,
+    /// Also compute long-exposure point-spread functions by FFT (slower).
+    pub psf: bool,
+}
+
+impl Simulation {
+    /// Probe directions on an `n x n` grid spanning `field` radians (edge to edge).
+    pub fn probe_grid(n: usize, field: f64) -> Vec<[f64; 2]> {
+        let mut probes = Vec::with_capacity(n * n);
+        for i in 0..n {
+            for j in 0..n {
+                let at = |k: usize| if n > 1 { (k as f64 / (n - 1) as f64 - 0.5) * field } else { 0.0 };
+                probes.push([at(j), at(i)]);
+            }
+        }
+        probes
+    }
+}

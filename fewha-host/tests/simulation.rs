@@ -1,0 +1,162 @@
+//! The simulation end to end: the geometric sensors against analytic slopes, and the
+//! `ltao-small` closed loop (correction well above the seeing limit, stable, and 4 warm
+//! iterations within 2 % of the Strehl of 30).
+
+use fewha_core::config::{Telescope, Wfs};
+use fewha_host::presets::{scenario, Scenario};
+use fewha_host::sim::run::{run, Quiet, RunResult};
+use fewha_host::sim::sensors::SensorModel;
+
+fn ltao_small() -> Scenario {
+    scenario("ltao-small").expect("built-in scenario")
+}
+
+fn simulate(s: &Scenario) -> RunResult {
+    run(s, &mut Quiet).expect("run")
+}
+
+fn mean_strehl(r: &RunResult) -> f64 {
+    r.probes.iter().map(|p| p.strehl()).sum::<f64>() / r.probes.len() as f64
+}
+
+#[test]
+fn ltao_small_closed_loop_corrects_and_is_stable() {
+    let s = ltao_small();
+    let r = simulate(&s);
+    let p = &r.probes[0];
+    println!(
+        "ltao-small: Strehl {:.3} (uncorrected {:.2e}), RMS {:.1} nm (uncorrected {:.1} nm), bad frames {}, out of screen {}",
+        p.strehl(),
+        p.open_strehl(),
+        p.rms(),
+        p.open_rms(),
+        r.bad_frames,
+        r.out_of_screen
+    );
+    let series: Vec<f64> = r.rms_series.iter().map(|v| v[0]).collect();
+    println!("rms series: {:?}", series.iter().step_by(10).map(|v| format!("{v:.0}")).collect::<Vec<_>>());
+    assert_eq!(r.bad_frames, 0);
+    assert_eq!(r.out_of_screen, 0);
+    assert!(p.strehl() > 0.2 && p.strehl() > 50.0 * p.open_strehl().max(1e-4), "no correction: {}", p.strehl());
+    // Stable: the residual of the last quarter is no larger than that of the second quarter.
+    let q = series.len() / 4;
+    let second: f64 = series[q..2 * q].iter().sum::<f64>() / q as f64;
+    let last: f64 = series[3 * q..].iter().sum::<f64>() / (series.len() - 3 * q) as f64;
+    println!("mean RMS second quarter {second:.1} nm, last quarter {last:.1} nm");
+    assert!(last < 1.3 * second, "residual grows: {second} -> {last}");
+}
+
+#[test]
+fn four_warm_iterations_are_within_two_percent_of_thirty() {
+    let four = simulate(&ltao_small());
+    let mut s = ltao_small();
+    s.reconstructor.solver.iterations = 30;
+    let thirty = simulate(&s);
+    let (a, b) = (mean_strehl(&four), mean_strehl(&thirty));
+    println!("ltao-small Strehl: 4 warm iterations {a:.4}, 30 iterations {b:.4}, ratio {:.4}", a / b);
+    assert!(a >= 0.98 * b, "4 iterations: {a}, 30 iterations: {b}");
+}
+
+/// A sensor of `ns` subapertures on an annular pupil, and the coordinates of its samples.
+fn sensor(ns: u32, obstruction: f32) -> (SensorModel, f64) {
+    let telescope = Telescope::new(8.0, obstruction);
+    let model = SensorModel::new(&telescope, &Wfs::natural(ns, [0.0, 0.0], 1.0), 4, 1.0);
+    (model, 8.0)
+}
+
+/// Slopes of the wavefront `phi(x, y)` sampled on the sensor's grid.
+fn slopes_of(model: &SensorModel, diameter: f64, phi: impl Fn(f64, f64) -> f64) -> Vec<f32> {
+    let n = model.nodes();
+    let wave: Vec<f32> = (0..n * n)
+        .map(|k| {
+            let (x, y) = (-diameter / 2.0 + (k % n) as f64 * model.step, -diameter / 2.0 + (k / n) as f64 * model.step);
+            phi(x, y) as f32
+        })
+        .collect();
+    let mut out = vec![0.0; model.slope_len()];
+    model.slopes(&wave, &mut out);
+    out
+}
+
+/// Centre of subaperture (si, sj) and whether all of its cells are inside the pupil.
+fn centre(ns: usize, diameter: f64, si: usize, sj: usize) -> (f64, f64) {
+    let d = diameter / ns as f64;
+    (-diameter / 2.0 + (sj as f64 + 0.5) * d, -diameter / 2.0 + (si as f64 + 0.5) * d)
+}
+
+fn fully_illuminated(ns: usize, diameter: f64, obstruction: f64, si: usize, sj: usize) -> bool {
+    let d = diameter / ns as f64;
+    let (cx, cy) = centre(ns, diameter, si, sj);
+    let corners = [(-0.5, -0.5), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5)];
+    let radii: Vec<f64> = corners.iter().map(|(a, b)| ((cx + a * d).powi(2) + (cy + b * d).powi(2)).sqrt()).collect();
+    radii.iter().all(|r| *r <= diameter / 2.0)
+        && (cx.abs() - d / 2.0).max(cy.abs() - d / 2.0) > obstruction * diameter / 2.0
+}
+
+#[test]
+fn sensor_measures_a_pure_tilt() {
+    let (model, diameter) = sensor(8, 0.2);
+    let (ax, ay) = (37.0, -12.0); // nm per metre
+    let s = slopes_of(&model, diameter, |x, y| ax * x + ay * y);
+    let d = diameter / 8.0;
+    for i in 0..64 {
+        if s[i].is_nan() {
+            continue;
+        }
+        assert!((s[i] as f64 - ax * d).abs() < 1e-3, "sx {i}: {} vs {}", s[i], ax * d);
+        assert!((s[64 + i] as f64 - ay * d).abs() < 1e-3);
+    }
+    assert!(s.iter().filter(|v| v.is_finite()).count() >= 2 * 40);
+}
+
+#[test]
+fn sensor_measures_a_pure_defocus() {
+    let obstruction = 0.2;
+    let (model, diameter) = sensor(8, obstruction as f32);
+    let c = 25.0; // nm per m^2
+    let s = slopes_of(&model, diameter, |x, y| c * (x * x + y * y));
+    let d = diameter / 8.0;
+    let mut checked = 0;
+    for si in 0..8 {
+        for sj in 0..8 {
+            if !fully_illuminated(8, diameter, obstruction, si, sj) {
+                continue;
+            }
+            // The mean gradient of c r^2 over a square is 2 c times its centre.
+            let (cx, cy) = centre(8, diameter, si, sj);
+            let k = si * 8 + sj;
+            assert!((s[k] as f64 - 2.0 * c * cx * d).abs() < 1e-3 * (1.0 + (2.0 * c * cx * d).abs()), "sx {k}");
+            assert!((s[64 + k] as f64 - 2.0 * c * cy * d).abs() < 1e-3 * (1.0 + (2.0 * c * cy * d).abs()), "sy {k}");
+            checked += 1;
+        }
+    }
+    assert!(checked >= 24, "only {checked} fully illuminated subapertures");
+}
+
+#[test]
+fn sensor_measures_random_bilinear_wavefronts() {
+    let obstruction = 0.28;
+    let (model, diameter) = sensor(10, obstruction as f32);
+    let mut seed = 12345u64;
+    let mut uniform = || {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let d = diameter / 10.0;
+    for _ in 0..20 {
+        let (a, b, c, e) = (100.0 * uniform(), 30.0 * uniform(), 30.0 * uniform(), 5.0 * uniform());
+        let s = slopes_of(&model, diameter, |x, y| a + b * x + c * y + e * x * y);
+        for si in 0..10 {
+            for sj in 0..10 {
+                if !fully_illuminated(10, diameter, obstruction, si, sj) {
+                    continue;
+                }
+                let (cx, cy) = centre(10, diameter, si, sj);
+                let k = si * 10 + sj;
+                let (gx, gy) = ((b + e * cy) * d, (c + e * cx) * d);
+                assert!((s[k] as f64 - gx).abs() < 1e-3 * (1.0 + gx.abs()), "sx {k}: {} vs {gx}", s[k]);
+                assert!((s[100 + k] as f64 - gy).abs() < 1e-3 * (1.0 + gy.abs()), "sy {k}: {} vs {gy}", s[100 + k]);
+            }
+        }
+    }
+}

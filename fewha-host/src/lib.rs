@@ -6,6 +6,7 @@
 //! benchmark of DESIGN.md section 5.
 
 pub mod presets;
+pub mod sim;
 pub mod storage;
 
 pub use fewha_core as core;

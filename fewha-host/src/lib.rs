@@ -5,6 +5,9 @@
 //! The core reconstructor lives in `fewha-core`; the presets here describe the MAORY
 //! benchmark of DESIGN.md section 5.
 
+pub mod cli;
+pub mod files;
+pub mod output;
 pub mod presets;
 pub mod sim;
 pub mod storage;

@@ -29,6 +29,8 @@ pub struct RunResult {
     pub rms_series: Vec<Vec<f64>>,
     /// Reconstruction time of each step, ms.
     pub step_ms: Vec<f64>,
+    /// Wall time of the rest of each step (atmosphere, sensors, evaluation), ms.
+    pub simulation_ms: Vec<f64>,
     /// Frames the reconstructor rejected.
     pub bad_frames: usize,
     /// The prior weight used.
@@ -94,6 +96,7 @@ pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult
         times: Vec::new(),
         rms_series: Vec::new(),
         step_ms: Vec::with_capacity(sim.steps),
+        simulation_ms: Vec::with_capacity(sim.steps),
         bad_frames: 0,
         alpha: recon.plan.alpha(),
         out_of_screen: 0,
@@ -102,6 +105,7 @@ pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult
     let dms = &preset.dms[..];
 
     for t in 0..sim.steps {
+        let step_started = Instant::now();
         if t > 0 {
             turbulence.advance(dt);
         }
@@ -154,8 +158,10 @@ pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult
         }
 
         let started = Instant::now();
+        let simulated = (started - step_started).as_secs_f64() * 1e3;
         let status = recon.plan.step(&Serial, &mut recon.state, recon.scratch, &slopes)?;
         result.step_ms.push(started.elapsed().as_secs_f64() * 1e3);
+        result.simulation_ms.push(simulated);
         if status.is_bad() {
             result.bad_frames += 1;
         }

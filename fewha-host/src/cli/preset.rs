@@ -1,0 +1,22 @@
+//! `fewha preset [NAME]`: print a built-in scenario as TOML, or list them.
+
+use super::CliError;
+use crate::files::scenario::to_toml;
+use crate::presets::SCENARIOS;
+
+pub(super) fn run(name: Option<&str>) -> Result<(), CliError> {
+    match name {
+        None => {
+            println!("built-in scenarios (print one with `fewha preset NAME`):");
+            for (name, about) in SCENARIOS {
+                println!("  {name:<14} {about}");
+            }
+            Ok(())
+        }
+        Some(name) => {
+            let (_, scenario) = super::load_scenario(&super::ScenarioArgs { preset: Some(name.into()), config: None })?;
+            print!("{}", to_toml(&scenario));
+            Ok(())
+        }
+    }
+}

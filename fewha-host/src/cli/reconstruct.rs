@@ -1,0 +1,110 @@
+//! `fewha reconstruct`: the offline solve of `M c = b` from one slope vector, writing the
+//! reconstructed layers phi = W^T c and the fitted mirror commands as FITS.
+//!
+//! Cold (`--cold`): one solve of N iterations from c = 0. Warm (the default): the real-time
+//! loop's way, ceil(N / k) steps of the configuration's k iterations each on the same
+//! slopes, each warm-started from the previous one (a restarted PCG). Both run the core's
+//! step in open loop with gain 1, so the commands are the fitted a~ = F W^T c.
+
+use super::{CliError, ReconstructArgs};
+use crate::files::fits::{write_file, Card, ImageHdu};
+use crate::files::{read_vector, scenario, OutputDir};
+use crate::storage::Storage;
+use fewha_core::{wavelet, Control, Frame, Serial};
+
+pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
+    let mut preset = scenario::read_file(&args.config)?.reconstructor;
+    let per_step = preset.solver.iterations;
+    let total = args.iterations.unwrap_or(per_step);
+    if total == 0 {
+        return Err(CliError("--iterations must be at least 1".into()));
+    }
+    let steps = if args.cold {
+        preset.solver.iterations = total;
+        1
+    } else {
+        total.div_ceil(per_step)
+    };
+    preset.control = Control::open(1.0);
+    let cfg = preset.config();
+    cfg.validate()?;
+
+    let (values, shape) = read_vector(&args.slopes)?;
+    if values.len() != cfg.slope_len() {
+        return Err(CliError(format!(
+            "{}: {} values (shape {:?}), but the configuration has {} slopes ({} sensors, x then y slopes of every subaperture)",
+            args.slopes.display(),
+            values.len(),
+            shape,
+            cfg.slope_len(),
+            cfg.wfs.len()
+        )));
+    }
+    let slopes: Vec<f32> = values.iter().map(|v| *v as f32).collect();
+    let parent = args.out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+    let file_name = args
+        .out
+        .file_name()
+        .and_then(|n| n.to_str())
+        .ok_or_else(|| CliError(format!("{}: not a file name", args.out.display())))?;
+    let dir = OutputDir::create(parent)?;
+
+    let mut storage = Storage::new(&cfg);
+    let mut r = storage.build(cfg)?;
+    let mut iterations = 0;
+    let mut residual = f32::NAN;
+    for _ in 0..steps {
+        let status = r.plan.step(&Serial, &mut r.state, r.scratch, &slopes)?;
+        if let Frame::Bad(reason) = status.frame {
+            return Err(CliError(format!("{}: the frame was rejected: {reason:?}", args.slopes.display())));
+        }
+        iterations += status.iterations;
+        residual = status.residual_norm;
+    }
+
+    // phi = W^T c, layer by layer.
+    let mut phi = r.state.coefficients().to_vec();
+    for (l, layer) in cfg.layers.iter().enumerate() {
+        let n = layer.size as usize;
+        let o = cfg.coefficient_offset(l);
+        let mut scratch = vec![0.0; wavelet::scratch_len(n)];
+        wavelet::inverse_2d(cfg.solver.wavelet, cfg.levels_of(l), n, &mut phi[o..o + n * n], &mut scratch);
+    }
+    let commands = r.state.commands();
+    let mut images = Vec::new();
+    for (l, layer) in cfg.layers.iter().enumerate() {
+        let n = layer.size as usize;
+        let o = cfg.coefficient_offset(l);
+        images.push(
+            ImageHdu::f32(&format!("PHI{}", l + 1), &[n, n], &phi[o..o + n * n])
+                .unit("nm")
+                .card(Card::new("HEIGHT", layer.height as f64, "layer height [m]"))
+                .card(Card::new("SPACING", layer.spacing as f64, "grid spacing [m]")),
+        );
+    }
+    for (m, dm) in cfg.dms.iter().enumerate() {
+        let n = dm.actuators as usize;
+        let o = cfg.command_offset(m);
+        images.push(
+            ImageHdu::f32(&format!("DM{}", m + 1), &[n, n], &commands[o..o + n * n])
+                .unit("nm")
+                .card(Card::new("HEIGHT", dm.height as f64, "conjugation height [m]"))
+                .card(Card::new("PITCH", dm.pitch as f64, "actuator pitch [m]")),
+        );
+    }
+    let cards = [
+        Card::new("ITERS", iterations as i64, "PCG iterations run"),
+        Card::new("STEPS", steps as i64, "warm-started steps"),
+        Card::new("COLD", args.cold, "one solve from c = 0"),
+        Card::new("RESIDUAL", residual as f64, "norm of the carried PCG residual"),
+        Card::new("ALPHA", r.plan.alpha() as f64, "prior weight"),
+    ];
+    let path = write_file(&dir, file_name, &cards, &images)?;
+    println!(
+        "wrote {}: {} layers and {} mirrors after {iterations} PCG iterations in {steps} step(s), residual norm {residual:.4e}",
+        path.display(),
+        cfg.layers.len(),
+        cfg.dms.len()
+    );
+    Ok(())
+}

@@ -1,0 +1,126 @@
+//! The human-readable report of a simulation: the configuration summary before the run and
+//! the Strehl table after it. Written to stdout, or to stderr when stdout carries JSON.
+
+use crate::output::summary::{ConfigurationSummary, Summary};
+use std::fmt::Write as _;
+
+/// The configuration summary.
+pub(super) fn configuration(name: &str, c: &ConfigurationSummary, alpha: f64, loop_desc: &str) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "fewha simulate: {name} ({}, {} WFS, {} layers, {} DMs, {} PCG iterations, {loop_desc})",
+        c.mode,
+        c.wfs.len(),
+        c.layers.len(),
+        c.dms.len(),
+        c.iterations
+    );
+    let _ = writeln!(s, "\nwavefront sensors");
+    let _ = writeln!(
+        s,
+        "  {:>3} {:<8} {:>9} {:>5} {:>6} {:>17} {:>9}",
+        "#", "kind", "height km", "n_s", "k", "direction (\")", "noise nm"
+    );
+    for (g, w) in c.wfs.iter().enumerate() {
+        let height = w.height_m.map_or("inf".to_string(), |h| format!("{:.1}", h / 1e3));
+        let _ = writeln!(
+            s,
+            "  {:>3} {:<8} {:>9} {:>5} {:>6} {:>8.1},{:>8.1} {:>9.1}",
+            g + 1,
+            w.kind,
+            height,
+            w.subapertures,
+            w.nodes_per_subaperture,
+            w.direction_arcsec[0],
+            w.direction_arcsec[1],
+            w.noise_nm
+        );
+    }
+    let _ = writeln!(s, "\nreconstructed layers (heights and C_n^2 fractions used by the reconstructor)");
+    for (l, layer) in c.layers.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "  {:>3} {:>9.1} m  fraction {:.4}  {} x {} points of {:.4} m",
+            l + 1,
+            layer.height_m,
+            layer.fraction,
+            layer.size,
+            layer.size,
+            layer.spacing_m
+        );
+    }
+    let _ = writeln!(s, "\ndeformable mirrors");
+    for (m, dm) in c.dms.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "  {:>3} {:>9.1} m  {} x {} actuators, pitch {:.4} m",
+            m + 1,
+            dm.height_m,
+            dm.actuators,
+            dm.actuators,
+            dm.pitch_m
+        );
+    }
+    let f = &c.footprint;
+    let _ = writeln!(
+        s,
+        "\nsizes: {} coefficients, {} slopes, {} commands; memory: plan {:.2} MB, state {:.2} MB, scratch {:.2} MB, total {:.2} MB",
+        c.coefficients,
+        c.slopes,
+        c.commands,
+        f.plan_bytes as f64 / 1e6,
+        f.state_bytes as f64 / 1e6,
+        f.scratch_bytes as f64 / 1e6,
+        f.total_bytes as f64 / 1e6
+    );
+    let _ = writeln!(s, "prior weight alpha = {alpha:.4e}");
+    s
+}
+
+/// The Strehl table, field means and timings.
+pub(super) fn results(summary: &Summary, bad_frames: usize) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "\nStrehl at {:.2} um (extended Marechal, long exposure over steps {}..{})",
+        summary.wavelength_um, summary.settle, summary.steps
+    );
+    let _ = writeln!(
+        s,
+        "  {:>23}  {:>7} {:>8}   {:>11} {:>8}",
+        "direction (\")", "Strehl", "RMS nm", "uncorrected", "RMS nm"
+    );
+    for p in &summary.probes {
+        let _ = writeln!(
+            s,
+            "  {:>14.1},{:>8.1}  {:>7.3} {:>8.1}   {:>11.2e} {:>8.1}",
+            p.direction_arcsec[0],
+            p.direction_arcsec[1],
+            p.strehl,
+            p.rms_nm,
+            p.uncorrected_strehl,
+            p.uncorrected_rms_nm
+        );
+    }
+    for (label, means) in
+        [("mean over the field", &summary.field.all), ("mean, central 1 arcmin", &summary.field.central_arcmin)]
+    {
+        if let Some(m) = means {
+            let _ = writeln!(
+                s,
+                "  {:<23}  {:>7.3} {:>8.1}   {:>11.2e} {:>8.1}   ({} probes)",
+                label, m.strehl, m.rms_nm, m.uncorrected_strehl, m.uncorrected_rms_nm, m.probes
+            );
+        }
+    }
+    let r = &summary.reconstruction_ms;
+    let _ = writeln!(
+        s,
+        "\nreconstruction time per step: median {:.2} ms, p99 {:.2} ms, max {:.2} ms (core serial executor, {} steps)",
+        r.median, r.p99, r.max, r.count
+    );
+    let t = &summary.simulation_ms;
+    let _ = writeln!(s, "simulation time per step: median {:.1} ms; bad frames: {bad_frames}", t.median);
+    s
+}

@@ -1,0 +1,151 @@
+//! `fewha simulate`: the closed-loop simulation of a scenario, its report, and its files.
+
+use super::{load_scenario, report, CliError, SimulateArgs};
+use crate::files::OutputDir;
+use crate::output::plots::{rms_over_time_png, strehl_map_png};
+use crate::output::summary::{to_json, ConfigurationSummary, FieldMeans, ProbeRecord, Summary, TimeStats};
+use crate::output::telemetry::{Keep, Telemetry, TelemetryLayout};
+use crate::presets::ARCSEC;
+use crate::sim::run::{run as simulate, Observer};
+use fewha_core::operators::prior::physical_alpha;
+use fewha_core::{LoopMode, Regularization};
+use indicatif::{ProgressBar, ProgressStyle};
+
+/// Telemetry kept in memory and written with `--out`, bytes.
+const TELEMETRY_BUDGET: usize = 64 << 20;
+
+struct Watch {
+    bar: ProgressBar,
+    telemetry: Option<Telemetry>,
+}
+
+impl Observer for Watch {
+    fn step(&mut self, _step: usize, _steps: usize) {
+        self.bar.inc(1);
+    }
+
+    fn frame(&mut self, step: usize, slopes: &[f32], commands: &[f32], rms: Option<&[f64]>) {
+        if let Some(t) = &mut self.telemetry {
+            let rms: Option<Vec<f32>> = rms.map(|r| r.iter().map(|v| *v as f32).collect());
+            t.record(step, slopes, commands, rms.as_deref());
+        }
+    }
+}
+
+pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
+    let (name, mut scenario) = load_scenario(&args.scenario)?;
+    if let Some(steps) = args.steps {
+        scenario.simulation.steps = steps;
+        scenario.simulation.settle = scenario.simulation.settle.min(steps / 4);
+    }
+    let sim = &scenario.simulation;
+    if sim.steps == 0 || sim.steps <= sim.settle {
+        return Err(CliError(format!("--steps must exceed the settling time ({} steps)", sim.settle)));
+    }
+    // Fail on an unusable output directory before the run, not after it.
+    let out = args.out.as_ref().map(OutputDir::create).transpose()?;
+    let cfg = scenario.reconstructor.config();
+    cfg.validate()?;
+
+    let configuration = ConfigurationSummary::new(&scenario.reconstructor);
+    let alpha = match cfg.solver.regularization {
+        Regularization::Physical { scale } => physical_alpha(&cfg) * scale as f64,
+        Regularization::Fixed(alpha) => alpha as f64,
+    };
+    let control = &scenario.reconstructor.control;
+    let loop_desc = match control.loop_mode {
+        LoopMode::Closed => format!("closed loop, gain {}", control.gain),
+        LoopMode::Open => format!("open loop, gain {}", control.gain),
+    };
+    let header = report::configuration(&name, &configuration, alpha, &loop_desc);
+    if args.json {
+        eprint!("{header}");
+    } else {
+        print!("{header}");
+    }
+
+    let bar = ProgressBar::new(sim.steps as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} steps ({eta} left)")
+            .map_err(|e| CliError(format!("progress bar: {e}")))?
+            .progress_chars("=> "),
+    );
+    let telemetry = out.as_ref().map(|_| {
+        let layout = TelemetryLayout::from_scenario(&scenario);
+        let keep = Keep::within(TELEMETRY_BUDGET, sim.evaluate_every.max(1), &layout);
+        Telemetry::new(layout, keep)
+    });
+    let mut watch = Watch { bar, telemetry };
+    let result = simulate(&scenario, &mut watch)?;
+    watch.bar.finish_and_clear();
+
+    let probes: Vec<ProbeRecord> = result
+        .probes
+        .iter()
+        .zip(&sim.probes)
+        .map(|(p, d)| ProbeRecord {
+            direction_arcsec: [d[0] / ARCSEC, d[1] / ARCSEC],
+            strehl: p.strehl(),
+            rms_nm: p.rms(),
+            uncorrected_strehl: p.open_strehl(),
+            uncorrected_rms_nm: p.open_rms(),
+        })
+        .collect();
+    let summary = Summary {
+        scenario: name,
+        configuration,
+        alpha: result.alpha as f64,
+        steps: sim.steps,
+        settle: sim.settle,
+        loop_rate_hz: sim.loop_rate,
+        wavelength_um: sim.wavelength * 1e6,
+        field: FieldMeans::from_probes(&probes),
+        probes,
+        reconstruction_ms: TimeStats::from_samples(&result.step_ms),
+        simulation_ms: TimeStats::from_samples(&result.simulation_ms),
+    };
+    if result.out_of_screen > 0 {
+        eprintln!("fewha: warning: {} samples fell outside the phase screens", result.out_of_screen);
+    }
+
+    if let Some(dir) = &out {
+        dir.write("summary.json", to_json(&summary).as_bytes())?;
+        let arcsec: Vec<[f64; 2]> = summary.probes.iter().map(|p| p.direction_arcsec).collect();
+        let strehl: Vec<f64> = summary.probes.iter().map(|p| p.strehl).collect();
+        let title = format!("{}: Strehl at {:.2} um", summary.scenario, summary.wavelength_um);
+        let map = strehl_map_png(&arcsec, &strehl, &title).map_err(|e| CliError(format!("Strehl map: {e}")))?;
+        dir.write("strehl_map.png", &map)?;
+        let n = result.rms_series.first().map_or(0, Vec::len);
+        let mean: Vec<f64> = result.rms_series.iter().map(|v| v.iter().sum::<f64>() / n.max(1) as f64).collect();
+        let centre = nearest_to_axis(&sim.probes);
+        let on_axis: Vec<f64> = result.rms_series.iter().map(|v| v[centre]).collect();
+        let plot = rms_over_time_png(
+            &result.times,
+            &[("field mean", mean), ("closest to axis", on_axis)],
+            &format!("{}: residual RMS", summary.scenario),
+        )
+        .map_err(|e| CliError(format!("RMS plot: {e}")))?;
+        dir.write("rms.png", &plot)?;
+        if let Some(t) = &watch.telemetry {
+            t.write_fits(dir)?;
+        }
+    }
+
+    if args.json {
+        println!("{}", to_json(&summary));
+    } else {
+        print!("{}", report::results(&summary, result.bad_frames));
+        if let Some(dir) = &out {
+            println!(
+                "wrote summary.json, strehl_map.png, rms.png, slopes.fits, commands.fits, residuals.fits to {}",
+                dir.path().display()
+            );
+        }
+    }
+    Ok(())
+}
+
+fn nearest_to_axis(probes: &[[f64; 2]]) -> usize {
+    let r = |p: &[f64; 2]| p[0] * p[0] + p[1] * p[1];
+    (0..probes.len()).min_by(|&a, &b| r(&probes[a]).total_cmp(&r(&probes[b]))).unwrap_or(0)
+}

@@ -1,0 +1,277 @@
+//! Files the `fewha` tools read and write: scenario files (TOML, [`scenario`]), FITS images
+//! ([`fits`]), NumPy `.npy` arrays ([`npy`]), and an output directory whose files are written
+//! atomically ([`OutputDir`]).
+//!
+//! Every failure is a [`FileError`]: the file it concerns (when there is one) and a
+//! [`Problem`] that says what is wrong in words a user can act on.
+//!
+//! Why FITS and `.npy` are read and written by hand here rather than through a crate: the
+//! FITS crates of the ecosystem either bind CFITSIO (a C library and a C toolchain on every
+//! fresh machine) or are unmaintained, and the `.npy` crate pulls a Python-literal parser
+//! with a proc-macro grammar generator behind it. What this project needs of either format
+//! is small (single-precision images with a few keywords; flat float arrays) and fully
+//! specified, so each is a few hundred lines with tests against the byte layout.
+
+pub mod fits;
+pub mod npy;
+pub mod scenario;
+
+use std::fmt;
+use std::fs;
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// What went wrong with a file.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Problem {
+    /// The operating system refused or failed an operation (`what` says which).
+    #[error("cannot {what}: {source}")]
+    Io {
+        /// The operation, e.g. "read the file".
+        what: &'static str,
+        /// The underlying error.
+        source: io::Error,
+    },
+    /// The TOML parser or the schema rejected the text; the message names the line, the
+    /// column and the key.
+    #[error("{0}")]
+    Toml(String),
+    /// The text parsed but its structure is wrong (e.g. both `alpha` and `alpha_scale`).
+    #[error("{0}")]
+    Structure(String),
+    /// The bytes are not a well-formed file of the expected format.
+    #[error("{0}")]
+    Format(String),
+    /// The file is well formed but holds something this reader does not read.
+    #[error("{0}")]
+    Unsupported(String),
+    /// The file ends before the data its header announces.
+    #[error("truncated: {what} needs {needed} bytes but only {available} are left")]
+    Truncated {
+        /// What was being read.
+        what: String,
+        /// Bytes needed.
+        needed: u64,
+        /// Bytes available.
+        available: u64,
+    },
+    /// A directory cannot be used for output.
+    #[error("not a writable directory: {0}")]
+    NotWritable(String),
+    /// A value cannot be written in the requested format.
+    #[error("cannot write: {0}")]
+    Unwritable(String),
+}
+
+/// An error about one file: its path (when the error concerns a file rather than a string)
+/// and the problem.
+#[derive(Debug)]
+pub struct FileError {
+    path: Option<PathBuf>,
+    problem: Problem,
+}
+
+impl FileError {
+    /// An error about no particular file (e.g. parsing a string).
+    pub fn new(problem: Problem) -> Self {
+        Self { path: None, problem }
+    }
+
+    /// An error about the file at `path`.
+    pub fn at(path: impl Into<PathBuf>, problem: Problem) -> Self {
+        Self { path: Some(path.into()), problem }
+    }
+
+    /// The same error, now naming `path` (replacing any path it had).
+    pub fn with_path(mut self, path: impl Into<PathBuf>) -> Self {
+        self.path = Some(path.into());
+        self
+    }
+
+    /// The file concerned, if any.
+    pub fn path(&self) -> Option<&Path> {
+        self.path.as_deref()
+    }
+
+    /// What went wrong.
+    pub fn problem(&self) -> &Problem {
+        &self.problem
+    }
+
+    pub(crate) fn io(path: impl Into<PathBuf>, what: &'static str, source: io::Error) -> Self {
+        Self::at(path, Problem::Io { what, source })
+    }
+}
+
+impl fmt::Display for FileError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match &self.path {
+            Some(path) => write!(f, "{}: {}", path.display(), self.problem),
+            None => write!(f, "{}", self.problem),
+        }
+    }
+}
+
+impl std::error::Error for FileError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match &self.problem {
+            Problem::Io { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
+
+impl From<Problem> for FileError {
+    fn from(problem: Problem) -> Self {
+        Self::new(problem)
+    }
+}
+
+/// Reads a numeric array from a FITS (`.fits`, `.fit`, `.fts`: the first image HDU) or
+/// NumPy (`.npy`) file, chosen by the extension (case-insensitive). Returns the values as
+/// f64 in row-major (C) order and the shape, slowest axis first (NumPy's order; for FITS
+/// that is `[NAXISn, ..., NAXIS1]`).
+pub fn read_vector(path: impl AsRef<Path>) -> Result<(Vec<f64>, Vec<usize>), FileError> {
+    let path = path.as_ref();
+    let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let kind = match extension.as_deref() {
+        Some("fits" | "fit" | "fts") => Kind::Fits,
+        Some("npy") => Kind::Npy,
+        _ => {
+            return Err(FileError::at(
+                path,
+                Problem::Unsupported(
+                    "unknown file type: expected the extension .fits, .fit, .fts (FITS) or .npy (NumPy)".into(),
+                ),
+            ))
+        }
+    };
+    let bytes = fs::read(path).map_err(|e| FileError::io(path, "read the file", e))?;
+    let result = match kind {
+        Kind::Fits => fits::read_first_image(&bytes).map(|image| (image.data, image.shape)),
+        Kind::Npy => npy::read(&bytes).map(|array| (array.data, array.shape)),
+    };
+    result.map_err(|e| e.with_path(path))
+}
+
+enum Kind {
+    Fits,
+    Npy,
+}
+
+/// An output directory: created on demand, checked writable, and written only through
+/// atomic replacements (a temporary file in the same directory, then a rename), so a reader
+/// never sees a half-written file and a crash leaves none behind under the final name.
+#[derive(Clone, Debug)]
+pub struct OutputDir {
+    path: PathBuf,
+}
+
+/// Distinguishes temporary files of concurrent writes within one process.
+static TEMPORARY: AtomicU64 = AtomicU64::new(0);
+
+/// The prefix of every temporary file an [`OutputDir`] makes (they start with a dot).
+pub const TEMPORARY_PREFIX: &str = ".fewha-tmp-";
+
+impl OutputDir {
+    /// Creates the directory (and its parents) if needed and checks that it is writable by
+    /// creating and removing a probe file in it.
+    pub fn create(path: impl AsRef<Path>) -> Result<Self, FileError> {
+        let path = path.as_ref().to_path_buf();
+        if path.exists() && !path.is_dir() {
+            return Err(FileError::at(&path, Problem::NotWritable("it exists and is not a directory".into())));
+        }
+        if let Err(e) = fs::create_dir_all(&path) {
+            return Err(FileError::at(&path, Problem::NotWritable(format!("cannot create it: {e}"))));
+        }
+        if !path.is_dir() {
+            return Err(FileError::at(&path, Problem::NotWritable("it exists and is not a directory".into())));
+        }
+        let probe = path.join(format!("{TEMPORARY_PREFIX}probe-{}-{}", std::process::id(), next_temporary()));
+        let written = fs::OpenOptions::new().write(true).create_new(true).open(&probe).and_then(|mut f| {
+            f.write_all(b"probe")?;
+            f.flush()
+        });
+        match written {
+            Ok(()) => {
+                fs::remove_file(&probe).map_err(|e| {
+                    FileError::at(&path, Problem::NotWritable(format!("cannot remove a probe file: {e}")))
+                })?;
+                Ok(Self { path })
+            }
+            Err(e) => {
+                let _ = fs::remove_file(&probe);
+                Err(FileError::at(&path, Problem::NotWritable(format!("cannot create a file in it: {e}"))))
+            }
+        }
+    }
+
+    /// The directory.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The path a file `name` of this directory has (nothing is checked or created).
+    pub fn file(&self, name: &str) -> PathBuf {
+        self.path.join(name)
+    }
+
+    /// Writes `bytes` to the file `name` (a plain file name, no directories) atomically,
+    /// replacing any file of that name. Returns the file's path.
+    pub fn write(&self, name: &str, bytes: &[u8]) -> Result<PathBuf, FileError> {
+        self.write_with(name, |w| w.write_all(bytes))
+    }
+
+    /// Writes the file `name` atomically with what `fill` writes to the (buffered) writer it
+    /// is given; for large files that should not be assembled in memory first. When `fill`
+    /// fails, the temporary file is removed and no file of that name is touched.
+    pub fn write_with(
+        &self,
+        name: &str,
+        fill: impl FnOnce(&mut dyn Write) -> io::Result<()>,
+    ) -> Result<PathBuf, FileError> {
+        check_name(name).map_err(|p| FileError::at(self.path.join(name), p))?;
+        let target = self.path.join(name);
+        let temporary = self.path.join(format!("{TEMPORARY_PREFIX}{}-{}-{name}", std::process::id(), next_temporary()));
+        let file = fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&temporary)
+            .map_err(|e| FileError::io(&target, "create a temporary file", e))?;
+        let mut writer = BufWriter::with_capacity(1 << 20, file);
+        let mut written = fill(&mut writer).and_then(|()| writer.flush());
+        let file = writer.into_inner().map_err(|e| e.into_error());
+        written = written.and(file.and_then(|file| file.sync_all()));
+        let result = match written {
+            Ok(()) => {
+                fs::rename(&temporary, &target).map_err(|e| FileError::io(&target, "rename the temporary file", e))
+            }
+            Err(e) => Err(FileError::io(&target, "write the file", e)),
+        };
+        if result.is_err() {
+            let _ = fs::remove_file(&temporary);
+        }
+        result.map(|()| target)
+    }
+}
+
+fn next_temporary() -> u64 {
+    TEMPORARY.fetch_add(1, Ordering::Relaxed)
+}
+
+fn check_name(name: &str) -> Result<(), Problem> {
+    let bad = name.is_empty()
+        || name == "."
+        || name == ".."
+        || name.contains('/')
+        || name.contains('\\')
+        || name.contains('\0')
+        || name.starts_with(TEMPORARY_PREFIX);
+    if bad {
+        Err(Problem::Unwritable(format!("{name:?} is not a plain file name")))
+    } else {
+        Ok(())
+    }
+}

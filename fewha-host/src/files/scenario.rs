@@ -1,0 +1,585 @@
+//! The scenario file: a [`Scenario`] (reconstructor configuration and simulation settings)
+//! as TOML. `fewha preset NAME` prints one ([`to_toml`]); `--config FILE` reads one
+//! ([`from_toml`], [`read_file`]).
+//!
+//! # Schema
+//!
+//! ```toml
+//! [telescope]             # diameter (m), obstruction (diameter ratio)
+//! [[wfs]]                 # one table per sensor, in slope-vector order:
+//!                         #   guide_star = "laser" | "natural", height (m, laser only),
+//!                         #   subapertures, nodes_per_subaperture, direction_arcsec = [x, y],
+//!                         #   noise_sigma (nm of OPD per subaperture), tip_tilt_blind,
+//!                         #   illumination_threshold
+//! [[layers]]              # height (m), cn2_fraction, size (points per side), spacing (m)
+//! [[dms]]                 # height (m), actuators (per side), pitch (m)
+//! [mode]                  # kind = "mcao" | "ltao" (direction_arcsec = [x, y])
+//!                         #      | "moao" (directions_arcsec = [[x, y], ...])
+//! [solver]                # iterations, alpha_scale or alpha (exactly one), r0 (m at 500 nm),
+//!                         # wavelet = "db1".."db4", levels = "full" | integer
+//! [control]               # loop = "closed" | "open", gain
+//! [simulation]            # loop_rate (Hz), steps, settle, evaluate_every, wavelength_um,
+//!                         # probes_arcsec = [[x, y], ...], pupil_samples, wfs_oversampling,
+//!                         # lgs_jitter_arcsec, noise, seed, psf
+//! [simulation.atmosphere] # r0 (m at 500 nm), outer_scale (m)
+//! [[simulation.atmosphere.layers]]  # height (m), fraction, wind_speed (m/s),
+//!                                   # wind_direction_deg (from +x towards +y)
+//! ```
+//!
+//! Every key is required (the printed presets are the templates), except `height` of a
+//! natural guide star (forbidden) and the mode's direction keys of the modes that do not use
+//! them (forbidden). Unknown keys are errors that name the key; syntax errors carry the TOML
+//! parser's line and column. Physics (positive sizes, footprints inside grids, ...) is not
+//! checked here: the core's `Config::validate` does that.
+//!
+//! # Exact round trip
+//!
+//! `from_toml(&to_toml(&s)) == s` bit for bit for every built-in scenario. The converted
+//! values (directions in arcsec, wavelength in micrometres, wind direction in degrees,
+//! jitter in arcsec) are written as the *shortest* decimal whose conversion back gives the
+//! stored value exactly, so `30.0` arcsec reads back as the very f32 radians the preset
+//! holds. For an f64 quantity a few values have no such decimal (the user unit's f64 grid is
+//! coarser than the SI one in some binades); then the nearest is written and that field reads
+//! back within 1 ulp. The seed is a TOML integer (i64): seeds of 2^63 and above are written as
+//! their two's-complement negative and read back exactly.
+//!
+//! A preset that has both an LTAO direction and MOAO directions (which `Preset::config`
+//! treats as LTAO) is written as LTAO.
+
+use std::fmt;
+use std::path::Path;
+
+use fewha_core::config::{
+    Control, Dm, GuideStar, Layer, Levels, LoopMode, Regularization, Solver, Telescope, Wavelet, Wfs,
+};
+use serde::de::{self, Visitor};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+use super::{FileError, Problem};
+use crate::presets::{Preset, Scenario, ARCSEC};
+use crate::sim::settings::{Atmosphere, Simulation, TurbulentLayer};
+
+/// The scenario as TOML text (see the module documentation for the schema).
+pub fn to_toml(scenario: &Scenario) -> String {
+    let document = Document::from_scenario(scenario);
+    let body = toml::to_string(&document).expect("a scenario document always serialises (no map keys, no u64 > i64)");
+    format!("{HEADER}{body}")
+}
+
+const HEADER: &str = "\
+# fewha scenario. Units: metres, seconds, Hz; directions in arcsec (x, y) from the axis;
+# noise_sigma in nm of optical path difference per subaperture; r0 at 500 nm.
+";
+
+/// Parses a scenario from TOML text. Errors name the key (unknown or missing) or carry the
+/// parser's line and column; structural problems (e.g. both `alpha` and `alpha_scale`) name
+/// the section. No physics is checked.
+pub fn from_toml(text: &str) -> Result<Scenario, FileError> {
+    let document: Document = toml::from_str(text).map_err(|e| FileError::new(Problem::Toml(e.to_string())))?;
+    document.into_scenario().map_err(|m| FileError::new(Problem::Structure(m)))
+}
+
+/// Reads the scenario file at `path`.
+pub fn read_file(path: impl AsRef<Path>) -> Result<Scenario, FileError> {
+    let path = path.as_ref();
+    let text = std::fs::read_to_string(path).map_err(|e| FileError::io(path, "read the file", e))?;
+    from_toml(&text).map_err(|e| e.with_path(path))
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Document {
+    telescope: TelescopeDoc,
+    wfs: Vec<WfsDoc>,
+    layers: Vec<LayerDoc>,
+    dms: Vec<DmDoc>,
+    mode: ModeDoc,
+    solver: SolverDoc,
+    control: ControlDoc,
+    simulation: SimulationDoc,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TelescopeDoc {
+    diameter: f32,
+    obstruction: f32,
+}
+
+#[derive(Serialize, Deserialize, Clone, Copy, PartialEq)]
+#[serde(rename_all = "lowercase")]
+enum GuideStarKind {
+    Laser,
+    Natural,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WfsDoc {
+    guide_star: GuideStarKind,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    height: Option<f32>,
+    subapertures: u32,
+    nodes_per_subaperture: u32,
+    direction_arcsec: [f64; 2],
+    noise_sigma: f32,
+    tip_tilt_blind: bool,
+    illumination_threshold: f32,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LayerDoc {
+    height: f32,
+    cn2_fraction: f32,
+    size: u32,
+    spacing: f32,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DmDoc {
+    height: f32,
+    actuators: u32,
+    pitch: f32,
+}
+
+#[derive(Serialize, Deserialize, Clone, Copy)]
+#[serde(rename_all = "lowercase")]
+enum ModeKind {
+    Mcao,
+    Ltao,
+    Moao,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ModeDoc {
+    kind: ModeKind,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    direction_arcsec: Option<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    directions_arcsec: Option<Vec<[f64; 2]>>,
+}
+
+#[derive(Serialize, Deserialize, Clone, Copy)]
+#[serde(rename_all = "lowercase")]
+enum WaveletDoc {
+    Db1,
+    Db2,
+    Db3,
+    Db4,
+}
+
+/// `"full"` or a number of levels.
+#[derive(Clone, Copy)]
+struct LevelsDoc(Levels);
+
+impl Serialize for LevelsDoc {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self.0 {
+            Levels::Full => s.serialize_str("full"),
+            Levels::Fixed(j) => s.serialize_u32(j),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for LevelsDoc {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct LevelsVisitor;
+        impl Visitor<'_> for LevelsVisitor {
+            type Value = LevelsDoc;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("\"full\" or a non-negative integer")
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<LevelsDoc, E> {
+                if v == "full" {
+                    Ok(LevelsDoc(Levels::Full))
+                } else {
+                    Err(E::invalid_value(de::Unexpected::Str(v), &self))
+                }
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<LevelsDoc, E> {
+                u32::try_from(v)
+                    .map(|j| LevelsDoc(Levels::Fixed(j)))
+                    .map_err(|_| E::invalid_value(de::Unexpected::Signed(v), &self))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<LevelsDoc, E> {
+                u32::try_from(v)
+                    .map(|j| LevelsDoc(Levels::Fixed(j)))
+                    .map_err(|_| E::invalid_value(de::Unexpected::Unsigned(v), &self))
+            }
+        }
+        d.deserialize_any(LevelsVisitor)
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SolverDoc {
+    iterations: u32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    alpha_scale: Option<f32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    alpha: Option<f32>,
+    r0: f32,
+    wavelet: WaveletDoc,
+    levels: LevelsDoc,
+}
+
+#[derive(Serialize, Deserialize, Clone, Copy)]
+#[serde(rename_all = "lowercase")]
+enum LoopDoc {
+    Closed,
+    Open,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ControlDoc {
+    #[serde(rename = "loop")]
+    loop_mode: LoopDoc,
+    gain: f32,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SimulationDoc {
+    loop_rate: f64,
+    steps: usize,
+    settle: usize,
+    evaluate_every: usize,
+    wavelength_um: f64,
+    probes_arcsec: Vec<[f64; 2]>,
+    pupil_samples: usize,
+    wfs_oversampling: usize,
+    lgs_jitter_arcsec: f64,
+    noise: bool,
+    seed: i64,
+    psf: bool,
+    atmosphere: AtmosphereDoc,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AtmosphereDoc {
+    r0: f64,
+    outer_scale: f64,
+    layers: Vec<TurbulentLayerDoc>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TurbulentLayerDoc {
+    height: f64,
+    fraction: f64,
+    wind_speed: f64,
+    wind_direction_deg: f64,
+}
+
+// ---- unit conversions that round-trip exactly -------------------------------------------
+
+/// The shortest decimal `d` near `approx` with `back(d) == target` (compared with `same`);
+/// `approx` itself (or a neighbour of it) when no shorter one does; `approx` when none does.
+fn shortest<T: Copy>(approx: f64, target: T, back: impl Fn(f64) -> T, same: impl Fn(T, T) -> bool) -> f64 {
+    if !approx.is_finite() {
+        return approx;
+    }
+    for digits in 0..17 {
+        let candidate: f64 = format!("{approx:.digits$e}").parse().expect("a formatted float parses");
+        if same(back(candidate), target) {
+            return candidate;
+        }
+    }
+    let mut below = approx;
+    let mut above = approx;
+    for _ in 0..16 {
+        for candidate in [above, below] {
+            if same(back(candidate), target) {
+                return candidate;
+            }
+        }
+        below = step(below, -1);
+        above = step(above, 1);
+    }
+    approx
+}
+
+/// The next f64 up (`direction` 1) or down (-1) from a finite `x` (`f64::next_up` needs a
+/// newer Rust than this crate's minimum).
+fn step(x: f64, direction: i64) -> f64 {
+    if x == 0.0 {
+        return f64::from_bits(1) * direction as f64;
+    }
+    let bits = x.to_bits() as i64;
+    let away_from_zero = (x > 0.0) == (direction > 0);
+    f64::from_bits(if away_from_zero { bits + 1 } else { bits - 1 } as u64)
+}
+
+fn same_f32(a: f32, b: f32) -> bool {
+    a.to_bits() == b.to_bits() || a == b
+}
+
+fn same_f64(a: f64, b: f64) -> bool {
+    a.to_bits() == b.to_bits() || a == b
+}
+
+fn arcsec_from_f32_radians(r: f32) -> f64 {
+    shortest(r as f64 / ARCSEC, r, f32_radians_from_arcsec, same_f32)
+}
+
+fn f32_radians_from_arcsec(a: f64) -> f32 {
+    (a * ARCSEC) as f32
+}
+
+fn arcsec_from_radians(r: f64) -> f64 {
+    shortest(r / ARCSEC, r, radians_from_arcsec, same_f64)
+}
+
+fn radians_from_arcsec(a: f64) -> f64 {
+    a * ARCSEC
+}
+
+fn micrometres_from_metres(m: f64) -> f64 {
+    shortest(m * 1e6, m, metres_from_micrometres, same_f64)
+}
+
+fn metres_from_micrometres(um: f64) -> f64 {
+    um / 1e6
+}
+
+fn degrees_from_radians(r: f64) -> f64 {
+    shortest(r.to_degrees(), r, f64::to_radians, same_f64)
+}
+
+// ---- scenario <-> document ----------------------------------------------------------------
+
+impl Document {
+    fn from_scenario(s: &Scenario) -> Self {
+        let p = &s.reconstructor;
+        let sim = &s.simulation;
+        let pair32 = |d: [f32; 2]| [arcsec_from_f32_radians(d[0]), arcsec_from_f32_radians(d[1])];
+        let pair64 = |d: [f64; 2]| [arcsec_from_radians(d[0]), arcsec_from_radians(d[1])];
+        let mode = match (p.ltao, p.directions.is_empty()) {
+            (Some(d), _) => {
+                ModeDoc { kind: ModeKind::Ltao, direction_arcsec: Some(pair32(d)), directions_arcsec: None }
+            }
+            (None, false) => ModeDoc {
+                kind: ModeKind::Moao,
+                direction_arcsec: None,
+                directions_arcsec: Some(p.directions.iter().map(|&d| pair32(d)).collect()),
+            },
+            (None, true) => ModeDoc { kind: ModeKind::Mcao, direction_arcsec: None, directions_arcsec: None },
+        };
+        let (alpha_scale, alpha) = match p.solver.regularization {
+            Regularization::Physical { scale } => (Some(scale), None),
+            Regularization::Fixed(a) => (None, Some(a)),
+        };
+        Document {
+            telescope: TelescopeDoc { diameter: p.telescope.diameter, obstruction: p.telescope.obstruction },
+            wfs: p
+                .wfs
+                .iter()
+                .map(|w| {
+                    let (guide_star, height) = match w.guide_star {
+                        GuideStar::Natural => (GuideStarKind::Natural, None),
+                        GuideStar::Laser { height } => (GuideStarKind::Laser, Some(height)),
+                    };
+                    WfsDoc {
+                        guide_star,
+                        height,
+                        subapertures: w.subapertures,
+                        nodes_per_subaperture: w.nodes_per_subaperture,
+                        direction_arcsec: pair32(w.direction),
+                        noise_sigma: w.noise_sigma,
+                        tip_tilt_blind: w.tip_tilt_blind,
+                        illumination_threshold: w.illumination_threshold,
+                    }
+                })
+                .collect(),
+            layers: p
+                .layers
+                .iter()
+                .map(|l| LayerDoc { height: l.height, cn2_fraction: l.cn2_fraction, size: l.size, spacing: l.spacing })
+                .collect(),
+            dms: p.dms.iter().map(|d| DmDoc { height: d.height, actuators: d.actuators, pitch: d.pitch }).collect(),
+            mode,
+            solver: SolverDoc {
+                iterations: p.solver.iterations,
+                alpha_scale,
+                alpha,
+                r0: p.solver.r0,
+                wavelet: match p.solver.wavelet {
+                    Wavelet::Db1 => WaveletDoc::Db1,
+                    Wavelet::Db2 => WaveletDoc::Db2,
+                    Wavelet::Db3 => WaveletDoc::Db3,
+                    Wavelet::Db4 => WaveletDoc::Db4,
+                },
+                levels: LevelsDoc(p.solver.levels),
+            },
+            control: ControlDoc {
+                loop_mode: match p.control.loop_mode {
+                    LoopMode::Closed => LoopDoc::Closed,
+                    LoopMode::Open => LoopDoc::Open,
+                },
+                gain: p.control.gain,
+            },
+            simulation: SimulationDoc {
+                loop_rate: sim.loop_rate,
+                steps: sim.steps,
+                settle: sim.settle,
+                evaluate_every: sim.evaluate_every,
+                wavelength_um: micrometres_from_metres(sim.wavelength),
+                probes_arcsec: sim.probes.iter().map(|&d| pair64(d)).collect(),
+                pupil_samples: sim.pupil_samples,
+                wfs_oversampling: sim.wfs_oversampling,
+                lgs_jitter_arcsec: arcsec_from_radians(sim.lgs_jitter),
+                noise: sim.noise,
+                seed: sim.seed as i64,
+                psf: sim.psf,
+                atmosphere: AtmosphereDoc {
+                    r0: sim.atmosphere.r0,
+                    outer_scale: sim.atmosphere.outer_scale,
+                    layers: sim
+                        .atmosphere
+                        .layers
+                        .iter()
+                        .map(|l| TurbulentLayerDoc {
+                            height: l.height,
+                            fraction: l.fraction,
+                            wind_speed: l.wind_speed,
+                            wind_direction_deg: degrees_from_radians(l.wind_direction),
+                        })
+                        .collect(),
+                },
+            },
+        }
+    }
+
+    fn into_scenario(self) -> Result<Scenario, String> {
+        let pair32 = |d: [f64; 2]| [f32_radians_from_arcsec(d[0]), f32_radians_from_arcsec(d[1])];
+        let pair64 = |d: [f64; 2]| [radians_from_arcsec(d[0]), radians_from_arcsec(d[1])];
+        let mut wfs = Vec::with_capacity(self.wfs.len());
+        for (i, w) in self.wfs.into_iter().enumerate() {
+            let guide_star = match (w.guide_star, w.height) {
+                (GuideStarKind::Laser, Some(height)) => GuideStar::Laser { height },
+                (GuideStarKind::Laser, None) => {
+                    return Err(format!("[[wfs]] number {}: a laser guide star needs `height` (metres)", i + 1))
+                }
+                (GuideStarKind::Natural, None) => GuideStar::Natural,
+                (GuideStarKind::Natural, Some(_)) => {
+                    return Err(format!("[[wfs]] number {}: `height` is only for guide_star = \"laser\"", i + 1))
+                }
+            };
+            wfs.push(Wfs {
+                subapertures: w.subapertures,
+                nodes_per_subaperture: w.nodes_per_subaperture,
+                direction: pair32(w.direction_arcsec),
+                guide_star,
+                noise_sigma: w.noise_sigma,
+                tip_tilt_blind: w.tip_tilt_blind,
+                illumination_threshold: w.illumination_threshold,
+            });
+        }
+        let m = self.mode;
+        let (ltao, directions) = match (m.kind, m.direction_arcsec, m.directions_arcsec) {
+            (ModeKind::Mcao, None, None) => (None, Vec::new()),
+            (ModeKind::Mcao, _, _) => {
+                return Err("[mode]: kind = \"mcao\" takes no direction_arcsec or directions_arcsec".into())
+            }
+            (ModeKind::Ltao, Some(d), None) => (Some(pair32(d)), Vec::new()),
+            (ModeKind::Ltao, None, _) => {
+                return Err("[mode]: kind = \"ltao\" needs direction_arcsec = [x, y] (arcsec)".into())
+            }
+            (ModeKind::Ltao, Some(_), Some(_)) => {
+                return Err("[mode]: kind = \"ltao\" takes direction_arcsec, not directions_arcsec".into())
+            }
+            (ModeKind::Moao, None, Some(ds)) if !ds.is_empty() => (None, ds.into_iter().map(pair32).collect()),
+            (ModeKind::Moao, None, _) => {
+                return Err(
+                    "[mode]: kind = \"moao\" needs directions_arcsec = [[x, y], ...] with one direction per mirror"
+                        .into(),
+                )
+            }
+            (ModeKind::Moao, Some(_), _) => {
+                return Err("[mode]: kind = \"moao\" takes directions_arcsec, not direction_arcsec".into())
+            }
+        };
+        let s = self.solver;
+        let regularization = match (s.alpha_scale, s.alpha) {
+            (Some(scale), None) => Regularization::Physical { scale },
+            (None, Some(alpha)) => Regularization::Fixed(alpha),
+            (Some(_), Some(_)) => return Err("[solver]: give exactly one of alpha_scale and alpha, not both".into()),
+            (None, None) => {
+                return Err("[solver]: give one of alpha_scale (times the physical default) or alpha".into())
+            }
+        };
+        let sim = self.simulation;
+        Ok(Scenario {
+            reconstructor: Preset {
+                telescope: Telescope { diameter: self.telescope.diameter, obstruction: self.telescope.obstruction },
+                wfs,
+                layers: self
+                    .layers
+                    .into_iter()
+                    .map(|l| Layer { height: l.height, cn2_fraction: l.cn2_fraction, size: l.size, spacing: l.spacing })
+                    .collect(),
+                dms: self
+                    .dms
+                    .into_iter()
+                    .map(|d| Dm { height: d.height, actuators: d.actuators, pitch: d.pitch })
+                    .collect(),
+                directions,
+                ltao,
+                solver: Solver {
+                    iterations: s.iterations,
+                    regularization,
+                    r0: s.r0,
+                    wavelet: match s.wavelet {
+                        WaveletDoc::Db1 => Wavelet::Db1,
+                        WaveletDoc::Db2 => Wavelet::Db2,
+                        WaveletDoc::Db3 => Wavelet::Db3,
+                        WaveletDoc::Db4 => Wavelet::Db4,
+                    },
+                    levels: s.levels.0,
+                },
+                control: Control {
+                    loop_mode: match self.control.loop_mode {
+                        LoopDoc::Closed => LoopMode::Closed,
+                        LoopDoc::Open => LoopMode::Open,
+                    },
+                    gain: self.control.gain,
+                },
+            },
+            simulation: Simulation {
+                atmosphere: Atmosphere {
+                    r0: sim.atmosphere.r0,
+                    outer_scale: sim.atmosphere.outer_scale,
+                    layers: sim
+                        .atmosphere
+                        .layers
+                        .into_iter()
+                        .map(|l| TurbulentLayer {
+                            height: l.height,
+                            fraction: l.fraction,
+                            wind_speed: l.wind_speed,
+                            wind_direction: l.wind_direction_deg.to_radians(),
+                        })
+                        .collect(),
+                },
+                loop_rate: sim.loop_rate,
+                steps: sim.steps,
+                settle: sim.settle,
+                evaluate_every: sim.evaluate_every,
+                wavelength: metres_from_micrometres(sim.wavelength_um),
+                probes: sim.probes_arcsec.into_iter().map(pair64).collect(),
+                pupil_samples: sim.pupil_samples,
+                wfs_oversampling: sim.wfs_oversampling,
+                lgs_jitter: radians_from_arcsec(sim.lgs_jitter_arcsec),
+                noise: sim.noise,
+                seed: sim.seed as u64,
+                psf: sim.psf,
+            },
+        })
+    }
+}

@@ -1,0 +1,10 @@
+//! What a run leaves behind: the JSON [`summary`], PNG [`plots`] and FITS [`telemetry`].
+//! Everything is written through [`crate::files::OutputDir`], atomically.
+
+pub mod plots;
+pub mod summary;
+pub mod telemetry;
+
+pub use plots::{rms_over_time_png, strehl_map_png, PlotError};
+pub use summary::{to_json, Summary};
+pub use telemetry::{Keep, Telemetry, TelemetryLayout};

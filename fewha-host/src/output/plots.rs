@@ -1,0 +1,305 @@
+//! PNG plots of a run: the Strehl map over the field ([`strehl_map_png`]) and residual RMS
+//! against time ([`rms_over_time_png`]). Each returns the PNG file's bytes, for the caller
+//! to write through [`crate::files::OutputDir`].
+//!
+//! Drawn with `plotters` into an RGB buffer and encoded with `png`. Text needs a font, and a
+//! fresh machine may have none installed: the DejaVu Sans font is compiled in (the `dejavu`
+//! crate embeds the font files) and given to plotters' `ab_glyph` text renderer, so no
+//! system font or font library is ever looked up.
+
+use std::sync::Once;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::colors::colormaps::ViridisRGB;
+use plotters::style::{register_font, FontStyle};
+
+/// A plot could not be drawn or encoded.
+#[derive(Debug, thiserror::Error)]
+#[error("plot: {0}")]
+pub struct PlotError(String);
+
+fn fail<E: std::fmt::Display>(e: E) -> PlotError {
+    PlotError(e.to_string())
+}
+
+/// The font family name the plots use (registered on first use).
+const FAMILY: &str = "sans-serif";
+
+fn fonts() {
+    static REGISTER: Once = Once::new();
+    REGISTER.call_once(|| {
+        // The embedded fonts are valid OpenType files: registration cannot fail on them.
+        let _ = register_font(FAMILY, FontStyle::Normal, dejavu::sans::regular());
+        let _ = register_font(FAMILY, FontStyle::Bold, dejavu::sans::bold());
+    });
+}
+
+fn font(size: f64) -> FontDesc<'static> {
+    (FAMILY, size).into_font()
+}
+
+/// Draws into a fresh white `width x height` RGB buffer and encodes it as PNG.
+fn render(
+    width: u32,
+    height: u32,
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), PlotError>,
+) -> Result<Vec<u8>, PlotError> {
+    fonts();
+    let mut pixels = vec![255u8; width as usize * height as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, (width, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(fail)?;
+        draw(&root)?;
+        root.present().map_err(fail)?;
+    }
+    let mut out = Vec::new();
+    let mut encoder = png::Encoder::new(&mut out, width, height);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    let mut writer = encoder.write_header().map_err(fail)?;
+    writer.write_image_data(&pixels).map_err(fail)?;
+    writer.finish().map_err(fail)?;
+    Ok(out)
+}
+
+/// A map of the Strehl ratio over the field: one square per probe direction (arcsec on both
+/// axes), coloured on a viridis scale and labelled with its value in percent, a colour bar,
+/// and the central 1 arcmin diameter drawn as a circle. `strehl` holds fractions (0 to 1);
+/// a non-finite value is drawn grey and labelled "n/a".
+pub fn strehl_map_png(probes_arcsec: &[[f64; 2]], strehl: &[f64], title: &str) -> Result<Vec<u8>, PlotError> {
+    if probes_arcsec.len() != strehl.len() {
+        return Err(PlotError(format!("{} probe directions but {} Strehl values", probes_arcsec.len(), strehl.len())));
+    }
+    if probes_arcsec.is_empty() {
+        return Err(PlotError("no probe directions to plot".into()));
+    }
+    if probes_arcsec.iter().flatten().any(|v| !v.is_finite()) {
+        return Err(PlotError("a probe direction is not finite".into()));
+    }
+    // Half the side of a cell: just under half the closest spacing of two probes.
+    let mut spacing = f64::INFINITY;
+    for (i, a) in probes_arcsec.iter().enumerate() {
+        for b in &probes_arcsec[i + 1..] {
+            let d = (a[0] - b[0]).abs().max((a[1] - b[1]).abs());
+            if d > 1e-9 {
+                spacing = spacing.min(d);
+            }
+        }
+    }
+    let half = if spacing.is_finite() { 0.46 * spacing } else { 10.0 };
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for p in probes_arcsec {
+        x0 = x0.min(p[0] - half);
+        x1 = x1.max(p[0] + half);
+        y0 = y0.min(p[1] - half);
+        y1 = y1.max(p[1] + half);
+    }
+    // Square axes that hold every cell and the central 1 arcmin circle, with a margin.
+    let centre = [(x0 + x1) / 2.0, (y0 + y1) / 2.0];
+    let extent = (x1 - x0).max(y1 - y0).max(2.0 * 30.0 + 2.0 * half.min(10.0)) * 1.12 / 2.0;
+    let (ax0, ax1, ay0, ay1) = (centre[0] - extent, centre[0] + extent, centre[1] - extent, centre[1] + extent);
+
+    let finite: Vec<f64> = strehl.iter().copied().filter(|v| v.is_finite()).collect();
+    let (mut lo, mut hi) = if finite.is_empty() {
+        (0.0, 1.0)
+    } else {
+        (finite.iter().copied().fold(f64::INFINITY, f64::min), finite.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+    };
+    if hi - lo < 0.01 {
+        let mid = (hi + lo) / 2.0;
+        lo = mid - 0.005;
+        hi = mid + 0.005;
+    }
+    let colour = |v: f64| ViridisRGB.get_color_normalized(v as f32, lo as f32, hi as f32);
+
+    render(960, 800, |root| {
+        let (map, bar) = root.split_horizontally(800);
+        let mut chart = ChartBuilder::on(&map)
+            .caption(title, font(24.0))
+            .margin(16)
+            .x_label_area_size(56)
+            .y_label_area_size(72)
+            .build_cartesian_2d(ax0..ax1, ay0..ay1)
+            .map_err(fail)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("x [arcsec]")
+            .y_desc("y [arcsec]")
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| format!("{v:.0}"))
+            .label_style(font(16.0))
+            .axis_desc_style(font(18.0))
+            .draw()
+            .map_err(fail)?;
+        let pixels_per_arcsec = {
+            let (w, _) = chart.plotting_area().dim_in_pixel();
+            w as f64 / (ax1 - ax0)
+        };
+        let label_size = (2.0 * half * pixels_per_arcsec * 0.24).clamp(11.0, 22.0);
+        let cells: Vec<(RGBColor, RGBColor, String)> = strehl
+            .iter()
+            .map(|&v| {
+                if v.is_finite() {
+                    let c = colour(v);
+                    let luminance = 0.299 * c.0 as f64 + 0.587 * c.1 as f64 + 0.114 * c.2 as f64;
+                    (c, if luminance > 140.0 { BLACK } else { WHITE }, format!("{:.1}%", 100.0 * v))
+                } else {
+                    (RGBColor(170, 170, 170), BLACK, "n/a".to_string())
+                }
+            })
+            .collect();
+        chart
+            .draw_series(probes_arcsec.iter().zip(&cells).map(|(p, (fill, _, _))| {
+                Rectangle::new([(p[0] - half, p[1] + half), (p[0] + half, p[1] - half)], fill.filled())
+            }))
+            .map_err(fail)?;
+        // The central 1 arcmin diameter (the MAORY requirement's field), under the labels.
+        let circle: Vec<(f64, f64)> = (0..=180)
+            .map(|k| {
+                let t = k as f64 / 180.0 * std::f64::consts::TAU;
+                (30.0 * t.cos(), 30.0 * t.sin())
+            })
+            .collect();
+        chart
+            .draw_series(std::iter::once(PathElement::new(circle, RED.stroke_width(2))))
+            .map_err(fail)?
+            .label("central 1 arcmin")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+        chart
+            .draw_series(probes_arcsec.iter().zip(&cells).map(|(p, (_, text, label))| {
+                Text::new(label.clone(), (p[0], p[1]), font(label_size).color(text).pos(text_anchor()))
+            }))
+            .map_err(fail)?;
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .label_font(font(14.0))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(fail)?;
+
+        // The colour bar.
+        let mut scale = ChartBuilder::on(&bar)
+            .margin_top(16 + 40)
+            .margin_bottom(16 + 56)
+            .margin_right(8)
+            .y_label_area_size(64)
+            .set_label_area_size(LabelAreaPosition::Top, 14)
+            .caption("Strehl [%]", font(16.0))
+            .build_cartesian_2d(0.0..1.0, 100.0 * lo..100.0 * hi)
+            .map_err(fail)?;
+        scale
+            .configure_mesh()
+            .disable_mesh()
+            .disable_x_axis()
+            .label_style(font(14.0))
+            .y_label_formatter(&|v| format!("{v:.1}"))
+            .draw()
+            .map_err(fail)?;
+        let steps = 200;
+        scale
+            .draw_series((0..steps).map(|k| {
+                let a = lo + (hi - lo) * k as f64 / steps as f64;
+                let b = lo + (hi - lo) * (k + 1) as f64 / steps as f64;
+                Rectangle::new([(0.0, 100.0 * a), (1.0, 100.0 * b)], colour((a + b) / 2.0).filled())
+            }))
+            .map_err(fail)?;
+        Ok(())
+    })
+}
+
+fn text_anchor() -> plotters::style::text_anchor::Pos {
+    use plotters::style::text_anchor::{HPos, Pos, VPos};
+    Pos::new(HPos::Center, VPos::Center)
+}
+
+/// Distinct line colours (the "Tableau 10" palette).
+const LINE_COLOURS: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+/// A line plot of residual RMS (nm) against time (s), one line per named series with a
+/// legend. Each series has one value per entry of `time_s`; non-finite values break the
+/// line.
+pub fn rms_over_time_png(time_s: &[f64], series: &[(&str, Vec<f64>)], title: &str) -> Result<Vec<u8>, PlotError> {
+    if let Some((name, values)) = series.iter().find(|(_, v)| v.len() != time_s.len()) {
+        return Err(PlotError(format!("series {name:?} has {} values for {} times", values.len(), time_s.len())));
+    }
+    let times: Vec<f64> = time_s.iter().copied().filter(|t| t.is_finite()).collect();
+    let (mut t0, mut t1) = if times.is_empty() {
+        (0.0, 1.0)
+    } else {
+        (times.iter().copied().fold(f64::INFINITY, f64::min), times.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+    };
+    if t1 - t0 <= 0.0 {
+        t0 -= 0.5;
+        t1 += 0.5;
+    }
+    let top = series.iter().flat_map(|(_, v)| v.iter().copied()).filter(|v| v.is_finite()).fold(0.0f64, f64::max);
+    let top = if top > 0.0 { top * 1.08 } else { 1.0 };
+    render(1000, 600, |root| {
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, font(24.0))
+            .margin(16)
+            .x_label_area_size(56)
+            .y_label_area_size(80)
+            .build_cartesian_2d(t0..t1, 0.0..top)
+            .map_err(fail)?;
+        chart
+            .configure_mesh()
+            .x_desc("time [s]")
+            .y_desc("RMS [nm]")
+            .y_label_formatter(&|v| if top > 20.0 { format!("{v:.0}") } else { format!("{v:.2}") })
+            .label_style(font(16.0))
+            .axis_desc_style(font(18.0))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(fail)?;
+        for (index, (name, values)) in series.iter().enumerate() {
+            let colour = LINE_COLOURS[index % LINE_COLOURS.len()];
+            let style = colour.stroke_width(2);
+            // Contiguous runs of finite points.
+            let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+            for (&t, &v) in time_s.iter().zip(values) {
+                if t.is_finite() && v.is_finite() {
+                    runs.last_mut().expect("one run at least").push((t, v));
+                } else if !runs.last().expect("one run at least").is_empty() {
+                    runs.push(Vec::new());
+                }
+            }
+            let mut labelled = false;
+            for run in runs.into_iter().filter(|r| !r.is_empty()) {
+                let drawn = chart.draw_series(LineSeries::new(run, style)).map_err(fail)?;
+                if !labelled {
+                    drawn
+                        .label(*name)
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], colour.stroke_width(3)));
+                    labelled = true;
+                }
+            }
+        }
+        if !series.is_empty() {
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .label_font(font(15.0))
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .draw()
+                .map_err(fail)?;
+        }
+        Ok(())
+    })
+}

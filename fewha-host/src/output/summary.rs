@@ -1,0 +1,303 @@
+//! The run summary: what was simulated (the configuration in brief, its sizes and memory),
+//! and what came out (Strehl and residual RMS per probe direction and over the field, the
+//! reconstruction's timing). Written as `summary.json` by [`to_json`].
+//!
+//! Units: directions in arcsec, heights and lengths in metres, RMS in nanometres of optical
+//! path difference, Strehl ratios as fractions (0 to 1) at the evaluation wavelength, times
+//! in milliseconds, memory in bytes. A non-finite number is written as JSON `null`.
+
+use fewha_core::config::{GuideStar, Mode};
+use fewha_core::footprint::{Class, Footprint};
+use serde::{Deserialize, Serialize};
+
+use crate::presets::{Preset, ARCSEC};
+
+/// The summary of one run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// The scenario's name (a built-in name or the configuration file).
+    pub scenario: String,
+    /// The configuration in brief.
+    pub configuration: ConfigurationSummary,
+    /// The regularisation weight alpha the plan used.
+    pub alpha: f64,
+    /// Time steps simulated.
+    pub steps: usize,
+    /// Steps discarded before the long-exposure averages.
+    pub settle: usize,
+    /// Loop rate, Hz.
+    pub loop_rate_hz: f64,
+    /// Evaluation wavelength, micrometres.
+    pub wavelength_um: f64,
+    /// One record per probe direction, in the simulation's order.
+    pub probes: Vec<ProbeRecord>,
+    /// Means over the field.
+    pub field: FieldMeans,
+    /// Wall time of one reconstruction (slopes to commands), ms.
+    pub reconstruction_ms: TimeStats,
+    /// Wall time of the rest of one simulated step (atmosphere, sensors, mirrors,
+    /// evaluation), ms.
+    pub simulation_ms: TimeStats,
+}
+
+/// The configuration in brief.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ConfigurationSummary {
+    /// `"mcao"`, `"ltao"` or `"moao"`.
+    pub mode: String,
+    /// The sensors, in slope-vector order.
+    pub wfs: Vec<WfsSummary>,
+    /// The reconstructed layers.
+    pub layers: Vec<LayerSummary>,
+    /// The mirrors, in command-vector order.
+    pub dms: Vec<DmSummary>,
+    /// PCG iterations per step.
+    pub iterations: u32,
+    /// Wavelet coefficients (the unknowns).
+    pub coefficients: usize,
+    /// Slope values per step (every subaperture, active or not).
+    pub slopes: usize,
+    /// Actuator commands per step.
+    pub commands: usize,
+    /// The reconstructor's memory.
+    pub footprint: FootprintSummary,
+}
+
+/// One wavefront sensor.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WfsSummary {
+    /// `"laser"` or `"natural"`.
+    pub kind: String,
+    /// Laser spot height, metres (`None` for a natural guide star).
+    pub height_m: Option<f64>,
+    /// Subapertures across the diameter, n_s.
+    pub subapertures: u32,
+    /// Finite-element nodes per subaperture side, k.
+    pub nodes_per_subaperture: u32,
+    /// Nodes per side of the sensor's grid, k n_s + 1.
+    pub nodes: usize,
+    /// Guide-star direction `[x, y]`, arcsec.
+    pub direction_arcsec: [f64; 2],
+    /// Slope noise standard deviation, nm of OPD per subaperture.
+    pub noise_nm: f64,
+}
+
+/// One reconstructed layer.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LayerSummary {
+    /// Height, metres.
+    pub height_m: f64,
+    /// Fraction of the C_n^2.
+    pub fraction: f64,
+    /// Grid points per side.
+    pub size: u32,
+    /// Grid spacing, metres.
+    pub spacing_m: f64,
+}
+
+/// One deformable mirror.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DmSummary {
+    /// Conjugation height, metres.
+    pub height_m: f64,
+    /// Actuators per side.
+    pub actuators: u32,
+    /// Actuator pitch, metres.
+    pub pitch_m: f64,
+}
+
+/// Memory by class, bytes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FootprintSummary {
+    /// Built once, immutable.
+    pub plan_bytes: usize,
+    /// Carried between steps.
+    pub state_bytes: usize,
+    /// Reused by every step.
+    pub scratch_bytes: usize,
+    /// All of it.
+    pub total_bytes: usize,
+}
+
+/// The results in one probe direction.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProbeRecord {
+    /// Direction `[x, y]`, arcsec.
+    pub direction_arcsec: [f64; 2],
+    /// Long-exposure Strehl ratio with correction.
+    pub strehl: f64,
+    /// Residual RMS with correction, nm.
+    pub rms_nm: f64,
+    /// Strehl ratio without correction.
+    pub uncorrected_strehl: f64,
+    /// RMS without correction, nm.
+    pub uncorrected_rms_nm: f64,
+}
+
+/// Means of the probe records.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FieldMeans {
+    /// Over all probes (`None` when there are none).
+    pub all: Option<Means>,
+    /// Over the probes within the central 1 arcmin diameter (|direction| <= 30 arcsec).
+    pub central_arcmin: Option<Means>,
+}
+
+/// Means over a set of probes.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Means {
+    /// Probes averaged.
+    pub probes: usize,
+    /// Mean corrected Strehl.
+    pub strehl: f64,
+    /// Mean corrected RMS, nm.
+    pub rms_nm: f64,
+    /// Mean uncorrected Strehl.
+    pub uncorrected_strehl: f64,
+    /// Mean uncorrected RMS, nm.
+    pub uncorrected_rms_nm: f64,
+}
+
+/// Statistics of per-step times, ms.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TimeStats {
+    /// Samples.
+    pub count: usize,
+    /// Median.
+    pub median: f64,
+    /// 99th percentile (nearest rank).
+    pub p99: f64,
+    /// Maximum.
+    pub max: f64,
+    /// Mean.
+    pub mean: f64,
+}
+
+/// Radius of the central field whose means MAORY's requirement is stated for, arcsec.
+pub const CENTRAL_RADIUS_ARCSEC: f64 = 30.0;
+
+impl TimeStats {
+    /// The statistics of `samples_ms` (NaN entries are ignored); all zero when empty.
+    pub fn from_samples(samples_ms: &[f64]) -> Self {
+        let mut sorted: Vec<f64> = samples_ms.iter().copied().filter(|v| !v.is_nan()).collect();
+        sorted.sort_by(f64::total_cmp);
+        let n = sorted.len();
+        if n == 0 {
+            return Self { count: 0, median: 0.0, p99: 0.0, max: 0.0, mean: 0.0 };
+        }
+        let median = if n % 2 == 1 { sorted[n / 2] } else { 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]) };
+        // Nearest rank: the smallest value with at least 99 % of the samples at or below it.
+        let rank = (0.99 * n as f64).ceil() as usize;
+        Self {
+            count: n,
+            median,
+            p99: sorted[rank.clamp(1, n) - 1],
+            max: sorted[n - 1],
+            mean: sorted.iter().sum::<f64>() / n as f64,
+        }
+    }
+}
+
+impl Means {
+    /// The means of `records` (`None` when empty).
+    pub fn of<'a>(records: impl IntoIterator<Item = &'a ProbeRecord>) -> Option<Self> {
+        let mut m = Means { probes: 0, strehl: 0.0, rms_nm: 0.0, uncorrected_strehl: 0.0, uncorrected_rms_nm: 0.0 };
+        for r in records {
+            m.probes += 1;
+            m.strehl += r.strehl;
+            m.rms_nm += r.rms_nm;
+            m.uncorrected_strehl += r.uncorrected_strehl;
+            m.uncorrected_rms_nm += r.uncorrected_rms_nm;
+        }
+        if m.probes == 0 {
+            return None;
+        }
+        let n = m.probes as f64;
+        m.strehl /= n;
+        m.rms_nm /= n;
+        m.uncorrected_strehl /= n;
+        m.uncorrected_rms_nm /= n;
+        Some(m)
+    }
+}
+
+impl FieldMeans {
+    /// Means over all probes and over the central 1 arcmin diameter.
+    pub fn from_probes(records: &[ProbeRecord]) -> Self {
+        let central = |r: &&ProbeRecord| {
+            let [x, y] = r.direction_arcsec;
+            // A little slack so probes placed at exactly 30" by a computation count.
+            x.hypot(y) <= CENTRAL_RADIUS_ARCSEC * (1.0 + 1e-9)
+        };
+        Self { all: Means::of(records), central_arcmin: Means::of(records.iter().filter(central)) }
+    }
+}
+
+impl ConfigurationSummary {
+    /// The summary of a preset: its lists, sizes and memory footprint.
+    pub fn new(preset: &Preset) -> Self {
+        let config = preset.config();
+        let footprint = Footprint::new(&config);
+        let arcsec = |d: f32| d as f64 / ARCSEC;
+        Self {
+            mode: match config.mode {
+                Mode::Mcao => "mcao",
+                Mode::Ltao { .. } => "ltao",
+                Mode::Moao { .. } => "moao",
+            }
+            .to_string(),
+            wfs: preset
+                .wfs
+                .iter()
+                .map(|w| WfsSummary {
+                    kind: match w.guide_star {
+                        GuideStar::Natural => "natural",
+                        GuideStar::Laser { .. } => "laser",
+                    }
+                    .to_string(),
+                    height_m: match w.guide_star {
+                        GuideStar::Natural => None,
+                        GuideStar::Laser { height } => Some(height as f64),
+                    },
+                    subapertures: w.subapertures,
+                    nodes_per_subaperture: w.nodes_per_subaperture,
+                    nodes: w.nodes(),
+                    direction_arcsec: [arcsec(w.direction[0]), arcsec(w.direction[1])],
+                    noise_nm: w.noise_sigma as f64,
+                })
+                .collect(),
+            layers: preset
+                .layers
+                .iter()
+                .map(|l| LayerSummary {
+                    height_m: l.height as f64,
+                    fraction: l.cn2_fraction as f64,
+                    size: l.size,
+                    spacing_m: l.spacing as f64,
+                })
+                .collect(),
+            dms: preset
+                .dms
+                .iter()
+                .map(|d| DmSummary { height_m: d.height as f64, actuators: d.actuators, pitch_m: d.pitch as f64 })
+                .collect(),
+            iterations: preset.solver.iterations,
+            coefficients: config.coefficient_len(),
+            slopes: config.slope_len(),
+            commands: config.command_len(),
+            footprint: FootprintSummary {
+                plan_bytes: footprint.total(Class::Plan),
+                state_bytes: footprint.total(Class::State),
+                scratch_bytes: footprint.total(Class::Scratch),
+                total_bytes: footprint.total_bytes(),
+            },
+        }
+    }
+}
+
+/// The summary as pretty-printed JSON (ends with a newline).
+pub fn to_json(summary: &Summary) -> String {
+    let mut text = serde_json::to_string_pretty(summary).expect("a summary always serialises");
+    text.push('\n');
+    text
+}

@@ -1,0 +1,198 @@
+//! The `fewha` command line end to end: presets, a short simulation with JSON output and
+//! files, the offline reconstruction, and every class of bad input (a clear message naming
+//! the problem, a non-zero exit, no half files).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn fewha(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_fewha")).args(args).output().expect("run fewha")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("fewha-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+/// A version-1.0 `.npy` file of a 1-D array (`descr` "<f4" or "<f8" or "<i4").
+fn npy(descr: &str, len: usize, data: &[u8]) -> Vec<u8> {
+    let mut header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': ({len},), }}");
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    out.extend_from_slice(data);
+    out
+}
+
+fn ltao_config(dir: &Path) -> PathBuf {
+    let o = fewha(&["preset", "ltao-small"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let path = dir.join("ltao.toml");
+    std::fs::write(&path, &o.stdout).expect("write config");
+    path
+}
+
+fn slope_count() -> usize {
+    let s = fewha_host::presets::scenario("ltao-small").expect("preset");
+    s.reconstructor.config().slope_len()
+}
+
+#[test]
+fn preset_lists_and_prints_scenarios_that_parse_back() {
+    let list = fewha(&["preset"]);
+    assert!(list.status.success());
+    let text = String::from_utf8_lossy(&list.stdout);
+    for name in ["maory", "maory-quality", "ltao-small"] {
+        assert!(text.contains(name), "{text}");
+        let o = fewha(&["preset", name]);
+        assert!(o.status.success());
+        let parsed = fewha_host::files::scenario::from_toml(&String::from_utf8_lossy(&o.stdout)).expect("parses");
+        assert_eq!(parsed, fewha_host::presets::scenario(name).expect("preset"));
+    }
+}
+
+#[test]
+fn unknown_preset_is_an_error() {
+    let o = fewha(&["preset", "nonesuch"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("unknown preset `nonesuch`"), "{}", stderr(&o));
+    let o = fewha(&["simulate", "--preset", "nonesuch"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("unknown preset"), "{}", stderr(&o));
+}
+
+#[test]
+fn malformed_and_unknown_keys_in_toml_are_errors() {
+    let dir = temp_dir("toml");
+    let config = ltao_config(&dir);
+    let text = std::fs::read_to_string(&config).expect("read");
+    let broken = dir.join("broken.toml");
+    std::fs::write(&broken, text.replacen("diameter = 8.0", "diameter = = 8.0", 1)).expect("write");
+    let o = fewha(&["simulate", "--config", broken.to_str().expect("utf-8")]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("line"), "no line number: {}", stderr(&o));
+    let unknown = dir.join("unknown.toml");
+    std::fs::write(&unknown, text.replacen("diameter = 8.0", "diameter = 8.0\ncolour = 3", 1)).expect("write");
+    let o = fewha(&["simulate", "--config", unknown.to_str().expect("utf-8")]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("colour"), "the unknown key is not named: {}", stderr(&o));
+    let invalid = dir.join("invalid.toml");
+    std::fs::write(&invalid, text.replacen("gain = 0.5", "gain = 1.5", 1)).expect("write");
+    let o = fewha(&["simulate", "--config", invalid.to_str().expect("utf-8")]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("control.gain"), "{}", stderr(&o));
+}
+
+#[test]
+fn unwritable_output_directory_is_an_error_before_the_run() {
+    let o = fewha(&["simulate", "--preset", "ltao-small", "--out", "/proc/fewha-cannot-write-here"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("/proc/fewha-cannot-write-here"), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("Strehl"), "the run must not start");
+}
+
+#[test]
+fn short_simulation_prints_json_and_writes_its_files() {
+    let dir = temp_dir("simulate");
+    let out = dir.join("out");
+    let o = fewha(&[
+        "simulate",
+        "--preset",
+        "ltao-small",
+        "--steps",
+        "60",
+        "--json",
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary: serde_json::Value = serde_json::from_slice(&o.stdout).expect("stdout is JSON");
+    let strehl = summary["probes"][0]["strehl"].as_f64().expect("a Strehl");
+    assert!(strehl > 0.0 && strehl <= 1.0);
+    for name in ["summary.json", "strehl_map.png", "rms.png", "slopes.fits", "commands.fits", "residuals.fits"] {
+        assert!(out.join(name).is_file(), "{name} missing");
+    }
+    let leftovers: Vec<_> = std::fs::read_dir(&out)
+        .expect("dir")
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains("tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+    let (data, shape) = fewha_host::files::read_vector(out.join("slopes.fits")).expect("FITS reads back");
+    assert_eq!(shape[1], slope_count());
+    assert_eq!(data.len(), shape[0] * shape[1]);
+}
+
+#[test]
+fn reconstruct_writes_layers_and_commands() {
+    let dir = temp_dir("reconstruct");
+    let config = ltao_config(&dir);
+    let n = slope_count();
+    let data: Vec<u8> = (0..n).flat_map(|i| (50.0f32 * (i as f32 * 0.1).sin()).to_le_bytes()).collect();
+    let slopes = dir.join("slopes.npy");
+    std::fs::write(&slopes, npy("<f4", n, &data)).expect("write");
+    let out = dir.join("solution.fits");
+    for cold in [false, true] {
+        let mut args = vec![
+            "reconstruct",
+            "--config",
+            config.to_str().expect("utf-8"),
+            "--slopes",
+            slopes.to_str().expect("utf-8"),
+        ];
+        args.extend(["--iterations", "12", "--out", out.to_str().expect("utf-8")]);
+        if cold {
+            args.push("--cold");
+        }
+        let o = fewha(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let bytes = std::fs::read(&out).expect("output");
+        let text = String::from_utf8_lossy(&bytes);
+        for name in ["PHI1", "PHI2", "PHI3", "DM1"] {
+            assert!(text.contains(&format!("EXTNAME = '{name}")), "extension {name} missing");
+        }
+        assert!(text.contains(if cold { "STEPS   =                    1" } else { "STEPS   =                    3" }));
+    }
+}
+
+#[test]
+fn slope_files_of_the_wrong_length_or_type_are_errors() {
+    let dir = temp_dir("slopes");
+    let config = ltao_config(&dir);
+    let n = slope_count();
+    let cases = [
+        ("short.npy", npy("<f4", n - 1, &vec![0u8; 4 * (n - 1)]), "values"),
+        ("ints.npy", npy("<i4", n, &vec![0u8; 4 * n]), "<i4"),
+        ("truncated.npy", npy("<f8", n, &vec![0u8; 8 * n - 3]), "truncated"),
+        ("slopes.txt", vec![b'0'; 16], "txt"),
+    ];
+    for (name, bytes, expected) in cases {
+        let path = dir.join(name);
+        std::fs::write(&path, bytes).expect("write");
+        let out = dir.join(format!("{name}.fits"));
+        let o = fewha(&[
+            "reconstruct",
+            "--config",
+            config.to_str().expect("utf-8"),
+            "--slopes",
+            path.to_str().expect("utf-8"),
+            "--out",
+            out.to_str().expect("utf-8"),
+        ]);
+        assert!(!o.status.success(), "{name} was accepted");
+        let message = stderr(&o);
+        assert!(message.contains(name), "{name}: the file is not named: {message}");
+        assert!(message.to_lowercase().contains(&expected.to_lowercase()), "{name}: {message}");
+        assert!(!out.exists(), "{name}: an output file was written");
+    }
+}

@@ -1,0 +1,634 @@
+//! Tests of the file formats and output helpers: scenario TOML, FITS, `.npy`, the output
+//! directory, the summary, plots and telemetry.
+
+use std::path::{Path, PathBuf};
+
+use fewha_core::config::{Levels, LoopMode, Regularization, Wavelet};
+use fewha_host::files::fits::{self, Card, ImageHdu, BLOCK, CARD};
+use fewha_host::files::scenario::{from_toml, to_toml};
+use fewha_host::files::{npy, read_vector, OutputDir, Problem, TEMPORARY_PREFIX};
+use fewha_host::output::summary::{ConfigurationSummary, FieldMeans, ProbeRecord, TimeStats};
+use fewha_host::output::{self, Keep, Summary, Telemetry, TelemetryLayout};
+use fewha_host::presets::{scenario, ARCSEC, SCENARIOS};
+
+/// A fresh empty directory for one test.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("fewha-files-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn entries(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> =
+        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    names.sort();
+    names
+}
+
+// ---- scenario TOML ----------------------------------------------------------------------
+
+#[test]
+fn every_builtin_scenario_round_trips_exactly() {
+    for (name, _) in SCENARIOS {
+        let s = scenario(name).unwrap();
+        let text = to_toml(&s);
+        let back = from_toml(&text).unwrap_or_else(|e| panic!("{name}: {e}\n{text}"));
+        assert!(back == s, "{name} does not round-trip");
+        // And the text is a fixed point.
+        assert_eq!(to_toml(&back), text, "{name}");
+    }
+}
+
+#[test]
+fn variants_round_trip() {
+    let mut s = scenario("maory").unwrap();
+    s.reconstructor.directions = vec![[(10.0 * ARCSEC) as f32, (-5.0 * ARCSEC) as f32], [0.0, 1e-4]];
+    s.reconstructor.solver.regularization = Regularization::Fixed(3.5e-3);
+    s.reconstructor.solver.levels = Levels::Fixed(3);
+    s.reconstructor.solver.wavelet = Wavelet::Db1;
+    s.reconstructor.control.loop_mode = LoopMode::Open;
+    s.simulation.seed = u64::MAX - 7;
+    // Values made in the file's units read back exactly.
+    s.simulation.wavelength = 1.65 / 1e6;
+    s.simulation.lgs_jitter = 0.0;
+    s.simulation.probes = vec![[2.5 * ARCSEC, -7.0 * ARCSEC]];
+    let text = to_toml(&s);
+    assert!(text.contains("kind = \"moao\""), "{text}");
+    assert!(text.contains("alpha = 0.0035"), "{text}");
+    assert!(text.contains("levels = 3"), "{text}");
+    assert!(text.contains("loop = \"open\""), "{text}");
+    assert!(text.contains("wavelength_um = 1.65"), "{text}");
+    assert!(text.contains("probes_arcsec = [[2.5, -7.0]]"), "{text}");
+    assert!(from_toml(&text).unwrap() == s);
+}
+
+/// The distance in ulps of two finite f64 of the same sign.
+fn ulps(a: f64, b: f64) -> u64 {
+    (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs()
+}
+
+#[test]
+fn any_direction_round_trips() {
+    // f32 directions (sensors, LTAO/MOAO) round-trip exactly through arcsec; f64 ones
+    // (probes, jitter, wind direction, wavelength) exactly or, for values no decimal in the
+    // file's unit maps back to, within 1 ulp.
+    let mut s = scenario("ltao-small").unwrap();
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = || {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    s.reconstructor.wfs.truncate(1);
+    s.simulation.probes.clear();
+    s.simulation.atmosphere.layers.truncate(1);
+    for _ in 0..500 {
+        let r = (next() - 0.5) * 2e-3;
+        s.reconstructor.wfs[0].direction = [r as f32, (r * next()) as f32];
+        s.reconstructor.ltao = Some([(r * 0.3) as f32, -(r as f32)]);
+        s.simulation.probes = vec![[r, -r * next()]];
+        s.simulation.lgs_jitter = r.abs();
+        s.simulation.wavelength = 1e-6 * (0.5 + 2.0 * next());
+        s.simulation.atmosphere.layers[0].wind_direction = 6.2 * next();
+        let back = from_toml(&to_toml(&s)).unwrap();
+        assert!(back.reconstructor == s.reconstructor);
+        let (a, b) = (&back.simulation, &s.simulation);
+        assert!(ulps(a.probes[0][0], b.probes[0][0]) <= 1 && ulps(a.probes[0][1], b.probes[0][1]) <= 1);
+        assert!(ulps(a.lgs_jitter, b.lgs_jitter) <= 1);
+        assert!(ulps(a.wavelength, b.wavelength) <= 1);
+        let (wa, wb) = (a.atmosphere.layers[0].wind_direction, b.atmosphere.layers[0].wind_direction);
+        assert!(ulps(wa, wb) <= 1, "{wa} {wb}");
+    }
+}
+
+fn ltao_text() -> String {
+    to_toml(&scenario("ltao-small").unwrap())
+}
+
+fn toml_error(text: &str) -> String {
+    let e = from_toml(text).expect_err("should not parse");
+    e.to_string()
+}
+
+#[test]
+fn unknown_key_is_named() {
+    let text = ltao_text().replacen("obstruction = 0.14", "obstruction = 0.14\ncolour = \"red\"", 1);
+    let e = toml_error(&text);
+    assert!(e.contains("colour"), "{e}");
+    assert!(e.contains("unknown field"), "{e}");
+    let text = ltao_text().replacen("seed = 1", "seed = 1\nseeds = 2", 1);
+    assert!(toml_error(&text).contains("seeds"));
+}
+
+#[test]
+fn malformed_toml_has_a_line_number() {
+    let text = ltao_text();
+    let line = text.lines().position(|l| l.starts_with("obstruction")).unwrap() + 1;
+    let e = toml_error(&text.replacen("obstruction = 0.14", "obstruction = = 0.14", 1));
+    assert!(e.contains(&format!("line {line}")), "{e}");
+    assert!(e.contains("column"), "{e}");
+}
+
+#[test]
+fn missing_field_is_named() {
+    let e = toml_error(&ltao_text().replacen("gain = 0.5\n", "", 1));
+    assert!(e.contains("missing field") && e.contains("gain"), "{e}");
+    let e = toml_error(&ltao_text().replacen("[control]\nloop = \"closed\"\ngain = 0.5\n", "", 1));
+    assert!(e.contains("control"), "{e}");
+}
+
+#[test]
+fn wrong_type_and_variant_are_explained() {
+    let e = toml_error(&ltao_text().replacen("wavelet = \"db3\"", "wavelet = \"db7\"", 1));
+    assert!(e.contains("db7") && e.contains("db4"), "{e}");
+    let e = toml_error(&ltao_text().replacen("levels = \"full\"", "levels = \"most\"", 1));
+    assert!(e.contains("most") && e.contains("full"), "{e}");
+    let e = toml_error(&ltao_text().replacen("steps = 300", "steps = -3", 1));
+    assert!(e.contains("steps") || e.contains("-3"), "{e}");
+}
+
+#[test]
+fn structural_checks() {
+    let structure = |text: &str| match from_toml(text) {
+        Err(e) => match e.problem() {
+            Problem::Structure(m) => m.clone(),
+            other => panic!("not a structural error: {other}"),
+        },
+        Ok(_) => panic!("should not parse"),
+    };
+    let both = ltao_text().replacen("alpha_scale = 1.0", "alpha_scale = 1.0\nalpha = 2.0", 1);
+    let m = structure(&both);
+    assert!(m.contains("alpha_scale") && m.contains("alpha") && m.contains("solver"), "{m}");
+    let neither = ltao_text().replacen("alpha_scale = 1.0\n", "", 1);
+    assert!(structure(&neither).contains("alpha"));
+    let no_height = ltao_text().replacen("height = 90000.0\n", "", 1);
+    let m = structure(&no_height);
+    assert!(m.contains("height") && m.contains("wfs"), "{m}");
+    let natural_height = ltao_text().replacen("guide_star = \"natural\"", "guide_star = \"natural\"\nheight = 1.0", 1);
+    assert!(structure(&natural_height).contains("height"));
+    let ltao_without = ltao_text().replacen("direction_arcsec = [0.0, 0.0]\n", "", 1);
+    assert!(structure(&ltao_without).contains("direction_arcsec"));
+    let moao_empty = ltao_text().replacen(
+        "kind = \"ltao\"\ndirection_arcsec = [0.0, 0.0]",
+        "kind = \"moao\"\ndirections_arcsec = []",
+        1,
+    );
+    assert!(structure(&moao_empty).contains("moao"));
+}
+
+#[test]
+fn scenario_file_errors_name_the_file() {
+    let dir = scratch("scenario-file");
+    let path = dir.join("bad.toml");
+    std::fs::write(&path, "[telescope]\ndiameter = 1.0\n").unwrap();
+    let e = fewha_host::files::scenario::read_file(&path).unwrap_err();
+    assert_eq!(e.path(), Some(path.as_path()));
+    assert!(e.to_string().starts_with(&path.display().to_string()), "{e}");
+    let missing = fewha_host::files::scenario::read_file(dir.join("absent.toml")).unwrap_err();
+    assert!(matches!(missing.problem(), Problem::Io { .. }), "{missing}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+// ---- FITS ---------------------------------------------------------------------------------
+
+fn header_cards(bytes: &[u8], start: usize) -> Vec<String> {
+    let mut cards = Vec::new();
+    let mut at = start;
+    loop {
+        let card = std::str::from_utf8(&bytes[at..at + CARD]).unwrap().to_string();
+        at += CARD;
+        let end = card.starts_with("END ");
+        cards.push(card);
+        if end {
+            return cards;
+        }
+    }
+}
+
+#[test]
+fn fits_block_structure_and_round_trip() {
+    let a: Vec<f32> = (0..6).map(|i| i as f32 * 0.5 - 1.0).collect();
+    let b: Vec<f32> = (0..24).map(|i| (i as f32).sin()).collect();
+    let images = [
+        ImageHdu::f32("FLAT", &[6], &a).unit("nm").card(Card::new("GAIN", 0.5f32, "loop gain")),
+        ImageHdu::f32("CUBE", &[2, 3, 4], &b).card(Card::comment("a comment")),
+    ];
+    let bytes =
+        fits::to_bytes(&[Card::new("RUN", "it's", "quoted"), Card::history("made by a test")], &images).unwrap();
+    assert_eq!(bytes.len() % BLOCK, 0);
+    // Primary: one header block, no data.
+    let primary = header_cards(&bytes, 0);
+    let keys: Vec<&str> = primary.iter().map(|c| c[..8].trim_end()).collect();
+    assert_eq!(&keys[..4], &["SIMPLE", "BITPIX", "NAXIS", "EXTEND"]);
+    assert_eq!(&primary[0][..30], "SIMPLE  =                    T");
+    assert!(primary.iter().any(|c| c.starts_with("RUN     = 'it''s   '")), "{primary:?}");
+    assert!(primary.iter().all(|c| c.len() == CARD));
+    // The rest of the primary block is blank.
+    assert!(bytes[primary.len() * CARD..BLOCK].iter().all(|&b| b == b' '));
+    // First extension at the next block, mandatory keywords in order.
+    let ext = header_cards(&bytes, BLOCK);
+    let keys: Vec<&str> = ext.iter().map(|c| c[..8].trim_end()).collect();
+    assert_eq!(&keys[..7], &["XTENSION", "BITPIX", "NAXIS", "NAXIS1", "PCOUNT", "GCOUNT", "EXTNAME"]);
+    assert_eq!(&ext[0][..20], "XTENSION= 'IMAGE   '");
+    assert_eq!(&ext[1][..30], "BITPIX  =                  -32");
+    assert!(ext.iter().any(|c| c.starts_with("BUNIT   = 'nm      '")));
+    assert!(ext.iter().any(|c| c.starts_with("GAIN    =                  0.5 / loop gain")));
+    // Data: big-endian f32 at the block after the header.
+    let data = 2 * BLOCK;
+    assert_eq!(&bytes[data..data + 4], &(-1.0f32).to_be_bytes());
+    assert_eq!(&bytes[data + 4..data + 8], &(-0.5f32).to_be_bytes());
+    assert!(bytes[data + 24..3 * BLOCK].iter().all(|&b| b == 0), "data padded with zeros");
+    // Second extension: NAXIS1 is the fastest axis (the last of the shape).
+    let ext2 = header_cards(&bytes, 3 * BLOCK);
+    let naxis = &ext2[2..6];
+    assert!(naxis[0].starts_with("NAXIS   =                    3"));
+    assert!(naxis[1].starts_with("NAXIS1  =                    4"));
+    assert!(naxis[2].starts_with("NAXIS2  =                    3"));
+    assert!(naxis[3].starts_with("NAXIS3  =                    2"));
+
+    // Read back: the first image HDU (extension 1 here, the primary being empty).
+    let image = fits::read_first_image(&bytes).unwrap();
+    assert_eq!(image.hdu, 1);
+    assert_eq!(image.shape, vec![6]);
+    assert_eq!(image.data, a.iter().map(|&v| v as f64).collect::<Vec<_>>());
+    assert_eq!(image.keyword("EXTNAME"), Some("FLAT"));
+    assert_eq!(image.keyword("BUNIT"), Some("nm"));
+
+    // Only the cube, to read a 3-D shape back.
+    let cube = fits::to_bytes(&[], &[ImageHdu::f32("CUBE", &[2, 3, 4], &b)]).unwrap();
+    let image = fits::read_first_image(&cube).unwrap();
+    assert_eq!(image.shape, vec![2, 3, 4]);
+    assert_eq!(image.data, b.iter().map(|&v| v as f64).collect::<Vec<_>>());
+    let m: Vec<f32> = (0..12).map(|i| i as f32).collect();
+    let image = fits::read_first_image(&fits::to_bytes(&[], &[ImageHdu::f32("M", &[3, 4], &m)]).unwrap()).unwrap();
+    assert_eq!(image.shape, vec![3, 4]);
+    assert_eq!(image.data[4 + 1], 5.0, "row-major: [1][1] is element 5");
+}
+
+#[test]
+fn fits_rejects_bad_cards_and_shapes() {
+    let a = [1.0f32; 4];
+    assert!(fits::to_bytes(&[], &[ImageHdu::f32("A", &[3], &a)]).is_err(), "shape mismatch");
+    assert!(fits::to_bytes(&[Card::new("lower", 1i64, "")], &[]).is_err(), "lower-case keyword");
+    assert!(fits::to_bytes(&[Card::new("TOOLONGKEY", 1i64, "")], &[]).is_err());
+    assert!(fits::to_bytes(&[Card::new("NAXIS2", 1i64, "")], &[]).is_err(), "reserved keyword");
+    assert!(fits::to_bytes(&[Card::new("X", f64::NAN, "")], &[]).is_err(), "NaN value");
+    assert!(fits::to_bytes(&[Card::new("X", "é", "")], &[]).is_err(), "non-ASCII");
+}
+
+/// A header block from cards written by hand (each padded to 80 characters).
+fn hand_header(cards: &[&str]) -> Vec<u8> {
+    let mut out = Vec::new();
+    for c in cards.iter().chain(std::iter::once(&"END")) {
+        let mut card = c.as_bytes().to_vec();
+        card.resize(CARD, b' ');
+        out.extend_from_slice(&card);
+    }
+    let n = out.len().div_ceil(BLOCK) * BLOCK;
+    out.resize(n, b' ');
+    out
+}
+
+fn pad(mut data: Vec<u8>) -> Vec<u8> {
+    let n = data.len().div_ceil(BLOCK) * BLOCK;
+    data.resize(n, 0);
+    data
+}
+
+#[test]
+fn fits_reads_integer_and_double_primary_images() {
+    // BITPIX 16 with BZERO (unsigned 16-bit) and a BLANK.
+    let mut bytes = hand_header(&[
+        "SIMPLE  =                    T",
+        "BITPIX  =                   16",
+        "NAXIS   =                    2",
+        "NAXIS1  =                    3",
+        "NAXIS2  =                    2",
+        "BZERO   =              32768.0",
+        "BLANK   =                   -1",
+    ]);
+    let raw: [i16; 6] = [-32768, 0, 1, 32767, -1, 5];
+    bytes.extend(pad(raw.iter().flat_map(|v| v.to_be_bytes()).collect()));
+    let image = fits::read_first_image(&bytes).unwrap();
+    assert_eq!(image.hdu, 0);
+    assert_eq!(image.bitpix, 16);
+    assert_eq!(image.shape, vec![2, 3]);
+    assert_eq!(&image.data[..4], &[0.0, 32768.0, 32769.0, 65535.0]);
+    assert!(image.data[4].is_nan(), "BLANK reads as NaN");
+    assert_eq!(image.data[5], 32773.0);
+
+    // BITPIX 32 with BSCALE.
+    let mut bytes = hand_header(&[
+        "SIMPLE  =                    T",
+        "BITPIX  =                   32",
+        "NAXIS   =                    1",
+        "NAXIS1  =                    3",
+        "BSCALE  =                 0.5D0",
+    ]);
+    bytes.extend(pad([7i32, -8, 1 << 30].iter().flat_map(|v| v.to_be_bytes()).collect()));
+    let image = fits::read_first_image(&bytes).unwrap();
+    assert_eq!(image.data, vec![3.5, -4.0, (1u64 << 29) as f64]);
+
+    // BITPIX -64 in the primary HDU.
+    let mut bytes = hand_header(&[
+        "SIMPLE  =                    T",
+        "BITPIX  =                  -64",
+        "NAXIS   =                    1",
+        "NAXIS1  =                    2",
+    ]);
+    bytes.extend(pad([std::f64::consts::PI, -1e300].iter().flat_map(|v| v.to_be_bytes()).collect()));
+    let image = fits::read_first_image(&bytes).unwrap();
+    assert_eq!(image.data, vec![std::f64::consts::PI, -1e300]);
+
+    // f64 and i32 images written by the writer read back exactly.
+    let d = [1.0 / 3.0, -2.5e-17];
+    let i = [i32::MIN, 0, i32::MAX];
+    let bytes = fits::to_bytes(&[], &[ImageHdu::f64("D", &[2], &d), ImageHdu::i32("I", &[3], &i)]).unwrap();
+    assert_eq!(fits::read_first_image(&bytes).unwrap().data, d.to_vec());
+}
+
+#[test]
+fn fits_errors() {
+    let a: Vec<f32> = (0..2000).map(|i| i as f32).collect();
+    let bytes = fits::to_bytes(&[], &[ImageHdu::f32("A", &[2000], &a)]).unwrap();
+    // Cut inside the data.
+    let e = fits::read_first_image(&bytes[..2 * BLOCK + 100]).unwrap_err();
+    assert!(matches!(e.problem(), Problem::Truncated { .. }), "{e}");
+    assert!(e.to_string().contains("truncated"), "{e}");
+    // Cut inside a header (no END).
+    let e = fits::read_first_image(&bytes[..BLOCK + 400]).unwrap_err();
+    assert!(matches!(e.problem(), Problem::Truncated { .. }), "{e}");
+    assert!(e.to_string().contains("END"), "{e}");
+    // Empty, and not FITS at all.
+    assert!(fits::read_first_image(&[]).is_err());
+    let e = fits::read_first_image(&hand_header(&["HELLO   = 1"])).unwrap_err();
+    assert!(matches!(e.problem(), Problem::Format(_)), "{e}");
+    // Mandatory keywords out of order.
+    let e = fits::read_first_image(&hand_header(&[
+        "SIMPLE  =                    T",
+        "NAXIS   =                    0",
+        "BITPIX  =                    8",
+    ]))
+    .unwrap_err();
+    assert!(e.to_string().contains("BITPIX"), "{e}");
+    // Unsupported BITPIX.
+    let mut bytes = hand_header(&[
+        "SIMPLE  =                    T",
+        "BITPIX  =                    8",
+        "NAXIS   =                    1",
+        "NAXIS1  =                    4",
+    ]);
+    bytes.extend(pad(vec![1, 2, 3, 4]));
+    let e = fits::read_first_image(&bytes).unwrap_err();
+    assert!(matches!(e.problem(), Problem::Unsupported(_)), "{e}");
+    assert!(e.to_string().contains("BITPIX"), "{e}");
+    // No image anywhere.
+    let e = fits::read_first_image(&fits::to_bytes(&[], &[]).unwrap()).unwrap_err();
+    assert!(matches!(e.problem(), Problem::Unsupported(_)), "{e}");
+}
+
+// ---- npy ----------------------------------------------------------------------------------
+
+/// A version 1.0 `.npy` file written by hand: magic, version, header length, the header
+/// dictionary padded with spaces and a newline to a multiple of 64 bytes, then the data.
+fn npy_file(descr: &str, fortran: bool, shape: &str, data: &[u8]) -> Vec<u8> {
+    let dict = format!(
+        "{{'descr': '{descr}', 'fortran_order': {}, 'shape': {shape}, }}",
+        if fortran { "True" } else { "False" }
+    );
+    let mut header = dict.into_bytes();
+    let total = (10 + header.len() + 1).div_ceil(64) * 64;
+    header.resize(total - 10 - 1, b' ');
+    header.push(b'\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    out.extend_from_slice(&header);
+    out.extend_from_slice(data);
+    out
+}
+
+#[test]
+fn npy_reads_f32_and_f64_in_both_byte_orders() {
+    let values = [1.5f64, -2.25, 1e-3, 7.0];
+    let le32: Vec<u8> = values.iter().flat_map(|&v| (v as f32).to_le_bytes()).collect();
+    let be32: Vec<u8> = values.iter().flat_map(|&v| (v as f32).to_be_bytes()).collect();
+    let le64: Vec<u8> = values.iter().flat_map(|&v| v.to_le_bytes()).collect();
+    let be64: Vec<u8> = values.iter().flat_map(|&v| v.to_be_bytes()).collect();
+    let f32s: Vec<f64> = values.iter().map(|&v| v as f32 as f64).collect();
+    for (descr, data, expected) in [
+        ("<f4", &le32, &f32s),
+        (">f4", &be32, &f32s),
+        ("<f8", &le64, &values.to_vec()),
+        (">f8", &be64, &values.to_vec()),
+    ] {
+        let file = npy_file(descr, false, "(4,)", data);
+        assert_eq!((file.len() - data.len()) % 64, 0);
+        let a = npy::read(&file).unwrap();
+        assert_eq!(&a.data, expected, "{descr}");
+        assert_eq!(a.shape, vec![4]);
+    }
+    // 2-D, C and Fortran order give the same row-major values.
+    let c = npy::read(&npy_file("<f8", false, "(2, 2)", &le64)).unwrap();
+    assert_eq!(c.shape, vec![2, 2]);
+    assert_eq!(c.data, values.to_vec());
+    let f = npy::read(&npy_file("<f8", true, "(2, 2)", &le64)).unwrap();
+    assert_eq!(f.data, vec![values[0], values[2], values[1], values[3]]);
+    // A scalar.
+    let s = npy::read(&npy_file("<f8", false, "()", &le64[..8])).unwrap();
+    assert_eq!((s.data, s.shape), (vec![1.5], vec![]));
+}
+
+#[test]
+fn npy_errors() {
+    let e = npy::read(&npy_file("<i4", false, "(2,)", &[0; 8])).unwrap_err();
+    assert!(matches!(e.problem(), Problem::Unsupported(_)), "{e}");
+    assert!(e.to_string().contains("<i4") && e.to_string().contains("float32"), "{e}");
+    let e = npy::read(&npy_file("<f8", false, "(3,)", &[0; 16])).unwrap_err();
+    assert!(matches!(e.problem(), Problem::Truncated { .. }), "{e}");
+    let file = npy_file("<f8", false, "(3,)", &[0; 24]);
+    assert!(npy::read(&file[..40]).is_err(), "header cut");
+    assert!(npy::read(b"NOTNUMPY").is_err());
+    let e = npy::read(&npy_file("<f8", false, "[3]", &[0; 24])).unwrap_err();
+    assert!(matches!(e.problem(), Problem::Format(_)), "{e}");
+}
+
+#[test]
+fn read_vector_dispatches_on_the_extension() {
+    let dir = scratch("read-vector");
+    let values = [0.25f32, 4.0, -1.0];
+    let fits_bytes = fits::to_bytes(&[], &[ImageHdu::f32("V", &[3], &values)]).unwrap();
+    let npy_bytes = npy_file("<f4", false, "(3,)", &values.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<_>>());
+    let expected: Vec<f64> = values.iter().map(|&v| v as f64).collect();
+    for (name, bytes) in
+        [("a.fits", &fits_bytes), ("b.FIT", &fits_bytes), ("c.fts", &fits_bytes), ("d.npy", &npy_bytes)]
+    {
+        std::fs::write(dir.join(name), bytes).unwrap();
+        let (data, shape) = read_vector(dir.join(name)).unwrap();
+        assert_eq!((data, shape), (expected.clone(), vec![3]), "{name}");
+    }
+    let e = read_vector(dir.join("e.txt")).unwrap_err();
+    assert!(e.to_string().contains(".npy"), "{e}");
+    // A wrong-format file names the file.
+    std::fs::write(dir.join("f.npy"), &fits_bytes).unwrap();
+    let e = read_vector(dir.join("f.npy")).unwrap_err();
+    assert!(e.to_string().contains("f.npy"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+// ---- output directory ---------------------------------------------------------------------
+
+#[test]
+fn output_dir_refuses_unwritable_paths() {
+    let dir = scratch("unwritable");
+    let file = dir.join("a-file");
+    std::fs::write(&file, b"x").unwrap();
+    let e = OutputDir::create(file.join("out")).unwrap_err();
+    assert!(matches!(e.problem(), Problem::NotWritable(_)), "{e}");
+    assert!(e.to_string().contains("a-file"), "{e}");
+    let e = OutputDir::create(&file).unwrap_err();
+    assert!(e.to_string().contains("not a directory"), "{e}");
+    if Path::new("/proc/self").exists() {
+        let e = OutputDir::create("/proc/fewha-output").unwrap_err();
+        assert!(matches!(e.problem(), Problem::NotWritable(_)), "{e}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn output_dir_writes_atomically() {
+    let root = scratch("atomic");
+    let out = OutputDir::create(root.join("nested/out")).unwrap();
+    assert!(entries(out.path()).is_empty(), "the probe file is removed");
+    let path = out.write("a.txt", b"first").unwrap();
+    assert_eq!(path, out.file("a.txt"));
+    out.write("a.txt", b"second").unwrap();
+    assert_eq!(std::fs::read(&path).unwrap(), b"second");
+    // A failing writer leaves neither the file nor a temporary one.
+    let e = out.write_with("b.txt", |w| {
+        w.write_all(b"half")?;
+        Err(std::io::Error::other("disk on fire"))
+    });
+    assert!(e.is_err());
+    assert_eq!(entries(out.path()), vec!["a.txt".to_string()]);
+    // Names with directories are refused.
+    assert!(out.write("../escape", b"x").is_err());
+    assert!(out.write("", b"x").is_err());
+    assert!(!entries(out.path()).iter().any(|n| n.starts_with(TEMPORARY_PREFIX)));
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+// ---- summary, plots, telemetry ------------------------------------------------------------
+
+fn probe(x: f64, y: f64, strehl: f64) -> ProbeRecord {
+    ProbeRecord {
+        direction_arcsec: [x, y],
+        strehl,
+        rms_nm: 200.0 * (1.0 - strehl),
+        uncorrected_strehl: 0.01,
+        uncorrected_rms_nm: 900.0,
+    }
+}
+
+#[test]
+fn summary_json_round_trips() {
+    let s = scenario("ltao-small").unwrap();
+    let configuration = ConfigurationSummary::new(&s.reconstructor);
+    assert_eq!(configuration.mode, "ltao");
+    assert_eq!(configuration.wfs.len(), 5);
+    assert_eq!(configuration.slopes, 4 * 2 * 256 + 2 * 4);
+    assert_eq!(configuration.commands, 17 * 17);
+    assert_eq!(configuration.coefficients, 3 * 32 * 32);
+    let f = configuration.footprint;
+    assert_eq!(f.total_bytes, f.plan_bytes + f.state_bytes + f.scratch_bytes);
+    let probes = vec![probe(0.0, 0.0, 0.6), probe(30.0, 0.0, 0.5), probe(60.0, 60.0, 0.2)];
+    let field = FieldMeans::from_probes(&probes);
+    assert_eq!(field.all.unwrap().probes, 3);
+    let central = field.central_arcmin.unwrap();
+    assert_eq!(central.probes, 2);
+    assert!((central.strehl - 0.55).abs() < 1e-12);
+    let times: Vec<f64> = (1..=100).map(|i| i as f64).collect();
+    let t = TimeStats::from_samples(&times);
+    assert_eq!((t.median, t.p99, t.max, t.count), (50.5, 99.0, 100.0, 100));
+    let summary = Summary {
+        scenario: "ltao-small".into(),
+        configuration,
+        alpha: 1.25e-3,
+        steps: 300,
+        settle: 50,
+        loop_rate_hz: 500.0,
+        wavelength_um: 2.2,
+        probes,
+        field,
+        reconstruction_ms: t,
+        simulation_ms: TimeStats::from_samples(&[]),
+    };
+    let json = output::to_json(&summary);
+    assert!(json.contains("\"central_arcmin\""));
+    let back: Summary = serde_json::from_str(&json).unwrap();
+    assert_eq!(back, summary);
+}
+
+#[test]
+fn plots_are_png() {
+    let probes: Vec<[f64; 2]> =
+        fewha_host::sim::settings::Simulation::probe_grid(5, 120.0).into_iter().collect::<Vec<_>>();
+    let strehl: Vec<f64> = probes.iter().map(|p| 0.6 - 0.002 * p[0].hypot(p[1])).collect();
+    let png = output::strehl_map_png(&probes, &strehl, "K-band Strehl").unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    assert!(output::strehl_map_png(&probes, &strehl[1..], "x").is_err());
+    let one = output::strehl_map_png(&[[0.0, 0.0]], &[f64::NAN], "one").unwrap();
+    assert_eq!(&one[..4], b"\x89PNG");
+    let time: Vec<f64> = (0..100).map(|i| i as f64 / 500.0).collect();
+    let a: Vec<f64> = time.iter().map(|t| 300.0 * (-t * 20.0).exp() + 120.0).collect();
+    let b: Vec<f64> = time.iter().enumerate().map(|(i, _)| if i == 50 { f64::NAN } else { 800.0 }).collect();
+    let png = output::rms_over_time_png(&time, &[("on axis", a), ("uncorrected", b)], "residual RMS").unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    assert!(output::rms_over_time_png(&time, &[("short", vec![1.0])], "x").is_err());
+}
+
+#[test]
+fn telemetry_is_bounded_and_written_as_fits() {
+    let layout = TelemetryLayout {
+        subapertures: vec![2, 1],
+        actuators: vec![3],
+        probes_arcsec: vec![[0.0, 0.0], [30.0, -30.0]],
+        loop_rate: 500.0,
+    };
+    assert_eq!((layout.slopes(), layout.commands(), layout.probes()), (10, 9, 2));
+    let keep = Keep { every: 2, last: 3 };
+    let mut t = Telemetry::new(layout.clone(), keep);
+    for step in 0..11 {
+        let slopes: Vec<f32> = (0..10).map(|i| (step * 100 + i) as f32).collect();
+        let commands = vec![step as f32; 9];
+        let residuals = [step as f32, -(step as f32)];
+        let evaluated = step % 4 == 0;
+        let kept = t.record(step, &slopes, &commands, evaluated.then_some(&residuals[..]));
+        assert_eq!(kept, step % 2 == 0);
+    }
+    assert_eq!(t.steps().collect::<Vec<_>>(), vec![6, 8, 10]);
+    assert_eq!(t.dropped(), 3);
+    assert_eq!(t.memory_bytes(), 3 * layout.row_bytes());
+    assert_eq!(Keep::within(10 * layout.row_bytes() + 3, 5, &layout), Keep { every: 5, last: 10 });
+
+    let dir = scratch("telemetry");
+    let out = OutputDir::create(&dir).unwrap();
+    let written = t.write_fits(&out).unwrap();
+    assert_eq!(written.len(), 3);
+    assert_eq!(entries(&dir), vec!["commands.fits", "residuals.fits", "slopes.fits"]);
+    let slopes = fits::read(dir.join("slopes.fits")).unwrap();
+    assert_eq!(slopes.shape, vec![3, 10]);
+    assert_eq!(slopes.data[0], 600.0);
+    assert_eq!(slopes.data[29], 1009.0);
+    assert_eq!(slopes.keyword("EXTNAME"), Some("SLOPES"));
+    assert_eq!(slopes.keyword("WFS2OFF"), Some("8"));
+    assert_eq!(slopes.keyword("WFS2NS"), Some("1"));
+    let commands = fits::read(dir.join("commands.fits")).unwrap();
+    assert_eq!(commands.shape, vec![3, 9]);
+    assert_eq!(commands.keyword("DM1NA"), Some("3"));
+    let residuals = fits::read(dir.join("residuals.fits")).unwrap();
+    assert_eq!(residuals.shape, vec![3, 2]);
+    assert!(residuals.data[0].is_nan(), "step 6 was not evaluated");
+    assert_eq!(&residuals.data[2..4], &[8.0, -8.0]);
+    assert_eq!(residuals.keyword("PRB2Y"), Some("-30.0"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

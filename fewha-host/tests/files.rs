@@ -526,6 +526,7 @@ fn probe(x: f64, y: f64, strehl: f64) -> ProbeRecord {
         rms_nm: 200.0 * (1.0 - strehl),
         uncorrected_strehl: 0.01,
         uncorrected_rms_nm: 900.0,
+        psf_strehl: None,
     }
 }
 

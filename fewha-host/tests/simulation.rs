@@ -160,3 +160,22 @@ fn sensor_measures_random_bilinear_wavefronts() {
         }
     }
 }
+
+#[test]
+fn psf_strehl_agrees_with_marechal() {
+    use fewha_host::sim::evaluation::{rms, strehl};
+    use fewha_host::sim::psf::Psf;
+    use fewha_host::sim::pupil::PupilGrid;
+    let grid = PupilGrid::cell_centres(8.0, 0.14, 48);
+    let mut flat = Psf::new(&grid);
+    flat.add(&grid, &vec![123.0; 48 * 48], 2.2e-6);
+    assert!((flat.strehl() - 1.0).abs() < 1e-9, "flat wavefront: {}", flat.strehl());
+    // A high-order aberration of 150 nm RMS: the PSF peak follows exp(-(2 pi sigma/lambda)^2).
+    let wave: Vec<f32> =
+        (0..48 * 48).map(|k| 212.0 * ((k % 48) as f32 * 1.7).sin() * ((k / 48) as f32 * 2.3).cos()).collect();
+    let mut psf = Psf::new(&grid);
+    psf.add(&grid, &wave, 2.2e-6);
+    let (s_psf, s_marechal) = (psf.strehl(), strehl(rms(&grid, &wave), 2.2e-6));
+    println!("PSF Strehl {s_psf:.4}, Marechal {s_marechal:.4}");
+    assert!((s_psf - s_marechal).abs() < 0.03, "{s_psf} vs {s_marechal}");
+}

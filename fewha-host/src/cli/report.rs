@@ -92,9 +92,10 @@ pub(super) fn results(summary: &Summary, bad_frames: usize) -> String {
         "direction (\")", "Strehl", "RMS nm", "uncorrected", "RMS nm"
     );
     for p in &summary.probes {
+        let psf = p.psf_strehl.map_or(String::new(), |v| format!("   PSF Strehl {v:.3}"));
         let _ = writeln!(
             s,
-            "  {:>14.1},{:>8.1}  {:>7.3} {:>8.1}   {:>11.2e} {:>8.1}",
+            "  {:>14.1},{:>8.1}  {:>7.3} {:>8.1}   {:>11.2e} {:>8.1}{psf}",
             p.direction_arcsec[0],
             p.direction_arcsec[1],
             p.strehl,

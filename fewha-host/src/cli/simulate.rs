@@ -1,11 +1,13 @@
 //! `fewha simulate`: the closed-loop simulation of a scenario, its report, and its files.
 
 use super::{load_scenario, report, CliError, SimulateArgs};
+use crate::files::fits::{write_file, Card, ImageHdu};
 use crate::files::OutputDir;
 use crate::output::plots::{rms_over_time_png, strehl_map_png};
 use crate::output::summary::{to_json, ConfigurationSummary, FieldMeans, ProbeRecord, Summary, TimeStats};
 use crate::output::telemetry::{Keep, Telemetry, TelemetryLayout};
 use crate::presets::ARCSEC;
+use crate::sim::psf::PADDING;
 use crate::sim::run::{run as simulate, Observer};
 use fewha_core::operators::prior::physical_alpha;
 use fewha_core::{LoopMode, Regularization};
@@ -83,12 +85,14 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         .probes
         .iter()
         .zip(&sim.probes)
-        .map(|(p, d)| ProbeRecord {
+        .enumerate()
+        .map(|(i, (p, d))| ProbeRecord {
             direction_arcsec: [d[0] / ARCSEC, d[1] / ARCSEC],
             strehl: p.strehl(),
             rms_nm: p.rms(),
             uncorrected_strehl: p.open_strehl(),
             uncorrected_rms_nm: p.open_rms(),
+            psf_strehl: result.psfs.get(i).map(|psf| psf.strehl()),
         })
         .collect();
     let summary = Summary {
@@ -128,6 +132,21 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         dir.write("rms.png", &plot)?;
         if let Some(t) = &watch.telemetry {
             t.write_fits(dir)?;
+        }
+        if let Some(first) = result.psfs.first() {
+            let n = first.size();
+            let images: Vec<f32> = result.psfs.iter().flat_map(|p| p.image()).collect();
+            let hdu = ImageHdu::f32("PSF", &[result.psfs.len(), n, n], &images)
+                .card(Card::new("WAVELEN", sim.wavelength, "wavelength [m]"))
+                .card(Card::new(
+                    "PIXSCALE",
+                    sim.wavelength / (PADDING as f64 * scenario.reconstructor.telescope.diameter as f64) / ARCSEC,
+                    "arcsec per pixel",
+                ))
+                .card(Card::comment(
+                    "long-exposure PSFs per probe (probe order of summary.json), normalised to the diffraction peak",
+                ));
+            write_file(dir, "psf.fits", &[], &[hdu])?;
         }
     }
 

@@ -132,6 +132,9 @@ pub struct ProbeRecord {
     pub uncorrected_strehl: f64,
     /// RMS without correction, nm.
     pub uncorrected_rms_nm: f64,
+    /// Strehl ratio of the long-exposure FFT point-spread function, when computed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub psf_strehl: Option<f64>,
 }
 
 /// Means of the probe records.

@@ -9,6 +9,7 @@
 pub mod atmosphere;
 pub mod evaluation;
 pub mod mirrors;
+pub mod psf;
 pub mod pupil;
 pub mod run;
 pub mod sensors;

@@ -8,6 +8,7 @@
 
 use super::atmosphere::Turbulence;
 use super::evaluation::{self, ProbeStatistics};
+use super::psf::Psf;
 use super::pupil::PupilGrid;
 use super::sensors::SensorModel;
 use crate::presets::Scenario;
@@ -37,6 +38,8 @@ pub struct RunResult {
     pub alpha: f32,
     /// Samples that fell outside the phase screens (0 for a correct run).
     pub out_of_screen: u64,
+    /// Long-exposure point-spread functions per probe (when the settings ask for them).
+    pub psfs: Vec<Psf>,
 }
 
 /// Something that watches a run: called after every step with (step, steps).
@@ -100,7 +103,9 @@ pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult
         bad_frames: 0,
         alpha: recon.plan.alpha(),
         out_of_screen: 0,
+        psfs: Vec::new(),
     };
+    let mut psfs: Vec<Psf> = if sim.psf { sim.probes.iter().map(|_| Psf::new(&grid)).collect() } else { Vec::new() };
     let closed = preset.control.loop_mode == LoopMode::Closed;
     let dms = &preset.dms[..];
 
@@ -136,6 +141,7 @@ pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult
             let turbulence = &turbulence;
             let grid = &grid;
             let current = &current[..];
+            let settled = t >= sim.settle;
             let values: Vec<(f64, f64)> = sim
                 .probes
                 .par_iter()
@@ -143,10 +149,16 @@ pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult
                 .map(|(theta, wave)| {
                     evaluation::wavefront(grid, turbulence, *theta, None, wave);
                     let open = evaluation::rms(grid, wave);
+                    // The corrected wavefront stays in `wave` for the PSF.
                     evaluation::wavefront(grid, turbulence, *theta, Some((dms, current)), wave);
                     (evaluation::rms(grid, wave), open)
                 })
                 .collect();
+            if settled && !psfs.is_empty() {
+                psfs.par_iter_mut()
+                    .zip(probe_waves.par_iter())
+                    .for_each(|(psf, wave)| psf.add(grid, wave, sim.wavelength));
+            }
             if t >= sim.settle {
                 for (s, (corrected, open)) in stats.iter_mut().zip(&values) {
                     s.add(*corrected, *open, sim.wavelength);
@@ -171,6 +183,7 @@ pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult
         observer.step(t, sim.steps);
     }
     result.probes = stats;
+    result.psfs = psfs;
     result.out_of_screen = turbulence.out_of_screen_samples();
     Ok(result)
 }

@@ -36,6 +36,7 @@ pub mod config;
 pub mod error;
 pub mod executor;
 pub mod footprint;
+pub mod hash;
 pub mod layout;
 pub mod operators;
 pub mod plan;

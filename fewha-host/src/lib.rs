@@ -6,6 +6,7 @@
 //! benchmark of DESIGN.md section 5.
 
 pub mod cli;
+pub mod executor;
 pub mod files;
 pub mod output;
 pub mod presets;

@@ -1,0 +1,60 @@
+//! The thread-pool executor: runs the core's per-unit jobs of each phase on a rayon pool.
+//!
+//! It only decides where jobs run. Every job is the core's own kernel on its own unit, jobs
+//! of a phase write disjoint buffers, and every sum is the core's fixed-order block sum, so
+//! the results are bit-identical to [`fewha_core::Serial`] for any number of threads.
+//!
+//! Allocation: a phase started from outside the pool is handed to it through rayon's
+//! injector queue, which allocates a block every few dozen hand-overs. The real-time loop
+//! therefore runs inside the pool, `pool.install(|exec| loop { plan.step(exec, ..) })`: there
+//! each phase's jobs go to the worker deques, whose buffers are reused, and a step allocates
+//! nothing (the no-allocation test counts it).
+
+use fewha_core::{Executor, Job};
+use rayon::prelude::*;
+use rayon::{ThreadPool, ThreadPoolBuilder};
+
+/// Runs the jobs of each phase in parallel on its own pool of `threads` threads.
+pub struct Rayon {
+    pool: ThreadPool,
+}
+
+impl Rayon {
+    /// A pool of `threads` threads (at least 1).
+    pub fn new(threads: usize) -> Result<Self, rayon::ThreadPoolBuildError> {
+        let pool =
+            ThreadPoolBuilder::new().num_threads(threads.max(1)).thread_name(|i| format!("fewha-{i}")).build()?;
+        Ok(Self { pool })
+    }
+
+    /// Threads in the pool.
+    pub fn threads(&self) -> usize {
+        self.pool.current_num_threads()
+    }
+
+    /// Runs `f` on one of the pool's threads, with an executor for the steps it runs there:
+    /// the allocation-free way to run a loop of steps.
+    pub fn install<R: Send>(&self, f: impl FnOnce(&InPool) -> R + Send) -> R {
+        self.pool.install(|| f(&InPool))
+    }
+}
+
+/// The executor of code already running on a pool's thread (see [`Rayon::install`]).
+#[derive(Clone, Copy, Debug)]
+pub struct InPool;
+
+impl Executor for InPool {
+    fn run<J: Job>(&self, jobs: &mut [J]) {
+        match jobs {
+            [] => {}
+            [only] => only.run(),
+            _ => jobs.par_iter_mut().with_max_len(1).for_each(|job| job.run()),
+        }
+    }
+}
+
+impl Executor for Rayon {
+    fn run<J: Job>(&self, jobs: &mut [J]) {
+        self.pool.install(|| InPool.run(jobs))
+    }
+}

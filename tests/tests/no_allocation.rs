@@ -52,7 +52,7 @@ fn steps_allocate_nothing() {
     assert_eq!(allocations_during_steps(&Serial), 0, "serial steps allocated");
     for threads in [2, 3] {
         let pool = Rayon::new(threads).expect("pool");
-        let count = pool.install(|exec| allocations_during_steps(exec));
+        let count = pool.install(allocations_during_steps);
         assert_eq!(count, 0, "steps on {threads} threads allocated");
     }
 }

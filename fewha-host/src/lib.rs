@@ -5,6 +5,7 @@
 //! The core reconstructor lives in `fewha-core`; the presets here describe the MAORY
 //! benchmark of DESIGN.md section 5.
 
+pub mod bench;
 pub mod cli;
 pub mod executor;
 pub mod files;

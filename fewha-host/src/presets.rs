@@ -78,9 +78,18 @@ pub fn scenario(name: &str) -> Option<Scenario> {
     }
 }
 
+/// The prior weight of the MAORY scenarios: 32 times the physical default. An alpha sweep
+/// of the 35-layer simulation (x1/8 .. x128, 200 steps each) peaks at x32: reconstructing 6
+/// equivalent layers of a 35-layer atmosphere leaves turbulence the model cannot represent,
+/// which acts as extra measurement noise and calls for a stronger prior. (With the model
+/// matching the atmosphere, as in `ltao-small`, the sweep peaks at x1.)
+pub const MAORY_ALPHA_SCALE: f32 = 32.0;
+
 fn maory_scenario(iterations: u32) -> Scenario {
+    let mut reconstructor = maory(6, iterations);
+    reconstructor.solver.regularization = fewha_core::Regularization::Physical { scale: MAORY_ALPHA_SCALE };
     Scenario {
-        reconstructor: maory(6, iterations),
+        reconstructor,
         simulation: Simulation {
             atmosphere: eso35(),
             loop_rate: 500.0,
@@ -241,8 +250,14 @@ pub fn compress_profile(count: usize) -> Vec<(f64, f64)> {
 
 /// MAORY (DESIGN.md section 5) with L = M = `layers` (3..=9) and `iterations` PCG steps.
 pub fn maory(layers: usize, iterations: u32) -> Preset {
+    maory_sized(layers, iterations, 80)
+}
+
+/// MAORY scaled to `lgs_subapertures` across (the paper's size study): DM 1 has n_s + 1
+/// actuators, the others 48/80 and 54/80 of n_s; layers are the next power of two of
+/// 1.6 n_s points (128 for n_s = 80) at the LGS subaperture spacing.
+pub fn maory_sized(layers: usize, iterations: u32, lgs_subapertures: u32) -> Preset {
     let diameter = 39.0f64;
-    let lgs_subapertures = 80;
     let lgs_radius = 60.0 * ARCSEC;
     let ngs_radius = 80.0 * ARCSEC;
     let mut wfs = Vec::new();
@@ -265,18 +280,21 @@ pub fn maory(layers: usize, iterations: u32) -> Preset {
     }
     let spacing = (diameter / lgs_subapertures as f64) as f32;
     let profile = compress_profile(layers);
-    let layer_list: Vec<Layer> = profile.iter().map(|&(h, c)| Layer::new(h as f32, c as f32, 128, spacing)).collect();
+    let ns = lgs_subapertures;
+    let layer_size = ((ns as f64 * 1.6).ceil() as u32).next_power_of_two();
+    let layer_list: Vec<Layer> =
+        profile.iter().map(|&(h, c)| Layer::new(h as f32, c as f32, layer_size, spacing)).collect();
     let dms = profile
         .iter()
         .enumerate()
         .map(|(m, &(h, _))| {
             let actuators = match m {
-                0 => 81,
-                1..=4 => 48,
-                _ => 54,
+                0 => ns + 1,
+                1..=4 => (48 * ns).div_ceil(80),
+                _ => (54 * ns).div_ceil(80),
             };
             let metapupil = diameter + 2.0 * lgs_radius * h;
-            let pitch = if m == 0 { diameter / 80.0 } else { metapupil / (actuators - 1) as f64 };
+            let pitch = if m == 0 { diameter / ns as f64 } else { metapupil / (actuators - 1) as f64 };
             Dm::new(h as f32, actuators, pitch as f32)
         })
         .collect();

@@ -3,8 +3,10 @@
 //!
 //! - `cargo xtask test [--strict] [-- ARGS]`: every check, in order, with a summary table.
 //! - `cargo xtask cross`: builds `fewha-core` alone for the bare-metal targets.
+//! - `cargo xtask bench [--steps N] [--quick]`: the benchmark studies of the performance issue.
 //! - `cargo xtask tidy`: the source-hygiene checks (also run by `cargo test` as a `#[test]`).
 
+mod bench;
 mod steps;
 mod tidy;
 
@@ -25,6 +27,8 @@ commands:
                              riscv32imac-unknown-none-elf), installing missing targets first
   tidy                       run the source-hygiene checks (module docs, no std/alloc, no
                              panics or FMA in the core, whitespace) and list the findings
+  bench [--steps N] [--quick] the benchmark studies (threads, layers, iterations, n_s,
+                             operators, dense MVM) with the release `fewha bench`
   help                       print this text
 ";
 
@@ -78,6 +82,7 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         }
+        "bench" => bench::run(&workspace_root(), rest),
         other => usage_error(&format!("unknown command: {other}")),
     }
 }

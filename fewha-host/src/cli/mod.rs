@@ -4,6 +4,7 @@
 //! (2 for a command-line usage error, from clap); output files are written atomically, so a
 //! failed run leaves no half files.
 
+mod bench;
 mod preset;
 mod reconstruct;
 mod report;
@@ -30,6 +31,8 @@ enum Command {
     Simulate(SimulateArgs),
     /// Solve M c = b offline from a slope vector (FITS or .npy) and write layers and commands.
     Reconstruct(ReconstructArgs),
+    /// Benchmark the reconstruction step (time distribution, flops, peak, operators, MVM).
+    Bench(bench::BenchArgs),
     /// Print a built-in scenario as TOML, or list them.
     Preset {
         /// The scenario to print (omit to list them).
@@ -120,6 +123,7 @@ pub fn main() -> ExitCode {
         None => simulate::run(&SimulateArgs::default()),
         Some(Command::Simulate(args)) => simulate::run(&args),
         Some(Command::Reconstruct(args)) => reconstruct::run(&args),
+        Some(Command::Bench(args)) => bench::run(&args),
         Some(Command::Preset { name }) => preset::run(name.as_deref()),
     };
     match result {

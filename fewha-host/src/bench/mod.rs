@@ -1,0 +1,200 @@
+//! `fewha bench`: the time distribution of the reconstruction step (median, p99, p99.9, max
+//! over many warm steps), its exact flop count, the achieved GFLOP/s against this machine's
+//! measured peak, per-operator times (W, P, Gamma as in the paper's operator figure), and
+//! the dense-MVM baseline. Benchmarks, not tests: run them on a quiet machine.
+//!
+//! The slopes are a deterministic pseudo-random sequence (a fixed pattern plus a slow drift
+//! and noise), so warm-started iterations see a changing right-hand side as in a loop.
+
+pub mod flops;
+pub mod mvm;
+pub mod peak;
+
+use crate::executor::Rayon;
+use crate::presets::Preset;
+use crate::storage::Storage;
+use fewha_core::{wavelet, Error, Executor, Serial};
+use std::time::Instant;
+
+/// Where the reconstruction runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub enum ExecutorKind {
+    /// The core's serial executor.
+    Serial,
+    /// The thread pool.
+    Rayon,
+}
+
+/// The figures of one benchmark case.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct BenchResult {
+    /// The executor.
+    pub executor: ExecutorKind,
+    /// Threads.
+    pub threads: usize,
+    /// Layers, sensors' subapertures (the largest), PCG iterations.
+    pub layers: usize,
+    /// Subapertures across of the largest sensor.
+    pub subapertures: u32,
+    /// PCG iterations per step.
+    pub iterations: u32,
+    /// Timed steps.
+    pub steps: usize,
+    /// Median step time, ms.
+    pub median_ms: f64,
+    /// 99th percentile, ms.
+    pub p99_ms: f64,
+    /// 99.9th percentile, ms.
+    pub p999_ms: f64,
+    /// Slowest step, ms.
+    pub max_ms: f64,
+    /// Flops of one step.
+    pub flops: u64,
+    /// Flops by operator: wavelet, propagation, Shack-Hartmann, vector.
+    pub flops_by_operator: [u64; 4],
+    /// Achieved GFLOP/s at the median.
+    pub gflops: f64,
+    /// Measured peak GFLOP/s on the same threads (unfused f32x8 multiply + add).
+    pub peak_gflops: f64,
+    /// Median time of one W^T + W pair on one layer, microseconds.
+    pub wavelet_us: f64,
+    /// Median time of one P application (sensor 1, layer 1), microseconds.
+    pub propagation_us: f64,
+    /// Median time of one Gamma application (sensor 1), microseconds.
+    pub shack_hartmann_us: f64,
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let i = ((sorted.len() as f64 - 1.0) * q).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
+}
+
+fn median_us(repeats: usize, mut f: impl FnMut()) -> f64 {
+    let mut t: Vec<f64> = (0..repeats)
+        .map(|_| {
+            let s = Instant::now();
+            f();
+            s.elapsed().as_secs_f64() * 1e6
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t[t.len() / 2]
+}
+
+/// One step on some executor: state, scratch, slopes.
+type StepFn<'a> = dyn Fn(&mut fewha_core::State, &mut [f32], &[f32]) -> Result<(), Error> + 'a;
+
+/// Runs `warmup` then `steps` timed steps of `preset` on `executor` with `threads`.
+pub fn run(
+    preset: &Preset,
+    executor: ExecutorKind,
+    threads: usize,
+    steps: usize,
+    warmup: usize,
+) -> Result<BenchResult, Error> {
+    let cfg = preset.config();
+    let mut storage = Storage::new(&cfg);
+    let mut r = storage.build(cfg)?;
+    let n = cfg.slope_len();
+    let base: Vec<f32> = (0..n).map(|i| 80.0 * ((i as f32) * 0.37).sin()).collect();
+    let mut seed = 0x1234_5678u32;
+    let mut frame = base.clone();
+    let mut times = Vec::with_capacity(steps);
+    let mut timed_loop = |exec: &StepFn| -> Result<(), Error> {
+        for k in 0..warmup + steps {
+            for (f, b) in frame.iter_mut().zip(&base) {
+                seed ^= seed << 13;
+                seed ^= seed >> 17;
+                seed ^= seed << 5;
+                *f = *b * (1.0 + 1e-3 * k as f32) + 10.0 * ((seed >> 8) as f32 / (1 << 24) as f32 - 0.5);
+            }
+            let started = Instant::now();
+            exec(&mut r.state, r.scratch, &frame)?;
+            if k >= warmup {
+                times.push(started.elapsed().as_secs_f64() * 1e3);
+            }
+        }
+        Ok(())
+    };
+    let plan = r.plan;
+    let step = |exec: &dyn ErasedExecutor, state: &mut fewha_core::State, scratch: &mut [f32], s: &[f32]| {
+        exec.step(&plan, state, scratch, s)
+    };
+    match executor {
+        ExecutorKind::Serial => timed_loop(&|state, scratch, s| step(&Serial, state, scratch, s))?,
+        ExecutorKind::Rayon => {
+            let pool = Rayon::new(threads).map_err(|_| {
+                Error::invalid(fewha_core::Field::of("bench", "threads"), "cannot start the thread pool")
+            })?;
+            pool.install(|exec| timed_loop(&|state, scratch, s| step(exec, state, scratch, s)))?
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    let flops = flops::step_flops(&plan);
+    let median = percentile(&times, 0.5);
+    let used_threads = if executor == ExecutorKind::Serial { 1 } else { threads };
+
+    // Per-operator times on the first layer and sensor.
+    let layer = &cfg.layers[0];
+    let nl = layer.size as usize;
+    let mut grid = vec![0.5f32; nl * nl];
+    let mut wscratch = vec![0.0f32; wavelet::scratch_len(nl)];
+    let wavelet_us = median_us(200, || {
+        wavelet::inverse_2d(cfg.solver.wavelet, cfg.levels_of(0), nl, &mut grid, &mut wscratch);
+        wavelet::forward_2d(cfg.solver.wavelet, cfg.levels_of(0), nl, &mut grid, &mut wscratch);
+    });
+    let nodes = cfg.wfs[0].nodes();
+    let mut wave = vec![0.0f32; nodes * nodes];
+    let mut tmp = vec![0.0f32; nl * nodes];
+    let p = plan.propagation(0, 0);
+    let propagation_us = median_us(200, || p.apply(&grid, &mut tmp, &mut wave, false));
+    let sh = plan.shack_hartmann(0);
+    let mut slopes = vec![0.0f32; cfg.wfs[0].slope_len()];
+    let shack_hartmann_us = median_us(200, || sh.apply(&wave, &mut slopes));
+
+    Ok(BenchResult {
+        executor,
+        threads: used_threads,
+        layers: cfg.layers.len(),
+        subapertures: cfg.wfs.iter().map(|w| w.subapertures).max().unwrap_or(0),
+        iterations: cfg.solver.iterations,
+        steps,
+        median_ms: median,
+        p99_ms: percentile(&times, 0.99),
+        p999_ms: percentile(&times, 0.999),
+        max_ms: times.last().copied().unwrap_or(f64::NAN),
+        flops: flops.total(),
+        flops_by_operator: [flops.wavelet, flops.propagation, flops.shack_hartmann, flops.vector],
+        gflops: flops.total() as f64 / (median * 1e-3) / 1e9,
+        peak_gflops: peak::measure(used_threads),
+        wavelet_us,
+        propagation_us,
+        shack_hartmann_us,
+    })
+}
+
+/// A step through any executor (object-safe wrapper of the generic core step).
+trait ErasedExecutor {
+    fn step(
+        &self,
+        plan: &fewha_core::Plan,
+        state: &mut fewha_core::State,
+        scratch: &mut [f32],
+        s: &[f32],
+    ) -> Result<(), Error>;
+}
+
+impl<E: Executor> ErasedExecutor for E {
+    fn step(
+        &self,
+        plan: &fewha_core::Plan,
+        state: &mut fewha_core::State,
+        scratch: &mut [f32],
+        s: &[f32],
+    ) -> Result<(), Error> {
+        plan.step(self, state, scratch, s).map(|_| ())
+    }
+}

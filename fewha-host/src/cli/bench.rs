@@ -1,0 +1,140 @@
+//! `fewha bench`: the reconstruction-step benchmark (see [`crate::bench`]).
+
+use super::{CliError, ScenarioArgs};
+use crate::bench::{self, mvm, ExecutorKind};
+use crate::presets::{maory_sized, Preset};
+use crate::storage::Storage;
+use clap::{Args, ValueEnum};
+
+/// Where the benchmark runs the reconstruction.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub(super) enum ExecutorArg {
+    /// The core's serial executor.
+    Serial,
+    /// The thread pool.
+    Rayon,
+    /// The GPU executor.
+    Gpu,
+}
+
+#[derive(Args, Debug)]
+pub(super) struct BenchArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// MAORY family: reconstructed layers = mirrors (3..=9).
+    #[arg(long)]
+    layers: Option<usize>,
+    /// PCG iterations per step.
+    #[arg(long)]
+    iterations: Option<u32>,
+    /// MAORY family: LGS subapertures across (80 .. 300).
+    #[arg(long)]
+    subapertures: Option<u32>,
+    /// Threads of the thread pool (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// serial, rayon or gpu.
+    #[arg(long, value_enum, default_value = "rayon")]
+    executor: ExecutorArg,
+    /// Timed steps.
+    #[arg(long, default_value_t = 10_000)]
+    steps: usize,
+    /// Untimed warm-up steps.
+    #[arg(long, default_value_t = 100)]
+    warmup: usize,
+    /// Also measure the dense MVM baseline and extrapolate it to this size.
+    #[arg(long)]
+    mvm: bool,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+fn active_slopes(preset: &Preset) -> Result<(usize, usize), CliError> {
+    let cfg = preset.config();
+    let mut storage = Storage::new(&cfg);
+    let r = storage.build(cfg)?;
+    let active: usize = (0..cfg.wfs.len()).map(|g| 2 * r.plan.active_count(g) as usize).sum();
+    Ok((cfg.command_len(), active))
+}
+
+pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
+    let (name, scenario) = super::load_scenario(&args.scenario)?;
+    let mut preset = scenario.reconstructor;
+    let iterations = args.iterations.unwrap_or(preset.solver.iterations);
+    if args.layers.is_some() || args.subapertures.is_some() {
+        let layers = args.layers.unwrap_or(preset.layers.len());
+        let ns = args.subapertures.unwrap_or(80);
+        if !(1..=9).contains(&layers) {
+            return Err(CliError(format!("--layers {layers}: the MAORY family has 1 to 9 layers")));
+        }
+        preset = maory_sized(layers, iterations, ns);
+    }
+    preset.solver.iterations = iterations;
+    let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let executor = match args.executor {
+        ExecutorArg::Serial => ExecutorKind::Serial,
+        ExecutorArg::Rayon => ExecutorKind::Rayon,
+        ExecutorArg::Gpu => {
+            return Err(CliError("the GPU executor is not built yet (it comes with the wgpu executor issue)".into()))
+        }
+    };
+    let result = bench::run(&preset, executor, threads, args.steps, args.warmup)?;
+
+    let mut mvm_points = Vec::new();
+    let mut mvm_target = None;
+    if args.mvm {
+        for ns in [16, 24, 32, 40, 48] {
+            let (rows, columns) = active_slopes(&maory_sized(preset.layers.len(), iterations, ns))?;
+            mvm_points.push(mvm::measure(rows, columns, result.threads, 20));
+        }
+        let (rows, columns) = active_slopes(&preset)?;
+        mvm_target = mvm::extrapolate(&mvm_points, rows, columns).map(|ms| (rows, columns, ms));
+    }
+
+    if args.json {
+        let json =
+            serde_json::json!({ "case": name, "result": result, "mvm": mvm_points, "mvm_extrapolated": mvm_target });
+        println!("{}", serde_json::to_string_pretty(&json).map_err(|e| CliError(e.to_string()))?);
+        return Ok(());
+    }
+    let r = &result;
+    println!(
+        "fewha bench: {name} (L = M = {}, n_s = {}, {} PCG iterations), {:?} executor, {} thread(s), {} steps after {} warm-up",
+        r.layers, r.subapertures, r.iterations, r.executor, r.threads, r.steps, args.warmup
+    );
+    println!(
+        "  step time: median {:.3} ms, p99 {:.3} ms, p99.9 {:.3} ms, max {:.3} ms",
+        r.median_ms, r.p99_ms, r.p999_ms, r.max_ms
+    );
+    let [w, p, g, v] = r.flops_by_operator;
+    println!(
+        "  flops per step: {:.2} M (W {:.2} M, P {:.2} M, Gamma {:.2} M, vectors {:.2} M)",
+        r.flops as f64 / 1e6,
+        w as f64 / 1e6,
+        p as f64 / 1e6,
+        g as f64 / 1e6,
+        v as f64 / 1e6
+    );
+    println!(
+        "  achieved {:.2} GFLOP/s; measured peak {:.1} GFLOP/s on {} thread(s) (unfused f32x8 mul + add): {:.1} % of peak",
+        r.gflops,
+        r.peak_gflops,
+        r.threads,
+        100.0 * r.gflops / r.peak_gflops
+    );
+    println!(
+        "  operators: W^T + W on one layer {:.1} us, P (one sensor, one layer) {:.1} us, Gamma (one sensor) {:.1} us",
+        r.wavelet_us, r.propagation_us, r.shack_hartmann_us
+    );
+    if !mvm_points.is_empty() {
+        println!("  dense MVM baseline (commands x valid slopes, {} thread(s)):", r.threads);
+        for m in &mvm_points {
+            println!("    {:>6} x {:>6}: {:.3} ms", m.rows, m.columns, m.median_ms);
+        }
+        if let Some((rows, columns, ms)) = mvm_target {
+            println!("    {rows:>6} x {columns:>6}: {ms:.1} ms extrapolated (FEWHA: {:.3} ms median)", r.median_ms);
+        }
+    }
+    Ok(())
+}

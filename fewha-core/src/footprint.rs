@@ -34,7 +34,7 @@ pub struct Buffer {
 }
 
 /// Number of entries of a [`Footprint`].
-pub const BUFFERS: usize = 26;
+pub const BUFFERS: usize = 27;
 
 /// Every buffer of a configuration.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -113,6 +113,7 @@ impl Footprint {
                 f32s("scratch.wfs_slopes", W, sum(&l.wfs_slopes)),
                 f32s("scratch.wfs_interpolation", W, sum(&l.wfs_interp)),
                 f32s("scratch.wfs_partials", W, sum(&l.wfs_partials)),
+                f32s("scratch.wfs_cell_rows", W, sum(&l.wfs_cells)),
                 f32s("scratch.dm_fitting", W, sum(&l.dm_fit) + sum(&l.dm_interp)),
             ],
         }

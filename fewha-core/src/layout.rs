@@ -20,6 +20,7 @@
 //! plan f32 arena.
 
 use crate::config::{Config, MAX_DMS, MAX_LAYERS, MAX_WFS};
+use crate::operators::shack_hartmann::ShackHartmann;
 use crate::reduce::block_count;
 use crate::wavelet;
 
@@ -131,6 +132,8 @@ pub struct Layout {
     pub wfs_interp: [Region; MAX_WFS],
     /// Per WFS: block partials of the tip-tilt means.
     pub wfs_partials: [Region; MAX_WFS],
+    /// Per WFS: two padded rows of cell weights for Gamma^T.
+    pub wfs_cells: [Region; MAX_WFS],
     /// Per DM: the fitted commands a~.
     pub dm_fit: [Region; MAX_DMS],
     /// Per DM: intermediate of the fitting interpolation.
@@ -275,6 +278,7 @@ impl Layout {
         let mut wfs_adjoint = [Region::EMPTY; MAX_WFS];
         let mut wfs_interp = [Region::EMPTY; MAX_WFS];
         let mut wfs_partials = [Region::EMPTY; MAX_WFS];
+        let mut wfs_cells = [Region::EMPTY; MAX_WFS];
         let mut g = 0;
         while g < n_wfs {
             let nn = cfg.wfs[g].nodes();
@@ -284,6 +288,7 @@ impl Layout {
             wfs_adjoint[g] = w.take(nn * nn);
             wfs_interp[g] = w.take(max_source * nn);
             wfs_partials[g] = w.take(2 * block_count(ns * ns));
+            wfs_cells[g] = w.take(ShackHartmann::adjoint_scratch_len(cfg.wfs[g].fine_cells()));
             g += 1;
         }
         let mut dm_fit = [Region::EMPTY; MAX_DMS];
@@ -329,6 +334,7 @@ impl Layout {
             wfs_adjoint,
             wfs_interp,
             wfs_partials,
+            wfs_cells,
             dm_fit,
             dm_interp,
             scratch_len: w.next,

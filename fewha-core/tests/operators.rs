@@ -143,7 +143,8 @@ proptest! {
         let mut gw = vec![0.0; 2 * ns * ns];
         sh.apply(&w, &mut gw);
         let mut gts = vec![f32::NAN; nn * nn];
-        sh.apply_adjoint(&s, &mut gts);
+        let mut rows = vec![f32::NAN; ShackHartmann::adjoint_scratch_len(nf)];
+        sh.apply_adjoint(&s, &mut gts, &mut rows);
         assert_adjoint(dot64(&gw, &s), dot64(&w, &gts), norm64(&gw).max(norm64(&w)) * norm64(&s) + 1e-30, 1e-5);
     }
 

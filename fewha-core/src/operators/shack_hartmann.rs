@@ -76,50 +76,68 @@ impl ShackHartmann<'_> {
         }
     }
 
-    /// The weighted contributions `(gx, gy)` of fine cell (i, j), or `None` when the cell is
-    /// outside the grid or not illuminated.
-    #[inline]
-    fn cell(&self, weights: (&[f32], &[f32]), i: isize, j: isize) -> Option<(f32, f32)> {
-        let nf = (self.subapertures * self.k) as isize;
-        if i < 0 || j < 0 || i >= nf || j >= nf {
-            return None;
-        }
-        let (i, j) = (i as usize, j as usize);
-        if self.illuminated[i * nf as usize + j] == 0 {
-            return None;
-        }
-        let s = (i / self.k) * self.subapertures + j / self.k;
-        let scale = self.scale[s];
-        Some((scale * weights.0[s], scale * weights.1[s]))
+    /// Scratch elements [`Self::apply_adjoint`] needs: two rows of padded cell weights.
+    pub const fn adjoint_scratch_len(fine_cells: usize) -> usize {
+        4 * (fine_cells + 2)
     }
 
-    /// `wavefront = Gamma^T slopes` (assigned).
-    pub fn apply_adjoint(&self, slopes: &[f32], wavefront: &mut [f32]) {
-        let ns = self.subapertures;
-        let nn = self.nodes();
-        let weights = slopes.split_at(ns * ns);
-        for p in 0..nn {
-            for q in 0..nn {
-                let (p_, q_) = (p as isize, q as isize);
-                let mut acc = 0.0f32;
-                // Node is corner e (bottom-right) of cell (p-1, q-1).
-                if let Some((gx, gy)) = self.cell(weights, p_ - 1, q_ - 1) {
-                    acc += (gx + gy) * 0.5;
-                }
-                // Corner c (bottom-left) of cell (p-1, q).
-                if let Some((gx, gy)) = self.cell(weights, p_ - 1, q_) {
-                    acc += (gy - gx) * 0.5;
-                }
-                // Corner b (top-right) of cell (p, q-1).
-                if let Some((gx, gy)) = self.cell(weights, p_, q_ - 1) {
-                    acc += (gx - gy) * 0.5;
-                }
-                // Corner a (top-left) of cell (p, q).
-                if let Some((gx, gy)) = self.cell(weights, p_, q_) {
-                    acc -= (gx + gy) * 0.5;
-                }
-                wavefront[p * nn + q] = acc;
+    /// The weighted `(gx, gy)` of the cells of row `i` into `gx[1..=nf]`, `gy[1..=nf]` (0 for
+    /// cells that are not illuminated; the pads at 0 and nf + 1 stay 0).
+    fn cell_row(&self, weights: (&[f32], &[f32]), i: usize, gx: &mut [f32], gy: &mut [f32]) {
+        let (ns, k) = (self.subapertures, self.k);
+        let nf = ns * k;
+        let mask = &self.illuminated[i * nf..(i + 1) * nf];
+        let subaperture_row = (i / k) * ns;
+        for sj in 0..ns {
+            let s = subaperture_row + sj;
+            let (wx, wy) = (self.scale[s] * weights.0[s], self.scale[s] * weights.1[s]);
+            for b in 0..k {
+                let j = sj * k + b;
+                let lit = mask[j] != 0;
+                gx[j + 1] = if lit { wx } else { 0.0 };
+                gy[j + 1] = if lit { wy } else { 0.0 };
             }
+        }
+    }
+
+    /// `wavefront = Gamma^T slopes` (assigned); `scratch` has at least
+    /// [`Self::adjoint_scratch_len`] elements.
+    ///
+    /// Node (p, q) gathers, in this order, from cell (p-1, q-1) (it is that cell's corner e),
+    /// (p-1, q) (corner c), (p, q-1) (corner b) and (p, q) (corner a), each with its weighted
+    /// slopes `(gx, gy) = scale * C^-1 s` of its subaperture. Missing or unlit cells contribute
+    /// `+0.0`, which leaves the sum's bits unchanged (it starts at `+0.0`, so it is never
+    /// `-0.0`): the result is exactly the sum over the lit neighbours.
+    pub fn apply_adjoint(&self, slopes: &[f32], wavefront: &mut [f32], scratch: &mut [f32]) {
+        let ns = self.subapertures;
+        let nf = ns * self.k;
+        let nn = nf + 1;
+        let weights = slopes.split_at(ns * ns);
+        let w = nf + 2;
+        // Zero both rows: the pads are never written afterwards.
+        let rows = &mut scratch[..4 * w];
+        rows.fill(0.0);
+        let (above, below) = rows.split_at_mut(2 * w);
+        let (mut ax, mut ay) = above.split_at_mut(w);
+        let (mut bx, mut by) = below.split_at_mut(w);
+        for p in 0..nn {
+            if p < nf {
+                self.cell_row(weights, p, bx, by);
+            } else {
+                bx.fill(0.0);
+                by.fill(0.0);
+            }
+            let row = &mut wavefront[p * nn..(p + 1) * nn];
+            for (q, out) in row.iter_mut().enumerate() {
+                let mut acc = 0.0f32;
+                acc += (ax[q] + ay[q]) * 0.5;
+                acc += (ay[q + 1] - ax[q + 1]) * 0.5;
+                acc += (bx[q] - by[q]) * 0.5;
+                acc -= (bx[q + 1] + by[q + 1]) * 0.5;
+                *out = acc;
+            }
+            core::mem::swap(&mut ax, &mut bx);
+            core::mem::swap(&mut ay, &mut by);
         }
     }
 }

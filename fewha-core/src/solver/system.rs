@@ -100,7 +100,7 @@ impl Job for SensorJob<'_, '_, '_> {
             }
         }
         plan.noise(g).apply(w.slopes, w.partials);
-        sh.apply_adjoint(w.slopes, w.adjoint);
+        sh.apply_adjoint(w.slopes, w.adjoint, w.cells);
     }
 }
 

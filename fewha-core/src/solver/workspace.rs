@@ -27,6 +27,8 @@ pub struct WfsWork<'a> {
     pub interp: &'a mut [f32],
     /// Block partials of the tip-tilt means.
     pub partials: &'a mut [f32],
+    /// Two padded rows of cell weights for Gamma^T.
+    pub cells: &'a mut [f32],
 }
 
 /// Work space of one mirror.
@@ -96,6 +98,7 @@ pub fn carve<'a>(
             adjoint: c.take(layout.wfs_adjoint[g]),
             interp: c.take(layout.wfs_interp[g]),
             partials: c.take(layout.wfs_partials[g]),
+            cells: c.take(layout.wfs_cells[g]),
         });
     }
     let mut dms = Vec::new();

@@ -39,6 +39,16 @@ impl Axis<'_> {
         self.index.is_empty()
     }
 
+    /// The end of the run of consecutive source indices starting at target point `j0`.
+    #[inline]
+    fn run_end(&self, j0: usize) -> usize {
+        let mut j1 = j0 + 1;
+        while j1 < self.index.len() && self.index[j1] == self.index[j1 - 1] + 1 {
+            j1 += 1;
+        }
+        j1
+    }
+
     /// The source rows (or columns) touched, as `first..last + 1` (empty for an empty axis).
     #[inline]
     fn source_span(&self) -> core::ops::Range<usize> {
@@ -73,14 +83,22 @@ impl Separable<'_> {
         let nx = self.x.len();
         let n = self.source_n;
         let rows = self.y.source_span();
-        // x pass over the source rows in use.
-        for r in rows.clone() {
-            let s = &src[r * n..(r + 1) * n];
-            let t = &mut tmp[r * nx..(r + 1) * nx];
-            for (j, t) in t.iter_mut().enumerate() {
-                let i = self.x.index[j] as usize;
-                *t = self.x.w0[j] * s[i] + self.x.w1[j] * s[i + 1];
+        // x pass over the source rows in use, run by run: within a run of consecutive source
+        // indices the reads are contiguous, so the loop vectorises (same arithmetic per
+        // element as the plain gather).
+        let mut j0 = 0;
+        while j0 < nx {
+            let j1 = self.x.run_end(j0);
+            let i0 = self.x.index[j0] as usize;
+            let (w0, w1) = (&self.x.w0[j0..j1], &self.x.w1[j0..j1]);
+            for r in rows.clone() {
+                let s = &src[r * n + i0..r * n + i0 + (j1 - j0) + 1];
+                let t = &mut tmp[r * nx + j0..r * nx + j1];
+                for ((((t, a), b), u), v) in t.iter_mut().zip(w0).zip(w1).zip(&s[..j1 - j0]).zip(&s[1..]) {
+                    *t = *a * *u + *b * *v;
+                }
             }
+            j0 = j1;
         }
         // y pass, whole rows at a time.
         for (i, out_row) in out.chunks_exact_mut(nx).enumerate() {
@@ -122,15 +140,30 @@ impl Separable<'_> {
                 *v += b * *w;
             }
         }
-        // Transposed x pass: scatter in ascending target column.
-        for r in rows {
-            let t = &tmp[r * nx..(r + 1) * nx];
-            let s = &mut acc[r * n..(r + 1) * n];
-            for (j, t) in t.iter().enumerate() {
-                let i = self.x.index[j] as usize;
-                s[i] += self.x.w0[j] * *t;
-                s[i + 1] += self.x.w1[j] * *t;
+        // Transposed x pass: scatter in ascending target column. Run by run (consecutive
+        // source indices) the scatter becomes, per source point inside the run,
+        // `s[i] = (s[i] + w1[j-1] t[j-1]) + w0[j] t[j]`: the same additions in the same order
+        // as the plain scatter, but contiguous, so the loop vectorises.
+        let mut j0 = 0;
+        while j0 < nx {
+            let j1 = self.x.run_end(j0);
+            let i0 = self.x.index[j0] as usize;
+            let len = j1 - j0;
+            let (w0, w1) = (&self.x.w0[j0..j1], &self.x.w1[j0..j1]);
+            for r in rows.clone() {
+                let t = &tmp[r * nx + j0..r * nx + j1];
+                let s = &mut acc[r * n + i0..r * n + i0 + len + 1];
+                let (head, rest) = s.split_at_mut(1);
+                let (middle, tail) = rest.split_at_mut(len - 1);
+                head[0] += w0[0] * t[0];
+                let previous = w1[..len - 1].iter().zip(&t[..len - 1]);
+                let current = w0[1..].iter().zip(&t[1..]);
+                for (o, ((a1, t1), (a0, t0))) in middle.iter_mut().zip(previous.zip(current)) {
+                    *o = (*o + *a1 * *t1) + *a0 * *t0;
+                }
+                tail[0] += w1[len - 1] * t[len - 1];
             }
+            j0 = j1;
         }
     }
 }

@@ -38,41 +38,50 @@ impl ShackHartmann<'_> {
     }
 
     /// `slopes = Gamma wavefront`; `slopes` is `[sx (n_s^2) | sy (n_s^2)]`.
+    ///
+    /// Computed cell row by cell row: each cell's slopes (or `+0.0` when it is not lit) are
+    /// added to its subaperture's sums, so every subaperture sums its cells in row-major
+    /// order starting from `+0.0` (adding `+0.0` for an unlit cell leaves the bits unchanged,
+    /// since the sum is never `-0.0`). For k = 1 the row loop vectorises. Then
+    /// `s = scale * sum`, or 0 for an inactive subaperture.
     pub fn apply(&self, wavefront: &[f32], slopes: &mut [f32]) {
         let ns = self.subapertures;
         let k = self.k;
         let nf = ns * k;
         let nn = nf + 1;
         let (sx, sy) = slopes.split_at_mut(ns * ns);
-        for si in 0..ns {
-            for sj in 0..ns {
-                let s = si * ns + sj;
-                let scale = self.scale[s];
-                if scale == 0.0 {
-                    sx[s] = 0.0;
-                    sy[s] = 0.0;
-                    continue;
+        sx.fill(0.0);
+        sy.fill(0.0);
+        for i in 0..nf {
+            let si = i / k;
+            let top = &wavefront[i * nn..(i + 1) * nn];
+            let bottom = &wavefront[(i + 1) * nn..(i + 2) * nn];
+            let mask = &self.illuminated[i * nf..(i + 1) * nf];
+            let gx = &mut sx[si * ns..(si + 1) * ns];
+            let gy = &mut sy[si * ns..(si + 1) * ns];
+            let cell = |j: usize| {
+                let (w00, w01, w10, w11) = (top[j], top[j + 1], bottom[j], bottom[j + 1]);
+                (((w01 - w00) + (w11 - w10)) * 0.5, ((w10 - w00) + (w11 - w01)) * 0.5)
+            };
+            if k == 1 {
+                let corners = top[..nf].iter().zip(&top[1..]).zip(bottom[..nf].iter().zip(&bottom[1..]));
+                for (((x, y), m), ((w00, w01), (w10, w11))) in gx.iter_mut().zip(gy.iter_mut()).zip(mask).zip(corners) {
+                    let cx = ((*w01 - *w00) + (*w11 - *w10)) * 0.5;
+                    let cy = ((*w10 - *w00) + (*w11 - *w01)) * 0.5;
+                    *x += if *m != 0 { cx } else { 0.0 };
+                    *y += if *m != 0 { cy } else { 0.0 };
                 }
-                let mut gx = 0.0f32;
-                let mut gy = 0.0f32;
-                for a in 0..k {
-                    let i = si * k + a;
-                    let top = &wavefront[i * nn..(i + 1) * nn];
-                    let bottom = &wavefront[(i + 1) * nn..(i + 2) * nn];
-                    let mask = &self.illuminated[i * nf..(i + 1) * nf];
-                    for b in 0..k {
-                        let j = sj * k + b;
-                        if mask[j] != 0 {
-                            let (w00, w01) = (top[j], top[j + 1]);
-                            let (w10, w11) = (bottom[j], bottom[j + 1]);
-                            gx += ((w01 - w00) + (w11 - w10)) * 0.5;
-                            gy += ((w10 - w00) + (w11 - w01)) * 0.5;
-                        }
-                    }
+            } else {
+                for (j, m) in mask.iter().enumerate() {
+                    let (cx, cy) = cell(j);
+                    gx[j / k] += if *m != 0 { cx } else { 0.0 };
+                    gy[j / k] += if *m != 0 { cy } else { 0.0 };
                 }
-                sx[s] = scale * gx;
-                sy[s] = scale * gy;
             }
+        }
+        for ((x, y), scale) in sx.iter_mut().zip(sy.iter_mut()).zip(self.scale) {
+            *x = if *scale == 0.0 { 0.0 } else { *scale * *x };
+            *y = if *scale == 0.0 { 0.0 } else { *scale * *y };
         }
     }
 

@@ -39,6 +39,17 @@ impl Rayon {
     }
 }
 
+/// Runs jobs on rayon's global pool (the pool the simulation's own parallel loops use, so
+/// the two never compete for the cores).
+#[derive(Clone, Copy, Debug)]
+pub struct GlobalPool;
+
+impl Executor for GlobalPool {
+    fn run<J: Job>(&self, jobs: &mut [J]) {
+        InPool.run(jobs)
+    }
+}
+
 /// The executor of code already running on a pool's thread (see [`Rayon::install`]).
 #[derive(Clone, Copy, Debug)]
 pub struct InPool;

@@ -4,7 +4,7 @@
 
 use fewha_core::hash::{fold, hash, FNV_OFFSET};
 use fewha_core::{Executor, Serial};
-use fewha_host::executor::Rayon;
+use fewha_host::executor::{GlobalPool, Rayon};
 use fewha_host::presets::{scenario, Preset};
 use fewha_host::storage::Storage;
 use fewha_tests::configs::{small_ltao, small_mcao, small_moao, Rng};
@@ -37,6 +37,7 @@ fn thread_pool_is_bit_identical_to_serial_for_any_thread_count() {
             let got = hashes(&preset, &pool, 12);
             assert_eq!(got, reference, "{name}: {threads} threads differ from serial");
         }
+        assert_eq!(hashes(&preset, &GlobalPool, 12), reference, "{name}: the global pool differs from serial");
         println!(
             "{name}: 12 steps, last command hash {:016x}, identical for serial and 1, 2, 3, 7, 16 threads",
             reference[11].0

@@ -79,7 +79,7 @@ pub(super) fn configuration(name: &str, c: &ConfigurationSummary, alpha: f64, lo
 }
 
 /// The Strehl table, field means and timings.
-pub(super) fn results(summary: &Summary, bad_frames: usize) -> String {
+pub(super) fn results(summary: &Summary, bad_frames: usize, threads: usize) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -118,7 +118,7 @@ pub(super) fn results(summary: &Summary, bad_frames: usize) -> String {
     let r = &summary.reconstruction_ms;
     let _ = writeln!(
         s,
-        "\nreconstruction time per step: median {:.2} ms, p99 {:.2} ms, max {:.2} ms (core serial executor, {} steps)",
+        "\nreconstruction time per step: median {:.2} ms, p99 {:.2} ms, max {:.2} ms (thread-pool executor, {threads} threads, {} steps)",
         r.median, r.p99, r.max, r.count
     );
     let t = &summary.simulation_ms;

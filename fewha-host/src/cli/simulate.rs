@@ -153,7 +153,7 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     if args.json {
         println!("{}", to_json(&summary));
     } else {
-        print!("{}", report::results(&summary, result.bad_frames));
+        print!("{}", report::results(&summary, result.bad_frames, result.threads));
         if let Some(dir) = &out {
             println!(
                 "wrote summary.json, strehl_map.png, rms.png, slopes.fits, commands.fits, residuals.fits to {}",

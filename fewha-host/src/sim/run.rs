@@ -11,9 +11,10 @@ use super::evaluation::{self, ProbeStatistics};
 use super::psf::Psf;
 use super::pupil::PupilGrid;
 use super::sensors::SensorModel;
+use crate::executor::GlobalPool;
 use crate::presets::Scenario;
 use crate::storage::Storage;
-use fewha_core::{Error, LoopMode, Serial};
+use fewha_core::{Error, LoopMode};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -30,6 +31,8 @@ pub struct RunResult {
     pub rms_series: Vec<Vec<f64>>,
     /// Reconstruction time of each step, ms.
     pub step_ms: Vec<f64>,
+    /// Threads of the reconstruction's thread pool.
+    pub threads: usize,
     /// Wall time of the rest of each step (atmosphere, sensors, evaluation), ms.
     pub simulation_ms: Vec<f64>,
     /// Frames the reconstructor rejected.
@@ -61,6 +64,10 @@ pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult
     let cfg = preset.config();
     let mut storage = Storage::new(&cfg);
     let mut recon = storage.build(cfg)?;
+    // The reconstruction runs on rayon's global pool, like the sensors and the evaluation
+    // (bit-identical to the serial executor).
+    let threads = rayon::current_num_threads();
+    let pool = GlobalPool;
 
     let telescope = &preset.telescope;
     let diameter = telescope.diameter as f64;
@@ -99,6 +106,7 @@ pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult
         times: Vec::new(),
         rms_series: Vec::new(),
         step_ms: Vec::with_capacity(sim.steps),
+        threads,
         simulation_ms: Vec::with_capacity(sim.steps),
         bad_frames: 0,
         alpha: recon.plan.alpha(),
@@ -171,7 +179,7 @@ pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult
 
         let started = Instant::now();
         let simulated = (started - step_started).as_secs_f64() * 1e3;
-        let status = recon.plan.step(&Serial, &mut recon.state, recon.scratch, &slopes)?;
+        let status = recon.plan.step(&pool, &mut recon.state, recon.scratch, &slopes)?;
         result.step_ms.push(started.elapsed().as_secs_f64() * 1e3);
         result.simulation_ms.push(simulated);
         if status.is_bad() {

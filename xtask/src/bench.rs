@@ -127,7 +127,11 @@ pub fn run(root: &Path, args: &[String]) -> ExitCode {
         run_case(&format!("n_s = {ns}"), args);
     }
     println!("\ndense MVM baseline (commands x valid slopes, {threads} threads):");
-    match case(&binary, &base(&["--threads", &threads, "--mvm", "--steps", "200"])) {
+    let mut mvm_args = base(&["--threads", &threads, "--mvm"]);
+    if let Some(at) = mvm_args.iter().position(|a| a == "--steps") {
+        mvm_args[at + 1] = "200".into();
+    }
+    match case(&binary, &mvm_args) {
         Ok(json) => {
             let tail = json.split("\"mvm\"").nth(1).unwrap_or("");
             for point in tail.split('{').skip(1).take(5) {

@@ -15,6 +15,8 @@
 //! index, which adds the contributions to every source point in ascending target order (so
 //! a gather over the same order, as on a GPU, gives the same bits).
 
+use crate::simd;
+
 /// One axis of a separable interpolation.
 #[derive(Clone, Copy, Debug)]
 pub struct Axis<'a> {
@@ -107,13 +109,9 @@ impl Separable<'_> {
             let t0 = &tmp[r * nx..(r + 1) * nx];
             let t1 = &tmp[(r + 1) * nx..(r + 2) * nx];
             if accumulate {
-                for ((o, u), v) in out_row.iter_mut().zip(t0).zip(t1) {
-                    *o += a * *u + b * *v;
-                }
+                simd::blend_add(out_row, t0, t1, a, b);
             } else {
-                for ((o, u), v) in out_row.iter_mut().zip(t0).zip(t1) {
-                    *o = a * *u + b * *v;
-                }
+                simd::blend(out_row, t0, t1, a, b);
             }
         }
     }
@@ -135,10 +133,7 @@ impl Separable<'_> {
             let r = self.y.index[i] as usize;
             let (a, b) = (self.y.w0[i], self.y.w1[i]);
             let (t0, t1) = tmp[r * nx..(r + 2) * nx].split_at_mut(nx);
-            for ((u, v), w) in t0.iter_mut().zip(t1.iter_mut()).zip(y_row) {
-                *u += a * *w;
-                *v += b * *w;
-            }
+            simd::scatter_pair(t0, t1, y_row, a, b);
         }
         // Transposed x pass: scatter in ascending target column. Run by run (consecutive
         // source indices) the scatter becomes, per source point inside the run,

@@ -1,0 +1,75 @@
+//! Lane-wise vector helpers on `wide::f32x8` for the row passes of the kernels.
+//!
+//! Only lane-wise multiply and add are used (DESIGN 3.9): each lane computes exactly the
+//! scalar expression of the same element, in the same order, so a helper gives the same bits
+//! as its scalar definition (next to each helper) on every target; the tail shorter than
+//! eight lanes runs the scalar definition itself. No `mul_add`, no horizontal reductions.
+
+use wide::f32x8;
+
+const LANES: usize = 8;
+
+#[inline(always)]
+fn load(s: &[f32]) -> f32x8 {
+    let mut a = [0.0f32; LANES];
+    a.copy_from_slice(&s[..LANES]);
+    f32x8::from(a)
+}
+
+#[inline(always)]
+fn store(d: &mut [f32], v: f32x8) {
+    d[..LANES].copy_from_slice(&v.to_array());
+}
+
+/// `out[i] = a * u[i] + b * v[i]`.
+#[inline]
+pub fn blend(out: &mut [f32], u: &[f32], v: &[f32], a: f32, b: f32) {
+    let n = out.len().min(u.len()).min(v.len());
+    let body = n - n % LANES;
+    let (va, vb) = (f32x8::splat(a), f32x8::splat(b));
+    let mut i = 0;
+    while i < body {
+        store(&mut out[i..], va * load(&u[i..]) + vb * load(&v[i..]));
+        i += LANES;
+    }
+    for ((o, u), v) in out[body..n].iter_mut().zip(&u[body..n]).zip(&v[body..n]) {
+        *o = a * *u + b * *v;
+    }
+}
+
+/// `out[i] = out[i] + (a * u[i] + b * v[i])`.
+#[inline]
+pub fn blend_add(out: &mut [f32], u: &[f32], v: &[f32], a: f32, b: f32) {
+    let n = out.len().min(u.len()).min(v.len());
+    let body = n - n % LANES;
+    let (va, vb) = (f32x8::splat(a), f32x8::splat(b));
+    let mut i = 0;
+    while i < body {
+        let o = load(&out[i..]);
+        store(&mut out[i..], o + (va * load(&u[i..]) + vb * load(&v[i..])));
+        i += LANES;
+    }
+    for ((o, u), v) in out[body..n].iter_mut().zip(&u[body..n]).zip(&v[body..n]) {
+        *o += a * *u + b * *v;
+    }
+}
+
+/// `u[i] = u[i] + a * w[i]` and `v[i] = v[i] + b * w[i]`.
+#[inline]
+pub fn scatter_pair(u: &mut [f32], v: &mut [f32], w: &[f32], a: f32, b: f32) {
+    let n = u.len().min(v.len()).min(w.len());
+    let body = n - n % LANES;
+    let (va, vb) = (f32x8::splat(a), f32x8::splat(b));
+    let mut i = 0;
+    while i < body {
+        let x = load(&w[i..]);
+        let (pu, pv) = (load(&u[i..]), load(&v[i..]));
+        store(&mut u[i..], pu + va * x);
+        store(&mut v[i..], pv + vb * x);
+        i += LANES;
+    }
+    for ((u, v), w) in u[body..n].iter_mut().zip(v[body..n].iter_mut()).zip(&w[body..n]) {
+        *u += a * *w;
+        *v += b * *w;
+    }
+}

@@ -7,17 +7,17 @@
 
 use wide::f32x8;
 
-const LANES: usize = 8;
+pub(crate) const LANES: usize = 8;
 
 #[inline(always)]
-fn load(s: &[f32]) -> f32x8 {
+pub(crate) fn load(s: &[f32]) -> f32x8 {
     let mut a = [0.0f32; LANES];
     a.copy_from_slice(&s[..LANES]);
     f32x8::from(a)
 }
 
 #[inline(always)]
-fn store(d: &mut [f32], v: f32x8) {
+pub(crate) fn store(d: &mut [f32], v: f32x8) {
     d[..LANES].copy_from_slice(&v.to_array());
 }
 

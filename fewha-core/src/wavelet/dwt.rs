@@ -7,6 +7,11 @@
 //! when the filter is longer than the signal (the padding then repeats the signal).
 
 use super::{max_levels, scratch_len, Wavelet, PAD};
+use crate::simd::{load, store, LANES};
+use wide::f32x8;
+
+/// Most filter taps (db4).
+const MAX_TAPS: usize = 8;
 
 /// The kernels' preconditions; when false they do nothing.
 fn valid(levels: u32, n: usize, data: &[f32], scratch: &[f32]) -> bool {
@@ -81,21 +86,42 @@ pub fn inverse_2d(w: Wavelet, levels: u32, n: usize, data: &mut [f32], scratch: 
 /// (high-pass) accumulate input rows `(2 o + h - k) mod s`, `k` ascending, whole rows at once.
 fn analysis_columns(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32]) {
     let half = s / 2;
-    let h = lo.len() / 2;
+    let f = lo.len();
+    let h = f / 2;
+    let body = s - s % LANES;
     let (dst_a, dst_d) = dst.split_at_mut(half * s);
+    let mut rows = [0usize; MAX_TAPS];
     for o in 0..half {
         let out_a = &mut dst_a[o * s..(o + 1) * s];
         let out_d = &mut dst_d[o * s..(o + 1) * s];
-        out_a.fill(0.0);
-        out_d.fill(0.0);
         let mut r = (2 * o + h) % s;
-        for (&cl, &ch) in lo.iter().zip(hi) {
-            let row = &src[r * n..r * n + s];
-            for ((a, d), &x) in out_a.iter_mut().zip(out_d.iter_mut()).zip(row) {
-                *a += cl * x;
-                *d += ch * x;
-            }
+        for row in rows.iter_mut().take(f) {
+            *row = r;
             r = dec_wrap(r, s);
+        }
+        // Eight columns at a time in registers, taps ascending: the same sums as the
+        // scalar loop below, lane by lane.
+        let mut c = 0;
+        while c < body {
+            let (mut a, mut d) = (f32x8::ZERO, f32x8::ZERO);
+            for k in 0..f {
+                let x = load(&src[rows[k] * n + c..]);
+                a += f32x8::splat(lo[k]) * x;
+                d += f32x8::splat(hi[k]) * x;
+            }
+            store(&mut out_a[c..], a);
+            store(&mut out_d[c..], d);
+            c += LANES;
+        }
+        for c in body..s {
+            let (mut a, mut d) = (0.0f32, 0.0f32);
+            for k in 0..f {
+                let x = src[rows[k] * n + c];
+                a += lo[k] * x;
+                d += hi[k] * x;
+            }
+            out_a[c] = a;
+            out_d[c] = d;
         }
     }
 }
@@ -132,18 +158,35 @@ fn analysis_rows(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &
         pad_periodic(even, half);
         pad_periodic(odd, half);
         let (out_a, out_d) = dst[r * n..r * n + s].split_at_mut(half);
-        out_a.fill(0.0);
-        out_d.fill(0.0);
-        for (k, (&cl, &ch)) in lo.iter().zip(hi).enumerate() {
-            // h - k + 2 PAD = 2 (q + PAD) + p >= 0.
+        // Tap k reads phase (h - k) mod 2 from offset (h - k + 2 PAD) / 2 (>= 0).
+        let source = |k: usize| {
             let shifted = h + 2 * PAD - k;
-            let phase: &[f32] = if shifted % 2 == 0 { even } else { odd };
-            let start = shifted / 2;
-            let xs = &phase[start..start + half];
-            for ((a, d), &v) in out_a.iter_mut().zip(out_d.iter_mut()).zip(xs) {
-                *a += cl * v;
-                *d += ch * v;
+            let phase: &[f32] = if shifted % 2 == 0 { &*even } else { &*odd };
+            (phase, shifted / 2)
+        };
+        let body = half - half % LANES;
+        let mut o = 0;
+        while o < body {
+            let (mut a, mut d) = (f32x8::ZERO, f32x8::ZERO);
+            for k in 0..lo.len() {
+                let (phase, start) = source(k);
+                let x = load(&phase[start + o..]);
+                a += f32x8::splat(lo[k]) * x;
+                d += f32x8::splat(hi[k]) * x;
             }
+            store(&mut out_a[o..], a);
+            store(&mut out_d[o..], d);
+            o += LANES;
+        }
+        for o in body..half {
+            let (mut a, mut d) = (0.0f32, 0.0f32);
+            for k in 0..lo.len() {
+                let (phase, start) = source(k);
+                a += lo[k] * phase[start + o];
+                d += hi[k] * phase[start + o];
+            }
+            out_a[o] = a;
+            out_d[o] = d;
         }
     }
 }
@@ -168,21 +211,31 @@ fn synthesis_rows(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: 
         d_ext[PAD..PAD + half].copy_from_slice(d);
         pad_periodic(a_ext, half);
         pad_periodic(d_ext, half);
+        let body = half - half % LANES;
         for p in 0..2 {
             let y: &mut [f32] = if p == 0 { &mut *y_even } else { &mut *y_odd };
-            y.fill(0.0);
-            let mut k = (h + p) % 2;
-            while k < f {
-                // p + k - h + 2 PAD = 2 (r + PAD) >= 0.
-                let start = (p + k + 2 * PAD - h) / 2;
-                let (cl, ch) = (lo[k], hi[k]);
-                let va = &a_ext[start..start + half];
-                let vd = &d_ext[start..start + half];
-                for ((yv, &ea), &ed) in y.iter_mut().zip(va).zip(vd) {
-                    *yv += cl * ea;
-                    *yv += ch * ed;
+            // Taps k = (h + p) mod 2, + 2, ..: p + k - h + 2 PAD = 2 (r + PAD) >= 0.
+            let first = (h + p) % 2;
+            let start = |k: usize| (p + k + 2 * PAD - h) / 2;
+            let mut u = 0;
+            while u < body {
+                let mut acc = f32x8::ZERO;
+                for k in (first..f).step_by(2) {
+                    let at = start(k) + u;
+                    acc += f32x8::splat(lo[k]) * load(&a_ext[at..]);
+                    acc += f32x8::splat(hi[k]) * load(&d_ext[at..]);
                 }
-                k += 2;
+                store(&mut y[u..], acc);
+                u += LANES;
+            }
+            for (u, yv) in y.iter_mut().enumerate().skip(body) {
+                let mut acc = 0.0f32;
+                for k in (first..f).step_by(2) {
+                    let at = start(k) + u;
+                    acc += lo[k] * a_ext[at];
+                    acc += hi[k] * d_ext[at];
+                }
+                *yv = acc;
             }
         }
         let out = &mut dst[r * s..(r + 1) * s];
@@ -199,24 +252,42 @@ fn synthesis_rows(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: 
 /// is even, whole rows at once.
 fn synthesis_columns(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32]) {
     let half = s / 2;
-    let h = lo.len() / 2;
+    let f = lo.len();
+    let h = f / 2;
     let m0 = s - h % s;
+    let body = s - s % LANES;
     let (src_a, src_d) = src.split_at(half * s);
+    let mut taps = [(0usize, 0usize); MAX_TAPS];
     for t in 0..s {
         let out = &mut dst[t * n..t * n + s];
-        out.fill(0.0);
+        // The (tap, source row) pairs of this output row, taps ascending.
+        let mut count = 0;
         let mut m = (t + m0) % s;
-        for (&cl, &ch) in lo.iter().zip(hi) {
+        for k in 0..f {
             if m % 2 == 0 {
-                let o = m / 2;
-                let row_a = &src_a[o * s..(o + 1) * s];
-                let row_d = &src_d[o * s..(o + 1) * s];
-                for ((y, &va), &vd) in out.iter_mut().zip(row_a).zip(row_d) {
-                    *y += cl * va;
-                    *y += ch * vd;
-                }
+                taps[count] = (k, m / 2);
+                count += 1;
             }
             m = inc_wrap(m, s);
+        }
+        let taps = &taps[..count];
+        let mut c = 0;
+        while c < body {
+            let mut y = f32x8::ZERO;
+            for &(k, o) in taps {
+                y += f32x8::splat(lo[k]) * load(&src_a[o * s + c..]);
+                y += f32x8::splat(hi[k]) * load(&src_d[o * s + c..]);
+            }
+            store(&mut out[c..], y);
+            c += LANES;
+        }
+        for (c, out) in out.iter_mut().enumerate().skip(body) {
+            let mut y = 0.0f32;
+            for &(k, o) in taps {
+                y += lo[k] * src_a[o * s + c];
+                y += hi[k] * src_d[o * s + c];
+            }
+            *out = y;
         }
     }
 }

@@ -5,7 +5,7 @@
 //! come from the same samples without the mirrors.
 
 use super::atmosphere::Turbulence;
-use super::mirrors::add_surface;
+use super::mirrors::subtract_mirrors;
 use super::pupil::PupilGrid;
 use fewha_core::config::Dm;
 
@@ -53,23 +53,8 @@ pub fn wavefront(
         );
     }
     if let Some((dms, commands)) = mirrors {
-        let mut offset = 0;
-        for dm in dms {
-            let h = dm.height as f64;
-            let a = &commands[offset..offset + dm.len()];
-            add_surface(
-                dm,
-                a,
-                grid.origin + theta[0] * h,
-                grid.origin + theta[1] * h,
-                grid.step,
-                grid.n,
-                grid.n,
-                -1.0,
-                out,
-            );
-            offset += dm.len();
-        }
+        let plane = |h: f64| (grid.origin + theta[0] * h, grid.origin + theta[1] * h, grid.step);
+        subtract_mirrors(dms, commands, plane, grid.n, out);
     }
 }
 

@@ -91,3 +91,21 @@ pub fn add_surface(
         }
     }
 }
+
+/// Subtracts the surfaces of all mirrors (`commands` concatenated in mirror order) from the
+/// `n x n` grid `out`; `grid(h)` gives the grid's `(x0, y0, step)` in the plane conjugated to
+/// height `h` (direction offset and cone compression included).
+pub fn subtract_mirrors(
+    dms: &[Dm],
+    commands: &[f32],
+    grid: impl Fn(f64) -> (f64, f64, f64),
+    n: usize,
+    out: &mut [f32],
+) {
+    let mut offset = 0;
+    for dm in dms {
+        let (x0, y0, step) = grid(dm.height as f64);
+        add_surface(dm, &commands[offset..offset + dm.len()], x0, y0, step, n, n, -1.0, out);
+        offset += dm.len();
+    }
+}

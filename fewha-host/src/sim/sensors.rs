@@ -14,7 +14,7 @@
 //! noise of its `noise_sigma`.
 
 use super::atmosphere::Turbulence;
-use super::mirrors::add_surface;
+use super::mirrors::subtract_mirrors;
 use super::pupil::in_annulus;
 use fewha_core::config::{Dm, GuideStar, Telescope, Wfs};
 use rand::Rng;
@@ -106,16 +106,11 @@ impl SensorModel {
             turbulence.sample_grid(l, x0, y0, c * self.step, n, n, out, l > 0);
         }
         if let Some((dms, commands)) = mirrors {
-            let mut offset = 0;
-            for dm in dms {
-                let h = dm.height as f64;
+            let grid = |h: f64| {
                 let c = self.cone(h);
-                let a = &commands[offset..offset + dm.len()];
-                let x0 = -c * half + self.direction[0] * h;
-                let y0 = -c * half + self.direction[1] * h;
-                add_surface(dm, a, x0, y0, c * self.step, n, n, -1.0, out);
-                offset += dm.len();
-            }
+                (-c * half + self.direction[0] * h, -c * half + self.direction[1] * h, c * self.step)
+            };
+            subtract_mirrors(dms, commands, grid, n, out);
         }
     }
 

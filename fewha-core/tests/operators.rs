@@ -60,6 +60,16 @@ impl Tables {
     }
 }
 
+/// The illumination, active and scale tables of one sensor, from the plan's pupil code.
+fn masks(telescope: &Telescope, wfs: &Wfs) -> (Vec<u8>, Vec<u8>, Vec<f32>) {
+    let (ns, nf) = (wfs.subapertures as usize, wfs.fine_cells());
+    let mut illuminated = vec![0u8; nf * nf];
+    let mut active = vec![0u8; ns * ns];
+    let mut scale = vec![0.0f32; ns * ns];
+    illuminate(telescope, wfs, &mut illuminated, &mut active, &mut scale);
+    (illuminated, active, scale)
+}
+
 fn geometry_strategy() -> impl Strategy<Value = ([AxisGeometry; 2], bool)> {
     (2usize..40, 0.1f64..2.0, 0.3f64..1.0, -3.0f64..3.0, -3.0f64..3.0, 4usize..48, 0.2f64..2.0, any::<bool>()).prop_map(
         |(target_n, target_spacing, scale, sx, sy, source_n, source_spacing, zero_outside)| {
@@ -132,10 +142,7 @@ proptest! {
         let wfs = Wfs::natural(ns, [0.0, 0.0], 1.0).with_nodes(k).with_threshold(threshold);
         let (ns, k) = (ns as usize, k as usize);
         let nf = ns * k;
-        let mut illuminated = vec![0u8; nf * nf];
-        let mut active = vec![0u8; ns * ns];
-        let mut scale = vec![0.0f32; ns * ns];
-        illuminate(&telescope, &wfs, &mut illuminated, &mut active, &mut scale);
+        let (illuminated, _, scale) = masks(&telescope, &wfs);
         let sh = ShackHartmann { subapertures: ns, k, illuminated: &illuminated, scale: &scale };
         let nn = nf + 1;
         let w = vector(seed, nn * nn);
@@ -155,10 +162,7 @@ proptest! {
         let wfs = Wfs::natural(ns, [0.0, 0.0], 1.0).with_nodes(k);
         let (ns, k) = (ns as usize, k as usize);
         let nf = ns * k;
-        let mut illuminated = vec![0u8; nf * nf];
-        let mut active = vec![0u8; ns * ns];
-        let mut scale = vec![0.0f32; ns * ns];
-        illuminate(&telescope, &wfs, &mut illuminated, &mut active, &mut scale);
+        let (illuminated, active, scale) = masks(&telescope, &wfs);
         let sh = ShackHartmann { subapertures: ns, k, illuminated: &illuminated, scale: &scale };
         let nn = nf + 1;
         let h = d / nf as f64;

@@ -13,7 +13,7 @@ pub mod peak;
 use crate::executor::Rayon;
 use crate::presets::Preset;
 use crate::storage::Storage;
-use fewha_core::{wavelet, Error, Executor, Serial};
+use fewha_core::{wavelet, Error, Executor, Plan, Serial, State};
 use std::time::Instant;
 
 /// Where the reconstruction runs.
@@ -84,8 +84,36 @@ fn median_us(repeats: usize, mut f: impl FnMut()) -> f64 {
     t[t.len() / 2]
 }
 
-/// One step on some executor: state, scratch, slopes.
-type StepFn<'a> = dyn Fn(&mut fewha_core::State, &mut [f32], &[f32]) -> Result<(), Error> + 'a;
+/// Runs `warmup + steps` steps on `exec` with drifting pseudo-random slopes; returns the
+/// times (ms) of the last `steps`.
+fn time_steps<E: Executor>(
+    plan: &Plan,
+    exec: &E,
+    state: &mut State,
+    scratch: &mut [f32],
+    steps: usize,
+    warmup: usize,
+) -> Result<Vec<f64>, Error> {
+    let n = plan.config().slope_len();
+    let base: Vec<f32> = (0..n).map(|i| 80.0 * ((i as f32) * 0.37).sin()).collect();
+    let mut seed = 0x1234_5678u32;
+    let mut frame = base.clone();
+    let mut times = Vec::with_capacity(steps);
+    for k in 0..warmup + steps {
+        for (f, b) in frame.iter_mut().zip(&base) {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            *f = *b * (1.0 + 1e-3 * k as f32) + 10.0 * ((seed >> 8) as f32 / (1 << 24) as f32 - 0.5);
+        }
+        let started = Instant::now();
+        plan.step(exec, state, scratch, &frame)?;
+        if k >= warmup {
+            times.push(started.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    Ok(times)
+}
 
 /// Runs `warmup` then `steps` timed steps of `preset` on `executor` with `threads`.
 pub fn run(
@@ -97,41 +125,17 @@ pub fn run(
 ) -> Result<BenchResult, Error> {
     let cfg = preset.config();
     let mut storage = Storage::new(&cfg);
-    let mut r = storage.build(cfg)?;
-    let n = cfg.slope_len();
-    let base: Vec<f32> = (0..n).map(|i| 80.0 * ((i as f32) * 0.37).sin()).collect();
-    let mut seed = 0x1234_5678u32;
-    let mut frame = base.clone();
-    let mut times = Vec::with_capacity(steps);
-    let mut timed_loop = |exec: &StepFn| -> Result<(), Error> {
-        for k in 0..warmup + steps {
-            for (f, b) in frame.iter_mut().zip(&base) {
-                seed ^= seed << 13;
-                seed ^= seed >> 17;
-                seed ^= seed << 5;
-                *f = *b * (1.0 + 1e-3 * k as f32) + 10.0 * ((seed >> 8) as f32 / (1 << 24) as f32 - 0.5);
-            }
-            let started = Instant::now();
-            exec(&mut r.state, r.scratch, &frame)?;
-            if k >= warmup {
-                times.push(started.elapsed().as_secs_f64() * 1e3);
-            }
-        }
-        Ok(())
-    };
-    let plan = r.plan;
-    let step = |exec: &dyn ErasedExecutor, state: &mut fewha_core::State, scratch: &mut [f32], s: &[f32]| {
-        exec.step(&plan, state, scratch, s)
-    };
-    match executor {
-        ExecutorKind::Serial => timed_loop(&|state, scratch, s| step(&Serial, state, scratch, s))?,
+    let r = storage.build(cfg)?;
+    let (plan, mut state, scratch) = (r.plan, r.state, r.scratch);
+    let mut times = match executor {
+        ExecutorKind::Serial => time_steps(&plan, &Serial, &mut state, scratch, steps, warmup)?,
         ExecutorKind::Rayon => {
             let pool = Rayon::new(threads).map_err(|_| {
                 Error::invalid(fewha_core::Field::of("bench", "threads"), "cannot start the thread pool")
             })?;
-            pool.install(|exec| timed_loop(&|state, scratch, s| step(exec, state, scratch, s)))?
+            pool.install(|exec| time_steps(&plan, exec, &mut state, scratch, steps, warmup))?
         }
-    }
+    };
     times.sort_by(f64::total_cmp);
     let flops = flops::step_flops(&plan);
     let median = percentile(&times, 0.5);
@@ -174,27 +178,4 @@ pub fn run(
         propagation_us,
         shack_hartmann_us,
     })
-}
-
-/// A step through any executor (object-safe wrapper of the generic core step).
-trait ErasedExecutor {
-    fn step(
-        &self,
-        plan: &fewha_core::Plan,
-        state: &mut fewha_core::State,
-        scratch: &mut [f32],
-        s: &[f32],
-    ) -> Result<(), Error>;
-}
-
-impl<E: Executor> ErasedExecutor for E {
-    fn step(
-        &self,
-        plan: &fewha_core::Plan,
-        state: &mut fewha_core::State,
-        scratch: &mut [f32],
-        s: &[f32],
-    ) -> Result<(), Error> {
-        plan.step(self, state, scratch, s).map(|_| ())
-    }
 }

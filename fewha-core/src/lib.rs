@@ -42,6 +42,7 @@ pub mod operators;
 pub mod plan;
 pub mod reconstructor;
 pub mod reduce;
+pub mod reference;
 pub mod simd;
 pub mod solver;
 pub mod wavelet;

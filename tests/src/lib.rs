@@ -3,3 +3,4 @@
 
 pub mod configs;
 pub mod dense;
+pub mod reference;

@@ -4,33 +4,15 @@
 
 use std::sync::Mutex;
 
-use fewha_core::config::{Dm, Layer, Telescope, Wfs};
+use fewha_core::config::Layer;
 use fewha_core::footprint::{Class, BUFFERS};
-use fewha_core::{Config, Control, Footprint, Frame, Layout, Mode, Plan, PlanStorage, Serial, Solver, State};
-use fewha_host::presets::ARCSEC;
+use fewha_core::{Config, Footprint, Frame, Layout, Plan, PlanStorage, Serial, State};
 use fewha_host::storage::Storage;
 use fewha_tests::configs::Rng;
 
-const R: f32 = (20.0 * ARCSEC) as f32;
-
-/// Two LGS and one NGS (k = 4) on an 8 m telescope, the `small_mcao` system.
-const WFS: [Wfs; 3] = [
-    Wfs::laser(8, [R, 0.0], 90_000.0, 1.0),
-    Wfs::laser(8, [-R, 0.0], 90_000.0, 1.0),
-    Wfs::natural(2, [0.0, R], 0.5).with_nodes(4),
-];
-const LAYERS: [Layer; 2] = [Layer::new(0.0, 0.6, 16, 1.0), Layer::new(4000.0, 0.4, 16, 1.0)];
-const DMS: [Dm; 2] = [Dm::new(0.0, 9, 1.0), Dm::new(4000.0, 9, 1.0)];
-
-const CONFIG: Config<'static> = Config {
-    telescope: Telescope::new(8.0, 0.2),
-    wfs: &WFS,
-    layers: &LAYERS,
-    dms: &DMS,
-    mode: Mode::Mcao,
-    solver: Solver::new(4),
-    control: Control::closed(0.5),
-};
+/// The reference configuration the firmware runs: two LGS and one NGS (k = 4) on an 8 m
+/// telescope, the `small_mcao` system.
+use fewha_core::reference::CONFIG;
 
 const LAYOUT: Layout = Layout::new(&CONFIG);
 const FOOTPRINT: Footprint = Footprint::new(&CONFIG);

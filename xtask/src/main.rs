@@ -3,10 +3,17 @@
 //!
 //! - `cargo xtask test [--strict] [-- ARGS]`: every check, in order, with a summary table.
 //! - `cargo xtask cross`: builds `fewha-core` alone for the bare-metal targets.
+//! - `cargo xtask equiv`: the reference sequence on the firmware (QEMU) and every host
+//!   executor, step by step, as a table; fails on any difference.
+//! - `cargo xtask footprint [...]`: the static-memory audit (buffers, worst cases, the
+//!   firmware's ELF sections and stack high-water mark).
 //! - `cargo xtask bench [--steps N] [--quick]`: the benchmark studies of the performance issue.
 //! - `cargo xtask tidy`: the source-hygiene checks (also run by `cargo test` as a `#[test]`).
 
 mod bench;
+mod equiv;
+mod firmware;
+mod footprint;
 mod steps;
 mod tidy;
 
@@ -19,12 +26,22 @@ usage: cargo xtask <command> [options]
 commands:
   test [--strict] [-- ARGS]  run every check in order: toolchain (targets, rustfmt, clippy),
                              fmt, clippy (core with -D warnings, then the rest), the test
-                             suite (`cargo test --workspace ARGS`), and the cross build;
+                             suite (`cargo test --workspace ARGS`), the cross build, and
+                             equiv (the firmware under QEMU against the host);
                              prints a summary table. Exits non-zero if a step failed, or,
                              with --strict, if a step was skipped.
   cross                      build fewha-core alone, in release, for the bare-metal targets
                              (thumbv7em-none-eabihf, thumbv7m-none-eabi, aarch64-unknown-none,
                              riscv32imac-unknown-none-elf), installing missing targets first
+  equiv                      the reference closed-loop sequence on the firmware under QEMU
+                             (mps2-an386, Cortex-M4F) and on the host's serial executor and
+                             thread pool (1, 2, 7 threads): a table of per-step hashes of the
+                             mirror commands and the state; fails on any difference
+  footprint [--preset NAME | --config FILE] [--layers L] [--iterations N]
+            [--subapertures NS] [--json]
+                             every buffer of the configuration (default: the firmware's),
+                             the MAORY worst cases, and for the firmware the ELF's .data/.bss
+                             against the table and the stack high-water mark of one step
   tidy                       run the source-hygiene checks (module docs, no std/alloc, no
                              panics or FMA in the core, whitespace) and list the findings
   bench [--steps N] [--quick] the benchmark studies (threads, layers, iterations, n_s,
@@ -66,6 +83,14 @@ fn main() -> ExitCode {
             let ctx = steps::Ctx::new(workspace_root(), Vec::new());
             steps::run_all(&ctx, steps::CROSS_STEPS, false)
         }
+        "equiv" => {
+            if let Some(other) = rest.first() {
+                return usage_error(&format!("`equiv` takes no arguments, got {other}"));
+            }
+            let ctx = steps::Ctx::new(workspace_root(), Vec::new());
+            steps::run_all(&ctx, steps::EQUIV_STEPS, true)
+        }
+        "footprint" => footprint::run(&workspace_root(), rest),
         "tidy" => {
             if let Some(other) = rest.first() {
                 return usage_error(&format!("`tidy` takes no arguments, got {other}"));

@@ -61,14 +61,19 @@ pub const TEST_STEPS: &[Step] = &[
     Step { name: "clippy", skip_if: skip_without_clippy, run: run_clippy_rest },
     Step { name: "test", skip_if: never, run: run_test },
     CROSS,
-    // Later: Step { name: "equiv-qemu", skip_if: skip_without_qemu, run: run_equiv_qemu },
-    //        Step { name: "gpu-lavapipe", skip_if: skip_without_vulkan, run: run_gpu },
+    EQUIV,
+    // Later: Step { name: "gpu-lavapipe", skip_if: skip_without_vulkan, run: run_gpu },
 ];
 
 /// `cargo xtask cross`.
 pub const CROSS_STEPS: &[Step] = &[CROSS];
 
 const CROSS: Step = Step { name: "cross", skip_if: skip_cross, run: run_cross };
+
+/// `cargo xtask equiv`.
+pub const EQUIV_STEPS: &[Step] = &[EQUIV];
+
+const EQUIV: Step = Step { name: "equiv", skip_if: skip_without_qemu, run: run_equiv };
 
 enum Outcome {
     Ok,
@@ -278,6 +283,16 @@ fn skip_cross(_: &Ctx) -> Option<String> {
     }
 }
 
+fn skip_without_qemu(_: &Ctx) -> Option<String> {
+    if let Some(reason) = crate::firmware::qemu_missing() {
+        return Some(reason);
+    }
+    if !have_rustup() && !target_installed(crate::firmware::TARGET) {
+        return Some(format!("no rustup, and target {} not installed", crate::firmware::TARGET));
+    }
+    None
+}
+
 // ---------------------------------------------------------------------------------------------
 // Steps
 
@@ -289,6 +304,10 @@ fn run_toolchain(_: &Ctx) -> Result<(), String> {
 fn run_fmt(ctx: &Ctx) -> Result<(), String> {
     let mut cmd = ctx.cargo();
     cmd.args(["fmt", "--all", "--", "--check"]);
+    run(cmd)?;
+    // The firmware is its own workspace, outside `--all`.
+    let mut cmd = ctx.cargo();
+    cmd.args(["fmt", "--manifest-path", "tests/firmware/Cargo.toml", "--", "--check"]);
     run(cmd)
 }
 
@@ -331,4 +350,9 @@ fn run_cross(ctx: &Ctx) -> Result<(), String> {
     } else {
         Err(format!("fewha-core did not build for {}", failed.join(", ")))
     }
+}
+
+fn run_equiv(ctx: &Ctx) -> Result<(), String> {
+    ensure_targets()?;
+    crate::equiv::run(&ctx.cargo, &ctx.root)
 }

@@ -1,6 +1,6 @@
 //! `fewha bench`: the reconstruction-step benchmark (see [`crate::bench`]).
 
-use super::{CliError, ScenarioArgs};
+use super::{CliError, ScenarioArgs, SizingArgs};
 use crate::bench::{self, mvm, ExecutorKind};
 use crate::presets::{maory_sized, Preset};
 use crate::storage::Storage;
@@ -21,15 +21,8 @@ pub(super) enum ExecutorArg {
 pub(super) struct BenchArgs {
     #[command(flatten)]
     scenario: ScenarioArgs,
-    /// MAORY family: reconstructed layers = mirrors (3..=9).
-    #[arg(long)]
-    layers: Option<usize>,
-    /// PCG iterations per step.
-    #[arg(long)]
-    iterations: Option<u32>,
-    /// MAORY family: LGS subapertures across (80 .. 300).
-    #[arg(long)]
-    subapertures: Option<u32>,
+    #[command(flatten)]
+    sizing: SizingArgs,
     /// Threads of the thread pool (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -60,17 +53,8 @@ fn active_slopes(preset: &Preset) -> Result<(usize, usize), CliError> {
 
 pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
     let (name, scenario) = super::load_scenario(&args.scenario)?;
-    let mut preset = scenario.reconstructor;
-    let iterations = args.iterations.unwrap_or(preset.solver.iterations);
-    if args.layers.is_some() || args.subapertures.is_some() {
-        let layers = args.layers.unwrap_or(preset.layers.len());
-        let ns = args.subapertures.unwrap_or(80);
-        if !(1..=9).contains(&layers) {
-            return Err(CliError(format!("--layers {layers}: the MAORY family has 1 to 9 layers")));
-        }
-        preset = maory_sized(layers, iterations, ns);
-    }
-    preset.solver.iterations = iterations;
+    let preset = args.sizing.apply(scenario.reconstructor)?;
+    let iterations = preset.solver.iterations;
     let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let executor = match args.executor {
         ExecutorArg::Serial => ExecutorKind::Serial,

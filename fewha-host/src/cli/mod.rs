@@ -5,6 +5,7 @@
 //! failed run leaves no half files.
 
 mod bench;
+mod footprint;
 mod preset;
 mod reconstruct;
 mod report;
@@ -33,6 +34,8 @@ enum Command {
     Reconstruct(ReconstructArgs),
     /// Benchmark the reconstruction step (time distribution, flops, peak, operators, MVM).
     Bench(bench::BenchArgs),
+    /// Print the memory footprint of a configuration: every buffer, plan, state and scratch.
+    Footprint(footprint::FootprintArgs),
     /// Print a built-in scenario as TOML, or list them.
     Preset {
         /// The scenario to print (omit to list them).
@@ -86,6 +89,38 @@ struct ReconstructArgs {
     out: PathBuf,
 }
 
+/// The MAORY-family overrides of `bench` and `footprint`: with `--layers` or
+/// `--subapertures` the reconstructor becomes [`presets::maory_sized`] of that size.
+#[derive(Args, Debug, Clone, Default)]
+struct SizingArgs {
+    /// MAORY family: reconstructed layers = mirrors (1..=9).
+    #[arg(long)]
+    layers: Option<usize>,
+    /// PCG iterations per step.
+    #[arg(long)]
+    iterations: Option<u32>,
+    /// MAORY family: LGS subapertures across (80 .. 300).
+    #[arg(long)]
+    subapertures: Option<u32>,
+}
+
+impl SizingArgs {
+    /// `preset` with the overrides applied.
+    fn apply(&self, mut preset: presets::Preset) -> Result<presets::Preset, CliError> {
+        let iterations = self.iterations.unwrap_or(preset.solver.iterations);
+        if self.layers.is_some() || self.subapertures.is_some() {
+            let layers = self.layers.unwrap_or(preset.layers.len());
+            let ns = self.subapertures.unwrap_or(80);
+            if !(1..=9).contains(&layers) {
+                return Err(CliError(format!("--layers {layers}: the MAORY family has 1 to 9 layers")));
+            }
+            preset = presets::maory_sized(layers, iterations, ns);
+        }
+        preset.solver.iterations = iterations;
+        Ok(preset)
+    }
+}
+
 /// An error of the command line, already phrased for the user.
 #[derive(Debug)]
 pub struct CliError(pub String);
@@ -124,6 +159,7 @@ pub fn main() -> ExitCode {
         Some(Command::Simulate(args)) => simulate::run(&args),
         Some(Command::Reconstruct(args)) => reconstruct::run(&args),
         Some(Command::Bench(args)) => bench::run(&args),
+        Some(Command::Footprint(args)) => footprint::run(&args),
         Some(Command::Preset { name }) => preset::run(name.as_deref()),
     };
     match result {

@@ -1,0 +1,34 @@
+//! Prints the reference sequence's per-step lines for every host executor: the core's serial
+//! executor and the thread pool with 1, 2 and 7 threads, each block headed `executor NAME`.
+//! `cargo xtask equiv` runs this beside the firmware under QEMU and compares the lines.
+
+use std::process::ExitCode;
+
+use fewha_core::Serial;
+use fewha_host::executor::Rayon;
+use fewha_tests::reference;
+
+fn main() -> ExitCode {
+    let mut blocks = vec![("serial".to_string(), reference::run(&Serial))];
+    for threads in [1, 2, 7] {
+        let lines = match Rayon::new(threads) {
+            Ok(pool) => reference::run(&pool),
+            Err(e) => {
+                eprintln!("error: cannot start a pool of {threads} threads: {e}");
+                return ExitCode::FAILURE;
+            }
+        };
+        blocks.push((format!("rayon-{threads}"), lines));
+    }
+    for (name, lines) in blocks {
+        println!("executor {name}");
+        match lines {
+            Ok(lines) => lines.iter().for_each(|l| println!("{l}")),
+            Err(e) => {
+                eprintln!("error: {name}: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
+    }
+    ExitCode::SUCCESS
+}

@@ -87,6 +87,8 @@ pub fn run(cargo: &str, root: &Path) -> Result<(), String> {
     if reference.iter().any(|l| !l.contains(" good ")) {
         differences.push("the reference sequence had a bad frame".to_string());
     }
+    let fault = firmware::check_fault_handler(cargo, root)?;
+    println!("HardFault handler: a deliberate undefined instruction gave `{fault}` and a failing exit");
     if differences.is_empty() {
         println!("all equal: {} platforms x {} steps", others.len() + 1, reference.len());
         Ok(())

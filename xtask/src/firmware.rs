@@ -54,17 +54,22 @@ pub fn dir(root: &Path) -> PathBuf {
 /// Builds the firmware in release and returns the ELF's path. Runs cargo inside the firmware's
 /// directory, so that its `.cargo/config.toml` (target, linker script) applies.
 pub fn build(cargo: &str, root: &Path) -> Result<PathBuf, String> {
+    build_with(cargo, root, "target", &[])
+}
+
+/// [`build`] into `target_dir` (relative to the firmware) with extra cargo arguments.
+fn build_with(cargo: &str, root: &Path, target_dir: &str, extra: &[&str]) -> Result<PathBuf, String> {
     let dir = dir(root);
     let mut cmd = Command::new(cargo);
-    cmd.current_dir(&dir).args(["build", "--release", "--target", TARGET]);
+    cmd.current_dir(&dir).args(["build", "--release", "--target", TARGET, "--target-dir", target_dir]).args(extra);
     // A target directory inherited from the workspace build would mix the two workspaces.
     cmd.env_remove("CARGO_TARGET_DIR");
-    eprintln!("$ (cd tests/firmware && cargo build --release --target {TARGET})");
+    eprintln!("$ (cd tests/firmware && cargo build --release --target {TARGET} {})", extra.join(" "));
     let status = cmd.status().map_err(|e| format!("cannot run cargo: {e}"))?;
     if !status.success() {
         return Err("the firmware did not build".to_string());
     }
-    Ok(dir.join("target").join(TARGET).join("release/fewha-firmware"))
+    Ok(dir.join(target_dir).join(TARGET).join("release/fewha-firmware"))
 }
 
 /// Runs the ELF under QEMU and parses its output; fails on a non-zero exit (an error, a panic
@@ -93,6 +98,17 @@ pub fn run(elf: &Path) -> Result<Output, String> {
         }
     }
     parse(&text)
+}
+
+/// Builds the firmware with the `fault-check` feature (an undefined instruction after the first
+/// line) and checks that the HardFault handler reports it and QEMU exits with a failure.
+pub fn check_fault_handler(cargo: &str, root: &Path) -> Result<String, String> {
+    let elf = build_with(cargo, root, "target/fault-check", &["--features", "fault-check"])?;
+    match run(&elf) {
+        Err(reason) if reason.contains("HardFault") => Ok(reason),
+        Err(reason) => Err(format!("the faulting firmware failed, but not through the HardFault handler: {reason}")),
+        Ok(_) => Err("the faulting firmware exited with success".to_string()),
+    }
 }
 
 fn parse(text: &str) -> Result<Output, String> {

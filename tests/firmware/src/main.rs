@@ -115,6 +115,8 @@ fn main() -> ! {
         footprint.total_bytes()
     );
     hprintln!("inputs {}", core::mem::size_of_val(slopes));
+    #[cfg(feature = "fault-check")]
+    cortex_m::asm::udf();
 
     // The plan descriptor lives in static memory too, like its arenas.
     let built = Plan::new(CONFIG, PlanStorage { f32s, u32s, u8s }, scratch).unwrap_or_else(|e| fail(&e));

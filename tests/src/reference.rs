@@ -28,3 +28,24 @@ pub fn run<E: Executor>(exec: &E) -> Result<Vec<String>, fewha_core::Error> {
     }
     Ok(lines)
 }
+
+/// The reference sequence on the GPU: one line per step, as [`run`], with the state read back
+/// every step. `Err` with the reason when there is no adapter.
+pub fn run_gpu() -> Result<Vec<String>, fewha_gpu::GpuError> {
+    let gpu = fewha_gpu::Gpu::new()?;
+    let mut storage = Storage::new(&CONFIG);
+    let r = storage.build(CONFIG).map_err(fewha_gpu::GpuError::Core)?;
+    let mut device = fewha_gpu::GpuReconstructor::new(gpu, &r.plan)?;
+    let mut sequence = SlopeSequence::new(SEED);
+    let mut slopes = vec![0.0f32; CONFIG.slope_len()];
+    let mut commands = vec![0.0f32; CONFIG.command_len()];
+    let mut state = vec![0.0f32; r.plan.layout().state_len];
+    let mut lines = Vec::with_capacity(STEPS);
+    for k in 0..STEPS {
+        sequence.fill(&mut slopes);
+        let status = device.step(&r.plan, &slopes, &mut commands, Some(&mut state))?;
+        let fp = (fewha_core::hash::hash(&commands), fewha_core::hash::hash(&state));
+        lines.push(line(k, &status.frame, status.iterations, fp));
+    }
+    Ok(lines)
+}

@@ -39,6 +39,7 @@ impl Gpu {
     /// Whether the adapter is lavapipe (Mesa's software Vulkan), where the results must equal
     /// the core's bit for bit.
     pub fn is_lavapipe(&self) -> bool {
-        self.info.name.to_ascii_lowercase().contains("llvmpipe") || self.info.driver.to_ascii_lowercase().contains("llvmpipe")
+        self.info.name.to_ascii_lowercase().contains("llvmpipe")
+            || self.info.driver.to_ascii_lowercase().contains("llvmpipe")
     }
 }

@@ -51,7 +51,9 @@ impl std::fmt::Display for GpuError {
         match self {
             GpuError::NoAdapter(reason) => write!(f, "no GPU adapter: {reason}"),
             GpuError::Device(reason) => write!(f, "GPU device: {reason}"),
-            GpuError::TooLarge { buffer, bytes } => write!(f, "GPU buffer {buffer} ({bytes} B) exceeds the adapter's limits"),
+            GpuError::TooLarge { buffer, bytes } => {
+                write!(f, "GPU buffer {buffer} ({bytes} B) exceeds the adapter's limits")
+            }
             GpuError::Core(e) => write!(f, "{e}"),
         }
     }

@@ -46,7 +46,9 @@ impl GpuReconstructor {
         let device = &gpu.device;
         let limits = device.limits();
         let bytes = |n: usize| (n * 4) as u64;
-        for (what, size) in [("tables u32", bytes(up.tu.len())), ("tables f32", bytes(up.tf.len())), ("work", bytes(up.work.len))] {
+        for (what, size) in
+            [("tables u32", bytes(up.tu.len())), ("tables f32", bytes(up.tf.len())), ("work", bytes(up.work.len))]
+        {
             if size > limits.max_storage_buffer_binding_size as u64 || size > limits.max_buffer_size {
                 return Err(GpuError::TooLarge { buffer: what, bytes: size });
             }
@@ -205,7 +207,8 @@ impl GpuReconstructor {
         queue.write_buffer(&self.status, 0, bytemuck::cast_slice(&STATUS_INIT));
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("fewha step") });
         {
-            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("fewha step"), timestamp_writes: None });
+            let mut pass = encoder
+                .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("fewha step"), timestamp_writes: None });
             for (i, d) in self.dispatches.iter().enumerate() {
                 let kernel = Kernel::ALL.iter().position(|k| *k == d.kernel).unwrap_or(0);
                 pass.set_pipeline(&self.pipelines[kernel]);

@@ -224,11 +224,7 @@ pub fn pack(plan: &Plan) -> Upload {
     work.scalars = take(4);
 
     let mut pk = Packer { tu: Vec::new(), tf: Vec::new() };
-    let mut ext = Extents {
-        coefficients: coefficients as u32,
-        commands: commands as u32,
-        ..Extents::default()
-    };
+    let mut ext = Extents { coefficients: coefficients as u32, commands: commands as u32, ..Extents::default() };
 
     // Per-sensor buffers and records.
     let mut wfs_records = Vec::new();
@@ -238,7 +234,8 @@ pub fn pack(plan: &Plan) -> Upload {
         let ns = wfs.subapertures as usize;
         let m = ns * ns;
         let blocks = block_count(m);
-        let (wave, slopes, adjoint, partials) = (take(nodes * nodes), take(2 * m), take(nodes * nodes), take(2 * blocks));
+        let (wave, slopes, adjoint, partials) =
+            (take(nodes * nodes), take(2 * m), take(nodes * nodes), take(2 * blocks));
         sensor_bufs.push((wave, adjoint));
         let sh = plan.shack_hartmann(g);
         let illum: Vec<u32> = sh.illuminated.iter().map(|&b| b as u32).collect();

@@ -3,4 +3,5 @@
 
 pub mod configs;
 pub mod dense;
+pub mod gpu;
 pub mod reference;

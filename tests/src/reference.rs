@@ -29,23 +29,44 @@ pub fn run<E: Executor>(exec: &E) -> Result<Vec<String>, fewha_core::Error> {
     Ok(lines)
 }
 
-/// The reference sequence on the GPU: one line per step, as [`run`], with the state read back
-/// every step. `Err` with the reason when there is no adapter.
-pub fn run_gpu() -> Result<Vec<String>, fewha_gpu::GpuError> {
+/// The reference sequence on the GPU.
+pub struct GpuRun {
+    /// One line per step, as [`run`] (the state read back every step).
+    pub lines: Vec<String>,
+    /// The adapter's name.
+    pub adapter: String,
+    /// Whether it is lavapipe (bit-identical required).
+    pub lavapipe: bool,
+    /// The largest difference of a command against the serial core's, relative to the step's
+    /// largest command magnitude.
+    pub max_relative: f32,
+}
+
+/// The reference sequence on the GPU beside the core's serial executor. `Err` with the reason
+/// when there is no adapter.
+pub fn run_gpu() -> Result<GpuRun, fewha_gpu::GpuError> {
+    use fewha_gpu::GpuError;
     let gpu = fewha_gpu::Gpu::new()?;
+    let (adapter, lavapipe) = (gpu.info.name.clone(), gpu.is_lavapipe());
     let mut storage = Storage::new(&CONFIG);
-    let r = storage.build(CONFIG).map_err(fewha_gpu::GpuError::Core)?;
+    let mut r = storage.build(CONFIG).map_err(GpuError::Core)?;
     let mut device = fewha_gpu::GpuReconstructor::new(gpu, &r.plan)?;
     let mut sequence = SlopeSequence::new(SEED);
     let mut slopes = vec![0.0f32; CONFIG.slope_len()];
     let mut commands = vec![0.0f32; CONFIG.command_len()];
     let mut state = vec![0.0f32; r.plan.layout().state_len];
     let mut lines = Vec::with_capacity(STEPS);
+    let mut max_relative = 0.0f32;
     for k in 0..STEPS {
         sequence.fill(&mut slopes);
         let status = device.step(&r.plan, &slopes, &mut commands, Some(&mut state))?;
+        r.plan.step(&fewha_core::Serial, &mut r.state, r.scratch, &slopes).map_err(GpuError::Core)?;
+        let core = r.state.commands();
+        let scale = core.iter().fold(0.0f32, |m, a| m.max(a.abs())).max(f32::MIN_POSITIVE);
+        let diff = core.iter().zip(&commands).fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
+        max_relative = max_relative.max(diff / scale);
         let fp = (fewha_core::hash::hash(&commands), fewha_core::hash::hash(&state));
         lines.push(line(k, &status.frame, status.iterations, fp));
     }
-    Ok(lines)
+    Ok(GpuRun { lines, adapter, lavapipe, max_relative })
 }

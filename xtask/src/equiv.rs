@@ -1,6 +1,7 @@
 //! `cargo xtask equiv`: the reference sequence (`fewha_core::reference`) on every platform,
 //! step by step. The firmware runs under QEMU on the emulated Cortex-M4F; the host runs the
-//! core's serial executor and the thread pool with 1, 2 and 7 threads (`fewha-equiv`, built
+//! core's serial executor, the thread pool with 1, 2 and 7 threads and the GPU executor
+//! (`fewha-equiv`, built
 //! in the test profile so that it reuses the test suite's build). The
 //! table shows the serial executor's fingerprints (hash of the mirror commands and of the
 //! whole state) and, for every other platform, `=` where its line is identical; any
@@ -10,6 +11,10 @@ use std::path::Path;
 use std::process::Command;
 
 use crate::firmware;
+
+/// The bound on the GPU's commands on adapters other than lavapipe (relative to the step's
+/// largest command), as `fewha_tests::gpu::RELATIVE_BOUND`.
+const GPU_RELATIVE_BOUND: f64 = 1e-3;
 
 /// Runs the host executors and returns `(name, lines)` per executor.
 fn host_blocks(cargo: &str, root: &Path) -> Result<Vec<(String, Vec<String>)>, String> {
@@ -50,7 +55,41 @@ pub fn run(cargo: &str, root: &Path) -> Result<(), String> {
     let mut blocks = host_blocks(cargo, root)?;
     let (reference_name, reference) = blocks.remove(0);
     let mut others = vec![("firmware".to_string(), fw.steps)];
-    others.extend(blocks);
+    // The GPU block: bit-identical on lavapipe; elsewhere its hashes differ and its largest
+    // relative command difference must be under the documented bound.
+    let mut notes = Vec::new();
+    let mut differences = Vec::new();
+    for (name, mut lines) in blocks {
+        if name != "gpu" {
+            others.push((name, lines));
+            continue;
+        }
+        match lines.first().and_then(|l| l.strip_prefix("skip ")) {
+            Some(reason) => {
+                notes.push(format!("GPU: SKIP ({reason})"));
+                if std::env::var_os("FEWHA_REQUIRE_GPU").is_some() {
+                    differences.push(format!("no GPU and FEWHA_REQUIRE_GPU is set: {reason}"));
+                }
+            }
+            None => {
+                let trailer = lines.pop().unwrap_or_default();
+                let mut words = trailer.split_whitespace().skip(1);
+                let kind = words.next().unwrap_or("?").to_string();
+                let relative: f64 = words.next().and_then(|w| w.parse().ok()).unwrap_or(f64::INFINITY);
+                let adapter = words.collect::<Vec<_>>().join(" ");
+                notes.push(format!("GPU: {adapter}: largest relative command difference {relative:.3e}"));
+                if kind == "lavapipe" {
+                    others.push(("gpu".to_string(), lines));
+                } else if relative > GPU_RELATIVE_BOUND {
+                    differences
+                        .push(format!("GPU {adapter}: relative difference {relative:e} above {GPU_RELATIVE_BOUND:e}"));
+                } else {
+                    notes
+                        .push(format!("GPU: not lavapipe, so not compared bit for bit (bound {GPU_RELATIVE_BOUND:e})"));
+                }
+            }
+        }
+    }
 
     println!(
         "\nreference sequence, {} steps: {reference_name} fingerprints, `=` where a platform's line is identical",
@@ -61,7 +100,6 @@ pub fn run(cargo: &str, root: &Path) -> Result<(), String> {
         print!("  {name:>9}");
     }
     println!();
-    let mut differences = Vec::new();
     for (k, line) in reference.iter().enumerate() {
         print!("  {k:>4}  {:<16}  {:<16}", field(line, "commands"), field(line, "state"));
         for (name, lines) in &others {
@@ -86,6 +124,9 @@ pub fn run(cargo: &str, root: &Path) -> Result<(), String> {
     }
     if reference.iter().any(|l| !l.contains(" good ")) {
         differences.push("the reference sequence had a bad frame".to_string());
+    }
+    for note in &notes {
+        println!("{note}");
     }
     let fault = firmware::check_fault_handler(cargo, root)?;
     println!("HardFault handler: a deliberate undefined instruction gave `{fault}` and a failing exit");

@@ -22,6 +22,8 @@
 
 #![no_std]
 #![no_main]
+// The fault-check build stops at the undefined instruction; the rest is unreachable there.
+#![cfg_attr(feature = "fault-check", allow(unreachable_code, unused_variables, unused_mut))]
 
 use core::ptr::addr_of;
 

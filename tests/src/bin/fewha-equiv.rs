@@ -1,5 +1,7 @@
 //! Prints the reference sequence's per-step lines for every host executor: the core's serial
-//! executor and the thread pool with 1, 2 and 7 threads, each block headed `executor NAME`.
+//! executor, the thread pool with 1, 2 and 7 threads, and the GPU, each block headed
+//! `executor NAME`. The GPU block ends with `gpu <lavapipe|other> <max relative difference>
+//! <adapter name>`, or is `executor gpu` then `skip <reason>` without an adapter.
 //! `cargo xtask equiv` runs this beside the firmware under QEMU and compares the lines.
 
 use std::process::ExitCode;
@@ -29,6 +31,15 @@ fn main() -> ExitCode {
                 return ExitCode::FAILURE;
             }
         }
+    }
+    println!("executor gpu");
+    match reference::run_gpu() {
+        Ok(run) => {
+            run.lines.iter().for_each(|l| println!("{l}"));
+            let kind = if run.lavapipe { "lavapipe" } else { "other" };
+            println!("gpu {kind} {:e} {}", run.max_relative, run.adapter);
+        }
+        Err(e) => println!("skip {e}"),
     }
     ExitCode::SUCCESS
 }

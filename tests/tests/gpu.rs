@@ -1,0 +1,68 @@
+//! The GPU executor (`fewha-gpu`) against the core's serial executor, step by step: on lavapipe
+//! (Mesa's software Vulkan, which CI installs) the mirror commands and the whole state must be
+//! identical bit for bit; on any other adapter the commands must agree within
+//! [`fewha_tests::gpu::RELATIVE_BOUND`]. Bad frames must behave as on the CPU.
+//!
+//! Without an adapter the tests print `SKIP` with the reason and pass, unless
+//! `FEWHA_REQUIRE_GPU` is set (as `cargo xtask test --strict` does), when they fail.
+
+use fewha_core::{BadFrame, Frame};
+use fewha_host::presets::scenario;
+use fewha_tests::configs::{small_ltao, small_mcao, small_moao, Rng};
+use fewha_tests::gpu::{compare, gpu_or_skip};
+
+const GOLDEN: &str = include_str!("../data/reference_steps.txt");
+
+#[test]
+fn the_reference_sequence_on_the_gpu_gives_the_firmware_lines() {
+    let Some(_) = gpu_or_skip() else { return };
+    let run = fewha_tests::reference::run_gpu().expect("the GPU runs the reference sequence");
+    let golden: Vec<&str> = GOLDEN.lines().collect();
+    println!("{}: largest relative command difference {:.3e}", run.adapter, run.max_relative);
+    if run.lavapipe {
+        assert_eq!(run.lines, golden, "lavapipe against the firmware's lines");
+        assert_eq!(run.max_relative, 0.0);
+    } else {
+        assert_eq!(run.lines.len(), golden.len());
+        assert!(run.max_relative <= fewha_tests::gpu::RELATIVE_BOUND, "{}", run.max_relative);
+    }
+}
+
+#[test]
+fn every_mode_and_loop_matches_the_core_step_by_step() {
+    let Some(_) = gpu_or_skip() else { return };
+    let mut open = small_mcao();
+    open.control = fewha_core::Control::open(0.5);
+    let ltao = scenario("ltao-small").expect("preset").reconstructor;
+    for (name, preset) in [
+        ("small_mcao", small_mcao()),
+        ("small_ltao", small_ltao()),
+        ("small_moao", small_moao()),
+        ("open loop", open),
+        ("ltao-small", ltao),
+    ] {
+        let mut rng = Rng(7);
+        let n = preset.config().slope_len();
+        let frames: Vec<Vec<f32>> = (0..8).map(|_| rng.vector(n).iter().map(|v| 20.0 * v).collect()).collect();
+        let outcome = compare(&preset, &frames).expect("the GPU runs");
+        println!("{name}: {}", outcome.summary);
+    }
+}
+
+#[test]
+fn bad_frames_behave_as_on_the_cpu() {
+    let Some(_) = gpu_or_skip() else { return };
+    let preset = small_mcao();
+    let n = preset.config().slope_len();
+    let mut rng = Rng(11);
+    let mut frames: Vec<Vec<f32>> = (0..10).map(|_| rng.vector(n).iter().map(|v| 20.0 * v).collect()).collect();
+    // A NaN on an active subaperture (rejected before anything runs), then slopes so large that
+    // the PCG's scalars overflow (a breakdown on the device), then good frames again.
+    frames[3][20] = f32::NAN; // the subaperture at (2, 4) of the first LGS, inside the pupil
+    frames[5].iter_mut().for_each(|s| *s *= 1e36);
+    let run = compare(&preset, &frames).expect("the GPU runs");
+    println!("bad frames: {} ({:?})", run.summary, run.frames);
+    assert!(matches!(run.frames[3], Frame::Bad(BadFrame::NonFiniteSlope { wfs: 0, index: 20 })), "{:?}", run.frames[3]);
+    assert!(matches!(run.frames[5], Frame::Bad(_)), "{:?}", run.frames[5]);
+    assert!(run.frames.iter().filter(|f| **f == Frame::Good).count() == 8);
+}

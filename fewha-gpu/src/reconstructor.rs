@@ -49,7 +49,7 @@ impl GpuReconstructor {
         for (what, size) in
             [("tables u32", bytes(up.tu.len())), ("tables f32", bytes(up.tf.len())), ("work", bytes(up.work.len))]
         {
-            if size > limits.max_storage_buffer_binding_size as u64 || size > limits.max_buffer_size {
+            if size > limits.max_storage_buffer_binding_size || size > limits.max_buffer_size {
                 return Err(GpuError::TooLarge { buffer: what, bytes: size });
             }
         }

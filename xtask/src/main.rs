@@ -8,12 +8,14 @@
 //! - `cargo xtask footprint [...]`: the static-memory audit (buffers, worst cases, the
 //!   firmware's ELF sections and stack high-water mark).
 //! - `cargo xtask bench [--steps N] [--quick]`: the benchmark studies of the performance issue.
+//! - `cargo xtask gpu [--steps N]`: the GPU checks and benchmark for a machine with a GPU.
 //! - `cargo xtask tidy`: the source-hygiene checks (also run by `cargo test` as a `#[test]`).
 
 mod bench;
 mod equiv;
 mod firmware;
 mod footprint;
+mod gpu;
 mod steps;
 mod tidy;
 
@@ -42,6 +44,9 @@ commands:
                              every buffer of the configuration (default: the firmware's),
                              the MAORY worst cases, and for the firmware the ELF's .data/.bss
                              against the table and the stack high-water mark of one step
+  gpu [--steps N]            the device-machine script: the GPU against the core (reference
+                             sequence, MAORY), and `fewha bench --executor gpu` beside the
+                             thread pool on the same machine
   tidy                       run the source-hygiene checks (module docs, no std/alloc, no
                              panics or FMA in the core, whitespace) and list the findings
   bench [--steps N] [--quick] the benchmark studies (threads, layers, iterations, n_s,
@@ -73,6 +78,10 @@ fn main() -> ExitCode {
                     other => return usage_error(&format!("unknown option to `test`: {other}")),
                 }
             }
+            if strict {
+                // Strict runs must not skip the GPU checks (tests and equiv read this).
+                std::env::set_var("FEWHA_REQUIRE_GPU", "1");
+            }
             let ctx = steps::Ctx::new(workspace_root(), extra);
             steps::run_all(&ctx, steps::TEST_STEPS, strict)
         }
@@ -91,6 +100,7 @@ fn main() -> ExitCode {
             steps::run_all(&ctx, steps::EQUIV_STEPS, true)
         }
         "footprint" => footprint::run(&workspace_root(), rest),
+        "gpu" => gpu::run_all(&workspace_root(), rest),
         "tidy" => {
             if let Some(other) = rest.first() {
                 return usage_error(&format!("`tidy` takes no arguments, got {other}"));

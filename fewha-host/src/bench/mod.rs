@@ -23,6 +23,22 @@ pub enum ExecutorKind {
     Serial,
     /// The thread pool.
     Rayon,
+    /// The GPU executor (`fewha-gpu`): the whole step on the device.
+    Gpu,
+}
+
+/// Why a benchmark could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    /// The configuration or a step input.
+    #[error("{0}")]
+    Core(#[from] Error),
+    /// The GPU (no adapter, a device failure).
+    #[error("{0}")]
+    Gpu(#[from] fewha_gpu::GpuError),
+    /// The thread pool.
+    #[error("cannot start the thread pool: {0}")]
+    Pool(String),
 }
 
 /// The figures of one benchmark case.
@@ -56,7 +72,9 @@ pub struct BenchResult {
     pub gflops: f64,
     /// Measured peak GFLOP/s on the same threads (unfused f32x8 multiply + add).
     pub peak_gflops: f64,
-    /// Median time of one W^T + W pair on one layer, microseconds.
+    /// The GPU adapter (GPU executor only).
+    pub adapter: Option<String>,
+    /// Median time of one W^T + W pair on one layer, microseconds (CPU kernels).
     pub wavelet_us: f64,
     /// Median time of one P application (sensor 1, layer 1), microseconds.
     pub propagation_us: f64,
@@ -84,17 +102,12 @@ fn median_us(repeats: usize, mut f: impl FnMut()) -> f64 {
     t[t.len() / 2]
 }
 
-/// Runs `warmup + steps` steps on `exec` with drifting pseudo-random slopes; returns the
-/// times (ms) of the last `steps`.
-fn time_steps<E: Executor>(
-    plan: &Plan,
-    exec: &E,
-    state: &mut State,
-    scratch: &mut [f32],
-    steps: usize,
-    warmup: usize,
-) -> Result<Vec<f64>, Error> {
-    let n = plan.config().slope_len();
+/// Runs `warmup + steps` calls of `step` with drifting pseudo-random slopes of `n` values;
+/// returns the times (ms) of the last `steps`.
+fn time_steps<S, E>(n: usize, steps: usize, warmup: usize, mut step: S) -> Result<Vec<f64>, E>
+where
+    S: FnMut(&[f32]) -> Result<(), E>,
+{
     let base: Vec<f32> = (0..n).map(|i| 80.0 * ((i as f32) * 0.37).sin()).collect();
     let mut seed = 0x1234_5678u32;
     let mut frame = base.clone();
@@ -107,12 +120,24 @@ fn time_steps<E: Executor>(
             *f = *b * (1.0 + 1e-3 * k as f32) + 10.0 * ((seed >> 8) as f32 / (1 << 24) as f32 - 0.5);
         }
         let started = Instant::now();
-        plan.step(exec, state, scratch, &frame)?;
+        step(&frame)?;
         if k >= warmup {
             times.push(started.elapsed().as_secs_f64() * 1e3);
         }
     }
     Ok(times)
+}
+
+/// `time_steps` of the core's step on `exec`.
+fn time_core<E: Executor>(
+    plan: &Plan,
+    exec: &E,
+    state: &mut State,
+    scratch: &mut [f32],
+    steps: usize,
+    warmup: usize,
+) -> Result<Vec<f64>, Error> {
+    time_steps(plan.config().slope_len(), steps, warmup, |frame| plan.step(exec, state, scratch, frame).map(|_| ()))
 }
 
 /// Runs `warmup` then `steps` timed steps of `preset` on `executor` with `threads`.
@@ -122,24 +147,32 @@ pub fn run(
     threads: usize,
     steps: usize,
     warmup: usize,
-) -> Result<BenchResult, Error> {
+) -> Result<BenchResult, BenchError> {
     let cfg = preset.config();
     let mut storage = Storage::new(&cfg);
     let r = storage.build(cfg)?;
     let (plan, mut state, scratch) = (r.plan, r.state, r.scratch);
+    let mut adapter = None;
     let mut times = match executor {
-        ExecutorKind::Serial => time_steps(&plan, &Serial, &mut state, scratch, steps, warmup)?,
+        ExecutorKind::Serial => time_core(&plan, &Serial, &mut state, scratch, steps, warmup)?,
         ExecutorKind::Rayon => {
-            let pool = Rayon::new(threads).map_err(|_| {
-                Error::invalid(fewha_core::Field::of("bench", "threads"), "cannot start the thread pool")
-            })?;
-            pool.install(|exec| time_steps(&plan, exec, &mut state, scratch, steps, warmup))?
+            let pool = Rayon::new(threads).map_err(|e| BenchError::Pool(e.to_string()))?;
+            pool.install(|exec| time_core(&plan, exec, &mut state, scratch, steps, warmup))?
+        }
+        ExecutorKind::Gpu => {
+            let gpu = fewha_gpu::Gpu::new()?;
+            adapter = Some(format!("{} ({:?})", gpu.info.name, gpu.info.backend));
+            let mut device = fewha_gpu::GpuReconstructor::new(gpu, &plan)?;
+            let mut commands = vec![0.0f32; cfg.command_len()];
+            time_steps(cfg.slope_len(), steps, warmup, |frame| {
+                device.step(&plan, frame, &mut commands, None).map(|_| ())
+            })?
         }
     };
     times.sort_by(f64::total_cmp);
     let flops = flops::step_flops(&plan);
     let median = percentile(&times, 0.5);
-    let used_threads = if executor == ExecutorKind::Serial { 1 } else { threads };
+    let used_threads = if executor == ExecutorKind::Rayon { threads } else { 1 };
 
     // Per-operator times on the first layer and sensor.
     let layer = &cfg.layers[0];
@@ -173,7 +206,9 @@ pub fn run(
         flops: flops.total(),
         flops_by_operator: [flops.wavelet, flops.propagation, flops.shack_hartmann, flops.vector],
         gflops: flops.total() as f64 / (median * 1e-3) / 1e9,
-        peak_gflops: peak::measure(used_threads),
+        // The CPU peak is the reference for the CPU executors only.
+        peak_gflops: if executor == ExecutorKind::Gpu { f64::NAN } else { peak::measure(used_threads) },
+        adapter,
         wavelet_us,
         propagation_us,
         shack_hartmann_us,

@@ -59,11 +59,10 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
     let executor = match args.executor {
         ExecutorArg::Serial => ExecutorKind::Serial,
         ExecutorArg::Rayon => ExecutorKind::Rayon,
-        ExecutorArg::Gpu => {
-            return Err(CliError("the GPU executor is not built yet (it comes with the wgpu executor issue)".into()))
-        }
+        ExecutorArg::Gpu => ExecutorKind::Gpu,
     };
-    let result = bench::run(&preset, executor, threads, args.steps, args.warmup)?;
+    let result =
+        bench::run(&preset, executor, threads, args.steps, args.warmup).map_err(|e| CliError(e.to_string()))?;
 
     let mut mvm_points = Vec::new();
     let mut mvm_target = None;
@@ -100,15 +99,19 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
         g as f64 / 1e6,
         v as f64 / 1e6
     );
-    println!(
+    if let Some(adapter) = &r.adapter {
+        println!("  adapter: {adapter}; achieved {:.2} GFLOP/s", r.gflops);
+    } else {
+        println!(
         "  achieved {:.2} GFLOP/s; measured peak {:.1} GFLOP/s on {} thread(s) (unfused f32x8 mul + add): {:.1} % of peak",
         r.gflops,
         r.peak_gflops,
         r.threads,
         100.0 * r.gflops / r.peak_gflops
     );
+    }
     println!(
-        "  operators: W^T + W on one layer {:.1} us, P (one sensor, one layer) {:.1} us, Gamma (one sensor) {:.1} us",
+        "  operators (CPU kernels): W^T + W on one layer {:.1} us, P (one sensor, one layer) {:.1} us, Gamma (one sensor) {:.1} us",
         r.wavelet_us, r.propagation_us, r.shack_hartmann_us
     );
     if !mvm_points.is_empty() {

@@ -10,7 +10,43 @@ use fewha_core::Serial;
 use fewha_host::executor::Rayon;
 use fewha_tests::reference;
 
+/// `--gpu-preset NAME [STEPS]`: only the GPU against the core on a preset's reconstructor,
+/// printing the comparison summary (the device machine's check, `cargo xtask gpu`).
+fn gpu_preset(name: &str, steps: usize) -> ExitCode {
+    let Some(scenario) = fewha_host::presets::scenario(name) else {
+        eprintln!("error: unknown preset {name}");
+        return ExitCode::FAILURE;
+    };
+    let preset = scenario.reconstructor;
+    let n = preset.config().slope_len();
+    let mut sequence = fewha_core::reference::SlopeSequence::new(fewha_core::reference::SEED);
+    let frames: Vec<Vec<f32>> = (0..steps)
+        .map(|_| {
+            let mut f = vec![0.0f32; n];
+            sequence.fill(&mut f);
+            f
+        })
+        .collect();
+    match fewha_tests::gpu::compare(&preset, &frames) {
+        Ok(outcome) => {
+            println!("{name}: {}", outcome.summary);
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
 fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if let [flag, name, rest @ ..] = args.as_slice() {
+        if flag == "--gpu-preset" {
+            let steps = rest.first().and_then(|s| s.parse().ok()).unwrap_or(20);
+            return gpu_preset(name, steps);
+        }
+    }
     let mut blocks = vec![("serial".to_string(), reference::run(&Serial))];
     for threads in [1, 2, 7] {
         let lines = match Rayon::new(threads) {

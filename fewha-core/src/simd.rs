@@ -21,6 +21,13 @@ pub(crate) fn store(d: &mut [f32], v: f32x8) {
     d[..LANES].copy_from_slice(&v.to_array());
 }
 
+/// All-ones lanes where `mask[i] != 0` (the first eight bytes), for `blend` selects.
+#[inline(always)]
+pub(crate) fn lit_lanes(mask: &[u8]) -> f32x8 {
+    let m: [f32; LANES] = core::array::from_fn(|i| mask[i] as f32);
+    f32x8::from(m).simd_ne(f32x8::ZERO)
+}
+
 /// `out[i] = a * u[i] + b * v[i]`.
 #[inline]
 pub fn blend(out: &mut [f32], u: &[f32], v: &[f32], a: f32, b: f32) {

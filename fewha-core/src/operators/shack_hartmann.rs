@@ -17,6 +17,9 @@
 //! The adjoint is written as a gather per node over its four neighbouring cells in a fixed
 //! order (the cell whose corner e, c, b, a the node is), so it parallelises over nodes.
 
+use crate::simd::{lit_lanes, load, store, LANES};
+use wide::f32x8;
+
 /// A view of one sensor's masks and scales from the plan.
 #[derive(Clone, Copy, Debug)]
 pub struct ShackHartmann<'a> {
@@ -64,7 +67,25 @@ impl ShackHartmann<'_> {
                 (((w01 - w00) + (w11 - w10)) * 0.5, ((w10 - w00) + (w11 - w01)) * 0.5)
             };
             if k == 1 {
-                let corners = top[..nf].iter().zip(&top[1..]).zip(bottom[..nf].iter().zip(&bottom[1..]));
+                // Eight cells at a time: the same expressions lane by lane, the select a blend.
+                let body = nf - nf % LANES;
+                let half = f32x8::splat(0.5);
+                let mut j = 0;
+                while j < body {
+                    let (w00, w01) = (load(&top[j..]), load(&top[j + 1..]));
+                    let (w10, w11) = (load(&bottom[j..]), load(&bottom[j + 1..]));
+                    let cx = ((w01 - w00) + (w11 - w10)) * half;
+                    let cy = ((w10 - w00) + (w11 - w01)) * half;
+                    let lit = lit_lanes(&mask[j..]);
+                    let (sx, sy) =
+                        (load(&gx[j..]) + lit.select(cx, f32x8::ZERO), load(&gy[j..]) + lit.select(cy, f32x8::ZERO));
+                    store(&mut gx[j..], sx);
+                    store(&mut gy[j..], sy);
+                    j += LANES;
+                }
+                let corners =
+                    top[body..nf].iter().zip(&top[body + 1..]).zip(bottom[body..nf].iter().zip(&bottom[body + 1..]));
+                let (gx, gy, mask) = (&mut gx[body..], &mut gy[body..], &mask[body..]);
                 for (((x, y), m), ((w00, w01), (w10, w11))) in gx.iter_mut().zip(gy.iter_mut()).zip(mask).zip(corners) {
                     let cx = ((*w01 - *w00) + (*w11 - *w10)) * 0.5;
                     let cy = ((*w10 - *w00) + (*w11 - *w01)) * 0.5;
@@ -137,7 +158,22 @@ impl ShackHartmann<'_> {
                 by.fill(0.0);
             }
             let row = &mut wavefront[p * nn..(p + 1) * nn];
-            for (q, out) in row.iter_mut().enumerate() {
+            // Eight nodes at a time (the same four terms in the same order, lane by lane).
+            let body = nn - nn % LANES;
+            let half = f32x8::splat(0.5);
+            let mut q = 0;
+            while q < body {
+                let (a0, b0) = ((load(&ax[q..]), load(&ay[q..])), (load(&bx[q..]), load(&by[q..])));
+                let (a1, b1) = ((load(&ax[q + 1..]), load(&ay[q + 1..])), (load(&bx[q + 1..]), load(&by[q + 1..])));
+                let mut acc = f32x8::ZERO;
+                acc += (a0.0 + a0.1) * half;
+                acc += (a1.1 - a1.0) * half;
+                acc += (b0.0 - b0.1) * half;
+                acc -= (b1.0 + b1.1) * half;
+                store(&mut row[q..], acc);
+                q += LANES;
+            }
+            for (q, out) in row.iter_mut().enumerate().skip(body) {
                 let mut acc = 0.0f32;
                 acc += (ax[q] + ay[q]) * 0.5;
                 acc += (ay[q + 1] - ax[q + 1]) * 0.5;

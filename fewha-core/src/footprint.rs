@@ -34,7 +34,7 @@ pub struct Buffer {
 }
 
 /// Number of entries of a [`Footprint`].
-pub const BUFFERS: usize = 27;
+pub const BUFFERS: usize = 28;
 
 /// Every buffer of a configuration.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -80,6 +80,7 @@ impl Footprint {
                 },
                 f32s("plan.interpolation_weights", P, 2 * l.entries),
                 f32s("plan.subaperture_scale", P, sum(&l.subaperture_scale)),
+                f32s("plan.noise_blocks", P, sum(&l.noise_blocks)),
                 f32s("plan.alpha_prior", P, l.prior.len),
                 f32s("plan.inverse_preconditioner", P, l.preconditioner.len),
                 Buffer {

@@ -75,6 +75,9 @@ pub struct Layout {
 
     /// Per WFS: the slope scale k / (illuminated cells) of each subaperture, 0 if inactive.
     pub subaperture_scale: [Region; MAX_WFS],
+    /// Per elongated WFS: the 2 x 2 inverse noise covariance of each subaperture, `[a, b, c]`
+    /// (`[[a, b], [b, c]]`) per subaperture (empty for a round spot).
+    pub noise_blocks: [Region; MAX_WFS],
     /// alpha D, one value per coefficient.
     pub prior: Region,
     /// J^-1, one value per coefficient.
@@ -227,6 +230,7 @@ impl Layout {
         // Plan f32 arena: weights w0 (entries), w1 (entries), then per-WFS and per-coefficient.
         let mut f = Cursor { next: 2 * entries };
         let mut subaperture_scale = [Region::EMPTY; MAX_WFS];
+        let mut noise_blocks = [Region::EMPTY; MAX_WFS];
         let mut b = Cursor { next: 0 };
         let mut active = [Region::EMPTY; MAX_WFS];
         let mut illuminated = [Region::EMPTY; MAX_WFS];
@@ -235,6 +239,9 @@ impl Layout {
             let ns = cfg.wfs[g].subapertures as usize;
             let nf = cfg.wfs[g].fine_cells();
             subaperture_scale[g] = f.take(ns * ns);
+            if cfg.wfs[g].elongation.is_some() {
+                noise_blocks[g] = f.take(3 * ns * ns);
+            }
             active[g] = b.take(ns * ns);
             illuminated[g] = b.take(nf * nf);
             g += 1;
@@ -307,6 +314,7 @@ impl Layout {
             wfs_dm_axis,
             fit_axis,
             subaperture_scale,
+            noise_blocks,
             prior,
             preconditioner,
             plan_f32_len: f.next,

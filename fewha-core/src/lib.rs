@@ -48,7 +48,7 @@ pub mod solver;
 pub mod wavelet;
 
 pub use config::{
-    Config, Control, Dm, GuideStar, Layer, Levels, LoopMode, Mode, Regularization, Solver, Telescope, Wfs,
+    Config, Control, Dm, Elongation, GuideStar, Layer, Levels, LoopMode, Mode, Regularization, Solver, Telescope, Wfs,
 };
 pub use error::{Error, Field};
 pub use executor::{Executor, Job, Serial};

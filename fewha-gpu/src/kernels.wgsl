@@ -46,6 +46,7 @@ const WR_NS: u32 = 0u; const WR_K: u32 = 1u; const WR_NODES: u32 = 2u; const WR_
 const WR_SLOPES: u32 = 4u; const WR_ADJ: u32 = 5u; const WR_ILLUM: u32 = 6u; const WR_SCALE: u32 = 7u;
 const WR_ACTIVE: u32 = 8u; const WR_COUNT: u32 = 9u; const WR_INV_VAR: u32 = 10u; const WR_TT: u32 = 11u;
 const WR_MEASURED: u32 = 12u; const WR_PARTIALS: u32 = 13u; const WR_BLOCKS: u32 = 14u;
+const WR_NOISE_BLOCKS: u32 = 15u; // tf offset of the 2 x 2 inverse covariances, NONE if round
 
 fn finite(x: f32) -> bool {
     return (bitcast<u32>(x) & 0x7f800000u) != 0x7f800000u;
@@ -222,7 +223,8 @@ fn tree_pair(lid: u32) {
 }
 
 // C^-1, part 1, workgroup (block, half, sensor): selects the active slopes (0 elsewhere) in
-// place and writes the block's sum (for the tip-tilt means).
+// place and writes the block's sum (for the tip-tilt means). P.p2 = 1 is the second pass of an
+// elongated sensor (Pi B Pi), which leaves round-spot sensors alone.
 @compute @workgroup_size(256)
 fn noise_select(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>) {
     let g = tu[P.p0 + wid.z];
@@ -231,28 +233,32 @@ fn noise_select(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id
     let blocks = tu[g + WR_BLOCKS];
     let idx = wid.x * 256u + lid;
     let slot = tu[g + WR_SLOPES] + wid.y * m + idx;
+    let skip = P.p2 == 1u && tu[g + WR_NOISE_BLOCKS] == NONE;
     var v = 0.0;
-    if (idx < m) {
+    if (idx < m && !skip) {
         v = select(0.0, w[slot], tu[tu[g + WR_ACTIVE] + idx] != 0u);
         w[slot] = v;
     }
     red_a[lid] = v;
     red_b[lid] = 0.0;
     tree_pair(lid);
-    if (lid == 0u && wid.x < blocks) {
+    if (lid == 0u && wid.x < blocks && !skip) {
         w[tu[g + WR_PARTIALS] + wid.y * blocks + wid.x] = red_a[0];
     }
 }
 
 // C^-1, part 2, one slope per thread: tip-tilt-blind sensors subtract the mean of their half
 // (blocks added in order, one division by the active count; 0 on inactive subapertures);
-// then every slope is multiplied by sigma^-2.
+// then round-spot sensors multiply every slope by sigma^-2 (elongated ones apply their blocks
+// next, and P.p2 = 1 is their second projection).
 @compute @workgroup_size(64)
 fn noise_finish(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
     let g = tu[P.p0 + wid.z];
     let ns = tu[g + WR_NS];
     let m = ns * ns;
     if (gid.x >= 2u * m) { return; }
+    let round = tu[g + WR_NOISE_BLOCKS] == NONE;
+    if (P.p2 == 1u && round) { return; }
     let half = gid.x / m;
     let i = gid.x % m;
     let slot = tu[g + WR_SLOPES] + gid.x;
@@ -268,7 +274,29 @@ fn noise_finish(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgrou
         let mean = total / f32(count);
         s = select(0.0, s - mean, tu[tu[g + WR_ACTIVE] + i] != 0u);
     }
-    w[slot] = s * bitcast<f32>(tu[g + WR_INV_VAR]);
+    if (round) {
+        w[slot] = s * bitcast<f32>(tu[g + WR_INV_VAR]);
+    } else {
+        w[slot] = s;
+    }
+}
+
+// The elongated spot's blocks, one subaperture per thread: (x, y) = (a x + b y, b x + c y).
+@compute @workgroup_size(64)
+fn noise_blocks(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    let g = tu[P.p0 + wid.z];
+    let ns = tu[g + WR_NS];
+    let m = ns * ns;
+    let blocks = tu[g + WR_NOISE_BLOCKS];
+    if (gid.x >= m || blocks == NONE) { return; }
+    let slot = tu[g + WR_SLOPES] + gid.x;
+    let a = tf[blocks + 3u * gid.x];
+    let b = tf[blocks + 3u * gid.x + 1u];
+    let c = tf[blocks + 3u * gid.x + 2u];
+    let u = w[slot];
+    let v = w[slot + m];
+    w[slot] = a * u + b * v;
+    w[slot + m] = b * u + c * v;
 }
 
 // The weighted (gx, gy) of cell (ci, cj): scale * C^-1 s of its subaperture when lit, else 0.

@@ -19,6 +19,7 @@ pub enum Kernel {
     CopyMeasured,
     NoiseSelect,
     NoiseFinish,
+    NoiseBlocks,
     ShAdjoint,
     DwtColumns,
     DwtRows,
@@ -39,7 +40,7 @@ pub enum Kernel {
 
 impl Kernel {
     /// Every kernel, in pipeline order.
-    pub const ALL: [Kernel; 24] = [
+    pub const ALL: [Kernel; 25] = [
         Kernel::PropX,
         Kernel::PropY,
         Kernel::PropYt,
@@ -48,6 +49,7 @@ impl Kernel {
         Kernel::CopyMeasured,
         Kernel::NoiseSelect,
         Kernel::NoiseFinish,
+        Kernel::NoiseBlocks,
         Kernel::ShAdjoint,
         Kernel::DwtColumns,
         Kernel::DwtRows,
@@ -77,6 +79,7 @@ impl Kernel {
             Kernel::CopyMeasured => "copy_measured",
             Kernel::NoiseSelect => "noise_select",
             Kernel::NoiseFinish => "noise_finish",
+            Kernel::NoiseBlocks => "noise_blocks",
             Kernel::ShAdjoint => "sh_adjoint",
             Kernel::DwtColumns => "dwt_columns",
             Kernel::DwtRows => "dwt_rows",
@@ -165,8 +168,15 @@ impl Builder<'_> {
         if wfs.len == 0 {
             return;
         }
-        self.push(Kernel::NoiseSelect, &[wfs.at, wfs.len], [ext.slope_blocks.max(1), 2, wfs.len]);
-        self.over(Kernel::NoiseFinish, wfs, 2 * ext.subapertures, &[]);
+        let select = [ext.slope_blocks.max(1), 2, wfs.len];
+        self.push(Kernel::NoiseSelect, &[wfs.at, wfs.len, 0], select);
+        self.over(Kernel::NoiseFinish, wfs, 2 * ext.subapertures, &[0]);
+        if ext.elongated {
+            // Pi B Pi: the blocks, then the second selection and projection.
+            self.over(Kernel::NoiseBlocks, wfs, ext.subapertures, &[]);
+            self.push(Kernel::NoiseSelect, &[wfs.at, wfs.len, 1], select);
+            self.over(Kernel::NoiseFinish, wfs, 2 * ext.subapertures, &[1]);
+        }
         self.over(Kernel::ShAdjoint, wfs, ext.nodes, &[]);
     }
 

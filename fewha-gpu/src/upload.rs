@@ -111,6 +111,8 @@ pub struct Extents {
     pub commands: u32,
     /// Largest number of wavelet levels.
     pub levels: u32,
+    /// Whether a sensor has an elongated spot (the noise weighting's second pass).
+    pub elongated: bool,
 }
 
 fn at(v: usize) -> u32 {
@@ -244,6 +246,8 @@ pub fn pack(plan: &Plan) -> Upload {
         let noise = plan.noise(g);
         let active: Vec<u32> = noise.active.iter().map(|&b| b as u32).collect();
         let active = pk.u(&active);
+        let blocks_at = if noise.blocks.is_empty() { u32::MAX } else { pk.f(noise.blocks) };
+        ext.elongated |= !noise.blocks.is_empty();
         let record = [
             at(ns),
             at(sh.k),
@@ -260,7 +264,7 @@ pub fn pack(plan: &Plan) -> Upload {
             at(work.measured + cfg.slope_offset(g)),
             at(partials),
             at(blocks),
-            0,
+            blocks_at,
         ];
         debug_assert_eq!(record.len(), WFS_WORDS);
         wfs_records.push(pk.u(&record));

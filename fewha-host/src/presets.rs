@@ -7,7 +7,7 @@
 use fewha_core::config::{default_nodes_per_subaperture, Control, Dm, Layer, Mode, Solver, Telescope, Wfs};
 use fewha_core::Config;
 
-use crate::sim::settings::{Atmosphere, Simulation, TurbulentLayer};
+use crate::sim::settings::{Atmosphere, Simulation, SpotElongation, TurbulentLayer};
 
 /// The ESO 35-layer median wind speeds, m/s.
 pub const ESO_WIND: [f64; 35] = [
@@ -62,9 +62,11 @@ pub struct Scenario {
 }
 
 /// The names of the built-in scenarios, with a line each.
-pub const SCENARIOS: [(&str, &str); 3] = [
+pub const SCENARIOS: [(&str, &str); 5] = [
     ("maory", "MAORY MCAO on the ELT: 6 LGS + 3 NGS, L = M = 6, 4 PCG iterations (DESIGN.md 5)"),
     ("maory-quality", "MAORY with 8 PCG iterations"),
+    ("maory-elongated", "MAORY with elongated LGS spots (side launch), simulated and modelled in C_eta^-1"),
+    ("maory-elongated-unmodelled", "MAORY with elongated LGS spots simulated, round spots modelled"),
     ("ltao-small", "an 8 m LTAO system (4 LGS, 1 NGS, 3 layers) that runs in seconds"),
 ];
 
@@ -73,6 +75,8 @@ pub fn scenario(name: &str) -> Option<Scenario> {
     match name {
         "maory" => Some(maory_scenario(4)),
         "maory-quality" => Some(maory_scenario(8)),
+        "maory-elongated" => Some(maory_elongated(true)),
+        "maory-elongated-unmodelled" => Some(maory_elongated(false)),
         "ltao-small" => Some(ltao_small()),
         _ => None,
     }
@@ -84,6 +88,24 @@ pub fn scenario(name: &str) -> Option<Scenario> {
 /// which acts as extra measurement noise and calls for a stronger prior. (With the model
 /// matching the atmosphere, as in `ltao-small`, the sweep peaks at x1.)
 pub const MAORY_ALPHA_SCALE: f32 = 32.0;
+
+/// The ELT's sodium-spot geometry: side launch 22 m from the axis (just outside the 39 m
+/// pupil, in each guide star's azimuth), a 10 km thick sodium layer, a 1.1 arcsec round spot.
+pub const ELT_SPOTS: SpotElongation =
+    SpotElongation { launch_radius: 22.0, sodium_thickness: 10_000.0, spot_size: 1.1 * ARCSEC };
+
+/// MAORY with elongated spots in the simulated sensors; `modelled` also puts them in the
+/// reconstructor's noise weighting.
+fn maory_elongated(modelled: bool) -> Scenario {
+    let mut s = maory_scenario(4);
+    s.simulation.elongated_spots = Some(ELT_SPOTS);
+    if modelled {
+        for w in &mut s.reconstructor.wfs {
+            w.elongation = ELT_SPOTS.for_sensor(w);
+        }
+    }
+    s
+}
 
 fn maory_scenario(iterations: u32) -> Scenario {
     let mut reconstructor = maory(6, iterations);
@@ -104,6 +126,7 @@ fn maory_scenario(iterations: u32) -> Scenario {
             noise: true,
             seed: 1,
             psf: false,
+            elongated_spots: None,
         },
     }
 }
@@ -152,6 +175,7 @@ pub fn ltao_small() -> Scenario {
             noise: true,
             seed: 1,
             psf: false,
+            elongated_spots: None,
         },
     }
 }

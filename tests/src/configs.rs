@@ -31,6 +31,18 @@ pub fn small_mcao() -> Preset {
     }
 }
 
+/// `small_mcao` with elongated laser spots: side launch 4.5 m from the axis in each laser's
+/// azimuth, a 10 km sodium layer at 90 km, a 1 arcsec spot (elongation up to about 2:1).
+pub fn small_mcao_elongated() -> Preset {
+    let mut p = small_mcao();
+    let spots =
+        fewha_host::sim::settings::SpotElongation { launch_radius: 4.5, sodium_thickness: 10_000.0, spot_size: ARCSEC };
+    for w in &mut p.wfs {
+        w.elongation = spots.for_sensor(w);
+    }
+    p
+}
+
 /// The same system in LTAO: one ground mirror correcting the direction (10", 0).
 pub fn small_ltao() -> Preset {
     let mut p = small_mcao();

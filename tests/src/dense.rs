@@ -7,7 +7,7 @@
 //! and 3.5), not from the core's kernels. Then `M = B^T C^-1 B + alpha D` and
 //! `b = B^T C^-1 s`.
 
-use fewha_core::config::Config;
+use fewha_core::config::{Config, GuideStar, Telescope, Wfs};
 use fewha_core::plan::Plan;
 use fewha_core::solver::system::{apply_system, right_hand_side};
 use fewha_core::solver::workspace::carve;
@@ -25,6 +25,48 @@ pub struct DenseSystem {
     pub prior: DVector<f64>,
     /// `M`.
     pub system: DMatrix<f64>,
+}
+
+/// The 2 x 2 slope covariance of subaperture `s` of an elongated laser sensor, from the physics
+/// (not from the core's formula): the spot's radial size `sqrt(spot^2 + (r t / H^2)^2)` and
+/// tangential size `spot` scale the noise `sigma`, radial meaning along the line from the
+/// launch position to the subaperture centre.
+pub fn elongated_covariance(telescope: &Telescope, wfs: &Wfs, s: usize) -> nalgebra::Matrix2<f64> {
+    let (Some(e), GuideStar::Laser { height }) = (wfs.elongation, wfs.guide_star) else {
+        let v = (wfs.noise_sigma as f64).powi(2);
+        return nalgebra::Matrix2::new(v, 0.0, 0.0, v);
+    };
+    let ns = wfs.subapertures as usize;
+    let diameter = telescope.diameter as f64;
+    let d = diameter / ns as f64;
+    let centre = nalgebra::Vector2::new(
+        -diameter / 2.0 + ((s % ns) as f64 + 0.5) * d - e.launch[0] as f64,
+        -diameter / 2.0 + ((s / ns) as f64 + 0.5) * d - e.launch[1] as f64,
+    );
+    let streak = centre.norm() * e.sodium_thickness as f64 / (height as f64).powi(2);
+    let spot = e.spot_size as f64;
+    let radial_size = (spot * spot + streak * streak).sqrt();
+    let angle = centre.y.atan2(centre.x);
+    let rotation = nalgebra::Rotation2::new(angle).into_inner();
+    let sigma = wfs.noise_sigma as f64;
+    let diagonal = nalgebra::Matrix2::new((sigma * radial_size / spot).powi(2), 0.0, 0.0, sigma * sigma);
+    rotation * diagonal * rotation.transpose()
+}
+
+/// `C^-1` of sensor `g` from its definition: `P B P` with P the selection of the active slopes
+/// (and, tip-tilt blind, the removal of each axis's mean over them) and B the inverse of each
+/// subaperture's 2 x 2 covariance ([`elongated_covariance`]; `sigma^-2 I` for a round spot).
+pub fn noise_of(telescope: &Telescope, wfs: &Wfs, active: &[u8]) -> DMatrix<f64> {
+    let n = active.len();
+    let projection = noise_block(active, 1.0, wfs.tip_tilt_blind);
+    let mut b = DMatrix::zeros(2 * n, 2 * n);
+    for s in 0..n {
+        let inverse = elongated_covariance(telescope, wfs, s).try_inverse().expect("SPD covariance");
+        for (i, j) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+            b[(i * n + s, j * n + s)] = inverse[(i, j)];
+        }
+    }
+    &projection * b * &projection
 }
 
 /// The block of `C^-1` for one sensor from its definition: `sigma^-2` on active slopes, with
@@ -94,7 +136,7 @@ impl DenseSystem {
         }
         let mut noise = DMatrix::zeros(n_slopes, n_slopes);
         for (g, wfs) in cfg.wfs.iter().enumerate() {
-            let block = noise_block(plan.active(g), wfs.noise_sigma as f64, wfs.tip_tilt_blind);
+            let block = noise_of(&cfg.telescope, wfs, plan.active(g));
             let o = cfg.slope_offset(g);
             noise.view_mut((o, o), (block.nrows(), block.ncols())).copy_from(&block);
         }

@@ -7,7 +7,7 @@ use fewha_core::{Executor, Serial};
 use fewha_host::executor::{GlobalPool, Rayon};
 use fewha_host::presets::{scenario, Preset};
 use fewha_host::storage::Storage;
-use fewha_tests::configs::{small_ltao, small_mcao, small_moao, Rng};
+use fewha_tests::configs::{small_ltao, small_mcao, small_mcao_elongated, small_moao, Rng};
 
 /// Per-step (commands hash, state hash) of a closed-loop sequence of `steps` frames.
 fn hashes<E: Executor>(preset: &Preset, exec: &E, steps: usize) -> Vec<(u64, u64)> {
@@ -28,9 +28,13 @@ fn hashes<E: Executor>(preset: &Preset, exec: &E, steps: usize) -> Vec<(u64, u64
 #[test]
 fn thread_pool_is_bit_identical_to_serial_for_any_thread_count() {
     let ltao = scenario("ltao-small").expect("preset").reconstructor;
-    for (name, preset) in
-        [("small_mcao", small_mcao()), ("small_ltao", small_ltao()), ("small_moao", small_moao()), ("ltao-small", ltao)]
-    {
+    for (name, preset) in [
+        ("small_mcao", small_mcao()),
+        ("small_ltao", small_ltao()),
+        ("small_moao", small_moao()),
+        ("ltao-small", ltao),
+        ("elongated", small_mcao_elongated()),
+    ] {
         let reference = hashes(&preset, &Serial, 12);
         for threads in [1, 2, 3, 7, 16] {
             let pool = Rayon::new(threads).expect("pool");

@@ -8,7 +8,7 @@
 
 use fewha_core::{BadFrame, Frame};
 use fewha_host::presets::scenario;
-use fewha_tests::configs::{small_ltao, small_mcao, small_moao, Rng};
+use fewha_tests::configs::{small_ltao, small_mcao, small_mcao_elongated, small_moao, Rng};
 use fewha_tests::gpu::{compare, gpu_or_skip};
 
 const GOLDEN: &str = include_str!("../data/reference_steps.txt");
@@ -40,6 +40,7 @@ fn every_mode_and_loop_matches_the_core_step_by_step() {
         ("small_moao", small_moao()),
         ("open loop", open),
         ("ltao-small", ltao),
+        ("elongated", small_mcao_elongated()),
     ] {
         let mut rng = Rng(7);
         let n = preset.config().slope_len();

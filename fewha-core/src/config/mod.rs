@@ -84,6 +84,28 @@ pub struct Wfs {
     /// A (fine) cell is illuminated, and a subaperture active, when at least this fraction of
     /// its area is inside the pupil; in (0, 1], default 0.5.
     pub illumination_threshold: f32,
+    /// Laser spot elongation (DESIGN 3.3): `None` models a round spot (the noise is
+    /// `noise_sigma` on both axes of every subaperture).
+    pub elongation: Option<Elongation>,
+}
+
+/// The elongated spot of a laser guide star seen from an extremely large aperture: the sodium
+/// layer (thickness `sodium_thickness` at the guide star's height H) is seen from a
+/// subaperture at distance r from the laser launch position as a streak of angle
+/// `r sodium_thickness / H^2` along the direction from the launch position. The spot's
+/// radial size is `sqrt(spot_size^2 + (r sodium_thickness / H^2)^2)`, its tangential size
+/// `spot_size`, and the slope noise scales with the size: the subaperture's 2 x 2 covariance
+/// is `noise_sigma^2 R diag(1 + e^2, 1) R^T` with `e = r sodium_thickness / (H^2 spot_size)` and
+/// R the rotation to the radial direction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Elongation {
+    /// Launch position in the pupil, `[x, y]` in metres from the axis (side launch: at the
+    /// edge).
+    pub launch: [f32; 2],
+    /// Thickness of the sodium layer, metres (about 10 km).
+    pub sodium_thickness: f32,
+    /// The round spot's angular size, radians (about 1 arcsec).
+    pub spot_size: f32,
 }
 
 impl Wfs {
@@ -97,6 +119,7 @@ impl Wfs {
             noise_sigma,
             tip_tilt_blind: true,
             illumination_threshold: 0.5,
+            elongation: None,
         }
     }
 
@@ -110,12 +133,19 @@ impl Wfs {
             noise_sigma,
             tip_tilt_blind: false,
             illumination_threshold: 0.5,
+            elongation: None,
         }
     }
 
     /// The same sensor with k nodes per subaperture side.
     pub const fn with_nodes(mut self, nodes_per_subaperture: u32) -> Self {
         self.nodes_per_subaperture = nodes_per_subaperture;
+        self
+    }
+
+    /// The same (laser) sensor with an elongated spot.
+    pub const fn with_elongation(mut self, elongation: Elongation) -> Self {
+        self.elongation = Some(elongation);
         self
     }
 

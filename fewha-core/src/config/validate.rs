@@ -96,6 +96,14 @@ impl Config<'_> {
             if w.illumination_threshold > 1.0 {
                 return Err(Error::invalid(threshold, "must not exceed 1"));
             }
+            if let Some(e) = w.elongation {
+                if !matches!(w.guide_star, GuideStar::Laser { .. }) {
+                    return Err(Error::invalid(Field::at("wfs", g, "elongation"), "needs a laser guide star"));
+                }
+                finite_direction(e.launch, Field::at("wfs", g, "elongation.launch"))?;
+                finite_non_negative(e.sodium_thickness, Field::at("wfs", g, "elongation.sodium_thickness"))?;
+                finite_positive(e.spot_size, Field::at("wfs", g, "elongation.spot_size"))?;
+            }
             if let GuideStar::Laser { height } = w.guide_star {
                 let field = Field::at("wfs", g, "guide_star.height");
                 finite_positive(height, field)?;

@@ -6,6 +6,11 @@
 //! subapertures (symmetric and idempotent, so the system stays symmetric). The means use the
 //! core's block sums ([`crate::reduce`]) over the selected (zeroed) vectors, then one IEEE
 //! division by the active count.
+//!
+//! With an elongated laser spot (DESIGN 3.3) the weighting is `Pi B Pi` instead, B the
+//! block-diagonal 2 x 2 inverse covariances `[[a, b], [b, c]]` per subaperture (from the plan):
+//! select, project, `(x, y) = (a x + b y, b x + c y)` per subaperture (zero blocks on inactive
+//! ones), project again. Symmetric, since Pi and B are.
 
 use crate::reduce::{combine, sum_partials};
 
@@ -20,6 +25,8 @@ pub struct NoiseWeighting<'a> {
     pub inverse_variance: f32,
     /// Project out the mean slopes (LGS tip-tilt blindness).
     pub tip_tilt_blind: bool,
+    /// `[a, b, c]` per subaperture for an elongated spot, or empty (round spot).
+    pub blocks: &'a [f32],
 }
 
 impl NoiseWeighting<'_> {
@@ -57,9 +64,28 @@ impl NoiseWeighting<'_> {
         if self.tip_tilt_blind {
             self.project_tip_tilt(slopes, partials);
         }
-        let w = self.inverse_variance;
-        for s in slopes.iter_mut() {
-            *s *= w;
+        if self.blocks.is_empty() {
+            let w = self.inverse_variance;
+            for s in slopes.iter_mut() {
+                *s *= w;
+            }
+            return;
+        }
+        self.apply_blocks(slopes);
+        if self.tip_tilt_blind {
+            self.project_tip_tilt(slopes, partials);
+        }
+    }
+
+    /// `(x, y) = (a x + b y, b x + c y)` per subaperture, with the plan's blocks.
+    pub fn apply_blocks(&self, slopes: &mut [f32]) {
+        let n = self.active.len();
+        let (sx, sy) = slopes.split_at_mut(n);
+        for ((x, y), block) in sx.iter_mut().zip(sy.iter_mut()).zip(self.blocks.chunks_exact(3)) {
+            let (a, b, c) = (block[0], block[1], block[2]);
+            let (u, v) = (*x, *y);
+            *x = a * u + b * v;
+            *y = b * u + c * v;
         }
     }
 }

@@ -7,6 +7,7 @@
 //! caller's [`PlanStorage`] and scratch; the resulting [`Plan`] borrows the storage
 //! immutably and is shared by every executor and thread.
 
+pub mod elongation;
 pub mod preconditioner;
 pub mod pupil;
 pub mod tables;
@@ -106,9 +107,11 @@ impl<'a> Plan<'a> {
         let mut b = Carver::new(masks);
         for (g, wfs) in config.wfs.iter().enumerate() {
             let scale = f.take(layout.subaperture_scale[g]);
+            let blocks = f.take(layout.noise_blocks[g]);
             let active = b.take(layout.active[g]);
             let illuminated = b.take(layout.illuminated[g]);
             active_count[g] = pupil::illuminate(&config.telescope, wfs, illuminated, active, scale);
+            elongation::inverse_covariance(&config.telescope, wfs, active, blocks);
         }
         active_count
     }
@@ -285,6 +288,7 @@ impl<'a> Plan<'a> {
             active_count: self.active_count(g),
             inverse_variance: 1.0 / (sigma * sigma),
             tip_tilt_blind: wfs.tip_tilt_blind,
+            blocks: region(self.weights, self.layout.noise_blocks[g]),
         }
     }
 }

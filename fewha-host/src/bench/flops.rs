@@ -72,7 +72,8 @@ pub fn step_flops(plan: &Plan) -> StepFlops {
         .sum();
 
     // Per sensor: Gamma (10 per illuminated cell, 2 per active subaperture), Gamma^T (20 per
-    // illuminated cell: 5 per cell corner), C^-1 (TT sums and subtractions, the weight).
+    // illuminated cell: 5 per cell corner), C^-1 (TT sums and subtractions, the weight or the
+    // elongated spot's blocks).
     let mut sensor_core = 0u64;
     let mut sh = 0u64;
     for g in 0..cfg.wfs.len() {
@@ -81,7 +82,9 @@ pub fn step_flops(plan: &Plan) -> StepFlops {
         let n = (cfg.wfs[g].subapertures as u64).pow(2);
         sh += 10 * cells + 2 * active + 20 * cells;
         let tt = if cfg.wfs[g].tip_tilt_blind { 2 * (sum_flops(n) + 1 + n) } else { 0 };
-        sensor_core += tt + 2 * n;
+        // Round spot: the weight on 2n slopes; elongated: the 2 x 2 blocks (6 per
+        // subaperture) and the second projection.
+        sensor_core += if cfg.wfs[g].elongation.is_some() { 2 * tt + 6 * n } else { tt + 2 * n };
     }
     let forward: u64 = (0..cfg.wfs.len())
         .map(|g| (0..cfg.layers.len()).map(|l| propagation_flops(&plan.propagation(g, l), l > 0)).sum::<u64>())

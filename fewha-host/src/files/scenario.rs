@@ -50,14 +50,14 @@ use std::fmt;
 use std::path::Path;
 
 use fewha_core::config::{
-    Control, Dm, GuideStar, Layer, Levels, LoopMode, Regularization, Solver, Telescope, Wavelet, Wfs,
+    Control, Dm, Elongation, GuideStar, Layer, Levels, LoopMode, Regularization, Solver, Telescope, Wavelet, Wfs,
 };
 use serde::de::{self, Visitor};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use super::{FileError, Problem};
 use crate::presets::{Preset, Scenario, ARCSEC};
-use crate::sim::settings::{Atmosphere, Simulation, TurbulentLayer};
+use crate::sim::settings::{Atmosphere, Simulation, SpotElongation, TurbulentLayer};
 
 /// The scenario as TOML text (see the module documentation for the schema).
 pub fn to_toml(scenario: &Scenario) -> String {
@@ -125,6 +125,20 @@ struct WfsDoc {
     noise_sigma: f32,
     tip_tilt_blind: bool,
     illumination_threshold: f32,
+    /// Laser spot elongation (omit for a round spot).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    elongation: Option<ElongationDoc>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ElongationDoc {
+    /// Launch position in the pupil, metres.
+    launch: [f32; 2],
+    /// Sodium layer thickness, metres.
+    sodium_thickness: f32,
+    /// Round spot size, arcsec.
+    spot_size_arcsec: f64,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -257,7 +271,21 @@ struct SimulationDoc {
     noise: bool,
     seed: i64,
     psf: bool,
+    /// Elongated laser spots in the simulated sensors (omit for round spots).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    elongated_spots: Option<SpotElongationDoc>,
     atmosphere: AtmosphereDoc,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SpotElongationDoc {
+    /// Distance of the (side) launch positions from the axis, metres.
+    launch_radius: f64,
+    /// Sodium layer thickness, metres.
+    sodium_thickness: f64,
+    /// Round spot size, arcsec.
+    spot_size_arcsec: f64,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -394,6 +422,11 @@ impl Document {
                         noise_sigma: w.noise_sigma,
                         tip_tilt_blind: w.tip_tilt_blind,
                         illumination_threshold: w.illumination_threshold,
+                        elongation: w.elongation.map(|e| ElongationDoc {
+                            launch: e.launch,
+                            sodium_thickness: e.sodium_thickness,
+                            spot_size_arcsec: arcsec_from_f32_radians(e.spot_size),
+                        }),
                     }
                 })
                 .collect(),
@@ -437,6 +470,11 @@ impl Document {
                 noise: sim.noise,
                 seed: sim.seed as i64,
                 psf: sim.psf,
+                elongated_spots: sim.elongated_spots.map(|e| SpotElongationDoc {
+                    launch_radius: e.launch_radius,
+                    sodium_thickness: e.sodium_thickness,
+                    spot_size_arcsec: arcsec_from_radians(e.spot_size),
+                }),
                 atmosphere: AtmosphereDoc {
                     r0: sim.atmosphere.r0,
                     outer_scale: sim.atmosphere.outer_scale,
@@ -479,6 +517,11 @@ impl Document {
                 noise_sigma: w.noise_sigma,
                 tip_tilt_blind: w.tip_tilt_blind,
                 illumination_threshold: w.illumination_threshold,
+                elongation: w.elongation.as_ref().map(|e| Elongation {
+                    launch: e.launch,
+                    sodium_thickness: e.sodium_thickness,
+                    spot_size: f32_radians_from_arcsec(e.spot_size_arcsec),
+                }),
             });
         }
         let m = self.mode;
@@ -579,6 +622,11 @@ impl Document {
                 noise: sim.noise,
                 seed: sim.seed as u64,
                 psf: sim.psf,
+                elongated_spots: sim.elongated_spots.map(|e| SpotElongation {
+                    launch_radius: e.launch_radius,
+                    sodium_thickness: e.sodium_thickness,
+                    spot_size: radians_from_arcsec(e.spot_size_arcsec),
+                }),
             },
         })
     }

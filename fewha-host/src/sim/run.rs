@@ -76,8 +76,14 @@ pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult
         .iter()
         .map(|w| diameter / (w.subapertures as f64 * sim.wfs_oversampling as f64))
         .fold(f64::INFINITY, f64::min);
-    let sensors: Vec<SensorModel> =
-        preset.wfs.iter().map(|w| SensorModel::new(telescope, w, sim.wfs_oversampling, finest)).collect();
+    let sensors: Vec<SensorModel> = preset
+        .wfs
+        .iter()
+        .map(|w| {
+            let truth = sim.elongated_spots.and_then(|e| e.for_sensor(w));
+            SensorModel::with_elongation(telescope, w, sim.wfs_oversampling, finest, truth)
+        })
+        .collect();
     let grid = PupilGrid::cell_centres(diameter, telescope.obstruction as f64, sim.pupil_samples);
 
     // Every direction any light comes from: sensors and probes.

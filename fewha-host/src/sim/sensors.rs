@@ -33,8 +33,10 @@ pub struct SensorModel {
     pub direction: [f64; 2],
     /// Laser height, or None for a natural star.
     pub laser_height: Option<f64>,
-    /// Noise sigma, nm.
+    /// Noise sigma, nm (per axis for a round spot; tangential for an elongated one).
     pub sigma: f64,
+    /// The true spot elongation, if any.
+    pub elongation: Option<fewha_core::Elongation>,
     diameter: f64,
     cells: Vec<bool>,
     counts: Vec<u32>,
@@ -44,6 +46,17 @@ impl SensorModel {
     /// The model of `wfs`, sampled `oversampling` times per subaperture at least and at most
     /// `finest_step` metres apart.
     pub fn new(telescope: &Telescope, wfs: &Wfs, oversampling: usize, finest_step: f64) -> Self {
+        Self::with_elongation(telescope, wfs, oversampling, finest_step, None)
+    }
+
+    /// [`Self::new`] with elongated spots of the given geometry (the truth of the simulation).
+    pub fn with_elongation(
+        telescope: &Telescope,
+        wfs: &Wfs,
+        oversampling: usize,
+        finest_step: f64,
+        elongation: Option<fewha_core::Elongation>,
+    ) -> Self {
         let diameter = telescope.diameter as f64;
         let ns = wfs.subapertures as usize;
         let d = diameter / ns as f64;
@@ -72,6 +85,7 @@ impl SensorModel {
             direction: [wfs.direction[0] as f64, wfs.direction[1] as f64],
             laser_height,
             sigma: wfs.noise_sigma as f64,
+            elongation,
             diameter,
             cells,
             counts,
@@ -163,10 +177,29 @@ impl SensorModel {
                 *s += if i < n { tx } else { ty } as f32;
             }
         }
-        if noise {
+        if !noise {
+            return;
+        }
+        let (Some(e), Some(height)) = (self.elongation, self.laser_height) else {
             for s in slopes.iter_mut() {
                 *s += (rng.sample::<f64, _>(StandardNormal) * self.sigma) as f32;
             }
+            return;
+        };
+        // Elongated spot: radial noise sigma sqrt(1 + e^2), tangential sigma, e growing with the
+        // distance from the launch position (see `fewha_core::Elongation`).
+        let ns = self.subapertures;
+        let per_metre = e.sodium_thickness as f64 / (height * height * e.spot_size as f64);
+        let (sx, sy) = slopes.split_at_mut(n);
+        for (s, (x, y)) in sx.iter_mut().zip(sy.iter_mut()).enumerate() {
+            let cx = -self.diameter / 2.0 + ((s % ns) as f64 + 0.5) * d - e.launch[0] as f64;
+            let cy = -self.diameter / 2.0 + ((s / ns) as f64 + 0.5) * d - e.launch[1] as f64;
+            let r = cx.hypot(cy);
+            let (cos, sin) = if r > 0.0 { (cx / r, cy / r) } else { (1.0, 0.0) };
+            let radial = rng.sample::<f64, _>(StandardNormal) * self.sigma * (1.0 + (r * per_metre).powi(2)).sqrt();
+            let tangential = rng.sample::<f64, _>(StandardNormal) * self.sigma;
+            *x += (cos * radial - sin * tangential) as f32;
+            *y += (sin * radial + cos * tangential) as f32;
         }
     }
 }

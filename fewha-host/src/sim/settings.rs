@@ -59,6 +59,38 @@ pub struct Simulation {
     pub seed: u64,
     /// Also compute long-exposure point-spread functions by FFT (slower).
     pub psf: bool,
+    /// Elongated laser spots in the simulated sensors (the truth; the reconstructor models
+    /// them only if its sensors' `elongation` is set), or `None` for round spots.
+    pub elongated_spots: Option<SpotElongation>,
+}
+
+/// Elongated laser spots with side launch: each laser is launched from the pupil edge
+/// region at `launch_radius` from the axis, in the azimuth of its guide star.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpotElongation {
+    /// Distance of the launch positions from the axis, metres.
+    pub launch_radius: f64,
+    /// Sodium layer thickness, metres.
+    pub sodium_thickness: f64,
+    /// Round spot size, radians.
+    pub spot_size: f64,
+}
+
+impl SpotElongation {
+    /// The elongation that `wfs` sees (None for a natural guide star).
+    pub fn for_sensor(&self, wfs: &fewha_core::Wfs) -> Option<fewha_core::Elongation> {
+        if !matches!(wfs.guide_star, fewha_core::GuideStar::Laser { .. }) {
+            return None;
+        }
+        let [x, y] = [wfs.direction[0] as f64, wfs.direction[1] as f64];
+        let norm = (x * x + y * y).sqrt();
+        let (ux, uy) = if norm > 0.0 { (x / norm, y / norm) } else { (1.0, 0.0) };
+        Some(fewha_core::Elongation {
+            launch: [(self.launch_radius * ux) as f32, (self.launch_radius * uy) as f32],
+            sodium_thickness: self.sodium_thickness as f32,
+            spot_size: self.spot_size as f32,
+        })
+    }
 }
 
 impl Simulation {

@@ -1,0 +1,44 @@
+//! The 2 x 2 inverse noise covariance of each subaperture of a sensor with an elongated laser
+//! spot (DESIGN 3.3, [`crate::config::Elongation`]), computed at setup in f64.
+//!
+//! For the subaperture centred at `x` (DESIGN 2: `x_j = -D/2 + (j + 1/2) d`), with
+//! `v = x - launch`, `r = |v|`, `(cos, sin) = v / r` and `e = r thickness / (H^2 spot_size)`,
+//! the covariance is `sigma^2 R diag(1 + e^2, 1) R^T`, so its inverse is
+//!
+//! ```text
+//! [[a, b], [b, c]] = sigma^-2 [[cos^2 q + sin^2, cos sin (q - 1)], [cos sin (q - 1), sin^2 q + cos^2]]
+//! ```
+//!
+//! with `q = 1 / (1 + e^2)`: symmetric positive definite (eigenvalues `sigma^-2 q` radially and
+//! `sigma^-2` tangentially). At the launch position itself (r = 0) the spot is round.
+
+use crate::config::{GuideStar, Telescope, Wfs};
+
+/// Writes `[a, b, c]` per subaperture into `out` (3 n_s^2 values; zeros for inactive ones).
+pub fn inverse_covariance(telescope: &Telescope, wfs: &Wfs, active: &[u8], out: &mut [f32]) {
+    let (Some(e), GuideStar::Laser { height }) = (wfs.elongation, wfs.guide_star) else {
+        out.fill(0.0);
+        return;
+    };
+    let ns = wfs.subapertures as usize;
+    let d = telescope.diameter as f64 / ns as f64;
+    let h2 = height as f64 * height as f64;
+    let sigma = wfs.noise_sigma as f64;
+    let w = 1.0 / (sigma * sigma);
+    let per_metre = e.sodium_thickness as f64 / (h2 * e.spot_size as f64);
+    for (s, (block, on)) in out.chunks_exact_mut(3).zip(active).enumerate() {
+        if *on == 0 {
+            block.fill(0.0);
+            continue;
+        }
+        let x = -(telescope.diameter as f64) / 2.0 + ((s % ns) as f64 + 0.5) * d - e.launch[0] as f64;
+        let y = -(telescope.diameter as f64) / 2.0 + ((s / ns) as f64 + 0.5) * d - e.launch[1] as f64;
+        let r = libm::sqrt(x * x + y * y);
+        let (cos, sin) = if r > 0.0 { (x / r, y / r) } else { (1.0, 0.0) };
+        let elongation = r * per_metre;
+        let q = 1.0 / (1.0 + elongation * elongation);
+        block[0] = (w * (cos * cos * q + sin * sin)) as f32;
+        block[1] = (w * (cos * sin * (q - 1.0))) as f32;
+        block[2] = (w * (sin * sin * q + cos * cos)) as f32;
+    }
+}

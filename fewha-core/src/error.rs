@@ -51,6 +51,8 @@ pub enum Target {
     Wfs(usize),
     /// The actuator grid of DM m (fitting).
     Dm(usize),
+    /// The pupil grid of optimisation direction t (least-squares fitting).
+    FitDirection(usize),
 }
 
 /// Everything that can be wrong with a configuration or with the buffers handed in.
@@ -128,6 +130,7 @@ impl fmt::Display for Target {
         match self {
             Target::Wfs(g) => write!(f, "WFS {g}"),
             Target::Dm(m) => write!(f, "the actuators of DM {m}"),
+            Target::FitDirection(t) => write!(f, "the pupil grid of optimisation direction {t}"),
         }
     }
 }

@@ -34,7 +34,7 @@ pub struct Buffer {
 }
 
 /// Number of entries of a [`Footprint`].
-pub const BUFFERS: usize = 28;
+pub const BUFFERS: usize = 32;
 
 /// Every buffer of a configuration.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -97,11 +97,19 @@ impl Footprint {
                     count: sum(&l.illuminated),
                     bytes: sum(&l.illuminated),
                 },
+                Buffer {
+                    name: "plan.fit_pupil_mask",
+                    class: P,
+                    element: "u8",
+                    count: l.eval_mask.len,
+                    bytes: l.eval_mask.len,
+                },
                 f32s("state.coefficients", S, l.coefficients.len),
                 f32s("state.residual", S, l.residual.len),
                 f32s("state.rhs", S, l.rhs.len),
                 f32s("state.commands", S, l.commands.len),
                 f32s("state.previous_commands", S, l.previous_commands.len),
+                f32s("state.fit_commands", S, l.fit_commands.len),
                 f32s("scratch.pcg_z", W, l.pcg_z.len),
                 f32s("scratch.pcg_mz", W, l.pcg_mz.len),
                 f32s("scratch.pcg_p", W, l.pcg_p.len),
@@ -116,6 +124,12 @@ impl Footprint {
                 f32s("scratch.wfs_partials", W, sum(&l.wfs_partials)),
                 f32s("scratch.wfs_cell_rows", W, sum(&l.wfs_cells)),
                 f32s("scratch.dm_fitting", W, sum(&l.dm_fit) + sum(&l.dm_interp)),
+                f32s("scratch.fit_pupil_grids", W, sum(&l.eval_target) + sum(&l.eval_wave) + sum(&l.eval_interp)),
+                f32s(
+                    "scratch.fit_cg",
+                    W,
+                    sum(&l.dm_adjoint_interp) + l.fit_r.len + l.fit_p.len + l.fit_q.len + l.fit_y.len,
+                ),
             ],
         }
     }

@@ -19,7 +19,7 @@
 //! entry offset `o`, its first weights at `o` and its second weights at `entries + o` in the
 //! plan f32 arena.
 
-use crate::config::{Config, MAX_DMS, MAX_LAYERS, MAX_WFS};
+use crate::config::{Config, MAX_DMS, MAX_FIT_DIRECTIONS, MAX_LAYERS, MAX_WFS};
 use crate::operators::shack_hartmann::ShackHartmann;
 use crate::reduce::block_count;
 use crate::wavelet;
@@ -72,6 +72,11 @@ pub struct Layout {
     pub wfs_dm_axis: [[usize; MAX_DMS]; MAX_WFS],
     /// Entry offset of the x-axis table of (DM m, layer l) (fitting); only fitted pairs.
     pub fit_axis: [[usize; MAX_LAYERS]; MAX_DMS],
+    /// Least-squares fit: entry offset of the x-axis table of (direction t, layer l) onto the
+    /// fit's pupil grid.
+    pub eval_layer_axis: [[usize; MAX_LAYERS]; MAX_FIT_DIRECTIONS],
+    /// Least-squares fit: entry offset of the x-axis table of (direction t, DM m).
+    pub eval_dm_axis: [[usize; MAX_DMS]; MAX_FIT_DIRECTIONS],
 
     /// Per WFS: the slope scale k / (illuminated cells) of each subaperture, 0 if inactive.
     pub subaperture_scale: [Region; MAX_WFS],
@@ -91,6 +96,8 @@ pub struct Layout {
     pub active: [Region; MAX_WFS],
     /// Per WFS: 1 for an illuminated fine cell ((k n_s)^2).
     pub illuminated: [Region; MAX_WFS],
+    /// Least-squares fit: 1 for a pupil-grid point inside the pupil.
+    pub eval_mask: Region,
     /// Length of the plan u8 arena.
     pub plan_u8_len: usize,
 
@@ -104,6 +111,8 @@ pub struct Layout {
     pub commands: Region,
     /// Previous DM commands a^(-1).
     pub previous_commands: Region,
+    /// Least-squares fit: the previous step's fitted commands (the CG's warm start).
+    pub fit_commands: Region,
     /// Length of the state arena.
     pub state_len: usize,
 
@@ -141,6 +150,22 @@ pub struct Layout {
     pub dm_fit: [Region; MAX_DMS],
     /// Per DM: intermediate of the fitting interpolation.
     pub dm_interp: [Region; MAX_DMS],
+    /// Least-squares fit, per direction: `w_t mask P^L_t phi` on the pupil grid.
+    pub eval_target: [Region; MAX_FIT_DIRECTIONS],
+    /// Least-squares fit, per direction: `w_t mask P^DM_t p` on the pupil grid.
+    pub eval_wave: [Region; MAX_FIT_DIRECTIONS],
+    /// Least-squares fit, per direction: intermediate of the interpolations.
+    pub eval_interp: [Region; MAX_FIT_DIRECTIONS],
+    /// Least-squares fit, per DM: intermediate of the transposed interpolation.
+    pub dm_adjoint_interp: [Region; MAX_DMS],
+    /// Least-squares fit: CG residual, direction, operator image, right-hand side (commands).
+    pub fit_r: Region,
+    /// See [`Layout::fit_r`].
+    pub fit_p: Region,
+    /// See [`Layout::fit_r`].
+    pub fit_q: Region,
+    /// See [`Layout::fit_r`].
+    pub fit_y: Region,
     /// Length of the scratch arena.
     pub scratch_len: usize,
 }
@@ -225,6 +250,24 @@ impl Layout {
             }
             m += 1;
         }
+        let fit_directions = min(cfg.fit_directions().len(), MAX_FIT_DIRECTIONS);
+        let n_eval = cfg.fit_grid_side();
+        let mut eval_layer_axis = [[0; MAX_LAYERS]; MAX_FIT_DIRECTIONS];
+        let mut eval_dm_axis = [[0; MAX_DMS]; MAX_FIT_DIRECTIONS];
+        let mut t = 0;
+        while t < fit_directions {
+            let mut l = 0;
+            while l < n_layers {
+                eval_layer_axis[t][l] = entries.take(2 * n_eval).offset;
+                l += 1;
+            }
+            let mut m = 0;
+            while m < n_dms {
+                eval_dm_axis[t][m] = entries.take(2 * n_eval).offset;
+                m += 1;
+            }
+            t += 1;
+        }
         let entries = entries.next;
 
         // Plan f32 arena: weights w0 (entries), w1 (entries), then per-WFS and per-coefficient.
@@ -248,6 +291,7 @@ impl Layout {
         }
         let prior = f.take(n_coef);
         let preconditioner = f.take(n_coef);
+        let eval_mask = b.take(if fit_directions > 0 { n_eval * n_eval } else { 0 });
 
         // State.
         let mut s = Cursor { next: 0 };
@@ -256,6 +300,8 @@ impl Layout {
         let rhs = s.take(n_coef);
         let commands = s.take(n_act);
         let previous_commands = s.take(n_act);
+        let fitted = if fit_directions > 0 { n_act } else { 0 };
+        let fit_commands = s.take(fitted);
 
         // Scratch.
         let max_layer = max_layer_size(cfg);
@@ -307,12 +353,34 @@ impl Layout {
             dm_interp[m] = w.take(max_layer * na);
             m += 1;
         }
+        let mut eval_target = [Region::EMPTY; MAX_FIT_DIRECTIONS];
+        let mut eval_wave = [Region::EMPTY; MAX_FIT_DIRECTIONS];
+        let mut eval_interp = [Region::EMPTY; MAX_FIT_DIRECTIONS];
+        let mut t = 0;
+        while t < fit_directions {
+            eval_target[t] = w.take(n_eval * n_eval);
+            eval_wave[t] = w.take(n_eval * n_eval);
+            eval_interp[t] = w.take(max_source * n_eval);
+            t += 1;
+        }
+        let mut dm_adjoint_interp = [Region::EMPTY; MAX_DMS];
+        let mut m = 0;
+        while m < n_dms && fit_directions > 0 {
+            dm_adjoint_interp[m] = w.take(cfg.dms[m].actuators as usize * n_eval);
+            m += 1;
+        }
+        let fit_r = w.take(fitted);
+        let fit_p = w.take(fitted);
+        let fit_q = w.take(fitted);
+        let fit_y = w.take(fitted);
 
         Layout {
             entries,
             wfs_layer_axis,
             wfs_dm_axis,
             fit_axis,
+            eval_layer_axis,
+            eval_dm_axis,
             subaperture_scale,
             noise_blocks,
             prior,
@@ -321,12 +389,14 @@ impl Layout {
             plan_u32_len: entries,
             active,
             illuminated,
+            eval_mask,
             plan_u8_len: b.next,
             coefficients,
             residual,
             rhs,
             commands,
             previous_commands,
+            fit_commands,
             state_len: s.next,
             pcg_z,
             pcg_mz,
@@ -345,6 +415,14 @@ impl Layout {
             wfs_cells,
             dm_fit,
             dm_interp,
+            eval_target,
+            eval_wave,
+            eval_interp,
+            dm_adjoint_interp,
+            fit_r,
+            fit_p,
+            fit_q,
+            fit_y,
             scratch_len: w.next,
         }
     }

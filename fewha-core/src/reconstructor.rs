@@ -9,7 +9,8 @@
 //!    slopes were measured through a^(-1));
 //! 3. `b = W A^T C^-1 s`; warm restart `r = (b - b_old) + r`, `b_old = b`;
 //! 4. the PCG from the previous c;
-//! 5. fitting `a~ = F W^T c`;
+//! 5. fitting `a~ = F W^T c` (for MCAO with L > M, the least-squares fit over the
+//!    optimisation directions, warm-started: [`crate::solver::least_squares`]);
 //! 6. control: closed loop `a^(1) = a^(0) + gain (a~ - a^(-1))`, open loop
 //!    `a^(1) = (1 - gain) a^(0) + gain a~`; then `a^(-1) = a^(0)`, `a^(0) = a^(1)`.
 //!
@@ -19,12 +20,13 @@
 //! b = 0) so that the next good frame starts cold; the commands hold.
 
 use crate::arena::Carver;
-use crate::config::LoopMode;
+use crate::config::{LoopMode, Mode};
 use crate::error::Error;
 use crate::executor::Executor;
 use crate::layout::{Layout, Region};
 use crate::plan::Plan;
 use crate::reduce::combine;
+use crate::solver::least_squares;
 use crate::solver::pcg::{self, Breakdown};
 use crate::solver::system::{fit, right_hand_side};
 use crate::solver::vector::{dot_pair, restart};
@@ -44,6 +46,7 @@ struct StateLayout {
     rhs: Region,
     commands: Region,
     previous_commands: Region,
+    fit_commands: Region,
 }
 
 impl StateLayout {
@@ -54,6 +57,7 @@ impl StateLayout {
             rhs: layout.rhs,
             commands: layout.commands,
             previous_commands: layout.previous_commands,
+            fit_commands: layout.fit_commands,
         }
     }
 }
@@ -65,6 +69,7 @@ struct StateParts<'b> {
     b: &'b mut [f32],
     a0: &'b mut [f32],
     a1: &'b mut [f32],
+    fit: &'b mut [f32],
 }
 
 impl<'a> State<'a> {
@@ -82,12 +87,14 @@ impl<'a> State<'a> {
         self.buffer.fill(0.0);
     }
 
-    /// Zeroes the warm-start part (c, r, b_old), keeping the mirror commands.
+    /// Zeroes the warm-start part (c, r, b_old and the least-squares fit), keeping the mirror
+    /// commands.
     pub fn reset_warm_start(&mut self) {
         let p = self.parts();
         p.c.fill(0.0);
         p.r.fill(0.0);
         p.b.fill(0.0);
+        p.fit.fill(0.0);
     }
 
     /// The latest mirror commands a^(0) (DM after DM, row-major).
@@ -129,6 +136,7 @@ impl<'a> State<'a> {
             b: carver.take(l.rhs),
             a0: carver.take(l.commands),
             a1: carver.take(l.previous_commands),
+            fit: carver.take(l.fit_commands),
         }
     }
 }
@@ -243,7 +251,10 @@ impl Plan<'_> {
             return Ok(StepStatus::bad(info.iterations, BadFrame::Breakdown(breakdown)));
         }
 
-        fit(self, exec, s.c, &mut ws);
+        match cfg.mode {
+            Mode::McaoFit { .. } => least_squares::fit(self, exec, s.c, s.fit, &mut ws),
+            _ => fit(self, exec, s.c, &mut ws),
+        }
         let gain = cfg.control.gain;
         let keep = 1.0 - gain;
         let mut bad_command = None;

@@ -62,9 +62,10 @@ pub struct Scenario {
 }
 
 /// The names of the built-in scenarios, with a line each.
-pub const SCENARIOS: [(&str, &str); 5] = [
+pub const SCENARIOS: [(&str, &str); 6] = [
     ("maory", "MAORY MCAO on the ELT: 6 LGS + 3 NGS, L = M = 6, 4 PCG iterations (DESIGN.md 5)"),
     ("maory-quality", "MAORY with 8 PCG iterations"),
+    ("maory-l9m3", "MAORY with L = 9 layers and M = 3 mirrors (0, 6.5, 17.5 km), least-squares fit over 9 directions"),
     ("maory-elongated", "MAORY with elongated LGS spots (side launch), simulated and modelled in C_eta^-1"),
     ("maory-elongated-unmodelled", "MAORY with elongated LGS spots simulated, round spots modelled"),
     ("ltao-small", "an 8 m LTAO system (4 LGS, 1 NGS, 3 layers) that runs in seconds"),
@@ -75,6 +76,12 @@ pub fn scenario(name: &str) -> Option<Scenario> {
     match name {
         "maory" => Some(maory_scenario(4)),
         "maory-quality" => Some(maory_scenario(8)),
+        "maory-l9m3" => {
+            let mut s = maory_scenario(4);
+            s.reconstructor = maory_fit(9, 4, 4);
+            s.reconstructor.solver.regularization = fewha_core::Regularization::Physical { scale: MAORY_ALPHA_SCALE };
+            Some(s)
+        }
         "maory-elongated" => Some(maory_elongated(true)),
         "maory-elongated-unmodelled" => Some(maory_elongated(false)),
         "ltao-small" => Some(ltao_small()),
@@ -158,6 +165,7 @@ pub fn ltao_small() -> Scenario {
             dms: vec![Dm::new(0.0, subapertures + 1, spacing)],
             directions: Vec::new(),
             ltao: Some([0.0, 0.0]),
+            fitting: None,
             solver: Solver::new(4),
             control: Control::closed(0.5),
         },
@@ -210,15 +218,40 @@ pub struct Preset {
     pub directions: Vec<[f32; 2]>,
     /// LTAO direction, when LTAO.
     pub ltao: Option<[f32; 2]>,
+    /// MCAO with the least-squares fit over optimisation directions (L > M), when set.
+    pub fitting: Option<LeastSquaresFit>,
     /// Solver.
     pub solver: Solver,
     /// Control.
     pub control: Control,
 }
 
+/// The least-squares fit's settings (`fewha_core::Mode::McaoFit`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LeastSquaresFit {
+    /// Optimisation directions, radians.
+    pub directions: Vec<[f32; 2]>,
+    /// Their weights.
+    pub weights: Vec<f32>,
+    /// CG iterations per step.
+    pub iterations: u32,
+}
+
 impl Preset {
     /// The core configuration borrowing this preset's lists.
     pub fn config(&self) -> Config<'_> {
+        if let Some(f) = &self.fitting {
+            let mode = Mode::McaoFit { directions: &f.directions, weights: &f.weights, iterations: f.iterations };
+            return Config {
+                telescope: self.telescope,
+                wfs: &self.wfs,
+                layers: &self.layers,
+                dms: &self.dms,
+                mode,
+                solver: self.solver,
+                control: self.control,
+            };
+        }
         let mode = match (self.ltao, self.directions.is_empty()) {
             (Some(direction), _) => Mode::Ltao { direction },
             (None, false) => Mode::Moao { directions: &self.directions },
@@ -277,6 +310,29 @@ pub fn maory(layers: usize, iterations: u32) -> Preset {
     maory_sized(layers, iterations, 80)
 }
 
+/// MAORY with more layers than mirrors: `layers` reconstructed layers and the three mirrors of
+/// the MAORY design at 0, 6.5 and 17.5 km (81, 48 and 54 actuators across), fitted by least
+/// squares over 9 optimisation directions (a 3 x 3 grid over the central 1 arcmin, equal
+/// weights) with `fit_iterations` warm-started CG steps.
+pub fn maory_fit(layers: usize, iterations: u32, fit_iterations: u32) -> Preset {
+    let mut p = maory_sized(layers, iterations, 80);
+    let diameter = 39.0f64;
+    let lgs_radius = 60.0 * ARCSEC;
+    p.dms = [(0.0f64, 81u32), (6500.0, 48), (17_500.0, 54)]
+        .iter()
+        .map(|&(h, n)| {
+            let metapupil = diameter + 2.0 * lgs_radius * h;
+            let pitch = if h == 0.0 { diameter / 80.0 } else { metapupil / (n - 1) as f64 };
+            Dm::new(h as f32, n, pitch as f32)
+        })
+        .collect();
+    let step = 30.0 * ARCSEC;
+    let directions: Vec<[f32; 2]> =
+        (0..9).map(|k| [((k % 3) as f64 - 1.0) * step, ((k / 3) as f64 - 1.0) * step].map(|v| v as f32)).collect();
+    p.fitting = Some(LeastSquaresFit { weights: vec![1.0; directions.len()], directions, iterations: fit_iterations });
+    p
+}
+
 /// MAORY scaled to `lgs_subapertures` across (the paper's size study): DM 1 has n_s + 1
 /// actuators, the others 48/80 and 54/80 of n_s; layers are the next power of two of
 /// 1.6 n_s points (128 for n_s = 80) at the LGS subaperture spacing.
@@ -329,6 +385,7 @@ pub fn maory_sized(layers: usize, iterations: u32, lgs_subapertures: u32) -> Pre
         dms,
         directions: Vec::new(),
         ltao: None,
+        fitting: None,
         solver: Solver::new(iterations),
         control: Control::closed(0.4),
     }

@@ -20,6 +20,7 @@ pub fn small_mcao() -> Preset {
         dms: vec![Dm::new(0.0, 9, 1.0), Dm::new(4000.0, 9, 1.0)],
         directions: vec![],
         ltao: None,
+        fitting: None,
         solver: Solver {
             iterations: 4,
             regularization: Regularization::Physical { scale: 1.0 },
@@ -40,6 +41,22 @@ pub fn small_mcao_elongated() -> Preset {
     for w in &mut p.wfs {
         w.elongation = spots.for_sensor(w);
     }
+    p
+}
+
+/// MCAO with more layers than mirrors: `small_mcao`'s sensors, three layers (0, 4, 8 km),
+/// two mirrors (0 km, 9 x 9 of 1 m; 6 km, 7 x 7 of 2 m), the least-squares fit over three
+/// directions (on axis and +-30" in x, weights 1, 0.5, 0.5) with `fit_iterations` CG steps.
+pub fn small_fit(fit_iterations: u32) -> Preset {
+    let mut p = small_mcao();
+    p.layers = vec![Layer::new(0.0, 0.5, 16, 1.0), Layer::new(4000.0, 0.3, 16, 1.0), Layer::new(8000.0, 0.2, 16, 1.0)];
+    p.dms = vec![Dm::new(0.0, 9, 1.0), Dm::new(6000.0, 7, 2.0)];
+    let t = (30.0 * ARCSEC) as f32;
+    p.fitting = Some(fewha_host::presets::LeastSquaresFit {
+        directions: vec![[0.0, 0.0], [t, 0.0], [-t, 0.0]],
+        weights: vec![1.0, 0.5, 0.5],
+        iterations: fit_iterations,
+    });
     p
 }
 

@@ -23,6 +23,8 @@ pub const MAX_WFS: usize = 16;
 pub const MAX_LAYERS: usize = 16;
 /// Most deformable mirrors (also the most MOAO science directions).
 pub const MAX_DMS: usize = 16;
+/// Most optimisation directions of [`Mode::McaoFit`].
+pub const MAX_FIT_DIRECTIONS: usize = 16;
 
 /// The telescope aperture: an annulus.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -250,8 +252,20 @@ impl Dm {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Mode<'a> {
     /// Multi-conjugate AO with as many layers as mirrors: DM m takes layer m, interpolated at
-    /// its actuators. (More layers than mirrors comes with the fitting issue.)
+    /// its actuators.
     Mcao,
+    /// Multi-conjugate AO with any number of layers and mirrors (L > M): the commands minimise
+    /// `sum_t w_t || mask (P^DM_t a - P^L_t phi) ||^2` over the optimisation directions t on a
+    /// pupil grid (DESIGN 3.8), by `iterations` CG steps on the normal equations,
+    /// warm-started from the previous step's fit.
+    McaoFit {
+        /// Optimisation directions `[theta_x, theta_y]`, radians.
+        directions: &'a [[f32; 2]],
+        /// Their weights w_t (non-negative, not all zero).
+        weights: &'a [f32],
+        /// CG iterations per step.
+        iterations: u32,
+    },
     /// Laser-tomography AO: one mirror (at the ground) corrects one science direction.
     Ltao {
         /// Science direction `[theta_x, theta_y]` in radians.
@@ -446,13 +460,40 @@ impl Config<'_> {
         match self.mode {
             Mode::Mcao => m..m + 1,
             Mode::Ltao { .. } | Mode::Moao { .. } => 0..self.layers.len(),
+            // Fitted through the optimisation directions instead.
+            Mode::McaoFit { .. } => 0..0,
         }
+    }
+
+    /// The optimisation directions of the least-squares fit (empty unless [`Mode::McaoFit`]).
+    pub const fn fit_directions(&self) -> &[[f32; 2]] {
+        match self.mode {
+            Mode::McaoFit { directions, .. } => directions,
+            _ => &[],
+        }
+    }
+
+    /// Points per side of the fit's pupil grid: the finest sensor's subapertures + 1, spacing
+    /// `D / (points - 1)` (0 unless [`Mode::McaoFit`]).
+    pub const fn fit_grid_side(&self) -> usize {
+        if self.fit_directions().is_empty() {
+            return 0;
+        }
+        let mut n = 0;
+        let mut g = 0;
+        while g < self.wfs.len() {
+            if self.wfs[g].subapertures as usize > n {
+                n = self.wfs[g].subapertures as usize;
+            }
+            g += 1;
+        }
+        n + 1
     }
 
     /// The science direction DM m corrects (the axis for MCAO).
     pub const fn fit_direction(&self, m: usize) -> [f32; 2] {
         match self.mode {
-            Mode::Mcao => [0.0, 0.0],
+            Mode::Mcao | Mode::McaoFit { .. } => [0.0, 0.0],
             Mode::Ltao { direction } => direction,
             Mode::Moao { directions } => {
                 if m < directions.len() {

@@ -2,7 +2,7 @@
 //! the first [`Error`] found, naming the field. Geometric footprint checks need the
 //! interpolation tables and are done by the plan.
 
-use super::{Config, GuideStar, Levels, Mode, Regularization, MAX_DMS, MAX_LAYERS, MAX_WFS};
+use super::{Config, GuideStar, Levels, Mode, Regularization, MAX_DMS, MAX_FIT_DIRECTIONS, MAX_LAYERS, MAX_WFS};
 use crate::error::{Error, Field};
 
 /// Largest grid side accepted anywhere (keeps every index and length far from overflow).
@@ -174,8 +174,26 @@ impl Config<'_> {
                 if self.dms.len() != self.layers.len() {
                     return Err(Error::invalid(
                         Field::of("dms", "list"),
-                        "MCAO needs as many mirrors as layers (L > M fitting is not supported yet)",
+                        "MCAO with direct fitting needs as many mirrors as layers (use the least-squares fit for L > M)",
                     ));
+                }
+            }
+            Mode::McaoFit { directions, weights, iterations } => {
+                count(directions.len(), MAX_FIT_DIRECTIONS, Field::of("mode", "directions"))?;
+                for (i, d) in directions.iter().enumerate() {
+                    finite_direction(*d, Field::at("mode", i, "directions"))?;
+                }
+                if weights.len() != directions.len() {
+                    return Err(Error::invalid(Field::of("mode", "weights"), "needs one weight per direction"));
+                }
+                for (i, w) in weights.iter().enumerate() {
+                    finite_non_negative(*w, Field::at("mode", i, "weights"))?;
+                }
+                if weights.iter().all(|w| *w == 0.0) {
+                    return Err(Error::invalid(Field::of("mode", "weights"), "must not all be zero"));
+                }
+                if iterations == 0 || iterations > 200 {
+                    return Err(Error::invalid(Field::of("mode", "iterations"), "must be in 1..=200"));
                 }
             }
             Mode::Ltao { direction } => {

@@ -74,6 +74,7 @@ impl<'a> Plan<'a> {
             ));
         }
         Self::build_tables(&config, &layout, weights, indices)?;
+        Self::fill_fit_mask(&config, &layout, masks);
 
         let alpha = match config.solver.regularization {
             crate::config::Regularization::Physical { scale } => prior::physical_alpha(&config) * scale as f64,
@@ -173,7 +174,51 @@ impl<'a> Plan<'a> {
                 build(layout.fit_axis[m][l], axes, Edge::Inside).map_err(outside(Grid::Layer(l), Target::Dm(m)))?;
             }
         }
+        // Least-squares fit: every layer and mirror seen in each optimisation direction on the
+        // pupil grid (no cone: the science objects are at infinity).
+        let n_eval = config.fit_grid_side();
+        for (t, direction) in config.fit_directions().iter().enumerate() {
+            let spacing = diameter / (n_eval.max(2) - 1) as f64;
+            let axes = |height: f64, source_n: usize, source_spacing: f64| {
+                [0, 1].map(|a| AxisGeometry {
+                    target_n: n_eval,
+                    target_spacing: spacing,
+                    scale: 1.0,
+                    shift: direction[a] as f64 * height,
+                    source_n,
+                    source_spacing,
+                })
+            };
+            for (l, layer) in config.layers.iter().enumerate() {
+                let geometry = axes(layer.height as f64, layer.size as usize, layer.spacing as f64);
+                build(layout.eval_layer_axis[t][l], geometry, Edge::Inside)
+                    .map_err(outside(Grid::Layer(l), Target::FitDirection(t)))?;
+            }
+            for (m, dm) in config.dms.iter().enumerate() {
+                let geometry = axes(dm.height as f64, dm.actuators as usize, dm.pitch as f64);
+                let _ = build(layout.eval_dm_axis[t][m], geometry, Edge::ZeroOutside);
+            }
+        }
         Ok(())
+    }
+
+    /// The least-squares fit's pupil mask: 1 for grid points inside the annular pupil.
+    fn fill_fit_mask(config: &Config, layout: &Layout, masks: &mut [u8]) {
+        let n = config.fit_grid_side();
+        if n < 2 {
+            return;
+        }
+        let diameter = config.telescope.diameter as f64;
+        let spacing = diameter / (n - 1) as f64;
+        let (outer, inner) = (diameter / 2.0, config.telescope.obstruction as f64 * diameter / 2.0);
+        let mask = &mut masks[layout.eval_mask.range()];
+        for (k, v) in mask.iter_mut().enumerate() {
+            let x = ((k % n) as f64 - (n as f64 - 1.0) / 2.0) * spacing;
+            let y = ((k / n) as f64 - (n as f64 - 1.0) / 2.0) * spacing;
+            let r = libm::sqrt(x * x + y * y);
+            // A point on the rim counts (half a cell of tolerance against rounding).
+            *v = u8::from(r <= outer + 1e-9 && r >= inner - 1e-9);
+        }
     }
 
     /// Writes alpha D; false when a value is not a normal positive f32.
@@ -266,6 +311,23 @@ impl<'a> Plan<'a> {
         let na = self.config.dms[m].actuators as usize;
         let n = self.config.layers[l].size as usize;
         self.separable(self.layout.fit_axis[m][l], na, n)
+    }
+
+    /// Least-squares fit: layer l seen in optimisation direction t on the pupil grid.
+    pub fn fit_layer_propagation(&self, t: usize, l: usize) -> Separable<'a> {
+        let n = self.config.layers[l].size as usize;
+        self.separable(self.layout.eval_layer_axis[t][l], self.config.fit_grid_side(), n)
+    }
+
+    /// Least-squares fit: DM m seen in optimisation direction t on the pupil grid.
+    pub fn fit_mirror_propagation(&self, t: usize, m: usize) -> Separable<'a> {
+        let n = self.config.dms[m].actuators as usize;
+        self.separable(self.layout.eval_dm_axis[t][m], self.config.fit_grid_side(), n)
+    }
+
+    /// Least-squares fit: the pupil mask of the pupil grid.
+    pub fn fit_pupil_mask(&self) -> &'a [u8] {
+        region(self.masks, self.layout.eval_mask)
     }
 
     /// Gamma of WFS g.

@@ -1,7 +1,7 @@
 //! The scratch arena carved into the named, disjoint per-unit buffers of one step.
 
 use crate::arena::Carver;
-use crate::config::{MAX_DMS, MAX_LAYERS, MAX_WFS};
+use crate::config::{MAX_DMS, MAX_FIT_DIRECTIONS, MAX_LAYERS, MAX_WFS};
 use crate::layout::Layout;
 use heapless::Vec;
 
@@ -63,6 +63,34 @@ pub struct Workspace<'a> {
     pub wfs: Vec<WfsWork<'a>, MAX_WFS>,
     /// Per DM.
     pub dms: Vec<DmWork<'a>, MAX_DMS>,
+    /// Least-squares fit (empty lists and vectors unless `Mode::McaoFit`).
+    pub fit: FitWork<'a>,
+}
+
+/// Least-squares fit: the buffers of one optimisation direction.
+pub struct DirectionWork<'a> {
+    /// `w_t mask P^L_t phi`.
+    pub target: &'a mut [f32],
+    /// `w_t mask P^DM_t p`.
+    pub wave: &'a mut [f32],
+    /// Interpolation intermediate.
+    pub interp: &'a mut [f32],
+}
+
+/// Least-squares fit: per-direction and per-mirror buffers and the CG vectors.
+pub struct FitWork<'a> {
+    /// Per optimisation direction.
+    pub directions: Vec<DirectionWork<'a>, MAX_FIT_DIRECTIONS>,
+    /// Per DM: the transposed interpolation's intermediate.
+    pub adjoint_interp: Vec<&'a mut [f32], MAX_DMS>,
+    /// CG residual (command layout).
+    pub r: &'a mut [f32],
+    /// CG direction.
+    pub p: &'a mut [f32],
+    /// `A p`.
+    pub q: &'a mut [f32],
+    /// The right-hand side y.
+    pub y: &'a mut [f32],
 }
 
 /// Carves a scratch arena (already checked to be `layout.scratch_len` long).
@@ -105,5 +133,30 @@ pub fn carve<'a>(
     for m in 0..n_dms.min(MAX_DMS) {
         let _ = dms.push(DmWork { fit: c.take(layout.dm_fit[m]), interp: c.take(layout.dm_interp[m]) });
     }
-    (pcg, Workspace { grids, layers, wfs, dms })
+    let mut directions = Vec::new();
+    for t in 0..MAX_FIT_DIRECTIONS {
+        if layout.eval_target[t].len == 0 {
+            break;
+        }
+        let _ = directions.push(DirectionWork {
+            target: c.take(layout.eval_target[t]),
+            wave: c.take(layout.eval_wave[t]),
+            interp: c.take(layout.eval_interp[t]),
+        });
+    }
+    let mut adjoint_interp = Vec::new();
+    for m in 0..n_dms.min(MAX_DMS) {
+        if !directions.is_empty() {
+            let _ = adjoint_interp.push(c.take(layout.dm_adjoint_interp[m]));
+        }
+    }
+    let fit = FitWork {
+        directions,
+        adjoint_interp,
+        r: c.take(layout.fit_r),
+        p: c.take(layout.fit_p),
+        q: c.take(layout.fit_q),
+        y: c.take(layout.fit_y),
+    };
+    (pcg, Workspace { grids, layers, wfs, dms, fit })
 }

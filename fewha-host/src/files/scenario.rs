@@ -56,7 +56,7 @@ use serde::de::{self, Visitor};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use super::{FileError, Problem};
-use crate::presets::{Preset, Scenario, ARCSEC};
+use crate::presets::{LeastSquaresFit, Preset, Scenario, ARCSEC};
 use crate::sim::settings::{Atmosphere, Simulation, SpotElongation, TurbulentLayer};
 
 /// The scenario as TOML text (see the module documentation for the schema).
@@ -164,6 +164,9 @@ enum ModeKind {
     Mcao,
     Ltao,
     Moao,
+    /// MCAO with the least-squares fit (L > M).
+    #[serde(rename = "mcao-fit")]
+    McaoFit,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -174,6 +177,12 @@ struct ModeDoc {
     direction_arcsec: Option<[f64; 2]>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     directions_arcsec: Option<Vec<[f64; 2]>>,
+    /// mcao-fit: the optimisation directions' weights.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    weights: Option<Vec<f32>>,
+    /// mcao-fit: CG iterations per step.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    fit_iterations: Option<u32>,
 }
 
 #[derive(Serialize, Deserialize, Clone, Copy)]
@@ -388,16 +397,26 @@ impl Document {
         let sim = &s.simulation;
         let pair32 = |d: [f32; 2]| [arcsec_from_f32_radians(d[0]), arcsec_from_f32_radians(d[1])];
         let pair64 = |d: [f64; 2]| [arcsec_from_radians(d[0]), arcsec_from_radians(d[1])];
-        let mode = match (p.ltao, p.directions.is_empty()) {
-            (Some(d), _) => {
-                ModeDoc { kind: ModeKind::Ltao, direction_arcsec: Some(pair32(d)), directions_arcsec: None }
-            }
-            (None, false) => ModeDoc {
-                kind: ModeKind::Moao,
-                direction_arcsec: None,
-                directions_arcsec: Some(p.directions.iter().map(|&d| pair32(d)).collect()),
+        let plain = |kind| ModeDoc {
+            kind,
+            direction_arcsec: None,
+            directions_arcsec: None,
+            weights: None,
+            fit_iterations: None,
+        };
+        let mode = match (&p.fitting, p.ltao, p.directions.is_empty()) {
+            (Some(f), _, _) => ModeDoc {
+                directions_arcsec: Some(f.directions.iter().map(|&d| pair32(d)).collect()),
+                weights: Some(f.weights.clone()),
+                fit_iterations: Some(f.iterations),
+                ..plain(ModeKind::McaoFit)
             },
-            (None, true) => ModeDoc { kind: ModeKind::Mcao, direction_arcsec: None, directions_arcsec: None },
+            (None, Some(d), _) => ModeDoc { direction_arcsec: Some(pair32(d)), ..plain(ModeKind::Ltao) },
+            (None, None, false) => ModeDoc {
+                directions_arcsec: Some(p.directions.iter().map(|&d| pair32(d)).collect()),
+                ..plain(ModeKind::Moao)
+            },
+            (None, None, true) => plain(ModeKind::Mcao),
         };
         let (alpha_scale, alpha) = match p.solver.regularization {
             Regularization::Physical { scale } => (Some(scale), None),
@@ -525,7 +544,22 @@ impl Document {
             });
         }
         let m = self.mode;
+        let fitting = match (m.kind, &m.directions_arcsec, &m.weights, m.fit_iterations) {
+            (ModeKind::McaoFit, Some(ds), Some(weights), Some(iterations)) if m.direction_arcsec.is_none() => {
+                Some(LeastSquaresFit {
+                    directions: ds.iter().map(|&d| pair32(d)).collect(),
+                    weights: weights.clone(),
+                    iterations,
+                })
+            }
+            (ModeKind::McaoFit, ..) => {
+                return Err("[mode]: kind = \"mcao-fit\" needs directions_arcsec, weights and fit_iterations".into())
+            }
+            (_, _, None, None) => None,
+            _ => return Err("[mode]: weights and fit_iterations are only for kind = \"mcao-fit\"".into()),
+        };
         let (ltao, directions) = match (m.kind, m.direction_arcsec, m.directions_arcsec) {
+            (ModeKind::McaoFit, _, _) => (None, Vec::new()),
             (ModeKind::Mcao, None, None) => (None, Vec::new()),
             (ModeKind::Mcao, _, _) => {
                 return Err("[mode]: kind = \"mcao\" takes no direction_arcsec or directions_arcsec".into())
@@ -573,6 +607,7 @@ impl Document {
                     .map(|d| Dm { height: d.height, actuators: d.actuators, pitch: d.pitch })
                     .collect(),
                 directions,
+                fitting,
                 ltao,
                 solver: Solver {
                     iterations: s.iterations,

@@ -247,6 +247,7 @@ impl ConfigurationSummary {
                 Mode::Mcao => "mcao",
                 Mode::Ltao { .. } => "ltao",
                 Mode::Moao { .. } => "moao",
+                Mode::McaoFit { .. } => "mcao-fit",
             }
             .to_string(),
             wfs: preset

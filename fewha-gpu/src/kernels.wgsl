@@ -618,3 +618,83 @@ fn residual_norm() {
     if (frame_bad()) { return; }
     atomicStore(&st[ST_RESIDUAL], bitcast<u32>(sqrt(combine(P.p1, P.p0))));
 }
+
+// ---- the least-squares fit of MCAO with L > M (fewha_core::solver::least_squares) ---------
+
+const ST_FIT_STOP: u32 = 7u;     // 1 once the fit's CG has stopped this step
+
+// v = w_t v inside the pupil mask, 0 outside; records at P.p0 (workgroup z = direction):
+// [buffer, weight bits, points, mask offset in tu].
+@compute @workgroup_size(64)
+fn mask_weight(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    let rec = tu[P.p0 + wid.z];
+    if (gid.x >= tu[rec + 2u]) { return; }
+    let slot = tu[rec] + gid.x;
+    let inside = tu[tu[rec + 3u] + gid.x] != 0u;
+    w[slot] = select(0.0, bitcast<f32>(tu[rec + 1u]) * w[slot], inside);
+}
+
+// r = y - q; p = r (P.p0 commands, P.p1 y, P.p2 q, P.p3 r, P.p4 p).
+@compute @workgroup_size(64)
+fn fit_init(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= P.p0) { return; }
+    let r = w[P.p1 + i] - w[P.p2 + i];
+    w[P.p3 + i] = r;
+    w[P.p4 + i] = r;
+}
+
+// Fit scalars at P.p2: rr, the convergence threshold, alpha, beta. P.p0 blocks, P.p1 partials.
+@compute @workgroup_size(1)
+fn fit_start() {
+    let rr = combine(P.p1, P.p0);
+    w[P.p2] = rr;
+    w[P.p2 + 1u] = rr * bitcast<f32>(P.p3);
+}
+
+// Start of an iteration: stop if rr <= threshold or rr is not finite.
+@compute @workgroup_size(1)
+fn fit_check() {
+    let rr = w[P.p2];
+    if (rr <= w[P.p2 + 1u] || !finite(rr)) { atomicStore(&st[ST_FIT_STOP], 1u); }
+}
+
+fn fit_stopped() -> bool {
+    return atomicLoad(&st[ST_FIT_STOP]) != 0u;
+}
+
+// alpha = rr / (p, q), or stop unless 0 < (p, q) < inf.
+@compute @workgroup_size(1)
+fn fit_alpha() {
+    if (fit_stopped()) { return; }
+    let pq = combine(P.p1, P.p0);
+    if (!(pq > 0.0 && finite(pq))) { atomicStore(&st[ST_FIT_STOP], 1u); return; }
+    w[P.p2 + 2u] = w[P.p2] / pq;
+}
+
+// x = x + alpha p; r = r - alpha q (P.p0 commands, P.p1 x, P.p2 r, P.p3 p, P.p4 q, P.p5 scalars).
+@compute @workgroup_size(64)
+fn fit_update(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= P.p0 || fit_stopped()) { return; }
+    let alpha = w[P.p5 + 2u];
+    w[P.p1 + i] = w[P.p1 + i] + alpha * w[P.p3 + i];
+    w[P.p2 + i] = w[P.p2 + i] - alpha * w[P.p4 + i];
+}
+
+// beta = (r, r) / rr; rr = (r, r).
+@compute @workgroup_size(1)
+fn fit_beta() {
+    if (fit_stopped()) { return; }
+    let next = combine(P.p1, P.p0);
+    w[P.p2 + 3u] = next / w[P.p2];
+    w[P.p2] = next;
+}
+
+// p = r + beta p (P.p0 commands, P.p1 r, P.p2 p, P.p3 scalars).
+@compute @workgroup_size(64)
+fn fit_direction(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= P.p0 || fit_stopped()) { return; }
+    w[P.p2 + i] = w[P.p1 + i] + w[P.p3 + 3u] * w[P.p2 + i];
+}

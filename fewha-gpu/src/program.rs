@@ -4,7 +4,7 @@
 //! fitting, control, commit or reset, residual norm. Every step records the same list into one
 //! command buffer; only the slopes and the status words are written before it.
 
-use crate::upload::{List, Upload};
+use crate::upload::{FitSet, LeastSquaresUpload, List, Upload};
 use fewha_core::reduce::block_count;
 use fewha_core::{Config, LoopMode};
 
@@ -36,11 +36,19 @@ pub enum Kernel {
     Commit,
     ResetWarmStart,
     ResidualNorm,
+    MaskWeight,
+    FitInit,
+    FitStart,
+    FitCheck,
+    FitAlpha,
+    FitUpdate,
+    FitBeta,
+    FitDirection,
 }
 
 impl Kernel {
     /// Every kernel, in pipeline order.
-    pub const ALL: [Kernel; 25] = [
+    pub const ALL: [Kernel; 33] = [
         Kernel::PropX,
         Kernel::PropY,
         Kernel::PropYt,
@@ -66,6 +74,14 @@ impl Kernel {
         Kernel::Commit,
         Kernel::ResetWarmStart,
         Kernel::ResidualNorm,
+        Kernel::MaskWeight,
+        Kernel::FitInit,
+        Kernel::FitStart,
+        Kernel::FitCheck,
+        Kernel::FitAlpha,
+        Kernel::FitUpdate,
+        Kernel::FitBeta,
+        Kernel::FitDirection,
     ];
 
     /// The WGSL entry point.
@@ -96,6 +112,14 @@ impl Kernel {
             Kernel::Commit => "commit",
             Kernel::ResetWarmStart => "reset_warm_start",
             Kernel::ResidualNorm => "residual_norm",
+            Kernel::MaskWeight => "mask_weight",
+            Kernel::FitInit => "fit_init",
+            Kernel::FitStart => "fit_start",
+            Kernel::FitCheck => "fit_check",
+            Kernel::FitAlpha => "fit_alpha",
+            Kernel::FitUpdate => "fit_update",
+            Kernel::FitBeta => "fit_beta",
+            Kernel::FitDirection => "fit_direction",
         }
     }
 }
@@ -210,6 +234,59 @@ impl Builder<'_> {
     }
 }
 
+impl Builder<'_> {
+    /// `out = A v` of the least-squares fit: forward from the pairs of `pairs` (source v) into
+    /// the waves, weighted and masked, then the transposed pairs into `out`.
+    fn fit_operator(&mut self, fit: &LeastSquaresUpload, forward: &FitSet, out: usize) {
+        let ext = self.up.extents;
+        self.over(Kernel::PropX, forward.pairs, fit.pair_extent, &[]);
+        self.over(Kernel::PropY, forward.units, fit.points, &[]);
+        self.over(Kernel::MaskWeight, fit.wave_records, fit.points, &[]);
+        self.over(Kernel::PropYt, fit.from_p.pairs, fit.pair_extent, &[]);
+        self.over(Kernel::PropXt, fit.from_p.mirrors, ext.actuators, &[out as u32]);
+    }
+
+    /// The least-squares fit (after `grids = W^T c`), as `fewha_core::solver::least_squares`.
+    fn least_squares(&mut self, fit: &LeastSquaresUpload, cfg: &Config) {
+        let n = self.up.extents.commands;
+        let blocks = block_count(n as usize) as u32;
+        let u = |v: usize| v as u32;
+        let [pa, pb] = fit.partials.map(u);
+        let sc = u(fit.scalars);
+        // y = sum_t P^T (w_t mask P^L_t phi).
+        self.over(Kernel::PropX, fit.layer_pairs, fit.layer_extent, &[]);
+        self.over(Kernel::PropY, fit.target_units, fit.points, &[]);
+        self.over(Kernel::MaskWeight, fit.target_records, fit.points, &[]);
+        self.over(Kernel::PropYt, fit.from_x.pairs, fit.pair_extent, &[]);
+        self.over(Kernel::PropXt, fit.from_x.mirrors, self.up.extents.actuators, &[u(fit.y)]);
+        // r = y - A x; p = r; rr.
+        self.fit_operator(fit, &fit.from_x, fit.q);
+        self.vector(Kernel::FitInit, &[n, u(fit.y), u(fit.q), u(fit.r), u(fit.p)]);
+        let dot = |b: &mut Self, x: usize, y: usize| {
+            b.push(Kernel::DotPair, &[n, u(x), u(y), u(x), u(y), pa, pb], [blocks.max(1), 1, 1]);
+        };
+        dot(self, fit.r, fit.r);
+        self.push(
+            Kernel::FitStart,
+            &[blocks, pa, sc, fewha_core::solver::least_squares::CONVERGED.to_bits()],
+            [1, 1, 1],
+        );
+        for _ in 0..fit.iterations {
+            self.push(Kernel::FitCheck, &[0, 0, sc], [1, 1, 1]);
+            self.fit_operator(fit, &fit.from_p, fit.q);
+            dot(self, fit.p, fit.q);
+            self.push(Kernel::FitAlpha, &[blocks, pa, sc], [1, 1, 1]);
+            self.vector(Kernel::FitUpdate, &[n, u(fit.x), u(fit.r), u(fit.p), u(fit.q), sc]);
+            dot(self, fit.r, fit.r);
+            self.push(Kernel::FitBeta, &[blocks, pa, sc], [1, 1, 1]);
+            self.vector(Kernel::FitDirection, &[n, u(fit.r), u(fit.p), sc]);
+        }
+        let _ = cfg;
+        // a~ = x.
+        self.vector(Kernel::Copy, &[n, u(fit.x), u(self.up.work.fit)]);
+    }
+}
+
 /// The dispatches of one step.
 pub fn step(cfg: &Config, up: &Upload) -> Vec<Dispatch> {
     let mut b = Builder { up, out: Vec::new() };
@@ -249,10 +326,15 @@ pub fn step(cfg: &Config, up: &Upload) -> Vec<Dispatch> {
         );
     }
 
-    // Fitting a~ = F W^T c, control, commit or reset, residual norm.
+    // Fitting a~ = F W^T c (or the least-squares fit), control, commit or reset, residual norm.
     b.inverse_transform(work.c);
-    b.over(Kernel::PropX, l.fit_pairs, ext.fit_pair, &[]);
-    b.over(Kernel::PropY, l.dm_units, ext.actuators, &[]);
+    match &up.fit {
+        Some(fit) => b.least_squares(fit, cfg),
+        None => {
+            b.over(Kernel::PropX, l.fit_pairs, ext.fit_pair, &[]);
+            b.over(Kernel::PropY, l.dm_units, ext.actuators, &[]);
+        }
+    }
     let gain = cfg.control.gain;
     let keep = 1.0 - gain;
     let closed = u32::from(cfg.control.loop_mode == LoopMode::Closed);
@@ -260,6 +342,10 @@ pub fn step(cfg: &Config, up: &Upload) -> Vec<Dispatch> {
     b.vector(Kernel::Control, &[c, u(work.fit), u(work.a0), u(work.a1), gain.to_bits(), keep.to_bits(), closed]);
     b.vector(Kernel::Commit, &[c, u(work.fit), u(work.a0), u(work.a1)]);
     b.vector(Kernel::ResetWarmStart, &[n, u(work.c), u(work.r), u(work.b)]);
+    if let Some(fit) = &up.fit {
+        let x = fit.x as u32;
+        b.vector(Kernel::ResetWarmStart, &[c, x, x, x]);
+    }
     b.push(Kernel::DotPair, &[n, u(work.r), u(work.r), u(work.r), u(work.r), rho_at, mu_at], [blocks.max(1), 1, 1]);
     b.push(Kernel::ResidualNorm, &[blocks, rho_at], [1, 1, 1]);
     b.out

@@ -47,8 +47,52 @@ pub struct WorkLayout {
     pub len: usize,
 }
 
+/// One set of (direction, DM) pairs of the least-squares fit: their forward source, the
+/// per-direction units accumulating them, and the per-DM records of the transposed pass.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct FitSet {
+    /// The (t, m) pair records.
+    pub pairs: List,
+    /// Per direction: the wave accumulating its mirrors (forward).
+    pub units: List,
+    /// Per DM: its pairs over the directions (transposed; layer-record format).
+    pub mirrors: List,
+}
+
+/// The least-squares fit's records and work offsets (`Mode::McaoFit`).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LeastSquaresUpload {
+    /// (t, l) pairs from the layer grids, and the per-direction target units.
+    pub layer_pairs: List,
+    pub target_units: List,
+    /// Mask-and-weight records of the targets and of the waves.
+    pub target_records: List,
+    pub wave_records: List,
+    /// Pairs from x (forward) whose transposed pass reads the targets.
+    pub from_x: FitSet,
+    /// Pairs from p (forward) whose transposed pass reads the waves.
+    pub from_p: FitSet,
+    /// Largest x-pass extents of the layer pairs and of the mirror pairs.
+    pub layer_extent: u32,
+    pub pair_extent: u32,
+    /// Points of the pupil grid.
+    pub points: u32,
+    /// Work offsets: x (in the state), r, p, q, y, the dot partials and the scalars.
+    pub x: usize,
+    pub r: usize,
+    pub p: usize,
+    pub q: usize,
+    pub y: usize,
+    pub partials: [usize; 2],
+    pub scalars: usize,
+    /// CG iterations per step.
+    pub iterations: u32,
+}
+
 /// The packed tables and records.
 pub struct Upload {
+    /// The least-squares fit, for `Mode::McaoFit`.
+    pub fit: Option<LeastSquaresUpload>,
     /// u32 tables and records.
     pub tu: Vec<u32>,
     /// f32 tables.
@@ -328,6 +372,8 @@ pub fn pack(plan: &Plan) -> Upload {
         ext.actuators = ext.actuators.max(at(na * na));
     }
 
+    let fit = pack_fit(plan, &mut pk, &mut take, work.grids);
+
     // Layers.
     let mut layer_records = Vec::new();
     for (l, layer) in cfg.layers.iter().enumerate() {
@@ -370,6 +416,7 @@ pub fn pack(plan: &Plan) -> Upload {
     pk.tu.push(0);
     pk.tf.push(0.0);
     Upload {
+        fit,
         tu: pk.tu,
         tf: pk.tf,
         work,
@@ -380,6 +427,91 @@ pub fn pack(plan: &Plan) -> Upload {
         taps: wavelet.taps() as u32,
         extents: ext,
     }
+}
+
+/// The least-squares fit's buffers and records (None unless `Mode::McaoFit`); `grids` is the
+/// work offset of the layer grids.
+fn pack_fit(
+    plan: &Plan,
+    pk: &mut Packer,
+    take: &mut impl FnMut(usize) -> usize,
+    grids: usize,
+) -> Option<LeastSquaresUpload> {
+    let cfg = plan.config();
+    let fewha_core::Mode::McaoFit { weights, iterations, .. } = cfg.mode else {
+        return None;
+    };
+    let n_e = cfg.fit_grid_side();
+    let points = n_e * n_e;
+    let commands = cfg.command_len();
+    let mask: Vec<u32> = plan.fit_pupil_mask().iter().map(|&b| b as u32).collect();
+    let mask = pk.u(&mask);
+    let mut f = LeastSquaresUpload {
+        points: at(points),
+        x: plan.layout().fit_commands.offset,
+        iterations,
+        ..LeastSquaresUpload::default()
+    };
+    f.r = take(commands);
+    f.p = take(commands);
+    f.q = take(commands);
+    f.y = take(commands);
+    let blocks = block_count(commands);
+    f.partials = [take(blocks), take(blocks)];
+    f.scalars = take(4);
+    let (mut layer_pairs, mut target_units, mut target_records, mut wave_records) = (vec![], vec![], vec![], vec![]);
+    // Set 0: forward from x, transposed from the targets; set 1: from p, from the waves.
+    let mut set_pairs = [Vec::new(), Vec::new()];
+    let mut set_units = [Vec::new(), Vec::new()];
+    let mut set_mirrors = [vec![Vec::new(); cfg.dms.len()], vec![Vec::new(); cfg.dms.len()]];
+    for (t, weight) in weights.iter().enumerate() {
+        let (target, wave) = (take(points), take(points));
+        target_records.push(pk.u(&[at(target), weight.to_bits(), at(points), mask]));
+        wave_records.push(pk.u(&[at(wave), weight.to_bits(), at(points), mask]));
+        let mut own = Vec::new();
+        for (l, layer) in cfg.layers.iter().enumerate() {
+            let tmp = take(layer.size as usize * n_e);
+            let p = plan.fit_layer_propagation(t, l);
+            let (record, extent) = pk.pair(&p, grids + cfg.coefficient_offset(l), tmp, 0);
+            f.layer_extent = f.layer_extent.max(extent);
+            own.push(record);
+            layer_pairs.push(record);
+        }
+        let list = pk.u(&own);
+        target_units.push(pk.u(&[at(target), at(n_e), list, own.len() as u32]));
+        let mut own_sets = [Vec::new(), Vec::new()];
+        for (m, dm) in cfg.dms.iter().enumerate() {
+            let tmp = take(dm.actuators as usize * n_e);
+            let p = plan.fit_mirror_propagation(t, m);
+            for (k, (source, adjoint_in)) in [(f.x, target), (f.p, wave)].into_iter().enumerate() {
+                let (record, extent) = pk.pair(&p, source + cfg.command_offset(m), tmp, adjoint_in);
+                f.pair_extent = f.pair_extent.max(extent);
+                own_sets[k].push(record);
+                set_pairs[k].push(record);
+                set_mirrors[k][m].push(record);
+            }
+        }
+        for k in 0..2 {
+            let list = pk.u(&own_sets[k]);
+            set_units[k].push(pk.u(&[at(wave), at(n_e), list, own_sets[k].len() as u32]));
+        }
+    }
+    let mut sets = [FitSet::default(); 2];
+    for (k, set) in sets.iter_mut().enumerate() {
+        let mut mirrors = Vec::new();
+        for (m, dm) in cfg.dms.iter().enumerate() {
+            let pairs = pk.u(&set_mirrors[k][m]);
+            let count = set_mirrors[k][m].len() as u32;
+            mirrors.push(pk.u(&[dm.actuators, 0, at(cfg.command_offset(m)), pairs, count, 0, 0, 0]));
+        }
+        *set = FitSet { pairs: pk.list(&set_pairs[k]), units: pk.list(&set_units[k]), mirrors: pk.list(&mirrors) };
+    }
+    [f.from_x, f.from_p] = sets;
+    f.layer_pairs = pk.list(&layer_pairs);
+    f.target_units = pk.list(&target_units);
+    f.target_records = pk.list(&target_records);
+    f.wave_records = pk.list(&wave_records);
+    Some(f)
 }
 
 #[cfg(test)]

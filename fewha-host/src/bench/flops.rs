@@ -130,6 +130,27 @@ pub fn step_flops(plan: &Plan) -> StepFlops {
             cfg.fit_layers(m).enumerate().map(|(i, l)| propagation_flops(&plan.fitting(m, l), i > 0)).sum::<u64>();
     }
     let n_act = cfg.command_len() as u64;
+    // The least-squares fit (L > M): the targets (layers forward, mask and weight, mirrors
+    // transposed), then A x and, per CG iteration, A p (mirrors forward, mask and weight,
+    // transposed), the dot products (2 n + tree each) and the updates (x, r: 4 n; p: 2 n).
+    if let fewha_core::Mode::McaoFit { directions, iterations, .. } = cfg.mode {
+        let points = (cfg.fit_grid_side() * cfg.fit_grid_side()) as u64;
+        let (mut layers_forward, mut mirrors_forward, mut mirrors_adjoint) = (0u64, 0u64, 0u64);
+        for t in 0..directions.len() {
+            for l in 0..cfg.layers.len() {
+                layers_forward += propagation_flops(&plan.fit_layer_propagation(t, l), l > 0);
+            }
+            for m in 0..cfg.dms.len() {
+                mirrors_forward += propagation_flops(&plan.fit_mirror_propagation(t, m), m > 0);
+                mirrors_adjoint += adjoint_flops(&plan.fit_mirror_propagation(t, m));
+            }
+        }
+        let mask = directions.len() as u64 * points;
+        let dot = 2 * n_act + sum_flops(n_act);
+        let operator = mirrors_forward + mirrors_adjoint;
+        f.propagation += layers_forward + mirrors_adjoint + (1 + iterations as u64) * operator;
+        f.vector += (2 + iterations as u64) * mask + n_act + dot + iterations as u64 * (2 * dot + 6 * n_act);
+    }
     f.vector += if closed { 3 * n_act } else { 4 * n_act } + 2 * (n_coef + sum_flops(n_coef));
     f
 }

@@ -48,8 +48,10 @@ pub struct BenchResult {
     pub executor: ExecutorKind,
     /// Threads.
     pub threads: usize,
-    /// Layers, sensors' subapertures (the largest), PCG iterations.
+    /// Reconstructed layers.
     pub layers: usize,
+    /// Mirrors.
+    pub mirrors: usize,
     /// Subapertures across of the largest sensor.
     pub subapertures: u32,
     /// PCG iterations per step.
@@ -196,6 +198,7 @@ pub fn run(
         executor,
         threads: used_threads,
         layers: cfg.layers.len(),
+        mirrors: cfg.dms.len(),
         subapertures: cfg.wfs.iter().map(|w| w.subapertures).max().unwrap_or(0),
         iterations: cfg.solver.iterations,
         steps,

@@ -83,8 +83,8 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
     }
     let r = &result;
     println!(
-        "fewha bench: {name} (L = M = {}, n_s = {}, {} PCG iterations), {:?} executor, {} thread(s), {} steps after {} warm-up",
-        r.layers, r.subapertures, r.iterations, r.executor, r.threads, r.steps, args.warmup
+        "fewha bench: {name} (L = {}, M = {}, n_s = {}, {} PCG iterations), {:?} executor, {} thread(s), {} steps after {} warm-up",
+        r.layers, r.mirrors, r.subapertures, r.iterations, r.executor, r.threads, r.steps, args.warmup
     );
     println!(
         "  step time: median {:.3} ms, p99 {:.3} ms, p99.9 {:.3} ms, max {:.3} ms",

@@ -955,3 +955,71 @@ fn wfs_without_active_subapertures() {
         other => panic!("expected the sensor without active subapertures to be named, got {other:?}"),
     }
 }
+
+// ---------------------------------------------------------------- elongation and L > M fit
+
+#[test]
+fn elongation_on_a_natural_guide_star() {
+    let mut p = fewha_tests::configs::small_mcao_elongated();
+    p.wfs[2].elongation = p.wfs[0].elongation;
+    expect_invalid(&p, Field::at("wfs", 2, "elongation"));
+}
+
+#[test]
+fn elongation_spot_size_zero_and_thickness_negative() {
+    let mut p = fewha_tests::configs::small_mcao_elongated();
+    if let Some(e) = p.wfs[1].elongation.as_mut() {
+        e.spot_size = 0.0;
+    }
+    expect_invalid(&p, Field::at("wfs", 1, "elongation.spot_size"));
+    let mut p = fewha_tests::configs::small_mcao_elongated();
+    if let Some(e) = p.wfs[0].elongation.as_mut() {
+        e.sodium_thickness = -1.0;
+    }
+    expect_invalid(&p, Field::at("wfs", 0, "elongation.sodium_thickness"));
+    let mut p = fewha_tests::configs::small_mcao_elongated();
+    if let Some(e) = p.wfs[0].elongation.as_mut() {
+        e.launch = [f32::NAN, 0.0];
+    }
+    expect_invalid(&p, Field::at("wfs", 0, "elongation.launch"));
+}
+
+#[test]
+fn fit_directions_weights_and_iterations() {
+    use fewha_tests::configs::small_fit;
+    let mut p = small_fit(4);
+    p.fitting.as_mut().unwrap().directions.clear();
+    p.fitting.as_mut().unwrap().weights.clear();
+    expect_invalid(&p, Field::of("mode", "directions"));
+    let mut p = small_fit(4);
+    p.fitting.as_mut().unwrap().weights.pop();
+    expect_invalid(&p, Field::of("mode", "weights"));
+    let mut p = small_fit(4);
+    p.fitting.as_mut().unwrap().weights = vec![0.0; 3];
+    expect_invalid(&p, Field::of("mode", "weights"));
+    let mut p = small_fit(4);
+    p.fitting.as_mut().unwrap().weights[1] = -1.0;
+    expect_invalid(&p, Field::at("mode", 1, "weights"));
+    let mut p = small_fit(0);
+    expect_invalid(&p, Field::of("mode", "iterations"));
+    p.fitting.as_mut().unwrap().iterations = 201;
+    expect_invalid(&p, Field::of("mode", "iterations"));
+    let mut p = small_fit(4);
+    p.fitting.as_mut().unwrap().directions[2] = [f32::INFINITY, 0.0];
+    expect_invalid(&p, Field::at("mode", 2, "directions"));
+}
+
+#[test]
+fn fit_direction_outside_a_layer() {
+    // 10 arcmin at 8 km leaves the 16 m layer grid.
+    let mut p = fewha_tests::configs::small_fit(4);
+    p.fitting.as_mut().unwrap().directions[1] = [(600.0 * fewha_host::presets::ARCSEC) as f32, 0.0];
+    assert!(p.config().validate().is_ok(), "a plan-time check");
+    match build_error(&p) {
+        Error::FootprintOutsideGrid { source, target, .. } => {
+            assert_eq!(target, Target::FitDirection(1));
+            assert!(matches!(source, Grid::Layer(_)));
+        }
+        other => panic!("expected the fit direction's footprint error, got {other:?}"),
+    }
+}

@@ -43,6 +43,7 @@ pub mod plan;
 pub mod reconstructor;
 pub mod reduce;
 pub mod reference;
+pub mod reliability;
 pub mod simd;
 pub mod solver;
 pub mod wavelet;

@@ -1,0 +1,80 @@
+//! The entries of the bad-input catalogue (`fewha_core::reliability`) that other test files do
+//! not already show: a whole sensor missing, finite slopes so large that the step overflows
+//! (direct fitting and the least-squares fit), and an exactly zero residual.
+
+use fewha_core::{BadFrame, Frame, Serial};
+use fewha_host::storage::Storage;
+use fewha_tests::configs::{small_fit, small_mcao, Rng};
+
+fn bits(v: &[f32]) -> Vec<u32> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+fn frames(n: usize, count: usize, seed: u64) -> Vec<Vec<f32>> {
+    let mut rng = Rng(seed);
+    (0..count).map(|_| rng.vector(n).iter().map(|v| 20.0 * v).collect()).collect()
+}
+
+#[test]
+fn a_whole_sensor_missing_rejects_the_frame_and_names_its_first_active_slope() {
+    let preset = small_mcao();
+    let cfg = preset.config();
+    let mut storage = Storage::new(&cfg);
+    let mut r = storage.build(cfg).expect("plan");
+    for f in frames(cfg.slope_len(), 3, 1) {
+        r.plan.step(&Serial, &mut r.state, r.scratch, &f).expect("step");
+    }
+    let before = bits(r.state.as_slice());
+    let mut frame = frames(cfg.slope_len(), 1, 2).remove(0);
+    let (offset, len) = (cfg.slope_offset(1), cfg.wfs[1].slope_len());
+    frame[offset..offset + len].fill(f32::NAN);
+    let first_active = r.plan.active(1).iter().position(|a| *a != 0).expect("an active subaperture") as u32;
+    let status = r.plan.step(&Serial, &mut r.state, r.scratch, &frame).expect("step");
+    assert_eq!(status.frame, Frame::Bad(BadFrame::NonFiniteSlope { wfs: 1, index: first_active }));
+    assert_eq!(bits(r.state.as_slice()), before, "the state is untouched");
+}
+
+#[test]
+fn overflowing_slopes_are_a_bad_frame_that_holds_the_mirrors_and_resets_the_warm_start() {
+    for preset in [small_mcao(), small_fit(4)] {
+        let cfg = preset.config();
+        let mut storage = Storage::new(&cfg);
+        let mut r = storage.build(cfg).expect("plan");
+        for f in frames(cfg.slope_len(), 4, 3) {
+            r.plan.step(&Serial, &mut r.state, r.scratch, &f).expect("step");
+        }
+        let commands = bits(r.state.commands());
+        let previous = bits(r.state.previous_commands());
+        let huge = vec![1e36f32; cfg.slope_len()];
+        let status = r.plan.step(&Serial, &mut r.state, r.scratch, &huge).expect("step");
+        assert!(
+            matches!(status.frame, Frame::Bad(BadFrame::Breakdown(_)) | Frame::Bad(BadFrame::NonFiniteCommand { .. })),
+            "{status:?}"
+        );
+        assert!(status.residual_norm.is_nan());
+        assert_eq!(bits(r.state.commands()), commands, "the mirrors hold");
+        assert_eq!(bits(r.state.previous_commands()), previous);
+        assert!(r.state.coefficients().iter().all(|c| *c == 0.0), "c reset");
+        assert!(r.state.residual().iter().all(|c| *c == 0.0), "r reset");
+        assert!(r.state.rhs().iter().all(|c| *c == 0.0), "b_old reset");
+        // Good frames afterwards are good again, and everything stays finite.
+        for f in frames(cfg.slope_len(), 3, 4) {
+            let s = r.plan.step(&Serial, &mut r.state, r.scratch, &f).expect("step");
+            assert_eq!(s.frame, Frame::Good);
+        }
+        assert!(r.state.as_slice().iter().all(|v| v.is_finite()));
+    }
+}
+
+#[test]
+fn a_zero_residual_stops_the_pcg_early_without_error() {
+    let preset = small_mcao();
+    let cfg = preset.config();
+    let mut storage = Storage::new(&cfg);
+    let mut r = storage.build(cfg).expect("plan");
+    let status = r.plan.step(&Serial, &mut r.state, r.scratch, &vec![0.0; cfg.slope_len()]).expect("step");
+    assert_eq!(status.frame, Frame::Good);
+    assert_eq!(status.iterations, 0, "rho = 0 at the first iteration");
+    assert_eq!(status.residual_norm, 0.0);
+    assert!(r.state.commands().iter().all(|a| *a == 0.0));
+}

@@ -28,7 +28,7 @@ use crate::plan::Plan;
 use crate::reduce::combine;
 use crate::solver::least_squares;
 use crate::solver::pcg::{self, Breakdown};
-use crate::solver::system::{fit, right_hand_side};
+use crate::solver::system::{apply_system, fit, right_hand_side};
 use crate::solver::vector::{dot_pair, restart};
 use crate::solver::workspace::carve;
 
@@ -192,6 +192,33 @@ impl StepStatus {
 }
 
 impl Plan<'_> {
+    /// The drift of the carried PCG residual: `||(b - M c) - r|| / ||b||` for the state's c, r
+    /// and b (0 when b = 0), computed with one application of M in `scratch`. The step carries
+    /// r recursively and never recomputes it; this periodic check (between steps, at any rate
+    /// the loop can afford) shows how far rounding has moved it from the true residual. It
+    /// only reads the state, and a step rewrites every scratch element before reading it, so
+    /// monitoring never changes the loop's results.
+    pub fn residual_drift<E: Executor>(&self, exec: &E, state: &State, scratch: &mut [f32]) -> Result<f32, Error> {
+        let cfg = self.config();
+        let layout = self.layout();
+        Error::check_len("scratch", layout.scratch_len, scratch.len())?;
+        if state.layout.commands != layout.commands || state.buffer.len() != layout.state_len {
+            return Err(Error::PlanMismatch { buffer: "state" });
+        }
+        let (pcg, mut ws) = carve(layout, cfg.layers.len(), cfg.wfs.len(), cfg.dms.len(), scratch);
+        let (c, r, b) = (state.coefficients(), state.residual(), state.rhs());
+        apply_system(self, exec, c, pcg.mz, &mut ws);
+        // z = (b - M c) - r, then ||z|| / ||b|| with the core's sums.
+        for (((z, b), mc), r) in pcg.z.iter_mut().zip(b).zip(pcg.mz.iter()).zip(r) {
+            *z = (*b - *mc) - *r;
+        }
+        let blocks = pcg.partials.len() / 2;
+        let (first, second) = pcg.partials.split_at_mut(blocks);
+        dot_pair(exec, (&*pcg.z, &*pcg.z), (b, b), first, second);
+        let (drift, norm) = (combine(first), combine(second));
+        Ok(if norm == 0.0 { 0.0 } else { libm::sqrtf(drift) / libm::sqrtf(norm) })
+    }
+
     /// Finds the first non-finite slope of an active subaperture, in configuration order.
     /// A vector shorter than the configuration's is checked as far as it goes ([`Self::step`]
     /// rejects it first).

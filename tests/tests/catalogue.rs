@@ -78,3 +78,22 @@ fn a_zero_residual_stops_the_pcg_early_without_error() {
     assert_eq!(status.residual_norm, 0.0);
     assert!(r.state.commands().iter().all(|a| *a == 0.0));
 }
+
+#[test]
+fn the_true_residual_check_is_small_and_changes_nothing() {
+    let preset = small_mcao();
+    let cfg = preset.config();
+    let (mut s1, mut s2) = (Storage::new(&cfg), Storage::new(&cfg));
+    let (mut a, mut b) = (s1.build(cfg).expect("plan"), s2.build(cfg).expect("plan"));
+    let mut worst = 0.0f32;
+    for (k, f) in frames(cfg.slope_len(), 40, 12).iter().enumerate() {
+        a.plan.step(&Serial, &mut a.state, a.scratch, f).expect("step");
+        b.plan.step(&Serial, &mut b.state, b.scratch, f).expect("step");
+        if k % 3 == 0 {
+            worst = worst.max(a.plan.residual_drift(&Serial, &a.state, a.scratch).expect("drift"));
+        }
+        assert_eq!(bits(a.state.as_slice()), bits(b.state.as_slice()), "step {k}: monitoring changed the loop");
+    }
+    println!("largest drift of the carried residual over 40 steps: {worst:.2e}");
+    assert!(worst > 0.0 && worst < 1e-4, "{worst}");
+}

@@ -47,6 +47,9 @@ commands:
   gpu [--steps N]            the device-machine script: the GPU against the core (reference
                              sequence, MAORY), and `fewha bench --executor gpu` beside the
                              thread pool on the same machine
+  soak [--steps N]           at least 10^5 closed-loop steps with injected bad frames: state
+                             finite, residual bounded, the carried PCG residual against the
+                             true one, bit-identical to an unmonitored twin (not in `test`)
   tidy                       run the source-hygiene checks (module docs, no std/alloc, no
                              panics or FMA in the core, whitespace) and list the findings
   bench [--steps N] [--quick] the benchmark studies (threads, layers, iterations, n_s,
@@ -101,6 +104,7 @@ fn main() -> ExitCode {
         }
         "footprint" => footprint::run(&workspace_root(), rest),
         "gpu" => gpu::run_all(&workspace_root(), rest),
+        "soak" => soak(rest),
         "tidy" => {
             if let Some(other) = rest.first() {
                 return usage_error(&format!("`tidy` takes no arguments, got {other}"));
@@ -119,6 +123,20 @@ fn main() -> ExitCode {
         }
         "bench" => bench::run(&workspace_root(), rest),
         other => usage_error(&format!("unknown command: {other}")),
+    }
+}
+
+/// `cargo xtask soak [--steps N] [--check-every K] [--bad-every B]`: the release soak binary.
+fn soak(args: &[String]) -> ExitCode {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let status = std::process::Command::new(cargo)
+        .current_dir(workspace_root())
+        .args(["run", "--release", "-p", "fewha-tests", "--bin", "fewha-soak", "--"])
+        .args(args)
+        .status();
+    match status {
+        Ok(s) if s.success() => ExitCode::SUCCESS,
+        _ => ExitCode::FAILURE,
     }
 }
 

@@ -1,0 +1,205 @@
+//! The soak (`cargo xtask soak`): at least 10^5 closed-loop steps of the reference
+//! configuration (`fewha_core::reference`) with bad frames injected, checking that
+//!
+//! - every injected bad frame is reported as one, and every other frame is good;
+//! - the state stays finite and the residual norm bounded;
+//! - the carried PCG residual stays within tolerance of the true one (`Plan::residual_drift`,
+//!   checked every `--check-every` steps);
+//! - the monitored run is bit-identical to an unmonitored twin fed the same frames;
+//! - after a fault that resets the warm start, the loop returns to normal: the residual slopes
+//!   the sensors see come back within 1 % of those of a run that never saw the faults, within
+//!   [`RECOVERY_LIMIT`] steps. (The commands themselves keep differing in the modes no sensor
+//!   sees, which the warm-started PCG carries from step to step.)
+//!
+//! The loop is closed through a model plant: the measured slopes are the turbulence's
+//! (a drifting pseudo-random sequence) minus `Gamma P^DM a^(-1)` computed with the plan's own
+//! operators, so the mirrors really correct what is measured and the loop is stable.
+
+use std::process::ExitCode;
+
+use fewha_core::hash::fold;
+use fewha_core::hash::FNV_OFFSET;
+use fewha_core::reference::{SlopeSequence, CONFIG, SEED};
+use fewha_core::{Frame, Plan, Serial, State};
+use fewha_host::storage::Storage;
+
+/// Largest accepted drift of the carried residual, relative to ||b||.
+const DRIFT_TOLERANCE: f32 = 1e-2;
+/// Most steps a reset may take until the residual slopes are back within 1 % of the fault-free
+/// run's.
+const RECOVERY_LIMIT: usize = 50;
+
+/// `out = turbulence - Gamma sum_m P^DM_m a`, per sensor (the model plant).
+fn measure(
+    plan: &Plan,
+    turbulence: &[f32],
+    commands: &[f32],
+    out: &mut [f32],
+    wave: &mut Vec<f32>,
+    tmp: &mut Vec<f32>,
+) {
+    let cfg = plan.config();
+    for (g, w) in cfg.wfs.iter().enumerate() {
+        let nodes = w.nodes();
+        wave.resize(nodes * nodes, 0.0);
+        for (m, dm) in cfg.dms.iter().enumerate() {
+            let p = plan.mirror_propagation(g, m);
+            tmp.resize(dm.actuators as usize * nodes, 0.0);
+            let o = cfg.command_offset(m);
+            p.apply(&commands[o..o + dm.len()], tmp, wave, m > 0);
+        }
+        let o = cfg.slope_offset(g);
+        let s = &mut out[o..o + w.slope_len()];
+        plan.shack_hartmann(g).apply(wave, s);
+        for (s, t) in s.iter_mut().zip(&turbulence[o..o + w.slope_len()]) {
+            *s = *t - *s;
+        }
+    }
+}
+
+fn rms(v: &[f32]) -> f64 {
+    (v.iter().map(|x| (*x as f64).powi(2)).sum::<f64>() / v.len().max(1) as f64).sqrt()
+}
+
+fn state_hash(state: &State) -> u64 {
+    fold(FNV_OFFSET, state.as_slice())
+}
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let value = |flag: &str, default: usize| {
+        args.iter()
+            .position(|a| a == flag)
+            .and_then(|i| args.get(i + 1))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(default)
+    };
+    let (steps, check_every, bad_every) =
+        (value("--steps", 100_000), value("--check-every", 100), value("--bad-every", 997));
+    let n = CONFIG.slope_len();
+    let mut stores = [Storage::new(&CONFIG), Storage::new(&CONFIG), Storage::new(&CONFIG)];
+    let [sa, sb, sc] = &mut stores;
+    let (Ok(mut a), Ok(mut b), Ok(mut c)) = (sa.build(CONFIG), sb.build(CONFIG), sc.build(CONFIG)) else {
+        eprintln!("error: the reference configuration does not build");
+        return ExitCode::FAILURE;
+    };
+    let mut sequence = SlopeSequence::new(SEED);
+    let (mut turbulence, mut frame, mut clean) = (vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n]);
+    let (mut wave, mut tmp) = (Vec::new(), Vec::new());
+    let first_active = a.plan.active(0).iter().position(|x| *x != 0).unwrap_or(0);
+    let (mut injected, mut reported, mut checks) = (0usize, 0usize, 0usize);
+    let (mut max_drift, mut max_residual, mut max_command) = (0.0f32, 0.0f32, 0.0f64);
+    let (mut recovery_worst, mut resets) = (0usize, 0usize);
+    let mut pending_recovery: Option<usize> = None;
+    let mut slow_recoveries = 0usize;
+    let mut failures = Vec::new();
+    for k in 0..steps {
+        // The drift restarts the sequence's amplitude every 4096 steps (bounded turbulence).
+        if k % 4096 == 0 {
+            sequence = SlopeSequence::new(SEED ^ k as u64);
+        }
+        sequence.fill(&mut turbulence);
+        measure(&a.plan, &turbulence, a.state.previous_commands(), &mut frame, &mut wave, &mut tmp);
+        measure(&c.plan, &turbulence, c.state.previous_commands(), &mut clean, &mut wave, &mut tmp);
+        let fault = k > 0 && k % bad_every == 0;
+        if fault {
+            injected += 1;
+            match (k / bad_every) % 3 {
+                0 => frame[cfg_slot(first_active)] = f32::NAN,
+                1 => frame[CONFIG.slope_offset(1)..CONFIG.slope_offset(1) + CONFIG.wfs[1].slope_len()].fill(f32::NAN),
+                _ => frame.iter_mut().for_each(|s| *s = 1e36),
+            }
+        }
+        let sa = a.plan.step(&Serial, &mut a.state, a.scratch, &frame);
+        let sb = b.plan.step(&Serial, &mut b.state, b.scratch, &frame);
+        let scl = c.plan.step(&Serial, &mut c.state, c.scratch, &clean);
+        let (Ok(sa), Ok(sb), Ok(scl)) = (sa, sb, scl) else {
+            failures.push(format!("step {k}: an error from the step"));
+            break;
+        };
+        if sa.is_bad() {
+            reported += 1;
+            if matches!(
+                sa.frame,
+                Frame::Bad(fewha_core::BadFrame::Breakdown(_) | fewha_core::BadFrame::NonFiniteCommand { .. })
+            ) {
+                resets += 1;
+                pending_recovery = Some(k);
+            }
+        }
+        if sa.is_bad() != fault || scl.is_bad() {
+            failures.push(format!("step {k}: fault {fault}, reported {:?} (clean run {:?})", sa.frame, scl.frame));
+        }
+        let same_status = sa.frame == sb.frame
+            && sa.iterations == sb.iterations
+            && sa.residual_norm.to_bits() == sb.residual_norm.to_bits();
+        if !same_status || state_hash(&a.state) != state_hash(&b.state) {
+            failures.push(format!("step {k}: the monitored run differs from its twin"));
+            break;
+        }
+        if !a.state.as_slice().iter().all(|v| v.is_finite()) {
+            failures.push(format!("step {k}: the state is not finite"));
+            break;
+        }
+        if !sa.is_bad() {
+            max_residual = max_residual.max(sa.residual_norm);
+        }
+        max_command = max_command.max(rms(a.state.commands()));
+        if let Some(at) = pending_recovery.filter(|at| k > *at) {
+            // What the sensors see (the closed-loop residual slopes), against the fault-free run.
+            let (seen, seen_clean) = (rms(&frame), rms(&clean));
+            if std::env::var_os("FEWHA_SOAK_TRACE").is_some() && [1, 2, 3, 5, 10, 20, 40].contains(&(k - at)) {
+                eprintln!("reset at {at}: +{} steps: residual slopes {seen:.3e} against {seen_clean:.3e}", k - at);
+            }
+            if seen <= 1.01 * seen_clean {
+                recovery_worst = recovery_worst.max(k - at);
+                pending_recovery = None;
+            } else if k - at > RECOVERY_LIMIT {
+                slow_recoveries += 1;
+                failures.push(format!("step {k}: no recovery within {RECOVERY_LIMIT} steps of the reset at {at}"));
+                pending_recovery = None;
+            }
+        }
+        if k % check_every == 0 {
+            checks += 1;
+            match a.plan.residual_drift(&Serial, &a.state, a.scratch) {
+                Ok(d) => {
+                    max_drift = max_drift.max(d);
+                    if !(d <= DRIFT_TOLERANCE) {
+                        failures.push(format!("step {k}: residual drift {d:e} above {DRIFT_TOLERANCE:e}"));
+                    }
+                }
+                Err(e) => failures.push(format!("step {k}: {e}")),
+            }
+        }
+    }
+    println!("fewha soak: {steps} closed-loop steps of the reference configuration (model plant)");
+    println!("  bad frames injected {injected}, reported {reported}; warm-start resets {resets}");
+    println!(
+        "  recovery after a reset: residual slopes within 1 % of the fault-free run after at most {recovery_worst} steps; {slow_recoveries} of {resets} resets took longer than {RECOVERY_LIMIT} steps"
+    );
+    println!("  true-residual checks {checks}: largest drift ||(b - M c) - r|| / ||b|| = {max_drift:.3e} (tolerance {DRIFT_TOLERANCE:e})");
+    println!("  largest residual norm {max_residual:.3e}; largest command RMS {max_command:.3e}");
+    println!(
+        "  monitored run bit-identical to the unmonitored twin: {}",
+        if failures.iter().any(|f| f.contains("twin")) { "NO" } else { "yes" }
+    );
+    if injected != reported {
+        failures.push(format!("{injected} bad frames injected but {reported} reported"));
+    }
+    if failures.is_empty() {
+        println!("result: ok");
+        ExitCode::SUCCESS
+    } else {
+        for f in failures.iter().take(20) {
+            eprintln!("  {f}");
+        }
+        println!("result: FAIL ({} problems)", failures.len());
+        ExitCode::FAILURE
+    }
+}
+
+/// The slope index of subaperture `s`'s x slope in sensor 0.
+fn cfg_slot(s: usize) -> usize {
+    CONFIG.slope_offset(0) + s
+}

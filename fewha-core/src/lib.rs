@@ -56,5 +56,5 @@ pub use executor::{Executor, Job, Serial};
 pub use footprint::Footprint;
 pub use layout::Layout;
 pub use plan::{Plan, PlanStorage};
-pub use reconstructor::{BadFrame, Frame, State, StepStatus};
+pub use reconstructor::{BadFrame, Frame, State, StepOptions, StepStatus};
 pub use wavelet::Wavelet;

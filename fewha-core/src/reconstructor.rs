@@ -141,6 +141,15 @@ impl<'a> State<'a> {
     }
 }
 
+/// Run-time overrides of one step ([`Plan::step_with`]); `None` keeps the configuration's.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepOptions {
+    /// PCG iterations of this step.
+    pub iterations: Option<u32>,
+    /// Loop gain of this step.
+    pub gain: Option<f32>,
+}
+
 /// Why a frame was rejected.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BadFrame {
@@ -251,8 +260,31 @@ impl Plan<'_> {
         scratch: &mut [f32],
         slopes: &[f32],
     ) -> Result<StepStatus, Error> {
+        self.step_with(exec, state, scratch, slopes, &StepOptions::default())
+    }
+
+    /// [`Self::step`] with run-time overrides of the PCG iterations and the loop gain (an
+    /// operator changing them between frames). Out-of-range values are rejected with
+    /// `InvalidParameter` naming `step.iterations` or `step.gain` (the ranges of the
+    /// configuration's `solver.iterations` and `control.gain`), before anything is touched.
+    pub fn step_with<E: Executor>(
+        &self,
+        exec: &E,
+        state: &mut State,
+        scratch: &mut [f32],
+        slopes: &[f32],
+        options: &StepOptions,
+    ) -> Result<StepStatus, Error> {
         let cfg = self.config();
         let layout = self.layout();
+        let iterations = options.iterations.unwrap_or(cfg.solver.iterations);
+        if iterations == 0 || iterations > crate::config::MAX_ITERATIONS {
+            return Err(Error::invalid(crate::error::Field::of("step", "iterations"), "must be in 1..=10000"));
+        }
+        let gain = options.gain.unwrap_or(cfg.control.gain);
+        if !(gain.is_finite() && gain > 0.0 && gain <= 1.0) {
+            return Err(Error::invalid(crate::error::Field::of("step", "gain"), "must be finite, in (0, 1]"));
+        }
         Error::check_len("slopes", cfg.slope_len(), slopes.len())?;
         Error::check_len("scratch", layout.scratch_len, scratch.len())?;
         Error::check_len("state", layout.state_len, state.buffer.len())?;
@@ -272,7 +304,7 @@ impl Plan<'_> {
         right_hand_side(self, exec, slopes, commands, pcg.z, &mut ws);
         restart(exec, pcg.z, s.b, s.r);
 
-        let info = pcg::solve(self, exec, s.c, s.r, &mut pcg, &mut ws, cfg.solver.iterations);
+        let info = pcg::solve(self, exec, s.c, s.r, &mut pcg, &mut ws, iterations);
         if let Some(breakdown) = info.breakdown {
             state.reset_warm_start();
             return Ok(StepStatus::bad(info.iterations, BadFrame::Breakdown(breakdown)));
@@ -282,7 +314,6 @@ impl Plan<'_> {
             Mode::McaoFit { .. } => least_squares::fit(self, exec, s.c, s.fit, &mut ws),
             _ => fit(self, exec, s.c, &mut ws),
         }
-        let gain = cfg.control.gain;
         let keep = 1.0 - gain;
         let mut bad_command = None;
         for (m, dm) in ws.dms.iter_mut().enumerate() {

@@ -97,3 +97,40 @@ fn the_true_residual_check_is_small_and_changes_nothing() {
     println!("largest drift of the carried residual over 40 steps: {worst:.2e}");
     assert!(worst > 0.0 && worst < 1e-4, "{worst}");
 }
+
+#[test]
+fn run_time_gain_and_iterations_are_checked_and_act_like_the_configuration() {
+    use fewha_core::{Error, Field, StepOptions};
+    let preset = small_mcao();
+    let cfg = preset.config();
+    let mut storage = Storage::new(&cfg);
+    let mut r = storage.build(cfg).expect("plan");
+    let f = frames(cfg.slope_len(), 1, 13).remove(0);
+    let before = bits(r.state.as_slice());
+    for (options, field) in [
+        (StepOptions { iterations: Some(0), gain: None }, Field::of("step", "iterations")),
+        (StepOptions { iterations: Some(10_001), gain: None }, Field::of("step", "iterations")),
+        (StepOptions { iterations: None, gain: Some(0.0) }, Field::of("step", "gain")),
+        (StepOptions { iterations: None, gain: Some(1.5) }, Field::of("step", "gain")),
+        (StepOptions { iterations: None, gain: Some(f32::NAN) }, Field::of("step", "gain")),
+    ] {
+        match r.plan.step_with(&Serial, &mut r.state, r.scratch, &f, &options) {
+            Err(Error::InvalidParameter { field: got, .. }) => assert_eq!(got, field),
+            other => panic!("{options:?}: expected an error naming {field}, got {other:?}"),
+        }
+        assert_eq!(bits(r.state.as_slice()), before, "a rejected option touches nothing");
+    }
+    // An override gives the bits of a plan configured with the same values.
+    let mut other = small_mcao();
+    other.solver.iterations = 7;
+    other.control.gain = 0.25;
+    let mut storage2 = Storage::new(&other.config());
+    let mut r2 = storage2.build(other.config()).expect("plan");
+    let options = StepOptions { iterations: Some(7), gain: Some(0.25) };
+    for f in frames(cfg.slope_len(), 5, 14) {
+        let s1 = r.plan.step_with(&Serial, &mut r.state, r.scratch, &f, &options).expect("step");
+        let s2 = r2.plan.step(&Serial, &mut r2.state, r2.scratch, &f).expect("step");
+        assert_eq!((s1.frame, s1.iterations), (s2.frame, s2.iterations));
+        assert_eq!(bits(r.state.as_slice()), bits(r2.state.as_slice()));
+    }
+}

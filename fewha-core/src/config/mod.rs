@@ -23,6 +23,8 @@ pub const MAX_WFS: usize = 16;
 pub const MAX_LAYERS: usize = 16;
 /// Most deformable mirrors (also the most MOAO science directions).
 pub const MAX_DMS: usize = 16;
+/// Most PCG iterations per step (`solver.iterations`, and the run-time override).
+pub const MAX_ITERATIONS: u32 = 10_000;
 /// Most optimisation directions of [`Mode::McaoFit`].
 pub const MAX_FIT_DIRECTIONS: usize = 16;
 

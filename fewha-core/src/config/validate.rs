@@ -223,7 +223,7 @@ impl Config<'_> {
         if s.iterations == 0 {
             return Err(Error::invalid(iterations, "must be at least 1"));
         }
-        if s.iterations > 10_000 {
+        if s.iterations > super::MAX_ITERATIONS {
             return Err(Error::invalid(iterations, "must not exceed 10000"));
         }
         finite_positive(s.r0, Field::of("solver", "r0"))?;

@@ -82,6 +82,7 @@ fn any_direction_round_trips() {
     s.reconstructor.wfs.truncate(1);
     s.simulation.probes.clear();
     s.simulation.atmosphere.layers.truncate(1);
+    s.simulation.atmosphere.layers[0].fraction = 1.0;
     for _ in 0..500 {
         let r = (next() - 0.5) * 2e-3;
         s.reconstructor.wfs[0].direction = [r as f32, (r * next()) as f32];
@@ -632,4 +633,24 @@ fn telemetry_is_bounded_and_written_as_fits() {
     assert_eq!(&residuals.data[2..4], &[8.0, -8.0]);
     assert_eq!(residuals.keyword("PRB2Y"), Some("-30.0"));
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn truncated_scenario_files_are_errors_at_every_cut() {
+    // A file cut anywhere before its last line (a partial copy, a full disk) is an error that
+    // names the problem, never a panic and never a silently different scenario. (A cut inside
+    // the last value can leave a shorter valid number; fewha's own writes are atomic, so a
+    // partial file never appears under the final name.)
+    let text = ltao_text();
+    let last_line = text.trim_end().rfind('\n').unwrap_or(0);
+    let mut cuts = 0;
+    for cut in (0..last_line).step_by(23) {
+        if !text.is_char_boundary(cut) {
+            continue;
+        }
+        cuts += 1;
+        let e = from_toml(&text[..cut]).expect_err("a truncated scenario must not parse");
+        assert!(!e.to_string().is_empty());
+    }
+    assert!(cuts > 20, "{cuts}");
 }

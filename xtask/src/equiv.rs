@@ -1,9 +1,7 @@
 //! `cargo xtask equiv`: the reference sequence (`fewha_core::reference`) on every platform,
 //! step by step. The firmware runs under QEMU on the emulated Cortex-M4F; the host runs the
 //! core's serial executor, the thread pool with 1, 2 and 7 threads and the GPU executor
-//! (`fewha-equiv`, built
-//! in the test profile so that it reuses the test suite's build). The
-//! table shows the serial executor's fingerprints (hash of the mirror commands and of the
+//! (`fewha-equiv`, from the test suite's build). The table shows the serial executor's fingerprints (hash of the mirror commands and of the
 //! whole state) and, for every other platform, `=` where its line is identical; any
 //! difference fails.
 
@@ -16,14 +14,24 @@ use crate::firmware;
 /// largest command), as `fewha_tests::gpu::RELATIVE_BOUND`.
 const GPU_RELATIVE_BOUND: f64 = 1e-3;
 
-/// Runs the host executors and returns `(name, lines)` per executor.
+/// Runs the host executors and returns `(name, lines)` per executor. `fewha-equiv` is taken
+/// from the test suite's own build (`cargo test --workspace --no-run`, a no-op after the test
+/// step), so that no second feature set of the workspace is compiled.
 fn host_blocks(cargo: &str, root: &Path) -> Result<Vec<(String, Vec<String>)>, String> {
-    println!("$ cargo run --profile test -p fewha-tests --bin fewha-equiv");
-    let out = Command::new(cargo)
+    println!("$ cargo test --workspace --no-run && target/debug/fewha-equiv");
+    let built = Command::new(cargo)
         .current_dir(root)
-        .args(["run", "--quiet", "--profile", "test", "-p", "fewha-tests", "--bin", "fewha-equiv"])
-        .output()
+        .args(["test", "--workspace", "--no-run", "--quiet"])
+        .status()
         .map_err(|e| format!("cannot run cargo: {e}"))?;
+    if !built.success() {
+        return Err("the test suite did not build".to_string());
+    }
+    let target = std::env::var_os("CARGO_TARGET_DIR").map_or_else(|| root.join("target"), std::path::PathBuf::from);
+    let out = Command::new(target.join("debug/fewha-equiv"))
+        .current_dir(root)
+        .output()
+        .map_err(|e| format!("cannot run fewha-equiv: {e}"))?;
     if !out.status.success() {
         return Err(format!("fewha-equiv failed: {}", String::from_utf8_lossy(&out.stderr).trim()));
     }

@@ -144,7 +144,8 @@ pub fn run(root: &Path, args: &[String]) -> ExitCode {
                     extra.trim_start_matches([':', ' ']).lines().take(5).collect::<String>()
                 );
             }
-            println!("  FEWHA at MAORY size: {:.3} ms median", number(&json, "median_ms").unwrap_or(f64::NAN));
+            let result = json.split("\"result\"").nth(1).unwrap_or("");
+            println!("  FEWHA at MAORY size: {:.3} ms median", number(result, "median_ms").unwrap_or(f64::NAN));
         }
         Err(e) => {
             eprintln!("  {e}");

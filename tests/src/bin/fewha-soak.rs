@@ -2,7 +2,8 @@
 //! configuration (`fewha_core::reference`) with bad frames injected, checking that
 //!
 //! - every injected bad frame is reported as one, and every other frame is good;
-//! - the state stays finite and the residual norm bounded;
+//! - the state stays finite and the residual norm bounded (within a factor of the fault-free
+//!   run's largest);
 //! - the carried PCG residual stays within tolerance of the true one (`Plan::residual_drift`,
 //!   checked every `--check-every` steps);
 //! - the monitored run is bit-identical to an unmonitored twin fed the same frames;
@@ -23,6 +24,9 @@ use fewha_core::reference::{SlopeSequence, CONFIG, SEED};
 use fewha_core::{Frame, Plan, Serial, State};
 use fewha_host::storage::Storage;
 
+/// The residual norm of the faulted run must stay within this factor of the fault-free run's
+/// largest.
+const RESIDUAL_GROWTH: f32 = 10.0;
 /// Largest accepted drift of the carried residual, relative to ||b||.
 const DRIFT_TOLERANCE: f32 = 1e-2;
 /// Most steps a reset may take until the residual slopes are back within 1 % of the fault-free
@@ -92,6 +96,7 @@ fn main() -> ExitCode {
     let (mut recovery_worst, mut resets) = (0usize, 0usize);
     let mut pending_recovery: Option<usize> = None;
     let mut slow_recoveries = 0usize;
+    let mut clean_residual = 0.0f32;
     let mut failures = Vec::new();
     for k in 0..steps {
         // The drift restarts the sequence's amplitude every 4096 steps (bounded turbulence).
@@ -143,7 +148,11 @@ fn main() -> ExitCode {
         }
         if !sa.is_bad() {
             max_residual = max_residual.max(sa.residual_norm);
+            if !sa.residual_norm.is_finite() {
+                failures.push(format!("step {k}: residual norm {}", sa.residual_norm));
+            }
         }
+        clean_residual = clean_residual.max(scl.residual_norm);
         max_command = max_command.max(rms(a.state.commands()));
         if let Some(at) = pending_recovery.filter(|at| k > *at) {
             // What the sensors see (the closed-loop residual slopes), against the fault-free run.
@@ -179,7 +188,15 @@ fn main() -> ExitCode {
         "  recovery after a reset: residual slopes within 1 % of the fault-free run after at most {recovery_worst} steps; {slow_recoveries} of {resets} resets took longer than {RECOVERY_LIMIT} steps"
     );
     println!("  true-residual checks {checks}: largest drift ||(b - M c) - r|| / ||b|| = {max_drift:.3e} (tolerance {DRIFT_TOLERANCE:e})");
-    println!("  largest residual norm {max_residual:.3e}; largest command RMS {max_command:.3e}");
+    println!(
+        "  largest residual norm {max_residual:.3e} ({:.2} x the fault-free run's largest, limit {RESIDUAL_GROWTH}); largest command RMS {max_command:.3e}",
+        max_residual / clean_residual
+    );
+    if !(max_residual <= RESIDUAL_GROWTH * clean_residual) {
+        failures.push(format!(
+            "the residual norm reached {max_residual:e}, above {RESIDUAL_GROWTH} x the fault-free {clean_residual:e}"
+        ));
+    }
     println!(
         "  monitored run bit-identical to the unmonitored twin: {}",
         if failures.iter().any(|f| f.contains("twin")) { "NO" } else { "yes" }

@@ -595,7 +595,7 @@ impl Document {
         // The true atmosphere's fractions are fractions of the whole C_n^2: they sum to 1. (This
         // also catches a file cut after one of its last `[[simulation.atmosphere.layers]]`.)
         let total: f64 = sim.atmosphere.layers.iter().map(|l| l.fraction).sum();
-        if sim.atmosphere.layers.is_empty() || !((total - 1.0).abs() <= 1e-6) {
+        if sim.atmosphere.layers.is_empty() || !total.is_finite() || (total - 1.0).abs() > 1e-6 {
             return Err(format!(
                 "[[simulation.atmosphere.layers]]: the fractions must sum to 1 (they sum to {total}, over {} layers)",
                 sim.atmosphere.layers.len()

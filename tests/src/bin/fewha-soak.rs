@@ -174,7 +174,7 @@ fn main() -> ExitCode {
             match a.plan.residual_drift(&Serial, &a.state, a.scratch) {
                 Ok(d) => {
                     max_drift = max_drift.max(d);
-                    if !(d <= DRIFT_TOLERANCE) {
+                    if d.is_nan() || d > DRIFT_TOLERANCE {
                         failures.push(format!("step {k}: residual drift {d:e} above {DRIFT_TOLERANCE:e}"));
                     }
                 }
@@ -192,7 +192,7 @@ fn main() -> ExitCode {
         "  largest residual norm {max_residual:.3e} ({:.2} x the fault-free run's largest, limit {RESIDUAL_GROWTH}); largest command RMS {max_command:.3e}",
         max_residual / clean_residual
     );
-    if !(max_residual <= RESIDUAL_GROWTH * clean_residual) {
+    if max_residual.is_nan() || max_residual > RESIDUAL_GROWTH * clean_residual {
         failures.push(format!(
             "the residual norm reached {max_residual:e}, above {RESIDUAL_GROWTH} x the fault-free {clean_residual:e}"
         ));

@@ -342,108 +342,100 @@ fn wrap(x: i32, s: i32) -> i32 {
     return ((x % s) + s) % s;
 }
 
+// Level P.p4 of layer record z: grid side n, block side s, data and scratch offsets, h = taps
+// / 2, and whether the layer has that level (`present`).
+struct Level {
+    present: bool,
+    n: u32,
+    s: u32,
+    half: u32,
+    data: u32,
+    tmp: u32,
+    h: i32,
+}
+
+fn level_of(z: u32) -> Level {
+    let lr = tu[P.p0 + z];
+    let n = tu[lr + LR_N];
+    let s = n >> P.p4;
+    let off = tu[lr + LR_OFF];
+    return Level(P.p4 < tu[lr + LR_LEVELS], n, s, s / 2u, P.p2 + off, P.p3 + off, i32(P.p6 / 2u));
+}
+
 // Forward column pass: scratch row o (low) and s/2 + o (high) from data rows (2o + h - k) mod s.
 @compute @workgroup_size(64)
 fn dwt_columns(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    let lr = tu[P.p0 + wid.z];
-    if (P.p4 >= tu[lr + LR_LEVELS]) { return; }
-    let n = tu[lr + LR_N];
-    let s = n >> P.p4;
-    let half = s / 2u;
-    if (gid.x >= half * s) { return; }
-    let o = gid.x / s;
-    let c = gid.x % s;
-    let data = P.p2 + tu[lr + LR_OFF];
-    let tmp = P.p3 + tu[lr + LR_OFF];
-    let h = i32(P.p6 / 2u);
+    let v = level_of(wid.z);
+    if (!v.present || gid.x >= v.half * v.s) { return; }
+    let o = gid.x / v.s;
+    let c = gid.x % v.s;
     var a = 0.0;
     var d = 0.0;
     for (var k = 0u; k < P.p6; k++) {
-        let row = u32(wrap(2 * i32(o) + h - i32(k), i32(s)));
-        let x = w[data + row * n + c];
+        let row = u32(wrap(2 * i32(o) + v.h - i32(k), i32(v.s)));
+        let x = w[v.data + row * v.n + c];
         a = a + tf[P.p5 + k] * x;
         d = d + tf[P.p5 + 8u + k] * x;
     }
-    w[tmp + o * s + c] = a;
-    w[tmp + (half + o) * s + c] = d;
+    w[v.tmp + o * v.s + c] = a;
+    w[v.tmp + (v.half + o) * v.s + c] = d;
 }
 
 // Forward row pass: data[r][o] (low) and data[r][s/2 + o] (high) from scratch row r.
 @compute @workgroup_size(64)
 fn dwt_rows(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    let lr = tu[P.p0 + wid.z];
-    if (P.p4 >= tu[lr + LR_LEVELS]) { return; }
-    let n = tu[lr + LR_N];
-    let s = n >> P.p4;
-    let half = s / 2u;
-    if (gid.x >= half * s) { return; }
-    let r = gid.x / half;
-    let o = gid.x % half;
-    let data = P.p2 + tu[lr + LR_OFF];
-    let tmp = P.p3 + tu[lr + LR_OFF];
-    let h = i32(P.p6 / 2u);
+    let v = level_of(wid.z);
+    if (!v.present || gid.x >= v.half * v.s) { return; }
+    let r = gid.x / v.half;
+    let o = gid.x % v.half;
     var a = 0.0;
     var d = 0.0;
     for (var k = 0u; k < P.p6; k++) {
-        let x = w[tmp + r * s + u32(wrap(2 * i32(o) + h - i32(k), i32(s)))];
+        let x = w[v.tmp + r * v.s + u32(wrap(2 * i32(o) + v.h - i32(k), i32(v.s)))];
         a = a + tf[P.p5 + k] * x;
         d = d + tf[P.p5 + 8u + k] * x;
     }
-    w[data + r * n + o] = a;
-    w[data + r * n + half + o] = d;
+    w[v.data + r * v.n + o] = a;
+    w[v.data + r * v.n + v.half + o] = d;
 }
 
 // Transposed row pass: scratch[r][t] gathers, k ascending where m = (t + k - h) mod s is even,
 // lo[k] a[m/2] then hi[k] d[m/2] from data row r.
 @compute @workgroup_size(64)
 fn idwt_rows(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    let lr = tu[P.p0 + wid.z];
-    if (P.p4 >= tu[lr + LR_LEVELS]) { return; }
-    let n = tu[lr + LR_N];
-    let s = n >> P.p4;
-    let half = s / 2u;
-    if (gid.x >= s * s) { return; }
-    let r = gid.x / s;
-    let t = gid.x % s;
-    let data = P.p2 + tu[lr + LR_OFF];
-    let tmp = P.p3 + tu[lr + LR_OFF];
-    let h = i32(P.p6 / 2u);
+    let v = level_of(wid.z);
+    if (!v.present || gid.x >= v.s * v.s) { return; }
+    let r = gid.x / v.s;
+    let t = gid.x % v.s;
     var acc = 0.0;
     for (var k = 0u; k < P.p6; k++) {
-        let m = u32(wrap(i32(t) + i32(k) - h, i32(s)));
+        let m = u32(wrap(i32(t) + i32(k) - v.h, i32(v.s)));
         if (m % 2u == 0u) {
             let o = m / 2u;
-            acc = acc + tf[P.p5 + k] * w[data + r * n + o];
-            acc = acc + tf[P.p5 + 8u + k] * w[data + r * n + half + o];
+            acc = acc + tf[P.p5 + k] * w[v.data + r * v.n + o];
+            acc = acc + tf[P.p5 + 8u + k] * w[v.data + r * v.n + v.half + o];
         }
     }
-    w[tmp + r * s + t] = acc;
+    w[v.tmp + r * v.s + t] = acc;
 }
 
 // Transposed column pass: data[t][c] gathers scratch rows o = m / 2 (low) and s/2 + o (high).
 @compute @workgroup_size(64)
 fn idwt_columns(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    let lr = tu[P.p0 + wid.z];
-    if (P.p4 >= tu[lr + LR_LEVELS]) { return; }
-    let n = tu[lr + LR_N];
-    let s = n >> P.p4;
-    let half = s / 2u;
-    if (gid.x >= s * s) { return; }
-    let t = gid.x / s;
-    let c = gid.x % s;
-    let data = P.p2 + tu[lr + LR_OFF];
-    let tmp = P.p3 + tu[lr + LR_OFF];
-    let h = i32(P.p6 / 2u);
+    let v = level_of(wid.z);
+    if (!v.present || gid.x >= v.s * v.s) { return; }
+    let t = gid.x / v.s;
+    let c = gid.x % v.s;
     var y = 0.0;
     for (var k = 0u; k < P.p6; k++) {
-        let m = u32(wrap(i32(t) + i32(k) - h, i32(s)));
+        let m = u32(wrap(i32(t) + i32(k) - v.h, i32(v.s)));
         if (m % 2u == 0u) {
             let o = m / 2u;
-            y = y + tf[P.p5 + k] * w[tmp + o * s + c];
-            y = y + tf[P.p5 + 8u + k] * w[tmp + (half + o) * s + c];
+            y = y + tf[P.p5 + k] * w[v.tmp + o * v.s + c];
+            y = y + tf[P.p5 + 8u + k] * w[v.tmp + (v.half + o) * v.s + c];
         }
     }
-    w[data + t * n + c] = y;
+    w[v.data + t * v.n + c] = y;
 }
 
 // ---- vectors (P.p0 = length) -------------------------------------------------------------

@@ -53,6 +53,10 @@ impl GpuReconstructor {
                 return Err(GpuError::TooLarge { buffer: what, bytes: size });
             }
         }
+        // Validation and allocation failures while building are returned as errors (wgpu's
+        // default handler would panic).
+        let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let memory = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC;
         let init = |label, contents: &[u8], usage| {
             device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
@@ -148,6 +152,12 @@ impl GpuReconstructor {
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
+        if let Some(e) = pollster::block_on(memory.pop()) {
+            return Err(GpuError::Device(format!("out of memory building the step: {e}")));
+        }
+        if let Some(e) = pollster::block_on(validation.pop()) {
+            return Err(GpuError::Device(format!("building the step: {e}")));
+        }
         let cfg = plan.config();
         Ok(Self {
             layout: *plan.layout(),

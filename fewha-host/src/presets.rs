@@ -240,22 +240,13 @@ pub struct LeastSquaresFit {
 impl Preset {
     /// The core configuration borrowing this preset's lists.
     pub fn config(&self) -> Config<'_> {
-        if let Some(f) = &self.fitting {
-            let mode = Mode::McaoFit { directions: &f.directions, weights: &f.weights, iterations: f.iterations };
-            return Config {
-                telescope: self.telescope,
-                wfs: &self.wfs,
-                layers: &self.layers,
-                dms: &self.dms,
-                mode,
-                solver: self.solver,
-                control: self.control,
-            };
-        }
-        let mode = match (self.ltao, self.directions.is_empty()) {
-            (Some(direction), _) => Mode::Ltao { direction },
-            (None, false) => Mode::Moao { directions: &self.directions },
-            (None, true) => Mode::Mcao,
+        let mode = match (&self.fitting, self.ltao, self.directions.is_empty()) {
+            (Some(f), _, _) => {
+                Mode::McaoFit { directions: &f.directions, weights: &f.weights, iterations: f.iterations }
+            }
+            (None, Some(direction), _) => Mode::Ltao { direction },
+            (None, None, false) => Mode::Moao { directions: &self.directions },
+            (None, None, true) => Mode::Mcao,
         };
         Config {
             telescope: self.telescope,

@@ -47,7 +47,8 @@ pub enum Kernel {
 }
 
 impl Kernel {
-    /// Every kernel, in pipeline order.
+    /// Every kernel, in declaration order (`kernel as usize` is its index here and in the
+    /// reconstructor's pipelines).
     pub const ALL: [Kernel; 33] = [
         Kernel::PropX,
         Kernel::PropY,
@@ -349,4 +350,14 @@ pub fn step(cfg: &Config, up: &Upload) -> Vec<Dispatch> {
     b.push(Kernel::DotPair, &[n, u(work.r), u(work.r), u(work.r), u(work.r), rho_at, mu_at], [blocks.max(1), 1, 1]);
     b.push(Kernel::ResidualNorm, &[blocks, rho_at], [1, 1, 1]);
     b.out
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn all_lists_the_kernels_in_declaration_order() {
+        for (i, k) in super::Kernel::ALL.iter().enumerate() {
+            assert_eq!(*k as usize, i, "{k:?}");
+        }
+    }
 }

@@ -220,8 +220,7 @@ impl GpuReconstructor {
             let mut pass = encoder
                 .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("fewha step"), timestamp_writes: None });
             for (i, d) in self.dispatches.iter().enumerate() {
-                let kernel = Kernel::ALL.iter().position(|k| *k == d.kernel).unwrap_or(0);
-                pass.set_pipeline(&self.pipelines[kernel]);
+                pass.set_pipeline(&self.pipelines[d.kernel as usize]);
                 pass.set_bind_group(0, &self.bind_group, &[(i as u64 * self.params_stride) as u32]);
                 pass.dispatch_workgroups(d.groups[0], d.groups[1], d.groups[2]);
             }

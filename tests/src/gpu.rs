@@ -15,6 +15,13 @@ use fewha_host::storage::Storage;
 /// of the few iterations.
 pub const RELATIVE_BOUND: f32 = 1e-3;
 
+/// The largest difference of `gpu` against `core`, relative to the largest magnitude in `core`
+/// (the measure [`RELATIVE_BOUND`] bounds).
+pub fn relative_difference(core: &[f32], gpu: &[f32]) -> f32 {
+    let scale = core.iter().fold(0.0f32, |m, a| m.max(a.abs())).max(f32::MIN_POSITIVE);
+    core.iter().zip(gpu).fold(0.0f32, |m, (a, b)| m.max((a - b).abs())) / scale
+}
+
 /// A GPU adapter, or `None` after printing `SKIP` and the reason; panics instead when
 /// `FEWHA_REQUIRE_GPU` is set (strict runs must not skip).
 pub fn gpu_or_skip() -> Option<Gpu> {
@@ -58,9 +65,8 @@ pub fn compare(preset: &Preset, frames: &[Vec<f32>]) -> Result<Comparison, GpuEr
         let cpu_commands = r.state.commands();
         assert_eq!(status.frame, cpu_status.frame, "step {k}: verdicts differ");
         assert_eq!(status.iterations, cpu_status.iterations, "step {k}: iterations differ");
-        let scale = cpu_commands.iter().fold(0.0f32, |m, a| m.max(a.abs())).max(f32::MIN_POSITIVE);
-        let diff = cpu_commands.iter().zip(&gpu_commands).fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
-        worst = worst.max(diff / scale);
+        let relative = relative_difference(cpu_commands, &gpu_commands);
+        worst = worst.max(relative);
         if lavapipe {
             assert_eq!(hash(&gpu_commands), hash(cpu_commands), "step {k}: commands differ");
             assert_eq!(hash(&gpu_state), hash(r.state.as_slice()), "step {k}: states differ");
@@ -68,7 +74,7 @@ pub fn compare(preset: &Preset, frames: &[Vec<f32>]) -> Result<Comparison, GpuEr
                 assert_eq!(status.residual_norm.to_bits(), cpu_status.residual_norm.to_bits(), "step {k}: residual");
             }
         } else {
-            assert!(diff <= RELATIVE_BOUND * scale, "step {k}: relative difference {} above the bound", diff / scale);
+            assert!(relative <= RELATIVE_BOUND, "step {k}: relative difference {relative} above the bound");
         }
         verdicts.push(status.frame);
     }

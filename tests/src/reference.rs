@@ -61,10 +61,7 @@ pub fn run_gpu() -> Result<GpuRun, fewha_gpu::GpuError> {
         sequence.fill(&mut slopes);
         let status = device.step(&r.plan, &slopes, &mut commands, Some(&mut state))?;
         r.plan.step(&fewha_core::Serial, &mut r.state, r.scratch, &slopes).map_err(GpuError::Core)?;
-        let core = r.state.commands();
-        let scale = core.iter().fold(0.0f32, |m, a| m.max(a.abs())).max(f32::MIN_POSITIVE);
-        let diff = core.iter().zip(&commands).fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
-        max_relative = max_relative.max(diff / scale);
+        max_relative = max_relative.max(crate::gpu::relative_difference(r.state.commands(), &commands));
         let fp = (fewha_core::hash::hash(&commands), fewha_core::hash::hash(&state));
         lines.push(line(k, &status.frame, status.iterations, fp));
     }

@@ -10,10 +10,6 @@ use std::process::Command;
 
 use crate::firmware;
 
-/// The bound on the GPU's commands on adapters other than lavapipe (relative to the step's
-/// largest command), as `fewha_tests::gpu::RELATIVE_BOUND`.
-const GPU_RELATIVE_BOUND: f64 = 1e-3;
-
 /// Runs the host executors and returns `(name, lines)` per executor. `fewha-equiv` is taken
 /// from the test suite's own build (`cargo test --workspace --no-run`, a no-op after the test
 /// step), so that no second feature set of the workspace is compiled.
@@ -84,16 +80,16 @@ pub fn run(cargo: &str, root: &Path) -> Result<(), String> {
                 let mut words = trailer.split_whitespace().skip(1);
                 let kind = words.next().unwrap_or("?").to_string();
                 let relative: f64 = words.next().and_then(|w| w.parse().ok()).unwrap_or(f64::INFINITY);
+                // The documented bound, as fewha-equiv states it (`fewha_tests::gpu::RELATIVE_BOUND`).
+                let bound: f64 = words.next().and_then(|w| w.parse().ok()).unwrap_or(0.0);
                 let adapter = words.collect::<Vec<_>>().join(" ");
                 notes.push(format!("GPU: {adapter}: largest relative command difference {relative:.3e}"));
                 if kind == "lavapipe" {
                     others.push(("gpu".to_string(), lines));
-                } else if relative > GPU_RELATIVE_BOUND {
-                    differences
-                        .push(format!("GPU {adapter}: relative difference {relative:e} above {GPU_RELATIVE_BOUND:e}"));
+                } else if relative > bound {
+                    differences.push(format!("GPU {adapter}: relative difference {relative:e} above {bound:e}"));
                 } else {
-                    notes
-                        .push(format!("GPU: not lavapipe, so not compared bit for bit (bound {GPU_RELATIVE_BOUND:e})"));
+                    notes.push(format!("GPU: not lavapipe, so not compared bit for bit (bound {bound:e})"));
                 }
             }
         }

@@ -1,7 +1,7 @@
 //! Prints the reference sequence's per-step lines for every host executor: the core's serial
 //! executor, the thread pool with 1, 2 and 7 threads, and the GPU, each block headed
 //! `executor NAME`. The GPU block ends with `gpu <lavapipe|other> <max relative difference>
-//! <adapter name>`, or is `executor gpu` then `skip <reason>` without an adapter.
+//! <bound> <adapter name>`, or is `executor gpu` then `skip <reason>` without an adapter.
 //! `cargo xtask equiv` runs this beside the firmware under QEMU and compares the lines.
 
 use std::process::ExitCode;
@@ -73,7 +73,7 @@ fn main() -> ExitCode {
         Ok(run) => {
             run.lines.iter().for_each(|l| println!("{l}"));
             let kind = if run.lavapipe { "lavapipe" } else { "other" };
-            println!("gpu {kind} {:e} {}", run.max_relative, run.adapter);
+            println!("gpu {kind} {:e} {:e} {}", run.max_relative, fewha_tests::gpu::RELATIVE_BOUND, run.adapter);
         }
         Err(e) => println!("skip {e}"),
     }

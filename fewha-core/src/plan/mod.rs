@@ -137,15 +137,8 @@ impl<'a> Plan<'a> {
             let nodes = wfs.nodes();
             let spacing = diameter / wfs.fine_cells() as f64;
             let sensor_axes = |height: f64, source_n: usize, source_spacing: f64| {
-                let scale = wfs.guide_star.cone_factor(height);
-                [0, 1].map(|a| AxisGeometry {
-                    target_n: nodes,
-                    target_spacing: spacing,
-                    scale,
-                    shift: wfs.direction[a] as f64 * height,
-                    source_n,
-                    source_spacing,
-                })
+                let shift = wfs.direction.map(|d| d as f64 * height);
+                tables::axes(nodes, spacing, wfs.guide_star.cone_factor(height), shift, (source_n, source_spacing))
             };
             for (l, layer) in config.layers.iter().enumerate() {
                 let axes = sensor_axes(layer.height as f64, layer.size as usize, layer.spacing as f64);
@@ -163,14 +156,9 @@ impl<'a> Plan<'a> {
             for l in config.fit_layers(m) {
                 let layer = &config.layers[l];
                 let lever = layer.height as f64 - dm.height as f64;
-                let axes = [0, 1].map(|a| AxisGeometry {
-                    target_n: dm.actuators as usize,
-                    target_spacing: dm.pitch as f64,
-                    scale: 1.0,
-                    shift: direction[a] as f64 * lever,
-                    source_n: layer.size as usize,
-                    source_spacing: layer.spacing as f64,
-                });
+                let shift = direction.map(|d| d as f64 * lever);
+                let source = (layer.size as usize, layer.spacing as f64);
+                let axes = tables::axes(dm.actuators as usize, dm.pitch as f64, 1.0, shift, source);
                 build(layout.fit_axis[m][l], axes, Edge::Inside).map_err(outside(Grid::Layer(l), Target::Dm(m)))?;
             }
         }
@@ -180,14 +168,7 @@ impl<'a> Plan<'a> {
         for (t, direction) in config.fit_directions().iter().enumerate() {
             let spacing = diameter / (n_eval.max(2) - 1) as f64;
             let axes = |height: f64, source_n: usize, source_spacing: f64| {
-                [0, 1].map(|a| AxisGeometry {
-                    target_n: n_eval,
-                    target_spacing: spacing,
-                    scale: 1.0,
-                    shift: direction[a] as f64 * height,
-                    source_n,
-                    source_spacing,
-                })
+                tables::axes(n_eval, spacing, 1.0, direction.map(|d| d as f64 * height), (source_n, source_spacing))
             };
             for (l, layer) in config.layers.iter().enumerate() {
                 let geometry = axes(layer.height as f64, layer.size as usize, layer.spacing as f64);

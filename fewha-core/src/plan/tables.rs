@@ -43,6 +43,25 @@ pub struct OutsideGrid {
     pub limit: f64,
 }
 
+/// The x and y axes of one separable interpolation: a square target grid of `target_n` points
+/// of `target_spacing`, mapped by `u = scale x + shift[axis]` onto a square source grid.
+pub fn axes(
+    target_n: usize,
+    target_spacing: f64,
+    scale: f64,
+    shift: [f64; 2],
+    source: (usize, f64),
+) -> [AxisGeometry; 2] {
+    [0, 1].map(|a| AxisGeometry {
+        target_n,
+        target_spacing,
+        scale,
+        shift: shift[a],
+        source_n: source.0,
+        source_spacing: source.1,
+    })
+}
+
 impl AxisGeometry {
     fn position(&self, j: usize) -> (f64, f64) {
         let x = (j as f64 - (self.target_n as f64 - 1.0) / 2.0) * self.target_spacing;

@@ -7,7 +7,7 @@
 //! - LGS subapertures n_s = 80 .. 300 (DM 1 n_s + 1 actuators, layers the next power of two);
 //! - per-operator times (W, P, Gamma) in every case, and the dense-MVM baseline once.
 //!
-//! `--steps N` sets the timed steps per case (the figure is 10^4; the default here is
+//! `--steps N` sets the timed steps per case (10^4 steps give the tightest figures; the default here is
 //! 2000 to keep the whole study to minutes on two cores); `--quick` runs one case per study.
 
 use std::path::Path;

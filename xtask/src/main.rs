@@ -7,7 +7,7 @@
 //!   executor, step by step, as a table; fails on any difference.
 //! - `cargo xtask footprint [...]`: the static-memory audit (buffers, worst cases, the
 //!   firmware's ELF sections and stack high-water mark).
-//! - `cargo xtask bench [--steps N] [--quick]`: the benchmark studies of the performance issue.
+//! - `cargo xtask bench [--steps N] [--quick]`: the paper's benchmark studies on the CPU.
 //! - `cargo xtask gpu [--steps N]`: the GPU checks and benchmark for a machine with a GPU.
 //! - `cargo xtask tidy`: the source-hygiene checks (also run by `cargo test` as a `#[test]`).
 
@@ -51,7 +51,8 @@ commands:
                              finite, residual bounded, the carried PCG residual against the
                              true one, bit-identical to an unmonitored twin (not in `test`)
   tidy                       run the source-hygiene checks (module docs, no std/alloc, no
-                             panics or FMA in the core, whitespace) and list the findings
+                             panics or FMA in the core, whitespace, design-section references,
+                             the tests the reliability catalogue names) and list the findings
   bench [--steps N] [--quick] the benchmark studies (threads, layers, iterations, n_s,
                              operators, dense MVM) with the release `fewha bench`
   help                       print this text

@@ -18,12 +18,12 @@ impl<'a, T> Carver<'a, T> {
     /// layout's order); a region beyond the arena comes back short, never as a panic.
     pub fn take(&mut self, region: Region) -> &'a mut [T] {
         let rest = core::mem::take(&mut self.rest);
-        let skip = region.offset.saturating_sub(self.position).min(rest.len());
+        let skip = region.start().saturating_sub(self.position).min(rest.len());
         let (_, rest) = rest.split_at_mut(skip);
-        let len = region.len.min(rest.len());
+        let len = region.count().min(rest.len());
         let (head, tail) = rest.split_at_mut(len);
         self.rest = tail;
-        self.position = region.offset.max(self.position) + len;
+        self.position = region.start().max(self.position) + len;
         head
     }
 }

@@ -31,3 +31,35 @@ impl Executor for Serial {
         }
     }
 }
+
+/// The jobs of one phase, at most `N` of them. A job beyond the capacity (which the layout's
+/// bounds on the unit counts rule out) is run at once on the calling thread instead of being
+/// dropped: the jobs of a phase are independent, so that costs concurrency, never results.
+pub(crate) struct Phase<J, const N: usize> {
+    jobs: heapless::Vec<J, N>,
+}
+
+impl<J: Job, const N: usize> Phase<J, N> {
+    /// No jobs yet.
+    pub(crate) const fn new() -> Self {
+        Self { jobs: heapless::Vec::new() }
+    }
+
+    /// Adds a job (or, beyond the capacity, runs it now).
+    pub(crate) fn push(&mut self, job: J) {
+        if let Err(mut job) = self.jobs.push(job) {
+            job.run();
+        }
+    }
+
+    /// Runs the phase's jobs on `exec`.
+    pub(crate) fn run<E: Executor>(mut self, exec: &E) {
+        exec.run(&mut self.jobs);
+    }
+}
+
+impl<J: Job, const N: usize> Default for Phase<J, N> {
+    fn default() -> Self {
+        Self::new()
+    }
+}

@@ -1,10 +1,21 @@
 //! The static-memory audit: every buffer of a configuration by name, element type, count and
 //! bytes, split into plan, state and scratch, with totals. A `const fn`, so a firmware can
 //! assert its budget at compile time.
+//!
+//! The buffers and their names come from the units' region declarations
+//! ([`crate::layout`]); a per-unit buffer (one per layer, WFS, DM or direction) is one row
+//! with its count summed over the units.
 
 use crate::config::Config;
-use crate::layout::{Layout, Region};
-use crate::plan::Plan;
+use crate::error::Error;
+use crate::layout::plan::{
+    CoefficientTableRegions, IndexRegions, PupilMaskRegions, WeightRegions, WfsMaskRegions, WfsTableRegions,
+};
+use crate::layout::scratch::{
+    DirectionRegions, DmRegions, GridRegions, LayerRegions, LeastSquaresRegions, PcgRegions, WfsRegions,
+};
+use crate::layout::{Layout, StateRegions};
+use crate::reconstructor::Reconstructor;
 use core::fmt;
 
 /// What a buffer is for.
@@ -21,7 +32,7 @@ pub enum Class {
 /// One buffer (or the sum of one kind of per-unit buffers).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Buffer {
-    /// Name, `class.what`.
+    /// Name, `class.unit.what`.
     pub name: &'static str,
     /// Plan, state or scratch.
     pub class: Class,
@@ -33,8 +44,27 @@ pub struct Buffer {
     pub bytes: usize,
 }
 
-/// Number of entries of a [`Footprint`].
-pub const BUFFERS: usize = 32;
+impl Buffer {
+    const EMPTY: Buffer = Buffer { name: "", class: Class::Plan, element: "", count: 0, bytes: 0 };
+}
+
+/// Number of entries of a [`Footprint`]: the descriptor (a [`Reconstructor`]: the plan's
+/// tables of offsets and the views of its state and scratch) and every declared region.
+pub const BUFFERS: usize = 1
+    + WeightRegions::COUNT
+    + WfsTableRegions::COUNT
+    + CoefficientTableRegions::COUNT
+    + IndexRegions::COUNT
+    + WfsMaskRegions::COUNT
+    + PupilMaskRegions::COUNT
+    + StateRegions::COUNT
+    + PcgRegions::COUNT
+    + GridRegions::COUNT
+    + LayerRegions::COUNT
+    + WfsRegions::COUNT
+    + DmRegions::COUNT
+    + DirectionRegions::COUNT
+    + LeastSquaresRegions::COUNT;
 
 /// Every buffer of a configuration.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -43,95 +73,101 @@ pub struct Footprint {
     pub buffers: [Buffer; BUFFERS],
 }
 
-const fn sum(regions: &[Region]) -> usize {
-    let mut total = 0;
-    let mut i = 0;
-    while i < regions.len() {
-        total += regions[i].len;
-        i += 1;
-    }
-    total
+/// Appends the rows of one unit kind to a footprint under construction.
+struct Rows {
+    buffers: [Buffer; BUFFERS],
+    next: usize,
 }
 
-const fn f32s(name: &'static str, class: Class, count: usize) -> Buffer {
-    Buffer { name, class, element: "f32", count, bytes: 4 * count }
+impl Rows {
+    /// One row per region name, with the element counts `counts` (summed over the units).
+    const fn add<const N: usize>(
+        &mut self,
+        class: Class,
+        element: (&'static str, usize),
+        names: &[&'static str; N],
+        counts: [usize; N],
+    ) {
+        let mut i = 0;
+        while i < N {
+            if self.next < BUFFERS {
+                let count = counts[i];
+                self.buffers[self.next] =
+                    Buffer { name: names[i], class, element: element.0, count, bytes: count * element.1 };
+                self.next += 1;
+            }
+            i += 1;
+        }
+    }
+}
+
+/// Element-wise sum of the region lengths of `units`, over the first `n`.
+macro_rules! summed {
+    ($units:expr, $n:expr, $kind:ty) => {{
+        let mut counts = [0usize; <$kind>::COUNT];
+        let mut u = 0;
+        while u < $n {
+            let lens = $units[u].lens();
+            let mut i = 0;
+            while i < <$kind>::COUNT {
+                counts[i] += lens[i];
+                i += 1;
+            }
+            u += 1;
+        }
+        counts
+    }};
+}
+
+/// One unit kind's rows: its class, element and per-region counts.
+macro_rules! rows {
+    ($rows:ident, $class:expr, $kind:ty, $counts:expr) => {
+        $rows.add($class, (<$kind>::ELEMENT, <$kind>::ELEMENT_BYTES), &<$kind>::NAMES, $counts)
+    };
 }
 
 impl Footprint {
     /// The footprint of a configuration.
-    pub const fn new(cfg: &Config) -> Footprint {
-        let l = Layout::new(cfg);
-        use Class::{Plan as P, Scratch as W, State as S};
-        Footprint {
-            buffers: [
-                Buffer {
-                    name: "plan.descriptor",
-                    class: P,
-                    element: "Plan",
-                    count: 1,
-                    bytes: core::mem::size_of::<Plan>(),
-                },
-                Buffer {
-                    name: "plan.interpolation_index",
-                    class: P,
-                    element: "u32",
-                    count: l.entries,
-                    bytes: 4 * l.entries,
-                },
-                f32s("plan.interpolation_weights", P, 2 * l.entries),
-                f32s("plan.subaperture_scale", P, sum(&l.subaperture_scale)),
-                f32s("plan.noise_blocks", P, sum(&l.noise_blocks)),
-                f32s("plan.alpha_prior", P, l.prior.len),
-                f32s("plan.inverse_preconditioner", P, l.preconditioner.len),
-                Buffer {
-                    name: "plan.active_mask",
-                    class: P,
-                    element: "u8",
-                    count: sum(&l.active),
-                    bytes: sum(&l.active),
-                },
-                Buffer {
-                    name: "plan.illuminated_mask",
-                    class: P,
-                    element: "u8",
-                    count: sum(&l.illuminated),
-                    bytes: sum(&l.illuminated),
-                },
-                Buffer {
-                    name: "plan.fit_pupil_mask",
-                    class: P,
-                    element: "u8",
-                    count: l.eval_mask.len,
-                    bytes: l.eval_mask.len,
-                },
-                f32s("state.coefficients", S, l.coefficients.len),
-                f32s("state.residual", S, l.residual.len),
-                f32s("state.rhs", S, l.rhs.len),
-                f32s("state.commands", S, l.commands.len),
-                f32s("state.previous_commands", S, l.previous_commands.len),
-                f32s("state.fit_commands", S, l.fit_commands.len),
-                f32s("scratch.pcg_z", W, l.pcg_z.len),
-                f32s("scratch.pcg_mz", W, l.pcg_mz.len),
-                f32s("scratch.pcg_p", W, l.pcg_p.len),
-                f32s("scratch.pcg_q", W, l.pcg_q.len),
-                f32s("scratch.layer_grids", W, l.layer_grids.len),
-                f32s("scratch.dot_partials", W, l.partials.len),
-                f32s("scratch.layer_accumulators", W, sum(&l.layer_accumulator)),
-                f32s("scratch.layer_wavelet", W, sum(&l.layer_wavelet) + sum(&l.layer_interp)),
-                f32s("scratch.wfs_wavefronts", W, sum(&l.wfs_wavefront) + sum(&l.wfs_adjoint)),
-                f32s("scratch.wfs_slopes", W, sum(&l.wfs_slopes)),
-                f32s("scratch.wfs_interpolation", W, sum(&l.wfs_interp)),
-                f32s("scratch.wfs_partials", W, sum(&l.wfs_partials)),
-                f32s("scratch.wfs_cell_rows", W, sum(&l.wfs_cells)),
-                f32s("scratch.dm_fitting", W, sum(&l.dm_fit) + sum(&l.dm_interp)),
-                f32s("scratch.fit_pupil_grids", W, sum(&l.eval_target) + sum(&l.eval_wave) + sum(&l.eval_interp)),
-                f32s(
-                    "scratch.fit_cg",
-                    W,
-                    sum(&l.dm_adjoint_interp) + l.fit_r.len + l.fit_p.len + l.fit_q.len + l.fit_y.len,
-                ),
-            ],
+    ///
+    /// # Errors
+    ///
+    /// The errors of [`Layout::new`].
+    pub const fn new(cfg: &Config) -> Result<Footprint, Error> {
+        match Layout::new(cfg) {
+            Ok(layout) => Ok(Self::of(cfg, &layout)),
+            Err(e) => Err(e),
         }
+    }
+
+    /// The footprint of a configuration whose layout is `l` (`Layout::new(cfg)`).
+    pub const fn of(cfg: &Config, l: &Layout) -> Footprint {
+        let (p, w) = (&l.plan, &l.scratch);
+        let (n_wfs, n_layers, n_dms) = (cfg.wfs.len(), cfg.layers.len(), cfg.dms.len());
+        let n_directions = cfg.fit_directions().len();
+        let mut rows = Rows { buffers: [Buffer::EMPTY; BUFFERS], next: 1 };
+        rows.buffers[0] = Buffer {
+            name: "plan.descriptor",
+            class: Class::Plan,
+            element: "Reconstructor",
+            count: 1,
+            bytes: core::mem::size_of::<Reconstructor>(),
+        };
+        use Class::{Plan as P, Scratch as W, State as S};
+        rows!(rows, P, WeightRegions, p.weights.lens());
+        rows!(rows, P, WfsTableRegions, summed!(p.wfs_tables, n_wfs, WfsTableRegions));
+        rows!(rows, P, CoefficientTableRegions, p.coefficient_tables.lens());
+        rows!(rows, P, IndexRegions, p.indices.lens());
+        rows!(rows, P, WfsMaskRegions, summed!(p.wfs_masks, n_wfs, WfsMaskRegions));
+        rows!(rows, P, PupilMaskRegions, p.pupil.lens());
+        rows!(rows, S, StateRegions, l.state.lens());
+        rows!(rows, W, PcgRegions, w.pcg.lens());
+        rows!(rows, W, GridRegions, w.grids.lens());
+        rows!(rows, W, LayerRegions, summed!(w.layers, n_layers, LayerRegions));
+        rows!(rows, W, WfsRegions, summed!(w.wfs, n_wfs, WfsRegions));
+        rows!(rows, W, DmRegions, summed!(w.dms, n_dms, DmRegions));
+        rows!(rows, W, DirectionRegions, summed!(w.directions, n_directions, DirectionRegions));
+        rows!(rows, W, LeastSquaresRegions, w.least_squares.lens());
+        Footprint { buffers: rows.buffers }
     }
 
     /// Total bytes of one class.
@@ -156,13 +192,13 @@ impl Footprint {
 
 impl fmt::Display for Footprint {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(f, "{:<34} {:>5} {:>10} {:>12}", "buffer", "type", "count", "bytes")?;
+        writeln!(f, "{:<40} {:>5} {:>10} {:>12}", "buffer", "type", "count", "bytes")?;
         for class in [Class::Plan, Class::State, Class::Scratch] {
             for b in self.buffers.iter().filter(|b| b.class == class) {
-                writeln!(f, "{:<34} {:>5} {:>10} {:>12}", b.name, b.element, b.count, b.bytes)?;
+                writeln!(f, "{:<40} {:>5} {:>10} {:>12}", b.name, b.element, b.count, b.bytes)?;
             }
-            writeln!(f, "{:<34} {:>5} {:>10} {:>12}", "  total", "", "", self.total(class))?;
+            writeln!(f, "{:<40} {:>5} {:>10} {:>12}", "  total", "", "", self.total(class))?;
         }
-        write!(f, "{:<34} {:>5} {:>10} {:>12}", "all", "", "", self.total_bytes())
+        write!(f, "{:<40} {:>5} {:>10} {:>12}", "all", "", "", self.total_bytes())
     }
 }

@@ -1,4 +1,4 @@
-//! The one definition of every sum (DESIGN 3.9).
+//! The one definition of every sum (docs/design.md §3.9).
 //!
 //! A sum over a vector is cut into blocks of [`BLOCK`] elements (a constant of the core,
 //! never derived from a thread count). Each block is summed by a fixed tree: the block is

@@ -1,6 +1,6 @@
 //! Lane-wise vector helpers on `wide::f32x8` for the row passes of the kernels.
 //!
-//! Only lane-wise multiply and add are used (DESIGN 3.9): each lane computes exactly the
+//! Only lane-wise multiply and add are used (docs/design.md §3.9): each lane computes exactly the
 //! scalar expression of the same element, in the same order, so a helper gives the same bits
 //! as its scalar definition (next to each helper) on every target; the tail shorter than
 //! eight lanes runs the scalar definition itself. No `mul_add`, no horizontal reductions.

@@ -5,13 +5,13 @@
 #![allow(clippy::panic, clippy::unwrap_used, clippy::expect_used)]
 
 use fewha_core::config::{Control, Dm, Layer, Levels, Mode, Solver, Telescope, Wfs};
-use fewha_core::operators::noise::NoiseWeighting;
-use fewha_core::operators::propagation::{Axis, Separable};
-use fewha_core::operators::shack_hartmann::ShackHartmann;
-use fewha_core::plan::pupil::illuminate;
-use fewha_core::plan::tables::{AxisGeometry, Edge};
-use fewha_core::solver::system::apply_system;
-use fewha_core::solver::workspace::carve;
+use fewha_core::internals::operators::noise::NoiseWeighting;
+use fewha_core::internals::operators::propagation::{Axis, Separable};
+use fewha_core::internals::operators::shack_hartmann::ShackHartmann;
+use fewha_core::internals::plan::pupil::illuminate;
+use fewha_core::internals::plan::tables::{AxisGeometry, Edge};
+use fewha_core::internals::solver::system::apply_system;
+use fewha_core::internals::solver::workspace::carve;
 use fewha_core::{Config, Layout, Plan, PlanStorage, Regularization, Serial, Wavelet};
 use proptest::prelude::*;
 
@@ -212,7 +212,7 @@ proptest! {
         let active: Vec<u8> = vector(seed ^ 9, n).iter().map(|v| u8::from(((*v as f64) + 1.0) / 2.0 < density)).collect();
         let count = active.iter().map(|a| *a as u32).sum();
         let noise = NoiseWeighting { blocks: &[], active: &active, active_count: count, inverse_variance: 1.0, tip_tilt_blind: true };
-        let mut partials = vec![0.0; 2 * n.div_ceil(fewha_core::reduce::BLOCK)];
+        let mut partials = vec![0.0; 2 * n.div_ceil(fewha_core::internals::reduce::BLOCK)];
         let project = |v: &[f32], partials: &mut [f32]| {
             let mut v = v.to_vec();
             noise.select(&mut v);
@@ -284,17 +284,17 @@ proptest! {
             solver: Solver { iterations: 4, regularization: Regularization::Physical { scale: 1.0 }, r0: 0.157, wavelet, levels: Levels::Full },
             control: Control::closed(0.5),
         };
-        let layout = Layout::new(&config);
-        let (mut f, mut u, mut b) = (vec![0.0; layout.plan_f32_len], vec![0; layout.plan_u32_len], vec![0; layout.plan_u8_len]);
-        let mut scratch = vec![0.0; layout.scratch_len];
+        let layout = Layout::new(&config).expect("layout");
+        let (mut f, mut u, mut b) = (vec![0.0; layout.plan_f32_len()], vec![0; layout.plan_u32_len()], vec![0; layout.plan_u8_len()]);
+        let mut scratch = vec![0.0; layout.scratch_len()];
         let plan = Plan::new(config, PlanStorage { f32s: &mut f, u32s: &mut u, u8s: &mut b }, &mut scratch).expect("valid configuration");
         let n = config.coefficient_len();
         let x = vector(seed, n);
         let y = vector(seed ^ 7, n);
         let apply = |v: &[f32], scratch: &mut [f32]| {
-            let (_, mut ws) = carve(plan.layout(), layers.len(), wfs.len(), dms.len(), scratch);
+            let (_, mut ws) = carve(plan.config(), plan.layout(), scratch);
             let mut out = vec![0.0; n];
-            apply_system(&plan, &Serial, v, &mut out, &mut ws);
+            apply_system(plan.operators(), &Serial, v, &mut out, &mut ws);
             out
         };
         let mx = apply(&x, &mut scratch);

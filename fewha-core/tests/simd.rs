@@ -4,7 +4,7 @@
 //! infinities included).
 #![allow(clippy::panic, clippy::unwrap_used)]
 
-use fewha_core::simd::{blend, blend_add, scatter_pair};
+use fewha_core::internals::simd::{blend, blend_add, scatter_pair};
 use proptest::prelude::*;
 
 fn bits(v: &[f32]) -> Vec<u32> {
@@ -94,7 +94,7 @@ proptest! {
     /// transcription bit for bit, for any size (body and tail), mask and scale.
     #[test]
     fn shack_hartmann_equals_the_naive_definition(ns in 1usize..20, k in 1usize..4, seed in any::<u64>()) {
-        use fewha_core::operators::shack_hartmann::ShackHartmann;
+        use fewha_core::internals::operators::shack_hartmann::ShackHartmann;
         let (nf, nn) = (ns * k, ns * k + 1);
         let mut state = seed | 1;
         let mut next = move || { state ^= state << 13; state ^= state >> 7; state ^= state << 17; state };

@@ -2,7 +2,7 @@
 //! (`tests/data/wavelet/make_golden.py`: `coeffs_to_array(wavedec2(x, w, 'periodization', J))`).
 #![allow(clippy::panic)] // a test reports a failure by panicking
 
-use fewha_core::wavelet::{classify, forward_2d, inverse_2d, scratch_len, Orientation, Wavelet};
+use fewha_core::internals::wavelet::{classify, forward_2d, inverse_2d, scratch_len, Orientation, Wavelet};
 use std::path::{Path, PathBuf};
 
 /// Relative tolerance: max |err| <= TOL * max |expected|.

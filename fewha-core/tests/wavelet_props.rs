@@ -3,7 +3,7 @@
 //! docs), scratch independence, the Mallat layout of `classify`, and robustness.
 #![allow(clippy::panic)] // a test reports a failure by panicking
 
-use fewha_core::wavelet::{classify, forward_2d, inverse_2d, max_levels, scratch_len, Orientation, Wavelet};
+use fewha_core::internals::wavelet::{classify, forward_2d, inverse_2d, max_levels, scratch_len, Orientation, Wavelet};
 use proptest::prelude::*;
 
 const ALL: [Wavelet; 4] = [Wavelet::Db1, Wavelet::Db2, Wavelet::Db3, Wavelet::Db4];
@@ -89,7 +89,7 @@ fn orthogonality_round_trips() {
 }
 
 /// A naive transcription of the module docs: the 1-D formulas with `% N` indices, applied to
-/// copied columns and rows. The kernels must reproduce it bit for bit (DESIGN 3.9).
+/// copied columns and rows. The kernels must reproduce it bit for bit (docs/design.md §3.9).
 fn reference(w: Wavelet, levels: u32, n: usize, data: &mut [f32], inverse: bool) {
     let (lo, hi) = (w.dec_lo(), w.dec_hi());
     let f = lo.len();

@@ -1,6 +1,6 @@
 // The FEWHA step in WGSL: one entry point per kernel of the core (fewha-core), each thread
 // computing one output element with exactly the core's expression, terms in the core's order,
-// and every sum by the core's reduction (DESIGN 3.9: 256-element blocks, a halving tree
+// and every sum by the core's reduction (docs/design.md §3.9: 256-element blocks, a halving tree
 // inside each block, blocks added sequentially). No fused multiply-add is written anywhere.
 //
 // Bindings (one layout for every kernel):
@@ -32,7 +32,7 @@ const ST_RESIDUAL: u32 = 5u;     // bits of the residual norm
 const ST_CONVERGED: u32 = 6u;    // 1 when rho = 0 stopped the PCG without error
 // PCG scalars in w at P.p4 / P.p7 / P.p2: rho_old, alpha_old, alpha, beta.
 
-// Pair record (one separable interpolation P, DESIGN 3.1).
+// Pair record (one separable interpolation P, docs/design.md §3.1).
 const PR_SRC: u32 = 0u; const PR_SRC_N: u32 = 1u; const PR_TMP: u32 = 2u; const PR_NX: u32 = 3u;
 const PR_XI: u32 = 4u; const PR_XW0: u32 = 5u; const PR_XW1: u32 = 6u;
 const PR_YI: u32 = 7u; const PR_YW0: u32 = 8u; const PR_YW1: u32 = 9u;
@@ -334,7 +334,7 @@ fn sh_adjoint(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_
     w[tu[g + WR_ADJ] + gid.x] = acc;
 }
 
-// ---- wavelets (periodized Daubechies, DESIGN 3.4) ----------------------------------------
+// ---- wavelets (periodized Daubechies, docs/design.md §3.4) -------------------------------
 // Layer records at P.p0 (workgroup z = layer), data at P.p2 + offset, scratch at P.p3 + offset,
 // level P.p4, filters at tf[P.p5] (lo) and tf[P.p5 + 8] (hi), P.p6 taps.
 

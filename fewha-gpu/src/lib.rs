@@ -8,8 +8,8 @@
 //! device, fitting, control law, commit) and reads back the mirror commands and the status.
 //!
 //! The WGSL kernels (`kernels.wgsl`) mirror the core's kernels one output element per thread:
-//! the same expression, the same terms in the same order, the core's reduction trees (DESIGN
-//! 3.9), gathers where the core scatters (over the same terms in the same order). On lavapipe
+//! the same expression, the same terms in the same order, the core's reduction trees
+//! (docs/design.md §3.9), gathers where the core scatters (over the same terms in the same order). On lavapipe
 //! the commands equal the core's bit for bit; on other adapters, whose compilers may contract
 //! a multiply and an add into a fused multiply-add or round divisions differently, `cargo
 //! xtask equiv` prints the largest relative difference against a documented bound.

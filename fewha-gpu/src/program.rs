@@ -5,7 +5,7 @@
 //! command buffer; only the slopes and the status words are written before it.
 
 use crate::upload::{FitSet, LeastSquaresUpload, List, Upload};
-use fewha_core::reduce::block_count;
+use fewha_core::internals::reduce::block_count;
 use fewha_core::{Config, LoopMode};
 
 /// The kernels, one per entry point of `kernels.wgsl`.
@@ -247,7 +247,7 @@ impl Builder<'_> {
         self.over(Kernel::PropXt, fit.from_p.mirrors, ext.actuators, &[out as u32]);
     }
 
-    /// The least-squares fit (after `grids = W^T c`), as `fewha_core::solver::least_squares`.
+    /// The least-squares fit (after `grids = W^T c`), as `fewha_core::internals::solver::least_squares`.
     fn least_squares(&mut self, fit: &LeastSquaresUpload, cfg: &Config) {
         let n = self.up.extents.commands;
         let blocks = block_count(n as usize) as u32;
@@ -269,7 +269,7 @@ impl Builder<'_> {
         dot(self, fit.r, fit.r);
         self.push(
             Kernel::FitStart,
-            &[blocks, pa, sc, fewha_core::solver::least_squares::CONVERGED.to_bits()],
+            &[blocks, pa, sc, fewha_core::internals::solver::least_squares::CONVERGED.to_bits()],
             [1, 1, 1],
         );
         for _ in 0..fit.iterations {

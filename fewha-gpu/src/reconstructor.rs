@@ -9,7 +9,7 @@ use crate::device::Gpu;
 use crate::program::{self, Dispatch, Kernel};
 use crate::upload::{self, WorkLayout};
 use crate::GpuError;
-use fewha_core::solver::pcg::Breakdown;
+use fewha_core::internals::solver::pcg::Breakdown;
 use fewha_core::{BadFrame, Frame, Layout, Plan, StepStatus};
 use wgpu::util::DeviceExt;
 
@@ -186,7 +186,7 @@ impl GpuReconstructor {
 
     /// One time step with the slopes of `plan`'s configuration (the plan this reconstructor was
     /// built from): the commands are written to `commands` (the command layout), and, when
-    /// `state` is given (length `plan.layout().state_len`), the whole state is read back into it
+    /// `state` is given (length `plan.layout().state_len()`), the whole state is read back into it
     /// (c, r, b, a^(0), a^(-1), as the core's `State`).
     ///
     /// A frame with a non-finite slope on an active subaperture is rejected before anything is

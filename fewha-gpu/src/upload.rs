@@ -7,8 +7,8 @@
 //! core's scatters into gathers over the same terms in the same order); no arithmetic of the
 //! step is done here.
 
-use fewha_core::operators::propagation::{Axis, Separable};
-use fewha_core::reduce::block_count;
+use fewha_core::internals::operators::propagation::{Axis, Separable};
+use fewha_core::internals::reduce::block_count;
 use fewha_core::{Config, LoopMode, Plan};
 
 /// Words of a pair record (`PR_*` in the kernels).
@@ -242,15 +242,15 @@ pub fn pack(plan: &Plan) -> Upload {
     let coefficients = cfg.coefficient_len();
     let commands = cfg.command_len();
     let mut work = WorkLayout {
-        state_len: layout.state_len,
-        c: layout.coefficients.offset,
-        r: layout.residual.offset,
-        b: layout.rhs.offset,
-        a0: layout.commands.offset,
-        a1: layout.previous_commands.offset,
+        state_len: layout.state_len(),
+        c: layout.state.coefficients.start(),
+        r: layout.state.residual.start(),
+        b: layout.state.rhs.start(),
+        a0: layout.state.commands.start(),
+        a1: layout.state.previous_commands.start(),
         ..WorkLayout::default()
     };
-    let mut next = layout.state_len;
+    let mut next = layout.state_len();
     let mut take = |len: usize| {
         let at = next;
         next += len;
@@ -283,11 +283,11 @@ pub fn pack(plan: &Plan) -> Upload {
         let (wave, slopes, adjoint, partials) =
             (take(nodes * nodes), take(2 * m), take(nodes * nodes), take(2 * blocks));
         sensor_bufs.push((wave, adjoint));
-        let sh = plan.shack_hartmann(g);
+        let sh = plan.operators().shack_hartmann(g);
         let illum: Vec<u32> = sh.illuminated.iter().map(|&b| b as u32).collect();
         let illum = pk.u(&illum);
         let scale = pk.f(sh.scale);
-        let noise = plan.noise(g);
+        let noise = plan.operators().noise(g);
         let active: Vec<u32> = noise.active.iter().map(|&b| b as u32).collect();
         let active = pk.u(&active);
         let blocks_at = if noise.blocks.is_empty() { u32::MAX } else { pk.f(noise.blocks) };
@@ -328,7 +328,7 @@ pub fn pack(plan: &Plan) -> Upload {
         let (wave, adjoint) = sensor_bufs[g];
         let mut own = Vec::new();
         for (l, layer) in cfg.layers.iter().enumerate() {
-            let p = plan.propagation(g, l);
+            let p = plan.operators().propagation(g, l);
             let tmp = take(layer.size as usize * nodes);
             let (record, extent) = pk.pair(&p, work.grids + cfg.coefficient_offset(l), tmp, adjoint);
             ext.layer_pair = ext.layer_pair.max(extent);
@@ -341,7 +341,7 @@ pub fn pack(plan: &Plan) -> Upload {
         if cfg.control.loop_mode == LoopMode::Closed {
             let mut own = Vec::new();
             for (m, dm) in cfg.dms.iter().enumerate() {
-                let p = plan.mirror_propagation(g, m);
+                let p = plan.operators().mirror_propagation(g, m);
                 let tmp = take(dm.actuators as usize * nodes);
                 let (record, extent) = pk.pair(&p, work.a1 + cfg.command_offset(m), tmp, 0);
                 ext.mirror_pair = ext.mirror_pair.max(extent);
@@ -360,7 +360,7 @@ pub fn pack(plan: &Plan) -> Upload {
         let na = dm.actuators as usize;
         let mut own = Vec::new();
         for l in cfg.fit_layers(m) {
-            let p = plan.fitting(m, l);
+            let p = plan.operators().fitting(m, l);
             let tmp = take(cfg.layers[l].size as usize * na);
             let (record, extent) = pk.pair(&p, work.grids + cfg.coefficient_offset(l), tmp, 0);
             ext.fit_pair = ext.fit_pair.max(extent);
@@ -404,7 +404,7 @@ pub fn pack(plan: &Plan) -> Upload {
         layers: pk.list(&layer_records),
         wfs: pk.list(&wfs_records),
     };
-    let prior = pk.f(plan.prior());
+    let prior = pk.f(plan.operators().prior());
     let inverse_preconditioner = pk.f(plan.inverse_preconditioner());
     let wavelet = cfg.solver.wavelet;
     let mut filters = [0.0f32; 16];
@@ -444,11 +444,11 @@ fn pack_fit(
     let n_e = cfg.fit_grid_side();
     let points = n_e * n_e;
     let commands = cfg.command_len();
-    let mask: Vec<u32> = plan.fit_pupil_mask().iter().map(|&b| b as u32).collect();
+    let mask: Vec<u32> = plan.operators().pupil_mask().iter().map(|&b| b as u32).collect();
     let mask = pk.u(&mask);
     let mut f = LeastSquaresUpload {
         points: at(points),
-        x: plan.layout().fit_commands.offset,
+        x: plan.layout().state.least_squares_commands.start(),
         iterations,
         ..LeastSquaresUpload::default()
     };
@@ -471,7 +471,7 @@ fn pack_fit(
         let mut own = Vec::new();
         for (l, layer) in cfg.layers.iter().enumerate() {
             let tmp = take(layer.size as usize * n_e);
-            let p = plan.fit_layer_propagation(t, l);
+            let p = plan.operators().direction_layer_propagation(t, l);
             let (record, extent) = pk.pair(&p, grids + cfg.coefficient_offset(l), tmp, 0);
             f.layer_extent = f.layer_extent.max(extent);
             own.push(record);
@@ -482,7 +482,7 @@ fn pack_fit(
         let mut own_sets = [Vec::new(), Vec::new()];
         for (m, dm) in cfg.dms.iter().enumerate() {
             let tmp = take(dm.actuators as usize * n_e);
-            let p = plan.fit_mirror_propagation(t, m);
+            let p = plan.operators().direction_mirror_propagation(t, m);
             for (k, (source, adjoint_in)) in [(f.x, target), (f.p, wave)].into_iter().enumerate() {
                 let (record, extent) = pk.pair(&p, source + cfg.command_offset(m), tmp, adjoint_in);
                 f.pair_extent = f.pair_extent.max(extent);

@@ -3,7 +3,7 @@
 //! Home of the thread-pool executor, the simulation harness (atmosphere, sensors, mirrors,
 //! evaluation), configuration files and presets, telemetry, and the `fewha` command line.
 //! The core reconstructor lives in `fewha-core`; the presets here describe the MAORY
-//! benchmark of DESIGN.md section 5.
+//! benchmark of docs/design.md §5.
 
 pub mod bench;
 pub mod cli;

@@ -1,4 +1,4 @@
-//! Built-in configurations: the MAORY benchmark of DESIGN.md section 5 and a small LTAO
+//! Built-in configurations: the MAORY benchmark of docs/design.md §5 and a small LTAO
 //! system, each as a [`Scenario`] (the reconstructor's configuration plus the simulation's
 //! settings).
 //!
@@ -63,7 +63,7 @@ pub struct Scenario {
 
 /// The names of the built-in scenarios, with a line each.
 pub const SCENARIOS: [(&str, &str); 6] = [
-    ("maory", "MAORY MCAO on the ELT: 6 LGS + 3 NGS, L = M = 6, 4 PCG iterations (DESIGN.md 5)"),
+    ("maory", "MAORY MCAO on the ELT: 6 LGS + 3 NGS, L = M = 6, 4 PCG iterations (docs/design.md §5)"),
     ("maory-quality", "MAORY with 8 PCG iterations"),
     ("maory-l9m3", "MAORY with L = 9 layers and M = 3 mirrors (0, 6.5, 17.5 km), least-squares fit over 9 directions"),
     ("maory-elongated", "MAORY with elongated LGS spots (side launch), simulated and modelled in C_eta^-1"),
@@ -296,7 +296,7 @@ pub fn compress_profile(count: usize) -> Vec<(f64, f64)> {
     groups
 }
 
-/// MAORY (DESIGN.md section 5) with L = M = `layers` (3..=9) and `iterations` PCG steps.
+/// MAORY (docs/design.md §5) with L = M = `layers` (3..=9) and `iterations` PCG steps.
 pub fn maory(layers: usize, iterations: u32) -> Preset {
     maory_sized(layers, iterations, 80)
 }

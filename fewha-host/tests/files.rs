@@ -534,7 +534,7 @@ fn probe(x: f64, y: f64, strehl: f64) -> ProbeRecord {
 #[test]
 fn summary_json_round_trips() {
     let s = scenario("ltao-small").unwrap();
-    let configuration = ConfigurationSummary::new(&s.reconstructor);
+    let configuration = ConfigurationSummary::new(&s.reconstructor).expect("layout");
     assert_eq!(configuration.mode, "ltao");
     assert_eq!(configuration.wfs.len(), 5);
     assert_eq!(configuration.slopes, 4 * 2 * 256 + 2 * 4);

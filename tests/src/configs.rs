@@ -4,7 +4,7 @@ use fewha_core::config::{Control, Dm, Layer, Levels, Solver, Telescope, Wfs};
 use fewha_core::Regularization;
 use fewha_host::presets::{Preset, ARCSEC};
 
-/// The dense-oracle configuration of the core issue: D = 8 m, two LGS (8 x 8) and one NGS
+/// The configuration of the dense-oracle tests: D = 8 m, two LGS (8 x 8) and one NGS
 /// (2 x 2, k = 4), two layers of 16 x 16 at 0 and 4 km, MCAO with two mirrors.
 pub fn small_mcao() -> Preset {
     let d = 8.0f32;

@@ -3,15 +3,15 @@
 //!
 //! `B = A W^T` is assembled column by column by applying the unit kernels (inverse wavelet
 //! transform, propagation, Shack-Hartmann) to unit coefficient vectors. The noise weighting
-//! `C^-1` and the prior `alpha D` are built independently from their definitions (DESIGN 3.3
-//! and 3.5), not from the core's kernels. Then `M = B^T C^-1 B + alpha D` and
+//! `C^-1` and the prior `alpha D` are built independently from their definitions (docs/design.md §3.3
+//! and §3.5), not from the core's kernels. Then `M = B^T C^-1 B + alpha D` and
 //! `b = B^T C^-1 s`.
 
 use fewha_core::config::{Config, GuideStar, Telescope, Wfs};
-use fewha_core::plan::Plan;
-use fewha_core::solver::system::{apply_system, right_hand_side};
-use fewha_core::solver::workspace::carve;
-use fewha_core::wavelet;
+use fewha_core::internals::solver::system::{apply_system, right_hand_side};
+use fewha_core::internals::solver::workspace::carve;
+use fewha_core::internals::wavelet;
+use fewha_core::Plan;
 use fewha_core::Serial;
 use nalgebra::{DMatrix, DVector};
 
@@ -125,8 +125,8 @@ impl DenseSystem {
                     let mut tmp = vec![0.0f32; n * nodes];
                     let mut wave = vec![0.0f32; nodes * nodes];
                     let mut slopes = vec![0.0f32; wfs.slope_len()];
-                    plan.propagation(g, l).apply(&grid, &mut tmp, &mut wave, false);
-                    plan.shack_hartmann(g).apply(&wave, &mut slopes);
+                    plan.operators().propagation(g, l).apply(&grid, &mut tmp, &mut wave, false);
+                    plan.operators().shack_hartmann(g).apply(&wave, &mut slopes);
                     let row0 = cfg.slope_offset(g);
                     for (i, s) in slopes.iter().enumerate() {
                         forward[(row0 + i, offset + k)] = *s as f64;
@@ -136,7 +136,7 @@ impl DenseSystem {
         }
         let mut noise = DMatrix::zeros(n_slopes, n_slopes);
         for (g, wfs) in cfg.wfs.iter().enumerate() {
-            let block = noise_of(&cfg.telescope, wfs, plan.active(g));
+            let block = noise_of(&cfg.telescope, wfs, plan.operators().active(g));
             let o = cfg.slope_offset(g);
             noise.view_mut((o, o), (block.nrows(), block.ncols())).copy_from(&block);
         }
@@ -162,20 +162,20 @@ impl DenseSystem {
 /// `M x` by the core's matrix-free phases (serial executor), in f32.
 pub fn apply_matrix_free(plan: &Plan, x: &[f32]) -> Vec<f32> {
     let cfg = plan.config();
-    let mut scratch = vec![0.0f32; plan.layout().scratch_len];
-    let (_, mut ws) = carve(plan.layout(), cfg.layers.len(), cfg.wfs.len(), cfg.dms.len(), &mut scratch);
+    let mut scratch = vec![0.0f32; plan.layout().scratch_len()];
+    let (_, mut ws) = carve(cfg, plan.layout(), &mut scratch);
     let mut out = vec![0.0f32; x.len()];
-    apply_system(plan, &Serial, x, &mut out, &mut ws);
+    apply_system(plan.operators(), &Serial, x, &mut out, &mut ws);
     out
 }
 
 /// `b` by the core's matrix-free phases (open loop), in f32.
 pub fn rhs_matrix_free(plan: &Plan, slopes: &[f32]) -> Vec<f32> {
     let cfg = plan.config();
-    let mut scratch = vec![0.0f32; plan.layout().scratch_len];
-    let (_, mut ws) = carve(plan.layout(), cfg.layers.len(), cfg.wfs.len(), cfg.dms.len(), &mut scratch);
+    let mut scratch = vec![0.0f32; plan.layout().scratch_len()];
+    let (_, mut ws) = carve(cfg, plan.layout(), &mut scratch);
     let mut out = vec![0.0f32; cfg.coefficient_len()];
-    right_hand_side(plan, &Serial, slopes, None, &mut out, &mut ws);
+    right_hand_side(plan.operators(), &Serial, slopes, None, &mut out, &mut ws);
     out
 }
 

@@ -52,24 +52,24 @@ pub struct Comparison {
 pub fn compare(preset: &Preset, frames: &[Vec<f32>]) -> Result<Comparison, GpuError> {
     let gpu = Gpu::new()?;
     let lavapipe = gpu.is_lavapipe();
-    let mut storage = Storage::new(&preset.config());
+    let mut storage = Storage::new(&preset.config()).expect("layout");
     let mut r = storage.build(preset.config()).map_err(GpuError::Core)?;
-    let mut device = GpuReconstructor::new(gpu, &r.plan)?;
+    let mut device = GpuReconstructor::new(gpu, r.plan())?;
     let mut worst = 0.0f32;
-    let mut gpu_state = vec![0.0f32; r.plan.layout().state_len];
-    let mut gpu_commands = vec![0.0f32; r.plan.config().command_len()];
+    let mut gpu_state = vec![0.0f32; r.plan().layout().state_len()];
+    let mut gpu_commands = vec![0.0f32; r.plan().config().command_len()];
     let mut verdicts = Vec::new();
     for (k, slopes) in frames.iter().enumerate() {
-        let cpu_status = r.plan.step(&Serial, &mut r.state, r.scratch, slopes).map_err(GpuError::Core)?;
-        let status = device.step(&r.plan, slopes, &mut gpu_commands, Some(&mut gpu_state))?;
-        let cpu_commands = r.state.commands();
+        let cpu_status = r.step(&Serial, slopes).map_err(GpuError::Core)?;
+        let status = device.step(r.plan(), slopes, &mut gpu_commands, Some(&mut gpu_state))?;
+        let cpu_commands = r.state().commands();
         assert_eq!(status.frame, cpu_status.frame, "step {k}: verdicts differ");
         assert_eq!(status.iterations, cpu_status.iterations, "step {k}: iterations differ");
         let relative = relative_difference(cpu_commands, &gpu_commands);
         worst = worst.max(relative);
         if lavapipe {
             assert_eq!(hash(&gpu_commands), hash(cpu_commands), "step {k}: commands differ");
-            assert_eq!(hash(&gpu_state), hash(r.state.as_slice()), "step {k}: states differ");
+            assert_eq!(hash(&gpu_state), hash(r.state().as_slice()), "step {k}: states differ");
             if cpu_status.frame == Frame::Good {
                 assert_eq!(status.residual_norm.to_bits(), cpu_status.residual_norm.to_bits(), "step {k}: residual");
             }

@@ -15,16 +15,15 @@ pub fn line(k: usize, frame: &Frame, iterations: u32, fingerprint: (u64, u64)) -
 
 /// The reference sequence on `exec`: one line per step.
 pub fn run<E: Executor>(exec: &E) -> Result<Vec<String>, fewha_core::Error> {
-    let mut storage = Storage::new(&CONFIG);
-    let r = storage.build(CONFIG)?;
-    let (plan, mut state, scratch) = (r.plan, r.state, r.scratch);
+    let mut storage = Storage::new(&CONFIG).expect("layout");
+    let mut r = storage.build(CONFIG)?;
     let mut sequence = SlopeSequence::new(SEED);
     let mut slopes = vec![0.0f32; CONFIG.slope_len()];
     let mut lines = Vec::with_capacity(STEPS);
     for k in 0..STEPS {
         sequence.fill(&mut slopes);
-        let status = plan.step(exec, &mut state, scratch, &slopes)?;
-        lines.push(line(k, &status.frame, status.iterations, fingerprint(&state)));
+        let status = r.step(exec, &slopes)?;
+        lines.push(line(k, &status.frame, status.iterations, fingerprint(r.state())));
     }
     Ok(lines)
 }
@@ -48,20 +47,20 @@ pub fn run_gpu() -> Result<GpuRun, fewha_gpu::GpuError> {
     use fewha_gpu::GpuError;
     let gpu = fewha_gpu::Gpu::new()?;
     let (adapter, lavapipe) = (gpu.info.name.clone(), gpu.is_lavapipe());
-    let mut storage = Storage::new(&CONFIG);
+    let mut storage = Storage::new(&CONFIG).expect("layout");
     let mut r = storage.build(CONFIG).map_err(GpuError::Core)?;
-    let mut device = fewha_gpu::GpuReconstructor::new(gpu, &r.plan)?;
+    let mut device = fewha_gpu::GpuReconstructor::new(gpu, r.plan())?;
     let mut sequence = SlopeSequence::new(SEED);
     let mut slopes = vec![0.0f32; CONFIG.slope_len()];
     let mut commands = vec![0.0f32; CONFIG.command_len()];
-    let mut state = vec![0.0f32; r.plan.layout().state_len];
+    let mut state = vec![0.0f32; r.plan().layout().state_len()];
     let mut lines = Vec::with_capacity(STEPS);
     let mut max_relative = 0.0f32;
     for k in 0..STEPS {
         sequence.fill(&mut slopes);
-        let status = device.step(&r.plan, &slopes, &mut commands, Some(&mut state))?;
-        r.plan.step(&fewha_core::Serial, &mut r.state, r.scratch, &slopes).map_err(GpuError::Core)?;
-        max_relative = max_relative.max(crate::gpu::relative_difference(r.state.commands(), &commands));
+        let status = device.step(r.plan(), &slopes, &mut commands, Some(&mut state))?;
+        r.step(&fewha_core::Serial, &slopes).map_err(GpuError::Core)?;
+        max_relative = max_relative.max(crate::gpu::relative_difference(r.state().commands(), &commands));
         let fp = (fewha_core::hash::hash(&commands), fewha_core::hash::hash(&state));
         lines.push(line(k, &status.frame, status.iterations, fp));
     }

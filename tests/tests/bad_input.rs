@@ -1,4 +1,4 @@
-//! Bad input in the real-time step (DESIGN 4, "Errors"; DESIGN 2, inactive subapertures):
+//! Bad input in the real-time step (docs/design.md §4, errors; docs/design.md §2, inactive subapertures):
 //!
 //! - a non-finite slope on an active subaperture rejects the frame, names the sensor and the
 //!   index, leaves the whole state bit-identical, and the loop continues exactly as if the
@@ -31,7 +31,7 @@ fn presets() -> Vec<(&'static str, Preset)> {
 fn masks(plan: &Plan) -> Vec<(Vec<usize>, Vec<usize>)> {
     (0..plan.config().wfs.len())
         .map(|g| {
-            let a = plan.active(g);
+            let a = plan.operators().active(g);
             let active = (0..a.len()).filter(|&i| a[i] != 0).collect();
             let inactive = (0..a.len()).filter(|&i| a[i] == 0).collect();
             (active, inactive)
@@ -94,21 +94,21 @@ fn non_finite_active_slope_rejects_the_frame_and_holds_the_state() {
         let good = frames(&cfg, 11, 10);
 
         // The reference run never sees a bad frame.
-        let mut storage_ref = Storage::new(&cfg);
-        let reference = storage_ref.build(cfg).unwrap();
-        let (plan_ref, mut state_ref, scratch_ref) = (reference.plan, reference.state, reference.scratch);
+        let mut storage_ref = Storage::new(&cfg).expect("layout");
+        let mut reference = storage_ref.build(cfg).unwrap();
+        let (plan_ref, state_ref, scratch_ref) = reference.parts();
         let mut expected = Vec::new();
         for s in &good {
-            assert_good(plan_ref.step(&Serial, &mut state_ref, scratch_ref, s).unwrap(), name);
+            assert_good(plan_ref.step(&Serial, state_ref, scratch_ref, s).unwrap(), name);
             expected.push(bits(state_ref.as_slice()));
         }
 
-        let mut storage = Storage::new(&cfg);
-        let r = storage.build(cfg).unwrap();
-        let (plan, mut state, scratch) = (r.plan, r.state, r.scratch);
-        let masks = masks(&plan);
+        let mut storage = Storage::new(&cfg).expect("layout");
+        let mut r = storage.build(cfg).unwrap();
+        let (plan, state, scratch) = r.parts();
+        let masks = masks(plan);
         for (k, s) in good[..5].iter().enumerate() {
-            assert_good(plan.step(&Serial, &mut state, scratch, s).unwrap(), name);
+            assert_good(plan.step(&Serial, state, scratch, s).unwrap(), name);
             assert_eq!(bits(state.as_slice()), expected[k], "{name}: step {k}");
         }
         assert!(state.commands().iter().any(|&a| a != 0.0), "{name}: the mirrors moved");
@@ -123,7 +123,7 @@ fn non_finite_active_slope_rejects_the_frame_and_holds_the_state() {
             let (g, half, which) = poison.report;
             let (_, index) = slot(&cfg, g, half, masks[g].0[which]);
             let before = bits(state.as_slice());
-            let status = plan.step(&Serial, &mut state, scratch, &slopes).unwrap();
+            let status = plan.step(&Serial, state, scratch, &slopes).unwrap();
             let what = format!("{name}: {}", poison.name);
             assert_eq!(status.frame, Frame::Bad(BadFrame::NonFiniteSlope { wfs: g as u32, index }), "{what}");
             assert!(status.is_bad());
@@ -135,7 +135,7 @@ fn non_finite_active_slope_rejects_the_frame_and_holds_the_state() {
 
         // Good frames continue exactly as if the bad ones had never arrived.
         for (k, s) in good.iter().enumerate().skip(5) {
-            assert_good(plan.step(&Serial, &mut state, scratch, s).unwrap(), name);
+            assert_good(plan.step(&Serial, state, scratch, s).unwrap(), name);
             assert_eq!(bits(state.as_slice()), expected[k], "{name}: step {k} after the bad frames");
         }
     }
@@ -146,10 +146,10 @@ fn every_active_slot_is_checked() {
     // Each active slot (x and y) of each sensor, poisoned alone, is found and named.
     let preset = small_mcao();
     let cfg = preset.config();
-    let mut storage = Storage::new(&cfg);
+    let mut storage = Storage::new(&cfg).expect("layout");
     let r = storage.build(cfg).unwrap();
-    let plan = r.plan;
-    let masks = masks(&plan);
+    let plan = r.plan();
+    let masks = masks(plan);
     let good = frames(&cfg, 12, 1).remove(0);
     assert_eq!(plan.check_slopes(&good), None);
     for (g, (active, _)) in masks.iter().enumerate() {
@@ -179,21 +179,21 @@ fn anything_on_an_inactive_subaperture_is_ignored() {
         let good = frames(&cfg, 21, 64);
         let mut frames_used = 0;
 
-        let mut storage_a = Storage::new(&cfg);
-        let mut storage_b = Storage::new(&cfg);
-        let ra = storage_a.build(cfg).unwrap();
-        let rb = storage_b.build(cfg).unwrap();
-        let (plan_a, mut state_a, scratch_a) = (ra.plan, ra.state, ra.scratch);
-        let (plan_b, mut state_b, scratch_b) = (rb.plan, rb.state, rb.scratch);
-        let masks = masks(&plan_a);
+        let mut storage_a = Storage::new(&cfg).expect("layout");
+        let mut storage_b = Storage::new(&cfg).expect("layout");
+        let mut ra = storage_a.build(cfg).unwrap();
+        let mut rb = storage_b.build(cfg).unwrap();
+        let (plan_a, state_a, scratch_a) = ra.parts();
+        let (plan_b, state_b, scratch_b) = rb.parts();
+        let masks = masks(plan_a);
         assert!(
             masks.iter().any(|(_, inactive)| !inactive.is_empty()),
             "{name}: the preset has no inactive subaperture to test"
         );
 
         let mut step = |poisoned: &[f32], clean: &[f32], what: &str| {
-            assert_good(plan_a.step(&Serial, &mut state_a, scratch_a, poisoned).unwrap(), what);
-            assert_good(plan_b.step(&Serial, &mut state_b, scratch_b, clean).unwrap(), what);
+            assert_good(plan_a.step(&Serial, state_a, scratch_a, poisoned).unwrap(), what);
+            assert_good(plan_b.step(&Serial, state_b, scratch_b, clean).unwrap(), what);
             assert_eq!(bits(state_a.as_slice()), bits(state_b.as_slice()), "{what}");
         };
 
@@ -248,12 +248,12 @@ fn scratch_contents_on_entry_do_not_matter() {
     for (name, preset) in presets() {
         let cfg = preset.config();
         let good = frames(&cfg, 31, 6);
-        let mut storage_a = Storage::new(&cfg);
-        let mut storage_b = Storage::new(&cfg);
-        let ra = storage_a.build(cfg).unwrap();
-        let rb = storage_b.build(cfg).unwrap();
-        let (plan_a, mut state_a, scratch_a) = (ra.plan, ra.state, ra.scratch);
-        let (plan_b, mut state_b, scratch_b) = (rb.plan, rb.state, rb.scratch);
+        let mut storage_a = Storage::new(&cfg).expect("layout");
+        let mut storage_b = Storage::new(&cfg).expect("layout");
+        let mut ra = storage_a.build(cfg).unwrap();
+        let mut rb = storage_b.build(cfg).unwrap();
+        let (plan_a, state_a, scratch_a) = ra.parts();
+        let (plan_b, state_b, scratch_b) = rb.parts();
         let mut garbage = Rng(99);
         for (k, s) in good.iter().enumerate() {
             // Alternate NaN with random bit patterns (NaNs, infinities, subnormals, huge).
@@ -264,8 +264,8 @@ fn scratch_contents_on_entry_do_not_matter() {
             }
             scratch_b.fill(0.0);
             let what = format!("{name}: step {k}");
-            assert_good(plan_a.step(&Serial, &mut state_a, scratch_a, s).unwrap(), &what);
-            assert_good(plan_b.step(&Serial, &mut state_b, scratch_b, s).unwrap(), &what);
+            assert_good(plan_a.step(&Serial, state_a, scratch_a, s).unwrap(), &what);
+            assert_good(plan_b.step(&Serial, state_b, scratch_b, s).unwrap(), &what);
             assert_eq!(bits(state_a.as_slice()), bits(state_b.as_slice()), "{what}");
         }
     }
@@ -274,12 +274,12 @@ fn scratch_contents_on_entry_do_not_matter() {
 /// The plan arenas (f32, u32, u8) built by `Plan::new` from arenas and scratch pre-filled
 /// by `fill` (0 for a clean build).
 fn plan_bits(cfg: Config, dirty: bool) -> (Vec<u32>, Vec<u32>, Vec<u8>, u32) {
-    let l = Layout::new(&cfg);
+    let l = Layout::new(&cfg).expect("layout");
     let (f, u, b, w) = if dirty { (f32::NAN, u32::MAX, 0xA5u8, f32::from_bits(0xFFC0_1234)) } else { (0.0, 0, 0, 0.0) };
-    let mut f32s = vec![f; l.plan_f32_len];
-    let mut u32s = vec![u; l.plan_u32_len];
-    let mut u8s = vec![b; l.plan_u8_len];
-    let mut scratch = vec![w; l.scratch_len];
+    let mut f32s = vec![f; l.plan_f32_len()];
+    let mut u32s = vec![u; l.plan_u32_len()];
+    let mut u8s = vec![b; l.plan_u8_len()];
+    let mut scratch = vec![w; l.scratch_len()];
     let alpha = {
         let plan =
             Plan::new(cfg, PlanStorage { f32s: &mut f32s, u32s: &mut u32s, u8s: &mut u8s }, &mut scratch).unwrap();
@@ -313,10 +313,10 @@ fn plan_build_does_not_depend_on_prior_buffer_contents() {
 fn state_new_resets_a_dirty_buffer() {
     let preset = small_mcao();
     let cfg = preset.config();
-    let mut storage = Storage::new(&cfg);
+    let mut storage = Storage::new(&cfg).expect("layout");
     let r = storage.build(cfg).unwrap();
-    let plan = r.plan;
-    let mut buffer = vec![f32::NAN; plan.layout().state_len];
-    let state = State::new(&plan, &mut buffer).unwrap();
+    let plan = r.plan();
+    let mut buffer = vec![f32::NAN; plan.layout().state_len()];
+    let state = State::new(plan, &mut buffer).unwrap();
     assert!(state.as_slice().iter().all(|v| v.to_bits() == 0));
 }

@@ -3,9 +3,10 @@
 //! MCAO, LTAO and MOAO.
 
 use fewha_core::config::Dm;
-use fewha_core::solver::system::fit;
-use fewha_core::solver::workspace::carve;
-use fewha_core::{wavelet, Control, Plan, Serial};
+use fewha_core::internals::solver::system::fitting;
+use fewha_core::internals::solver::workspace::carve;
+use fewha_core::internals::wavelet;
+use fewha_core::{Control, Plan, Serial};
 use fewha_host::presets::Preset;
 use fewha_host::storage::Storage;
 use fewha_tests::configs::{small_ltao, small_mcao, small_moao, Rng};
@@ -14,30 +15,30 @@ use fewha_tests::dense::{relative_error, rhs_matrix_free, widen};
 /// The fitted commands a~ = F W^T c of the core's fitting phase.
 fn fitted(plan: &Plan, c: &[f32]) -> Vec<f32> {
     let cfg = plan.config();
-    let mut scratch = vec![0.0; plan.layout().scratch_len];
-    let (_, mut ws) = carve(plan.layout(), cfg.layers.len(), cfg.wfs.len(), cfg.dms.len(), &mut scratch);
-    fit(plan, &Serial, c, &mut ws);
-    ws.dms.iter().flat_map(|d| d.fit.iter().copied()).collect()
+    let mut scratch = vec![0.0; plan.layout().scratch_len()];
+    let (_, mut ws) = carve(cfg, plan.layout(), &mut scratch);
+    fitting(plan.operators(), &Serial, c, &mut ws);
+    ws.dms.iter().flat_map(|d| d.fitted.iter().copied()).collect()
 }
 
 fn check_control_law(preset: Preset) {
     let gain = preset.control.gain;
     let closed = preset.control.loop_mode == fewha_core::LoopMode::Closed;
-    let mut storage = Storage::new(&preset.config());
+    let mut storage = Storage::new(&preset.config()).expect("layout");
     let mut r = storage.build(preset.config()).expect("plan");
     let mut rng = Rng(21);
     for step in 0..6 {
         let s: Vec<f32> = rng.vector(preset.config().slope_len()).iter().map(|v| v * 5.0).collect();
-        let a0 = r.state.commands().to_vec();
-        let am1 = r.state.previous_commands().to_vec();
-        let status = r.plan.step(&Serial, &mut r.state, r.scratch, &s).expect("step");
+        let a0 = r.state().commands().to_vec();
+        let am1 = r.state().previous_commands().to_vec();
+        let status = r.step(&Serial, &s).expect("step");
         assert!(!status.is_bad());
-        let tilde = fitted(&r.plan, r.state.coefficients());
+        let tilde = fitted(r.plan(), r.state().coefficients());
         for i in 0..a0.len() {
             let expected =
                 if closed { a0[i] + gain * (tilde[i] - am1[i]) } else { (1.0 - gain) * a0[i] + gain * tilde[i] };
-            assert_eq!(r.state.commands()[i].to_bits(), expected.to_bits(), "step {step}, command {i}");
-            assert_eq!(r.state.previous_commands()[i].to_bits(), a0[i].to_bits(), "a^(-1) must become a^(0)");
+            assert_eq!(r.state().commands()[i].to_bits(), expected.to_bits(), "step {step}, command {i}");
+            assert_eq!(r.state().previous_commands()[i].to_bits(), a0[i].to_bits(), "a^(-1) must become a^(0)");
         }
     }
 }
@@ -65,27 +66,27 @@ fn pseudo_open_loop_slopes_use_the_commands_of_two_steps_before() {
     // be b(s + A phi(a^(-1))).
     let mut preset = small_mcao();
     preset.dms = preset.layers.iter().map(|l| Dm::new(l.height, l.size - 2, l.spacing)).collect();
-    let mut storage = Storage::new(&preset.config());
+    let mut storage = Storage::new(&preset.config()).expect("layout");
     let mut r = storage.build(preset.config()).expect("plan");
     let cfg = preset.config();
     let mut rng = Rng(4);
     for step in 0..4 {
         let s: Vec<f32> = rng.vector(cfg.slope_len()).iter().map(|v| v * 5.0).collect();
-        let am1 = r.state.commands().to_vec(); // becomes a^(-1) of the next step
+        let am1 = r.state().commands().to_vec(); // becomes a^(-1) of the next step
         let mut through_mirrors = vec![0.0f32; cfg.coefficient_len()];
         for (l, layer) in cfg.layers.iter().enumerate() {
             let (n, na) = (layer.size as usize, layer.size as usize - 2);
             let (o, om) = (cfg.coefficient_offset(l), cfg.command_offset(l));
             for i in 0..na {
                 for j in 0..na {
-                    through_mirrors[o + (i + 1) * n + j + 1] = r.state.previous_commands()[om + i * na + j];
+                    through_mirrors[o + (i + 1) * n + j + 1] = r.state().previous_commands()[om + i * na + j];
                 }
             }
         }
         if step >= 2 {
             assert!(through_mirrors.iter().any(|v| *v != 0.0), "a^(-1) must be non-zero from step 2 on");
         }
-        r.plan.step(&Serial, &mut r.state, r.scratch, &s).expect("step");
+        r.step(&Serial, &s).expect("step");
         // Slopes of the layers phi = a^(-1) used in this step, by the layer operators.
         let mut pol = s.clone();
         for (g, wfs) in cfg.wfs.iter().enumerate() {
@@ -95,20 +96,25 @@ fn pseudo_open_loop_slopes_use_the_commands_of_two_steps_before() {
                 let n = layer.size as usize;
                 let o = cfg.coefficient_offset(l);
                 let mut tmp = vec![0.0; n * nodes];
-                r.plan.propagation(g, l).apply(&through_mirrors[o..o + n * n], &mut tmp, &mut wave, l > 0);
+                r.plan().operators().propagation(g, l).apply(
+                    &through_mirrors[o..o + n * n],
+                    &mut tmp,
+                    &mut wave,
+                    l > 0,
+                );
             }
             let mut slopes = vec![0.0; wfs.slope_len()];
-            r.plan.shack_hartmann(g).apply(&wave, &mut slopes);
+            r.plan().operators().shack_hartmann(g).apply(&wave, &mut slopes);
             let o = cfg.slope_offset(g);
             for (p, v) in pol[o..o + slopes.len()].iter_mut().zip(&slopes) {
                 *p += *v;
             }
         }
-        let expected = widen(&rhs_matrix_free(&r.plan, &pol));
-        let e = relative_error(&widen(r.state.rhs()), &expected);
+        let expected = widen(&rhs_matrix_free(r.plan(), &pol));
+        let e = relative_error(&widen(r.state().rhs()), &expected);
         println!("step {step}: closed-loop b vs b(s + A a^(-1)): relative difference {e:.2e}");
         assert!(e < 1e-5, "step {step}: {e}");
-        assert_eq!(r.state.previous_commands(), &am1[..]);
+        assert_eq!(r.state().previous_commands(), &am1[..]);
     }
 }
 
@@ -118,7 +124,7 @@ fn fitting_follows_each_mode_geometry() {
     // of a mirror at height h_m correcting direction theta are
     // sum over the fitted layers of phi_l(x + theta (h_l - h_m), y + ...).
     for preset in [small_mcao(), small_ltao(), small_moao()] {
-        let mut storage = Storage::new(&preset.config());
+        let mut storage = Storage::new(&preset.config()).expect("layout");
         let r = storage.build(preset.config()).expect("plan");
         let cfg = preset.config();
         let coefficients_of = |l: usize| [1.0 + l as f64, 0.3 - 0.2 * l as f64, -0.1 + 0.25 * l as f64];
@@ -136,7 +142,7 @@ fn fitting_follows_each_mode_geometry() {
             let mut scratch = vec![0.0; wavelet::scratch_len(n)];
             wavelet::forward_2d(cfg.solver.wavelet, cfg.levels_of(l), n, &mut c[o..o + n * n], &mut scratch);
         }
-        let got = fitted(&r.plan, &c);
+        let got = fitted(r.plan(), &c);
         for (m, dm) in cfg.dms.iter().enumerate() {
             let na = dm.actuators as usize;
             let theta = cfg.fit_direction(m);

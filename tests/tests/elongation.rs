@@ -1,4 +1,4 @@
-//! LGS spot elongation in the noise model (DESIGN 3.3): the plan's 2 x 2 blocks are symmetric
+//! LGS spot elongation in the noise model (docs/design.md §3.3): the plan's 2 x 2 blocks are symmetric
 //! positive definite and are the inverses of the covariances the physics gives (dense f64
 //! oracle), the core's `C^-1` equals the dense `P B P`, and the simulation's elongated noise
 //! has that covariance.
@@ -15,12 +15,12 @@ use rand::SeedableRng;
 fn blocks_are_spd_inverses_of_the_physical_covariances() {
     let preset = small_mcao_elongated();
     let cfg = preset.config();
-    let mut storage = Storage::new(&cfg);
+    let mut storage = Storage::new(&cfg).expect("layout");
     let r = storage.build(cfg).expect("plan");
     let mut worst = 0.0f64;
     let mut most_elongated = 1.0f64;
     for (g, wfs) in cfg.wfs.iter().enumerate() {
-        let noise = r.plan.noise(g);
+        let noise = r.plan().operators().noise(g);
         if wfs.elongation.is_none() {
             assert!(noise.blocks.is_empty(), "a round spot has no blocks");
             continue;
@@ -48,14 +48,14 @@ fn blocks_are_spd_inverses_of_the_physical_covariances() {
 fn core_noise_weighting_equals_the_dense_p_b_p() {
     let preset = small_mcao_elongated();
     let cfg = preset.config();
-    let mut storage = Storage::new(&cfg);
+    let mut storage = Storage::new(&cfg).expect("layout");
     let r = storage.build(cfg).expect("plan");
     let mut rng = Rng(3);
     for (g, wfs) in cfg.wfs.iter().enumerate() {
-        let noise = r.plan.noise(g);
+        let noise = r.plan().operators().noise(g);
         let slopes = rng.vector(wfs.slope_len());
         let mut applied = slopes.clone();
-        let mut partials = vec![0.0f32; 2 * fewha_core::reduce::block_count(wfs.slope_len() / 2)];
+        let mut partials = vec![0.0f32; 2 * fewha_core::internals::reduce::block_count(wfs.slope_len() / 2)];
         noise.apply(&mut applied, &mut partials);
         let dense = noise_of(&cfg.telescope, wfs, noise.active) * DVector::from_vec(widen(&slopes));
         let e = relative_error(&widen(&applied), dense.as_slice());

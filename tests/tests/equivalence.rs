@@ -1,4 +1,4 @@
-//! Bit-equivalence of the executors (DESIGN 3.9): the core's serial executor and the host's
+//! Bit-equivalence of the executors (docs/design.md §3.9): the core's serial executor and the host's
 //! thread pool with 1, 2, 3, 7 and 16 threads give the same bits, step by step (hash of the
 //! mirror commands and of the whole state) over closed-loop sequences of every mode.
 
@@ -11,16 +11,16 @@ use fewha_tests::configs::{small_fit, small_ltao, small_mcao, small_mcao_elongat
 
 /// Per-step (commands hash, state hash) of a closed-loop sequence of `steps` frames.
 fn hashes<E: Executor>(preset: &Preset, exec: &E, steps: usize) -> Vec<(u64, u64)> {
-    let mut storage = Storage::new(&preset.config());
+    let mut storage = Storage::new(&preset.config()).expect("layout");
     let mut r = storage.build(preset.config()).expect("plan");
     let mut rng = Rng(99);
     let n = preset.config().slope_len();
     (0..steps)
         .map(|_| {
             let s: Vec<f32> = rng.vector(n).iter().map(|v| 20.0 * v).collect();
-            let status = r.plan.step(exec, &mut r.state, r.scratch, &s).expect("step");
+            let status = r.step(exec, &s).expect("step");
             assert!(!status.is_bad());
-            (hash(r.state.commands()), fold(FNV_OFFSET, r.state.as_slice()))
+            (hash(r.state().commands()), fold(FNV_OFFSET, r.state().as_slice()))
         })
         .collect()
 }

@@ -1,11 +1,11 @@
-//! The least-squares fit of MCAO with more layers than mirrors (DESIGN 3.8) against a dense
+//! The least-squares fit of MCAO with more layers than mirrors (docs/design.md §3.8) against a dense
 //! f64 least-squares solve: the CG on the normal equations, run long from zero, reaches the
 //! minimum-norm minimiser of `sum_t w_t || mask (P^DM_t a - P^L_t phi) ||^2`; a few
 //! warm-started iterations per step track it in closed loop.
 
-use fewha_core::solver::least_squares;
-use fewha_core::solver::system::inverse_transform;
-use fewha_core::solver::workspace::carve;
+use fewha_core::internals::solver::least_squares;
+use fewha_core::internals::solver::system::inverse_transform;
+use fewha_core::internals::solver::workspace::carve;
 use fewha_core::{Mode, Serial};
 use fewha_host::storage::Storage;
 use fewha_tests::configs::{small_fit, Rng};
@@ -16,27 +16,27 @@ use nalgebra::{DMatrix, DVector};
 fn cg_fit_reaches_the_dense_least_squares_solution() {
     let preset = small_fit(200);
     let cfg = preset.config();
-    let mut storage = Storage::new(&cfg);
+    let mut storage = Storage::new(&cfg).expect("layout");
     let r = storage.build(cfg).expect("plan");
-    let plan = r.plan;
+    let plan = r.plan();
     let layout = *plan.layout();
     let Mode::McaoFit { directions, weights, .. } = cfg.mode else { panic!("a fit configuration") };
     let mut rng = Rng(21);
     let c: Vec<f32> = rng.vector(cfg.coefficient_len()).iter().map(|v| 50.0 * v).collect();
-    let mut scratch = vec![0.0f32; layout.scratch_len];
-    let (_, mut ws) = carve(&layout, cfg.layers.len(), cfg.wfs.len(), cfg.dms.len(), &mut scratch);
+    let mut scratch = vec![0.0f32; layout.scratch_len()];
+    let (_, mut ws) = carve(&cfg, &layout, &mut scratch);
 
     // The fit, from zero.
     let mut x = vec![0.0f32; cfg.command_len()];
-    least_squares::fit(&plan, &Serial, &c, &mut x, &mut ws);
-    let fitted: Vec<f32> = ws.dms.iter().flat_map(|d| d.fit.iter().copied()).collect();
+    least_squares::fit(plan.operators(), &Serial, &c, &mut x, &mut ws);
+    let fitted: Vec<f32> = ws.dms.iter().flat_map(|d| d.fitted.iter().copied()).collect();
     assert_eq!(fitted, x, "the fitted commands are the CG's x");
 
     // Dense: rows sqrt(w_t) mask P^DM_t, targets sqrt(w_t) mask P^L_t phi.
-    inverse_transform(&plan, &Serial, &c, &mut ws, None);
+    inverse_transform(plan.operators(), &Serial, &c, &mut ws, None);
     let phi = ws.grids.to_vec();
     let n_e = cfg.fit_grid_side();
-    let mask = plan.fit_pupil_mask();
+    let mask = plan.operators().pupil_mask();
     let inside: Vec<usize> = (0..n_e * n_e).filter(|&k| mask[k] != 0).collect();
     let rows = directions.len() * inside.len();
     let mut a = DMatrix::<f64>::zeros(rows, cfg.command_len());
@@ -47,7 +47,12 @@ fn cg_fit_reaches_the_dense_least_squares_solution() {
         let s = (*w as f64).sqrt();
         for (l, layer) in cfg.layers.iter().enumerate() {
             let o = cfg.coefficient_offset(l);
-            plan.fit_layer_propagation(t, l).apply(&phi[o..o + layer.len()], &mut tmp, &mut image, l > 0);
+            plan.operators().direction_layer_propagation(t, l).apply(
+                &phi[o..o + layer.len()],
+                &mut tmp,
+                &mut image,
+                l > 0,
+            );
         }
         for (i, k) in inside.iter().enumerate() {
             b[t * inside.len() + i] = s * image[*k] as f64;
@@ -56,7 +61,7 @@ fn cg_fit_reaches_the_dense_least_squares_solution() {
             let mut unit = vec![0.0f32; dm.len()];
             for j in 0..dm.len() {
                 unit[j] = 1.0;
-                plan.fit_mirror_propagation(t, m).apply(&unit, &mut tmp, &mut image, false);
+                plan.operators().direction_mirror_propagation(t, m).apply(&unit, &mut tmp, &mut image, false);
                 unit[j] = 0.0;
                 for (i, k) in inside.iter().enumerate() {
                     a[(t * inside.len() + i, cfg.command_offset(m) + j)] = s * image[*k] as f64;
@@ -65,7 +70,7 @@ fn cg_fit_reaches_the_dense_least_squares_solution() {
         }
     }
     let y_dense = a.transpose() * &b;
-    let ey = relative_error(&widen(ws.fit.y), y_dense.as_slice());
+    let ey = relative_error(&widen(ws.least_squares.y), y_dense.as_slice());
     println!("y: relative error {ey:.2e}");
     let svd = a.clone().svd(true, true);
     let sv = &svd.singular_values;

@@ -6,7 +6,7 @@ use std::sync::Mutex;
 
 use fewha_core::config::Layer;
 use fewha_core::footprint::{Class, BUFFERS};
-use fewha_core::{Config, Footprint, Frame, Layout, Plan, PlanStorage, Serial, State};
+use fewha_core::{Config, Footprint, Frame, Layout, Serial};
 use fewha_host::storage::Storage;
 use fewha_tests::configs::Rng;
 
@@ -14,35 +14,29 @@ use fewha_tests::configs::Rng;
 /// telescope, the `small_mcao` system.
 use fewha_core::reference::CONFIG;
 
-const LAYOUT: Layout = Layout::new(&CONFIG);
-const FOOTPRINT: Footprint = Footprint::new(&CONFIG);
+const LAYOUT: Layout = match Layout::new(&CONFIG) {
+    Ok(layout) => layout,
+    Err(_) => panic!("the reference configuration exceeds the core's capacities"),
+};
+const FOOTPRINT: Footprint = Footprint::of(&CONFIG, &LAYOUT);
 
 // The static-memory budget, asserted by the compiler.
-const _: () = assert!(Footprint::new(&CONFIG).total_bytes() < 4 * 1024 * 1024);
+const _: () = assert!(FOOTPRINT.total_bytes() < 4 * 1024 * 1024);
 // The arenas are what the layout says; the audit counts them, plus the plan descriptor.
 const _: () = assert!(
     FOOTPRINT.total(Class::Plan)
-        == 4 * LAYOUT.plan_f32_len + 4 * LAYOUT.plan_u32_len + LAYOUT.plan_u8_len + core::mem::size_of::<Plan>()
+        == 4 * LAYOUT.plan_f32_len()
+            + 4 * LAYOUT.plan_u32_len()
+            + LAYOUT.plan_u8_len()
+            + core::mem::size_of::<fewha_core::Reconstructor>()
 );
-const _: () = assert!(FOOTPRINT.total(Class::State) == 4 * LAYOUT.state_len);
-const _: () = assert!(FOOTPRINT.total(Class::Scratch) == 4 * LAYOUT.scratch_len);
+const _: () = assert!(FOOTPRINT.total(Class::State) == 4 * LAYOUT.state_len());
+const _: () = assert!(FOOTPRINT.total(Class::Scratch) == 4 * LAYOUT.scratch_len());
 
 /// All five arenas as fixed-size arrays sized by `const` expressions.
-struct Arenas {
-    f32s: [f32; LAYOUT.plan_f32_len],
-    u32s: [u32; LAYOUT.plan_u32_len],
-    u8s: [u8; LAYOUT.plan_u8_len],
-    state: [f32; LAYOUT.state_len],
-    scratch: [f32; LAYOUT.scratch_len],
-}
+type ReferenceArenas = fewha_core::arenas!(LAYOUT);
 
-static ARENAS: Mutex<Arenas> = Mutex::new(Arenas {
-    f32s: [0.0; LAYOUT.plan_f32_len],
-    u32s: [0; LAYOUT.plan_u32_len],
-    u8s: [0; LAYOUT.plan_u8_len],
-    state: [0.0; LAYOUT.state_len],
-    scratch: [0.0; LAYOUT.scratch_len],
-});
+static ARENAS: Mutex<ReferenceArenas> = Mutex::new(ReferenceArenas::new());
 
 fn bits(v: &[f32]) -> Vec<u32> {
     v.iter().map(|x| x.to_bits()).collect()
@@ -52,16 +46,14 @@ fn bits(v: &[f32]) -> Vec<u32> {
 /// bits after each step.
 fn run_static(frames: &[Vec<f32>]) -> Vec<Vec<u32>> {
     let mut guard = ARENAS.lock().unwrap();
-    let Arenas { f32s, u32s, u8s, state, scratch } = &mut *guard;
-    let plan = Plan::new(CONFIG, PlanStorage { f32s, u32s, u8s }, scratch).expect("the const configuration is valid");
-    let mut state = State::new(&plan, state).unwrap();
+    let mut reconstructor = guard.reconstructor(CONFIG).expect("the const configuration is valid");
     frames
         .iter()
         .map(|s| {
-            let status = plan.step(&Serial, &mut state, scratch, s).unwrap();
+            let status = reconstructor.step(&Serial, s).unwrap();
             assert_eq!(status.frame, Frame::Good, "{status:?}");
-            assert!(state.commands().iter().all(|a| a.is_finite()));
-            bits(state.as_slice())
+            assert!(reconstructor.commands().iter().all(|a| a.is_finite()));
+            bits(reconstructor.state().as_slice())
         })
         .collect()
 }
@@ -69,12 +61,12 @@ fn run_static(frames: &[Vec<f32>]) -> Vec<Vec<u32>> {
 #[test]
 fn const_layout_matches_the_runtime_layout() {
     assert_eq!(CONFIG.validate(), Ok(()));
-    assert_eq!(LAYOUT, Layout::new(&CONFIG));
-    assert_eq!(LAYOUT.state_len, 3 * 2 * 256 + 2 * 2 * 81);
+    assert_eq!(LAYOUT, Layout::new(&CONFIG).expect("layout"));
+    assert_eq!(LAYOUT.state_len(), 3 * 2 * 256 + 2 * 2 * 81);
     assert_eq!(CONFIG.slope_len(), 2 * 64 + 2 * 64 + 2 * 4);
     // The static arrays hold exactly the audited bytes (the descriptor aside), up to padding.
-    let arrays = FOOTPRINT.total_bytes() - std::mem::size_of::<Plan>();
-    assert!((arrays..arrays + 4).contains(&std::mem::size_of::<Arenas>()));
+    let arrays = FOOTPRINT.total_bytes() - std::mem::size_of::<fewha_core::Reconstructor>();
+    assert!((arrays..arrays + 4).contains(&std::mem::size_of::<ReferenceArenas>()));
 }
 
 #[test]
@@ -88,11 +80,11 @@ fn static_arenas_build_a_plan_and_step() {
     assert!(last.iter().any(|&b| b != 0), "the state moved");
 
     // The same frames through heap storage give the same bits.
-    let mut storage = Storage::new(&CONFIG);
-    let r = storage.build(CONFIG).unwrap();
-    let (plan, mut state, scratch) = (r.plan, r.state, r.scratch);
+    let mut storage = Storage::new(&CONFIG).expect("layout");
+    let mut r = storage.build(CONFIG).unwrap();
+    let (plan, state, scratch) = r.parts();
     for (k, s) in frames.iter().enumerate() {
-        plan.step(&Serial, &mut state, scratch, s).unwrap();
+        plan.step(&Serial, state, scratch, s).unwrap();
         assert_eq!(bits(state.as_slice()), from_static[k], "step {k}");
     }
 
@@ -102,27 +94,29 @@ fn static_arenas_build_a_plan_and_step() {
 
 #[test]
 fn footprint_totals_equal_the_arena_bytes() {
-    let footprint = Footprint::new(&CONFIG);
+    let footprint = Footprint::new(&CONFIG).unwrap();
     assert_eq!(footprint, FOOTPRINT);
     println!("{footprint}");
 
-    let plan_bytes =
-        4 * LAYOUT.plan_f32_len + 4 * LAYOUT.plan_u32_len + LAYOUT.plan_u8_len + std::mem::size_of::<Plan>();
+    let plan_bytes = 4 * LAYOUT.plan_f32_len()
+        + 4 * LAYOUT.plan_u32_len()
+        + LAYOUT.plan_u8_len()
+        + std::mem::size_of::<fewha_core::Reconstructor>();
     assert_eq!(footprint.total(Class::Plan), plan_bytes);
-    assert_eq!(footprint.total(Class::State), 4 * LAYOUT.state_len);
-    assert_eq!(footprint.total(Class::Scratch), 4 * LAYOUT.scratch_len);
-    assert_eq!(footprint.total_bytes(), plan_bytes + 4 * LAYOUT.state_len + 4 * LAYOUT.scratch_len);
+    assert_eq!(footprint.total(Class::State), 4 * LAYOUT.state_len());
+    assert_eq!(footprint.total(Class::Scratch), 4 * LAYOUT.scratch_len());
+    assert_eq!(footprint.total_bytes(), plan_bytes + 4 * LAYOUT.state_len() + 4 * LAYOUT.scratch_len());
 
     // Per element type within the plan, so that no buffer is counted in the wrong arena.
     let of = |class: Class, element: &str| -> usize {
         footprint.buffers.iter().filter(|b| b.class == class && b.element == element).map(|b| b.count).sum()
     };
-    assert_eq!(of(Class::Plan, "f32"), LAYOUT.plan_f32_len);
-    assert_eq!(of(Class::Plan, "u32"), LAYOUT.plan_u32_len);
-    assert_eq!(of(Class::Plan, "u8"), LAYOUT.plan_u8_len);
-    assert_eq!(of(Class::Plan, "Plan"), 1);
-    assert_eq!(of(Class::State, "f32"), LAYOUT.state_len);
-    assert_eq!(of(Class::Scratch, "f32"), LAYOUT.scratch_len);
+    assert_eq!(of(Class::Plan, "f32"), LAYOUT.plan_f32_len());
+    assert_eq!(of(Class::Plan, "u32"), LAYOUT.plan_u32_len());
+    assert_eq!(of(Class::Plan, "u8"), LAYOUT.plan_u8_len());
+    assert_eq!(of(Class::Plan, "Reconstructor"), 1);
+    assert_eq!(of(Class::State, "f32"), LAYOUT.state_len());
+    assert_eq!(of(Class::Scratch, "f32"), LAYOUT.scratch_len());
 
     // Every entry: bytes = count x element size, a unique name starting with its class.
     let mut names = std::collections::HashSet::new();
@@ -130,7 +124,7 @@ fn footprint_totals_equal_the_arena_bytes() {
         let size = match b.element {
             "f32" | "u32" => 4,
             "u8" => 1,
-            "Plan" => std::mem::size_of::<Plan>(),
+            "Reconstructor" => std::mem::size_of::<fewha_core::Reconstructor>(),
             other => panic!("unknown element type {other}"),
         };
         assert_eq!(b.bytes, b.count * size, "{}", b.name);
@@ -157,12 +151,12 @@ fn footprint_scales_with_the_configuration() {
     // Doubling the layer side quadruples the coefficient buffers of the state.
     const BIG_LAYERS: [Layer; 2] = [Layer::new(0.0, 0.6, 32, 0.5), Layer::new(4000.0, 0.4, 32, 0.5)];
     const BIG: Config<'static> = Config { layers: &BIG_LAYERS, ..CONFIG };
-    const BIG_LAYOUT: Layout = Layout::new(&BIG);
-    let small = Footprint::new(&CONFIG);
-    let big = Footprint::new(&BIG);
+    let big_layout = Layout::new(&BIG).expect("layout");
+    let small = Footprint::new(&CONFIG).unwrap();
+    let big = Footprint::new(&BIG).unwrap();
     let coefficients = |f: &Footprint| f.buffers.iter().find(|b| b.name == "state.coefficients").unwrap().count;
     assert_eq!(coefficients(&small), 512);
     assert_eq!(coefficients(&big), 4 * 512);
-    assert_eq!(big.total(Class::State), 4 * BIG_LAYOUT.state_len);
+    assert_eq!(big.total(Class::State), 4 * big_layout.state_len());
     assert!(big.total_bytes() > small.total_bytes());
 }

@@ -1,4 +1,4 @@
-//! Property-based fuzzing (issue "reliability"): arbitrary configurations (dimensions, counts,
+//! Property-based fuzzing of the reliability guarantees: arbitrary configurations (dimensions, counts,
 //! every f32 field from arbitrary bit patterns) are either rejected by validation with an error
 //! or build a plan; arbitrary slope frames (arbitrary f32 bit patterns, arbitrary lengths) give
 //! an error or a step status. Never a panic: proptest fails the test on one.
@@ -114,7 +114,7 @@ proptest! {
             eprintln!("fuzz: rejected: {e}");
             return Ok(());
         }
-        let mut storage = Storage::new(&cfg);
+        let mut storage = Storage::new(&cfg).expect("layout");
         let built = storage.build(cfg);
         if let Err(e) = &built {
             eprintln!("fuzz: plan error: {e}");
@@ -122,7 +122,7 @@ proptest! {
         if let Ok(mut r) = built {
             eprintln!("fuzz: built a plan");
             let slopes = vec![1.0f32; cfg.slope_len()];
-            let status = r.plan.step(&Serial, &mut r.state, r.scratch, &slopes);
+            let status = r.step(&Serial, &slopes);
             prop_assert!(status.is_ok());
         }
     }
@@ -137,14 +137,14 @@ proptest! {
     fn arbitrary_frames_give_a_status(bits in prop::collection::vec(any::<u32>(), 264), extra in 0usize..3, short in any::<bool>()) {
         let preset = small_mcao();
         let cfg = preset.config();
-        let mut storage = Storage::new(&cfg);
+        let mut storage = Storage::new(&cfg).expect("layout");
         let mut r = storage.build(cfg).expect("plan");
         let mut frame: Vec<f32> = bits.iter().map(|b| f32::from_bits(*b)).collect();
         prop_assert_eq!(frame.len(), cfg.slope_len());
         for _ in 0..2 {
-            let status = r.plan.step(&Serial, &mut r.state, r.scratch, &frame).expect("right length");
+            let status = r.step(&Serial, &frame).expect("right length");
             if status.frame == Frame::Good {
-                prop_assert!(r.state.as_slice().iter().all(|v| v.is_finite()));
+                prop_assert!(r.state().as_slice().iter().all(|v| v.is_finite()));
             }
         }
         // Wrong lengths are errors.
@@ -152,7 +152,7 @@ proptest! {
         if short {
             frame.truncate(cfg.slope_len() - 1);
         }
-        prop_assert!(r.plan.step(&Serial, &mut r.state, r.scratch, &frame).is_err());
-        prop_assert!(r.state.as_slice().iter().all(|v| v.is_finite()));
+        prop_assert!(r.step(&Serial, &frame).is_err());
+        prop_assert!(r.state().as_slice().iter().all(|v| v.is_finite()));
     }
 }

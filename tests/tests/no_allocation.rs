@@ -33,15 +33,15 @@ static GLOBAL: Counting = Counting;
 
 fn allocations_during_steps<E: Executor>(exec: &E) -> usize {
     let preset = scenario("ltao-small").expect("preset").reconstructor;
-    let mut storage = Storage::new(&preset.config());
+    let mut storage = Storage::new(&preset.config()).expect("layout");
     let mut r = storage.build(preset.config()).expect("plan");
     let mut rng = Rng(1);
     let frames: Vec<Vec<f32>> = (0..8).map(|_| rng.vector(preset.config().slope_len())).collect();
     // Warm-up: the first step starts the pool's threads.
-    r.plan.step(exec, &mut r.state, r.scratch, &frames[0]).expect("step");
+    r.step(exec, &frames[0]).expect("step");
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     for k in 0..200 {
-        let status = r.plan.step(exec, &mut r.state, r.scratch, &frames[k % frames.len()]).expect("step");
+        let status = r.step(exec, &frames[k % frames.len()]).expect("step");
         assert!(!status.is_bad());
     }
     ALLOCATIONS.load(Ordering::SeqCst) - before

@@ -1,4 +1,4 @@
-//! The dense f64 oracle (DESIGN 3.7, issue "the core"): the matrix-free M and b against their
+//! The dense f64 oracle (docs/design.md §3.7): the matrix-free M and b against their
 //! dense assembly, M symmetric positive definite, the PCG against a direct Cholesky solve, the
 //! fused PCG of Algorithm 2 against textbook PCG, and the warm restart's carried residual
 //! against the true residual.
@@ -17,19 +17,19 @@ fn slopes_for(preset: &Preset, rng: &mut Rng) -> Vec<f32> {
 #[test]
 fn matrix_free_system_and_rhs_equal_dense_assembly() {
     for preset in [small_mcao(), small_ltao(), small_moao(), small_mcao_elongated()] {
-        let mut storage = Storage::new(&preset.config());
+        let mut storage = Storage::new(&preset.config()).expect("layout");
         let r = storage.build(preset.config()).expect("plan");
-        let dense = DenseSystem::assemble(&r.plan);
+        let dense = DenseSystem::assemble(r.plan());
         let mut rng = Rng(7);
         let x = rng.vector(preset.config().coefficient_len());
-        let mf = widen(&apply_matrix_free(&r.plan, &x));
+        let mf = widen(&apply_matrix_free(r.plan(), &x));
         let reference = &dense.system * DVector::from_vec(widen(&x));
         let e = relative_error(&mf, reference.as_slice());
         println!("M x: relative error {e:.2e}");
         assert!(e < 1e-5, "M x differs from the dense assembly: {e}");
 
         let s = slopes_for(&preset, &mut rng);
-        let b = widen(&rhs_matrix_free(&r.plan, &s));
+        let b = widen(&rhs_matrix_free(r.plan(), &s));
         let e = relative_error(&b, dense.rhs(&s).as_slice());
         println!("b: relative error {e:.2e}");
         assert!(e < 1e-5, "b differs from the dense assembly: {e}");
@@ -44,7 +44,7 @@ fn matrix_free_system_is_symmetric_positive_definite() {
 }
 
 fn symmetric_positive_definite(preset: &Preset) {
-    let mut storage = Storage::new(&preset.config());
+    let mut storage = Storage::new(&preset.config()).expect("layout");
     let r = storage.build(preset.config()).expect("plan");
     let n = preset.config().coefficient_len();
     // Assemble M column by column from the matrix-free operator itself.
@@ -52,7 +52,7 @@ fn symmetric_positive_definite(preset: &Preset) {
     let mut e = vec![0.0f32; n];
     for k in 0..n {
         e[k] = 1.0;
-        let col = apply_matrix_free(&r.plan, &e);
+        let col = apply_matrix_free(r.plan(), &e);
         e[k] = 0.0;
         for (i, v) in col.iter().enumerate() {
             m[(i, k)] = *v as f64;
@@ -73,11 +73,11 @@ fn cold_solve(preset: &Preset, iterations: u32, slopes: &[f32]) -> Vec<f32> {
     let mut p = preset.clone();
     p.solver.iterations = iterations;
     p.control = Control::open(1.0);
-    let mut storage = Storage::new(&p.config());
+    let mut storage = Storage::new(&p.config()).expect("layout");
     let mut r = storage.build(p.config()).expect("plan");
-    let status = r.plan.step(&Serial, &mut r.state, r.scratch, slopes).expect("step");
+    let status = r.step(&Serial, slopes).expect("step");
     assert!(!status.is_bad(), "{status:?}");
-    r.state.coefficients().to_vec()
+    r.state().coefficients().to_vec()
 }
 
 /// The small system with a strong prior (alpha x 1e5): a well-conditioned variant on which
@@ -94,9 +94,9 @@ fn well_conditioned(mut preset: Preset) -> Preset {
 #[test]
 fn pcg_reaches_the_direct_solution() {
     for preset in [well_conditioned(small_mcao()), well_conditioned(small_ltao())] {
-        let mut storage = Storage::new(&preset.config());
+        let mut storage = Storage::new(&preset.config()).expect("layout");
         let r = storage.build(preset.config()).expect("plan");
-        let dense = DenseSystem::assemble(&r.plan);
+        let dense = DenseSystem::assemble(r.plan());
         let s = slopes_for(&preset, &mut Rng(11));
         let direct = dense.solve(&dense.rhs(&s)).expect("Cholesky");
         let mut last = f64::INFINITY;
@@ -117,9 +117,9 @@ fn pcg_converges_in_energy_norm_with_the_physical_alpha() {
     for w in preset.wfs.iter_mut() {
         w.noise_sigma *= 30.0; // 30 nm on the LGS, 15 nm on the NGS: a realistic SNR
     }
-    let mut storage = Storage::new(&preset.config());
+    let mut storage = Storage::new(&preset.config()).expect("layout");
     let r = storage.build(preset.config()).expect("plan");
-    let dense = DenseSystem::assemble(&r.plan);
+    let dense = DenseSystem::assemble(r.plan());
     let s: Vec<f32> = Rng(11).vector(preset.config().slope_len()).iter().map(|v| v * 300.0).collect();
     let direct = dense.solve(&dense.rhs(&s)).expect("Cholesky");
     let mut previous = f64::INFINITY;
@@ -136,12 +136,12 @@ fn pcg_converges_in_energy_norm_with_the_physical_alpha() {
 #[test]
 fn fused_pcg_equals_textbook_pcg() {
     let preset = well_conditioned(small_mcao());
-    let mut storage = Storage::new(&preset.config());
+    let mut storage = Storage::new(&preset.config()).expect("layout");
     let r = storage.build(preset.config()).expect("plan");
-    let dense = DenseSystem::assemble(&r.plan);
+    let dense = DenseSystem::assemble(r.plan());
     let s = slopes_for(&preset, &mut Rng(5));
     let b = dense.rhs(&s);
-    let jinv = DVector::from_vec(widen(r.plan.inverse_preconditioner()));
+    let jinv = DVector::from_vec(widen(r.plan().inverse_preconditioner()));
     // Textbook PCG in f64 from c = 0.
     let n = b.len();
     let mut c = DVector::zeros(n);
@@ -171,9 +171,9 @@ fn fused_pcg_equals_textbook_pcg() {
 #[test]
 fn warm_restart_keeps_the_carried_residual_close_to_the_true_one() {
     let preset = small_mcao();
-    let mut storage = Storage::new(&preset.config());
+    let mut storage = Storage::new(&preset.config()).expect("layout");
     let mut r = storage.build(preset.config()).expect("plan");
-    let dense = DenseSystem::assemble(&r.plan);
+    let dense = DenseSystem::assemble(r.plan());
     let mut rng = Rng(3);
     let base = slopes_for(&preset, &mut rng);
     let mut worst = 0.0f64;
@@ -181,14 +181,14 @@ fn warm_restart_keeps_the_carried_residual_close_to_the_true_one() {
         // Slowly evolving slopes, as frozen flow gives.
         let noise = rng.vector(base.len());
         let s: Vec<f32> = base.iter().zip(&noise).map(|(b, n)| b * (1.0 + 0.02 * step as f32) + 0.3 * n).collect();
-        let status = r.plan.step(&Serial, &mut r.state, r.scratch, &s).expect("step");
+        let status = r.step(&Serial, &s).expect("step");
         assert!(!status.is_bad());
         // In closed loop the step solved with pseudo-open-loop slopes; the state's b is the
         // right-hand side it used, and the true residual is b - M c.
-        let b = DVector::from_vec(widen(r.state.rhs()));
-        let c = DVector::from_vec(widen(r.state.coefficients()));
+        let b = DVector::from_vec(widen(r.state().rhs()));
+        let c = DVector::from_vec(widen(r.state().coefficients()));
         let truth = &b - &dense.system * &c;
-        let drift = relative_error(&widen(r.state.residual()), truth.as_slice()) * truth.norm() / b.norm();
+        let drift = relative_error(&widen(r.state().residual()), truth.as_slice()) * truth.norm() / b.norm();
         worst = worst.max(drift);
     }
     println!("60 warm steps: max ||r - (b - M c)|| / ||b|| = {worst:.2e}");

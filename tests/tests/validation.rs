@@ -11,10 +11,14 @@ use fewha_host::presets::Preset;
 use fewha_host::storage::Storage;
 use fewha_tests::configs::{small_ltao, small_mcao, small_moao, Rng};
 
-/// The error the plan constructor reports for `preset` (it must fail).
+/// The error the plan constructor reports for `preset` (it must fail): sizing the arenas
+/// already fails for a list beyond the core's capacities or a grid beyond the largest.
 fn build_error(preset: &Preset) -> Error {
     let cfg = preset.config();
-    let mut storage = Storage::new(&cfg);
+    let mut storage = match Storage::new(&cfg) {
+        Ok(storage) => storage,
+        Err(e) => return e,
+    };
     match storage.build(cfg) {
         Ok(_) => panic!("the plan was built, but the configuration is invalid: {preset:?}"),
         Err(e) => e,
@@ -48,7 +52,7 @@ fn presets_are_valid() {
     for preset in [small_mcao(), small_ltao(), small_moao()] {
         let cfg = preset.config();
         assert_eq!(cfg.validate(), Ok(()));
-        let mut storage = Storage::new(&cfg);
+        let mut storage = Storage::new(&cfg).expect("layout");
         assert!(storage.build(cfg).is_ok());
     }
 }
@@ -538,9 +542,9 @@ fn solver_fixed_alpha_positive_is_valid() {
     let mut p = small_mcao();
     p.solver.regularization = Regularization::Fixed(0.25);
     let cfg = p.config();
-    let mut storage = Storage::new(&cfg);
+    let mut storage = Storage::new(&cfg).expect("layout");
     let r = storage.build(cfg).expect("a fixed alpha of 0.25 is valid");
-    assert_eq!(r.plan.alpha(), 0.25);
+    assert_eq!(r.plan().alpha(), 0.25);
 }
 
 /// The plan's error for a valid configuration whose alpha is not a positive finite f32.
@@ -571,9 +575,9 @@ fn solver_physical_alpha_underflowing_f32() {
     p.solver.regularization = Regularization::Physical { scale: 1e-40 };
     assert_eq!(p.config().validate(), Ok(()));
     let cfg = p.config();
-    let mut storage = Storage::new(&cfg);
+    let mut storage = Storage::new(&cfg).expect("layout");
     match storage.build(cfg) {
-        Ok(r) => panic!("the plan was built with alpha = {:e}", r.plan.alpha()),
+        Ok(r) => panic!("the plan was built with alpha = {:e}", r.plan().alpha()),
         Err(Error::InvalidParameter { field, .. }) => assert_eq!(field, Field::of("solver", "regularization")),
         Err(other) => panic!("expected InvalidParameter at solver.regularization, got {other:?}"),
     }
@@ -706,7 +710,7 @@ fn layer_footprint_just_inside_is_accepted() {
     // ground, at most 4.2 m at 4 km on a 1 m grid). Only layer 0 shrinks.
     p.layers[0].spacing = 0.62;
     let cfg = p.config();
-    let mut storage = Storage::new(&cfg);
+    let mut storage = Storage::new(&cfg).expect("layout");
     assert!(storage.build(cfg).is_ok());
 }
 
@@ -762,13 +766,13 @@ struct Arenas {
 }
 
 fn arenas(cfg: &Config) -> Arenas {
-    let l = Layout::new(cfg);
+    let l = Layout::new(cfg).expect("layout");
     Arenas {
-        f32s: vec![0.0; l.plan_f32_len],
-        u32s: vec![0; l.plan_u32_len],
-        u8s: vec![0; l.plan_u8_len],
-        state: vec![0.0; l.state_len],
-        scratch: vec![0.0; l.scratch_len],
+        f32s: vec![0.0; l.plan_f32_len()],
+        u32s: vec![0; l.plan_u32_len()],
+        u8s: vec![0; l.plan_u8_len()],
+        state: vec![0.0; l.state_len()],
+        scratch: vec![0.0; l.scratch_len()],
     }
 }
 
@@ -865,14 +869,14 @@ fn step_slopes_wrong_length() {
     let p = small_mcao();
     let cfg = p.config();
     let expected = cfg.slope_len();
-    let mut storage = Storage::new(&cfg);
-    let r = storage.build(cfg).unwrap();
-    let (plan, mut state, scratch) = (r.plan, r.state, r.scratch);
+    let mut storage = Storage::new(&cfg).expect("layout");
+    let mut r = storage.build(cfg).unwrap();
+    let (plan, state, scratch) = r.parts();
     let before: Vec<u32> = state.as_slice().iter().map(|v| v.to_bits()).collect();
     for found in [expected - 1, expected + 1, 0] {
         let slopes = Rng(7).vector(found);
         assert_eq!(
-            plan.step(&Serial, &mut state, scratch, &slopes),
+            plan.step(&Serial, state, scratch, &slopes),
             Err(Error::BufferLength { buffer: "slopes", expected, found })
         );
     }
@@ -880,25 +884,25 @@ fn step_slopes_wrong_length() {
     assert_eq!(before, after, "a rejected call must not touch the state");
     // The right length works.
     let slopes = Rng(7).vector(expected);
-    assert!(plan.step(&Serial, &mut state, scratch, &slopes).is_ok());
+    assert!(plan.step(&Serial, state, scratch, &slopes).is_ok());
 }
 
 #[test]
 fn step_scratch_wrong_length() {
     let p = small_mcao();
     let cfg = p.config();
-    let expected = Layout::new(&cfg).scratch_len;
-    let mut storage = Storage::new(&cfg);
-    let r = storage.build(cfg).unwrap();
-    let (plan, mut state, scratch) = (r.plan, r.state, r.scratch);
+    let expected = Layout::new(&cfg).expect("layout").scratch_len();
+    let mut storage = Storage::new(&cfg).expect("layout");
+    let mut r = storage.build(cfg).unwrap();
+    let (plan, state, scratch) = r.parts();
     let slopes = Rng(8).vector(cfg.slope_len());
     assert_eq!(
-        plan.step(&Serial, &mut state, &mut scratch[..expected - 1], &slopes),
+        plan.step(&Serial, state, &mut scratch[..expected - 1], &slopes),
         Err(Error::BufferLength { buffer: "scratch", expected, found: expected - 1 })
     );
     let mut long = vec![0.0f32; expected + 1];
     assert_eq!(
-        plan.step(&Serial, &mut state, &mut long, &slopes),
+        plan.step(&Serial, state, &mut long, &slopes),
         Err(Error::BufferLength { buffer: "scratch", expected, found: expected + 1 })
     );
     assert!(state.as_slice().iter().all(|v| v.to_bits() == 0));
@@ -910,16 +914,19 @@ fn step_state_of_another_length() {
     let mcao = small_mcao();
     let ltao = small_ltao();
     let (cm, cl) = (mcao.config(), ltao.config());
-    let expected = Layout::new(&cm).state_len;
-    let found = Layout::new(&cl).state_len;
+    let expected = Layout::new(&cm).expect("layout").state_len();
+    let found = Layout::new(&cl).expect("layout").state_len();
     assert_ne!(expected, found);
-    let mut sm = Storage::new(&cm);
-    let mut sl = Storage::new(&cl);
-    let rm = sm.build(cm).unwrap();
+    let mut sm = Storage::new(&cm).expect("layout");
+    let mut sl = Storage::new(&cl).expect("layout");
+    let mut rm = sm.build(cm).unwrap();
     let mut rl = sl.build(cl).unwrap();
     let slopes = Rng(9).vector(cm.slope_len());
     assert_eq!(
-        rm.plan.step(&Serial, &mut rl.state, rm.scratch, &slopes),
+        {
+            let (plan, _, scratch) = rm.parts();
+            plan.step(&Serial, rl.state_mut(), scratch, &slopes)
+        },
         Err(Error::BufferLength { buffer: "state", expected, found })
     );
 }
@@ -933,15 +940,21 @@ fn step_state_of_another_plan_same_length() {
     b.layers[1] = Layer::new(4000.0, 0.4, 8, 2.0);
     b.dms = vec![Dm::new(0.0, 15, 0.4), Dm::new(4000.0, 15, 0.4)];
     let (ca, cb) = (a.config(), b.config());
-    assert_eq!(Layout::new(&ca).state_len, Layout::new(&cb).state_len);
-    assert_ne!(Layout::new(&ca).commands, Layout::new(&cb).commands);
+    assert_eq!(Layout::new(&ca).expect("layout").state_len(), Layout::new(&cb).expect("layout").state_len());
+    assert_ne!(Layout::new(&ca).expect("layout").state.commands, Layout::new(&cb).expect("layout").state.commands);
     assert_eq!(ca.slope_len(), cb.slope_len());
-    let mut sa = Storage::new(&ca);
-    let mut sb = Storage::new(&cb);
-    let ra = sa.build(ca).unwrap();
+    let mut sa = Storage::new(&ca).expect("layout");
+    let mut sb = Storage::new(&cb).expect("layout");
+    let mut ra = sa.build(ca).unwrap();
     let mut rb = sb.build(cb).unwrap();
     let slopes = Rng(10).vector(ca.slope_len());
-    assert_eq!(ra.plan.step(&Serial, &mut rb.state, ra.scratch, &slopes), Err(Error::PlanMismatch { buffer: "state" }));
+    assert_eq!(
+        {
+            let (plan, _, scratch) = ra.parts();
+            plan.step(&Serial, rb.state_mut(), scratch, &slopes)
+        },
+        Err(Error::PlanMismatch { buffer: "state" })
+    );
 }
 
 #[test]

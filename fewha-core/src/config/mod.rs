@@ -72,7 +72,7 @@ impl GuideStar {
 pub struct Wfs {
     /// Subapertures across the full diameter, n_s (subaperture size d = D / n_s).
     pub subapertures: u32,
-    /// Finite-element nodes per subaperture side, k >= 1 (DESIGN 3.2; 1 is the paper's
+    /// Finite-element nodes per subaperture side, k >= 1 (docs/design.md §3.2; 1 is the paper's
     /// model). See [`default_nodes_per_subaperture`].
     pub nodes_per_subaperture: u32,
     /// Direction of the guide star, `[theta_x, theta_y]` in radians from the axis.
@@ -88,7 +88,7 @@ pub struct Wfs {
     /// A (fine) cell is illuminated, and a subaperture active, when at least this fraction of
     /// its area is inside the pupil; in (0, 1], default 0.5.
     pub illumination_threshold: f32,
-    /// Laser spot elongation (DESIGN 3.3): `None` models a round spot (the noise is
+    /// Laser spot elongation (docs/design.md §3.3): `None` models a round spot (the noise is
     /// `noise_sigma` on both axes of every subaperture).
     pub elongation: Option<Elongation>,
 }
@@ -176,7 +176,7 @@ impl Wfs {
     }
 }
 
-/// The default k of DESIGN 3.2: the smallest integer with `d / k <=` the finest subaperture
+/// The default k of docs/design.md §3.2: the smallest integer with `d / k <=` the finest subaperture
 /// size, i.e. `ceil(finest_subapertures / subapertures)` (1 for the finest sensor itself).
 pub const fn default_nodes_per_subaperture(subapertures: u32, finest_subapertures: u32) -> u32 {
     if subapertures == 0 {
@@ -258,7 +258,7 @@ pub enum Mode<'a> {
     Mcao,
     /// Multi-conjugate AO with any number of layers and mirrors (L > M): the commands minimise
     /// `sum_t w_t || mask (P^DM_t a - P^L_t phi) ||^2` over the optimisation directions t on a
-    /// pupil grid (DESIGN 3.8), by `iterations` CG steps on the normal equations,
+    /// pupil grid (docs/design.md §3.8), by `iterations` CG steps on the normal equations,
     /// warm-started from the previous step's fit.
     McaoFit {
         /// Optimisation directions `[theta_x, theta_y]`, radians.

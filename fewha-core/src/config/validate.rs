@@ -36,7 +36,7 @@ fn finite_direction(direction: [f32; 2], field: Field) -> Result<(), Error> {
     }
 }
 
-fn count(len: usize, max: usize, field: Field) -> Result<(), Error> {
+const fn count(len: usize, max: usize, field: Field) -> Result<(), Error> {
     if len == 0 {
         Err(Error::invalid(field, "must not be empty"))
     } else if len > max {
@@ -46,9 +46,21 @@ fn count(len: usize, max: usize, field: Field) -> Result<(), Error> {
     }
 }
 
+/// `Err` of the first failing check, in order (the `?` of a `const fn`).
+macro_rules! first_error {
+    ($($check:expr),+ $(,)?) => {
+        $(
+            if let Err(e) = $check {
+                return Err(e);
+            }
+        )+
+    };
+}
+
 impl Config<'_> {
     /// Checks every parameter range and size relation; the first problem is returned.
     pub fn validate(&self) -> Result<(), Error> {
+        self.check_capacity()?;
         self.validate_telescope()?;
         self.validate_layers()?;
         self.validate_wfs()?;
@@ -56,6 +68,46 @@ impl Config<'_> {
         self.validate_mode()?;
         self.validate_solver()?;
         self.validate_control()
+    }
+
+    /// The checks that bound the buffer sizes: every list within the core's capacity
+    /// (`MAX_WFS`, `MAX_LAYERS`, `MAX_DMS`, `MAX_FIT_DIRECTIONS`) and every grid side within
+    /// [`MAX_GRID_SIDE`]. A `const fn`, so that [`crate::Layout::new`] runs them (a `const`
+    /// configuration beyond the capacities fails to compile); [`Self::validate`] runs them first.
+    pub const fn check_capacity(&self) -> Result<(), Error> {
+        first_error!(
+            count(self.wfs.len(), MAX_WFS, Field::of("wfs", "list")),
+            count(self.layers.len(), MAX_LAYERS, Field::of("layers", "list")),
+            count(self.dms.len(), MAX_DMS, Field::of("dms", "list")),
+        );
+        if let Mode::McaoFit { directions, .. } = self.mode {
+            first_error!(count(directions.len(), MAX_FIT_DIRECTIONS, Field::of("mode", "directions")));
+        }
+        let mut g = 0;
+        while g < self.wfs.len() {
+            if self.wfs[g].fine_cells() > MAX_GRID_SIDE {
+                return Err(Error::invalid(
+                    Field::at("wfs", g, "nodes_per_subaperture"),
+                    "subapertures x nodes_per_subaperture exceeds the largest grid side (8192)",
+                ));
+            }
+            g += 1;
+        }
+        let mut l = 0;
+        while l < self.layers.len() {
+            if self.layers[l].size as usize > MAX_GRID_SIDE {
+                return Err(Error::invalid(Field::at("layers", l, "size"), "exceeds the largest grid side (8192)"));
+            }
+            l += 1;
+        }
+        let mut m = 0;
+        while m < self.dms.len() {
+            if self.dms[m].actuators as usize > MAX_GRID_SIDE {
+                return Err(Error::invalid(Field::at("dms", m, "actuators"), "exceeds the largest grid side (8192)"));
+            }
+            m += 1;
+        }
+        Ok(())
     }
 
     fn validate_telescope(&self) -> Result<(), Error> {
@@ -70,19 +122,12 @@ impl Config<'_> {
     }
 
     fn validate_wfs(&self) -> Result<(), Error> {
-        count(self.wfs.len(), MAX_WFS, Field::of("wfs", "list"))?;
         for (g, w) in self.wfs.iter().enumerate() {
             if w.subapertures == 0 {
                 return Err(Error::invalid(Field::at("wfs", g, "subapertures"), "must not be zero"));
             }
             if w.nodes_per_subaperture == 0 {
                 return Err(Error::invalid(Field::at("wfs", g, "nodes_per_subaperture"), "must not be zero"));
-            }
-            if w.fine_cells() > MAX_GRID_SIDE {
-                return Err(Error::invalid(
-                    Field::at("wfs", g, "nodes_per_subaperture"),
-                    "subapertures x nodes_per_subaperture exceeds the largest grid side (8192)",
-                ));
             }
             finite_direction(w.direction, Field::at("wfs", g, "direction"))?;
             let sigma = Field::at("wfs", g, "noise_sigma");
@@ -118,7 +163,6 @@ impl Config<'_> {
     }
 
     fn validate_layers(&self) -> Result<(), Error> {
-        count(self.layers.len(), MAX_LAYERS, Field::of("layers", "list"))?;
         let mut fraction_sum = 0.0f64;
         for (l, layer) in self.layers.iter().enumerate() {
             let size = Field::at("layers", l, "size");
@@ -130,9 +174,6 @@ impl Config<'_> {
             }
             if layer.size < 4 {
                 return Err(Error::invalid(size, "must be at least 4 (interpolation with margin)"));
-            }
-            if layer.size as usize > MAX_GRID_SIDE {
-                return Err(Error::invalid(size, "exceeds the largest grid side (8192)"));
             }
             finite_non_negative(layer.height, Field::at("layers", l, "height"))?;
             finite_positive(layer.spacing, Field::at("layers", l, "spacing"))?;
@@ -153,14 +194,10 @@ impl Config<'_> {
     }
 
     fn validate_dms(&self) -> Result<(), Error> {
-        count(self.dms.len(), MAX_DMS, Field::of("dms", "list"))?;
         for (m, dm) in self.dms.iter().enumerate() {
             let actuators = Field::at("dms", m, "actuators");
             if dm.actuators < 2 {
                 return Err(Error::invalid(actuators, "must be at least 2"));
-            }
-            if dm.actuators as usize > MAX_GRID_SIDE {
-                return Err(Error::invalid(actuators, "exceeds the largest grid side (8192)"));
             }
             finite_non_negative(dm.height, Field::at("dms", m, "height"))?;
             finite_positive(dm.pitch, Field::at("dms", m, "pitch"))?;
@@ -179,7 +216,6 @@ impl Config<'_> {
                 }
             }
             Mode::McaoFit { directions, weights, iterations } => {
-                count(directions.len(), MAX_FIT_DIRECTIONS, Field::of("mode", "directions"))?;
                 for (i, d) in directions.iter().enumerate() {
                     finite_direction(*d, Field::at("mode", i, "directions"))?;
                 }

@@ -5,431 +5,212 @@
 //!
 //! | arena | element | holds | lifetime |
 //! |---|---|---|---|
-//! | plan f32 | `f32` | interpolation weights, subaperture scales, alpha D, J^-1 | built once |
+//! | plan f32 | `f32` | interpolation weights, subaperture scales, noise blocks, alpha D, J^-1 | built once |
 //! | plan u32 | `u32` | interpolation indices | built once |
-//! | plan u8 | `u8` | active-subaperture and illuminated-cell masks | built once |
-//! | state | `f32` | c, r, b, DM commands a^(0) and a^(-1) | carried between steps |
-//! | scratch | `f32` | PCG vectors, layer grids, per-WFS and per-layer work space | one step |
+//! | plan u8 | `u8` | active-subaperture, illuminated-cell and pupil masks | built once |
+//! | state | `f32` | c, r, b, the mirror commands a^(0) and a^(-1), the least-squares warm start | carried between steps |
+//! | scratch | `f32` | PCG vectors, layer grids, per-layer, per-WFS, per-DM and per-direction work space | one step |
 //!
-//! A firmware declares them as `static` arrays of `Layout::new(&CONFIG).plan_f32_len` (and so
-//! on) elements. Per-unit regions (one per layer, WFS or DM) are disjoint, so executors can run
-//! units concurrently. [`crate::footprint::Footprint`] lists the same regions by name.
+//! Each unit (the PCG, one layer, one WFS, one DM, one optimisation direction, the state ...)
+//! declares its regions once, with [`regions!`](crate::regions) in [`plan`], [`scratch`] and
+//! here: that declaration is the layout, the carved work view and the footprint's names.
+//! Per-unit regions are disjoint, so executors can run units concurrently.
+//! [`crate::footprint::Footprint`] lists every region by name.
 //!
-//! An interpolation axis table of `n` entries occupies `n` indices in the u32 arena at its
-//! entry offset `o`, its first weights at `o` and its second weights at `entries + o` in the
-//! plan f32 arena.
+//! A firmware sizes its `static` arenas with [`Layout::plan_f32_len`] and the other `*_len`
+//! functions of a `const` layout (see [`crate::Arenas`]). Offsets are `u32`: a configuration
+//! whose arena would exceed 2^32 elements is rejected with a named error.
 
-use crate::config::{Config, MAX_DMS, MAX_FIT_DIRECTIONS, MAX_LAYERS, MAX_WFS};
-use crate::operators::shack_hartmann::ShackHartmann;
-use crate::reduce::block_count;
-use crate::wavelet;
+pub mod plan;
+mod regions;
+pub mod scratch;
 
-/// A contiguous range of one arena.
+pub use plan::{AxisTables, PlanLayout};
+pub use scratch::ScratchLayout;
+
+use crate::config::Config;
+use crate::error::{Error, Field};
+
+/// A contiguous range of one arena, in elements.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub struct Region {
     /// First element.
-    pub offset: usize,
+    pub offset: u32,
     /// Number of elements.
-    pub len: usize,
+    pub len: u32,
 }
 
 impl Region {
     /// The empty region at offset 0.
     pub const EMPTY: Region = Region { offset: 0, len: 0 };
 
+    /// First element, as an index.
+    pub const fn start(&self) -> usize {
+        self.offset as usize
+    }
+
+    /// Number of elements, as a length.
+    pub const fn count(&self) -> usize {
+        self.len as usize
+    }
+
     /// One past the last element.
     pub const fn end(&self) -> usize {
-        self.offset + self.len
+        self.offset as usize + self.len as usize
     }
 
     /// The region as a range.
     pub const fn range(&self) -> core::ops::Range<usize> {
-        self.offset..self.offset + self.len
+        self.start()..self.end()
     }
 }
 
-/// Appends regions to one arena.
-struct Cursor {
+/// Appends regions to one arena; remembers whether an offset left the `u32` range.
+#[doc(hidden)]
+pub struct Cursor {
     next: usize,
+    overflow: bool,
 }
 
 impl Cursor {
-    const fn take(&mut self, len: usize) -> Region {
-        let r = Region { offset: self.next, len };
-        self.next += len;
-        r
+    /// A cursor at element `next` of its arena.
+    pub(crate) const fn at(next: usize) -> Self {
+        Self { next, overflow: false }
+    }
+
+    /// The next `len` elements.
+    pub(crate) const fn take(&mut self, len: usize) -> Region {
+        match self.next.checked_add(len) {
+            Some(end) if end <= u32::MAX as usize => {
+                let region = Region { offset: self.next as u32, len: len as u32 };
+                self.next = end;
+                region
+            }
+            _ => {
+                self.overflow = true;
+                Region::EMPTY
+            }
+        }
+    }
+
+    /// The arena's length so far (`None` once a region left the `u32` range).
+    pub(crate) const fn len(&self) -> Option<u32> {
+        if self.overflow {
+            None
+        } else {
+            Some(self.next as u32)
+        }
+    }
+}
+
+crate::regions! {
+    /// The carried state: what one step leaves for the next.
+    pub struct StateRegions => StateWork<f32>, "state", (coefficients: usize, commands: usize, least_squares: usize) {
+        /// Wavelet coefficients c of the latest solve.
+        coefficients = coefficients,
+        /// Carried PCG residual r = b - M c.
+        residual = coefficients,
+        /// Right-hand side b of the latest step.
+        rhs = coefficients,
+        /// Current DM commands a^(0) (the latest output).
+        commands = commands,
+        /// Previous DM commands a^(-1).
+        previous_commands = commands,
+        /// The previous step's least-squares fitted commands, the CG's warm start (empty
+        /// unless `Mode::McaoFit`).
+        least_squares_commands = least_squares,
     }
 }
 
 /// The offsets and lengths of every buffer of a configuration.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Layout {
-    /// Interpolation table entries in all (one index, two weights each).
-    pub entries: usize,
-    /// Entry offset of the x-axis table of (WFS g, layer l); the y axis follows at + nodes.
-    pub wfs_layer_axis: [[usize; MAX_LAYERS]; MAX_WFS],
-    /// Entry offset of the x-axis table of (WFS g, DM m) (pseudo-open-loop propagation).
-    pub wfs_dm_axis: [[usize; MAX_DMS]; MAX_WFS],
-    /// Entry offset of the x-axis table of (DM m, layer l) (fitting); only fitted pairs.
-    pub fit_axis: [[usize; MAX_LAYERS]; MAX_DMS],
-    /// Least-squares fit: entry offset of the x-axis table of (direction t, layer l) onto the
-    /// fit's pupil grid.
-    pub eval_layer_axis: [[usize; MAX_LAYERS]; MAX_FIT_DIRECTIONS],
-    /// Least-squares fit: entry offset of the x-axis table of (direction t, DM m).
-    pub eval_dm_axis: [[usize; MAX_DMS]; MAX_FIT_DIRECTIONS],
-
-    /// Per WFS: the slope scale k / (illuminated cells) of each subaperture, 0 if inactive.
-    pub subaperture_scale: [Region; MAX_WFS],
-    /// Per elongated WFS: the 2 x 2 inverse noise covariance of each subaperture, `[a, b, c]`
-    /// (`[[a, b], [b, c]]`) per subaperture (empty for a round spot).
-    pub noise_blocks: [Region; MAX_WFS],
-    /// alpha D, one value per coefficient.
-    pub prior: Region,
-    /// J^-1, one value per coefficient.
-    pub preconditioner: Region,
-    /// Length of the plan f32 arena.
-    pub plan_f32_len: usize,
-    /// Length of the plan u32 arena.
-    pub plan_u32_len: usize,
-
-    /// Per WFS: 1 for an active subaperture (n_s^2).
-    pub active: [Region; MAX_WFS],
-    /// Per WFS: 1 for an illuminated fine cell ((k n_s)^2).
-    pub illuminated: [Region; MAX_WFS],
-    /// Least-squares fit: 1 for a pupil-grid point inside the pupil.
-    pub eval_mask: Region,
-    /// Length of the plan u8 arena.
-    pub plan_u8_len: usize,
-
-    /// Wavelet coefficients c.
-    pub coefficients: Region,
-    /// Carried PCG residual r = b - M c.
-    pub residual: Region,
-    /// Right-hand side b of the previous step.
-    pub rhs: Region,
-    /// Current DM commands a^(0) (the latest output).
-    pub commands: Region,
-    /// Previous DM commands a^(-1).
-    pub previous_commands: Region,
-    /// Least-squares fit: the previous step's fitted commands (the CG's warm start).
-    pub fit_commands: Region,
+    /// The three plan arenas.
+    pub plan: PlanLayout,
+    /// The state arena.
+    pub state: StateRegions,
     /// Length of the state arena.
-    pub state_len: usize,
-
-    /// PCG z = J^-1 r (also the new right-hand side during the update).
-    pub pcg_z: Region,
-    /// PCG s = M z.
-    pub pcg_mz: Region,
-    /// PCG search direction p.
-    pub pcg_p: Region,
-    /// PCG q = M p.
-    pub pcg_q: Region,
-    /// Layer grids phi = W^T c.
-    pub layer_grids: Region,
-    /// Block partial sums of the two fused dot products.
-    pub partials: Region,
-    /// Per layer: the accumulated adjoint propagation (n^2).
-    pub layer_accumulator: [Region; MAX_LAYERS],
-    /// Per layer: wavelet scratch.
-    pub layer_wavelet: [Region; MAX_LAYERS],
-    /// Per layer: intermediate of the separable transposed interpolation.
-    pub layer_interp: [Region; MAX_LAYERS],
-    /// Per WFS: wavefront on the node grid.
-    pub wfs_wavefront: [Region; MAX_WFS],
-    /// Per WFS: slopes (x then y).
-    pub wfs_slopes: [Region; MAX_WFS],
-    /// Per WFS: Gamma^T C^-1 Gamma P phi on the node grid, read by the layer phase.
-    pub wfs_adjoint: [Region; MAX_WFS],
-    /// Per WFS: intermediate of the separable interpolation.
-    pub wfs_interp: [Region; MAX_WFS],
-    /// Per WFS: block partials of the tip-tilt means.
-    pub wfs_partials: [Region; MAX_WFS],
-    /// Per WFS: two padded rows of cell weights for Gamma^T.
-    pub wfs_cells: [Region; MAX_WFS],
-    /// Per DM: the fitted commands a~.
-    pub dm_fit: [Region; MAX_DMS],
-    /// Per DM: intermediate of the fitting interpolation.
-    pub dm_interp: [Region; MAX_DMS],
-    /// Least-squares fit, per direction: `w_t mask P^L_t phi` on the pupil grid.
-    pub eval_target: [Region; MAX_FIT_DIRECTIONS],
-    /// Least-squares fit, per direction: `w_t mask P^DM_t p` on the pupil grid.
-    pub eval_wave: [Region; MAX_FIT_DIRECTIONS],
-    /// Least-squares fit, per direction: intermediate of the interpolations.
-    pub eval_interp: [Region; MAX_FIT_DIRECTIONS],
-    /// Least-squares fit, per DM: intermediate of the transposed interpolation.
-    pub dm_adjoint_interp: [Region; MAX_DMS],
-    /// Least-squares fit: CG residual, direction, operator image, right-hand side (commands).
-    pub fit_r: Region,
-    /// See [`Layout::fit_r`].
-    pub fit_p: Region,
-    /// See [`Layout::fit_r`].
-    pub fit_q: Region,
-    /// See [`Layout::fit_r`].
-    pub fit_y: Region,
-    /// Length of the scratch arena.
-    pub scratch_len: usize,
+    pub state_len: u32,
+    /// The scratch arena.
+    pub scratch: ScratchLayout,
 }
 
-const fn max_layer_size(cfg: &Config) -> usize {
-    let mut m = 0;
-    let mut l = 0;
-    while l < cfg.layers.len() {
-        let n = cfg.layers[l].size as usize;
-        if n > m {
-            m = n;
-        }
-        l += 1;
-    }
-    m
-}
-
-const fn max_dm_size(cfg: &Config) -> usize {
-    let mut m = 0;
-    let mut i = 0;
-    while i < cfg.dms.len() {
-        let n = cfg.dms[i].actuators as usize;
-        if n > m {
-            m = n;
-        }
-        i += 1;
-    }
-    m
-}
-
-const fn max_wfs_nodes(cfg: &Config) -> usize {
-    let mut m = 0;
-    let mut g = 0;
-    while g < cfg.wfs.len() {
-        let n = cfg.wfs[g].nodes();
-        if n > m {
-            m = n;
-        }
-        g += 1;
-    }
-    m
+/// The error for an arena beyond the `u32` offsets.
+const fn too_large(arena: &'static str) -> Error {
+    Error::invalid(Field::of("layout", arena), "the arena would exceed 2^32 elements")
 }
 
 impl Layout {
-    /// The layout of a configuration. Counts beyond the core's capacities are ignored here
-    /// (validation rejects them).
-    pub const fn new(cfg: &Config) -> Layout {
-        let n_wfs = min(cfg.wfs.len(), MAX_WFS);
-        let n_layers = min(cfg.layers.len(), MAX_LAYERS);
-        let n_dms = min(cfg.dms.len(), MAX_DMS);
-        let n_coef = cfg.coefficient_len();
-        let n_act = cfg.command_len();
+    /// The layout of a configuration. Fails with the named field when a list exceeds the
+    /// core's capacities or a grid side exceeds the largest
+    /// ([`Config::check_capacity`]), or when an arena would exceed 2^32 elements; nothing is
+    /// clamped. A `const fn`: for a `const` configuration, a failure is a compile error in
+    /// `const LAYOUT: Layout = match Layout::new(&CONFIG) { Ok(l) => l, Err(_) => panic!() };`.
+    ///
+    /// # Errors
+    ///
+    /// [`Error::InvalidParameter`] naming the list, the grid side or `layout.<arena>`.
+    pub const fn new(cfg: &Config) -> Result<Layout, Error> {
+        if let Err(e) = cfg.check_capacity() {
+            return Err(e);
+        }
+        let plan = match PlanLayout::new(cfg) {
+            Ok(plan) => plan,
+            Err(e) => return Err(e),
+        };
+        let coefficients = cfg.coefficient_len();
+        let commands = cfg.command_len();
+        let least_squares = if cfg.fit_directions().is_empty() { 0 } else { commands };
+        let mut s = Cursor::at(0);
+        let state = StateRegions::take(&mut s, coefficients, commands, least_squares);
+        let Some(state_len) = s.len() else {
+            return Err(too_large("state"));
+        };
+        let scratch = match ScratchLayout::new(cfg) {
+            Ok(scratch) => scratch,
+            Err(e) => return Err(e),
+        };
+        Ok(Layout { plan, state, state_len, scratch })
+    }
 
-        // Interpolation entries: per WFS, its layers then its DMs; then the fitting pairs.
-        let mut entries = Cursor { next: 0 };
-        let mut wfs_layer_axis = [[0; MAX_LAYERS]; MAX_WFS];
-        let mut wfs_dm_axis = [[0; MAX_DMS]; MAX_WFS];
-        let mut fit_axis = [[0; MAX_LAYERS]; MAX_DMS];
-        let mut g = 0;
-        while g < n_wfs {
-            let nodes = cfg.wfs[g].nodes();
-            let mut l = 0;
-            while l < n_layers {
-                wfs_layer_axis[g][l] = entries.take(2 * nodes).offset;
-                l += 1;
-            }
-            let mut m = 0;
-            while m < n_dms {
-                wfs_dm_axis[g][m] = entries.take(2 * nodes).offset;
-                m += 1;
-            }
-            g += 1;
-        }
-        let mut m = 0;
-        while m < n_dms {
-            let na = cfg.dms[m].actuators as usize;
-            let fit = cfg.fit_layers(m);
-            let mut l = fit.start;
-            while l < fit.end && l < n_layers {
-                fit_axis[m][l] = entries.take(2 * na).offset;
-                l += 1;
-            }
-            m += 1;
-        }
-        let fit_directions = min(cfg.fit_directions().len(), MAX_FIT_DIRECTIONS);
-        let n_eval = cfg.fit_grid_side();
-        let mut eval_layer_axis = [[0; MAX_LAYERS]; MAX_FIT_DIRECTIONS];
-        let mut eval_dm_axis = [[0; MAX_DMS]; MAX_FIT_DIRECTIONS];
-        let mut t = 0;
-        while t < fit_directions {
-            let mut l = 0;
-            while l < n_layers {
-                eval_layer_axis[t][l] = entries.take(2 * n_eval).offset;
-                l += 1;
-            }
-            let mut m = 0;
-            while m < n_dms {
-                eval_dm_axis[t][m] = entries.take(2 * n_eval).offset;
-                m += 1;
-            }
-            t += 1;
-        }
-        let entries = entries.next;
+    /// Elements of the plan f32 arena.
+    pub const fn plan_f32_len(&self) -> usize {
+        self.plan.f32_len as usize
+    }
 
-        // Plan f32 arena: weights w0 (entries), w1 (entries), then per-WFS and per-coefficient.
-        let mut f = Cursor { next: 2 * entries };
-        let mut subaperture_scale = [Region::EMPTY; MAX_WFS];
-        let mut noise_blocks = [Region::EMPTY; MAX_WFS];
-        let mut b = Cursor { next: 0 };
-        let mut active = [Region::EMPTY; MAX_WFS];
-        let mut illuminated = [Region::EMPTY; MAX_WFS];
-        let mut g = 0;
-        while g < n_wfs {
-            let ns = cfg.wfs[g].subapertures as usize;
-            let nf = cfg.wfs[g].fine_cells();
-            subaperture_scale[g] = f.take(ns * ns);
-            if cfg.wfs[g].elongation.is_some() {
-                noise_blocks[g] = f.take(3 * ns * ns);
-            }
-            active[g] = b.take(ns * ns);
-            illuminated[g] = b.take(nf * nf);
-            g += 1;
-        }
-        let prior = f.take(n_coef);
-        let preconditioner = f.take(n_coef);
-        let eval_mask = b.take(if fit_directions > 0 { n_eval * n_eval } else { 0 });
+    /// Elements of the plan u32 arena.
+    pub const fn plan_u32_len(&self) -> usize {
+        self.plan.u32_len as usize
+    }
 
-        // State.
-        let mut s = Cursor { next: 0 };
-        let coefficients = s.take(n_coef);
-        let residual = s.take(n_coef);
-        let rhs = s.take(n_coef);
-        let commands = s.take(n_act);
-        let previous_commands = s.take(n_act);
-        let fitted = if fit_directions > 0 { n_act } else { 0 };
-        let fit_commands = s.take(fitted);
+    /// Elements of the plan u8 arena.
+    pub const fn plan_u8_len(&self) -> usize {
+        self.plan.u8_len as usize
+    }
 
-        // Scratch.
-        let max_layer = max_layer_size(cfg);
-        let max_nodes = max_wfs_nodes(cfg);
-        let max_dm = max_dm_size(cfg);
-        let max_source = if max_layer > max_dm { max_layer } else { max_dm };
-        let mut w = Cursor { next: 0 };
-        let pcg_z = w.take(n_coef);
-        let pcg_mz = w.take(n_coef);
-        let pcg_p = w.take(n_coef);
-        let pcg_q = w.take(n_coef);
-        let layer_grids = w.take(n_coef);
-        let partials = w.take(2 * block_count(n_coef));
-        let mut layer_accumulator = [Region::EMPTY; MAX_LAYERS];
-        let mut layer_wavelet = [Region::EMPTY; MAX_LAYERS];
-        let mut layer_interp = [Region::EMPTY; MAX_LAYERS];
-        let mut l = 0;
-        while l < n_layers {
-            let n = cfg.layers[l].size as usize;
-            layer_accumulator[l] = w.take(n * n);
-            layer_wavelet[l] = w.take(wavelet::scratch_len(n));
-            layer_interp[l] = w.take(n * max_nodes);
-            l += 1;
-        }
-        let mut wfs_wavefront = [Region::EMPTY; MAX_WFS];
-        let mut wfs_slopes = [Region::EMPTY; MAX_WFS];
-        let mut wfs_adjoint = [Region::EMPTY; MAX_WFS];
-        let mut wfs_interp = [Region::EMPTY; MAX_WFS];
-        let mut wfs_partials = [Region::EMPTY; MAX_WFS];
-        let mut wfs_cells = [Region::EMPTY; MAX_WFS];
-        let mut g = 0;
-        while g < n_wfs {
-            let nn = cfg.wfs[g].nodes();
-            let ns = cfg.wfs[g].subapertures as usize;
-            wfs_wavefront[g] = w.take(nn * nn);
-            wfs_slopes[g] = w.take(2 * ns * ns);
-            wfs_adjoint[g] = w.take(nn * nn);
-            wfs_interp[g] = w.take(max_source * nn);
-            wfs_partials[g] = w.take(2 * block_count(ns * ns));
-            wfs_cells[g] = w.take(ShackHartmann::adjoint_scratch_len(cfg.wfs[g].fine_cells()));
-            g += 1;
-        }
-        let mut dm_fit = [Region::EMPTY; MAX_DMS];
-        let mut dm_interp = [Region::EMPTY; MAX_DMS];
-        let mut m = 0;
-        while m < n_dms {
-            let na = cfg.dms[m].actuators as usize;
-            dm_fit[m] = w.take(na * na);
-            dm_interp[m] = w.take(max_layer * na);
-            m += 1;
-        }
-        let mut eval_target = [Region::EMPTY; MAX_FIT_DIRECTIONS];
-        let mut eval_wave = [Region::EMPTY; MAX_FIT_DIRECTIONS];
-        let mut eval_interp = [Region::EMPTY; MAX_FIT_DIRECTIONS];
-        let mut t = 0;
-        while t < fit_directions {
-            eval_target[t] = w.take(n_eval * n_eval);
-            eval_wave[t] = w.take(n_eval * n_eval);
-            eval_interp[t] = w.take(max_source * n_eval);
-            t += 1;
-        }
-        let mut dm_adjoint_interp = [Region::EMPTY; MAX_DMS];
-        let mut m = 0;
-        while m < n_dms && fit_directions > 0 {
-            dm_adjoint_interp[m] = w.take(cfg.dms[m].actuators as usize * n_eval);
-            m += 1;
-        }
-        let fit_r = w.take(fitted);
-        let fit_p = w.take(fitted);
-        let fit_q = w.take(fitted);
-        let fit_y = w.take(fitted);
+    /// Elements of the state arena.
+    pub const fn state_len(&self) -> usize {
+        self.state_len as usize
+    }
 
-        Layout {
-            entries,
-            wfs_layer_axis,
-            wfs_dm_axis,
-            fit_axis,
-            eval_layer_axis,
-            eval_dm_axis,
-            subaperture_scale,
-            noise_blocks,
-            prior,
-            preconditioner,
-            plan_f32_len: f.next,
-            plan_u32_len: entries,
-            active,
-            illuminated,
-            eval_mask,
-            plan_u8_len: b.next,
-            coefficients,
-            residual,
-            rhs,
-            commands,
-            previous_commands,
-            fit_commands,
-            state_len: s.next,
-            pcg_z,
-            pcg_mz,
-            pcg_p,
-            pcg_q,
-            layer_grids,
-            partials,
-            layer_accumulator,
-            layer_wavelet,
-            layer_interp,
-            wfs_wavefront,
-            wfs_slopes,
-            wfs_adjoint,
-            wfs_interp,
-            wfs_partials,
-            wfs_cells,
-            dm_fit,
-            dm_interp,
-            eval_target,
-            eval_wave,
-            eval_interp,
-            dm_adjoint_interp,
-            fit_r,
-            fit_p,
-            fit_q,
-            fit_y,
-            scratch_len: w.next,
-        }
+    /// Elements of the scratch arena.
+    pub const fn scratch_len(&self) -> usize {
+        self.scratch.len as usize
     }
 }
 
-const fn min(a: usize, b: usize) -> usize {
+/// The smaller of two counts.
+pub(crate) const fn min(a: usize, b: usize) -> usize {
     if a < b {
+        a
+    } else {
+        b
+    }
+}
+
+/// The larger of two counts.
+pub(crate) const fn max(a: usize, b: usize) -> usize {
+    if a > b {
         a
     } else {
         b

@@ -1,4 +1,4 @@
-//! The noise weighting C_eta^-1 of one sensor (DESIGN 3.3), applied in place to its slopes.
+//! The noise weighting C_eta^-1 of one sensor (docs/design.md §3.3), applied in place to its slopes.
 //!
 //! `sigma^-2` on active subapertures and 0 on inactive ones, applied as a select so that a
 //! NaN in an inactive slot never propagates. For a tip-tilt-blind (laser) sensor the weighting
@@ -7,7 +7,7 @@
 //! core's block sums ([`crate::reduce`]) over the selected (zeroed) vectors, then one IEEE
 //! division by the active count.
 //!
-//! With an elongated laser spot (DESIGN 3.3) the weighting is `Pi B Pi` instead, B the
+//! With an elongated laser spot (docs/design.md §3.3) the weighting is `Pi B Pi` instead, B the
 //! block-diagonal 2 x 2 inverse covariances `[[a, b], [b, c]]` per subaperture (from the plan):
 //! select, project, `(x, y) = (a x + b y, b x + c y)` per subaperture (zero blocks on inactive
 //! ones), project again. Symmetric, since Pi and B are.

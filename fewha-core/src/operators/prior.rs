@@ -1,4 +1,4 @@
-//! The turbulence prior: the diagonal D of DESIGN 3.5 and the physical default of alpha.
+//! The turbulence prior: the diagonal D of docs/design.md §3.5 and the physical default of alpha.
 //!
 //! # D
 //!
@@ -6,9 +6,9 @@
 //! C_n^2 fraction and j the coefficient's scale (0 for the approximation and the coarsest
 //! details, J - 1 for the finest; [`crate::wavelet::classify`]). This is the diagonal
 //! H^(11/6)-norm approximation of the Kolmogorov inverse covariance. `kappa_l` is 1 when
-//! every layer has the same size, spacing and levels (the benchmark case, exactly DESIGN's
-//! D); otherwise it carries the physical ratio of layer l's coefficient variances to layer
-//! 0's (derived below), so that one scalar alpha stays right for all layers.
+//! every layer has the same size, spacing and levels (the benchmark case, exactly the D of
+//! docs/design.md §3.5); otherwise it carries the physical ratio of layer l's coefficient
+//! variances to layer 0's (derived below), so that one scalar alpha stays right for all layers.
 //!
 //! # The physical alpha
 //!
@@ -30,10 +30,10 @@
 //!
 //! and `C_c^-1 = diag(1 / var_j) = alpha D` with
 //! `alpha = 2^((11/3)(m - J)) / (c0 n^2 (T / r0)^(5/3))` for layer 0, in the unit where the
-//! noise weighting is `sigma^-2` with sigma in nm of OPD across a subaperture (the slope unit of
-//! DESIGN 2). With full decomposition (J = m) the first factor is 1. The band edges make this
-//! an estimate within a small factor; the user tunes `scale` around it (the simulation issue
-//! sweeps it).
+//! noise weighting is `sigma^-2` with sigma in nm of OPD across a subaperture (the slope unit
+//! of docs/design.md §2). With full decomposition (J = m) the first factor is 1. The band edges
+//! make this an estimate within a small factor; the user tunes `scale` around it in closed-loop
+//! simulation.
 
 use crate::config::{Config, Layer};
 

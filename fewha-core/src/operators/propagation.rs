@@ -1,4 +1,4 @@
-//! Bilinear propagation P (DESIGN 3.1): a source grid (layer or mirror) interpolated onto a
+//! Bilinear propagation P (docs/design.md §3.1): a source grid (layer or mirror) interpolated onto a
 //! target grid (a WFS node grid or an actuator grid), applied as two separable 1-D passes.
 //!
 //! Because the target's x coordinate depends only on its column and y only on its row,

@@ -1,4 +1,4 @@
-//! The Shack-Hartmann operator Gamma (DESIGN 3.2) and its adjoint.
+//! The Shack-Hartmann operator Gamma (docs/design.md §3.2) and its adjoint.
 //!
 //! The wavefront lives on the sensor's node grid of `k n_s + 1` points per side. Each
 //! subaperture is `k x k` fine cells; the slope of an illuminated fine cell with corners

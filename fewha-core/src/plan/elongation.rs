@@ -1,7 +1,7 @@
 //! The 2 x 2 inverse noise covariance of each subaperture of a sensor with an elongated laser
-//! spot (DESIGN 3.3, [`crate::config::Elongation`]), computed at setup in f64.
+//! spot (docs/design.md §3.3, [`crate::config::Elongation`]), computed at setup in f64.
 //!
-//! For the subaperture centred at `x` (DESIGN 2: `x_j = -D/2 + (j + 1/2) d`), with
+//! For the subaperture centred at `x` (docs/design.md §2: `x_j = -D/2 + (j + 1/2) d`), with
 //! `v = x - launch`, `r = |v|`, `(cos, sin) = v / r` and `e = r thickness / (H^2 spot_size)`,
 //! the covariance is `sigma^2 R diag(1 + e^2, 1) R^T`, so its inverse is
 //!

@@ -1,35 +1,27 @@
 //! The plan: everything precomputed from a validated configuration, immutable afterwards.
 //!
-//! [`Plan::new`] validates the configuration, measures the pupil illumination of every
-//! sensor, builds the separable interpolation tables for every (WFS, layer), (WFS, DM) and
-//! fitted (DM, layer) pair (rejecting layer footprints that leave their grid), computes alpha
-//! and alpha D, and probes the data term for the preconditioner J. It writes only into the
-//! caller's [`PlanStorage`] and scratch; the resulting [`Plan`] borrows the storage
-//! immutably and is shared by every executor and thread.
+//! [`Plan::new`] validates the configuration, builds its [`Operators`] (the pupil
+//! illumination of every sensor, the separable interpolation tables for every (WFS, layer),
+//! (WFS, DM) and fitted (DM, layer) pair, alpha and alpha D), then probes the data term of
+//! those operators for the preconditioner J. It writes only into the caller's
+//! [`PlanStorage`] and scratch; the resulting [`Plan`] borrows the storage immutably and is
+//! shared by every executor and thread. A `Plan` exists only complete: the probe works on
+//! the operators, never on a plan without J.
 
 pub mod elongation;
+pub mod operators;
 pub mod preconditioner;
 pub mod pupil;
 pub mod tables;
 
-use crate::arena::{region, Carver};
-use crate::config::{Config, MAX_WFS};
-use crate::error::{Error, Field, Grid, Target};
+pub use operators::Operators;
+
+use crate::config::Config;
+use crate::error::Error;
 use crate::layout::Layout;
-use crate::operators::noise::NoiseWeighting;
-use crate::operators::prior;
-use crate::operators::propagation::Separable;
-use crate::operators::shack_hartmann::ShackHartmann;
-use crate::wavelet;
-use tables::{AxisGeometry, Edge};
 
-/// The error for a footprint of `target` that leaves `source`.
-fn outside(source: Grid, target: Target) -> impl Fn(tables::OutsideGrid) -> Error {
-    move |e| Error::FootprintOutsideGrid { source, target, extent: e.extent as f32, limit: e.limit as f32 }
-}
-
-/// The caller's storage for a plan: three arenas of `Layout::plan_f32_len`,
-/// `Layout::plan_u32_len` and `Layout::plan_u8_len` elements.
+/// The caller's storage for a plan: three arenas of [`Layout::plan_f32_len`],
+/// [`Layout::plan_u32_len`] and [`Layout::plan_u8_len`] elements.
 pub struct PlanStorage<'a> {
     /// Weights, scales, alpha D, J^-1.
     pub f32s: &'a mut [f32],
@@ -39,299 +31,68 @@ pub struct PlanStorage<'a> {
     pub u8s: &'a mut [u8],
 }
 
-/// The immutable, validated plan of a reconstructor.
+/// The immutable, validated plan of a reconstructor: its operators and the preconditioner.
 #[derive(Clone, Copy, Debug)]
 pub struct Plan<'a> {
-    config: Config<'a>,
-    layout: Layout,
-    alpha: f32,
-    active_count: [u32; MAX_WFS],
-    weights: &'a [f32],
-    preconditioner: &'a [f32],
-    indices: &'a [u32],
-    masks: &'a [u8],
+    operators: Operators<'a>,
+    inverse_preconditioner: &'a [f32],
 }
 
 impl<'a> Plan<'a> {
-    /// Builds the plan of `config` in `storage`, using `scratch` (of `Layout::scratch_len`
-    /// elements) for the preconditioner's probing.
+    /// Builds the plan of `config` in `storage`, using `scratch` (of
+    /// [`Layout::scratch_len`] elements) for the preconditioner's probing.
+    ///
+    /// # Errors
+    ///
+    /// - [`Error::InvalidParameter`] naming the first invalid field of `config`
+    ///   ([`Config::validate`]), a WFS with no active subaperture, or a regularisation whose
+    ///   alpha D is not a normal f32;
+    /// - [`Error::FootprintOutsideGrid`] when a sensor's or mirror's footprint leaves a layer
+    ///   grid;
+    /// - [`Error::BufferLength`] when an arena of `storage` or `scratch` does not have the
+    ///   layout's length.
     pub fn new(config: Config<'a>, storage: PlanStorage<'a>, scratch: &mut [f32]) -> Result<Self, Error> {
         config.validate()?;
-        let layout = Layout::new(&config);
-        Error::check_len("plan.f32", layout.plan_f32_len, storage.f32s.len())?;
-        Error::check_len("plan.u32", layout.plan_u32_len, storage.u32s.len())?;
-        Error::check_len("plan.u8", layout.plan_u8_len, storage.u8s.len())?;
-        Error::check_len("scratch", layout.scratch_len, scratch.len())?;
+        let layout = Layout::new(&config)?;
+        Error::check_len("plan.f32", layout.plan_f32_len(), storage.f32s.len())?;
+        Error::check_len("plan.u32", layout.plan_u32_len(), storage.u32s.len())?;
+        Error::check_len("plan.u8", layout.plan_u8_len(), storage.u8s.len())?;
+        Error::check_len("scratch", layout.scratch_len(), scratch.len())?;
 
-        let (weights, preconditioner) = storage.f32s.split_at_mut(layout.preconditioner.offset);
-        let indices = storage.u32s;
-        let masks = storage.u8s;
-        let active_count = Self::illuminate(&config, &layout, weights, masks);
-        if let Some(g) = (0..config.wfs.len()).find(|&g| active_count[g] == 0) {
-            return Err(Error::invalid(
-                Field::at("wfs", g, "subapertures"),
-                "no subaperture is active (the pupil leaves each below the illumination threshold)",
-            ));
-        }
-        Self::build_tables(&config, &layout, weights, indices)?;
-        Self::fill_fit_mask(&config, &layout, masks);
-
-        let alpha = match config.solver.regularization {
-            crate::config::Regularization::Physical { scale } => prior::physical_alpha(&config) * scale as f64,
-            crate::config::Regularization::Fixed(alpha) => alpha as f64,
-        };
-        // alpha and every alpha D must be normal positive f32 values.
-        let normal = |v: f64| v.is_finite() && v >= f32::MIN_POSITIVE as f64 && v < f32::MAX as f64;
-        if !normal(alpha) {
-            return Err(Error::invalid(
-                Field::of("solver", "regularization"),
-                "the resulting alpha is not a positive finite (normal) f32",
-            ));
-        }
-        if !Self::fill_prior(&config, &layout, alpha, weights) {
-            return Err(Error::invalid(
-                Field::of("layers", "cn2_fraction"),
-                "alpha D overflows or underflows f32 for these fractions and this alpha",
-            ));
-        }
-
-        let mut plan =
-            Plan { config, layout, alpha: alpha as f32, active_count, weights, preconditioner: &[], indices, masks };
-        preconditioner::probe(&plan, scratch, preconditioner);
-        plan.preconditioner = preconditioner;
-        Ok(plan)
+        let split = layout.plan.coefficient_tables.inverse_preconditioner.start();
+        let (tables, inverse_preconditioner) = storage.f32s.split_at_mut(split);
+        let operators = Operators::build(config, layout, tables, storage.u32s, storage.u8s)?;
+        preconditioner::probe(&operators, scratch, inverse_preconditioner);
+        Ok(Plan { operators, inverse_preconditioner })
     }
 
-    fn illuminate(config: &Config, layout: &Layout, weights: &mut [f32], masks: &mut [u8]) -> [u32; MAX_WFS] {
-        let mut active_count = [0; MAX_WFS];
-        let mut f = Carver::new(weights);
-        let mut b = Carver::new(masks);
-        for (g, wfs) in config.wfs.iter().enumerate() {
-            let scale = f.take(layout.subaperture_scale[g]);
-            let blocks = f.take(layout.noise_blocks[g]);
-            let active = b.take(layout.active[g]);
-            let illuminated = b.take(layout.illuminated[g]);
-            active_count[g] = pupil::illuminate(&config.telescope, wfs, illuminated, active, scale);
-            elongation::inverse_covariance(&config.telescope, wfs, active, blocks);
-        }
-        active_count
-    }
-
-    fn build_tables(config: &Config, layout: &Layout, weights: &mut [f32], indices: &mut [u32]) -> Result<(), Error> {
-        let entries = layout.entries;
-        let (w0, rest) = weights.split_at_mut(entries);
-        let w1 = &mut rest[..entries];
-        let mut build = |offset: usize, geometry: [AxisGeometry; 2], edge: Edge| {
-            let n = geometry[0].target_n;
-            let mut result = Ok(());
-            for (a, g) in geometry.iter().enumerate() {
-                let o = offset + a * n;
-                if let Err(e) = g.build(edge, &mut indices[o..o + n], &mut w0[o..o + n], &mut w1[o..o + n]) {
-                    result = Err(e);
-                }
-            }
-            result
-        };
-        let diameter = config.telescope.diameter as f64;
-        for (g, wfs) in config.wfs.iter().enumerate() {
-            let nodes = wfs.nodes();
-            let spacing = diameter / wfs.fine_cells() as f64;
-            let sensor_axes = |height: f64, source_n: usize, source_spacing: f64| {
-                let shift = wfs.direction.map(|d| d as f64 * height);
-                tables::axes(nodes, spacing, wfs.guide_star.cone_factor(height), shift, (source_n, source_spacing))
-            };
-            for (l, layer) in config.layers.iter().enumerate() {
-                let axes = sensor_axes(layer.height as f64, layer.size as usize, layer.spacing as f64);
-                build(layout.wfs_layer_axis[g][l], axes, Edge::Inside)
-                    .map_err(outside(Grid::Layer(l), Target::Wfs(g)))?;
-            }
-            for (m, dm) in config.dms.iter().enumerate() {
-                let axes = sensor_axes(dm.height as f64, dm.actuators as usize, dm.pitch as f64);
-                // Mirrors are finite: beyond their influence they correct nothing.
-                let _ = build(layout.wfs_dm_axis[g][m], axes, Edge::ZeroOutside);
-            }
-        }
-        for (m, dm) in config.dms.iter().enumerate() {
-            let direction = config.fit_direction(m);
-            for l in config.fit_layers(m) {
-                let layer = &config.layers[l];
-                let lever = layer.height as f64 - dm.height as f64;
-                let shift = direction.map(|d| d as f64 * lever);
-                let source = (layer.size as usize, layer.spacing as f64);
-                let axes = tables::axes(dm.actuators as usize, dm.pitch as f64, 1.0, shift, source);
-                build(layout.fit_axis[m][l], axes, Edge::Inside).map_err(outside(Grid::Layer(l), Target::Dm(m)))?;
-            }
-        }
-        // Least-squares fit: every layer and mirror seen in each optimisation direction on the
-        // pupil grid (no cone: the science objects are at infinity).
-        let n_eval = config.fit_grid_side();
-        for (t, direction) in config.fit_directions().iter().enumerate() {
-            let spacing = diameter / (n_eval.max(2) - 1) as f64;
-            let axes = |height: f64, source_n: usize, source_spacing: f64| {
-                tables::axes(n_eval, spacing, 1.0, direction.map(|d| d as f64 * height), (source_n, source_spacing))
-            };
-            for (l, layer) in config.layers.iter().enumerate() {
-                let geometry = axes(layer.height as f64, layer.size as usize, layer.spacing as f64);
-                build(layout.eval_layer_axis[t][l], geometry, Edge::Inside)
-                    .map_err(outside(Grid::Layer(l), Target::FitDirection(t)))?;
-            }
-            for (m, dm) in config.dms.iter().enumerate() {
-                let geometry = axes(dm.height as f64, dm.actuators as usize, dm.pitch as f64);
-                let _ = build(layout.eval_dm_axis[t][m], geometry, Edge::ZeroOutside);
-            }
-        }
-        Ok(())
-    }
-
-    /// The least-squares fit's pupil mask: 1 for grid points inside the annular pupil.
-    fn fill_fit_mask(config: &Config, layout: &Layout, masks: &mut [u8]) {
-        let n = config.fit_grid_side();
-        if n < 2 {
-            return;
-        }
-        let diameter = config.telescope.diameter as f64;
-        let spacing = diameter / (n - 1) as f64;
-        let (outer, inner) = (diameter / 2.0, config.telescope.obstruction as f64 * diameter / 2.0);
-        let mask = &mut masks[layout.eval_mask.range()];
-        for (k, v) in mask.iter_mut().enumerate() {
-            let x = ((k % n) as f64 - (n as f64 - 1.0) / 2.0) * spacing;
-            let y = ((k / n) as f64 - (n as f64 - 1.0) / 2.0) * spacing;
-            let r = libm::sqrt(x * x + y * y);
-            // A point on the rim counts (half a cell of tolerance against rounding).
-            *v = u8::from(r <= outer + 1e-9 && r >= inner - 1e-9);
-        }
-    }
-
-    /// Writes alpha D; false when a value is not a normal positive f32.
-    fn fill_prior(config: &Config, layout: &Layout, alpha: f64, weights: &mut [f32]) -> bool {
-        let values = &mut weights[layout.prior.range()];
-        let mut normal = true;
-        for (l, layer) in config.layers.iter().enumerate() {
-            let n = layer.size as usize;
-            let levels = config.levels_of(l);
-            let kappa = prior::layer_factor(config, l);
-            let gamma = layer.cn2_fraction as f64;
-            let offset = config.coefficient_offset(l);
-            for row in 0..n {
-                for col in 0..n {
-                    let (j, _) = wavelet::classify(n, levels, row, col);
-                    let value = (alpha * prior::prior_weight(kappa, gamma, j)) as f32;
-                    normal &= value.is_normal() && value > 0.0;
-                    values[offset + row * n + col] = value;
-                }
-            }
-        }
-        normal
+    /// The operator tables (the system operator's view of the plan).
+    pub fn operators(&self) -> &Operators<'a> {
+        &self.operators
     }
 
     /// The configuration.
     pub fn config(&self) -> &Config<'a> {
-        &self.config
+        self.operators.config()
     }
 
     /// The buffer layout.
     pub fn layout(&self) -> &Layout {
-        &self.layout
+        self.operators.layout()
     }
 
     /// The prior weight alpha in use.
     pub fn alpha(&self) -> f32 {
-        self.alpha
+        self.operators.alpha()
     }
 
-    /// Active subapertures of WFS g.
+    /// Active subapertures of WFS g (0 for a WFS that does not exist).
     pub fn active_count(&self, g: usize) -> u32 {
-        self.active_count.get(g).copied().unwrap_or(0)
+        self.operators.active_count(g)
     }
 
-    /// Per-subaperture active mask of WFS g.
-    pub fn active(&self, g: usize) -> &'a [u8] {
-        region(self.masks, self.layout.active[g])
-    }
-
-    /// Per-fine-cell illumination mask of WFS g.
-    pub fn illuminated(&self, g: usize) -> &'a [u8] {
-        region(self.masks, self.layout.illuminated[g])
-    }
-
-    /// alpha D per coefficient.
-    pub fn prior(&self) -> &'a [f32] {
-        region(self.weights, self.layout.prior)
-    }
-
-    /// J^-1 per coefficient (empty while the plan is being built).
+    /// J^-1 per coefficient.
     pub fn inverse_preconditioner(&self) -> &'a [f32] {
-        self.preconditioner
-    }
-
-    fn separable(&self, offset: usize, target_n: usize, source_n: usize) -> Separable<'a> {
-        let e = self.layout.entries;
-        Separable {
-            source_n,
-            x: tables::axis(self.indices, self.weights, e, offset, target_n),
-            y: tables::axis(self.indices, self.weights, e, offset + target_n, target_n),
-        }
-    }
-
-    /// P_{g,l}: layer l onto the node grid of WFS g.
-    pub fn propagation(&self, g: usize, l: usize) -> Separable<'a> {
-        let nodes = self.config.wfs[g].nodes();
-        let n = self.config.layers[l].size as usize;
-        self.separable(self.layout.wfs_layer_axis[g][l], nodes, n)
-    }
-
-    /// P^DM_{g,m}: mirror m onto the node grid of WFS g.
-    pub fn mirror_propagation(&self, g: usize, m: usize) -> Separable<'a> {
-        let nodes = self.config.wfs[g].nodes();
-        let n = self.config.dms[m].actuators as usize;
-        self.separable(self.layout.wfs_dm_axis[g][m], nodes, n)
-    }
-
-    /// Fitting: layer l onto the actuators of mirror m (only for l in `fit_layers(m)`).
-    pub fn fitting(&self, m: usize, l: usize) -> Separable<'a> {
-        let na = self.config.dms[m].actuators as usize;
-        let n = self.config.layers[l].size as usize;
-        self.separable(self.layout.fit_axis[m][l], na, n)
-    }
-
-    /// Least-squares fit: layer l seen in optimisation direction t on the pupil grid.
-    pub fn fit_layer_propagation(&self, t: usize, l: usize) -> Separable<'a> {
-        let n = self.config.layers[l].size as usize;
-        self.separable(self.layout.eval_layer_axis[t][l], self.config.fit_grid_side(), n)
-    }
-
-    /// Least-squares fit: DM m seen in optimisation direction t on the pupil grid.
-    pub fn fit_mirror_propagation(&self, t: usize, m: usize) -> Separable<'a> {
-        let n = self.config.dms[m].actuators as usize;
-        self.separable(self.layout.eval_dm_axis[t][m], self.config.fit_grid_side(), n)
-    }
-
-    /// Least-squares fit: the pupil mask of the pupil grid.
-    pub fn fit_pupil_mask(&self) -> &'a [u8] {
-        region(self.masks, self.layout.eval_mask)
-    }
-
-    /// Gamma of WFS g.
-    pub fn shack_hartmann(&self, g: usize) -> ShackHartmann<'a> {
-        let wfs = &self.config.wfs[g];
-        ShackHartmann {
-            subapertures: wfs.subapertures as usize,
-            k: wfs.nodes_per_subaperture as usize,
-            illuminated: self.illuminated(g),
-            scale: region(self.weights, self.layout.subaperture_scale[g]),
-        }
-    }
-
-    /// C_eta^-1 of WFS g.
-    pub fn noise(&self, g: usize) -> NoiseWeighting<'a> {
-        let wfs = &self.config.wfs[g];
-        let sigma = wfs.noise_sigma;
-        NoiseWeighting {
-            active: self.active(g),
-            active_count: self.active_count(g),
-            inverse_variance: 1.0 / (sigma * sigma),
-            tip_tilt_blind: wfs.tip_tilt_blind,
-            blocks: region(self.weights, self.layout.noise_blocks[g]),
-        }
+        self.inverse_preconditioner
     }
 }

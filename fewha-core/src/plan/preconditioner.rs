@@ -1,4 +1,4 @@
-//! The modified-Jacobi preconditioner J (DESIGN 3.6), measured by probing.
+//! The modified-Jacobi preconditioner J (docs/design.md §3.6), measured by probing.
 //!
 //! `J_lambda = alpha d_lambda + a_{l,j,o}`, where `a_{l,j,o}` approximates the diagonal of the
 //! data term `W A^T C^-1 A W^T` on layer l, scale j, orientation o. For every (l, j, o) the
@@ -8,7 +8,7 @@
 //! their diagonal entries are averaged in f64. High scales end up dominated by alpha D, low
 //! scales by the data term: the paper's low/high-frequency weighting. The plan stores J^-1.
 
-use super::Plan;
+use super::Operators;
 use crate::solver::system::{inverse_transform, layers, sensors, SensorInput};
 use crate::solver::workspace::carve;
 use crate::wavelet::{self, Orientation};
@@ -30,9 +30,9 @@ fn orientation_index(o: Orientation) -> usize {
 }
 
 /// Writes J^-1 (one value per coefficient) into `out`, probing with `scratch`.
-pub fn probe(plan: &Plan, scratch: &mut [f32], out: &mut [f32]) {
+pub fn probe(plan: &Operators, scratch: &mut [f32], out: &mut [f32]) {
     let cfg = plan.config();
-    let (pcg, mut ws) = carve(plan.layout(), cfg.layers.len(), cfg.wfs.len(), cfg.dms.len(), scratch);
+    let (pcg, mut ws) = carve(cfg, plan.layout(), scratch);
     let unit = pcg.z;
     let response = pcg.mz;
     for u in unit.iter_mut() {

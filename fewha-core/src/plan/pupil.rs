@@ -1,4 +1,4 @@
-//! Illumination of a sensor's fine cells and subapertures (DESIGN 3.2), measured at setup by
+//! Illumination of a sensor's fine cells and subapertures (docs/design.md §3.2), measured at setup by
 //! supersampling the annular pupil.
 //!
 //! A fine cell is illuminated when at least `threshold` of its area (estimated on a

@@ -1,4 +1,4 @@
-//! Construction of the separable interpolation tables (DESIGN 3.1) and the footprint check.
+//! Construction of the separable interpolation tables (docs/design.md §3.1) and the footprint check.
 //!
 //! A target axis of `target_n` points with spacing `target_spacing`, centred, is mapped into
 //! source coordinates by `u = scale * x + shift` (the cone factor and the direction offset);

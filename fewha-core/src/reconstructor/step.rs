@@ -1,4 +1,5 @@
-//! The reconstruction step of the paper's Algorithm 1, over caller-supplied state.
+//! The reconstruction step of the paper's Algorithm 1 ([`Plan::step`]), over caller-supplied
+//! state and scratch.
 //!
 //! One [`Plan::step`] takes the slope vector measured between the previous two steps and
 //! returns the new mirror commands in the [`State`]:
@@ -19,186 +20,18 @@
 //! command resets the warm start (c = r = b_old = 0, a consistent state: r = b - M c for
 //! b = 0) so that the next good frame starts cold; the commands hold.
 
-use crate::arena::Carver;
+use super::state::State;
+use super::status::{BadFrame, Frame, StepOptions, StepStatus};
 use crate::config::{LoopMode, Mode};
-use crate::error::Error;
+use crate::error::{Error, Field};
 use crate::executor::Executor;
-use crate::layout::{Layout, Region};
 use crate::plan::Plan;
 use crate::reduce::combine;
 use crate::solver::least_squares;
-use crate::solver::pcg::{self, Breakdown};
-use crate::solver::system::{apply_system, fit, right_hand_side};
+use crate::solver::pcg;
+use crate::solver::system::{apply_system, fitting, right_hand_side};
 use crate::solver::vector::{dot_pair, restart};
 use crate::solver::workspace::carve;
-
-/// The carried state of a reconstructor: c, r, b_old, a^(0), a^(-1) in one caller buffer of
-/// `Layout::state_len` elements.
-pub struct State<'a> {
-    buffer: &'a mut [f32],
-    layout: StateLayout,
-}
-
-#[derive(Clone, Copy, Debug)]
-struct StateLayout {
-    coefficients: Region,
-    residual: Region,
-    rhs: Region,
-    commands: Region,
-    previous_commands: Region,
-    fit_commands: Region,
-}
-
-impl StateLayout {
-    fn of(layout: &Layout) -> Self {
-        Self {
-            coefficients: layout.coefficients,
-            residual: layout.residual,
-            rhs: layout.rhs,
-            commands: layout.commands,
-            previous_commands: layout.previous_commands,
-            fit_commands: layout.fit_commands,
-        }
-    }
-}
-
-/// The state's regions, carved.
-struct StateParts<'b> {
-    c: &'b mut [f32],
-    r: &'b mut [f32],
-    b: &'b mut [f32],
-    a0: &'b mut [f32],
-    a1: &'b mut [f32],
-    fit: &'b mut [f32],
-}
-
-impl<'a> State<'a> {
-    /// Takes `buffer` (of `plan.layout().state_len` elements) as the state of `plan` and
-    /// resets it: zero coefficients, residual, right-hand side and commands.
-    pub fn new(plan: &Plan, buffer: &'a mut [f32]) -> Result<Self, Error> {
-        Error::check_len("state", plan.layout().state_len, buffer.len())?;
-        let mut state = Self { buffer, layout: StateLayout::of(plan.layout()) };
-        state.reset();
-        Ok(state)
-    }
-
-    /// Zeroes everything: a cold start with flat mirrors.
-    pub fn reset(&mut self) {
-        self.buffer.fill(0.0);
-    }
-
-    /// Zeroes the warm-start part (c, r, b_old and the least-squares fit), keeping the mirror
-    /// commands.
-    pub fn reset_warm_start(&mut self) {
-        let p = self.parts();
-        p.c.fill(0.0);
-        p.r.fill(0.0);
-        p.b.fill(0.0);
-        p.fit.fill(0.0);
-    }
-
-    /// The latest mirror commands a^(0) (DM after DM, row-major).
-    pub fn commands(&self) -> &[f32] {
-        crate::arena::region(self.buffer, self.layout.commands)
-    }
-
-    /// The commands before, a^(-1).
-    pub fn previous_commands(&self) -> &[f32] {
-        crate::arena::region(self.buffer, self.layout.previous_commands)
-    }
-
-    /// The wavelet coefficients c of the latest solve.
-    pub fn coefficients(&self) -> &[f32] {
-        crate::arena::region(self.buffer, self.layout.coefficients)
-    }
-
-    /// The carried PCG residual r.
-    pub fn residual(&self) -> &[f32] {
-        crate::arena::region(self.buffer, self.layout.residual)
-    }
-
-    /// The right-hand side b of the latest step.
-    pub fn rhs(&self) -> &[f32] {
-        crate::arena::region(self.buffer, self.layout.rhs)
-    }
-
-    /// The whole state buffer (for hashing and checkpoints).
-    pub fn as_slice(&self) -> &[f32] {
-        self.buffer
-    }
-
-    fn parts(&mut self) -> StateParts<'_> {
-        let l = self.layout;
-        let mut carver = Carver::new(&mut *self.buffer);
-        StateParts {
-            c: carver.take(l.coefficients),
-            r: carver.take(l.residual),
-            b: carver.take(l.rhs),
-            a0: carver.take(l.commands),
-            a1: carver.take(l.previous_commands),
-            fit: carver.take(l.fit_commands),
-        }
-    }
-}
-
-/// Run-time overrides of one step ([`Plan::step_with`]); `None` keeps the configuration's.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct StepOptions {
-    /// PCG iterations of this step.
-    pub iterations: Option<u32>,
-    /// Loop gain of this step.
-    pub gain: Option<f32>,
-}
-
-/// Why a frame was rejected.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum BadFrame {
-    /// A slope of an active subaperture was NaN or infinite; nothing was changed.
-    NonFiniteSlope {
-        /// The sensor.
-        wfs: u32,
-        /// Index in that sensor's slope vector (x slopes first, then y).
-        index: u32,
-    },
-    /// The PCG broke down; the warm start was reset, the commands hold.
-    Breakdown(Breakdown),
-    /// A new command was not finite; the warm start was reset, the commands hold.
-    NonFiniteCommand {
-        /// Index in the command vector.
-        index: u32,
-    },
-}
-
-/// Whether the frame was used.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Frame {
-    /// New commands were computed.
-    Good,
-    /// The frame was rejected and the commands hold.
-    Bad(BadFrame),
-}
-
-/// What one step did.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct StepStatus {
-    /// PCG iterations run.
-    pub iterations: u32,
-    /// Norm of the carried residual after the solve (NaN when no solve ran).
-    pub residual_norm: f32,
-    /// Good, or bad and why.
-    pub frame: Frame,
-}
-
-impl StepStatus {
-    /// Whether the frame was rejected.
-    pub fn is_bad(&self) -> bool {
-        matches!(self.frame, Frame::Bad(_))
-    }
-
-    fn bad(iterations: u32, reason: BadFrame) -> Self {
-        Self { iterations, residual_norm: f32::NAN, frame: Frame::Bad(reason) }
-    }
-}
 
 impl Plan<'_> {
     /// The drift of the carried PCG residual: `||(b - M c) - r|| / ||b||` for the state's c, r
@@ -210,19 +43,19 @@ impl Plan<'_> {
     pub fn residual_drift<E: Executor>(&self, exec: &E, state: &State, scratch: &mut [f32]) -> Result<f32, Error> {
         let cfg = self.config();
         let layout = self.layout();
-        Error::check_len("scratch", layout.scratch_len, scratch.len())?;
-        if state.layout.commands != layout.commands || state.buffer.len() != layout.state_len {
+        Error::check_len("scratch", layout.scratch_len(), scratch.len())?;
+        if !state.matches(&layout.state, layout.state_len()) {
             return Err(Error::PlanMismatch { buffer: "state" });
         }
-        let (pcg, mut ws) = carve(layout, cfg.layers.len(), cfg.wfs.len(), cfg.dms.len(), scratch);
+        let (pcg, mut ws) = carve(cfg, layout, scratch);
         let (c, r, b) = (state.coefficients(), state.residual(), state.rhs());
-        apply_system(self, exec, c, pcg.mz, &mut ws);
+        apply_system(self.operators(), exec, c, pcg.mz, &mut ws);
         // z = (b - M c) - r, then ||z|| / ||b|| with the core's sums.
         for (((z, b), mc), r) in pcg.z.iter_mut().zip(b).zip(pcg.mz.iter()).zip(r) {
             *z = (*b - *mc) - *r;
         }
-        let blocks = pcg.partials.len() / 2;
-        let (first, second) = pcg.partials.split_at_mut(blocks);
+        let blocks = pcg.dot_partials.len() / 2;
+        let (first, second) = pcg.dot_partials.split_at_mut(blocks);
         dot_pair(exec, (&*pcg.z, &*pcg.z), (b, b), first, second);
         let (drift, norm) = (combine(first), combine(second));
         Ok(if norm == 0.0 { 0.0 } else { libm::sqrtf(drift) / libm::sqrtf(norm) })
@@ -236,7 +69,7 @@ impl Plan<'_> {
         for g in 0..cfg.wfs.len() {
             let offset = cfg.slope_offset(g);
             let own = slopes.get(offset..offset + cfg.wfs[g].slope_len()).unwrap_or(&[]);
-            let active = self.active(g);
+            let active = self.operators().active(g);
             for (half, values) in own.chunks_exact(active.len()).enumerate() {
                 for (i, (s, a)) in values.iter().zip(active).enumerate() {
                     if *a != 0 && !s.is_finite() {
@@ -252,7 +85,13 @@ impl Plan<'_> {
     }
 
     /// One time step of Algorithm 1 (see the module docs). `scratch` has
-    /// `layout().scratch_len` elements; its contents on entry do not matter.
+    /// `layout().scratch_len()` elements; its contents on entry do not matter. A bad frame is
+    /// not an error: it is reported in the returned [`StepStatus`].
+    ///
+    /// # Errors
+    ///
+    /// [`Error::BufferLength`] for a slope vector, scratch or state of the wrong length, and
+    /// [`Error::PlanMismatch`] for a state made for another plan; nothing is changed then.
     pub fn step<E: Executor>(
         &self,
         exec: &E,
@@ -267,6 +106,10 @@ impl Plan<'_> {
     /// operator changing them between frames). Out-of-range values are rejected with
     /// `InvalidParameter` naming `step.iterations` or `step.gain` (the ranges of the
     /// configuration's `solver.iterations` and `control.gain`), before anything is touched.
+    ///
+    /// # Errors
+    ///
+    /// Those of [`Self::step`], and [`Error::InvalidParameter`] for an override out of range.
     pub fn step_with<E: Executor>(
         &self,
         exec: &E,
@@ -279,51 +122,54 @@ impl Plan<'_> {
         let layout = self.layout();
         let iterations = options.iterations.unwrap_or(cfg.solver.iterations);
         if iterations == 0 || iterations > crate::config::MAX_ITERATIONS {
-            return Err(Error::invalid(crate::error::Field::of("step", "iterations"), "must be in 1..=10000"));
+            return Err(Error::invalid(Field::of("step", "iterations"), "must be in 1..=10000"));
         }
         let gain = options.gain.unwrap_or(cfg.control.gain);
         if !(gain.is_finite() && gain > 0.0 && gain <= 1.0) {
-            return Err(Error::invalid(crate::error::Field::of("step", "gain"), "must be finite, in (0, 1]"));
+            return Err(Error::invalid(Field::of("step", "gain"), "must be finite, in (0, 1]"));
         }
         Error::check_len("slopes", cfg.slope_len(), slopes.len())?;
-        Error::check_len("scratch", layout.scratch_len, scratch.len())?;
-        Error::check_len("state", layout.state_len, state.buffer.len())?;
-        if state.layout.commands != layout.commands {
+        Error::check_len("scratch", layout.scratch_len(), scratch.len())?;
+        Error::check_len("state", layout.state_len(), state.as_slice().len())?;
+        if !state.matches(&layout.state, layout.state_len()) {
             return Err(Error::PlanMismatch { buffer: "state" });
         }
         if let Some(bad) = self.check_slopes(slopes) {
             return Ok(StepStatus::bad(0, bad));
         }
 
-        let (mut pcg, mut ws) = carve(layout, cfg.layers.len(), cfg.wfs.len(), cfg.dms.len(), scratch);
+        let operators = self.operators();
+        let (mut pcg, mut ws) = carve(cfg, layout, scratch);
         let s = state.parts();
         let commands = match cfg.control.loop_mode {
-            LoopMode::Closed => Some(&*s.a1),
+            LoopMode::Closed => Some(&*s.previous_commands),
             LoopMode::Open => None,
         };
-        right_hand_side(self, exec, slopes, commands, pcg.z, &mut ws);
-        restart(exec, pcg.z, s.b, s.r);
+        right_hand_side(operators, exec, slopes, commands, pcg.z, &mut ws);
+        restart(exec, pcg.z, s.rhs, s.residual);
 
-        let info = pcg::solve(self, exec, s.c, s.r, &mut pcg, &mut ws, iterations);
+        let info = pcg::solve(self, exec, s.coefficients, s.residual, &mut pcg, &mut ws, iterations);
         if let Some(breakdown) = info.breakdown {
             state.reset_warm_start();
             return Ok(StepStatus::bad(info.iterations, BadFrame::Breakdown(breakdown)));
         }
 
         match cfg.mode {
-            Mode::McaoFit { .. } => least_squares::fit(self, exec, s.c, s.fit, &mut ws),
-            _ => fit(self, exec, s.c, &mut ws),
+            Mode::McaoFit { .. } => {
+                least_squares::fit(operators, exec, s.coefficients, s.least_squares_commands, &mut ws)
+            }
+            _ => fitting(operators, exec, s.coefficients, &mut ws),
         }
         let keep = 1.0 - gain;
         let mut bad_command = None;
         for (m, dm) in ws.dms.iter_mut().enumerate() {
             let offset = cfg.command_offset(m);
-            let a0 = &s.a0[offset..offset + dm.fit.len()];
-            let am1 = &s.a1[offset..offset + dm.fit.len()];
-            for (i, ((new, a0), am1)) in dm.fit.iter_mut().zip(a0).zip(am1).enumerate() {
+            let current = &s.commands[offset..offset + dm.fitted.len()];
+            let previous = &s.previous_commands[offset..offset + dm.fitted.len()];
+            for (i, ((new, current), previous)) in dm.fitted.iter_mut().zip(current).zip(previous).enumerate() {
                 *new = match cfg.control.loop_mode {
-                    LoopMode::Closed => *a0 + gain * (*new - *am1),
-                    LoopMode::Open => keep * *a0 + gain * *new,
+                    LoopMode::Closed => *current + gain * (*new - *previous),
+                    LoopMode::Open => keep * *current + gain * *new,
                 };
                 if !new.is_finite() && bad_command.is_none() {
                     bad_command = Some((offset + i) as u32);
@@ -336,15 +182,15 @@ impl Plan<'_> {
         }
 
         // Commit: a^(-1) = a^(0), a^(0) = a^(1).
-        s.a1.copy_from_slice(s.a0);
+        s.previous_commands.copy_from_slice(s.commands);
         for (m, dm) in ws.dms.iter().enumerate() {
             let offset = cfg.command_offset(m);
-            s.a0[offset..offset + dm.fit.len()].copy_from_slice(dm.fit);
+            s.commands[offset..offset + dm.fitted.len()].copy_from_slice(dm.fitted);
         }
 
-        let blocks = pcg.partials.len() / 2;
-        let (first, second) = pcg.partials.split_at_mut(blocks);
-        dot_pair(exec, (&*s.r, &*s.r), (&*s.r, &*s.r), first, second);
+        let blocks = pcg.dot_partials.len() / 2;
+        let (first, second) = pcg.dot_partials.split_at_mut(blocks);
+        dot_pair(exec, (&*s.residual, &*s.residual), (&*s.residual, &*s.residual), first, second);
         let residual_norm = libm::sqrtf(combine(first));
         Ok(StepStatus { iterations: info.iterations, residual_norm, frame: Frame::Good })
     }

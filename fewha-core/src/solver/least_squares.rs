@@ -1,4 +1,4 @@
-//! The least-squares fit of MCAO with more layers than mirrors (DESIGN 3.8): the commands a
+//! The least-squares fit of MCAO with more layers than mirrors (docs/design.md §3.8): the commands a
 //! minimise `sum_t w_t || mask (P^DM_t a - P^L_t phi) ||^2` over the optimisation directions t
 //! on the pupil grid, by CG on the normal equations `A a = y`,
 //!
@@ -9,7 +9,7 @@
 //! (mask is 0 or 1, so `mask w_t mask = w_t mask`), matrix-free, warm-started from the previous
 //! step's fit. A is applied in two executor phases: per direction, `w_t mask sum_m P^DM_{t,m}
 //! a_m` (mirrors in order); per mirror, `sum_t P^DM_{t,m}^T` of those (directions in order).
-//! The CG itself (DESIGN 3.9 sums):
+//! The CG itself (docs/design.md §3.9 sums):
 //!
 //! ```text
 //! r = y - A x; p = r; rr = (r, r); rr0 = rr
@@ -19,12 +19,11 @@
 //! ```
 
 use super::system::inverse_transform;
-use super::workspace::{DirectionWork, Workspace};
+use super::workspace::{DirectionWork, DmWork, Workspace};
 use crate::config::{Mode, MAX_DMS, MAX_FIT_DIRECTIONS};
-use crate::executor::{Executor, Job};
-use crate::plan::Plan;
+use crate::executor::{Executor, Job, Phase};
+use crate::plan::Operators;
 use crate::reduce::dot;
-use heapless::Vec;
 
 /// The CG stops once `(r, r)` has fallen below this fraction of its initial value (a residual
 /// reduced a million-fold, the limit of f32): iterating on rounding noise would diverge.
@@ -40,7 +39,7 @@ enum Source<'b> {
 }
 
 struct DirectionJob<'p, 'w, 'b> {
-    plan: &'b Plan<'p>,
+    plan: &'b Operators<'p>,
     t: usize,
     weight: f32,
     source: Source<'b>,
@@ -57,14 +56,14 @@ impl Job for DirectionJob<'_, '_, '_> {
                 for (l, layer) in cfg.layers.iter().enumerate() {
                     let offset = cfg.coefficient_offset(l);
                     let grid = &grids[offset..offset + layer.len()];
-                    plan.fit_layer_propagation(self.t, l).apply(grid, w.interp, w.target, l > 0);
+                    plan.direction_layer_propagation(self.t, l).apply(grid, w.interp, w.target, l > 0);
                 }
                 w.target
             }
             Source::Mirrors(a) => {
                 for (m, dm) in cfg.dms.iter().enumerate() {
                     let offset = cfg.command_offset(m);
-                    plan.fit_mirror_propagation(self.t, m).apply(
+                    plan.direction_mirror_propagation(self.t, m).apply(
                         &a[offset..offset + dm.len()],
                         w.interp,
                         w.wave,
@@ -75,14 +74,14 @@ impl Job for DirectionJob<'_, '_, '_> {
             }
         };
         let weight = self.weight;
-        for (v, inside) in out.iter_mut().zip(plan.fit_pupil_mask()) {
+        for (v, inside) in out.iter_mut().zip(plan.pupil_mask()) {
             *v = if *inside != 0 { weight * *v } else { 0.0 };
         }
     }
 }
 
 struct MirrorJob<'p, 'w, 'b> {
-    plan: &'b Plan<'p>,
+    plan: &'b Operators<'p>,
     m: usize,
     targets: bool,
     directions: &'b [DirectionWork<'w>],
@@ -95,12 +94,12 @@ impl Job for MirrorJob<'_, '_, '_> {
         self.out.fill(0.0);
         for (t, d) in self.directions.iter().enumerate() {
             let input: &[f32] = if self.targets { d.target } else { d.wave };
-            self.plan.fit_mirror_propagation(t, self.m).apply_adjoint(input, self.interp, self.out);
+            self.plan.direction_mirror_propagation(t, self.m).apply_adjoint(input, self.interp, self.out);
         }
     }
 }
 
-fn weights<'a>(plan: &Plan<'a>) -> &'a [f32] {
+fn weights<'a>(plan: &Operators<'a>) -> &'a [f32] {
     match plan.config().mode {
         Mode::McaoFit { weights, .. } => weights,
         _ => &[],
@@ -108,50 +107,50 @@ fn weights<'a>(plan: &Plan<'a>) -> &'a [f32] {
 }
 
 /// Per direction: `target_t` (from the grids) or `wave_t` (from commands `a`).
-fn directions<E: Executor>(plan: &Plan, exec: &E, source: Source, work: &mut [DirectionWork]) {
+fn directions<E: Executor>(plan: &Operators, exec: &E, source: Source, work: &mut [DirectionWork]) {
     let w = weights(plan);
-    let mut jobs: Vec<DirectionJob, MAX_FIT_DIRECTIONS> = Vec::new();
+    let mut jobs: Phase<DirectionJob, MAX_FIT_DIRECTIONS> = Phase::new();
     for (t, work) in work.iter_mut().enumerate() {
         let weight = w.get(t).copied().unwrap_or(0.0);
-        let _ = jobs.push(DirectionJob { plan, t, weight, source, work });
+        jobs.push(DirectionJob { plan, t, weight, source, work });
     }
-    exec.run(&mut jobs);
+    jobs.run(exec);
 }
 
 /// Per mirror: `out_m = sum_t P^DM_{t,m}^T (target_t or wave_t)`, directions in order.
 fn mirrors<E: Executor>(
-    plan: &Plan,
+    plan: &Operators,
     exec: &E,
     targets: bool,
     out: &mut [f32],
     directions: &[DirectionWork],
-    interps: &mut [&mut [f32]],
+    dms: &mut [DmWork],
 ) {
     let cfg = plan.config();
-    let mut jobs: Vec<MirrorJob, MAX_DMS> = Vec::new();
+    let mut jobs: Phase<MirrorJob, MAX_DMS> = Phase::new();
     let mut rest: &mut [f32] = out;
-    for (m, interp) in interps.iter_mut().enumerate() {
+    for (m, dm) in dms.iter_mut().enumerate() {
         let len = cfg.dms[m].len().min(rest.len());
         let (head, tail) = core::mem::take(&mut rest).split_at_mut(len);
         rest = tail;
-        let _ = jobs.push(MirrorJob { plan, m, targets, directions, interp, out: head });
+        jobs.push(MirrorJob { plan, m, targets, directions, interp: &mut *dm.least_squares_interp, out: head });
     }
-    exec.run(&mut jobs);
+    jobs.run(exec);
 }
 
 /// The fit of one step: `x` (the previous fit, from the state) is improved in place by the CG
-/// and copied into the mirrors' fitted commands `ws.dms[m].fit`. Does nothing unless the mode
+/// and copied into the mirrors' fitted commands `ws.dms[m].fitted`. Does nothing unless the mode
 /// is [`Mode::McaoFit`].
-pub fn fit<E: Executor>(plan: &Plan, exec: &E, c: &[f32], x: &mut [f32], ws: &mut Workspace) {
+pub fn fit<E: Executor>(plan: &Operators, exec: &E, c: &[f32], x: &mut [f32], ws: &mut Workspace) {
     let Mode::McaoFit { iterations, .. } = plan.config().mode else {
         return;
     };
     inverse_transform(plan, exec, c, ws, None);
-    let f = &mut ws.fit;
-    directions(plan, exec, Source::Layers(&*ws.grids), &mut f.directions);
-    mirrors(plan, exec, true, f.y, &f.directions, &mut f.adjoint_interp);
-    directions(plan, exec, Source::Mirrors(&*x), &mut f.directions);
-    mirrors(plan, exec, false, f.q, &f.directions, &mut f.adjoint_interp);
+    let f = &mut ws.least_squares;
+    directions(plan, exec, Source::Layers(&*ws.grids), &mut ws.directions);
+    mirrors(plan, exec, true, f.y, &ws.directions, &mut ws.dms);
+    directions(plan, exec, Source::Mirrors(&*x), &mut ws.directions);
+    mirrors(plan, exec, false, f.q, &ws.directions, &mut ws.dms);
     for (((r, p), y), q) in f.r.iter_mut().zip(f.p.iter_mut()).zip(f.y.iter()).zip(f.q.iter()) {
         *r = *y - *q;
         *p = *r;
@@ -162,8 +161,8 @@ pub fn fit<E: Executor>(plan: &Plan, exec: &E, c: &[f32], x: &mut [f32], ws: &mu
         if rr <= converged || !rr.is_finite() {
             break;
         }
-        directions(plan, exec, Source::Mirrors(&*f.p), &mut f.directions);
-        mirrors(plan, exec, false, f.q, &f.directions, &mut f.adjoint_interp);
+        directions(plan, exec, Source::Mirrors(&*f.p), &mut ws.directions);
+        mirrors(plan, exec, false, f.q, &ws.directions, &mut ws.dms);
         let pq = dot(f.p, f.q);
         if !(pq > 0.0 && pq.is_finite()) {
             break;
@@ -183,6 +182,6 @@ pub fn fit<E: Executor>(plan: &Plan, exec: &E, c: &[f32], x: &mut [f32], ws: &mu
     let cfg = plan.config();
     for (m, dm) in ws.dms.iter_mut().enumerate() {
         let offset = cfg.command_offset(m);
-        dm.fit.copy_from_slice(&x[offset..offset + dm.fit.len()]);
+        dm.fitted.copy_from_slice(&x[offset..offset + dm.fitted.len()]);
     }
 }

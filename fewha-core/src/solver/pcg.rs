@@ -59,13 +59,13 @@ pub fn solve<E: Executor>(
     ws: &mut Workspace,
     iterations: u32,
 ) -> PcgInfo {
-    let blocks = pcg.partials.len() / 2;
+    let blocks = pcg.dot_partials.len() / 2;
     let mut rho_old = 0.0f32;
     let mut alpha_old = 0.0f32;
     for it in 0..iterations {
         precondition(exec, plan.inverse_preconditioner(), r, pcg.z);
-        apply_system(plan, exec, pcg.z, pcg.mz, ws);
-        let (rho_partials, mu_partials) = pcg.partials.split_at_mut(blocks);
+        apply_system(plan.operators(), exec, pcg.z, pcg.mz, ws);
+        let (rho_partials, mu_partials) = pcg.dot_partials.split_at_mut(blocks);
         dot_pair(exec, (r, pcg.z), (pcg.mz, pcg.z), rho_partials, mu_partials);
         let rho = combine(rho_partials);
         let mu = combine(mu_partials);

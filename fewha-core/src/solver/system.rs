@@ -1,5 +1,5 @@
-//! The system operator M and the right-hand side b, applied in the three phases of DESIGN
-//! 3.7 through an [`Executor`]:
+//! The system operator M and the right-hand side b, applied in the three phases of
+//! docs/design.md §3.7 through an [`Executor`]:
 //!
 //! 1. per layer: `phi_l = W^T c_l`;
 //! 2. per WFS: `psi_g = Gamma_g^T C_g^-1 Gamma_g (sum_l P_{g,l} phi_l)` (layers in order), or,
@@ -7,13 +7,13 @@
 //!    `s_g = Gamma_g sum_m P^DM_{g,m} a_m + s_meas` in closed loop;
 //! 3. per layer: `y_l = W (sum_g P_{g,l}^T psi_g) + alpha D_l c_l` (sensors in order).
 //!
-//! Fitting (DESIGN 3.8) is one more per-mirror phase after phase 1. Each phase's jobs write
+//! Fitting (docs/design.md §3.8) is one more per-mirror phase after phase 1. Each phase's jobs write
 //! only their own unit's buffers.
 
 use super::workspace::{DmWork, LayerWork, WfsWork, Workspace};
 use crate::config::{MAX_DMS, MAX_LAYERS, MAX_WFS};
-use crate::executor::{Executor, Job};
-use crate::plan::Plan;
+use crate::executor::{Executor, Job, Phase};
+use crate::plan::Operators;
 use crate::wavelet;
 use heapless::Vec;
 
@@ -37,7 +37,7 @@ pub enum SensorInput<'b> {
 }
 
 struct InverseJob<'p, 'b> {
-    plan: &'b Plan<'p>,
+    plan: &'b Operators<'p>,
     l: usize,
     x: &'b [f32],
     grid: &'b mut [f32],
@@ -54,7 +54,7 @@ impl Job for InverseJob<'_, '_> {
 }
 
 struct SensorJob<'p, 'w, 'b> {
-    plan: &'b Plan<'p>,
+    plan: &'b Operators<'p>,
     g: usize,
     input: SensorInput<'b>,
     work: &'b mut WfsWork<'w>,
@@ -105,7 +105,7 @@ impl Job for SensorJob<'_, '_, '_> {
 }
 
 struct LayerJob<'p, 'w, 'b> {
-    plan: &'b Plan<'p>,
+    plan: &'b Operators<'p>,
     l: usize,
     sensors: &'b [WfsWork<'w>],
     work: &'b mut LayerWork<'w>,
@@ -140,14 +140,14 @@ impl Job for LayerJob<'_, '_, '_> {
     }
 }
 
-struct FitJob<'p, 'w, 'b> {
-    plan: &'b Plan<'p>,
+struct FittingJob<'p, 'w, 'b> {
+    plan: &'b Operators<'p>,
     m: usize,
     grids: &'b [f32],
     work: &'b mut DmWork<'w>,
 }
 
-impl Job for FitJob<'_, '_, '_> {
+impl Job for FittingJob<'_, '_, '_> {
     fn run(&mut self) {
         let plan = self.plan;
         let cfg = plan.config();
@@ -155,19 +155,22 @@ impl Job for FitJob<'_, '_, '_> {
         for (i, l) in cfg.fit_layers(self.m).enumerate() {
             let offset = cfg.coefficient_offset(l);
             let grid = &self.grids[offset..offset + cfg.layers[l].len()];
-            plan.fitting(self.m, l).apply(grid, w.interp, w.fit, i > 0);
+            plan.fitting(self.m, l).apply(grid, w.interp, w.fitted, i > 0);
         }
     }
 }
 
-/// Splits a coefficient-shaped vector into per-layer slices.
-fn per_layer<'b>(plan: &Plan, mut v: &'b mut [f32]) -> Vec<&'b mut [f32], MAX_LAYERS> {
+/// Splits a coefficient-shaped vector into per-layer slices (at most `MAX_LAYERS`, which the
+/// layout guarantees).
+fn per_layer<'b>(plan: &Operators, mut v: &'b mut [f32]) -> Vec<&'b mut [f32], MAX_LAYERS> {
     let mut out = Vec::new();
-    for layer in plan.config().layers {
+    for layer in plan.config().layers.iter().take(MAX_LAYERS) {
         let rest = core::mem::take(&mut v);
         let len = layer.len().min(rest.len());
         let (head, tail) = rest.split_at_mut(len);
-        let _ = out.push(head);
+        if out.push(head).is_err() {
+            break;
+        }
         v = tail;
     }
     out
@@ -178,32 +181,32 @@ fn wanted(only: Option<usize>, l: usize) -> bool {
 }
 
 /// Phase 1: `grids_l = W^T x_l` (for every layer, or only one).
-pub fn inverse_transform<E: Executor>(plan: &Plan, exec: &E, x: &[f32], ws: &mut Workspace, only: Option<usize>) {
+pub fn inverse_transform<E: Executor>(plan: &Operators, exec: &E, x: &[f32], ws: &mut Workspace, only: Option<usize>) {
     let cfg = plan.config();
-    let mut jobs: Vec<InverseJob, MAX_LAYERS> = Vec::new();
+    let mut jobs: Phase<InverseJob, MAX_LAYERS> = Phase::new();
     let grids = per_layer(plan, &mut *ws.grids);
     for ((l, grid), work) in grids.into_iter().enumerate().zip(ws.layers.iter_mut()) {
         if wanted(only, l) {
             let offset = cfg.coefficient_offset(l);
             let x = &x[offset..offset + cfg.layers[l].len()];
-            let _ = jobs.push(InverseJob { plan, l, x, grid, scratch: work.wavelet });
+            jobs.push(InverseJob { plan, l, x, grid, scratch: work.wavelet });
         }
     }
-    exec.run(&mut jobs);
+    jobs.run(exec);
 }
 
 /// Phase 2 for every sensor.
-pub fn sensors<E: Executor>(plan: &Plan, exec: &E, input: SensorInput, wfs: &mut [WfsWork]) {
-    let mut jobs: Vec<SensorJob, MAX_WFS> = Vec::new();
+pub fn sensors<E: Executor>(plan: &Operators, exec: &E, input: SensorInput, wfs: &mut [WfsWork]) {
+    let mut jobs: Phase<SensorJob, MAX_WFS> = Phase::new();
     for (g, work) in wfs.iter_mut().enumerate() {
-        let _ = jobs.push(SensorJob { plan, g, input, work });
+        jobs.push(SensorJob { plan, g, input, work });
     }
-    exec.run(&mut jobs);
+    jobs.run(exec);
 }
 
 /// Phase 3: `out_l = W sum_g P^T psi_g (+ alpha D x_l)` (every layer, or only one).
 pub fn layers<E: Executor>(
-    plan: &Plan,
+    plan: &Operators,
     exec: &E,
     ws: &mut Workspace,
     x: Option<&[f32]>,
@@ -211,21 +214,21 @@ pub fn layers<E: Executor>(
     only: Option<usize>,
 ) {
     let cfg = plan.config();
-    let mut jobs: Vec<LayerJob, MAX_LAYERS> = Vec::new();
+    let mut jobs: Phase<LayerJob, MAX_LAYERS> = Phase::new();
     let outs = per_layer(plan, out);
     let sensors = &ws.wfs[..];
     for ((l, out), work) in outs.into_iter().enumerate().zip(ws.layers.iter_mut()) {
         if wanted(only, l) {
             let offset = cfg.coefficient_offset(l);
             let x = x.map(|x| &x[offset..offset + cfg.layers[l].len()]);
-            let _ = jobs.push(LayerJob { plan, l, sensors, work, x, out });
+            jobs.push(LayerJob { plan, l, sensors, work, x, out });
         }
     }
-    exec.run(&mut jobs);
+    jobs.run(exec);
 }
 
 /// `out = M x`.
-pub fn apply_system<E: Executor>(plan: &Plan, exec: &E, x: &[f32], out: &mut [f32], ws: &mut Workspace) {
+pub fn apply_system<E: Executor>(plan: &Operators, exec: &E, x: &[f32], out: &mut [f32], ws: &mut Workspace) {
     inverse_transform(plan, exec, x, ws, None);
     sensors(plan, exec, SensorInput::Layers { grids: ws.grids, only: None }, &mut ws.wfs);
     layers(plan, exec, ws, Some(x), out, None);
@@ -233,7 +236,7 @@ pub fn apply_system<E: Executor>(plan: &Plan, exec: &E, x: &[f32], out: &mut [f3
 
 /// `out = b = W A^T C^-1 s` with `s` the (pseudo-open-loop when `commands` is given) slopes.
 pub fn right_hand_side<E: Executor>(
-    plan: &Plan,
+    plan: &Operators,
     exec: &E,
     slopes: &[f32],
     commands: Option<&[f32]>,
@@ -244,13 +247,13 @@ pub fn right_hand_side<E: Executor>(
     layers(plan, exec, ws, None, out, None);
 }
 
-/// Fitting: `ws.dms[m].fit = F_m W^T c` for every mirror.
-pub fn fit<E: Executor>(plan: &Plan, exec: &E, c: &[f32], ws: &mut Workspace) {
+/// DM fitting: `ws.dms[m].fitted = F_m W^T c` for every mirror.
+pub fn fitting<E: Executor>(plan: &Operators, exec: &E, c: &[f32], ws: &mut Workspace) {
     inverse_transform(plan, exec, c, ws, None);
-    let mut jobs: Vec<FitJob, MAX_DMS> = Vec::new();
+    let mut jobs: Phase<FittingJob, MAX_DMS> = Phase::new();
     let grids = &*ws.grids;
     for (m, work) in ws.dms.iter_mut().enumerate() {
-        let _ = jobs.push(FitJob { plan, m, grids, work });
+        jobs.push(FittingJob { plan, m, grids, work });
     }
-    exec.run(&mut jobs);
+    jobs.run(exec);
 }

@@ -4,9 +4,8 @@
 //! Chunks only decide where work runs: every element's arithmetic and every block partial
 //! is the same whatever the chunking, so any executor gives the same bits.
 
-use crate::executor::{Executor, Job};
+use crate::executor::{Executor, Job, Phase};
 use crate::reduce::{dot_partials, BLOCK};
-use heapless::Vec;
 
 /// Most chunks a vector pass is cut into.
 pub const MAX_CHUNKS: usize = 64;
@@ -105,11 +104,11 @@ impl Job for RestartJob<'_> {
 /// `z = J^-1 r`.
 pub fn precondition<E: Executor>(exec: &E, inverse: &[f32], r: &[f32], z: &mut [f32]) {
     let n = chunk_len(z.len());
-    let mut jobs: Vec<PreconditionJob, MAX_CHUNKS> = Vec::new();
+    let mut jobs: Phase<PreconditionJob, MAX_CHUNKS> = Phase::new();
     for ((z, inverse), r) in z.chunks_mut(n).zip(inverse.chunks(n)).zip(r.chunks(n)) {
-        let _ = jobs.push(PreconditionJob { inverse, r, z });
+        jobs.push(PreconditionJob { inverse, r, z });
     }
-    exec.run(&mut jobs);
+    jobs.run(exec);
 }
 
 /// Block partials of `a . b` into `first` and of `c . d` into `second` (one per block).
@@ -122,12 +121,12 @@ pub fn dot_pair<E: Executor>(
 ) {
     let n = chunk_len(ab.0.len());
     let blocks = n / BLOCK;
-    let mut jobs: Vec<DotJob, MAX_CHUNKS> = Vec::new();
+    let mut jobs: Phase<DotJob, MAX_CHUNKS> = Phase::new();
     let pairs = ab.0.chunks(n).zip(ab.1.chunks(n)).zip(cd.0.chunks(n).zip(cd.1.chunks(n)));
     for (((a, b), (c, d)), (first, second)) in pairs.zip(first.chunks_mut(blocks).zip(second.chunks_mut(blocks))) {
-        let _ = jobs.push(DotJob { a, b, c, d, first, second });
+        jobs.push(DotJob { a, b, c, d, first, second });
     }
-    exec.run(&mut jobs);
+    jobs.run(exec);
 }
 
 /// The PCG vectors updated by [`update`].
@@ -145,21 +144,21 @@ pub struct Iterate<'b> {
 /// The fused update of Algorithm 2 (see [`UpdateJob`]).
 pub fn update<E: Executor>(exec: &E, z: &[f32], mz: &[f32], v: Iterate, alpha: f32, beta: f32, first: bool) {
     let n = chunk_len(z.len());
-    let mut jobs: Vec<UpdateJob, MAX_CHUNKS> = Vec::new();
+    let mut jobs: Phase<UpdateJob, MAX_CHUNKS> = Phase::new();
     let inputs = z.chunks(n).zip(mz.chunks(n));
     let outputs = v.p.chunks_mut(n).zip(v.q.chunks_mut(n)).zip(v.c.chunks_mut(n).zip(v.r.chunks_mut(n)));
     for ((z, mz), ((p, q), (c, r))) in inputs.zip(outputs) {
-        let _ = jobs.push(UpdateJob { z, mz, p, q, c, r, alpha, beta, first });
+        jobs.push(UpdateJob { z, mz, p, q, c, r, alpha, beta, first });
     }
-    exec.run(&mut jobs);
+    jobs.run(exec);
 }
 
 /// The warm restart `r = (b_new - b_old) + r; b_old = b_new`.
 pub fn restart<E: Executor>(exec: &E, b_new: &[f32], b_old: &mut [f32], r: &mut [f32]) {
     let n = chunk_len(b_new.len());
-    let mut jobs: Vec<RestartJob, MAX_CHUNKS> = Vec::new();
+    let mut jobs: Phase<RestartJob, MAX_CHUNKS> = Phase::new();
     for ((b_new, b_old), r) in b_new.chunks(n).zip(b_old.chunks_mut(n)).zip(r.chunks_mut(n)) {
-        let _ = jobs.push(RestartJob { b_new, b_old, r });
+        jobs.push(RestartJob { b_new, b_old, r });
     }
-    exec.run(&mut jobs);
+    jobs.run(exec);
 }

@@ -1,4 +1,4 @@
-//! The wavelet transform `W` (DESIGN 3.4): a 2-D separable orthonormal discrete wavelet
+//! The wavelet transform `W` (docs/design.md §3.4): a 2-D separable orthonormal discrete wavelet
 //! transform with periodic boundaries ("periodization") on an `n x n` grid, `n = 2^m`,
 //! Daubechies filters db1..db4, `J` levels (`0 <= J <= m`). It reproduces PyWavelets
 //! `coeffs_to_array(wavedec2(x, 'dbK', mode='periodization', level=J))` coefficient for
@@ -42,7 +42,7 @@
 //!
 //! # 2-D transform and layout
 //!
-//! The grid is row-major (`data[row * n + col]`, row <-> y, col <-> x, DESIGN 2). Level
+//! The grid is row-major (`data[row * n + col]`, row <-> y, col <-> x, docs/design.md §2). Level
 //! `l = 0 .. J` works on the top-left `s x s` block, `s = n >> l`, of the `n x n` array (row
 //! stride `n`), in two separable passes, in this order (PyWavelets' `dwtn` order: axis 0 then
 //! axis 1):
@@ -106,7 +106,7 @@ pub enum Wavelet {
     Db1,
     /// 4 taps, two vanishing moments.
     Db2,
-    /// 6 taps, three vanishing moments (the default of DESIGN 3.4).
+    /// 6 taps, three vanishing moments (the default of docs/design.md §3.4).
     Db3,
     /// 8 taps, four vanishing moments.
     Db4,
@@ -183,7 +183,7 @@ pub const fn max_levels(n: usize) -> u32 {
 
 /// Scale `j` and orientation of the coefficient at Mallat index `(row, col)` for `J = levels`:
 /// `j = 0` for the approximation and the coarsest details, `J - 1` for the finest details
-/// (the `j(lambda)` of the prior, DESIGN 3.5).
+/// (the `j(lambda)` of the prior, docs/design.md §3.5).
 ///
 /// With `a = n >> J` (the approximation size), the details of scale `j` are the blocks of size
 /// `b = a * 2^j` at `[b..2b) x [0..b)` (Horizontal), `[0..b) x [b..2b)` (Vertical) and

@@ -4,8 +4,8 @@
 //! copies count none. Mirrors the kernels of `fewha-core` (see each kernel's docs).
 
 use fewha_core::config::LoopMode;
-use fewha_core::operators::propagation::Separable;
-use fewha_core::reduce::BLOCK;
+use fewha_core::internals::operators::propagation::Separable;
+use fewha_core::internals::reduce::BLOCK;
 use fewha_core::Plan;
 
 /// Flops of one step, by operator.
@@ -77,7 +77,7 @@ pub fn step_flops(plan: &Plan) -> StepFlops {
     let mut sensor_core = 0u64;
     let mut sh = 0u64;
     for g in 0..cfg.wfs.len() {
-        let cells = plan.illuminated(g).iter().filter(|c| **c != 0).count() as u64;
+        let cells = plan.operators().illuminated(g).iter().filter(|c| **c != 0).count() as u64;
         let active = plan.active_count(g) as u64;
         let n = (cfg.wfs[g].subapertures as u64).pow(2);
         sh += 10 * cells + 2 * active + 20 * cells;
@@ -87,10 +87,12 @@ pub fn step_flops(plan: &Plan) -> StepFlops {
         sensor_core += if cfg.wfs[g].elongation.is_some() { 2 * tt + 6 * n } else { tt + 2 * n };
     }
     let forward: u64 = (0..cfg.wfs.len())
-        .map(|g| (0..cfg.layers.len()).map(|l| propagation_flops(&plan.propagation(g, l), l > 0)).sum::<u64>())
+        .map(|g| {
+            (0..cfg.layers.len()).map(|l| propagation_flops(&plan.operators().propagation(g, l), l > 0)).sum::<u64>()
+        })
         .sum();
     let adjoint: u64 = (0..cfg.wfs.len())
-        .map(|g| (0..cfg.layers.len()).map(|l| adjoint_flops(&plan.propagation(g, l))).sum::<u64>())
+        .map(|g| (0..cfg.layers.len()).map(|l| adjoint_flops(&plan.operators().propagation(g, l))).sum::<u64>())
         .sum();
 
     // M: W^T, P, Gamma, C, Gamma^T, P^T, W, alpha D c (2 per coefficient).
@@ -108,11 +110,12 @@ pub fn step_flops(plan: &Plan) -> StepFlops {
     // Right-hand side: pseudo-open-loop slopes (closed loop), C, Gamma^T, P^T, W.
     let closed = cfg.control.loop_mode == LoopMode::Closed;
     for g in 0..cfg.wfs.len() {
-        let cells = plan.illuminated(g).iter().filter(|c| **c != 0).count() as u64;
+        let cells = plan.operators().illuminated(g).iter().filter(|c| **c != 0).count() as u64;
         let active = plan.active_count(g) as u64;
         if closed {
-            f.propagation +=
-                (0..cfg.dms.len()).map(|m| propagation_flops(&plan.mirror_propagation(g, m), m > 0)).sum::<u64>();
+            f.propagation += (0..cfg.dms.len())
+                .map(|m| propagation_flops(&plan.operators().mirror_propagation(g, m), m > 0))
+                .sum::<u64>();
             f.shack_hartmann += 10 * cells + 2 * active;
             f.vector += cfg.wfs[g].slope_len() as u64;
         }
@@ -126,8 +129,11 @@ pub fn step_flops(plan: &Plan) -> StepFlops {
     f.vector += 2 * n_coef;
     f.wavelet += wavelets;
     for m in 0..cfg.dms.len() {
-        f.propagation +=
-            cfg.fit_layers(m).enumerate().map(|(i, l)| propagation_flops(&plan.fitting(m, l), i > 0)).sum::<u64>();
+        f.propagation += cfg
+            .fit_layers(m)
+            .enumerate()
+            .map(|(i, l)| propagation_flops(&plan.operators().fitting(m, l), i > 0))
+            .sum::<u64>();
     }
     let n_act = cfg.command_len() as u64;
     // The least-squares fit (L > M): the targets (layers forward, mask and weight, mirrors
@@ -138,11 +144,11 @@ pub fn step_flops(plan: &Plan) -> StepFlops {
         let (mut layers_forward, mut mirrors_forward, mut mirrors_adjoint) = (0u64, 0u64, 0u64);
         for t in 0..directions.len() {
             for l in 0..cfg.layers.len() {
-                layers_forward += propagation_flops(&plan.fit_layer_propagation(t, l), l > 0);
+                layers_forward += propagation_flops(&plan.operators().direction_layer_propagation(t, l), l > 0);
             }
             for m in 0..cfg.dms.len() {
-                mirrors_forward += propagation_flops(&plan.fit_mirror_propagation(t, m), m > 0);
-                mirrors_adjoint += adjoint_flops(&plan.fit_mirror_propagation(t, m));
+                mirrors_forward += propagation_flops(&plan.operators().direction_mirror_propagation(t, m), m > 0);
+                mirrors_adjoint += adjoint_flops(&plan.operators().direction_mirror_propagation(t, m));
             }
         }
         let mask = directions.len() as u64 * points;

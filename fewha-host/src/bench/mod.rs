@@ -13,7 +13,8 @@ pub mod peak;
 use crate::executor::Rayon;
 use crate::presets::Preset;
 use crate::storage::Storage;
-use fewha_core::{wavelet, Error, Executor, Plan, Serial, State};
+use fewha_core::internals::wavelet;
+use fewha_core::{Error, Reconstruct, Serial};
 use std::time::Instant;
 
 /// Where the reconstruction runs.
@@ -130,16 +131,14 @@ where
     Ok(times)
 }
 
-/// `time_steps` of the core's step on `exec`.
-fn time_core<E: Executor>(
-    plan: &Plan,
-    exec: &E,
-    state: &mut State,
-    scratch: &mut [f32],
+/// `time_steps` of any executor's reconstructor.
+fn time_reconstructor<R: Reconstruct>(
+    reconstructor: &mut R,
+    slopes: usize,
     steps: usize,
     warmup: usize,
-) -> Result<Vec<f64>, Error> {
-    time_steps(plan.config().slope_len(), steps, warmup, |frame| plan.step(exec, state, scratch, frame).map(|_| ()))
+) -> Result<Vec<f64>, R::Error> {
+    time_steps(slopes, steps, warmup, |frame| reconstructor.step(frame).map(|_| ()))
 }
 
 /// Runs `warmup` then `steps` timed steps of `preset` on `executor` with `threads`.
@@ -151,15 +150,16 @@ pub fn run(
     warmup: usize,
 ) -> Result<BenchResult, BenchError> {
     let cfg = preset.config();
-    let mut storage = Storage::new(&cfg);
-    let r = storage.build(cfg)?;
-    let (plan, mut state, scratch) = (r.plan, r.state, r.scratch);
+    let mut storage = Storage::new(&cfg)?;
+    let mut r = storage.build(cfg)?;
+    let plan = *r.plan();
+    let slopes = cfg.slope_len();
     let mut adapter = None;
     let mut times = match executor {
-        ExecutorKind::Serial => time_core(&plan, &Serial, &mut state, scratch, steps, warmup)?,
+        ExecutorKind::Serial => time_reconstructor(&mut r.on(&Serial), slopes, steps, warmup)?,
         ExecutorKind::Rayon => {
             let pool = Rayon::new(threads).map_err(|e| BenchError::Pool(e.to_string()))?;
-            pool.install(|exec| time_core(&plan, exec, &mut state, scratch, steps, warmup))?
+            pool.install(|exec| time_reconstructor(&mut r.on(exec), slopes, steps, warmup))?
         }
         ExecutorKind::Gpu => {
             let gpu = fewha_gpu::Gpu::new()?;
@@ -188,9 +188,9 @@ pub fn run(
     let nodes = cfg.wfs[0].nodes();
     let mut wave = vec![0.0f32; nodes * nodes];
     let mut tmp = vec![0.0f32; nl * nodes];
-    let p = plan.propagation(0, 0);
+    let p = plan.operators().propagation(0, 0);
     let propagation_us = median_us(200, || p.apply(&grid, &mut tmp, &mut wave, false));
-    let sh = plan.shack_hartmann(0);
+    let sh = plan.operators().shack_hartmann(0);
     let mut slopes = vec![0.0f32; cfg.wfs[0].slope_len()];
     let shack_hartmann_us = median_us(200, || sh.apply(&wave, &mut slopes));
 

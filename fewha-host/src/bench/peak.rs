@@ -1,5 +1,5 @@
 //! The machine's measured arithmetic peak for the kind of code fewha runs: unfused f32
-//! multiply and add on `wide::f32x8` lanes (no FMA, as DESIGN 3.9 requires), on every
+//! multiply and add on `wide::f32x8` lanes (no FMA, as docs/design.md §3.9 requires), on every
 //! thread at once.
 
 use rayon::prelude::*;

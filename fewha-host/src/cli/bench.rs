@@ -45,9 +45,9 @@ pub(super) struct BenchArgs {
 
 fn active_slopes(preset: &Preset) -> Result<(usize, usize), CliError> {
     let cfg = preset.config();
-    let mut storage = Storage::new(&cfg);
+    let mut storage = Storage::new(&cfg)?;
     let r = storage.build(cfg)?;
-    let active: usize = (0..cfg.wfs.len()).map(|g| 2 * r.plan.active_count(g) as usize).sum();
+    let active: usize = (0..cfg.wfs.len()).map(|g| 2 * r.plan().active_count(g) as usize).sum();
     Ok((cfg.command_len(), active))
 }
 

@@ -33,7 +33,7 @@ fn class_name(class: Class) -> &'static str {
 
 fn report(name: &str, cfg: &Config, json: bool) -> Result<(), CliError> {
     cfg.validate()?;
-    let footprint = Footprint::new(cfg);
+    let footprint = Footprint::new(cfg)?;
     let totals = [Class::Plan, Class::State, Class::Scratch].map(|c| footprint.total(c));
     if json {
         let buffers: Vec<_> = footprint

@@ -10,7 +10,8 @@ use super::{CliError, ReconstructArgs};
 use crate::files::fits::{write_file, Card, ImageHdu};
 use crate::files::{read_vector, scenario, OutputDir};
 use crate::storage::Storage;
-use fewha_core::{wavelet, Control, Frame, Serial};
+use fewha_core::internals::wavelet;
+use fewha_core::{Control, Frame, Serial};
 
 pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     let mut preset = scenario::read_file(&args.config)?.reconstructor;
@@ -49,12 +50,12 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
         .ok_or_else(|| CliError(format!("{}: not a file name", args.out.display())))?;
     let dir = OutputDir::create(parent)?;
 
-    let mut storage = Storage::new(&cfg);
+    let mut storage = Storage::new(&cfg)?;
     let mut r = storage.build(cfg)?;
     let mut iterations = 0;
     let mut residual = f32::NAN;
     for _ in 0..steps {
-        let status = r.plan.step(&Serial, &mut r.state, r.scratch, &slopes)?;
+        let status = r.step(&Serial, &slopes)?;
         if let Frame::Bad(reason) = status.frame {
             return Err(CliError(format!("{}: the frame was rejected: {reason:?}", args.slopes.display())));
         }
@@ -63,14 +64,14 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     }
 
     // phi = W^T c, layer by layer.
-    let mut phi = r.state.coefficients().to_vec();
+    let mut phi = r.state().coefficients().to_vec();
     for (l, layer) in cfg.layers.iter().enumerate() {
         let n = layer.size as usize;
         let o = cfg.coefficient_offset(l);
         let mut scratch = vec![0.0; wavelet::scratch_len(n)];
         wavelet::inverse_2d(cfg.solver.wavelet, cfg.levels_of(l), n, &mut phi[o..o + n * n], &mut scratch);
     }
-    let commands = r.state.commands();
+    let commands = r.state().commands();
     let mut images = Vec::new();
     for (l, layer) in cfg.layers.iter().enumerate() {
         let n = layer.size as usize;
@@ -97,7 +98,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
         Card::new("STEPS", steps as i64, "warm-started steps"),
         Card::new("COLD", args.cold, "one solve from c = 0"),
         Card::new("RESIDUAL", residual as f64, "norm of the carried PCG residual"),
-        Card::new("ALPHA", r.plan.alpha() as f64, "prior weight"),
+        Card::new("ALPHA", r.plan().alpha() as f64, "prior weight"),
     ];
     let path = write_file(&dir, file_name, &cards, &images)?;
     println!(

@@ -9,7 +9,7 @@ use crate::output::telemetry::{Keep, Telemetry, TelemetryLayout};
 use crate::presets::ARCSEC;
 use crate::sim::psf::PADDING;
 use crate::sim::run::{run as simulate, Observer};
-use fewha_core::operators::prior::physical_alpha;
+use fewha_core::internals::operators::prior::physical_alpha;
 use fewha_core::{LoopMode, Regularization};
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -49,7 +49,7 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let cfg = scenario.reconstructor.config();
     cfg.validate()?;
 
-    let configuration = ConfigurationSummary::new(&scenario.reconstructor);
+    let configuration = ConfigurationSummary::new(&scenario.reconstructor)?;
     let alpha = match cfg.solver.regularization {
         Regularization::Physical { scale } => physical_alpha(&cfg) * scale as f64,
         Regularization::Fixed(alpha) => alpha as f64,

@@ -238,11 +238,15 @@ impl FieldMeans {
 
 impl ConfigurationSummary {
     /// The summary of a preset: its lists, sizes and memory footprint.
-    pub fn new(preset: &Preset) -> Self {
+    ///
+    /// # Errors
+    ///
+    /// The configuration's layout errors (a list beyond the core's capacities).
+    pub fn new(preset: &Preset) -> Result<Self, fewha_core::Error> {
         let config = preset.config();
-        let footprint = Footprint::new(&config);
+        let footprint = Footprint::new(&config)?;
         let arcsec = |d: f32| d as f64 / ARCSEC;
-        Self {
+        Ok(Self {
             mode: match config.mode {
                 Mode::Mcao => "mcao",
                 Mode::Ltao { .. } => "ltao",
@@ -295,7 +299,7 @@ impl ConfigurationSummary {
                 scratch_bytes: footprint.total(Class::Scratch),
                 total_bytes: footprint.total_bytes(),
             },
-        }
+        })
     }
 }
 

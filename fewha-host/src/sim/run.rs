@@ -1,7 +1,7 @@
 //! The closed (or open) loop: frozen-flow atmosphere, sensors, the core's reconstructor,
 //! mirrors with the two-step delay, and the evaluation in the probe directions.
 //!
-//! Timing of step t (DESIGN 3.8, the paper's Fig. 1): the slopes read at t were integrated
+//! Timing of step t (docs/design.md §3.8, the paper's Fig. 1): the slopes read at t were integrated
 //! while the mirrors held the shape applied at t - 1; the reconstructor turns them into the
 //! shape applied at t + 1; the residual evaluated at t is the atmosphere at t minus the shape
 //! applied at t. In open loop the sensors see the atmosphere alone.
@@ -62,7 +62,7 @@ pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult
     let preset = &scenario.reconstructor;
     let sim = &scenario.simulation;
     let cfg = preset.config();
-    let mut storage = Storage::new(&cfg);
+    let mut storage = Storage::new(&cfg)?;
     let mut recon = storage.build(cfg)?;
     // The reconstruction runs on rayon's global pool, like the sensors and the evaluation
     // (bit-identical to the serial executor).
@@ -115,7 +115,7 @@ pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult
         threads,
         simulation_ms: Vec::with_capacity(sim.steps),
         bad_frames: 0,
-        alpha: recon.plan.alpha(),
+        alpha: recon.plan().alpha(),
         out_of_screen: 0,
         psfs: Vec::new(),
     };
@@ -185,14 +185,14 @@ pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult
 
         let started = Instant::now();
         let simulated = (started - step_started).as_secs_f64() * 1e3;
-        let status = recon.plan.step(&pool, &mut recon.state, recon.scratch, &slopes)?;
+        let status = recon.step(&pool, &slopes)?;
         result.step_ms.push(started.elapsed().as_secs_f64() * 1e3);
         result.simulation_ms.push(simulated);
         if status.is_bad() {
             result.bad_frames += 1;
         }
         std::mem::swap(&mut previous, &mut current);
-        current.copy_from_slice(recon.state.commands());
+        current.copy_from_slice(recon.state().commands());
         observer.frame(t, &slopes, &current, rms_now);
         observer.step(t, sim.steps);
     }

@@ -32,14 +32,23 @@ use cortex_m_rt::{entry, exception, ExceptionFrame};
 use cortex_m_semihosting::{debug, hprintln};
 use fewha_core::footprint::Class;
 use fewha_core::reference::{fingerprint, SlopeSequence, CONFIG, SEED, STEPS};
-use fewha_core::{Footprint, Frame, Layout, Plan, PlanStorage, Serial, State};
+use fewha_core::{arenas, Footprint, Frame, Layout, Reconstructor, Serial};
 use panic_semihosting as _;
 
-const LAYOUT: Layout = Layout::new(&CONFIG);
+/// The layout of the reference configuration; a configuration beyond the core's capacities
+/// fails to compile here.
+const LAYOUT: Layout = match Layout::new(&CONFIG) {
+    Ok(layout) => layout,
+    Err(_) => panic!("the reference configuration exceeds the core's capacities"),
+};
+const FOOTPRINT: Footprint = Footprint::of(&CONFIG, &LAYOUT);
 const SLOPES: usize = CONFIG.slope_len();
 
+/// The five arenas, sized at compile time.
+type ReferenceArenas = arenas!(LAYOUT);
+
 // The reference configuration must fit the board's 4 MiB of RAM with room for the stack.
-const _: () = assert!(Footprint::new(&CONFIG).total_bytes() < 1024 * 1024);
+const _: () = assert!(FOOTPRINT.total_bytes() < 1024 * 1024);
 
 /// The word the stack is painted with before a step.
 const PAINT: u32 = 0xC0DE_F00D;
@@ -99,16 +108,10 @@ fn stack_used_below(sp: usize) -> usize {
 
 #[entry]
 fn main() -> ! {
-    let f32s = singleton!(: [f32; LAYOUT.plan_f32_len] = [0.0; LAYOUT.plan_f32_len]).unwrap_or_else(|| fail(&"f32s"));
-    let u32s = singleton!(: [u32; LAYOUT.plan_u32_len] = [0; LAYOUT.plan_u32_len]).unwrap_or_else(|| fail(&"u32s"));
-    let u8s = singleton!(: [u8; LAYOUT.plan_u8_len] = [0; LAYOUT.plan_u8_len]).unwrap_or_else(|| fail(&"u8s"));
-    let state_buffer =
-        singleton!(: [f32; LAYOUT.state_len] = [0.0; LAYOUT.state_len]).unwrap_or_else(|| fail(&"state"));
-    let scratch =
-        singleton!(: [f32; LAYOUT.scratch_len] = [0.0; LAYOUT.scratch_len]).unwrap_or_else(|| fail(&"scratch"));
+    let arenas = singleton!(: ReferenceArenas = ReferenceArenas::new()).unwrap_or_else(|| fail(&"arenas"));
     let slopes = singleton!(: [f32; SLOPES] = [0.0; SLOPES]).unwrap_or_else(|| fail(&"slopes"));
 
-    let footprint = Footprint::new(&CONFIG);
+    let footprint = FOOTPRINT;
     hprintln!(
         "footprint plan {} state {} scratch {} total {}",
         footprint.total(Class::Plan),
@@ -120,11 +123,11 @@ fn main() -> ! {
     #[cfg(feature = "fault-check")]
     cortex_m::asm::udf();
 
-    // The plan descriptor lives in static memory too, like its arenas.
-    let built = Plan::new(CONFIG, PlanStorage { f32s, u32s, u8s }, scratch).unwrap_or_else(|e| fail(&e));
-    let plan: &'static Plan<'static> =
-        singleton!(: Option<Plan<'static>> = None).unwrap_or_else(|| fail(&"plan")).insert(built);
-    let mut state = State::new(plan, state_buffer).unwrap_or_else(|e| fail(&e));
+    // The reconstructor (the plan's descriptor and the views of its state and scratch) lives
+    // in static memory too, like its arenas.
+    let built = arenas.reconstructor(CONFIG).unwrap_or_else(|e| fail(&e));
+    let reconstructor: &'static mut Reconstructor<'static> =
+        singleton!(: Option<Reconstructor<'static>> = None).unwrap_or_else(|| fail(&"reconstructor")).insert(built);
 
     let mut sequence = SlopeSequence::new(SEED);
     let mut deepest = 0usize;
@@ -132,11 +135,11 @@ fn main() -> ! {
     for k in 0..STEPS {
         sequence.fill(slopes);
         let sp = paint_stack();
-        let status = plan.step(&Serial, &mut state, scratch, slopes);
+        let status = reconstructor.step(&Serial, slopes);
         deepest = deepest.max(stack_used_below(sp));
         frame = frame.max(addr_of!(_stack_start) as usize - sp);
         let status = status.unwrap_or_else(|e| fail(&e));
-        let (commands, whole) = fingerprint(&state);
+        let (commands, whole) = fingerprint(reconstructor.state());
         let verdict = if status.frame == Frame::Good { "good" } else { "bad" };
         hprintln!(
             "step {} {} iterations {} commands {:016x} state {:016x}",

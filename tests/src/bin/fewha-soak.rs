@@ -47,14 +47,14 @@ fn measure(
         let nodes = w.nodes();
         wave.resize(nodes * nodes, 0.0);
         for (m, dm) in cfg.dms.iter().enumerate() {
-            let p = plan.mirror_propagation(g, m);
+            let p = plan.operators().mirror_propagation(g, m);
             tmp.resize(dm.actuators as usize * nodes, 0.0);
             let o = cfg.command_offset(m);
             p.apply(&commands[o..o + dm.len()], tmp, wave, m > 0);
         }
         let o = cfg.slope_offset(g);
         let s = &mut out[o..o + w.slope_len()];
-        plan.shack_hartmann(g).apply(wave, s);
+        plan.operators().shack_hartmann(g).apply(wave, s);
         for (s, t) in s.iter_mut().zip(&turbulence[o..o + w.slope_len()]) {
             *s = *t - *s;
         }
@@ -81,7 +81,7 @@ fn main() -> ExitCode {
     let (steps, check_every, bad_every) =
         (value("--steps", 100_000), value("--check-every", 100), value("--bad-every", 997));
     let n = CONFIG.slope_len();
-    let mut stores = [Storage::new(&CONFIG), Storage::new(&CONFIG), Storage::new(&CONFIG)];
+    let mut stores = [0, 1, 2].map(|_| Storage::new(&CONFIG).expect("layout"));
     let [sa, sb, sc] = &mut stores;
     let (Ok(mut a), Ok(mut b), Ok(mut c)) = (sa.build(CONFIG), sb.build(CONFIG), sc.build(CONFIG)) else {
         eprintln!("error: the reference configuration does not build");
@@ -90,7 +90,7 @@ fn main() -> ExitCode {
     let mut sequence = SlopeSequence::new(SEED);
     let (mut turbulence, mut frame, mut clean) = (vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n]);
     let (mut wave, mut tmp) = (Vec::new(), Vec::new());
-    let first_active = a.plan.active(0).iter().position(|x| *x != 0).unwrap_or(0);
+    let first_active = a.plan().operators().active(0).iter().position(|x| *x != 0).unwrap_or(0);
     let (mut injected, mut reported, mut checks) = (0usize, 0usize, 0usize);
     let (mut max_drift, mut max_residual, mut max_command) = (0.0f32, 0.0f32, 0.0f64);
     let (mut recovery_worst, mut resets) = (0usize, 0usize);
@@ -104,8 +104,8 @@ fn main() -> ExitCode {
             sequence = SlopeSequence::new(SEED ^ k as u64);
         }
         sequence.fill(&mut turbulence);
-        measure(&a.plan, &turbulence, a.state.previous_commands(), &mut frame, &mut wave, &mut tmp);
-        measure(&c.plan, &turbulence, c.state.previous_commands(), &mut clean, &mut wave, &mut tmp);
+        measure(a.plan(), &turbulence, a.state().previous_commands(), &mut frame, &mut wave, &mut tmp);
+        measure(c.plan(), &turbulence, c.state().previous_commands(), &mut clean, &mut wave, &mut tmp);
         let fault = k > 0 && k % bad_every == 0;
         if fault {
             injected += 1;
@@ -115,9 +115,9 @@ fn main() -> ExitCode {
                 _ => frame.iter_mut().for_each(|s| *s = 1e36),
             }
         }
-        let sa = a.plan.step(&Serial, &mut a.state, a.scratch, &frame);
-        let sb = b.plan.step(&Serial, &mut b.state, b.scratch, &frame);
-        let scl = c.plan.step(&Serial, &mut c.state, c.scratch, &clean);
+        let sa = a.step(&Serial, &frame);
+        let sb = b.step(&Serial, &frame);
+        let scl = c.step(&Serial, &clean);
         let (Ok(sa), Ok(sb), Ok(scl)) = (sa, sb, scl) else {
             failures.push(format!("step {k}: an error from the step"));
             break;
@@ -138,11 +138,11 @@ fn main() -> ExitCode {
         let same_status = sa.frame == sb.frame
             && sa.iterations == sb.iterations
             && sa.residual_norm.to_bits() == sb.residual_norm.to_bits();
-        if !same_status || state_hash(&a.state) != state_hash(&b.state) {
+        if !same_status || state_hash(a.state()) != state_hash(b.state()) {
             failures.push(format!("step {k}: the monitored run differs from its twin"));
             break;
         }
-        if !a.state.as_slice().iter().all(|v| v.is_finite()) {
+        if !a.state().as_slice().iter().all(|v| v.is_finite()) {
             failures.push(format!("step {k}: the state is not finite"));
             break;
         }
@@ -153,7 +153,7 @@ fn main() -> ExitCode {
             }
         }
         clean_residual = clean_residual.max(scl.residual_norm);
-        max_command = max_command.max(rms(a.state.commands()));
+        max_command = max_command.max(rms(a.state().commands()));
         if let Some(at) = pending_recovery.filter(|at| k > *at) {
             // What the sensors see (the closed-loop residual slopes), against the fault-free run.
             let (seen, seen_clean) = (rms(&frame), rms(&clean));
@@ -171,7 +171,7 @@ fn main() -> ExitCode {
         }
         if k % check_every == 0 {
             checks += 1;
-            match a.plan.residual_drift(&Serial, &a.state, a.scratch) {
+            match a.residual_drift(&Serial) {
                 Ok(d) => {
                     max_drift = max_drift.max(d);
                     if d.is_nan() || d > DRIFT_TOLERANCE {

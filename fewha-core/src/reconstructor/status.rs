@@ -1,0 +1,65 @@
+//! What one step reports: [`StepStatus`] with its [`Frame`] verdict, and the run-time
+//! overrides a step accepts ([`StepOptions`]).
+
+use crate::solver::pcg::Breakdown;
+
+/// Run-time overrides of one step ([`crate::Plan::step_with`]); `None` keeps the
+/// configuration's.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepOptions {
+    /// PCG iterations of this step.
+    pub iterations: Option<u32>,
+    /// Loop gain of this step.
+    pub gain: Option<f32>,
+}
+
+/// Why a frame was rejected.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum BadFrame {
+    /// A slope of an active subaperture was NaN or infinite; nothing was changed.
+    NonFiniteSlope {
+        /// The sensor.
+        wfs: u32,
+        /// Index in that sensor's slope vector (x slopes first, then y).
+        index: u32,
+    },
+    /// The PCG broke down; the warm start was reset, the commands hold.
+    Breakdown(Breakdown),
+    /// A new command was not finite; the warm start was reset, the commands hold.
+    NonFiniteCommand {
+        /// Index in the command vector.
+        index: u32,
+    },
+}
+
+/// Whether the frame was used.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Frame {
+    /// New commands were computed.
+    Good,
+    /// The frame was rejected and the commands hold.
+    Bad(BadFrame),
+}
+
+/// What one step did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepStatus {
+    /// PCG iterations run.
+    pub iterations: u32,
+    /// Norm of the carried residual after the solve (NaN when no solve ran).
+    pub residual_norm: f32,
+    /// Good, or bad and why.
+    pub frame: Frame,
+}
+
+impl StepStatus {
+    /// Whether the frame was rejected.
+    pub fn is_bad(&self) -> bool {
+        matches!(self.frame, Frame::Bad(_))
+    }
+
+    pub(crate) fn bad(iterations: u32, reason: BadFrame) -> Self {
+        Self { iterations, residual_norm: f32::NAN, frame: Frame::Bad(reason) }
+    }
+}

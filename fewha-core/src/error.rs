@@ -37,6 +37,7 @@ impl fmt::Display for Field {
 
 /// A grid that another grid is interpolated from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum Grid {
     /// Reconstructed layer l.
     Layer(usize),
@@ -46,6 +47,7 @@ pub enum Grid {
 
 /// A grid that is interpolated onto.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum Target {
     /// The finite-element node grid of WFS g.
     Wfs(usize),
@@ -57,6 +59,7 @@ pub enum Target {
 
 /// Everything that can be wrong with a configuration or with the buffers handed in.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
 pub enum Error {
     /// A parameter is out of its valid range.
     InvalidParameter {

@@ -76,6 +76,11 @@
 //! ```
 
 #![no_std]
+// The core's own rules on top of the workspace's lints: no unsafe code, every public item
+// documented, and no panicking shortcuts (the real-time step never panics).
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 mod arena;
 pub mod config;

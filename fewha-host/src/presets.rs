@@ -163,9 +163,7 @@ pub fn ltao_small() -> Scenario {
             wfs,
             layers,
             dms: vec![Dm::new(0.0, subapertures + 1, spacing)],
-            directions: Vec::new(),
-            ltao: Some([0.0, 0.0]),
-            fitting: None,
+            mode: PresetMode::Ltao([0.0, 0.0]),
             solver: Solver::new(4),
             control: Control::closed(0.5),
         },
@@ -214,16 +212,25 @@ pub struct Preset {
     pub layers: Vec<Layer>,
     /// Mirrors.
     pub dms: Vec<Dm>,
-    /// MOAO directions (empty otherwise).
-    pub directions: Vec<[f32; 2]>,
-    /// LTAO direction, when LTAO.
-    pub ltao: Option<[f32; 2]>,
-    /// MCAO with the least-squares fit over optimisation directions (L > M), when set.
-    pub fitting: Option<LeastSquaresFit>,
+    /// The AO mode and its directions.
+    pub mode: PresetMode,
     /// Solver.
     pub solver: Solver,
     /// Control.
     pub control: Control,
+}
+
+/// The AO mode of a preset, owning its direction lists (lent to [`fewha_core::Mode`]).
+#[derive(Clone, Debug, PartialEq)]
+pub enum PresetMode {
+    /// MCAO with as many layers as mirrors (direct fitting).
+    Mcao,
+    /// MCAO with the least-squares fit over optimisation directions (L > M).
+    McaoFit(LeastSquaresFit),
+    /// LTAO: one mirror correcting one science direction (radians).
+    Ltao([f32; 2]),
+    /// MOAO: one science direction per mirror (radians).
+    Moao(Vec<[f32; 2]>),
 }
 
 /// The least-squares fit's settings (`fewha_core::Mode::McaoFit`).
@@ -240,13 +247,13 @@ pub struct LeastSquaresFit {
 impl Preset {
     /// The core configuration borrowing this preset's lists.
     pub fn config(&self) -> Config<'_> {
-        let mode = match (&self.fitting, self.ltao, self.directions.is_empty()) {
-            (Some(f), _, _) => {
+        let mode = match &self.mode {
+            PresetMode::McaoFit(f) => {
                 Mode::McaoFit { directions: &f.directions, weights: &f.weights, iterations: f.iterations }
             }
-            (None, Some(direction), _) => Mode::Ltao { direction },
-            (None, None, false) => Mode::Moao { directions: &self.directions },
-            (None, None, true) => Mode::Mcao,
+            PresetMode::Ltao(direction) => Mode::Ltao { direction: *direction },
+            PresetMode::Moao(directions) => Mode::Moao { directions },
+            PresetMode::Mcao => Mode::Mcao,
         };
         Config {
             telescope: self.telescope,
@@ -320,7 +327,11 @@ pub fn maory_fit(layers: usize, iterations: u32, fit_iterations: u32) -> Preset 
     let step = 30.0 * ARCSEC;
     let directions: Vec<[f32; 2]> =
         (0..9).map(|k| [((k % 3) as f64 - 1.0) * step, ((k / 3) as f64 - 1.0) * step].map(|v| v as f32)).collect();
-    p.fitting = Some(LeastSquaresFit { weights: vec![1.0; directions.len()], directions, iterations: fit_iterations });
+    p.mode = PresetMode::McaoFit(LeastSquaresFit {
+        weights: vec![1.0; directions.len()],
+        directions,
+        iterations: fit_iterations,
+    });
     p
 }
 
@@ -374,9 +385,7 @@ pub fn maory_sized(layers: usize, iterations: u32, lgs_subapertures: u32) -> Pre
         wfs,
         layers: layer_list,
         dms,
-        directions: Vec::new(),
-        ltao: None,
-        fitting: None,
+        mode: PresetMode::Mcao,
         solver: Solver::new(iterations),
         control: Control::closed(0.4),
     }

@@ -43,7 +43,8 @@ fn every_builtin_scenario_round_trips_exactly() {
 #[test]
 fn variants_round_trip() {
     let mut s = scenario("maory").unwrap();
-    s.reconstructor.directions = vec![[(10.0 * ARCSEC) as f32, (-5.0 * ARCSEC) as f32], [0.0, 1e-4]];
+    s.reconstructor.mode =
+        fewha_host::presets::PresetMode::Moao(vec![[(10.0 * ARCSEC) as f32, (-5.0 * ARCSEC) as f32], [0.0, 1e-4]]);
     s.reconstructor.solver.regularization = Regularization::Fixed(3.5e-3);
     s.reconstructor.solver.levels = Levels::Fixed(3);
     s.reconstructor.solver.wavelet = Wavelet::Db1;
@@ -86,7 +87,7 @@ fn any_direction_round_trips() {
     for _ in 0..500 {
         let r = (next() - 0.5) * 2e-3;
         s.reconstructor.wfs[0].direction = [r as f32, (r * next()) as f32];
-        s.reconstructor.ltao = Some([(r * 0.3) as f32, -(r as f32)]);
+        s.reconstructor.mode = fewha_host::presets::PresetMode::Ltao([(r * 0.3) as f32, -(r as f32)]);
         s.simulation.probes = vec![[r, -r * next()]];
         s.simulation.lgs_jitter = r.abs();
         s.simulation.wavelength = 1e-6 * (0.5 + 2.0 * next());

@@ -2,7 +2,7 @@
 
 use fewha_core::config::{Control, Dm, Layer, Levels, Solver, Telescope, Wfs};
 use fewha_core::Regularization;
-use fewha_host::presets::{Preset, ARCSEC};
+use fewha_host::presets::{Preset, PresetMode, ARCSEC};
 
 /// The configuration of the dense-oracle tests: D = 8 m, two LGS (8 x 8) and one NGS
 /// (2 x 2, k = 4), two layers of 16 x 16 at 0 and 4 km, MCAO with two mirrors.
@@ -18,9 +18,7 @@ pub fn small_mcao() -> Preset {
         ],
         layers: vec![Layer::new(0.0, 0.6, 16, 1.0), Layer::new(4000.0, 0.4, 16, 1.0)],
         dms: vec![Dm::new(0.0, 9, 1.0), Dm::new(4000.0, 9, 1.0)],
-        directions: vec![],
-        ltao: None,
-        fitting: None,
+        mode: PresetMode::Mcao,
         solver: Solver {
             iterations: 4,
             regularization: Regularization::Physical { scale: 1.0 },
@@ -52,7 +50,7 @@ pub fn small_fit(fit_iterations: u32) -> Preset {
     p.layers = vec![Layer::new(0.0, 0.5, 16, 1.0), Layer::new(4000.0, 0.3, 16, 1.0), Layer::new(8000.0, 0.2, 16, 1.0)];
     p.dms = vec![Dm::new(0.0, 9, 1.0), Dm::new(6000.0, 7, 2.0)];
     let t = (30.0 * ARCSEC) as f32;
-    p.fitting = Some(fewha_host::presets::LeastSquaresFit {
+    p.mode = PresetMode::McaoFit(fewha_host::presets::LeastSquaresFit {
         directions: vec![[0.0, 0.0], [t, 0.0], [-t, 0.0]],
         weights: vec![1.0, 0.5, 0.5],
         iterations: fit_iterations,
@@ -64,7 +62,7 @@ pub fn small_fit(fit_iterations: u32) -> Preset {
 pub fn small_ltao() -> Preset {
     let mut p = small_mcao();
     p.dms = vec![Dm::new(0.0, 9, 1.0)];
-    p.ltao = Some([(10.0 * ARCSEC) as f32, 0.0]);
+    p.mode = PresetMode::Ltao([(10.0 * ARCSEC) as f32, 0.0]);
     p
 }
 
@@ -72,7 +70,7 @@ pub fn small_ltao() -> Preset {
 pub fn small_moao() -> Preset {
     let mut p = small_mcao();
     p.dms = vec![Dm::new(0.0, 9, 1.0), Dm::new(0.0, 9, 1.0)];
-    p.directions = vec![[(10.0 * ARCSEC) as f32, 0.0], [0.0, (-10.0 * ARCSEC) as f32]];
+    p.mode = PresetMode::Moao(vec![[(10.0 * ARCSEC) as f32, 0.0], [0.0, (-10.0 * ARCSEC) as f32]]);
     p
 }
 

@@ -86,10 +86,10 @@ fn preset() -> impl Strategy<Value = Preset> {
                 };
                 p.control = Control { loop_mode: if closed { LoopMode::Closed } else { LoopMode::Open }, gain };
                 match mode {
-                    1 => p.ltao = Some([1e-5, 0.0]),
-                    2 => p.directions = vec![[0.0, 0.0]; p.dms.len()],
+                    1 => p.mode = fewha_host::presets::PresetMode::Ltao([1e-5, 0.0]),
+                    2 => p.mode = fewha_host::presets::PresetMode::Moao(vec![[0.0, 0.0]; p.dms.len()]),
                     3 => {
-                        p.fitting = Some(fewha_host::presets::LeastSquaresFit {
+                        p.mode = fewha_host::presets::PresetMode::McaoFit(fewha_host::presets::LeastSquaresFit {
                             directions: vec![[0.0, 0.0], [2e-5, 0.0]],
                             weights: vec![1.0, 0.5],
                             iterations: 3,

@@ -2,6 +2,9 @@
 //! allocation, on any thread, during many closed-loop steps with the serial executor and
 //! with the thread pool running the loop inside the pool (`Rayon::install`).
 
+// A global allocator is an unsafe trait; this test's counting wrapper is the one exception.
+#![allow(unsafe_code)]
+
 use fewha_core::{Executor, Serial};
 use fewha_host::executor::Rayon;
 use fewha_host::presets::scenario;

@@ -7,7 +7,23 @@
 use fewha_core::config::{Dm, Layer, Levels, Regularization, Wfs, MAX_WFS};
 use fewha_core::error::{Grid, Target};
 use fewha_core::{Config, Error, Field, Layout, Plan, PlanStorage, Serial, State};
-use fewha_host::presets::Preset;
+use fewha_host::presets::{LeastSquaresFit, Preset, PresetMode};
+
+/// The MOAO directions of a MOAO preset.
+fn moao_directions(p: &mut Preset) -> &mut Vec<[f32; 2]> {
+    match &mut p.mode {
+        PresetMode::Moao(directions) => directions,
+        other => panic!("not MOAO: {other:?}"),
+    }
+}
+
+/// The least-squares fit settings of an MCAO-fit preset.
+fn least_squares(p: &mut Preset) -> &mut LeastSquaresFit {
+    match &mut p.mode {
+        PresetMode::McaoFit(fit) => fit,
+        other => panic!("not MCAO with the least-squares fit: {other:?}"),
+    }
+}
 use fewha_host::storage::Storage;
 use fewha_tests::configs::{small_ltao, small_mcao, small_moao, Rng};
 
@@ -456,14 +472,14 @@ fn ltao_with_two_mirrors() {
 #[test]
 fn ltao_direction_nan() {
     let mut p = small_ltao();
-    p.ltao = Some([0.0, f32::NAN]);
+    p.mode = PresetMode::Ltao([0.0, f32::NAN]);
     expect_invalid(&p, Field::of("mode", "direction"));
 }
 
 #[test]
 fn moao_direction_count_mismatch() {
     let mut p = small_moao();
-    p.directions.push([0.0, 0.0]);
+    moao_directions(&mut p).push([0.0, 0.0]);
     expect_invalid(&p, Field::of("mode", "directions"));
     let mut p = small_moao();
     p.dms.push(Dm::new(0.0, 9, 1.0));
@@ -473,7 +489,7 @@ fn moao_direction_count_mismatch() {
 #[test]
 fn moao_direction_nan() {
     let mut p = small_moao();
-    p.directions[1][0] = f32::NAN;
+    moao_directions(&mut p)[1][0] = f32::NAN;
     expect_invalid(&p, Field::at("mode", 1, "directions"));
 }
 
@@ -736,7 +752,7 @@ fn fitting_footprint_outside_off_axis_ltao() {
     let mut p = small_ltao();
     // The LTAO science direction far off axis: at 4 km the fitted footprint of the 9 x 9
     // mirror (4 m half-width) is shifted by 3.9 m.
-    p.ltao = Some([(200.0 * fewha_host::presets::ARCSEC) as f32, 0.0]);
+    p.mode = PresetMode::Ltao([(200.0 * fewha_host::presets::ARCSEC) as f32, 0.0]);
     assert_eq!(p.config().validate(), Ok(()));
     match build_error(&p) {
         Error::FootprintOutsideGrid { source, target, .. } => {
@@ -1001,24 +1017,24 @@ fn elongation_spot_size_zero_and_thickness_negative() {
 fn fit_directions_weights_and_iterations() {
     use fewha_tests::configs::small_fit;
     let mut p = small_fit(4);
-    p.fitting.as_mut().unwrap().directions.clear();
-    p.fitting.as_mut().unwrap().weights.clear();
+    least_squares(&mut p).directions.clear();
+    least_squares(&mut p).weights.clear();
     expect_invalid(&p, Field::of("mode", "directions"));
     let mut p = small_fit(4);
-    p.fitting.as_mut().unwrap().weights.pop();
+    least_squares(&mut p).weights.pop();
     expect_invalid(&p, Field::of("mode", "weights"));
     let mut p = small_fit(4);
-    p.fitting.as_mut().unwrap().weights = vec![0.0; 3];
+    least_squares(&mut p).weights = vec![0.0; 3];
     expect_invalid(&p, Field::of("mode", "weights"));
     let mut p = small_fit(4);
-    p.fitting.as_mut().unwrap().weights[1] = -1.0;
+    least_squares(&mut p).weights[1] = -1.0;
     expect_invalid(&p, Field::at("mode", 1, "weights"));
     let mut p = small_fit(0);
     expect_invalid(&p, Field::of("mode", "iterations"));
-    p.fitting.as_mut().unwrap().iterations = 201;
+    least_squares(&mut p).iterations = 201;
     expect_invalid(&p, Field::of("mode", "iterations"));
     let mut p = small_fit(4);
-    p.fitting.as_mut().unwrap().directions[2] = [f32::INFINITY, 0.0];
+    least_squares(&mut p).directions[2] = [f32::INFINITY, 0.0];
     expect_invalid(&p, Field::at("mode", 2, "directions"));
 }
 
@@ -1026,7 +1042,7 @@ fn fit_directions_weights_and_iterations() {
 fn fit_direction_outside_a_layer() {
     // 10 arcmin at 8 km leaves the 16 m layer grid.
     let mut p = fewha_tests::configs::small_fit(4);
-    p.fitting.as_mut().unwrap().directions[1] = [(600.0 * fewha_host::presets::ARCSEC) as f32, 0.0];
+    least_squares(&mut p).directions[1] = [(600.0 * fewha_host::presets::ARCSEC) as f32, 0.0];
     assert!(p.config().validate().is_ok(), "a plan-time check");
     match build_error(&p) {
         Error::FootprintOutsideGrid { source, target, .. } => {

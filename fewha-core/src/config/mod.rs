@@ -252,6 +252,7 @@ impl Dm {
 
 /// The adaptive-optics mode, which decides how layers are fitted onto mirrors.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
 pub enum Mode<'a> {
     /// Multi-conjugate AO with as many layers as mirrors: DM m takes layer m, interpolated at
     /// its actuators.
@@ -279,6 +280,18 @@ pub enum Mode<'a> {
         /// One science direction per mirror, in radians.
         directions: &'a [[f32; 2]],
     },
+}
+
+impl Mode<'_> {
+    /// The mode's name in scenario files and summaries: `mcao`, `mcao-fit`, `ltao`, `moao`.
+    pub const fn name(&self) -> &'static str {
+        match self {
+            Mode::Mcao => "mcao",
+            Mode::McaoFit { .. } => "mcao-fit",
+            Mode::Ltao { .. } => "ltao",
+            Mode::Moao { .. } => "moao",
+        }
+    }
 }
 
 /// Number of decomposition levels of the wavelet transform.

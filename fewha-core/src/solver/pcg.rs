@@ -26,6 +26,7 @@ use crate::reduce::combine;
 
 /// Why the PCG stopped early.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum Breakdown {
     /// rho, mu or the step denominator was NaN or infinite.
     NonFinite {

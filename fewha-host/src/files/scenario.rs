@@ -42,12 +42,11 @@
 //! coarser than the SI one in some binades); then the nearest is written and that field reads
 //! back within 1 ulp. The seed is a TOML integer (i64): seeds of 2^63 and above are written as
 //! their two's-complement negative and read back exactly.
-//!
-//! A preset that has both an LTAO direction and MOAO directions (which `Preset::config`
-//! treats as LTAO) is written as LTAO.
 
 use std::fmt;
 use std::path::Path;
+
+use crate::presets::PresetMode;
 
 use fewha_core::config::{
     Control, Dm, Elongation, GuideStar, Layer, Levels, LoopMode, Regularization, Solver, Telescope, Wavelet, Wfs,
@@ -404,19 +403,19 @@ impl Document {
             weights: None,
             fit_iterations: None,
         };
-        let mode = match (&p.fitting, p.ltao, p.directions.is_empty()) {
-            (Some(f), _, _) => ModeDoc {
+        let mode = match &p.mode {
+            PresetMode::McaoFit(f) => ModeDoc {
                 directions_arcsec: Some(f.directions.iter().map(|&d| pair32(d)).collect()),
                 weights: Some(f.weights.clone()),
                 fit_iterations: Some(f.iterations),
                 ..plain(ModeKind::McaoFit)
             },
-            (None, Some(d), _) => ModeDoc { direction_arcsec: Some(pair32(d)), ..plain(ModeKind::Ltao) },
-            (None, None, false) => ModeDoc {
-                directions_arcsec: Some(p.directions.iter().map(|&d| pair32(d)).collect()),
+            PresetMode::Ltao(d) => ModeDoc { direction_arcsec: Some(pair32(*d)), ..plain(ModeKind::Ltao) },
+            PresetMode::Moao(directions) => ModeDoc {
+                directions_arcsec: Some(directions.iter().map(|&d| pair32(d)).collect()),
                 ..plain(ModeKind::Moao)
             },
-            (None, None, true) => plain(ModeKind::Mcao),
+            PresetMode::Mcao => plain(ModeKind::Mcao),
         };
         let (alpha_scale, alpha) = match p.solver.regularization {
             Regularization::Physical { scale } => (Some(scale), None),
@@ -558,20 +557,27 @@ impl Document {
             (_, _, None, None) => None,
             _ => return Err("[mode]: weights and fit_iterations are only for kind = \"mcao-fit\"".into()),
         };
-        let (ltao, directions) = match (m.kind, m.direction_arcsec, m.directions_arcsec) {
-            (ModeKind::McaoFit, _, _) => (None, Vec::new()),
-            (ModeKind::Mcao, None, None) => (None, Vec::new()),
+        let mode = match (m.kind, m.direction_arcsec, m.directions_arcsec) {
+            (ModeKind::McaoFit, _, _) => match fitting {
+                Some(fit) => PresetMode::McaoFit(fit),
+                None => {
+                    return Err("[mode]: kind = \"mcao-fit\" needs directions_arcsec, weights and fit_iterations".into())
+                }
+            },
+            (ModeKind::Mcao, None, None) => PresetMode::Mcao,
             (ModeKind::Mcao, _, _) => {
                 return Err("[mode]: kind = \"mcao\" takes no direction_arcsec or directions_arcsec".into())
             }
-            (ModeKind::Ltao, Some(d), None) => (Some(pair32(d)), Vec::new()),
+            (ModeKind::Ltao, Some(d), None) => PresetMode::Ltao(pair32(d)),
             (ModeKind::Ltao, None, _) => {
                 return Err("[mode]: kind = \"ltao\" needs direction_arcsec = [x, y] (arcsec)".into())
             }
             (ModeKind::Ltao, Some(_), Some(_)) => {
                 return Err("[mode]: kind = \"ltao\" takes direction_arcsec, not directions_arcsec".into())
             }
-            (ModeKind::Moao, None, Some(ds)) if !ds.is_empty() => (None, ds.into_iter().map(pair32).collect()),
+            (ModeKind::Moao, None, Some(ds)) if !ds.is_empty() => {
+                PresetMode::Moao(ds.into_iter().map(pair32).collect())
+            }
             (ModeKind::Moao, None, _) => {
                 return Err(
                     "[mode]: kind = \"moao\" needs directions_arcsec = [[x, y], ...] with one direction per mirror"
@@ -615,9 +621,7 @@ impl Document {
                     .into_iter()
                     .map(|d| Dm { height: d.height, actuators: d.actuators, pitch: d.pitch })
                     .collect(),
-                directions,
-                fitting,
-                ltao,
+                mode,
                 solver: Solver {
                     iterations: s.iterations,
                     regularization,

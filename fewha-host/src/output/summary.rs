@@ -6,7 +6,7 @@
 //! path difference, Strehl ratios as fractions (0 to 1) at the evaluation wavelength, times
 //! in milliseconds, memory in bytes. A non-finite number is written as JSON `null`.
 
-use fewha_core::config::{GuideStar, Mode};
+use fewha_core::config::GuideStar;
 use fewha_core::footprint::{Class, Footprint};
 use serde::{Deserialize, Serialize};
 
@@ -247,13 +247,7 @@ impl ConfigurationSummary {
         let footprint = Footprint::new(&config)?;
         let arcsec = |d: f32| d as f64 / ARCSEC;
         Ok(Self {
-            mode: match config.mode {
-                Mode::Mcao => "mcao",
-                Mode::Ltao { .. } => "ltao",
-                Mode::Moao { .. } => "moao",
-                Mode::McaoFit { .. } => "mcao-fit",
-            }
-            .to_string(),
+            mode: config.mode.name().to_string(),
             wfs: preset
                 .wfs
                 .iter()

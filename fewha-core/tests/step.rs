@@ -1,0 +1,85 @@
+//! The reconstruction step inside the core's own tests: the reference closed-loop sequence
+//! through a [`Reconstructor`] in static-style [`fewha_core::Arenas`], against the golden
+//! per-step hashes that the firmware and every executor reproduce.
+
+use fewha_core::reference::{fingerprint, SlopeSequence, CONFIG, SEED, STEPS};
+use fewha_core::{arenas, Frame, Layout, Reconstruct, Serial};
+
+const LAYOUT: Layout = match Layout::new(&CONFIG) {
+    Ok(layout) => layout,
+    Err(_) => panic!("the reference configuration exceeds the core's capacities"),
+};
+type ReferenceArenas = arenas!(LAYOUT);
+
+/// The firmware's golden lines (`step <k> <good|bad> iterations <n> commands <hex> state <hex>`).
+const GOLDEN: &str = include_str!("../../tests/data/reference_steps.txt");
+
+#[test]
+fn reference_sequence_matches_the_golden_hashes() {
+    let mut arenas = Box::new(ReferenceArenas::new());
+    let mut reconstructor = arenas.reconstructor(CONFIG).expect("the reference configuration is valid");
+    let mut sequence = SlopeSequence::new(SEED);
+    let mut slopes = vec![0.0f32; CONFIG.slope_len()];
+    let golden: Vec<&str> = GOLDEN.lines().collect();
+    assert_eq!(golden.len(), STEPS);
+    for (k, expected) in golden.iter().enumerate() {
+        sequence.fill(&mut slopes);
+        let status = reconstructor.step(&Serial, &slopes).expect("a valid frame");
+        let verdict = if status.frame == Frame::Good { "good" } else { "bad" };
+        let (commands, state) = fingerprint(reconstructor.state());
+        let line =
+            format!("step {k} {verdict} iterations {} commands {commands:016x} state {state:016x}", status.iterations);
+        assert_eq!(&line, expected, "step {k}");
+    }
+}
+
+#[test]
+fn a_wrong_slope_length_is_an_error_and_changes_nothing() {
+    let mut arenas = Box::new(ReferenceArenas::new());
+    let mut reconstructor = arenas.reconstructor(CONFIG).expect("valid");
+    let before = reconstructor.state().as_slice().to_vec();
+    let short = vec![0.0f32; CONFIG.slope_len() - 1];
+    let error = reconstructor.step(&Serial, &short).expect_err("a short frame is rejected");
+    assert_eq!(
+        error,
+        fewha_core::Error::BufferLength {
+            buffer: "slopes",
+            expected: CONFIG.slope_len(),
+            found: CONFIG.slope_len() - 1
+        }
+    );
+    assert_eq!(reconstructor.state().as_slice(), &before[..]);
+}
+
+#[test]
+fn the_reconstruct_trait_steps_like_the_reconstructor() {
+    let mut a = Box::new(ReferenceArenas::new());
+    let mut b = Box::new(ReferenceArenas::new());
+    let mut direct = a.reconstructor(CONFIG).expect("valid");
+    let mut bound_owner = b.reconstructor(CONFIG).expect("valid");
+    let mut bound = bound_owner.on(&Serial);
+    let mut sequence = SlopeSequence::new(SEED);
+    let mut slopes = vec![0.0f32; CONFIG.slope_len()];
+    for _ in 0..3 {
+        sequence.fill(&mut slopes);
+        let s1 = direct.step(&Serial, &slopes).expect("valid");
+        let s2 = Reconstruct::step(&mut bound, &slopes).expect("valid");
+        assert_eq!(s1, s2);
+        assert_eq!(direct.commands(), bound.commands());
+    }
+    bound.reset();
+    assert!(bound.commands().iter().all(|&a| a == 0.0));
+}
+
+#[test]
+fn a_configuration_beyond_the_capacities_is_a_named_error() {
+    let wfs = [CONFIG.wfs[0]; fewha_core::config::MAX_WFS + 1];
+    let too_many = fewha_core::Config { wfs: &wfs, ..CONFIG };
+    assert_eq!(
+        Layout::new(&too_many),
+        Err(fewha_core::Error::invalid(
+            fewha_core::Field::of("wfs", "list"),
+            "has more entries than the core's capacity"
+        ))
+    );
+}

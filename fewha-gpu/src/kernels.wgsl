@@ -1,52 +1,17 @@
 // The FEWHA step in WGSL: one entry point per kernel of the core (fewha-core), each thread
 // computing one output element with exactly the core's expression, terms in the core's order,
-// and every sum by the core's reduction (DESIGN 3.9: 256-element blocks, a halving tree
+// and every sum by the core's reduction (DESIGN 3.9: BLOCK-element blocks, a halving tree
 // inside each block, blocks added sequentially). No fused multiply-add is written anywhere.
 //
-// Bindings (one layout for every kernel):
-//   tu  the plan's u32 tables and the descriptor records (see src/tables.rs)
+// The declarations this file uses come first, from generated.wgsl (rendered from src/abi.rs):
+// the record and status word offsets (PR_*, UR_*, LR_*, WR_*, MR_*, ST_*, SC_*, FS_*), the
+// shared constants (NONE, GROUP, BLOCK, FILTER_HI), the bindings
+//   tu  the plan's u32 tables and the descriptor records (src/upload.rs)
 //   tf  the plan's f32 tables (interpolation weights, scales, prior, preconditioner, filters)
 //   w   every vector of the step: state, scratch, inputs, PCG scalars
 //   st  the step's status words (breakdown, bad command, iterations, residual norm)
-//   P   this dispatch's parameters (a uniform slot with a dynamic offset)
-
-struct Params {
-    p0: u32, p1: u32, p2: u32, p3: u32, p4: u32, p5: u32, p6: u32, p7: u32,
-    p8: u32, p9: u32, p10: u32, p11: u32, p12: u32, p13: u32, p14: u32, p15: u32,
-}
-
-@group(0) @binding(0) var<storage, read> tu: array<u32>;
-@group(0) @binding(1) var<storage, read> tf: array<f32>;
-@group(0) @binding(2) var<storage, read_write> w: array<f32>;
-@group(0) @binding(3) var<storage, read_write> st: array<atomic<u32>>;
-@group(0) @binding(4) var<uniform> P: Params;
-
-const NONE: u32 = 0xffffffffu;
-// Status words.
-const ST_BROKEN: u32 = 0u;       // 1 after a PCG breakdown
-const ST_KIND: u32 = 1u;         // 0 non-finite, 1 non-positive
-const ST_AT: u32 = 2u;           // iteration of the breakdown
-const ST_BAD_COMMAND: u32 = 3u;  // first non-finite command index, NONE if none
-const ST_ITERATIONS: u32 = 4u;   // PCG iterations completed
-const ST_RESIDUAL: u32 = 5u;     // bits of the residual norm
-const ST_CONVERGED: u32 = 6u;    // 1 when rho = 0 stopped the PCG without error
-// PCG scalars in w at P.p4 / P.p7 / P.p2: rho_old, alpha_old, alpha, beta.
-
-// Pair record (one separable interpolation P, DESIGN 3.1).
-const PR_SRC: u32 = 0u; const PR_SRC_N: u32 = 1u; const PR_TMP: u32 = 2u; const PR_NX: u32 = 3u;
-const PR_XI: u32 = 4u; const PR_XW0: u32 = 5u; const PR_XW1: u32 = 6u;
-const PR_YI: u32 = 7u; const PR_YW0: u32 = 8u; const PR_YW1: u32 = 9u;
-const PR_ROW_LO: u32 = 10u; const PR_ROW_HI: u32 = 11u; const PR_XR: u32 = 12u; const PR_YR: u32 = 13u;
-const PR_ADJ_IN: u32 = 14u;
-// Unit record (a target accumulating pairs in order): out, side, pair list, count.
-// Layer record: n, levels, data offset (coefficient offset), pair list, count.
-const LR_N: u32 = 0u; const LR_LEVELS: u32 = 1u; const LR_OFF: u32 = 2u; const LR_PAIRS: u32 = 3u; const LR_COUNT: u32 = 4u;
-// WFS record.
-const WR_NS: u32 = 0u; const WR_K: u32 = 1u; const WR_NODES: u32 = 2u; const WR_WAVE: u32 = 3u;
-const WR_SLOPES: u32 = 4u; const WR_ADJ: u32 = 5u; const WR_ILLUM: u32 = 6u; const WR_SCALE: u32 = 7u;
-const WR_ACTIVE: u32 = 8u; const WR_COUNT: u32 = 9u; const WR_INV_VAR: u32 = 10u; const WR_TT: u32 = 11u;
-const WR_MEASURED: u32 = 12u; const WR_PARTIALS: u32 = 13u; const WR_BLOCKS: u32 = 14u;
-const WR_NOISE_BLOCKS: u32 = 15u; // tf offset of the 2 x 2 inverse covariances, NONE if round
+// and the argument struct of each kernel with its uniform variable (`<struct>_args`, one
+// 16-word slot per dispatch at a dynamic offset): each entry point reads only its own.
 
 fn finite(x: f32) -> bool {
     return (bitcast<u32>(x) & 0x7f800000u) != 0x7f800000u;
@@ -58,11 +23,11 @@ fn stopped() -> bool {
 
 // ---- propagation -------------------------------------------------------------------------
 
-// x pass of P for the pairs listed at P.p0 (P.p1 of them; workgroup z = pair):
+// x pass of P for the pairs listed at `list` (`count` of them; workgroup z = pair):
 // t[r][j] = w0x[j] s[r][ix[j]] + w1x[j] s[r][ix[j] + 1] over the source rows in use.
-@compute @workgroup_size(64)
+@compute @workgroup_size(GROUP)
 fn prop_x(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    let pr = tu[P.p0 + wid.z];
+    let pr = tu[records_args.list + wid.z];
     let nx = tu[pr + PR_NX];
     let lo = tu[pr + PR_ROW_LO];
     let hi = tu[pr + PR_ROW_HI];
@@ -74,31 +39,31 @@ fn prop_x(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) 
     w[tu[pr + PR_TMP] + r * nx + j] = tf[tu[pr + PR_XW0] + j] * w[s] + tf[tu[pr + PR_XW1] + j] * w[s + 1u];
 }
 
-// y pass of P into the units listed at P.p0 (workgroup z = unit), the unit's pairs in order:
+// y pass of P into the units listed at `list` (workgroup z = unit), the unit's pairs in order:
 // out = a t0 + b t1 for the first, out = out + (a t0 + b t1) for the next.
-@compute @workgroup_size(64)
+@compute @workgroup_size(GROUP)
 fn prop_y(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    let u = tu[P.p0 + wid.z];
-    let nx = tu[u + 1u];
+    let u = tu[records_args.list + wid.z];
+    let nx = tu[u + UR_SIDE];
     if (gid.x >= nx * nx) { return; }
     let i = gid.x / nx;
     let j = gid.x % nx;
     var acc = 0.0;
-    for (var q = 0u; q < tu[u + 3u]; q++) {
-        let pr = tu[tu[u + 2u] + q];
+    for (var q = 0u; q < tu[u + UR_COUNT]; q++) {
+        let pr = tu[tu[u + UR_PAIRS] + q];
         let r = tu[tu[pr + PR_YI] + i];
         let tmp = tu[pr + PR_TMP];
         let v = tf[tu[pr + PR_YW0] + i] * w[tmp + r * nx + j] + tf[tu[pr + PR_YW1] + i] * w[tmp + (r + 1u) * nx + j];
         if (q == 0u) { acc = v; } else { acc = acc + v; }
     }
-    w[tu[u] + gid.x] = acc;
+    w[tu[u + UR_OUT] + gid.x] = acc;
 }
 
-// Transposed y pass for the pairs at P.p0: t[r][j] = sum over target rows i touching r,
+// Transposed y pass for the pairs at `list`: t[r][j] = sum over target rows i touching r,
 // ascending, of w0y[i] y[i][j] (index r) or w1y[i] y[i][j] (index r - 1), from 0.
-@compute @workgroup_size(64)
+@compute @workgroup_size(GROUP)
 fn prop_yt(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    let pr = tu[P.p0 + wid.z];
+    let pr = tu[records_args.list + wid.z];
     let nx = tu[pr + PR_NX];
     let lo = tu[pr + PR_ROW_LO];
     let hi = tu[pr + PR_ROW_HI];
@@ -121,11 +86,11 @@ fn prop_yt(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id)
     w[tu[pr + PR_TMP] + r * nx + j] = t;
 }
 
-// Transposed x pass, per layer (records at P.p0, workgroup z = layer) into the accumulator at
-// P.p2 + the layer's offset: the layer's pairs (sensors ascending), target columns ascending.
-@compute @workgroup_size(64)
+// Transposed x pass, per layer (records at `list`, workgroup z = layer) into the accumulator at
+// `out` + the layer's offset: the layer's pairs (sensors ascending), target columns ascending.
+@compute @workgroup_size(GROUP)
 fn prop_xt(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    let lr = tu[P.p0 + wid.z];
+    let lr = tu[prop_xt_args.list + wid.z];
     let n = tu[lr + LR_N];
     if (gid.x >= n * n) { return; }
     let r = gid.x / n;
@@ -147,17 +112,17 @@ fn prop_xt(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id)
             }
         }
     }
-    w[P.p2 + tu[lr + LR_OFF] + gid.x] = acc;
+    w[prop_xt_args.out + tu[lr + LR_OFF] + gid.x] = acc;
 }
 
 // ---- Shack-Hartmann and noise ------------------------------------------------------------
 
-// Gamma for the WFS records at P.p0 (workgroup z = sensor), one subaperture per thread: the
+// Gamma for the WFS records at `list` (workgroup z = sensor), one subaperture per thread: the
 // lit cells' slopes summed in row-major cell order from 0, times the scale (0 if inactive);
-// P.p2 = 1 adds the measured slopes (pseudo-open-loop slopes).
-@compute @workgroup_size(64)
+// `add_measured` = 1 adds the measured slopes (pseudo-open-loop slopes).
+@compute @workgroup_size(GROUP)
 fn sh_forward(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    let g = tu[P.p0 + wid.z];
+    let g = tu[sh_forward_args.list + wid.z];
     let ns = tu[g + WR_NS];
     let m = ns * ns;
     if (gid.x >= m) { return; }
@@ -189,7 +154,7 @@ fn sh_forward(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_
     var x = select(scale * sx, 0.0, scale == 0.0);
     var y = select(scale * sy, 0.0, scale == 0.0);
     let out = tu[g + WR_SLOPES];
-    if (P.p2 == 1u) {
+    if (sh_forward_args.add_measured == 1u) {
         let meas = tu[g + WR_MEASURED];
         x = x + w[meas + gid.x];
         y = y + w[meas + m + gid.x];
@@ -199,21 +164,21 @@ fn sh_forward(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_
 }
 
 // Open loop: the sensor's slopes are the measured ones.
-@compute @workgroup_size(64)
+@compute @workgroup_size(GROUP)
 fn copy_measured(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    let g = tu[P.p0 + wid.z];
+    let g = tu[records_args.list + wid.z];
     let ns = tu[g + WR_NS];
     if (gid.x >= 2u * ns * ns) { return; }
     w[tu[g + WR_SLOPES] + gid.x] = w[tu[g + WR_MEASURED] + gid.x];
 }
 
-var<workgroup> red_a: array<f32, 256>;
-var<workgroup> red_b: array<f32, 256>;
+var<workgroup> red_a: array<f32, BLOCK>;
+var<workgroup> red_b: array<f32, BLOCK>;
 
-// The halving tree of one 256-block in red_a and red_b (all 256 threads call it).
+// The halving tree of one BLOCK-element block in red_a and red_b (all BLOCK threads call it).
 fn tree_pair(lid: u32) {
     workgroupBarrier();
-    for (var s = 128u; s > 0u; s = s >> 1u) {
+    for (var s = BLOCK / 2u; s > 0u; s = s >> 1u) {
         if (lid < s) {
             red_a[lid] = red_a[lid] + red_a[lid + s];
             red_b[lid] = red_b[lid] + red_b[lid + s];
@@ -223,17 +188,17 @@ fn tree_pair(lid: u32) {
 }
 
 // C^-1, part 1, workgroup (block, half, sensor): selects the active slopes (0 elsewhere) in
-// place and writes the block's sum (for the tip-tilt means). P.p2 = 1 is the second pass of an
+// place and writes the block's sum (for the tip-tilt means). `second` = 1 is the second pass of an
 // elongated sensor (Pi B Pi), which leaves round-spot sensors alone.
-@compute @workgroup_size(256)
+@compute @workgroup_size(BLOCK)
 fn noise_select(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>) {
-    let g = tu[P.p0 + wid.z];
+    let g = tu[noise_args.list + wid.z];
     let ns = tu[g + WR_NS];
     let m = ns * ns;
     let blocks = tu[g + WR_BLOCKS];
-    let idx = wid.x * 256u + lid;
+    let idx = wid.x * BLOCK + lid;
     let slot = tu[g + WR_SLOPES] + wid.y * m + idx;
-    let skip = P.p2 == 1u && tu[g + WR_NOISE_BLOCKS] == NONE;
+    let skip = noise_args.second == 1u && tu[g + WR_NOISE_BLOCKS] == NONE;
     var v = 0.0;
     if (idx < m && !skip) {
         v = select(0.0, w[slot], tu[tu[g + WR_ACTIVE] + idx] != 0u);
@@ -250,15 +215,15 @@ fn noise_select(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id
 // C^-1, part 2, one slope per thread: tip-tilt-blind sensors subtract the mean of their half
 // (blocks added in order, one division by the active count; 0 on inactive subapertures);
 // then round-spot sensors multiply every slope by sigma^-2 (elongated ones apply their blocks
-// next, and P.p2 = 1 is their second projection).
-@compute @workgroup_size(64)
+// next, and `second` = 1 is their second projection).
+@compute @workgroup_size(GROUP)
 fn noise_finish(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    let g = tu[P.p0 + wid.z];
+    let g = tu[noise_args.list + wid.z];
     let ns = tu[g + WR_NS];
     let m = ns * ns;
     if (gid.x >= 2u * m) { return; }
     let round = tu[g + WR_NOISE_BLOCKS] == NONE;
-    if (P.p2 == 1u && round) { return; }
+    if (noise_args.second == 1u && round) { return; }
     let half = gid.x / m;
     let i = gid.x % m;
     let slot = tu[g + WR_SLOPES] + gid.x;
@@ -282,9 +247,9 @@ fn noise_finish(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgrou
 }
 
 // The elongated spot's blocks, one subaperture per thread: (x, y) = (a x + b y, b x + c y).
-@compute @workgroup_size(64)
+@compute @workgroup_size(GROUP)
 fn noise_blocks(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    let g = tu[P.p0 + wid.z];
+    let g = tu[records_args.list + wid.z];
     let ns = tu[g + WR_NS];
     let m = ns * ns;
     let blocks = tu[g + WR_NOISE_BLOCKS];
@@ -315,9 +280,9 @@ fn cell_weights(g: u32, ci: i32, cj: i32) -> vec2<f32> {
 }
 
 // Gamma^T, one node per thread: cells (p-1, q-1), (p-1, q), (p, q-1), (p, q) in that order.
-@compute @workgroup_size(64)
+@compute @workgroup_size(GROUP)
 fn sh_adjoint(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    let g = tu[P.p0 + wid.z];
+    let g = tu[records_args.list + wid.z];
     let nn = tu[g + WR_NODES];
     if (gid.x >= nn * nn) { return; }
     let p = i32(gid.x / nn);
@@ -335,14 +300,14 @@ fn sh_adjoint(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_
 }
 
 // ---- wavelets (periodized Daubechies, DESIGN 3.4) ----------------------------------------
-// Layer records at P.p0 (workgroup z = layer), data at P.p2 + offset, scratch at P.p3 + offset,
-// level P.p4, filters at tf[P.p5] (lo) and tf[P.p5 + 8] (hi), P.p6 taps.
+// Layer records at `list` (workgroup z = layer), data at `data` + offset, scratch at `scratch` +
+// offset, level `level`, filters at tf[filters] (lo) and tf[filters + FILTER_HI] (hi), `taps` taps.
 
 fn wrap(x: i32, s: i32) -> i32 {
     return ((x % s) + s) % s;
 }
 
-// Level P.p4 of layer record z: grid side n, block side s, data and scratch offsets, h = taps
+// Level `level` of layer record z: grid side n, block side s, data and scratch offsets, h = taps
 // / 2, and whether the layer has that level (`present`).
 struct Level {
     present: bool,
@@ -355,15 +320,16 @@ struct Level {
 }
 
 fn level_of(z: u32) -> Level {
-    let lr = tu[P.p0 + z];
+    let lr = tu[wavelet_args.list + z];
     let n = tu[lr + LR_N];
-    let s = n >> P.p4;
+    let s = n >> wavelet_args.level;
     let off = tu[lr + LR_OFF];
-    return Level(P.p4 < tu[lr + LR_LEVELS], n, s, s / 2u, P.p2 + off, P.p3 + off, i32(P.p6 / 2u));
+    let present = wavelet_args.level < tu[lr + LR_LEVELS];
+    return Level(present, n, s, s / 2u, wavelet_args.data + off, wavelet_args.scratch + off, i32(wavelet_args.taps / 2u));
 }
 
 // Forward column pass: scratch row o (low) and s/2 + o (high) from data rows (2o + h - k) mod s.
-@compute @workgroup_size(64)
+@compute @workgroup_size(GROUP)
 fn dwt_columns(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
     let v = level_of(wid.z);
     if (!v.present || gid.x >= v.half * v.s) { return; }
@@ -371,18 +337,18 @@ fn dwt_columns(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup
     let c = gid.x % v.s;
     var a = 0.0;
     var d = 0.0;
-    for (var k = 0u; k < P.p6; k++) {
+    for (var k = 0u; k < wavelet_args.taps; k++) {
         let row = u32(wrap(2 * i32(o) + v.h - i32(k), i32(v.s)));
         let x = w[v.data + row * v.n + c];
-        a = a + tf[P.p5 + k] * x;
-        d = d + tf[P.p5 + 8u + k] * x;
+        a = a + tf[wavelet_args.filters + k] * x;
+        d = d + tf[wavelet_args.filters + FILTER_HI + k] * x;
     }
     w[v.tmp + o * v.s + c] = a;
     w[v.tmp + (v.half + o) * v.s + c] = d;
 }
 
 // Forward row pass: data[r][o] (low) and data[r][s/2 + o] (high) from scratch row r.
-@compute @workgroup_size(64)
+@compute @workgroup_size(GROUP)
 fn dwt_rows(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
     let v = level_of(wid.z);
     if (!v.present || gid.x >= v.half * v.s) { return; }
@@ -390,10 +356,10 @@ fn dwt_rows(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id
     let o = gid.x % v.half;
     var a = 0.0;
     var d = 0.0;
-    for (var k = 0u; k < P.p6; k++) {
+    for (var k = 0u; k < wavelet_args.taps; k++) {
         let x = w[v.tmp + r * v.s + u32(wrap(2 * i32(o) + v.h - i32(k), i32(v.s)))];
-        a = a + tf[P.p5 + k] * x;
-        d = d + tf[P.p5 + 8u + k] * x;
+        a = a + tf[wavelet_args.filters + k] * x;
+        d = d + tf[wavelet_args.filters + FILTER_HI + k] * x;
     }
     w[v.data + r * v.n + o] = a;
     w[v.data + r * v.n + v.half + o] = d;
@@ -401,99 +367,99 @@ fn dwt_rows(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id
 
 // Transposed row pass: scratch[r][t] gathers, k ascending where m = (t + k - h) mod s is even,
 // lo[k] a[m/2] then hi[k] d[m/2] from data row r.
-@compute @workgroup_size(64)
+@compute @workgroup_size(GROUP)
 fn idwt_rows(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
     let v = level_of(wid.z);
     if (!v.present || gid.x >= v.s * v.s) { return; }
     let r = gid.x / v.s;
     let t = gid.x % v.s;
     var acc = 0.0;
-    for (var k = 0u; k < P.p6; k++) {
+    for (var k = 0u; k < wavelet_args.taps; k++) {
         let m = u32(wrap(i32(t) + i32(k) - v.h, i32(v.s)));
         if (m % 2u == 0u) {
             let o = m / 2u;
-            acc = acc + tf[P.p5 + k] * w[v.data + r * v.n + o];
-            acc = acc + tf[P.p5 + 8u + k] * w[v.data + r * v.n + v.half + o];
+            acc = acc + tf[wavelet_args.filters + k] * w[v.data + r * v.n + o];
+            acc = acc + tf[wavelet_args.filters + FILTER_HI + k] * w[v.data + r * v.n + v.half + o];
         }
     }
     w[v.tmp + r * v.s + t] = acc;
 }
 
 // Transposed column pass: data[t][c] gathers scratch rows o = m / 2 (low) and s/2 + o (high).
-@compute @workgroup_size(64)
+@compute @workgroup_size(GROUP)
 fn idwt_columns(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
     let v = level_of(wid.z);
     if (!v.present || gid.x >= v.s * v.s) { return; }
     let t = gid.x / v.s;
     let c = gid.x % v.s;
     var y = 0.0;
-    for (var k = 0u; k < P.p6; k++) {
+    for (var k = 0u; k < wavelet_args.taps; k++) {
         let m = u32(wrap(i32(t) + i32(k) - v.h, i32(v.s)));
         if (m % 2u == 0u) {
             let o = m / 2u;
-            y = y + tf[P.p5 + k] * w[v.tmp + o * v.s + c];
-            y = y + tf[P.p5 + 8u + k] * w[v.tmp + (v.half + o) * v.s + c];
+            y = y + tf[wavelet_args.filters + k] * w[v.tmp + o * v.s + c];
+            y = y + tf[wavelet_args.filters + FILTER_HI + k] * w[v.tmp + (v.half + o) * v.s + c];
         }
     }
     w[v.data + t * v.n + c] = y;
 }
 
-// ---- vectors (P.p0 = length) -------------------------------------------------------------
+// ---- vectors (`n` = length) --------------------------------------------------------------
 
-// dst[i] = src[i] (P.p1 src, P.p2 dst).
-@compute @workgroup_size(64)
+// dst[i] = src[i].
+@compute @workgroup_size(GROUP)
 fn copy(@builtin(global_invocation_id) gid: vec3<u32>) {
-    if (gid.x >= P.p0) { return; }
-    w[P.p2 + gid.x] = w[P.p1 + gid.x];
+    if (gid.x >= copy_args.n) { return; }
+    w[copy_args.dst + gid.x] = w[copy_args.src + gid.x];
 }
 
-// out = acc + D x (P.p1 acc, P.p2 x, P.p3 out, P.p4 D in tf); out = acc when P.p2 = NONE.
-@compute @workgroup_size(64)
+// out = acc + D x (D at tf[prior]); out = acc when x = NONE.
+@compute @workgroup_size(GROUP)
 fn layer_out(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= P.p0) { return; }
-    let a = w[P.p1 + i];
-    if (P.p2 == NONE) {
-        w[P.p3 + i] = a;
+    if (i >= layer_out_args.n) { return; }
+    let a = w[layer_out_args.acc + i];
+    if (layer_out_args.x == NONE) {
+        w[layer_out_args.out + i] = a;
     } else {
-        w[P.p3 + i] = a + tf[P.p4 + i] * w[P.p2 + i];
+        w[layer_out_args.out + i] = a + tf[layer_out_args.prior + i] * w[layer_out_args.x + i];
     }
 }
 
-// z = J^-1 r (P.p1 r, P.p2 z, P.p3 J^-1 in tf).
-@compute @workgroup_size(64)
+// z = J^-1 r (J^-1 at tf[inverse]).
+@compute @workgroup_size(GROUP)
 fn precondition(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= P.p0) { return; }
-    w[P.p2 + i] = tf[P.p3 + i] * w[P.p1 + i];
+    if (i >= precondition_args.n) { return; }
+    w[precondition_args.z + i] = tf[precondition_args.inverse + i] * w[precondition_args.r + i];
 }
 
-// Warm restart: r = r + (b_new - b_old); b_old = b_new (P.p1 b_new, P.p2 b_old, P.p3 r).
-@compute @workgroup_size(64)
+// Warm restart: r = r + (b_new - b_old); b_old = b_new.
+@compute @workgroup_size(GROUP)
 fn restart(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= P.p0) { return; }
-    let b = w[P.p1 + i];
-    w[P.p3 + i] = w[P.p3 + i] + (b - w[P.p2 + i]);
-    w[P.p2 + i] = b;
+    if (i >= restart_args.n) { return; }
+    let b = w[restart_args.b_new + i];
+    w[restart_args.r + i] = w[restart_args.r + i] + (b - w[restart_args.b_old + i]);
+    w[restart_args.b_old + i] = b;
 }
 
-// Block partials of (a, b) and (c, d): P.p1..p4 the vectors, P.p5 / P.p6 the partials.
-@compute @workgroup_size(256)
+// Block partials of (a, b) into partials_ab and of (c, d) into partials_cd.
+@compute @workgroup_size(BLOCK)
 fn dot_pair(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>) {
-    let i = wid.x * 256u + lid;
+    let i = wid.x * BLOCK + lid;
     var x = 0.0;
     var y = 0.0;
-    if (i < P.p0) {
-        x = w[P.p1 + i] * w[P.p2 + i];
-        y = w[P.p3 + i] * w[P.p4 + i];
+    if (i < dot_pair_args.n) {
+        x = w[dot_pair_args.a + i] * w[dot_pair_args.b + i];
+        y = w[dot_pair_args.c + i] * w[dot_pair_args.d + i];
     }
     red_a[lid] = x;
     red_b[lid] = y;
     tree_pair(lid);
     if (lid == 0u) {
-        w[P.p5 + wid.x] = red_a[0];
-        w[P.p6 + wid.x] = red_b[0];
+        w[dot_pair_args.partials_ab + wid.x] = red_a[0];
+        w[dot_pair_args.partials_cd + wid.x] = red_b[0];
     }
 }
 
@@ -511,73 +477,72 @@ fn breakdown(kind: u32, iteration: u32) {
     atomicStore(&st[ST_BROKEN], 1u);
 }
 
-// The PCG scalars of iteration P.p3 (one thread): P.p0 blocks, partials of rho at P.p1 and of
-// mu at P.p2, scalars (rho_old, alpha_old, alpha, beta) at P.p4.
+// The PCG scalars of iteration `iteration` (one thread): `blocks` partials of rho at `rho` and
+// of mu at `mu`, the scalar block (SC_*) at `scalars`.
 @compute @workgroup_size(1)
 fn pcg_scalars() {
     if (stopped()) { return; }
-    let rho = combine(P.p1, P.p0);
-    let mu = combine(P.p2, P.p0);
-    let it = P.p3;
-    let sc = P.p4;
+    let rho = combine(pcg_scalars_args.rho, pcg_scalars_args.blocks);
+    let mu = combine(pcg_scalars_args.mu, pcg_scalars_args.blocks);
+    let it = pcg_scalars_args.iteration;
+    let sc = pcg_scalars_args.scalars;
     if (!finite(rho) || !finite(mu)) { breakdown(0u, it); return; }
     if (rho == 0.0) { atomicStore(&st[ST_CONVERGED], 1u); return; }
     if (rho < 0.0) { breakdown(1u, it); return; }
     var beta = 0.0;
     var denominator = mu;
     if (it != 0u) {
-        beta = rho / w[sc];
-        denominator = mu - rho * beta / w[sc + 1u];
+        beta = rho / w[sc + SC_RHO_OLD];
+        denominator = mu - rho * beta / w[sc + SC_ALPHA_OLD];
     }
     if (!finite(denominator) || !finite(beta)) { breakdown(0u, it); return; }
     if (denominator <= 0.0) { breakdown(1u, it); return; }
     let alpha = rho / denominator;
     if (!finite(alpha)) { breakdown(0u, it); return; }
-    w[sc + 2u] = alpha;
-    w[sc + 3u] = beta;
-    w[sc] = rho;
-    w[sc + 1u] = alpha;
+    w[sc + SC_ALPHA] = alpha;
+    w[sc + SC_BETA] = beta;
+    w[sc + SC_RHO_OLD] = rho;
+    w[sc + SC_ALPHA_OLD] = alpha;
     atomicStore(&st[ST_ITERATIONS], it + 1u);
 }
 
 // p = z + beta p, q = Mz + beta q (p = z, q = Mz on the first), c += alpha p, r -= alpha q.
-// P.p1 z, P.p2 Mz, P.p3 p, P.p4 q, P.p5 c, P.p6 r, P.p7 scalars, P.p8 first.
-@compute @workgroup_size(64)
+@compute @workgroup_size(GROUP)
 fn pcg_update(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= P.p0 || stopped()) { return; }
-    let alpha = w[P.p7 + 2u];
-    let beta = w[P.p7 + 3u];
-    var p = w[P.p1 + i];
-    var q = w[P.p2 + i];
-    if (P.p8 == 0u) {
-        p = p + beta * w[P.p3 + i];
-        q = q + beta * w[P.p4 + i];
+    if (i >= pcg_update_args.n || stopped()) { return; }
+    let alpha = w[pcg_update_args.scalars + SC_ALPHA];
+    let beta = w[pcg_update_args.scalars + SC_BETA];
+    var p = w[pcg_update_args.z + i];
+    var q = w[pcg_update_args.mz + i];
+    if (pcg_update_args.first == 0u) {
+        p = p + beta * w[pcg_update_args.p + i];
+        q = q + beta * w[pcg_update_args.q + i];
     }
-    w[P.p3 + i] = p;
-    w[P.p4 + i] = q;
-    w[P.p5 + i] = w[P.p5 + i] + alpha * p;
-    w[P.p6 + i] = w[P.p6 + i] - alpha * q;
+    w[pcg_update_args.p + i] = p;
+    w[pcg_update_args.q + i] = q;
+    w[pcg_update_args.c + i] = w[pcg_update_args.c + i] + alpha * p;
+    w[pcg_update_args.r + i] = w[pcg_update_args.r + i] - alpha * q;
 }
 
-// ---- control (P.p0 = command count) ------------------------------------------------------
+// ---- control (`n` = command count) -------------------------------------------------------
 
-// a~ -> a^(1) in place (P.p1 fit, P.p2 a^(0), P.p3 a^(-1), P.p4 gain bits, P.p5 1 - gain bits,
-// P.p6 1 closed loop / 0 open loop); the first non-finite command index goes to the status.
-@compute @workgroup_size(64)
+// a~ -> a^(1) in place (fit a~, a0 a^(0), a1 a^(-1), bits of gain and of keep = 1 - gain, closed
+// 1 in closed loop / 0 open loop); the first non-finite command index goes to the status.
+@compute @workgroup_size(GROUP)
 fn control(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= P.p0 || atomicLoad(&st[ST_BROKEN]) != 0u) { return; }
-    let gain = bitcast<f32>(P.p4);
-    let fit = w[P.p1 + i];
-    let a0 = w[P.p2 + i];
+    if (i >= control_args.n || atomicLoad(&st[ST_BROKEN]) != 0u) { return; }
+    let gain = bitcast<f32>(control_args.gain);
+    let fit = w[control_args.fit + i];
+    let a0 = w[control_args.a0 + i];
     var v = 0.0;
-    if (P.p6 == 1u) {
-        v = a0 + gain * (fit - w[P.p3 + i]);
+    if (control_args.closed == 1u) {
+        v = a0 + gain * (fit - w[control_args.a1 + i]);
     } else {
-        v = bitcast<f32>(P.p5) * a0 + gain * fit;
+        v = bitcast<f32>(control_args.keep) * a0 + gain * fit;
     }
-    w[P.p1 + i] = v;
+    w[control_args.fit + i] = v;
     if (!finite(v)) { atomicMin(&st[ST_BAD_COMMAND], i); }
 }
 
@@ -585,70 +550,72 @@ fn frame_bad() -> bool {
     return atomicLoad(&st[ST_BROKEN]) != 0u || atomicLoad(&st[ST_BAD_COMMAND]) != NONE;
 }
 
-// Commit a good frame: a^(-1) = a^(0), a^(0) = a^(1) (P.p1 fit, P.p2 a^(0), P.p3 a^(-1)).
-@compute @workgroup_size(64)
+// Commit a good frame: a^(-1) = a^(0), a^(0) = a^(1) (a1, a0, fit).
+@compute @workgroup_size(GROUP)
 fn commit(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= P.p0 || frame_bad()) { return; }
-    w[P.p3 + i] = w[P.p2 + i];
-    w[P.p2 + i] = w[P.p1 + i];
+    if (i >= commit_args.n || frame_bad()) { return; }
+    w[commit_args.a1 + i] = w[commit_args.a0 + i];
+    w[commit_args.a0 + i] = w[commit_args.fit + i];
 }
 
-// A bad frame resets the warm start: c = r = b_old = 0 (P.p1, P.p2, P.p3).
-@compute @workgroup_size(64)
+// A bad frame resets the warm start: c = r = b_old = 0.
+@compute @workgroup_size(GROUP)
 fn reset_warm_start(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= P.p0 || !frame_bad()) { return; }
-    w[P.p1 + i] = 0.0;
-    w[P.p2 + i] = 0.0;
-    w[P.p3 + i] = 0.0;
+    if (i >= reset_args.n || !frame_bad()) { return; }
+    w[reset_args.c + i] = 0.0;
+    w[reset_args.r + i] = 0.0;
+    w[reset_args.b + i] = 0.0;
 }
 
-// ||r|| of a good frame from the partials at P.p1 (P.p0 blocks).
+// ||r|| of a good frame from the `blocks` partials at `partials`.
 @compute @workgroup_size(1)
 fn residual_norm() {
     if (frame_bad()) { return; }
-    atomicStore(&st[ST_RESIDUAL], bitcast<u32>(sqrt(combine(P.p1, P.p0))));
+    let rr = combine(residual_norm_args.partials, residual_norm_args.blocks);
+    atomicStore(&st[ST_RESIDUAL], bitcast<u32>(sqrt(rr)));
 }
 
 // ---- the least-squares fit of MCAO with L > M (fewha_core::solver::least_squares) ---------
 
-const ST_FIT_STOP: u32 = 7u;     // 1 once the fit's CG has stopped this step
-
-// v = w_t v inside the pupil mask, 0 outside; records at P.p0 (workgroup z = direction):
-// [buffer, weight bits, points, mask offset in tu].
-@compute @workgroup_size(64)
+// v = w_t v inside the pupil mask, 0 outside; mask-and-weight records (MR_*) at `list`
+// (workgroup z = direction).
+@compute @workgroup_size(GROUP)
 fn mask_weight(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    let rec = tu[P.p0 + wid.z];
-    if (gid.x >= tu[rec + 2u]) { return; }
-    let slot = tu[rec] + gid.x;
-    let inside = tu[tu[rec + 3u] + gid.x] != 0u;
-    w[slot] = select(0.0, bitcast<f32>(tu[rec + 1u]) * w[slot], inside);
+    let rec = tu[records_args.list + wid.z];
+    if (gid.x >= tu[rec + MR_POINTS]) { return; }
+    let slot = tu[rec + MR_BUFFER] + gid.x;
+    let inside = tu[tu[rec + MR_MASK] + gid.x] != 0u;
+    w[slot] = select(0.0, bitcast<f32>(tu[rec + MR_WEIGHT]) * w[slot], inside);
 }
 
-// r = y - q; p = r (P.p0 commands, P.p1 y, P.p2 q, P.p3 r, P.p4 p).
-@compute @workgroup_size(64)
+// r = y - q; p = r (`n` commands).
+@compute @workgroup_size(GROUP)
 fn fit_init(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= P.p0) { return; }
-    let r = w[P.p1 + i] - w[P.p2 + i];
-    w[P.p3 + i] = r;
-    w[P.p4 + i] = r;
+    if (i >= fit_init_args.n) { return; }
+    let r = w[fit_init_args.y + i] - w[fit_init_args.q + i];
+    w[fit_init_args.r + i] = r;
+    w[fit_init_args.p + i] = r;
 }
 
-// Fit scalars at P.p2: rr, the convergence threshold, alpha, beta. P.p0 blocks, P.p1 partials.
+// The fit's scalar block (FS_*) at `scalars`: rr from the `blocks` partials at `partials`, and
+// the convergence threshold rr * CONVERGED (`converged` the bits of CONVERGED).
 @compute @workgroup_size(1)
 fn fit_start() {
-    let rr = combine(P.p1, P.p0);
-    w[P.p2] = rr;
-    w[P.p2 + 1u] = rr * bitcast<f32>(P.p3);
+    let rr = combine(fit_start_args.partials, fit_start_args.blocks);
+    let sc = fit_start_args.scalars;
+    w[sc + FS_RR] = rr;
+    w[sc + FS_THRESHOLD] = rr * bitcast<f32>(fit_start_args.converged);
 }
 
 // Start of an iteration: stop if rr <= threshold or rr is not finite.
 @compute @workgroup_size(1)
 fn fit_check() {
-    let rr = w[P.p2];
-    if (rr <= w[P.p2 + 1u] || !finite(rr)) { atomicStore(&st[ST_FIT_STOP], 1u); }
+    let sc = fit_scalars_args.scalars;
+    let rr = w[sc + FS_RR];
+    if (rr <= w[sc + FS_THRESHOLD] || !finite(rr)) { atomicStore(&st[ST_FIT_STOP], 1u); }
 }
 
 fn fit_stopped() -> bool {
@@ -659,34 +626,37 @@ fn fit_stopped() -> bool {
 @compute @workgroup_size(1)
 fn fit_alpha() {
     if (fit_stopped()) { return; }
-    let pq = combine(P.p1, P.p0);
+    let pq = combine(fit_scalars_args.partials, fit_scalars_args.blocks);
     if (!(pq > 0.0 && finite(pq))) { atomicStore(&st[ST_FIT_STOP], 1u); return; }
-    w[P.p2 + 2u] = w[P.p2] / pq;
+    let sc = fit_scalars_args.scalars;
+    w[sc + FS_ALPHA] = w[sc + FS_RR] / pq;
 }
 
-// x = x + alpha p; r = r - alpha q (P.p0 commands, P.p1 x, P.p2 r, P.p3 p, P.p4 q, P.p5 scalars).
-@compute @workgroup_size(64)
+// x = x + alpha p; r = r - alpha q (`n` commands).
+@compute @workgroup_size(GROUP)
 fn fit_update(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= P.p0 || fit_stopped()) { return; }
-    let alpha = w[P.p5 + 2u];
-    w[P.p1 + i] = w[P.p1 + i] + alpha * w[P.p3 + i];
-    w[P.p2 + i] = w[P.p2 + i] - alpha * w[P.p4 + i];
+    if (i >= fit_update_args.n || fit_stopped()) { return; }
+    let alpha = w[fit_update_args.scalars + FS_ALPHA];
+    w[fit_update_args.x + i] = w[fit_update_args.x + i] + alpha * w[fit_update_args.p + i];
+    w[fit_update_args.r + i] = w[fit_update_args.r + i] - alpha * w[fit_update_args.q + i];
 }
 
 // beta = (r, r) / rr; rr = (r, r).
 @compute @workgroup_size(1)
 fn fit_beta() {
     if (fit_stopped()) { return; }
-    let next = combine(P.p1, P.p0);
-    w[P.p2 + 3u] = next / w[P.p2];
-    w[P.p2] = next;
+    let next = combine(fit_scalars_args.partials, fit_scalars_args.blocks);
+    let sc = fit_scalars_args.scalars;
+    w[sc + FS_BETA] = next / w[sc + FS_RR];
+    w[sc + FS_RR] = next;
 }
 
-// p = r + beta p (P.p0 commands, P.p1 r, P.p2 p, P.p3 scalars).
-@compute @workgroup_size(64)
+// p = r + beta p (`n` commands).
+@compute @workgroup_size(GROUP)
 fn fit_direction(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= P.p0 || fit_stopped()) { return; }
-    w[P.p2 + i] = w[P.p1 + i] + w[P.p3 + 3u] * w[P.p2 + i];
+    if (i >= fit_direction_args.n || fit_stopped()) { return; }
+    let beta = w[fit_direction_args.scalars + FS_BETA];
+    w[fit_direction_args.p + i] = w[fit_direction_args.r + i] + beta * w[fit_direction_args.p + i];
 }

@@ -14,14 +14,19 @@
 //! a multiply and an add into a fused multiply-add or round divisions differently, `cargo
 //! xtask equiv` prints the largest relative difference against a documented bound.
 //!
+//! - [`abi`]: the shader interface, written once (records, constants, bindings, the kernel
+//!   list and their argument structs), rendered as the WGSL header `generated.wgsl`.
+//! - [`shader`]: the WGSL module, the generated header followed by `kernels.wgsl`.
 //! - [`device`]: finding an adapter (a clear error without one).
 //! - [`upload`]: packing the plan's tables and the descriptor records.
 //! - [`program`]: the step as a fixed list of dispatches.
 //! - [`reconstructor`]: the buffers, the command buffer of a step, the read-back.
 
+pub mod abi;
 pub mod device;
 pub mod program;
 pub mod reconstructor;
+pub mod shader;
 pub mod upload;
 
 pub use device::Gpu;

@@ -1,143 +1,40 @@
-//! The step as a fixed list of dispatches (kernel, parameters, workgroups), built once from the
+//! The step as a fixed list of dispatches (kernel, arguments, workgroups), built once from the
 //! packed plan, in the order of the core's `Plan::step`: right-hand side, warm restart, the
 //! PCG iterations (preconditioner, M, the fused dot products, the scalars, the fused update),
 //! fitting, control, commit or reset, residual norm. Every step records the same list into one
 //! command buffer; only the slopes and the status words are written before it.
+//!
+//! Every dispatch is made through its kernel's constructor in [`crate::abi::call`], with the
+//! kernel's argument struct (named fields, packed into the uniform slot by the abi).
 
+use crate::abi::{
+    self, call, Call, CommitArgs, ControlArgs, CopyArgs, DotPairArgs, FitDirectionArgs, FitInitArgs, FitScalarsArgs,
+    FitStartArgs, FitUpdateArgs, LayerOutArgs, NoiseArgs, PcgScalarsArgs, PcgUpdateArgs, PreconditionArgs, PropXtArgs,
+    RecordsArgs, ResetArgs, ResidualNormArgs, RestartArgs, ShForwardArgs, WaveletArgs, ARG_WORDS,
+};
 use crate::upload::{FitSet, LeastSquaresUpload, List, Upload};
 use fewha_core::reduce::block_count;
 use fewha_core::{Config, LoopMode};
 
-/// The kernels, one per entry point of `kernels.wgsl`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Kernel {
-    PropX,
-    PropY,
-    PropYt,
-    PropXt,
-    ShForward,
-    CopyMeasured,
-    NoiseSelect,
-    NoiseFinish,
-    NoiseBlocks,
-    ShAdjoint,
-    DwtColumns,
-    DwtRows,
-    IdwtRows,
-    IdwtColumns,
-    Copy,
-    LayerOut,
-    Precondition,
-    Restart,
-    DotPair,
-    PcgScalars,
-    PcgUpdate,
-    Control,
-    Commit,
-    ResetWarmStart,
-    ResidualNorm,
-    MaskWeight,
-    FitInit,
-    FitStart,
-    FitCheck,
-    FitAlpha,
-    FitUpdate,
-    FitBeta,
-    FitDirection,
-}
-
-impl Kernel {
-    /// Every kernel, in declaration order (`kernel as usize` is its index here and in the
-    /// reconstructor's pipelines).
-    pub const ALL: [Kernel; 33] = [
-        Kernel::PropX,
-        Kernel::PropY,
-        Kernel::PropYt,
-        Kernel::PropXt,
-        Kernel::ShForward,
-        Kernel::CopyMeasured,
-        Kernel::NoiseSelect,
-        Kernel::NoiseFinish,
-        Kernel::NoiseBlocks,
-        Kernel::ShAdjoint,
-        Kernel::DwtColumns,
-        Kernel::DwtRows,
-        Kernel::IdwtRows,
-        Kernel::IdwtColumns,
-        Kernel::Copy,
-        Kernel::LayerOut,
-        Kernel::Precondition,
-        Kernel::Restart,
-        Kernel::DotPair,
-        Kernel::PcgScalars,
-        Kernel::PcgUpdate,
-        Kernel::Control,
-        Kernel::Commit,
-        Kernel::ResetWarmStart,
-        Kernel::ResidualNorm,
-        Kernel::MaskWeight,
-        Kernel::FitInit,
-        Kernel::FitStart,
-        Kernel::FitCheck,
-        Kernel::FitAlpha,
-        Kernel::FitUpdate,
-        Kernel::FitBeta,
-        Kernel::FitDirection,
-    ];
-
-    /// The WGSL entry point.
-    pub fn entry(self) -> &'static str {
-        match self {
-            Kernel::PropX => "prop_x",
-            Kernel::PropY => "prop_y",
-            Kernel::PropYt => "prop_yt",
-            Kernel::PropXt => "prop_xt",
-            Kernel::ShForward => "sh_forward",
-            Kernel::CopyMeasured => "copy_measured",
-            Kernel::NoiseSelect => "noise_select",
-            Kernel::NoiseFinish => "noise_finish",
-            Kernel::NoiseBlocks => "noise_blocks",
-            Kernel::ShAdjoint => "sh_adjoint",
-            Kernel::DwtColumns => "dwt_columns",
-            Kernel::DwtRows => "dwt_rows",
-            Kernel::IdwtRows => "idwt_rows",
-            Kernel::IdwtColumns => "idwt_columns",
-            Kernel::Copy => "copy",
-            Kernel::LayerOut => "layer_out",
-            Kernel::Precondition => "precondition",
-            Kernel::Restart => "restart",
-            Kernel::DotPair => "dot_pair",
-            Kernel::PcgScalars => "pcg_scalars",
-            Kernel::PcgUpdate => "pcg_update",
-            Kernel::Control => "control",
-            Kernel::Commit => "commit",
-            Kernel::ResetWarmStart => "reset_warm_start",
-            Kernel::ResidualNorm => "residual_norm",
-            Kernel::MaskWeight => "mask_weight",
-            Kernel::FitInit => "fit_init",
-            Kernel::FitStart => "fit_start",
-            Kernel::FitCheck => "fit_check",
-            Kernel::FitAlpha => "fit_alpha",
-            Kernel::FitUpdate => "fit_update",
-            Kernel::FitBeta => "fit_beta",
-            Kernel::FitDirection => "fit_direction",
-        }
-    }
-}
+pub use crate::abi::Kernel;
 
 /// One dispatch.
 #[derive(Clone, Copy, Debug)]
 pub struct Dispatch {
+    /// The kernel.
     pub kernel: Kernel,
-    pub params: [u32; 16],
+    /// Its argument slot.
+    pub args: [u32; ARG_WORDS],
+    /// Workgroups (x, y, z).
     pub groups: [u32; 3],
 }
 
-const NONE: u32 = u32::MAX;
-const GROUP: u32 = 64;
-
 fn groups_for(elements: u32) -> u32 {
-    elements.div_ceil(GROUP).max(1)
+    elements.div_ceil(abi::GROUP).max(1)
+}
+
+fn u(v: usize) -> u32 {
+    v as u32
 }
 
 struct Builder<'u> {
@@ -146,43 +43,59 @@ struct Builder<'u> {
 }
 
 impl Builder<'_> {
-    fn push(&mut self, kernel: Kernel, params: &[u32], groups: [u32; 3]) {
-        let mut p = [0u32; 16];
-        p[..params.len()].copy_from_slice(params);
-        self.out.push(Dispatch { kernel, params: p, groups });
+    fn push(&mut self, call: Call, groups: [u32; 3]) {
+        self.out.push(Dispatch { kernel: call.kernel, args: call.args, groups });
     }
 
-    /// A kernel over the records of `list`, `extent` elements each (workgroup z = record).
-    fn over(&mut self, kernel: Kernel, list: List, extent: u32, extra: &[u32]) {
+    /// A kernel over the records of `list`, `extent` elements each (workgroup z = record);
+    /// `call` gets the list's offset and length.
+    fn over(&mut self, list: List, extent: u32, call: impl FnOnce(u32, u32) -> Call) {
         if list.len == 0 {
             return;
         }
-        let mut params = vec![list.at, list.len];
-        params.extend_from_slice(extra);
-        self.push(kernel, &params, [groups_for(extent), 1, list.len]);
+        self.push(call(list.at, list.len), [groups_for(extent), 1, list.len]);
     }
 
-    fn vector(&mut self, kernel: Kernel, params: &[u32]) {
-        self.push(kernel, params, [groups_for(params[0]), 1, 1]);
+    /// A kernel over the records of `list` with no other argument.
+    fn records(&mut self, kernel: fn(RecordsArgs) -> Call, list: List, extent: u32) {
+        self.over(list, extent, |list, count| kernel(RecordsArgs { list, count }));
+    }
+
+    /// An element-wise kernel over `n` elements (`call` gets `n`).
+    fn vector(&mut self, n: u32, call: impl FnOnce(u32) -> Call) {
+        self.push(call(n), [groups_for(n), 1, 1]);
+    }
+
+    /// A one-thread kernel.
+    fn single(&mut self, call: Call) {
+        self.push(call, [1, 1, 1]);
+    }
+
+    /// The block partials of two dot products of `args.n` elements.
+    fn dot_pair(&mut self, args: DotPairArgs) {
+        let blocks = block_count(args.n as usize) as u32;
+        self.push(call::dot_pair(args), [blocks.max(1), 1, 1]);
     }
 
     /// Wavelet passes of every layer on `data`, forward (levels ascending) or inverse.
     fn wavelet(&mut self, data: usize, inverse: bool) {
         let up = self.up;
         let (layers, ext) = (up.lists.layers, up.extents);
-        let base = [data as u32, up.work.wavelet as u32];
-        let pass = |b: &mut Self, kernel, level: u32, extent| {
-            b.over(kernel, layers, extent, &[base[0], base[1], level, up.filters, up.taps]);
+        let pass = |b: &mut Self, kernel: fn(WaveletArgs) -> Call, level: u32, extent| {
+            b.over(layers, extent, |list, count| {
+                let (data, scratch, filters, taps) = (u(data), u(up.work.wavelet), up.filters, up.taps);
+                kernel(WaveletArgs { list, count, data, scratch, level, filters, taps })
+            });
         };
         if inverse {
             for level in (0..ext.levels).rev() {
-                pass(self, Kernel::IdwtRows, level, ext.layer);
-                pass(self, Kernel::IdwtColumns, level, ext.layer);
+                pass(self, call::idwt_rows, level, ext.layer);
+                pass(self, call::idwt_columns, level, ext.layer);
             }
         } else {
             for level in 0..ext.levels {
-                pass(self, Kernel::DwtColumns, level, ext.layer / 2);
-                pass(self, Kernel::DwtRows, level, ext.layer / 2);
+                pass(self, call::dwt_columns, level, ext.layer / 2);
+                pass(self, call::dwt_rows, level, ext.layer / 2);
             }
         }
     }
@@ -194,42 +107,48 @@ impl Builder<'_> {
             return;
         }
         let select = [ext.slope_blocks.max(1), 2, wfs.len];
-        self.push(Kernel::NoiseSelect, &[wfs.at, wfs.len, 0], select);
-        self.over(Kernel::NoiseFinish, wfs, 2 * ext.subapertures, &[0]);
+        let (list, count) = (wfs.at, wfs.len);
+        let finish = |second| move |list, count| call::noise_finish(NoiseArgs { list, count, second });
+        self.push(call::noise_select(NoiseArgs { list, count, second: 0 }), select);
+        self.over(wfs, 2 * ext.subapertures, finish(0));
         if ext.elongated {
             // Pi B Pi: the blocks, then the second selection and projection.
-            self.over(Kernel::NoiseBlocks, wfs, ext.subapertures, &[]);
-            self.push(Kernel::NoiseSelect, &[wfs.at, wfs.len, 1], select);
-            self.over(Kernel::NoiseFinish, wfs, 2 * ext.subapertures, &[1]);
+            self.records(call::noise_blocks, wfs, ext.subapertures);
+            self.push(call::noise_select(NoiseArgs { list, count, second: 1 }), select);
+            self.over(wfs, 2 * ext.subapertures, finish(1));
         }
-        self.over(Kernel::ShAdjoint, wfs, ext.nodes, &[]);
+        self.records(call::sh_adjoint, wfs, ext.nodes);
     }
 
     /// Phase 3: `out = W (sum_g P^T psi_g) (+ D x)`.
     fn layers(&mut self, x: Option<usize>, out: usize) {
         let up = self.up;
-        let (l, ext, work) = (up.lists, up.extents, &up.work);
-        self.over(Kernel::PropYt, l.layer_pairs, ext.layer_pair, &[]);
-        self.over(Kernel::PropXt, l.layers, ext.layer, &[work.acc as u32]);
-        self.wavelet(work.acc, false);
-        let x = x.map_or(NONE, |x| x as u32);
-        self.vector(Kernel::LayerOut, &[ext.coefficients, work.acc as u32, x, out as u32, up.prior]);
+        let (l, ext, acc) = (up.lists, up.extents, up.work.acc);
+        self.records(call::prop_yt, l.layer_pairs, ext.layer_pair);
+        self.over(l.layers, ext.layer, |list, count| call::prop_xt(PropXtArgs { list, count, out: u(acc) }));
+        self.wavelet(acc, false);
+        let x = x.map_or(abi::NONE, u);
+        self.vector(ext.coefficients, |n| {
+            call::layer_out(LayerOutArgs { n, acc: u(acc), x, out: u(out), prior: up.prior })
+        });
     }
 
     /// `grids = W^T x` for every layer.
     fn inverse_transform(&mut self, x: usize) {
-        let work = &self.up.work;
-        self.vector(Kernel::Copy, &[self.up.extents.coefficients, x as u32, work.grids as u32]);
-        self.wavelet(work.grids, true);
+        let grids = self.up.work.grids;
+        self.vector(self.up.extents.coefficients, |n| call::copy(CopyArgs { n, src: u(x), dst: u(grids) }));
+        self.wavelet(grids, true);
     }
 
     /// `out = M x`.
     fn system(&mut self, x: usize, out: usize) {
         let (l, ext) = (self.up.lists, self.up.extents);
         self.inverse_transform(x);
-        self.over(Kernel::PropX, l.layer_pairs, ext.layer_pair, &[]);
-        self.over(Kernel::PropY, l.wfs_units, ext.nodes, &[]);
-        self.over(Kernel::ShForward, l.wfs, ext.subapertures, &[0]);
+        self.records(call::prop_x, l.layer_pairs, ext.layer_pair);
+        self.records(call::prop_y, l.wfs_units, ext.nodes);
+        self.over(l.wfs, ext.subapertures, |list, count| {
+            call::sh_forward(ShForwardArgs { list, count, add_measured: 0 })
+        });
         self.noise_and_adjoint();
         self.layers(Some(x), out);
     }
@@ -240,124 +159,118 @@ impl Builder<'_> {
     /// the waves, weighted and masked, then the transposed pairs into `out`.
     fn fit_operator(&mut self, fit: &LeastSquaresUpload, forward: &FitSet, out: usize) {
         let ext = self.up.extents;
-        self.over(Kernel::PropX, forward.pairs, fit.pair_extent, &[]);
-        self.over(Kernel::PropY, forward.units, fit.points, &[]);
-        self.over(Kernel::MaskWeight, fit.wave_records, fit.points, &[]);
-        self.over(Kernel::PropYt, fit.from_p.pairs, fit.pair_extent, &[]);
-        self.over(Kernel::PropXt, fit.from_p.mirrors, ext.actuators, &[out as u32]);
+        self.records(call::prop_x, forward.pairs, fit.pair_extent);
+        self.records(call::prop_y, forward.units, fit.points);
+        self.records(call::mask_weight, fit.wave_records, fit.points);
+        self.records(call::prop_yt, fit.from_p.pairs, fit.pair_extent);
+        self.over(fit.from_p.mirrors, ext.actuators, |list, count| {
+            call::prop_xt(PropXtArgs { list, count, out: u(out) })
+        });
     }
 
     /// The least-squares fit (after `grids = W^T c`), as `fewha_core::solver::least_squares`.
-    fn least_squares(&mut self, fit: &LeastSquaresUpload, cfg: &Config) {
+    fn least_squares(&mut self, fit: &LeastSquaresUpload) {
         let n = self.up.extents.commands;
         let blocks = block_count(n as usize) as u32;
-        let u = |v: usize| v as u32;
-        let [pa, pb] = fit.partials.map(u);
-        let sc = u(fit.scalars);
+        let v = fit.work;
+        let (partials, scalars) = (u(v.partials), u(v.scalars));
         // y = sum_t P^T (w_t mask P^L_t phi).
-        self.over(Kernel::PropX, fit.layer_pairs, fit.layer_extent, &[]);
-        self.over(Kernel::PropY, fit.target_units, fit.points, &[]);
-        self.over(Kernel::MaskWeight, fit.target_records, fit.points, &[]);
-        self.over(Kernel::PropYt, fit.from_x.pairs, fit.pair_extent, &[]);
-        self.over(Kernel::PropXt, fit.from_x.mirrors, self.up.extents.actuators, &[u(fit.y)]);
+        self.records(call::prop_x, fit.layer_pairs, fit.layer_extent);
+        self.records(call::prop_y, fit.target_units, fit.points);
+        self.records(call::mask_weight, fit.target_records, fit.points);
+        self.records(call::prop_yt, fit.from_x.pairs, fit.pair_extent);
+        self.over(fit.from_x.mirrors, self.up.extents.actuators, |list, count| {
+            call::prop_xt(PropXtArgs { list, count, out: u(v.y) })
+        });
         // r = y - A x; p = r; rr.
-        self.fit_operator(fit, &fit.from_x, fit.q);
-        self.vector(Kernel::FitInit, &[n, u(fit.y), u(fit.q), u(fit.r), u(fit.p)]);
+        self.fit_operator(fit, &fit.from_x, v.q);
+        self.vector(n, |n| call::fit_init(FitInitArgs { n, y: u(v.y), q: u(v.q), r: u(v.r), p: u(v.p) }));
+        let spare = u(v.spare_partials);
         let dot = |b: &mut Self, x: usize, y: usize| {
-            b.push(Kernel::DotPair, &[n, u(x), u(y), u(x), u(y), pa, pb], [blocks.max(1), 1, 1]);
+            let (x, y) = (u(x), u(y));
+            b.dot_pair(DotPairArgs { n, a: x, b: y, c: x, d: y, partials_ab: partials, partials_cd: spare });
         };
-        dot(self, fit.r, fit.r);
-        self.push(
-            Kernel::FitStart,
-            &[blocks, pa, sc, fewha_core::solver::least_squares::CONVERGED.to_bits()],
-            [1, 1, 1],
-        );
+        dot(self, v.r, v.r);
+        let converged = fewha_core::solver::least_squares::CONVERGED.to_bits();
+        self.single(call::fit_start(FitStartArgs { blocks, partials, scalars, converged }));
+        let step = FitScalarsArgs { blocks, partials, scalars };
         for _ in 0..fit.iterations {
-            self.push(Kernel::FitCheck, &[0, 0, sc], [1, 1, 1]);
-            self.fit_operator(fit, &fit.from_p, fit.q);
-            dot(self, fit.p, fit.q);
-            self.push(Kernel::FitAlpha, &[blocks, pa, sc], [1, 1, 1]);
-            self.vector(Kernel::FitUpdate, &[n, u(fit.x), u(fit.r), u(fit.p), u(fit.q), sc]);
-            dot(self, fit.r, fit.r);
-            self.push(Kernel::FitBeta, &[blocks, pa, sc], [1, 1, 1]);
-            self.vector(Kernel::FitDirection, &[n, u(fit.r), u(fit.p), sc]);
+            self.single(call::fit_check(FitScalarsArgs { scalars, ..FitScalarsArgs::default() }));
+            self.fit_operator(fit, &fit.from_p, v.q);
+            dot(self, v.p, v.q);
+            self.single(call::fit_alpha(step));
+            self.vector(n, |n| {
+                call::fit_update(FitUpdateArgs { n, x: u(fit.x), r: u(v.r), p: u(v.p), q: u(v.q), scalars })
+            });
+            dot(self, v.r, v.r);
+            self.single(call::fit_beta(step));
+            self.vector(n, |n| call::fit_direction(FitDirectionArgs { n, r: u(v.r), p: u(v.p), scalars }));
         }
-        let _ = cfg;
         // a~ = x.
-        self.vector(Kernel::Copy, &[n, u(fit.x), u(self.up.work.fit)]);
+        let fitted = self.up.work.fit;
+        self.vector(n, |n| call::copy(CopyArgs { n, src: u(fit.x), dst: u(fitted) }));
     }
 }
 
 /// The dispatches of one step.
 pub fn step(cfg: &Config, up: &Upload) -> Vec<Dispatch> {
     let mut b = Builder { up, out: Vec::new() };
-    let (l, ext, work) = (up.lists, up.extents, &up.work);
+    let (l, ext, state, work) = (up.lists, up.extents, up.state, &up.work);
     let n = ext.coefficients;
     let blocks = block_count(n as usize) as u32;
-    let [rho_at, mu_at] = work.partials.map(|p| p as u32);
-    let u = |v: usize| v as u32;
+    let (rho, mu) = (u(work.rho_partials), u(work.mu_partials));
 
     // Right-hand side into z, then the warm restart.
     match cfg.control.loop_mode {
         LoopMode::Closed => {
-            b.over(Kernel::PropX, l.mirror_pairs, ext.mirror_pair, &[]);
-            b.over(Kernel::PropY, l.mirror_units, ext.nodes, &[]);
-            b.over(Kernel::ShForward, l.wfs, ext.subapertures, &[1]);
+            b.records(call::prop_x, l.mirror_pairs, ext.mirror_pair);
+            b.records(call::prop_y, l.mirror_units, ext.nodes);
+            b.over(l.wfs, ext.subapertures, |list, count| {
+                call::sh_forward(ShForwardArgs { list, count, add_measured: 1 })
+            });
         }
-        LoopMode::Open => b.over(Kernel::CopyMeasured, l.wfs, 2 * ext.subapertures, &[]),
+        LoopMode::Open => b.records(call::copy_measured, l.wfs, 2 * ext.subapertures),
     }
     b.noise_and_adjoint();
     b.layers(None, work.z);
-    b.vector(Kernel::Restart, &[n, u(work.z), u(work.b), u(work.r)]);
+    b.vector(n, |n| call::restart(RestartArgs { n, b_new: u(work.z), b_old: u(state.b), r: u(state.r) }));
 
     // PCG.
-    for it in 0..cfg.solver.iterations {
-        b.vector(Kernel::Precondition, &[n, u(work.r), u(work.z), up.inverse_preconditioner]);
+    let scalars = u(work.scalars);
+    for iteration in 0..cfg.solver.iterations {
+        let inverse = up.inverse_preconditioner;
+        b.vector(n, |n| call::precondition(PreconditionArgs { n, r: u(state.r), z: u(work.z), inverse }));
         b.system(work.z, work.mz);
-        b.push(
-            Kernel::DotPair,
-            &[n, u(work.r), u(work.z), u(work.mz), u(work.z), rho_at, mu_at],
-            [blocks.max(1), 1, 1],
-        );
-        b.push(Kernel::PcgScalars, &[blocks, rho_at, mu_at, it, u(work.scalars)], [1, 1, 1]);
-        let first = u32::from(it == 0);
-        b.vector(
-            Kernel::PcgUpdate,
-            &[n, u(work.z), u(work.mz), u(work.p), u(work.q), u(work.c), u(work.r), u(work.scalars), first],
-        );
+        let (r, z, mz) = (u(state.r), u(work.z), u(work.mz));
+        b.dot_pair(DotPairArgs { n, a: r, b: z, c: mz, d: z, partials_ab: rho, partials_cd: mu });
+        b.single(call::pcg_scalars(PcgScalarsArgs { blocks, rho, mu, iteration, scalars }));
+        let first = u32::from(iteration == 0);
+        let (p, q, c) = (u(work.p), u(work.q), u(state.c));
+        b.vector(n, |n| call::pcg_update(PcgUpdateArgs { n, z, mz, p, q, c, r, scalars, first }));
     }
 
     // Fitting a~ = F W^T c (or the least-squares fit), control, commit or reset, residual norm.
-    b.inverse_transform(work.c);
+    b.inverse_transform(state.c);
     match &up.fit {
-        Some(fit) => b.least_squares(fit, cfg),
+        Some(fit) => b.least_squares(fit),
         None => {
-            b.over(Kernel::PropX, l.fit_pairs, ext.fit_pair, &[]);
-            b.over(Kernel::PropY, l.dm_units, ext.actuators, &[]);
+            b.records(call::prop_x, l.fit_pairs, ext.fit_pair);
+            b.records(call::prop_y, l.dm_units, ext.actuators);
         }
     }
     let gain = cfg.control.gain;
-    let keep = 1.0 - gain;
+    let keep = (1.0 - gain).to_bits();
     let closed = u32::from(cfg.control.loop_mode == LoopMode::Closed);
-    let c = ext.commands;
-    b.vector(Kernel::Control, &[c, u(work.fit), u(work.a0), u(work.a1), gain.to_bits(), keep.to_bits(), closed]);
-    b.vector(Kernel::Commit, &[c, u(work.fit), u(work.a0), u(work.a1)]);
-    b.vector(Kernel::ResetWarmStart, &[n, u(work.c), u(work.r), u(work.b)]);
+    let (fit, a0, a1) = (u(work.fit), u(state.a0), u(state.a1));
+    b.vector(ext.commands, |n| call::control(ControlArgs { n, fit, a0, a1, gain: gain.to_bits(), keep, closed }));
+    b.vector(ext.commands, |n| call::commit(CommitArgs { n, fit, a0, a1 }));
+    b.vector(n, |n| call::reset_warm_start(ResetArgs { n, c: u(state.c), r: u(state.r), b: u(state.b) }));
     if let Some(fit) = &up.fit {
-        let x = fit.x as u32;
-        b.vector(Kernel::ResetWarmStart, &[c, x, x, x]);
+        let x = u(fit.x);
+        b.vector(ext.commands, |n| call::reset_warm_start(ResetArgs { n, c: x, r: x, b: x }));
     }
-    b.push(Kernel::DotPair, &[n, u(work.r), u(work.r), u(work.r), u(work.r), rho_at, mu_at], [blocks.max(1), 1, 1]);
-    b.push(Kernel::ResidualNorm, &[blocks, rho_at], [1, 1, 1]);
+    let r = u(state.r);
+    b.dot_pair(DotPairArgs { n, a: r, b: r, c: r, d: r, partials_ab: rho, partials_cd: mu });
+    b.single(call::residual_norm(ResidualNormArgs { blocks, partials: rho }));
     b.out
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn all_lists_the_kernels_in_declaration_order() {
-        for (i, k) in super::Kernel::ALL.iter().enumerate() {
-            assert_eq!(*k as usize, i, "{k:?}");
-        }
-    }
 }

@@ -5,19 +5,25 @@
 use std::sync::mpsc;
 use std::time::Duration;
 
+use crate::abi::{self, binding, status, Kernel, ARG_WORDS};
 use crate::device::Gpu;
-use crate::program::{self, Dispatch, Kernel};
-use crate::upload::{self, WorkLayout};
+use crate::program::{self, Dispatch};
+use crate::upload::{self, CoreState, Upload, WorkLayout};
 use crate::GpuError;
 use fewha_core::solver::pcg::Breakdown;
 use fewha_core::{BadFrame, Frame, Layout, Plan, StepStatus};
 use wgpu::util::DeviceExt;
 
-/// Status words (`ST_*` in the kernels).
-const STATUS_WORDS: usize = 8;
-const NONE: u32 = u32::MAX;
-/// The initial status of a step.
-const STATUS_INIT: [u32; STATUS_WORDS] = [0, 0, 0, NONE, 0, 0, 0, 0];
+/// Status words (`abi::status`).
+const STATUS_WORDS: usize = status::WORDS;
+/// The initial status of a step: all zero but no bad command.
+const STATUS_INIT: [u32; STATUS_WORDS] = {
+    let mut words = [0; STATUS_WORDS];
+    words[status::BAD_COMMAND] = abi::NONE;
+    words
+};
+/// Bytes of one dispatch's argument slot.
+const ARG_BYTES: u64 = (ARG_WORDS * 4) as u64;
 /// How long a step may take on the device before it is reported as lost.
 const STEP_TIMEOUT: Duration = Duration::from_secs(60);
 
@@ -26,15 +32,158 @@ const STEP_TIMEOUT: Duration = Duration::from_secs(60);
 pub struct GpuReconstructor {
     gpu: Gpu,
     layout: Layout,
+    state: CoreState,
     work: WorkLayout,
     commands: (usize, usize),
     dispatches: Vec<Dispatch>,
     pipelines: Vec<wgpu::ComputePipeline>,
     bind_group: wgpu::BindGroup,
-    params_stride: u64,
+    args_stride: u64,
     work_buffer: wgpu::Buffer,
     status: wgpu::Buffer,
     readback: wgpu::Buffer,
+}
+
+/// The device buffers of a reconstructor.
+struct Buffers {
+    tables_u32: wgpu::Buffer,
+    tables_f32: wgpu::Buffer,
+    work: wgpu::Buffer,
+    status: wgpu::Buffer,
+    args: wgpu::Buffer,
+    readback: wgpu::Buffer,
+}
+
+fn bytes(elements: usize) -> u64 {
+    (elements * 4) as u64
+}
+
+/// Every buffer within the adapter's limits, or which one is not.
+fn check_limits(limits: &wgpu::Limits, up: &Upload) -> Result<(), GpuError> {
+    let sizes = [("tables u32", bytes(up.tu.len())), ("tables f32", bytes(up.tf.len())), ("work", bytes(up.work_len))];
+    for (buffer, size) in sizes {
+        if size > limits.max_storage_buffer_binding_size || size > limits.max_buffer_size {
+            return Err(GpuError::TooLarge { buffer, bytes: size });
+        }
+    }
+    Ok(())
+}
+
+/// Every dispatch's arguments at its own aligned slot (`stride` bytes apart) of one buffer.
+fn argument_slots(dispatches: &[Dispatch], stride: u64) -> Vec<u8> {
+    let stride = stride as usize;
+    let mut slots = vec![0u8; stride * dispatches.len().max(1)];
+    for (i, d) in dispatches.iter().enumerate() {
+        slots[i * stride..i * stride + ARG_BYTES as usize].copy_from_slice(bytemuck::cast_slice(&d.args));
+    }
+    slots
+}
+
+/// The tables, the zeroed work buffer, the status words, the argument slots and the read-back
+/// buffer (room for the whole state and the status).
+fn create_buffers(device: &wgpu::Device, up: &Upload, args: &[u8]) -> Buffers {
+    let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC;
+    let init = |label, contents: &[u8], usage| {
+        device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
+    };
+    Buffers {
+        tables_u32: init("fewha tables u32", bytemuck::cast_slice(&up.tu), wgpu::BufferUsages::STORAGE),
+        tables_f32: init("fewha tables f32", bytemuck::cast_slice(&up.tf), wgpu::BufferUsages::STORAGE),
+        work: init("fewha work", bytemuck::cast_slice(&vec![0.0f32; up.work_len]), storage),
+        status: init("fewha status", bytemuck::cast_slice(&STATUS_INIT), storage),
+        args: init("fewha args", args, wgpu::BufferUsages::UNIFORM),
+        readback: device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("fewha readback"),
+            size: bytes(up.state.len) + bytes(STATUS_WORDS),
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        }),
+    }
+}
+
+/// The one bind-group layout of every kernel: the storage buffers of [`abi::BUFFERS`] and the
+/// argument slot (a uniform at a dynamic offset).
+fn bind_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    let buffer = |binding, ty, has_dynamic_offset, min_binding_size| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer { ty, has_dynamic_offset, min_binding_size },
+        count: None,
+    };
+    let mut entries: Vec<_> = abi::BUFFERS
+        .iter()
+        .map(|b| buffer(b.binding, wgpu::BufferBindingType::Storage { read_only: b.read_only }, false, None))
+        .collect();
+    entries.push(buffer(binding::ARGS, wgpu::BufferBindingType::Uniform, true, wgpu::BufferSize::new(ARG_BYTES)));
+    device
+        .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some("fewha bindings"), entries: &entries })
+}
+
+/// The bind group of `buffers` (the argument slot at offset 0; each dispatch sets its own).
+fn bind_group(device: &wgpu::Device, layout: &wgpu::BindGroupLayout, buffers: &Buffers) -> wgpu::BindGroup {
+    fn whole(binding: u32, buffer: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+        wgpu::BindGroupEntry { binding, resource: buffer.as_entire_binding() }
+    }
+    device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("fewha bindings"),
+        layout,
+        entries: &[
+            whole(binding::TABLES_U32, &buffers.tables_u32),
+            whole(binding::TABLES_F32, &buffers.tables_f32),
+            whole(binding::WORK, &buffers.work),
+            whole(binding::STATUS, &buffers.status),
+            wgpu::BindGroupEntry {
+                binding: binding::ARGS,
+                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                    buffer: &buffers.args,
+                    offset: 0,
+                    size: wgpu::BufferSize::new(ARG_BYTES),
+                }),
+            },
+        ],
+    })
+}
+
+/// One compute pipeline per kernel of [`Kernel::ALL`] (indexed by the kernel's discriminant),
+/// all from one module of [`crate::shader::SOURCE`].
+fn pipelines(device: &wgpu::Device, layout: &wgpu::BindGroupLayout) -> Vec<wgpu::ComputePipeline> {
+    let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("fewha"),
+        bind_group_layouts: &[Some(layout)],
+        immediate_size: 0,
+    });
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some("fewha kernels"),
+        source: wgpu::ShaderSource::Wgsl(crate::shader::SOURCE.into()),
+    });
+    Kernel::ALL
+        .iter()
+        .map(|k| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(k.entry()),
+                layout: Some(&pipeline_layout),
+                module: &module,
+                entry_point: Some(k.entry()),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        })
+        .collect()
+}
+
+/// Runs `build` with validation and out-of-memory error scopes, so that a failure while
+/// building is an error (wgpu's default handler would panic).
+fn scoped<T>(device: &wgpu::Device, build: impl FnOnce() -> T) -> Result<T, GpuError> {
+    let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let memory = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+    let built = build();
+    if let Some(e) = pollster::block_on(memory.pop()) {
+        return Err(GpuError::Device(format!("out of memory building the step: {e}")));
+    }
+    if let Some(e) = pollster::block_on(validation.pop()) {
+        return Err(GpuError::Device(format!("building the step: {e}")));
+    }
+    Ok(built)
 }
 
 impl GpuReconstructor {
@@ -45,131 +194,26 @@ impl GpuReconstructor {
         let dispatches = program::step(plan.config(), &up);
         let device = &gpu.device;
         let limits = device.limits();
-        let bytes = |n: usize| (n * 4) as u64;
-        for (what, size) in
-            [("tables u32", bytes(up.tu.len())), ("tables f32", bytes(up.tf.len())), ("work", bytes(up.work.len))]
-        {
-            if size > limits.max_storage_buffer_binding_size || size > limits.max_buffer_size {
-                return Err(GpuError::TooLarge { buffer: what, bytes: size });
-            }
-        }
-        // Validation and allocation failures while building are returned as errors (wgpu's
-        // default handler would panic).
-        let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let memory = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let storage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC;
-        let init = |label, contents: &[u8], usage| {
-            device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
-        };
-        let tu = init("fewha tables u32", bytemuck::cast_slice(&up.tu), wgpu::BufferUsages::STORAGE);
-        let tf = init("fewha tables f32", bytemuck::cast_slice(&up.tf), wgpu::BufferUsages::STORAGE);
-        let work_buffer = init("fewha work", bytemuck::cast_slice(&vec![0.0f32; up.work.len]), storage);
-        let status = init("fewha status", bytemuck::cast_slice(&STATUS_INIT), storage);
-
-        // Every dispatch's parameters at its own aligned slot of one uniform buffer.
-        let stride = (limits.min_uniform_buffer_offset_alignment as u64).max(64);
-        let mut params = vec![0u8; stride as usize * dispatches.len().max(1)];
-        for (i, d) in dispatches.iter().enumerate() {
-            let at = i * stride as usize;
-            params[at..at + 64].copy_from_slice(bytemuck::cast_slice(&d.params));
-        }
-        let params_buffer = init("fewha params", &params, wgpu::BufferUsages::UNIFORM);
-
-        let storage_entry = |binding, read_only| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
-        let layout_entries = [
-            storage_entry(0, true),
-            storage_entry(1, true),
-            storage_entry(2, false),
-            storage_entry(3, false),
-            wgpu::BindGroupLayoutEntry {
-                binding: 4,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: true,
-                    min_binding_size: wgpu::BufferSize::new(64),
-                },
-                count: None,
-            },
-        ];
-        let bind_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("fewha bindings"),
-            entries: &layout_entries,
-        });
-        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("fewha bindings"),
-            layout: &bind_layout,
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: tu.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: tf.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 2, resource: work_buffer.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 3, resource: status.as_entire_binding() },
-                wgpu::BindGroupEntry {
-                    binding: 4,
-                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                        buffer: &params_buffer,
-                        offset: 0,
-                        size: wgpu::BufferSize::new(64),
-                    }),
-                },
-            ],
-        });
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("fewha"),
-            bind_group_layouts: &[Some(&bind_layout)],
-            immediate_size: 0,
-        });
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("fewha kernels"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("kernels.wgsl").into()),
-        });
-        let pipelines = Kernel::ALL
-            .iter()
-            .map(|k| {
-                device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                    label: Some(k.entry()),
-                    layout: Some(&pipeline_layout),
-                    module: &module,
-                    entry_point: Some(k.entry()),
-                    compilation_options: Default::default(),
-                    cache: None,
-                })
-            })
-            .collect();
-        let state_bytes = bytes(up.work.state_len);
-        let readback = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("fewha readback"),
-            size: state_bytes + (STATUS_WORDS * 4) as u64,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        if let Some(e) = pollster::block_on(memory.pop()) {
-            return Err(GpuError::Device(format!("out of memory building the step: {e}")));
-        }
-        if let Some(e) = pollster::block_on(validation.pop()) {
-            return Err(GpuError::Device(format!("building the step: {e}")));
-        }
-        let cfg = plan.config();
+        check_limits(&limits, &up)?;
+        let args_stride = u64::from(limits.min_uniform_buffer_offset_alignment).max(ARG_BYTES);
+        let (buffers, bind_group, pipelines) = scoped(device, || {
+            let buffers = create_buffers(device, &up, &argument_slots(&dispatches, args_stride));
+            let layout = bind_group_layout(device);
+            let bind_group = bind_group(device, &layout, &buffers);
+            (buffers, bind_group, pipelines(device, &layout))
+        })?;
         Ok(Self {
             layout: *plan.layout(),
-            commands: (up.work.a0, cfg.command_len()),
+            commands: (up.state.a0, plan.config().command_len()),
+            state: up.state,
             work: up.work,
             dispatches,
             pipelines,
             bind_group,
-            params_stride: stride,
-            work_buffer,
-            status,
-            readback,
+            args_stride,
+            work_buffer: buffers.work,
+            status: buffers.status,
+            readback: buffers.readback,
             gpu,
         })
     }
@@ -206,7 +250,7 @@ impl GpuReconstructor {
         fewha_core::Error::check_len("slopes", cfg.slope_len(), slopes.len()).map_err(GpuError::Core)?;
         fewha_core::Error::check_len("commands", self.commands.1, commands.len()).map_err(GpuError::Core)?;
         if let Some(s) = &state {
-            fewha_core::Error::check_len("state", self.work.state_len, s.len()).map_err(GpuError::Core)?;
+            fewha_core::Error::check_len("state", self.state.len, s.len()).map_err(GpuError::Core)?;
         }
         if let Some(bad) = plan.check_slopes(slopes) {
             return Ok(StepStatus { iterations: 0, residual_norm: f32::NAN, frame: Frame::Bad(bad) });
@@ -221,18 +265,18 @@ impl GpuReconstructor {
                 .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("fewha step"), timestamp_writes: None });
             for (i, d) in self.dispatches.iter().enumerate() {
                 pass.set_pipeline(&self.pipelines[d.kernel as usize]);
-                pass.set_bind_group(0, &self.bind_group, &[(i as u64 * self.params_stride) as u32]);
+                pass.set_bind_group(0, &self.bind_group, &[(i as u64 * self.args_stride) as u32]);
                 pass.dispatch_workgroups(d.groups[0], d.groups[1], d.groups[2]);
             }
         }
         // Read back the state when asked (else only the commands), then the status words.
-        let (from, count) = if state.is_some() { (0, self.work.state_len) } else { self.commands };
+        let (from, count) = if state.is_some() { (0, self.state.len) } else { self.commands };
         let state_bytes = (count * 4) as u64;
         encoder.copy_buffer_to_buffer(&self.work_buffer, (from * 4) as u64, &self.readback, 0, state_bytes);
-        encoder.copy_buffer_to_buffer(&self.status, 0, &self.readback, state_bytes, (STATUS_WORDS * 4) as u64);
+        encoder.copy_buffer_to_buffer(&self.status, 0, &self.readback, state_bytes, bytes(STATUS_WORDS));
         let submission = queue.submit([encoder.finish()]);
 
-        let slice = self.readback.slice(..state_bytes + (STATUS_WORDS * 4) as u64);
+        let slice = self.readback.slice(..state_bytes + bytes(STATUS_WORDS));
         let (tx, rx) = mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
@@ -268,21 +312,23 @@ impl GpuReconstructor {
 
 /// The core's [`StepStatus`] from the status words.
 fn status_of(st: [u32; STATUS_WORDS]) -> StepStatus {
-    let iterations = st[4];
-    if st[0] != 0 {
-        let breakdown = if st[1] == 0 {
-            Breakdown::NonFinite { iteration: st[2] }
+    let iterations = st[status::ITERATIONS];
+    if st[status::BROKEN] != 0 {
+        let iteration = st[status::AT];
+        let breakdown = if st[status::KIND] == 0 {
+            Breakdown::NonFinite { iteration }
         } else {
-            Breakdown::NonPositive { iteration: st[2] }
+            Breakdown::NonPositive { iteration }
         };
         return StepStatus { iterations, residual_norm: f32::NAN, frame: Frame::Bad(BadFrame::Breakdown(breakdown)) };
     }
-    if st[3] != NONE {
+    let bad = st[status::BAD_COMMAND];
+    if bad != abi::NONE {
         return StepStatus {
             iterations,
             residual_norm: f32::NAN,
-            frame: Frame::Bad(BadFrame::NonFiniteCommand { index: st[3] }),
+            frame: Frame::Bad(BadFrame::NonFiniteCommand { index: bad }),
         };
     }
-    StepStatus { iterations, residual_norm: f32::from_bits(st[5]), frame: Frame::Good }
+    StepStatus { iterations, residual_norm: f32::from_bits(st[status::RESIDUAL]), frame: Frame::Good }
 }

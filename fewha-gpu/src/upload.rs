@@ -1,50 +1,130 @@
 //! What goes to the device once: the plan's tables packed into one u32 and one f32 buffer, the
 //! descriptor records the kernels read (pairs, units, layers, sensors; their word layouts are
-//! the constants at the top of `kernels.wgsl`), and the layout of the one f32 work buffer
-//! that holds every vector of a step.
+//! declared once in [`crate::abi`], which also renders them for the WGSL), and the layout of
+//! the one f32 work buffer that holds every vector of a step: the core's state at the core's
+//! offsets ([`core_state`], the one reader of the core's `Layout`), then the step's own
+//! vectors ([`WorkLayout`], one list), then the per-record scratch.
 //!
 //! This is bookkeeping only (offsets, copies and the per-source index ranges that turn the
 //! core's scatters into gathers over the same terms in the same order); no arithmetic of the
 //! step is done here.
 
+use crate::abi::{self, fit_scalars, layer, mask, pair, pcg_scalars, unit, wfs};
 use fewha_core::operators::propagation::{Axis, Separable};
 use fewha_core::reduce::block_count;
-use fewha_core::{Config, LoopMode, Plan};
+use fewha_core::{Config, Layout, LoopMode, Plan};
 
-/// Words of a pair record (`PR_*` in the kernels).
-const PAIR_WORDS: usize = 16;
-/// Words of a WFS record (`WR_*`).
-const WFS_WORDS: usize = 16;
-
-/// Offsets (in f32 elements) of the step's vectors in the work buffer.
-#[derive(Clone, Debug, Default)]
-pub struct WorkLayout {
-    /// The state, in the core's layout: c, r, b, a^(0), a^(-1) at these offsets.
-    pub state_len: usize,
+/// The core's state vectors in the work buffer, at the core's own offsets (so that the state
+/// the step reads and writes in place is read back as the core's `State`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CoreState {
+    /// Length of the state.
+    pub len: usize,
+    /// The coefficients c, the residual r, the right-hand side b of the warm start.
     pub c: usize,
     pub r: usize,
     pub b: usize,
+    /// The commands a^(0) and a^(-1).
     pub a0: usize,
     pub a1: usize,
-    /// PCG vectors.
-    pub z: usize,
-    pub mz: usize,
-    pub p: usize,
-    pub q: usize,
-    /// Layer grids (W^T x), the layers' accumulators (sum_g P^T psi_g), wavelet scratch.
-    pub grids: usize,
-    pub acc: usize,
-    pub wavelet: usize,
-    /// The measured slopes of the step (all sensors).
-    pub measured: usize,
-    /// The fitted commands a~ (command layout), then the new commands.
-    pub fit: usize,
-    /// Partials of the two fused dot products.
-    pub partials: [usize; 2],
-    /// PCG scalars: rho_old, alpha_old, alpha, beta.
-    pub scalars: usize,
-    /// Total elements.
-    pub len: usize,
+    /// The least-squares fit's commands x (its warm start; `Mode::McaoFit`).
+    pub fit_x: usize,
+}
+
+/// The core's state offsets: the one place this crate reads the core's [`Layout`].
+pub fn core_state(layout: &Layout) -> CoreState {
+    CoreState {
+        len: layout.state_len,
+        c: layout.coefficients.offset,
+        r: layout.residual.offset,
+        b: layout.rhs.offset,
+        a0: layout.commands.offset,
+        a1: layout.previous_commands.offset,
+        fit_x: layout.fit_commands.offset,
+    }
+}
+
+/// Declares a struct of work-buffer offsets from one list of vectors: each field is a vector
+/// whose length is the named field of the sizes struct, and `assign` takes their offsets one
+/// after the other in the order written.
+macro_rules! work_vectors {
+    (
+        $(#[$doc:meta])*
+        pub struct $name:ident($sizes:ident) {
+            $( $(#[$field_doc:meta])* $field:ident: $len:ident, )*
+        }
+    ) => {
+        $(#[$doc])*
+        #[derive(Clone, Copy, Debug, Default)]
+        pub struct $name {
+            $( $(#[$field_doc])* pub $field: usize, )*
+        }
+
+        impl $name {
+            /// Takes every vector's offset, in declaration order.
+            fn assign(sizes: &$sizes, take: &mut impl FnMut(usize) -> usize) -> Self {
+                Self { $( $field: take(sizes.$len), )* }
+            }
+        }
+    };
+}
+
+/// Lengths of the step's vectors.
+struct StepSizes {
+    coefficients: usize,
+    slopes: usize,
+    commands: usize,
+    dot_blocks: usize,
+    scalars: usize,
+}
+
+work_vectors! {
+    /// Offsets (in f32 elements) of the step's own vectors in the work buffer, after the core's
+    /// state.
+    pub struct WorkLayout(StepSizes) {
+        /// PCG: z = J^-1 r, M z, the direction p and q = M p.
+        z: coefficients,
+        mz: coefficients,
+        p: coefficients,
+        q: coefficients,
+        /// Layer grids (W^T x), the layers' accumulators (sum_g P^T psi_g), wavelet scratch.
+        grids: coefficients,
+        acc: coefficients,
+        wavelet: coefficients,
+        /// The measured slopes of the step (all sensors).
+        measured: slopes,
+        /// The fitted commands a~ (command layout), then the new commands.
+        fit: commands,
+        /// Block partials of the two fused dot products: rho = (r, z) and mu = (M z, z).
+        rho_partials: dot_blocks,
+        mu_partials: dot_blocks,
+        /// The PCG scalars (`abi::pcg_scalars`).
+        scalars: scalars,
+    }
+}
+
+/// Lengths of the least-squares fit's vectors.
+struct FitSizes {
+    commands: usize,
+    dot_blocks: usize,
+    scalars: usize,
+}
+
+work_vectors! {
+    /// Offsets of the least-squares fit's CG vectors in the work buffer.
+    pub struct FitVectors(FitSizes) {
+        /// The residual r, the direction p, q = A p, the right-hand side y.
+        r: commands,
+        p: commands,
+        q: commands,
+        y: commands,
+        /// Block partials of the dot pair: the product read, and the pair's second output (the
+        /// same product, unread).
+        partials: dot_blocks,
+        spare_partials: dot_blocks,
+        /// The fit's scalars (`abi::fit_scalars`).
+        scalars: scalars,
+    }
 }
 
 /// One set of (direction, DM) pairs of the least-squares fit: their forward source, the
@@ -77,14 +157,10 @@ pub struct LeastSquaresUpload {
     pub pair_extent: u32,
     /// Points of the pupil grid.
     pub points: u32,
-    /// Work offsets: x (in the state), r, p, q, y, the dot partials and the scalars.
+    /// The fit's commands x, in the core's state.
     pub x: usize,
-    pub r: usize,
-    pub p: usize,
-    pub q: usize,
-    pub y: usize,
-    pub partials: [usize; 2],
-    pub scalars: usize,
+    /// The CG vectors.
+    pub work: FitVectors,
     /// CG iterations per step.
     pub iterations: u32,
 }
@@ -97,14 +173,18 @@ pub struct Upload {
     pub tu: Vec<u32>,
     /// f32 tables.
     pub tf: Vec<f32>,
-    /// Work buffer layout.
+    /// The core's state in the work buffer.
+    pub state: CoreState,
+    /// The step's own vectors in the work buffer.
     pub work: WorkLayout,
+    /// Elements of the work buffer.
+    pub work_len: usize,
     /// Offsets in `tu` of the lists the dispatches read (each a list of record offsets).
     pub lists: Lists,
     /// `tf` offsets of the prior D and of J^-1.
     pub prior: u32,
     pub inverse_preconditioner: u32,
-    /// `tf` offset of the filters (lo at +0, hi at +8) and their taps.
+    /// `tf` offset of the filters (lo at +0, hi at +`abi::FILTER_HI`) and their taps.
     pub filters: u32,
     pub taps: u32,
     /// Largest element counts per kind of dispatch (workgroup counts).
@@ -175,6 +255,39 @@ fn touching(index: &[u32], source_n: usize) -> Vec<u32> {
     out
 }
 
+/// A unit record: `out` (side `side`) accumulating the `count` pairs listed at `pairs`.
+fn unit_record(out: usize, side: usize, pairs: u32, count: usize) -> [u32; unit::WORDS] {
+    let mut r = [0; unit::WORDS];
+    r[unit::OUT] = at(out);
+    r[unit::SIDE] = at(side);
+    r[unit::PAIRS] = pairs;
+    r[unit::COUNT] = at(count);
+    r
+}
+
+/// A layer record: a grid of side `n` with `levels` wavelet levels at `offset` of its layout,
+/// and the `count` pairs listed at `pairs`.
+fn layer_record(n: u32, levels: u32, offset: usize, pairs: u32, count: usize) -> [u32; layer::WORDS] {
+    let mut r = [0; layer::WORDS];
+    r[layer::N] = n;
+    r[layer::LEVELS] = levels;
+    r[layer::OFF] = at(offset);
+    r[layer::PAIRS] = pairs;
+    r[layer::COUNT] = at(count);
+    r
+}
+
+/// A mask-and-weight record: `buffer` (`points` values) times `weight` inside the mask at
+/// `mask_at`.
+fn mask_record(buffer: usize, weight: f32, points: usize, mask_at: u32) -> [u32; mask::WORDS] {
+    let mut r = [0; mask::WORDS];
+    r[mask::BUFFER] = at(buffer);
+    r[mask::WEIGHT] = weight.to_bits();
+    r[mask::POINTS] = at(points);
+    r[mask::MASK] = mask_at;
+    r
+}
+
 struct Packer {
     tu: Vec<u32>,
     tf: Vec<f32>,
@@ -205,29 +318,18 @@ impl Packer {
             (Some(&a), Some(&b)) => (a, b + 2),
             _ => (0, 0),
         };
-        let [xi, xw0, xw1] = self.axis(&p.x);
-        let [yi, yw0, yw1] = self.axis(&p.y);
-        let xr = self.u(&touching(p.x.index, p.source_n));
-        let yr = self.u(&touching(p.y.index, p.source_n));
-        let mut record = [0u32; PAIR_WORDS];
-        record[..15].copy_from_slice(&[
-            at(src),
-            at(p.source_n),
-            at(tmp),
-            at(nx),
-            xi,
-            xw0,
-            xw1,
-            yi,
-            yw0,
-            yw1,
-            rows.0,
-            rows.1,
-            xr,
-            yr,
-            at(adjoint_in),
-        ]);
-        (self.u(&record), (rows.1 - rows.0) * nx as u32)
+        let mut r = [0u32; pair::WORDS];
+        [r[pair::XI], r[pair::XW0], r[pair::XW1]] = self.axis(&p.x);
+        [r[pair::YI], r[pair::YW0], r[pair::YW1]] = self.axis(&p.y);
+        r[pair::XR] = self.u(&touching(p.x.index, p.source_n));
+        r[pair::YR] = self.u(&touching(p.y.index, p.source_n));
+        r[pair::SRC] = at(src);
+        r[pair::SRC_N] = at(p.source_n);
+        r[pair::TMP] = at(tmp);
+        r[pair::NX] = at(nx);
+        [r[pair::ROW_LO], r[pair::ROW_HI]] = [rows.0, rows.1];
+        r[pair::ADJ_IN] = at(adjoint_in);
+        (self.u(&r), (rows.1 - rows.0) * nx as u32)
     }
 
     fn list(&mut self, records: &[u32]) -> List {
@@ -238,36 +340,23 @@ impl Packer {
 /// Packs `plan` for the device.
 pub fn pack(plan: &Plan) -> Upload {
     let cfg: &Config = plan.config();
-    let layout = plan.layout();
+    let state = core_state(plan.layout());
     let coefficients = cfg.coefficient_len();
     let commands = cfg.command_len();
-    let mut work = WorkLayout {
-        state_len: layout.state_len,
-        c: layout.coefficients.offset,
-        r: layout.residual.offset,
-        b: layout.rhs.offset,
-        a0: layout.commands.offset,
-        a1: layout.previous_commands.offset,
-        ..WorkLayout::default()
-    };
-    let mut next = layout.state_len;
+    let mut next = state.len;
     let mut take = |len: usize| {
         let at = next;
         next += len;
         at
     };
-    work.z = take(coefficients);
-    work.mz = take(coefficients);
-    work.p = take(coefficients);
-    work.q = take(coefficients);
-    work.grids = take(coefficients);
-    work.acc = take(coefficients);
-    work.wavelet = take(coefficients);
-    work.measured = take(cfg.slope_len());
-    work.fit = take(commands);
-    let dot_blocks = block_count(coefficients);
-    work.partials = [take(dot_blocks), take(dot_blocks)];
-    work.scalars = take(4);
+    let sizes = StepSizes {
+        coefficients,
+        slopes: cfg.slope_len(),
+        commands,
+        dot_blocks: block_count(coefficients),
+        scalars: pcg_scalars::WORDS,
+    };
+    let work = WorkLayout::assign(&sizes, &mut take);
 
     let mut pk = Packer { tu: Vec::new(), tf: Vec::new() };
     let mut ext = Extents { coefficients: coefficients as u32, commands: commands as u32, ..Extents::default() };
@@ -275,43 +364,37 @@ pub fn pack(plan: &Plan) -> Upload {
     // Per-sensor buffers and records.
     let mut wfs_records = Vec::new();
     let mut sensor_bufs = Vec::new();
-    for (g, wfs) in cfg.wfs.iter().enumerate() {
-        let nodes = wfs.nodes();
-        let ns = wfs.subapertures as usize;
+    for (g, sensor) in cfg.wfs.iter().enumerate() {
+        let nodes = sensor.nodes();
+        let ns = sensor.subapertures as usize;
         let m = ns * ns;
         let blocks = block_count(m);
         let (wave, slopes, adjoint, partials) =
             (take(nodes * nodes), take(2 * m), take(nodes * nodes), take(2 * blocks));
         sensor_bufs.push((wave, adjoint));
         let sh = plan.shack_hartmann(g);
-        let illum: Vec<u32> = sh.illuminated.iter().map(|&b| b as u32).collect();
-        let illum = pk.u(&illum);
-        let scale = pk.f(sh.scale);
         let noise = plan.noise(g);
+        let mut r = [0u32; wfs::WORDS];
+        let illum: Vec<u32> = sh.illuminated.iter().map(|&b| b as u32).collect();
+        r[wfs::ILLUM] = pk.u(&illum);
+        r[wfs::SCALE] = pk.f(sh.scale);
         let active: Vec<u32> = noise.active.iter().map(|&b| b as u32).collect();
-        let active = pk.u(&active);
-        let blocks_at = if noise.blocks.is_empty() { u32::MAX } else { pk.f(noise.blocks) };
+        r[wfs::ACTIVE] = pk.u(&active);
+        r[wfs::NOISE_BLOCKS] = if noise.blocks.is_empty() { abi::NONE } else { pk.f(noise.blocks) };
         ext.elongated |= !noise.blocks.is_empty();
-        let record = [
-            at(ns),
-            at(sh.k),
-            at(nodes),
-            at(wave),
-            at(slopes),
-            at(adjoint),
-            illum,
-            scale,
-            active,
-            noise.active_count,
-            noise.inverse_variance.to_bits(),
-            noise.tip_tilt_blind as u32,
-            at(work.measured + cfg.slope_offset(g)),
-            at(partials),
-            at(blocks),
-            blocks_at,
-        ];
-        debug_assert_eq!(record.len(), WFS_WORDS);
-        wfs_records.push(pk.u(&record));
+        r[wfs::NS] = at(ns);
+        r[wfs::K] = at(sh.k);
+        r[wfs::NODES] = at(nodes);
+        r[wfs::WAVE] = at(wave);
+        r[wfs::SLOPES] = at(slopes);
+        r[wfs::ADJ] = at(adjoint);
+        r[wfs::COUNT] = noise.active_count;
+        r[wfs::INV_VAR] = noise.inverse_variance.to_bits();
+        r[wfs::TT] = noise.tip_tilt_blind as u32;
+        r[wfs::MEASURED] = at(work.measured + cfg.slope_offset(g));
+        r[wfs::PARTIALS] = at(partials);
+        r[wfs::BLOCKS] = at(blocks);
+        wfs_records.push(pk.u(&r));
         ext.nodes = ext.nodes.max(at(nodes * nodes));
         ext.subapertures = ext.subapertures.max(at(m));
         ext.slope_blocks = ext.slope_blocks.max(at(blocks));
@@ -323,8 +406,8 @@ pub fn pack(plan: &Plan) -> Upload {
     let mut wfs_units = Vec::new();
     let mut mirror_pairs = Vec::new();
     let mut mirror_units = Vec::new();
-    for (g, wfs) in cfg.wfs.iter().enumerate() {
-        let nodes = wfs.nodes();
+    for (g, sensor) in cfg.wfs.iter().enumerate() {
+        let nodes = sensor.nodes();
         let (wave, adjoint) = sensor_bufs[g];
         let mut own = Vec::new();
         for (l, layer) in cfg.layers.iter().enumerate() {
@@ -337,19 +420,19 @@ pub fn pack(plan: &Plan) -> Upload {
             all_layer_pairs.push(record);
         }
         let list = pk.u(&own);
-        wfs_units.push(pk.u(&[at(wave), at(nodes), list, own.len() as u32]));
+        wfs_units.push(pk.u(&unit_record(wave, nodes, list, own.len())));
         if cfg.control.loop_mode == LoopMode::Closed {
             let mut own = Vec::new();
             for (m, dm) in cfg.dms.iter().enumerate() {
                 let p = plan.mirror_propagation(g, m);
                 let tmp = take(dm.actuators as usize * nodes);
-                let (record, extent) = pk.pair(&p, work.a1 + cfg.command_offset(m), tmp, 0);
+                let (record, extent) = pk.pair(&p, state.a1 + cfg.command_offset(m), tmp, 0);
                 ext.mirror_pair = ext.mirror_pair.max(extent);
                 own.push(record);
                 mirror_pairs.push(record);
             }
             let list = pk.u(&own);
-            mirror_units.push(pk.u(&[at(wave), at(nodes), list, own.len() as u32]));
+            mirror_units.push(pk.u(&unit_record(wave, nodes, list, own.len())));
         }
     }
 
@@ -368,28 +451,25 @@ pub fn pack(plan: &Plan) -> Upload {
             fit_pairs.push(record);
         }
         let list = pk.u(&own);
-        dm_units.push(pk.u(&[at(work.fit + cfg.command_offset(m)), at(na), list, own.len() as u32]));
+        dm_units.push(pk.u(&unit_record(work.fit + cfg.command_offset(m), na, list, own.len())));
         ext.actuators = ext.actuators.max(at(na * na));
     }
 
-    let fit = pack_fit(plan, &mut pk, &mut take, work.grids);
+    let fit = pack_fit(plan, state, &mut pk, &mut take, work.grids);
 
     // Layers.
     let mut layer_records = Vec::new();
-    for (l, layer) in cfg.layers.iter().enumerate() {
-        let n = layer.size as usize;
+    for (l, grid) in cfg.layers.iter().enumerate() {
+        let n = grid.size as usize;
         let pairs = pk.u(&layer_pairs[l]);
         let levels = cfg.levels_of(l);
-        layer_records.push(pk.u(&[
-            at(n),
+        layer_records.push(pk.u(&layer_record(
+            grid.size,
             levels,
-            at(cfg.coefficient_offset(l)),
+            cfg.coefficient_offset(l),
             pairs,
-            layer_pairs[l].len() as u32,
-            0,
-            0,
-            0,
-        ]));
+            layer_pairs[l].len(),
+        )));
         ext.layer = ext.layer.max(at(n * n));
         ext.levels = ext.levels.max(levels);
     }
@@ -407,11 +487,12 @@ pub fn pack(plan: &Plan) -> Upload {
     let prior = pk.f(plan.prior());
     let inverse_preconditioner = pk.f(plan.inverse_preconditioner());
     let wavelet = cfg.solver.wavelet;
-    let mut filters = [0.0f32; 16];
-    filters[..wavelet.taps()].copy_from_slice(wavelet.dec_lo());
-    filters[8..8 + wavelet.taps()].copy_from_slice(wavelet.dec_hi());
+    let (taps, hi) = (wavelet.taps(), abi::FILTER_HI as usize);
+    let mut filters = [0.0f32; abi::FILTER_WORDS as usize];
+    filters[..taps].copy_from_slice(wavelet.dec_lo());
+    filters[hi..hi + taps].copy_from_slice(wavelet.dec_hi());
     let filters = pk.f(&filters);
-    work.len = next.max(1);
+    let work_len = next.max(1);
     // Keep both tables non-empty (a zero-sized binding is invalid).
     pk.tu.push(0);
     pk.tf.push(0.0);
@@ -419,12 +500,14 @@ pub fn pack(plan: &Plan) -> Upload {
         fit,
         tu: pk.tu,
         tf: pk.tf,
+        state,
         work,
+        work_len,
         lists,
         prior,
         inverse_preconditioner,
         filters,
-        taps: wavelet.taps() as u32,
+        taps: taps as u32,
         extents: ext,
     }
 }
@@ -433,6 +516,7 @@ pub fn pack(plan: &Plan) -> Upload {
 /// work offset of the layer grids.
 fn pack_fit(
     plan: &Plan,
+    state: CoreState,
     pk: &mut Packer,
     take: &mut impl FnMut(usize) -> usize,
     grids: usize,
@@ -446,28 +530,23 @@ fn pack_fit(
     let commands = cfg.command_len();
     let mask: Vec<u32> = plan.fit_pupil_mask().iter().map(|&b| b as u32).collect();
     let mask = pk.u(&mask);
+    let sizes = FitSizes { commands, dot_blocks: block_count(commands), scalars: fit_scalars::WORDS };
     let mut f = LeastSquaresUpload {
         points: at(points),
-        x: plan.layout().fit_commands.offset,
+        x: state.fit_x,
+        work: FitVectors::assign(&sizes, take),
         iterations,
         ..LeastSquaresUpload::default()
     };
-    f.r = take(commands);
-    f.p = take(commands);
-    f.q = take(commands);
-    f.y = take(commands);
-    let blocks = block_count(commands);
-    f.partials = [take(blocks), take(blocks)];
-    f.scalars = take(4);
     let (mut layer_pairs, mut target_units, mut target_records, mut wave_records) = (vec![], vec![], vec![], vec![]);
     // Set 0: forward from x, transposed from the targets; set 1: from p, from the waves.
     let mut set_pairs = [Vec::new(), Vec::new()];
     let mut set_units = [Vec::new(), Vec::new()];
     let mut set_mirrors = [vec![Vec::new(); cfg.dms.len()], vec![Vec::new(); cfg.dms.len()]];
-    for (t, weight) in weights.iter().enumerate() {
+    for (t, &weight) in weights.iter().enumerate() {
         let (target, wave) = (take(points), take(points));
-        target_records.push(pk.u(&[at(target), weight.to_bits(), at(points), mask]));
-        wave_records.push(pk.u(&[at(wave), weight.to_bits(), at(points), mask]));
+        target_records.push(pk.u(&mask_record(target, weight, points, mask)));
+        wave_records.push(pk.u(&mask_record(wave, weight, points, mask)));
         let mut own = Vec::new();
         for (l, layer) in cfg.layers.iter().enumerate() {
             let tmp = take(layer.size as usize * n_e);
@@ -478,12 +557,12 @@ fn pack_fit(
             layer_pairs.push(record);
         }
         let list = pk.u(&own);
-        target_units.push(pk.u(&[at(target), at(n_e), list, own.len() as u32]));
+        target_units.push(pk.u(&unit_record(target, n_e, list, own.len())));
         let mut own_sets = [Vec::new(), Vec::new()];
         for (m, dm) in cfg.dms.iter().enumerate() {
             let tmp = take(dm.actuators as usize * n_e);
             let p = plan.fit_mirror_propagation(t, m);
-            for (k, (source, adjoint_in)) in [(f.x, target), (f.p, wave)].into_iter().enumerate() {
+            for (k, (source, adjoint_in)) in [(f.x, target), (f.work.p, wave)].into_iter().enumerate() {
                 let (record, extent) = pk.pair(&p, source + cfg.command_offset(m), tmp, adjoint_in);
                 f.pair_extent = f.pair_extent.max(extent);
                 own_sets[k].push(record);
@@ -493,7 +572,7 @@ fn pack_fit(
         }
         for k in 0..2 {
             let list = pk.u(&own_sets[k]);
-            set_units[k].push(pk.u(&[at(wave), at(n_e), list, own_sets[k].len() as u32]));
+            set_units[k].push(pk.u(&unit_record(wave, n_e, list, own_sets[k].len())));
         }
     }
     let mut sets = [FitSet::default(); 2];
@@ -501,8 +580,9 @@ fn pack_fit(
         let mut mirrors = Vec::new();
         for (m, dm) in cfg.dms.iter().enumerate() {
             let pairs = pk.u(&set_mirrors[k][m]);
-            let count = set_mirrors[k][m].len() as u32;
-            mirrors.push(pk.u(&[dm.actuators, 0, at(cfg.command_offset(m)), pairs, count, 0, 0, 0]));
+            let count = set_mirrors[k][m].len();
+            // Layer-record format (no levels): the DM's pairs over the directions.
+            mirrors.push(pk.u(&layer_record(dm.actuators, 0, cfg.command_offset(m), pairs, count)));
         }
         *set = FitSet { pairs: pk.list(&set_pairs[k]), units: pk.list(&set_units[k]), mirrors: pk.list(&mirrors) };
     }

@@ -10,8 +10,10 @@
 //! - `cargo xtask bench [--steps N] [--quick]`: the benchmark studies of the performance issue.
 //! - `cargo xtask gpu [--steps N]`: the GPU checks and benchmark for a machine with a GPU.
 //! - `cargo xtask tidy`: the source-hygiene checks (also run by `cargo test` as a `#[test]`).
+//! - `cargo xtask codegen [--check]`: writes (or checks) the GPU kernels' generated WGSL header.
 
 mod bench;
+mod codegen;
 mod equiv;
 mod firmware;
 mod footprint;
@@ -27,9 +29,10 @@ usage: cargo xtask <command> [options]
 
 commands:
   test [--strict] [-- ARGS]  run every check in order: toolchain (targets, rustfmt, clippy),
-                             fmt, clippy (core with -D warnings, then the rest), the test
-                             suite (`cargo test --workspace ARGS`), the cross build, and
-                             equiv (the firmware under QEMU against the host);
+                             fmt, codegen --check, clippy (core with -D warnings, then the
+                             rest), the test suite (`cargo test --workspace ARGS`), the
+                             cross build, and equiv (the firmware under QEMU against the
+                             host);
                              prints a summary table. Exits non-zero if a step failed, or,
                              with --strict, if a step was skipped.
   cross                      build fewha-core alone, in release, for the bare-metal targets
@@ -50,6 +53,10 @@ commands:
   soak [--steps N]           at least 10^5 closed-loop steps with injected bad frames: state
                              finite, residual bounded, the carried PCG residual against the
                              true one, bit-identical to an unmonitored twin (not in `test`)
+  codegen [--check]          write fewha-gpu/src/generated.wgsl (the WGSL header: record
+                             offsets, shared constants, bindings, kernel argument structs)
+                             from fewha-gpu/src/abi.rs; --check writes nothing and fails if
+                             the committed file differs
   tidy                       run the source-hygiene checks (module docs, no std/alloc, no
                              panics or FMA in the core, whitespace) and list the findings
   bench [--steps N] [--quick] the benchmark studies (threads, layers, iterations, n_s,
@@ -122,6 +129,20 @@ fn main() -> ExitCode {
             }
         }
         "bench" => bench::run(&workspace_root(), rest),
+        "codegen" => {
+            let check = match rest {
+                [] => false,
+                [flag] if flag == "--check" => true,
+                [other, ..] => return usage_error(&format!("unknown option to `codegen`: {other}")),
+            };
+            match codegen::run(&workspace_root(), check) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(reason) => {
+                    eprintln!("error: {reason}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
         other => usage_error(&format!("unknown command: {other}")),
     }
 }

@@ -57,6 +57,7 @@ pub struct Step {
 pub const TEST_STEPS: &[Step] = &[
     Step { name: "toolchain", skip_if: skip_without_rustup, run: run_toolchain },
     Step { name: "fmt", skip_if: skip_without_rustfmt, run: run_fmt },
+    Step { name: "codegen", skip_if: never, run: run_codegen_check },
     Step { name: "clippy-core", skip_if: skip_without_clippy, run: run_clippy_core },
     Step { name: "clippy", skip_if: skip_without_clippy, run: run_clippy_rest },
     Step { name: "test", skip_if: never, run: run_test },
@@ -309,6 +310,11 @@ fn run_fmt(ctx: &Ctx) -> Result<(), String> {
     let mut cmd = ctx.cargo();
     cmd.args(["fmt", "--manifest-path", "tests/firmware/Cargo.toml", "--", "--check"]);
     run(cmd)
+}
+
+fn run_codegen_check(ctx: &Ctx) -> Result<(), String> {
+    println!("$ cargo xtask codegen --check");
+    crate::codegen::run(&ctx.root, true)
 }
 
 fn run_clippy_core(ctx: &Ctx) -> Result<(), String> {

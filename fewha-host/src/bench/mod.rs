@@ -23,7 +23,7 @@ pub enum ExecutorKind {
     Serial,
     /// The thread pool.
     Rayon,
-    /// The GPU executor (`fewha-gpu`): the whole step on the device.
+    /// The GPU executor (`fewha-gpu`): the whole step on the device (needs the `gpu` feature).
     Gpu,
 }
 
@@ -34,8 +34,12 @@ pub enum BenchError {
     #[error("{0}")]
     Core(#[from] Error),
     /// The GPU (no adapter, a device failure).
+    #[cfg(feature = "gpu")]
     #[error("{0}")]
     Gpu(#[from] fewha_gpu::GpuError),
+    /// The GPU executor was asked for, but this build of fewha-host has no GPU support.
+    #[error("the GPU executor is not in this build: build fewha-host with the `gpu` feature (on by default)")]
+    NoGpuSupport,
     /// The thread pool.
     #[error("cannot start the thread pool: {0}")]
     Pool(String),
@@ -142,6 +146,25 @@ fn time_core<E: Executor>(
     time_steps(plan.config().slope_len(), steps, warmup, |frame| plan.step(exec, state, scratch, frame).map(|_| ()))
 }
 
+/// `time_steps` of the GPU executor's step, and the adapter.
+#[cfg(feature = "gpu")]
+fn time_gpu(plan: &Plan, steps: usize, warmup: usize) -> Result<(Vec<f64>, String), BenchError> {
+    let gpu = fewha_gpu::Gpu::new()?;
+    let adapter = format!("{} ({:?})", gpu.info.name, gpu.info.backend);
+    let mut device = fewha_gpu::GpuReconstructor::new(gpu, plan)?;
+    let cfg = plan.config();
+    let mut commands = vec![0.0f32; cfg.command_len()];
+    let times =
+        time_steps(cfg.slope_len(), steps, warmup, |frame| device.step(plan, frame, &mut commands, None).map(|_| ()))?;
+    Ok((times, adapter))
+}
+
+/// Without the `gpu` feature there is no GPU executor: an error, not a panic.
+#[cfg(not(feature = "gpu"))]
+fn time_gpu(_: &Plan, _: usize, _: usize) -> Result<(Vec<f64>, String), BenchError> {
+    Err(BenchError::NoGpuSupport)
+}
+
 /// Runs `warmup` then `steps` timed steps of `preset` on `executor` with `threads`.
 pub fn run(
     preset: &Preset,
@@ -162,13 +185,9 @@ pub fn run(
             pool.install(|exec| time_core(&plan, exec, &mut state, scratch, steps, warmup))?
         }
         ExecutorKind::Gpu => {
-            let gpu = fewha_gpu::Gpu::new()?;
-            adapter = Some(format!("{} ({:?})", gpu.info.name, gpu.info.backend));
-            let mut device = fewha_gpu::GpuReconstructor::new(gpu, &plan)?;
-            let mut commands = vec![0.0f32; cfg.command_len()];
-            time_steps(cfg.slope_len(), steps, warmup, |frame| {
-                device.step(&plan, frame, &mut commands, None).map(|_| ())
-            })?
+            let (times, name) = time_gpu(&plan, steps, warmup)?;
+            adapter = Some(name);
+            times
         }
     };
     times.sort_by(f64::total_cmp);

@@ -26,7 +26,7 @@ pub(super) struct BenchArgs {
     /// Threads of the thread pool (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
-    /// serial, rayon or gpu.
+    /// serial, rayon or gpu (the GPU executor needs the `gpu` feature, on by default).
     #[arg(long, value_enum, default_value = "rayon")]
     executor: ExecutorArg,
     /// Timed steps.

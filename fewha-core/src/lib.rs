@@ -16,7 +16,7 @@
 //! - [`Error`] with the offending [`Field`] for everything that can be wrong.
 //!
 //! [`Plan`], [`PlanStorage`] and [`State`] are the pieces a [`Reconstructor`] binds, for
-//! callers that share one plan between several states. [`reference`] is the small
+//! callers that share one plan between several states. [`reference`](mod@reference) is the small
 //! configuration and slope sequence that the equivalence checks run everywhere.
 //!
 //! ## Use

@@ -5,8 +5,8 @@
 const NONE: u32 = 4294967295u;
 // Workgroup size of the element-wise kernels (one output element per thread).
 const GROUP: u32 = 64u;
-// The reduction block (the core's `fewha_core::internals::reduce::BLOCK`, checked by a test): workgroup size
-// of the reduction kernels.
+// The reduction block (the core's `fewha_core::internals::reduce::BLOCK`, checked by a test):
+// workgroup size of the reduction kernels.
 const BLOCK: u32 = 256u;
 // `tf` offset of the high-pass filter after the low-pass one; each is padded with zeros to this
 // many taps.
@@ -14,8 +14,8 @@ const FILTER_HI: u32 = 8u;
 // Words of the filter block (low-pass then high-pass, padded).
 const FILTER_WORDS: u32 = 16u;
 
-// A pair record in `tu`: one separable interpolation P (docs/design.md §3.1) from a source grid in `w`
-// through a scratch of the rows in use. 16 words.
+// A pair record in `tu`: one separable interpolation P (docs/design.md §3.1) from a source grid in
+// `w` through a scratch of the rows in use. 16 words.
 // `w` offset of the source grid.
 const PR_SRC: u32 = 0u;
 // Side of the source grid (its row length).

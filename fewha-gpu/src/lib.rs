@@ -31,7 +31,7 @@ pub mod upload;
 
 pub use device::Gpu;
 pub use fewha_core as core;
-pub use reconstructor::GpuReconstructor;
+pub use reconstructor::{GpuReconstructor, OnPlan};
 
 /// What can go wrong on the GPU side.
 #[derive(Debug)]

@@ -10,8 +10,7 @@ use crate::device::Gpu;
 use crate::program::{self, Dispatch};
 use crate::upload::{self, CoreState, Upload, WorkLayout};
 use crate::GpuError;
-use fewha_core::internals::solver::pcg::Breakdown;
-use fewha_core::{BadFrame, Frame, Layout, Plan, StepStatus};
+use fewha_core::{BadFrame, Breakdown, Frame, Layout, Plan, Reconstruct, StepStatus};
 use wgpu::util::DeviceExt;
 
 /// Status words (`abi::status`).
@@ -228,6 +227,20 @@ impl GpuReconstructor {
         self.dispatches.len()
     }
 
+    /// A cold start with flat mirrors: the state on the device is zeroed (as the core's
+    /// `State::reset`).
+    pub fn reset(&mut self) {
+        let zeros = vec![0.0f32; self.state.len];
+        self.gpu.queue.write_buffer(&self.work_buffer, 0, bytemuck::cast_slice(&zeros));
+    }
+
+    /// This reconstructor stepping `plan` (the plan it was built from) as a
+    /// [`fewha_core::Reconstruct`], the shape of the core's `Reconstructor::on(exec)`: a loop
+    /// written against the trait runs on the CPU or the GPU alike.
+    pub fn on<'r, 'a>(&'r mut self, plan: &'r Plan<'a>) -> OnPlan<'r, 'a> {
+        OnPlan { commands: vec![0.0; self.commands.1], reconstructor: self, plan }
+    }
+
     /// One time step with the slopes of `plan`'s configuration (the plan this reconstructor was
     /// built from): the commands are written to `commands` (the command layout), and, when
     /// `state` is given (length `plan.layout().state_len()`), the whole state is read back into it
@@ -307,6 +320,31 @@ impl GpuReconstructor {
         }
         self.readback.unmap();
         Ok(status_of(words))
+    }
+}
+
+/// A [`GpuReconstructor`] bound to its plan ([`GpuReconstructor::on`]), with the latest
+/// commands read back.
+pub struct OnPlan<'r, 'a> {
+    reconstructor: &'r mut GpuReconstructor,
+    plan: &'r Plan<'a>,
+    commands: Vec<f32>,
+}
+
+impl Reconstruct for OnPlan<'_, '_> {
+    type Error = GpuError;
+
+    fn step(&mut self, slopes: &[f32]) -> Result<StepStatus, GpuError> {
+        self.reconstructor.step(self.plan, slopes, &mut self.commands, None)
+    }
+
+    fn commands(&self) -> &[f32] {
+        &self.commands
+    }
+
+    fn reset(&mut self) {
+        self.reconstructor.reset();
+        self.commands.fill(0.0);
     }
 }
 

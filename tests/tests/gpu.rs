@@ -6,7 +6,7 @@
 //! Without an adapter the tests print `SKIP` with the reason and pass, unless
 //! `FEWHA_REQUIRE_GPU` is set (as `cargo xtask test --strict` does), when they fail.
 
-use fewha_core::{BadFrame, Frame};
+use fewha_core::{BadFrame, Frame, Reconstruct};
 use fewha_host::presets::scenario;
 use fewha_tests::configs::{small_fit, small_ltao, small_mcao, small_mcao_elongated, small_moao, Rng};
 use fewha_tests::gpu::{compare, gpu_or_skip};
@@ -68,4 +68,47 @@ fn bad_frames_behave_as_on_the_cpu() {
     assert!(matches!(run.frames[3], Frame::Bad(BadFrame::NonFiniteSlope { wfs: 0, index: 20 })), "{:?}", run.frames[3]);
     assert!(matches!(run.frames[5], Frame::Bad(_)), "{:?}", run.frames[5]);
     assert!(run.frames.iter().filter(|f| **f == Frame::Good).count() == 8);
+}
+
+/// Steps `frames` through any executor's reconstructor and returns the commands after each.
+fn commands_through<R: fewha_core::Reconstruct>(r: &mut R, frames: &[Vec<f32>]) -> Vec<Vec<u32>>
+where
+    R::Error: std::fmt::Debug,
+{
+    frames
+        .iter()
+        .map(|f| {
+            r.step(f).expect("a valid frame");
+            r.commands().iter().map(|a| a.to_bits()).collect()
+        })
+        .collect()
+}
+
+#[test]
+fn the_core_and_the_gpu_look_the_same_through_reconstruct() {
+    let Some(gpu) = gpu_or_skip() else { return };
+    let preset = small_mcao();
+    let cfg = preset.config();
+    let mut rng = Rng(11);
+    let frames: Vec<Vec<f32>> = (0..3).map(|_| rng.vector(cfg.slope_len())).collect();
+    let mut storage = fewha_host::storage::Storage::new(&cfg).expect("layout");
+    let mut core = storage.build(cfg).expect("plan");
+    let plan = *core.plan();
+    let lavapipe = gpu.is_lavapipe();
+    let mut device = fewha_gpu::GpuReconstructor::new(gpu, &plan).expect("the GPU builds");
+    let mut cpu = core.on(&fewha_core::Serial);
+    let mut on_gpu = device.on(&plan);
+    let (a, b) = (commands_through(&mut cpu, &frames), commands_through(&mut on_gpu, &frames));
+    if lavapipe {
+        assert_eq!(a, b, "bit-identical on lavapipe");
+    }
+    // A reset is a cold start on both: the same first step again.
+    cpu.reset();
+    on_gpu.reset();
+    assert!(on_gpu.commands().iter().all(|&c| c == 0.0));
+    let (a2, b2) = (commands_through(&mut cpu, &frames[..1]), commands_through(&mut on_gpu, &frames[..1]));
+    assert_eq!(a2[0], a[0], "the core after reset repeats its first step");
+    if lavapipe {
+        assert_eq!(b2[0], b[0], "the GPU after reset repeats its first step");
+    }
 }

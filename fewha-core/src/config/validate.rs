@@ -72,7 +72,7 @@ impl Config<'_> {
 
     /// The checks that bound the buffer sizes: every list within the core's capacity
     /// (`MAX_WFS`, `MAX_LAYERS`, `MAX_DMS`, `MAX_FIT_DIRECTIONS`) and every grid side within
-    /// [`MAX_GRID_SIDE`]. A `const fn`, so that [`crate::Layout::new`] runs them (a `const`
+    /// `MAX_GRID_SIDE` (8192). A `const fn`, so that [`crate::Layout::new`] runs them (a `const`
     /// configuration beyond the capacities fails to compile); [`Self::validate`] runs them first.
     pub const fn check_capacity(&self) -> Result<(), Error> {
         first_error!(

@@ -21,11 +21,17 @@
 //! functions of a `const` layout (see [`crate::Arenas`]). Offsets are `u32`: a configuration
 //! whose arena would exceed 2^32 elements is rejected with a named error.
 
+// The per-unit region tables: public for the GPU executor and the tests, not part of the
+// supported API (a caller needs only the `*_len` functions of `Layout`).
+#[doc(hidden)]
 pub mod plan;
 mod regions;
+#[doc(hidden)]
 pub mod scratch;
 
+#[doc(hidden)]
 pub use plan::{AxisTables, PlanLayout};
+#[doc(hidden)]
 pub use scratch::ScratchLayout;
 
 use crate::config::Config;
@@ -104,7 +110,8 @@ impl Cursor {
 }
 
 crate::regions! {
-    /// The carried state: what one step leaves for the next.
+    /// The carried state: what one step leaves for the next (the regions of
+    /// [`Layout::state`]).
     pub struct StateRegions => StateWork<f32>, "state", (coefficients: usize, commands: usize, least_squares: usize) {
         /// Wavelet coefficients c of the latest solve.
         coefficients = coefficients,

@@ -4,7 +4,7 @@
 //! NaN in an inactive slot never propagates. For a tip-tilt-blind (laser) sensor the weighting
 //! is `sigma^-2 Pi`, where Pi subtracts the mean x-slope and the mean y-slope over the active
 //! subapertures (symmetric and idempotent, so the system stays symmetric). The means use the
-//! core's block sums ([`crate::reduce`]) over the selected (zeroed) vectors, then one IEEE
+//! core's block sums (`reduce`) over the selected (zeroed) vectors, then one IEEE
 //! division by the active count.
 //!
 //! With an elongated laser spot (docs/design.md §3.3) the weighting is `Pi B Pi` instead, B the

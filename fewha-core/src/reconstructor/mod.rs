@@ -21,6 +21,8 @@ use crate::config::Config;
 use crate::error::Error;
 use crate::executor::Executor;
 use crate::plan::{Plan, PlanStorage};
+#[cfg(doc)]
+use crate::Layout;
 
 /// The five caller-supplied arenas of a reconstructor, of the lengths of its [`Layout`].
 pub struct Buffers<'a> {

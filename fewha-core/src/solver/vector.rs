@@ -141,7 +141,7 @@ pub struct Iterate<'b> {
     pub r: &'b mut [f32],
 }
 
-/// The fused update of Algorithm 2 (see [`UpdateJob`]).
+/// The fused update of Algorithm 2 (see `UpdateJob`).
 pub fn update<E: Executor>(exec: &E, z: &[f32], mz: &[f32], v: Iterate, alpha: f32, beta: f32, first: bool) {
     let n = chunk_len(z.len());
     let mut jobs: Phase<UpdateJob, MAX_CHUNKS> = Phase::new();

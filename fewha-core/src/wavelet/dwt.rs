@@ -43,7 +43,7 @@ fn inc_wrap(i: usize, s: usize) -> usize {
 
 /// In place: grid values (`n x n`, row-major, row = y) -> Mallat-layout coefficients. `W`.
 ///
-/// `levels` levels of the periodized 2-D DWT with wavelet `w` (see [`crate::wavelet`]): per
+/// `levels` levels of the periodized 2-D DWT with wavelet `w` (see the `wavelet` module): per
 /// level the column pass then the row pass on the top-left `s x s` block, `s = n >> l`.
 /// `scratch` needs [`scratch_len`]`(n)` elements; its contents on entry are irrelevant.
 /// Does nothing when a precondition fails (see the module docs).

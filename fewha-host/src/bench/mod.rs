@@ -151,10 +151,7 @@ fn time_gpu(plan: &Plan, steps: usize, warmup: usize) -> Result<(Vec<f64>, Strin
     let gpu = fewha_gpu::Gpu::new()?;
     let adapter = format!("{} ({:?})", gpu.info.name, gpu.info.backend);
     let mut device = fewha_gpu::GpuReconstructor::new(gpu, plan)?;
-    let cfg = plan.config();
-    let mut commands = vec![0.0f32; cfg.command_len()];
-    let times =
-        time_steps(cfg.slope_len(), steps, warmup, |frame| device.step(plan, frame, &mut commands, None).map(|_| ()))?;
+    let times = time_reconstructor(&mut device.on(plan), plan.config().slope_len(), steps, warmup)?;
     Ok((times, adapter))
 }
 

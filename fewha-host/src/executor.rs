@@ -32,6 +32,15 @@ impl Rayon {
         self.pool.current_num_threads()
     }
 
+    /// Runs a no-op on every worker thread and waits for all of them: each has then started
+    /// and done its first-use setup (thread-local state, its registration with the
+    /// work-stealing queues), which allocates. Call it once before a real-time loop so that
+    /// no step pays for a thread's first appearance (on a loaded machine a thread may
+    /// otherwise first run in the middle of the loop).
+    pub fn warm_up(&self) {
+        self.pool.broadcast(|_| ());
+    }
+
     /// Runs `f` on one of the pool's threads, with an executor for the steps it runs there:
     /// the allocation-free way to run a loop of steps.
     pub fn install<R: Send>(&self, f: impl FnOnce(&InPool) -> R + Send) -> R {

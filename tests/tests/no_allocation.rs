@@ -40,8 +40,10 @@ fn allocations_during_steps<E: Executor>(exec: &E) -> usize {
     let mut r = storage.build(preset.config()).expect("plan");
     let mut rng = Rng(1);
     let frames: Vec<Vec<f32>> = (0..8).map(|_| rng.vector(preset.config().slope_len())).collect();
-    // Warm-up: the first step starts the pool's threads.
-    r.step(exec, &frames[0]).expect("step");
+    // Warm-up: a few steps, so that every lazily sized buffer of the loop has its size.
+    for frame in &frames {
+        r.step(exec, frame).expect("step");
+    }
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     for k in 0..200 {
         let status = r.step(exec, &frames[k % frames.len()]).expect("step");
@@ -55,6 +57,8 @@ fn steps_allocate_nothing() {
     assert_eq!(allocations_during_steps(&Serial), 0, "serial steps allocated");
     for threads in [2, 3] {
         let pool = Rayon::new(threads).expect("pool");
+        // Every worker has started and registered before the counted steps.
+        pool.warm_up();
         let count = pool.install(allocations_during_steps);
         assert_eq!(count, 0, "steps on {threads} threads allocated");
     }

@@ -1,9 +1,10 @@
 //! `cargo xtask equiv`: the reference sequence (`fewha_core::reference`) on every platform,
 //! step by step. The firmware runs under QEMU on the emulated Cortex-M4F; the host runs the
 //! core's serial executor, the thread pool with 1, 2 and 7 threads and the GPU executor
-//! (`fewha-equiv`, from the test suite's build). The table shows the serial executor's fingerprints (hash of the mirror commands and of the
-//! whole state) and, for every other platform, `=` where its line is identical; any
-//! difference fails.
+//! (`fewha-equiv`, from the test suite's build), and the core alone built for the x86-64
+//! baseline, AVX2 and AVX-512 (the `reference_lines` example). The table shows the serial
+//! executor's fingerprints (hash of the mirror commands and of the whole state) and, for every
+//! other platform, `=` where its line is identical; any difference fails.
 
 use std::path::Path;
 use std::process::Command;
@@ -45,6 +46,51 @@ fn host_blocks(cargo: &str, root: &Path) -> Result<Vec<(String, Vec<String>)>, S
     Ok(blocks)
 }
 
+/// The instruction sets the core's reference sequence is built for on an x86-64 host, as
+/// `(column, -C target-cpu, the CPU flag it needs)`: the portable baseline (SSE2), AVX2 and
+/// AVX-512. No kernel uses FMA and every sum has a fixed order, so all must give the same bits.
+const X86_WIDTHS: [(&str, &str, &str); 3] =
+    [("x86-64", "x86-64", "sse2"), ("avx2", "x86-64-v3", "avx2"), ("avx512", "x86-64-v4", "avx512f")];
+
+/// Whether this CPU has `flag` (from /proc/cpuinfo; false where that is unreadable).
+fn cpu_has(flag: &str) -> bool {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .map(|info| info.lines().any(|l| l.starts_with("flags") && l.split_whitespace().any(|w| w == flag)))
+        .unwrap_or(false)
+}
+
+/// The core's reference lines (the `reference_lines` example, serial executor) built for each
+/// SIMD width of [`X86_WIDTHS`] that this CPU can run, each in its own target directory. A
+/// width the CPU lacks is a note, not a failure (it cannot be run here).
+fn simd_blocks(cargo: &str, root: &Path, notes: &mut Vec<String>) -> Result<Vec<(String, Vec<String>)>, String> {
+    if !cfg!(target_arch = "x86_64") {
+        notes.push("SIMD widths: not an x86-64 host; only the default build was compared".to_string());
+        return Ok(Vec::new());
+    }
+    let target = std::env::var_os("CARGO_TARGET_DIR").map_or_else(|| root.join("target"), std::path::PathBuf::from);
+    let mut blocks = Vec::new();
+    for (name, cpu, flag) in X86_WIDTHS {
+        if !cpu_has(flag) {
+            notes.push(format!("SIMD width {name}: this CPU has no {flag}; not run"));
+            continue;
+        }
+        println!("$ RUSTFLAGS='-C target-cpu={cpu}' cargo run --release -p fewha-core --example reference_lines");
+        let out = Command::new(cargo)
+            .current_dir(root)
+            .env("RUSTFLAGS", format!("-C target-cpu={cpu}"))
+            .env("CARGO_TARGET_DIR", target.join("simd").join(name))
+            .args(["run", "--quiet", "--release", "-p", "fewha-core", "--example", "reference_lines"])
+            .output()
+            .map_err(|e| format!("cannot run cargo: {e}"))?;
+        if !out.status.success() {
+            return Err(format!("the {name} build failed: {}", String::from_utf8_lossy(&out.stderr).trim()));
+        }
+        let lines = String::from_utf8_lossy(&out.stdout).lines().map(str::to_string).collect();
+        blocks.push((name.to_string(), lines));
+    }
+    Ok(blocks)
+}
+
 /// The hex fields after `key` in a step line.
 fn field<'a>(line: &'a str, key: &str) -> &'a str {
     let mut words = line.split_whitespace();
@@ -62,6 +108,7 @@ pub fn run(cargo: &str, root: &Path) -> Result<(), String> {
     // The GPU block: bit-identical on lavapipe; elsewhere its hashes differ and its largest
     // relative command difference must be under the documented bound.
     let mut notes = Vec::new();
+    others.extend(simd_blocks(cargo, root, &mut notes)?);
     let mut differences = Vec::new();
     for (name, mut lines) in blocks {
         if name != "gpu" {

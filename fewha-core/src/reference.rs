@@ -11,7 +11,7 @@
 //! converted to f32, a multiplication by a power of two, then lane-wise `+ - *` on finite
 //! values), so it is bit-identical on every IEEE-754 target, soft-float ones included.
 
-use crate::config::{Config, Control, Dm, Layer, Mode, Solver, Telescope, Wfs};
+use crate::config::{Basis, Config, Control, Dm, Layer, Mode, Solver, Telescope, Wfs};
 use crate::hash::{fold, hash, FNV_OFFSET};
 use crate::reconstructor::State;
 
@@ -35,6 +35,7 @@ pub const CONFIG: Config<'static> = Config {
     layers: &LAYERS,
     dms: &DMS,
     mode: Mode::Mcao,
+    basis: Basis::DEFAULT,
     solver: Solver::new(4),
     control: Control::closed(0.5),
 };

@@ -281,7 +281,8 @@ proptest! {
             layers: &layers,
             dms: &dms,
             mode,
-            solver: Solver { iterations: 4, regularization: Regularization::Physical { scale: 1.0 }, r0: 0.157, wavelet, levels: Levels::Full },
+            basis: fewha_core::Basis { wavelet, levels: Levels::Full },
+            solver: Solver { iterations: 4, regularization: Regularization::Physical { scale: 1.0 }, r0: 0.157 },
             control: Control::closed(0.5),
         };
         let layout = Layout::new(&config).expect("layout");

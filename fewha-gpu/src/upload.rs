@@ -486,7 +486,7 @@ pub fn pack(plan: &Plan) -> Upload {
     };
     let prior = pk.f(plan.operators().prior());
     let inverse_preconditioner = pk.f(plan.inverse_preconditioner());
-    let wavelet = cfg.solver.wavelet;
+    let wavelet = cfg.basis.wavelet;
     let (taps, hi) = (wavelet.taps(), abi::FILTER_HI as usize);
     let mut filters = [0.0f32; abi::FILTER_WORDS as usize];
     filters[..taps].copy_from_slice(wavelet.dec_lo());

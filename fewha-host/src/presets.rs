@@ -4,7 +4,7 @@
 //!
 //! A [`Preset`] owns the reconstructor's lists and lends them to a [`fewha_core::Config`].
 
-use fewha_core::config::{default_nodes_per_subaperture, Control, Dm, Layer, Mode, Solver, Telescope, Wfs};
+use fewha_core::config::{default_nodes_per_subaperture, Basis, Control, Dm, Layer, Mode, Solver, Telescope, Wfs};
 use fewha_core::Config;
 
 use crate::sim::settings::{Atmosphere, Simulation, SpotElongation, TurbulentLayer};
@@ -164,6 +164,7 @@ pub fn ltao_small() -> Scenario {
             layers,
             dms: vec![Dm::new(0.0, subapertures + 1, spacing)],
             mode: PresetMode::Ltao([0.0, 0.0]),
+            basis: Basis::DEFAULT,
             solver: Solver::new(4),
             control: Control::closed(0.5),
         },
@@ -215,6 +216,9 @@ pub struct Preset {
     /// The AO mode and its directions.
     pub mode: PresetMode,
     /// Solver.
+    /// The layers' wavelet basis.
+    pub basis: Basis,
+    /// Solver.
     pub solver: Solver,
     /// Control.
     pub control: Control,
@@ -261,6 +265,7 @@ impl Preset {
             layers: &self.layers,
             dms: &self.dms,
             mode,
+            basis: self.basis,
             solver: self.solver,
             control: self.control,
         }
@@ -386,6 +391,7 @@ pub fn maory_sized(layers: usize, iterations: u32, lgs_subapertures: u32) -> Pre
         layers: layer_list,
         dms,
         mode: PresetMode::Mcao,
+        basis: Basis::DEFAULT,
         solver: Solver::new(iterations),
         control: Control::closed(0.4),
     }

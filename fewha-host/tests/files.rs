@@ -46,8 +46,8 @@ fn variants_round_trip() {
     s.reconstructor.mode =
         fewha_host::presets::PresetMode::Moao(vec![[(10.0 * ARCSEC) as f32, (-5.0 * ARCSEC) as f32], [0.0, 1e-4]]);
     s.reconstructor.solver.regularization = Regularization::Fixed(3.5e-3);
-    s.reconstructor.solver.levels = Levels::Fixed(3);
-    s.reconstructor.solver.wavelet = Wavelet::Db1;
+    s.reconstructor.basis.levels = Levels::Fixed(3);
+    s.reconstructor.basis.wavelet = Wavelet::Db1;
     s.reconstructor.control.loop_mode = LoopMode::Open;
     s.simulation.seed = u64::MAX - 7;
     // Values made in the file's units read back exactly.

@@ -19,13 +19,8 @@ pub fn small_mcao() -> Preset {
         layers: vec![Layer::new(0.0, 0.6, 16, 1.0), Layer::new(4000.0, 0.4, 16, 1.0)],
         dms: vec![Dm::new(0.0, 9, 1.0), Dm::new(4000.0, 9, 1.0)],
         mode: PresetMode::Mcao,
-        solver: Solver {
-            iterations: 4,
-            regularization: Regularization::Physical { scale: 1.0 },
-            r0: 0.157,
-            wavelet: fewha_core::Wavelet::Db3,
-            levels: Levels::Full,
-        },
+        basis: fewha_core::Basis { wavelet: fewha_core::Wavelet::Db3, levels: Levels::Full },
+        solver: Solver { iterations: 4, regularization: Regularization::Physical { scale: 1.0 }, r0: 0.157 },
         control: Control::closed(0.5),
     }
 }

@@ -119,7 +119,7 @@ impl DenseSystem {
             for k in 0..n * n {
                 let mut grid = vec![0.0f32; n * n];
                 grid[k] = 1.0;
-                wavelet::inverse_2d(cfg.solver.wavelet, cfg.levels_of(l), n, &mut grid, &mut scratch);
+                wavelet::inverse_2d(cfg.basis.wavelet, cfg.levels_of(l), n, &mut grid, &mut scratch);
                 for (g, wfs) in cfg.wfs.iter().enumerate() {
                     let nodes = wfs.nodes();
                     let mut tmp = vec![0.0f32; n * nodes];

@@ -140,7 +140,7 @@ fn fitting_follows_each_mode_geometry() {
                 }
             }
             let mut scratch = vec![0.0; wavelet::scratch_len(n)];
-            wavelet::forward_2d(cfg.solver.wavelet, cfg.levels_of(l), n, &mut c[o..o + n * n], &mut scratch);
+            wavelet::forward_2d(cfg.basis.wavelet, cfg.levels_of(l), n, &mut c[o..o + n * n], &mut scratch);
         }
         let got = fitted(r.plan(), &c);
         for (m, dm) in cfg.dms.iter().enumerate() {

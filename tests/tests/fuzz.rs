@@ -81,9 +81,8 @@ fn preset() -> impl Strategy<Value = Preset> {
                     iterations,
                     regularization: alpha.map_or(Regularization::Physical { scale: 1.0 }, Regularization::Fixed),
                     r0,
-                    wavelet: Wavelet::Db3,
-                    levels: Levels::Full,
                 };
+                p.basis = fewha_core::Basis { wavelet: Wavelet::Db3, levels: Levels::Full };
                 p.control = Control { loop_mode: if closed { LoopMode::Closed } else { LoopMode::Open }, gain };
                 match mode {
                     1 => p.mode = fewha_host::presets::PresetMode::Ltao([1e-5, 0.0]),

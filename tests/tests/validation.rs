@@ -602,16 +602,16 @@ fn solver_physical_alpha_underflowing_f32() {
 #[test]
 fn solver_levels_zero() {
     let mut p = small_mcao();
-    p.solver.levels = Levels::Fixed(0);
-    expect_invalid(&p, Field::of("solver", "levels"));
+    p.basis.levels = Levels::Fixed(0);
+    expect_invalid(&p, Field::of("basis", "levels"));
 }
 
 #[test]
 fn solver_levels_above_log2_n() {
     let mut p = small_mcao();
     // Layers are 16 x 16: at most 4 levels.
-    p.solver.levels = Levels::Fixed(5);
-    expect_invalid(&p, Field::of("solver", "levels"));
+    p.basis.levels = Levels::Fixed(5);
+    expect_invalid(&p, Field::of("basis", "levels"));
 }
 
 #[test]
@@ -620,16 +620,16 @@ fn solver_levels_above_log2_of_the_smallest_layer() {
     // 8 x 8 of 2 m still holds every footprint; 4 levels fit layer 0 but not layer 1.
     p.layers[1].size = 8;
     p.layers[1].spacing = 2.0;
-    p.solver.levels = Levels::Fixed(4);
-    expect_invalid(&p, Field::of("solver", "levels"));
-    p.solver.levels = Levels::Fixed(3);
+    p.basis.levels = Levels::Fixed(4);
+    expect_invalid(&p, Field::of("basis", "levels"));
+    p.basis.levels = Levels::Fixed(3);
     assert_eq!(p.config().validate(), Ok(()));
 }
 
 #[test]
 fn solver_levels_at_log2_n_is_valid() {
     let mut p = small_mcao();
-    p.solver.levels = Levels::Fixed(4);
+    p.basis.levels = Levels::Fixed(4);
     assert_eq!(p.config().validate(), Ok(()));
 }
 

@@ -316,7 +316,7 @@ pub enum Regularization {
     Fixed(f32),
 }
 
-/// The iterative solver.
+/// The iterative solver and its regularisation.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Solver {
     /// PCG iterations per time step (4 "speed" to 8 "quality").
@@ -325,22 +325,32 @@ pub struct Solver {
     pub regularization: Regularization,
     /// Fried parameter r0 in metres at 500 nm, used by the physical default of alpha.
     pub r0: f32,
+}
+
+impl Solver {
+    /// `iterations` PCG steps, the physical alpha, r0 = 0.157 m.
+    pub const fn new(iterations: u32) -> Self {
+        Self { iterations, regularization: Regularization::Physical { scale: 1.0 }, r0: 0.157 }
+    }
+}
+
+/// The layers' representation: the wavelet basis of every layer grid.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Basis {
     /// Wavelet of the layer representation (db3 by default).
     pub wavelet: Wavelet,
     /// Decomposition levels.
     pub levels: Levels,
 }
 
-impl Solver {
-    /// `iterations` PCG steps, the physical alpha, db3, full decomposition, r0 = 0.157 m.
-    pub const fn new(iterations: u32) -> Self {
-        Self {
-            iterations,
-            regularization: Regularization::Physical { scale: 1.0 },
-            r0: 0.157,
-            wavelet: Wavelet::Db3,
-            levels: Levels::Full,
-        }
+impl Basis {
+    /// db3 with the full decomposition.
+    pub const DEFAULT: Basis = Basis { wavelet: Wavelet::Db3, levels: Levels::Full };
+}
+
+impl Default for Basis {
+    fn default() -> Self {
+        Self::DEFAULT
     }
 }
 
@@ -387,7 +397,9 @@ pub struct Config<'a> {
     pub dms: &'a [Dm],
     /// MCAO, LTAO or MOAO.
     pub mode: Mode<'a>,
-    /// The PCG and the layer representation.
+    /// The layers' wavelet basis.
+    pub basis: Basis,
+    /// The PCG and its regularisation.
     pub solver: Solver,
     /// The control law.
     pub control: Control,
@@ -464,7 +476,7 @@ impl Config<'_> {
     pub const fn levels_of(&self, l: usize) -> u32 {
         let n = self.layers[l].size;
         let full = if n == 0 { 0 } else { n.trailing_zeros() };
-        match self.solver.levels {
+        match self.basis.levels {
             Levels::Full => full,
             Levels::Fixed(j) => j,
         }

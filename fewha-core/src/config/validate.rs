@@ -267,8 +267,8 @@ impl Config<'_> {
             Regularization::Physical { scale } => finite_positive(scale, Field::of("solver", "regularization.scale"))?,
             Regularization::Fixed(alpha) => finite_positive(alpha, Field::of("solver", "regularization.alpha"))?,
         }
-        if let Levels::Fixed(j) = s.levels {
-            let levels = Field::of("solver", "levels");
+        if let Levels::Fixed(j) = self.basis.levels {
+            let levels = Field::of("basis", "levels");
             if j == 0 {
                 return Err(Error::invalid(levels, "must be at least 1"));
             }

@@ -49,7 +49,7 @@ impl Job for InverseJob<'_, '_> {
         let cfg = self.plan.config();
         let n = cfg.layers[self.l].size as usize;
         self.grid.copy_from_slice(self.x);
-        wavelet::inverse_2d(cfg.solver.wavelet, cfg.levels_of(self.l), n, self.grid, self.scratch);
+        wavelet::inverse_2d(cfg.basis.wavelet, cfg.levels_of(self.l), n, self.grid, self.scratch);
     }
 }
 
@@ -126,7 +126,7 @@ impl Job for LayerJob<'_, '_, '_> {
         for (g, sensor) in self.sensors.iter().enumerate() {
             plan.propagation(g, l).apply_adjoint(sensor.adjoint, w.interp, w.accumulator);
         }
-        wavelet::forward_2d(cfg.solver.wavelet, cfg.levels_of(l), n, w.accumulator, w.wavelet);
+        wavelet::forward_2d(cfg.basis.wavelet, cfg.levels_of(l), n, w.accumulator, w.wavelet);
         match self.x {
             Some(x) => {
                 let offset = cfg.coefficient_offset(l);

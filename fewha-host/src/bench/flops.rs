@@ -61,7 +61,7 @@ fn sum_flops(n: u64) -> u64 {
 /// The flops of one step of `plan` (a good frame, all iterations run).
 pub fn step_flops(plan: &Plan) -> StepFlops {
     let cfg = plan.config();
-    let taps = cfg.solver.wavelet.taps();
+    let taps = cfg.basis.wavelet.taps();
     let n_coef = cfg.coefficient_len() as u64;
     let mut f = StepFlops::default();
     let wavelets: u64 = cfg

@@ -199,8 +199,8 @@ pub fn run(
     let mut grid = vec![0.5f32; nl * nl];
     let mut wscratch = vec![0.0f32; wavelet::scratch_len(nl)];
     let wavelet_us = median_us(200, || {
-        wavelet::inverse_2d(cfg.solver.wavelet, cfg.levels_of(0), nl, &mut grid, &mut wscratch);
-        wavelet::forward_2d(cfg.solver.wavelet, cfg.levels_of(0), nl, &mut grid, &mut wscratch);
+        wavelet::inverse_2d(cfg.basis.wavelet, cfg.levels_of(0), nl, &mut grid, &mut wscratch);
+        wavelet::forward_2d(cfg.basis.wavelet, cfg.levels_of(0), nl, &mut grid, &mut wscratch);
     });
     let nodes = cfg.wfs[0].nodes();
     let mut wave = vec![0.0f32; nodes * nodes];

@@ -69,7 +69,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
         let n = layer.size as usize;
         let o = cfg.coefficient_offset(l);
         let mut scratch = vec![0.0; wavelet::scratch_len(n)];
-        wavelet::inverse_2d(cfg.solver.wavelet, cfg.levels_of(l), n, &mut phi[o..o + n * n], &mut scratch);
+        wavelet::inverse_2d(cfg.basis.wavelet, cfg.levels_of(l), n, &mut phi[o..o + n * n], &mut scratch);
     }
     let commands = r.state().commands();
     let mut images = Vec::new();

@@ -49,7 +49,7 @@ use std::path::Path;
 use crate::presets::PresetMode;
 
 use fewha_core::config::{
-    Control, Dm, Elongation, GuideStar, Layer, Levels, LoopMode, Regularization, Solver, Telescope, Wavelet, Wfs,
+    Basis, Control, Dm, Elongation, GuideStar, Layer, Levels, LoopMode, Regularization, Solver, Telescope, Wavelet, Wfs,
 };
 use serde::de::{self, Visitor};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -460,13 +460,13 @@ impl Document {
                 alpha_scale,
                 alpha,
                 r0: p.solver.r0,
-                wavelet: match p.solver.wavelet {
+                wavelet: match p.basis.wavelet {
                     Wavelet::Db1 => WaveletDoc::Db1,
                     Wavelet::Db2 => WaveletDoc::Db2,
                     Wavelet::Db3 => WaveletDoc::Db3,
                     Wavelet::Db4 => WaveletDoc::Db4,
                 },
-                levels: LevelsDoc(p.solver.levels),
+                levels: LevelsDoc(p.basis.levels),
             },
             control: ControlDoc {
                 loop_mode: match p.control.loop_mode {
@@ -622,10 +622,7 @@ impl Document {
                     .map(|d| Dm { height: d.height, actuators: d.actuators, pitch: d.pitch })
                     .collect(),
                 mode,
-                solver: Solver {
-                    iterations: s.iterations,
-                    regularization,
-                    r0: s.r0,
+                basis: Basis {
                     wavelet: match s.wavelet {
                         WaveletDoc::Db1 => Wavelet::Db1,
                         WaveletDoc::Db2 => Wavelet::Db2,
@@ -634,6 +631,7 @@ impl Document {
                     },
                     levels: s.levels.0,
                 },
+                solver: Solver { iterations: s.iterations, regularization, r0: s.r0 },
                 control: Control {
                     loop_mode: match self.control.loop_mode {
                         LoopDoc::Closed => LoopMode::Closed,

@@ -10,9 +10,6 @@ use super::{max_levels, scratch_len, Wavelet, PAD};
 use crate::simd::{load, store, LANES};
 use wide::f32x8;
 
-/// Most filter taps (db4).
-const MAX_TAPS: usize = 8;
-
 /// The kernels' preconditions; when false they do nothing.
 fn valid(levels: u32, n: usize, data: &[f32], scratch: &[f32]) -> bool {
     n.is_power_of_two()
@@ -85,18 +82,30 @@ pub fn inverse_2d(w: Wavelet, levels: u32, n: usize, data: &mut [f32], scratch: 
 /// `dst` an `s x s` array of row stride `s`. Output row `o` (low-pass) and `s/2 + o`
 /// (high-pass) accumulate input rows `(2 o + h - k) mod s`, `k` ascending, whole rows at once.
 fn analysis_columns(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32]) {
+    // One instance per filter length, so that the taps unroll.
+    match lo.len() {
+        2 => analysis_columns_with::<2>(lo, hi, n, s, src, dst),
+        4 => analysis_columns_with::<4>(lo, hi, n, s, src, dst),
+        6 => analysis_columns_with::<6>(lo, hi, n, s, src, dst),
+        8 => analysis_columns_with::<8>(lo, hi, n, s, src, dst),
+        _ => {}
+    }
+}
+
+/// [`analysis_columns`] for a filter of `F` taps.
+fn analysis_columns_with<const F: usize>(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32]) {
     let half = s / 2;
-    let f = lo.len();
-    let h = f / 2;
+    let h = F / 2;
     let body = s - s % LANES;
     let (dst_a, dst_d) = dst.split_at_mut(half * s);
-    let mut rows = [0usize; MAX_TAPS];
+    let (lo, hi): ([f32; F], [f32; F]) = (core::array::from_fn(|k| lo[k]), core::array::from_fn(|k| hi[k]));
     for o in 0..half {
         let out_a = &mut dst_a[o * s..(o + 1) * s];
         let out_d = &mut dst_d[o * s..(o + 1) * s];
+        let mut rows = [0usize; F];
         let mut r = (2 * o + h) % s;
-        for row in rows.iter_mut().take(f) {
-            *row = r;
+        for row in rows.iter_mut() {
+            *row = r * n;
             r = dec_wrap(r, s);
         }
         // Eight columns at a time in registers, taps ascending: the same sums as the
@@ -104,8 +113,8 @@ fn analysis_columns(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst
         let mut c = 0;
         while c < body {
             let (mut a, mut d) = (f32x8::ZERO, f32x8::ZERO);
-            for k in 0..f {
-                let x = load(&src[rows[k] * n + c..]);
+            for k in 0..F {
+                let x = load(&src[rows[k] + c..]);
                 a += f32x8::splat(lo[k]) * x;
                 d += f32x8::splat(hi[k]) * x;
             }
@@ -115,8 +124,8 @@ fn analysis_columns(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst
         }
         for c in body..s {
             let (mut a, mut d) = (0.0f32, 0.0f32);
-            for k in 0..f {
-                let x = src[rows[k] * n + c];
+            for k in 0..F {
+                let x = src[rows[k] + c];
                 a += lo[k] * x;
                 d += hi[k] * x;
             }
@@ -142,11 +151,38 @@ fn pad_periodic(ext: &mut [f32], len: usize) {
 /// `phase_p[(o + q) mod s/2]` (`phase_0 = x[0], x[2], ..`, `phase_1 = x[1], x[3], ..`), so each tap
 /// is one contiguous, vectorisable loop over `o`.
 fn analysis_rows(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32], tmp: &mut [f32]) {
+    // One instance per filter length, so that the taps unroll.
+    match lo.len() {
+        2 => analysis_rows_with::<2>(lo, hi, n, s, src, dst, tmp),
+        4 => analysis_rows_with::<4>(lo, hi, n, s, src, dst, tmp),
+        6 => analysis_rows_with::<6>(lo, hi, n, s, src, dst, tmp),
+        8 => analysis_rows_with::<8>(lo, hi, n, s, src, dst, tmp),
+        _ => {}
+    }
+}
+
+/// [`analysis_rows`] for a filter of `F` taps: each tap's phase and offset fixed before the
+/// rows are visited.
+fn analysis_rows_with<const F: usize>(
+    lo: &[f32],
+    hi: &[f32],
+    n: usize,
+    s: usize,
+    src: &[f32],
+    dst: &mut [f32],
+    tmp: &mut [f32],
+) {
     let half = s / 2;
-    let h = lo.len() / 2;
+    let h = F / 2;
     let width = half + 2 * PAD;
     let (even, rest) = tmp.split_at_mut(width);
     let odd = &mut rest[..width];
+    // Tap k reads phase (h - k) mod 2 from offset (h - k + 2 PAD) / 2 (>= 0).
+    let taps: [(f32, f32, bool, usize); F] = core::array::from_fn(|k| {
+        let shifted = h + 2 * PAD - k;
+        (lo[k], hi[k], shifted % 2 == 0, shifted / 2)
+    });
+    let body = half - half % LANES;
     for r in 0..s {
         let x = &src[r * s..(r + 1) * s];
         for ((e, o), pair) in
@@ -158,21 +194,15 @@ fn analysis_rows(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &
         pad_periodic(even, half);
         pad_periodic(odd, half);
         let (out_a, out_d) = dst[r * n..r * n + s].split_at_mut(half);
-        // Tap k reads phase (h - k) mod 2 from offset (h - k + 2 PAD) / 2 (>= 0).
-        let source = |k: usize| {
-            let shifted = h + 2 * PAD - k;
-            let phase: &[f32] = if shifted % 2 == 0 { &*even } else { &*odd };
-            (phase, shifted / 2)
-        };
-        let body = half - half % LANES;
+        let (even, odd): (&[f32], &[f32]) = (&*even, &*odd);
         let mut o = 0;
         while o < body {
             let (mut a, mut d) = (f32x8::ZERO, f32x8::ZERO);
-            for k in 0..lo.len() {
-                let (phase, start) = source(k);
+            for &(l, g, is_even, start) in &taps {
+                let phase = if is_even { even } else { odd };
                 let x = load(&phase[start + o..]);
-                a += f32x8::splat(lo[k]) * x;
-                d += f32x8::splat(hi[k]) * x;
+                a += f32x8::splat(l) * x;
+                d += f32x8::splat(g) * x;
             }
             store(&mut out_a[o..], a);
             store(&mut out_d[o..], d);
@@ -180,10 +210,10 @@ fn analysis_rows(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &
         }
         for o in body..half {
             let (mut a, mut d) = (0.0f32, 0.0f32);
-            for k in 0..lo.len() {
-                let (phase, start) = source(k);
-                a += lo[k] * phase[start + o];
-                d += hi[k] * phase[start + o];
+            for &(l, g, is_even, start) in &taps {
+                let phase = if is_even { even } else { odd };
+                a += l * phase[start + o];
+                d += g * phase[start + o];
             }
             out_a[o] = a;
             out_d[o] = d;
@@ -197,43 +227,69 @@ fn analysis_rows(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &
 /// taps with `p + k - h = 2 r` even, `lo[k] * a[(u + r) mod s/2]` then
 /// `hi[k] * d[(u + r) mod s/2]`: the documented gather with the odd-`m` taps skipped.
 fn synthesis_rows(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32], tmp: &mut [f32]) {
+    // One instance per filter length, so that the taps of a parity (f / 2 of them) unroll.
+    match lo.len() {
+        2 => synthesis_rows_with::<1>(lo, hi, n, s, src, dst, tmp),
+        4 => synthesis_rows_with::<2>(lo, hi, n, s, src, dst, tmp),
+        6 => synthesis_rows_with::<3>(lo, hi, n, s, src, dst, tmp),
+        8 => synthesis_rows_with::<4>(lo, hi, n, s, src, dst, tmp),
+        _ => {}
+    }
+}
+
+/// [`synthesis_rows`] for a filter of `2 T` taps: per parity `p`, the `T` taps
+/// `k = (h + p) mod 2, + 2, ..` ascending, each with its weights and its offset into the
+/// padded `a` and `d` rows, fixed before the rows are visited.
+fn synthesis_rows_with<const T: usize>(
+    lo: &[f32],
+    hi: &[f32],
+    n: usize,
+    s: usize,
+    src: &[f32],
+    dst: &mut [f32],
+    tmp: &mut [f32],
+) {
     let half = s / 2;
-    let f = lo.len();
-    let h = f / 2;
+    let h = T;
     let width = half + 2 * PAD;
     let (a_ext, rest) = tmp.split_at_mut(width);
     let (d_ext, rest) = rest.split_at_mut(width);
     let (y_even, rest) = rest.split_at_mut(half);
     let y_odd = &mut rest[..half];
+    // Taps k = (h + p) mod 2, + 2, ..: p + k - h + 2 PAD = 2 (r + PAD) >= 0.
+    let parity = |p: usize| -> [(f32, f32, usize); T] {
+        core::array::from_fn(|j| {
+            let k = (h + p) % 2 + 2 * j;
+            (lo[k], hi[k], (p + k + 2 * PAD - h) / 2)
+        })
+    };
+    let taps = [parity(0), parity(1)];
+    let body = half - half % LANES;
     for r in 0..s {
         let (a, d) = src[r * n..r * n + s].split_at(half);
         a_ext[PAD..PAD + half].copy_from_slice(a);
         d_ext[PAD..PAD + half].copy_from_slice(d);
         pad_periodic(a_ext, half);
         pad_periodic(d_ext, half);
-        let body = half - half % LANES;
-        for p in 0..2 {
+        for (p, taps) in taps.iter().enumerate() {
             let y: &mut [f32] = if p == 0 { &mut *y_even } else { &mut *y_odd };
-            // Taps k = (h + p) mod 2, + 2, ..: p + k - h + 2 PAD = 2 (r + PAD) >= 0.
-            let first = (h + p) % 2;
-            let start = |k: usize| (p + k + 2 * PAD - h) / 2;
             let mut u = 0;
             while u < body {
                 let mut acc = f32x8::ZERO;
-                for k in (first..f).step_by(2) {
-                    let at = start(k) + u;
-                    acc += f32x8::splat(lo[k]) * load(&a_ext[at..]);
-                    acc += f32x8::splat(hi[k]) * load(&d_ext[at..]);
+                for &(l, g, start) in taps {
+                    let at = start + u;
+                    acc += f32x8::splat(l) * load(&a_ext[at..]);
+                    acc += f32x8::splat(g) * load(&d_ext[at..]);
                 }
                 store(&mut y[u..], acc);
                 u += LANES;
             }
             for (u, yv) in y.iter_mut().enumerate().skip(body) {
                 let mut acc = 0.0f32;
-                for k in (first..f).step_by(2) {
-                    let at = start(k) + u;
-                    acc += lo[k] * a_ext[at];
-                    acc += hi[k] * d_ext[at];
+                for &(l, g, start) in taps {
+                    let at = start + u;
+                    acc += l * a_ext[at];
+                    acc += g * d_ext[at];
                 }
                 *yv = acc;
             }
@@ -251,21 +307,33 @@ fn synthesis_rows(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: 
 /// Output row `t` gathers, `k` ascending, rows `o = ((t + k - h) mod s) / 2` where that index
 /// is even, whole rows at once.
 fn synthesis_columns(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32]) {
+    // One instance per filter length: of `f` consecutive indices exactly `f / 2` are even.
+    match lo.len() {
+        2 => synthesis_columns_with::<1>(lo, hi, n, s, src, dst),
+        4 => synthesis_columns_with::<2>(lo, hi, n, s, src, dst),
+        6 => synthesis_columns_with::<3>(lo, hi, n, s, src, dst),
+        8 => synthesis_columns_with::<4>(lo, hi, n, s, src, dst),
+        _ => {}
+    }
+}
+
+/// [`synthesis_columns`] for a filter of `2 T` taps.
+fn synthesis_columns_with<const T: usize>(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32]) {
     let half = s / 2;
-    let f = lo.len();
-    let h = f / 2;
+    let f = 2 * T;
+    let h = T;
     let m0 = s - h % s;
     let body = s - s % LANES;
     let (src_a, src_d) = src.split_at(half * s);
-    let mut taps = [(0usize, 0usize); MAX_TAPS];
     for t in 0..s {
         let out = &mut dst[t * n..t * n + s];
-        // The (tap, source row) pairs of this output row, taps ascending.
+        // The (weights, source row) of this output row's taps with an even index, ascending.
+        let mut taps = [(0.0f32, 0.0f32, 0usize); T];
         let mut count = 0;
         let mut m = (t + m0) % s;
         for k in 0..f {
-            if m % 2 == 0 {
-                taps[count] = (k, m / 2);
+            if m % 2 == 0 && count < T {
+                taps[count] = (lo[k], hi[k], (m / 2) * s);
                 count += 1;
             }
             m = inc_wrap(m, s);
@@ -274,18 +342,18 @@ fn synthesis_columns(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], ds
         let mut c = 0;
         while c < body {
             let mut y = f32x8::ZERO;
-            for &(k, o) in taps {
-                y += f32x8::splat(lo[k]) * load(&src_a[o * s + c..]);
-                y += f32x8::splat(hi[k]) * load(&src_d[o * s + c..]);
+            for &(l, g, row) in taps {
+                y += f32x8::splat(l) * load(&src_a[row + c..]);
+                y += f32x8::splat(g) * load(&src_d[row + c..]);
             }
             store(&mut out[c..], y);
             c += LANES;
         }
         for (c, out) in out.iter_mut().enumerate().skip(body) {
             let mut y = 0.0f32;
-            for &(k, o) in taps {
-                y += lo[k] * src_a[o * s + c];
-                y += hi[k] * src_d[o * s + c];
+            for &(l, g, row) in taps {
+                y += l * src_a[row + c];
+                y += g * src_d[row + c];
             }
             *out = y;
         }

@@ -118,14 +118,28 @@ impl ShackHartmann<'_> {
         let nf = ns * k;
         let mask = &self.illuminated[i * nf..(i + 1) * nf];
         let subaperture_row = (i / k) * ns;
-        for sj in 0..ns {
-            let s = subaperture_row + sj;
-            let (wx, wy) = (self.scale[s] * weights.0[s], self.scale[s] * weights.1[s]);
-            for b in 0..k {
-                let j = sj * k + b;
-                let lit = mask[j] != 0;
-                gx[j + 1] = if lit { wx } else { 0.0 };
-                gy[j + 1] = if lit { wy } else { 0.0 };
+        let scale = &self.scale[subaperture_row..subaperture_row + ns];
+        let wx = &weights.0[subaperture_row..subaperture_row + ns];
+        let wy = &weights.1[subaperture_row..subaperture_row + ns];
+        let (gx, gy) = (&mut gx[1..=nf], &mut gy[1..=nf]);
+        // Per subaperture the weights `scale * w`, on each of its k cells of this row that is
+        // lit. One cell per subaperture (k = 1, the finest sensors) is one flat loop.
+        if k == 1 {
+            let cells = gx.iter_mut().zip(gy.iter_mut()).zip(mask);
+            for (((gx, gy), lit), (s, (x, y))) in cells.zip(scale.iter().zip(wx.iter().zip(wy))) {
+                let lit = *lit != 0;
+                *gx = if lit { *s * *x } else { 0.0 };
+                *gy = if lit { *s * *y } else { 0.0 };
+            }
+            return;
+        }
+        let subapertures = gx.chunks_exact_mut(k).zip(gy.chunks_exact_mut(k)).zip(mask.chunks_exact(k));
+        for (((gx, gy), lit), (s, (x, y))) in subapertures.zip(scale.iter().zip(wx.iter().zip(wy))) {
+            let (wx, wy) = (*s * *x, *s * *y);
+            for ((gx, gy), lit) in gx.iter_mut().zip(gy.iter_mut()).zip(lit) {
+                let lit = *lit != 0;
+                *gx = if lit { wx } else { 0.0 };
+                *gy = if lit { wy } else { 0.0 };
             }
         }
     }

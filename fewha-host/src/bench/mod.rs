@@ -63,6 +63,8 @@ pub struct BenchResult {
     pub iterations: u32,
     /// Timed steps.
     pub steps: usize,
+    /// Fastest step, ms (on a shared machine the least disturbed figure).
+    pub min_ms: f64,
     /// Median step time, ms.
     pub median_ms: f64,
     /// 99th percentile, ms.
@@ -219,6 +221,7 @@ pub fn run(
         subapertures: cfg.wfs.iter().map(|w| w.subapertures).max().unwrap_or(0),
         iterations: cfg.solver.iterations,
         steps,
+        min_ms: times.first().copied().unwrap_or(f64::NAN),
         median_ms: median,
         p99_ms: percentile(&times, 0.99),
         p999_ms: percentile(&times, 0.999),

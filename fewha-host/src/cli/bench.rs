@@ -87,8 +87,8 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
         r.layers, r.mirrors, r.subapertures, r.iterations, r.executor, r.threads, r.steps, args.warmup
     );
     println!(
-        "  step time: median {:.3} ms, p99 {:.3} ms, p99.9 {:.3} ms, max {:.3} ms",
-        r.median_ms, r.p99_ms, r.p999_ms, r.max_ms
+        "  step time: min {:.3} ms, median {:.3} ms, p99 {:.3} ms, p99.9 {:.3} ms, max {:.3} ms",
+        r.min_ms, r.median_ms, r.p99_ms, r.p999_ms, r.max_ms
     );
     let [w, p, g, v] = r.flops_by_operator;
     println!(

@@ -32,9 +32,39 @@ pub fn tree_sum(v: &mut [f32; BLOCK]) -> f32 {
     v[0]
 }
 
+/// The halving tree from its second level on: `v` holds the `BLOCK / 2` sums
+/// `v[i] + v[i + BLOCK/2]` of the first level (the levels' lengths are constants, so every
+/// level is a straight vector add).
+#[inline]
+fn tree_sum_from_half(v: &mut [f32; BLOCK / 2]) -> f32 {
+    macro_rules! level {
+        ($s:expr) => {
+            let (lo, hi) = v.split_at_mut($s);
+            for (a, b) in lo.iter_mut().zip(hi[..$s].iter()) {
+                *a += *b;
+            }
+        };
+    }
+    level!(64);
+    level!(32);
+    level!(16);
+    level!(8);
+    level!(4);
+    level!(2);
+    level!(1);
+    v[0]
+}
+
 /// The block sum of `x[i] * y[i]` over one block (at most `BLOCK` elements).
 #[inline]
 pub fn block_dot(x: &[f32], y: &[f32]) -> f32 {
+    if let (Ok(x), Ok(y)) = (<&[f32; BLOCK]>::try_from(x), <&[f32; BLOCK]>::try_from(y)) {
+        // A whole block: the products and the tree's first level in one pass (the same
+        // rounded products and the same additions as `tree_sum` on them).
+        const HALF: usize = BLOCK / 2;
+        let mut v: [f32; HALF] = core::array::from_fn(|i| x[i] * y[i] + x[i + HALF] * y[i + HALF]);
+        return tree_sum_from_half(&mut v);
+    }
     let mut v = [0.0f32; BLOCK];
     for ((v, a), b) in v.iter_mut().zip(x).zip(y) {
         *v = *a * *b;
@@ -45,6 +75,12 @@ pub fn block_dot(x: &[f32], y: &[f32]) -> f32 {
 /// The block sum of the values of one block (at most `BLOCK` elements).
 #[inline]
 pub fn block_sum(x: &[f32]) -> f32 {
+    if let Ok(x) = <&[f32; BLOCK]>::try_from(x) {
+        // A whole block: the tree's first level read straight from `x`.
+        const HALF: usize = BLOCK / 2;
+        let mut v: [f32; HALF] = core::array::from_fn(|i| x[i] + x[i + HALF]);
+        return tree_sum_from_half(&mut v);
+    }
     let mut v = [0.0f32; BLOCK];
     for (v, a) in v.iter_mut().zip(x) {
         *v = *a;
@@ -107,6 +143,17 @@ mod tests {
         assert_eq!(combine(&p).to_bits(), dot(&x, &y).to_bits());
         let exact: f64 = x.iter().zip(&y).map(|(a, b)| *a as f64 * *b as f64).sum();
         assert!((dot(&x, &y) as f64 - exact).abs() < 1e-4);
+    }
+
+    #[test]
+    fn whole_blocks_take_the_tree_of_the_definition() {
+        // The fused first level of a whole block gives the bits of products-then-tree.
+        let x: [f32; BLOCK] = core::array::from_fn(|i| (i as f32 * 0.731).sin() * 1e3);
+        let y: [f32; BLOCK] = core::array::from_fn(|i| (i as f32 * 0.173).cos() / 7.0);
+        let mut v: [f32; BLOCK] = core::array::from_fn(|i| x[i] * y[i]);
+        assert_eq!(block_dot(&x, &y).to_bits(), tree_sum(&mut v).to_bits());
+        let mut w = x;
+        assert_eq!(block_sum(&x).to_bits(), tree_sum(&mut w).to_bits());
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! The preconditioned conjugate gradient of the paper's Algorithm 2, warm-started.
 //!
-//! Per iteration: `z = J^-1 r`; `s = M z` (the only application of M); one fused pass for
+//! Per iteration: `z = J^-1 r` (fused into the previous iteration's update after the first);
+//! `s = M z` (the only application of M); one fused pass for
 //! `rho = (r, z)` and `mu = (s, z)`; then
 //!
 //! ```text
@@ -63,8 +64,9 @@ pub fn solve<E: Executor>(
     let blocks = pcg.dot_partials.len() / 2;
     let mut rho_old = 0.0f32;
     let mut alpha_old = 0.0f32;
+    // z = J^-1 r of the first iteration; every later one comes out of the previous update.
+    precondition(exec, plan.inverse_preconditioner(), r, pcg.z);
     for it in 0..iterations {
-        precondition(exec, plan.inverse_preconditioner(), r, pcg.z);
         apply_system(plan.operators(), exec, pcg.z, pcg.mz, ws);
         let (rho_partials, mu_partials) = pcg.dot_partials.split_at_mut(blocks);
         dot_pair(exec, (r, pcg.z), (pcg.mz, pcg.z), rho_partials, mu_partials);
@@ -104,7 +106,8 @@ pub fn solve<E: Executor>(
             return broken(true);
         }
         let v = Iterate { p: &mut *pcg.p, q: &mut *pcg.q, c: &mut *c, r: &mut *r };
-        update(exec, pcg.z, pcg.mz, v, alpha, beta, it == 0);
+        let next = (it + 1 < iterations).then(|| plan.inverse_preconditioner());
+        update(exec, pcg.z, pcg.mz, v, (alpha, beta, it == 0), next);
         rho_old = rho;
         alpha_old = alpha;
     }

@@ -54,14 +54,17 @@ impl Job for DotJob<'_> {
 }
 
 /// The fused update of Algorithm 2: `p = z + beta p`, `q = s + beta q`, `c = c + alpha p`,
-/// `r = r - alpha q`; in the first iteration `p = z`, `q = s`.
+/// `r = r - alpha q`; in the first iteration `p = z`, `q = s`. With `inverse` given it also
+/// preconditions the new residual for the next iteration, `z = J^-1 r`, element by element
+/// after `z` was read (the same products as [`precondition`], one pass less over the vectors).
 struct UpdateJob<'b> {
-    z: &'b [f32],
+    z: &'b mut [f32],
     mz: &'b [f32],
     p: &'b mut [f32],
     q: &'b mut [f32],
     c: &'b mut [f32],
     r: &'b mut [f32],
+    inverse: Option<&'b [f32]>,
     alpha: f32,
     beta: f32,
     first: bool,
@@ -70,17 +73,44 @@ struct UpdateJob<'b> {
 impl Job for UpdateJob<'_> {
     fn run(&mut self) {
         let (alpha, beta) = (self.alpha, self.beta);
-        let lanes = self.z.iter().zip(self.mz).zip(self.p.iter_mut().zip(self.q.iter_mut()));
-        for ((((z, s), (p, q)), c), r) in lanes.zip(self.c.iter_mut()).zip(self.r.iter_mut()) {
-            if self.first {
-                *p = *z;
-                *q = *s;
-            } else {
-                *p = *z + beta * *p;
-                *q = *s + beta * *q;
+        // The first iteration's and the others' loops apart, so that neither branches per element.
+        let lanes = self.mz.iter().zip(self.p.iter_mut().zip(self.q.iter_mut()));
+        let lanes = lanes.zip(self.c.iter_mut()).zip(self.r.iter_mut());
+        match (self.first, self.inverse) {
+            (true, None) => {
+                for ((((s, (p, q)), c), r), z) in lanes.zip(self.z.iter()) {
+                    *p = *z;
+                    *q = *s;
+                    *c += alpha * *p;
+                    *r -= alpha * *q;
+                }
             }
-            *c += alpha * *p;
-            *r -= alpha * *q;
+            (false, None) => {
+                for ((((s, (p, q)), c), r), z) in lanes.zip(self.z.iter()) {
+                    *p = *z + beta * *p;
+                    *q = *s + beta * *q;
+                    *c += alpha * *p;
+                    *r -= alpha * *q;
+                }
+            }
+            (true, Some(inverse)) => {
+                for (((((s, (p, q)), c), r), z), j) in lanes.zip(self.z.iter_mut()).zip(inverse) {
+                    *p = *z;
+                    *q = *s;
+                    *c += alpha * *p;
+                    *r -= alpha * *q;
+                    *z = *j * *r;
+                }
+            }
+            (false, Some(inverse)) => {
+                for (((((s, (p, q)), c), r), z), j) in lanes.zip(self.z.iter_mut()).zip(inverse) {
+                    *p = *z + beta * *p;
+                    *q = *s + beta * *q;
+                    *c += alpha * *p;
+                    *r -= alpha * *q;
+                    *z = *j * *r;
+                }
+            }
         }
     }
 }
@@ -141,14 +171,25 @@ pub struct Iterate<'b> {
     pub r: &'b mut [f32],
 }
 
-/// The fused update of Algorithm 2 (see `UpdateJob`).
-pub fn update<E: Executor>(exec: &E, z: &[f32], mz: &[f32], v: Iterate, alpha: f32, beta: f32, first: bool) {
+/// The fused update of Algorithm 2 (see `UpdateJob`): `step` is `(alpha, beta, first
+/// iteration)`; with `inverse`, also the next iteration's `z = J^-1 r`.
+pub fn update<E: Executor>(
+    exec: &E,
+    z: &mut [f32],
+    mz: &[f32],
+    v: Iterate,
+    step: (f32, f32, bool),
+    inverse: Option<&[f32]>,
+) {
+    let (alpha, beta, first) = step;
     let n = chunk_len(z.len());
     let mut jobs: Phase<UpdateJob, MAX_CHUNKS> = Phase::new();
-    let inputs = z.chunks(n).zip(mz.chunks(n));
+    let inputs = z.chunks_mut(n).zip(mz.chunks(n));
     let outputs = v.p.chunks_mut(n).zip(v.q.chunks_mut(n)).zip(v.c.chunks_mut(n).zip(v.r.chunks_mut(n)));
+    let mut inverse = inverse.map(|j| j.chunks(n));
     for ((z, mz), ((p, q), (c, r))) in inputs.zip(outputs) {
-        jobs.push(UpdateJob { z, mz, p, q, c, r, alpha, beta, first });
+        let inverse = inverse.as_mut().and_then(|chunks| chunks.next());
+        jobs.push(UpdateJob { z, mz, p, q, c, r, inverse, alpha, beta, first });
     }
     jobs.run(exec);
 }

@@ -18,6 +18,20 @@ fn valid(levels: u32, n: usize, data: &[f32], scratch: &[f32]) -> bool {
         && scratch.len() >= scratch_len(n)
 }
 
+/// Calls `$pass::<N>` with `N` = the filter length divided by `$per` (1: taps, 2: taps per
+/// parity), for the filter lengths of the wavelets (2, 4, 6, 8 taps).
+macro_rules! per_filter_length {
+    ($taps:expr, $per:literal, $pass:ident($($arg:expr),* $(,)?)) => {
+        match $taps {
+            2 => $pass::<{ 2 / $per }>($($arg),*),
+            4 => $pass::<{ 4 / $per }>($($arg),*),
+            6 => $pass::<{ 6 / $per }>($($arg),*),
+            8 => $pass::<{ 8 / $per }>($($arg),*),
+            _ => {}
+        }
+    };
+}
+
 /// `i - 1 mod s` for `i < s`.
 #[inline(always)]
 fn dec_wrap(i: usize, s: usize) -> usize {
@@ -53,8 +67,8 @@ pub fn forward_2d(w: Wavelet, levels: u32, n: usize, data: &mut [f32], scratch: 
     for l in 0..levels {
         let s = n >> l;
         let (block, tail) = scratch.split_at_mut(s * s);
-        analysis_columns(lo, hi, n, s, data, block);
-        analysis_rows(lo, hi, n, s, block, data, tail);
+        per_filter_length!(lo.len(), 1, analysis_columns(lo, hi, n, s, data, block));
+        per_filter_length!(lo.len(), 1, analysis_rows(lo, hi, n, s, block, data, tail));
     }
 }
 
@@ -73,27 +87,17 @@ pub fn inverse_2d(w: Wavelet, levels: u32, n: usize, data: &mut [f32], scratch: 
     for l in (0..levels).rev() {
         let s = n >> l;
         let (block, tail) = scratch.split_at_mut(s * s);
-        synthesis_rows(lo, hi, n, s, data, block, tail);
-        synthesis_columns(lo, hi, n, s, block, data);
+        per_filter_length!(lo.len(), 2, synthesis_rows(lo, hi, n, s, data, block, tail));
+        per_filter_length!(lo.len(), 2, synthesis_columns(lo, hi, n, s, block, data));
     }
 }
 
 /// Column pass (along y): `src` is the top-left `s x s` block of an array of row stride `n`,
 /// `dst` an `s x s` array of row stride `s`. Output row `o` (low-pass) and `s/2 + o`
 /// (high-pass) accumulate input rows `(2 o + h - k) mod s`, `k` ascending, whole rows at once.
-fn analysis_columns(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32]) {
-    // One instance per filter length, so that the taps unroll.
-    match lo.len() {
-        2 => analysis_columns_with::<2>(lo, hi, n, s, src, dst),
-        4 => analysis_columns_with::<4>(lo, hi, n, s, src, dst),
-        6 => analysis_columns_with::<6>(lo, hi, n, s, src, dst),
-        8 => analysis_columns_with::<8>(lo, hi, n, s, src, dst),
-        _ => {}
-    }
-}
-
-/// [`analysis_columns`] for a filter of `F` taps.
-fn analysis_columns_with<const F: usize>(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32]) {
+///
+/// One instance per filter length `F` (const generics), so that the taps unroll.
+fn analysis_columns<const F: usize>(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32]) {
     let half = s / 2;
     let h = F / 2;
     let body = s - s % LANES;
@@ -150,20 +154,10 @@ fn pad_periodic(ext: &mut [f32], len: usize) {
 /// `x[(2 o + h - k) mod s]`, `k` ascending. With `h - k = 2 q + p` that input is
 /// `phase_p[(o + q) mod s/2]` (`phase_0 = x[0], x[2], ..`, `phase_1 = x[1], x[3], ..`), so each tap
 /// is one contiguous, vectorisable loop over `o`.
-fn analysis_rows(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32], tmp: &mut [f32]) {
-    // One instance per filter length, so that the taps unroll.
-    match lo.len() {
-        2 => analysis_rows_with::<2>(lo, hi, n, s, src, dst, tmp),
-        4 => analysis_rows_with::<4>(lo, hi, n, s, src, dst, tmp),
-        6 => analysis_rows_with::<6>(lo, hi, n, s, src, dst, tmp),
-        8 => analysis_rows_with::<8>(lo, hi, n, s, src, dst, tmp),
-        _ => {}
-    }
-}
-
-/// [`analysis_rows`] for a filter of `F` taps: each tap's phase and offset fixed before the
-/// rows are visited.
-fn analysis_rows_with<const F: usize>(
+///
+/// One instance per filter length `F` (const generics), so that the taps unroll; each tap's
+/// phase and offset are fixed before the rows are visited.
+fn analysis_rows<const F: usize>(
     lo: &[f32],
     hi: &[f32],
     n: usize,
@@ -226,21 +220,11 @@ fn analysis_rows_with<const F: usize>(
 /// `tmp` at least `2 s + 4 PAD` elements. Output `x[2 u + p]` gathers, `k` ascending over the
 /// taps with `p + k - h = 2 r` even, `lo[k] * a[(u + r) mod s/2]` then
 /// `hi[k] * d[(u + r) mod s/2]`: the documented gather with the odd-`m` taps skipped.
-fn synthesis_rows(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32], tmp: &mut [f32]) {
-    // One instance per filter length, so that the taps of a parity (f / 2 of them) unroll.
-    match lo.len() {
-        2 => synthesis_rows_with::<1>(lo, hi, n, s, src, dst, tmp),
-        4 => synthesis_rows_with::<2>(lo, hi, n, s, src, dst, tmp),
-        6 => synthesis_rows_with::<3>(lo, hi, n, s, src, dst, tmp),
-        8 => synthesis_rows_with::<4>(lo, hi, n, s, src, dst, tmp),
-        _ => {}
-    }
-}
-
-/// [`synthesis_rows`] for a filter of `2 T` taps: per parity `p`, the `T` taps
-/// `k = (h + p) mod 2, + 2, ..` ascending, each with its weights and its offset into the
-/// padded `a` and `d` rows, fixed before the rows are visited.
-fn synthesis_rows_with<const T: usize>(
+///
+/// One instance per half filter length `T` (const generics), so that the taps unroll: per
+/// parity `p`, the `T` taps `k = (h + p) mod 2, + 2, ..` ascending, each with its weights and
+/// its offset into the padded `a` and `d` rows, fixed before the rows are visited.
+fn synthesis_rows<const T: usize>(
     lo: &[f32],
     hi: &[f32],
     n: usize,
@@ -306,19 +290,10 @@ fn synthesis_rows_with<const T: usize>(
 /// `s/2..s` high-pass); `dst` the top-left `s x s` block of an array of row stride `n`.
 /// Output row `t` gathers, `k` ascending, rows `o = ((t + k - h) mod s) / 2` where that index
 /// is even, whole rows at once.
-fn synthesis_columns(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32]) {
-    // One instance per filter length: of `f` consecutive indices exactly `f / 2` are even.
-    match lo.len() {
-        2 => synthesis_columns_with::<1>(lo, hi, n, s, src, dst),
-        4 => synthesis_columns_with::<2>(lo, hi, n, s, src, dst),
-        6 => synthesis_columns_with::<3>(lo, hi, n, s, src, dst),
-        8 => synthesis_columns_with::<4>(lo, hi, n, s, src, dst),
-        _ => {}
-    }
-}
-
-/// [`synthesis_columns`] for a filter of `2 T` taps.
-fn synthesis_columns_with<const T: usize>(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32]) {
+///
+/// One instance per half filter length `T` (const generics): of the `2 T` consecutive indices
+/// `m` of an output row exactly `T` are even.
+fn synthesis_columns<const T: usize>(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32]) {
     let half = s / 2;
     let f = 2 * T;
     let h = T;

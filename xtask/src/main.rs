@@ -30,9 +30,9 @@ usage: cargo xtask <command> [options]
 commands:
   test [--strict] [-- ARGS]  run every check in order: toolchain (targets, rustfmt, clippy),
                              fmt, codegen --check, clippy (core with -D warnings, then the
-                             rest), the test suite (`cargo test --workspace ARGS`), the
-                             cross build, and equiv (the firmware under QEMU against the
-                             host);
+                             rest, then the CLI without its gpu feature), the test suite
+                             (`cargo test --workspace ARGS`), the cross build, and equiv
+                             (the firmware, the SIMD builds and lavapipe against the host);
                              prints a summary table. Exits non-zero if a step failed, or,
                              with --strict, if a step was skipped.
   cross                      build fewha-core alone, in release, for the bare-metal targets

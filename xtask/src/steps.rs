@@ -60,6 +60,7 @@ pub const TEST_STEPS: &[Step] = &[
     Step { name: "codegen", skip_if: never, run: run_codegen_check },
     Step { name: "clippy-core", skip_if: skip_without_clippy, run: run_clippy_core },
     Step { name: "clippy", skip_if: skip_without_clippy, run: run_clippy_rest },
+    Step { name: "no-gpu", skip_if: skip_without_clippy, run: run_clippy_without_gpu },
     Step { name: "test", skip_if: never, run: run_test },
     CROSS,
     EQUIV,
@@ -335,6 +336,13 @@ fn run_test(ctx: &Ctx) -> Result<(), String> {
     let mut cmd = ctx.cargo();
     cmd.args(["test", "--workspace"]);
     cmd.args(&ctx.test_args);
+    run(cmd)
+}
+
+/// The CLI without its default `gpu` feature (no wgpu): it must build and lint clean.
+fn run_clippy_without_gpu(ctx: &Ctx) -> Result<(), String> {
+    let mut cmd = ctx.cargo();
+    cmd.args(["clippy", "-p", "fewha-host", "--no-default-features", "--all-targets", "--", "-D", "warnings"]);
     run(cmd)
 }
 

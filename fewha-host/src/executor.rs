@@ -20,25 +20,21 @@ pub struct Rayon {
 }
 
 impl Rayon {
-    /// A pool of `threads` threads (at least 1).
+    /// A pool of `threads` threads (at least 1), every one of them started: a no-op has run
+    /// on each before this returns, so each has done its first-use setup (thread-local state,
+    /// its registration with the work-stealing queues), which allocates. No step of a
+    /// real-time loop pays for a thread's first appearance (on a loaded machine a thread may
+    /// otherwise first run in the middle of the loop).
     pub fn new(threads: usize) -> Result<Self, rayon::ThreadPoolBuildError> {
         let pool =
             ThreadPoolBuilder::new().num_threads(threads.max(1)).thread_name(|i| format!("fewha-{i}")).build()?;
+        pool.broadcast(|_| ());
         Ok(Self { pool })
     }
 
     /// Threads in the pool.
     pub fn threads(&self) -> usize {
         self.pool.current_num_threads()
-    }
-
-    /// Runs a no-op on every worker thread and waits for all of them: each has then started
-    /// and done its first-use setup (thread-local state, its registration with the
-    /// work-stealing queues), which allocates. Call it once before a real-time loop so that
-    /// no step pays for a thread's first appearance (on a loaded machine a thread may
-    /// otherwise first run in the middle of the loop).
-    pub fn warm_up(&self) {
-        self.pool.broadcast(|_| ());
     }
 
     /// Runs `f` on one of the pool's threads, with an executor for the steps it runs there:

@@ -57,8 +57,7 @@ fn steps_allocate_nothing() {
     assert_eq!(allocations_during_steps(&Serial), 0, "serial steps allocated");
     for threads in [2, 3] {
         let pool = Rayon::new(threads).expect("pool");
-        // Every worker has started and registered before the counted steps.
-        pool.warm_up();
+        // `Rayon::new` has started every worker, so none registers during the counted steps.
         let count = pool.install(allocations_during_steps);
         assert_eq!(count, 0, "steps on {threads} threads allocated");
     }

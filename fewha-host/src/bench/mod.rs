@@ -181,7 +181,6 @@ pub fn run(
         ExecutorKind::Serial => time_reconstructor(&mut r.on(&Serial), slopes, steps, warmup)?,
         ExecutorKind::Rayon => {
             let pool = Rayon::new(threads).map_err(|e| BenchError::Pool(e.to_string()))?;
-            pool.warm_up();
             pool.install(|exec| time_reconstructor(&mut r.on(exec), slopes, steps, warmup))?
         }
         ExecutorKind::Gpu => {

@@ -57,9 +57,3 @@ impl<J: Job, const N: usize> Phase<J, N> {
         exec.run(&mut self.jobs);
     }
 }
-
-impl<J: Job, const N: usize> Default for Phase<J, N> {
-    fn default() -> Self {
-        Self::new()
-    }
-}

@@ -120,11 +120,6 @@ impl<'a> Reconstructor<'a> {
         (&self.plan, &mut self.state, self.scratch)
     }
 
-    /// The step scratch (its contents between steps do not matter).
-    pub fn scratch_mut(&mut self) -> &mut [f32] {
-        self.scratch
-    }
-
     /// A cold start with flat mirrors.
     pub fn reset(&mut self) {
         self.state.reset();
@@ -222,11 +217,6 @@ impl<const F: usize, const U: usize, const B: usize, const S: usize, const W: us
                 scratch: &mut self.scratch,
             },
         )
-    }
-
-    /// Total bytes of the five arenas.
-    pub const fn bytes() -> usize {
-        core::mem::size_of::<Self>()
     }
 }
 

@@ -111,7 +111,8 @@ impl AxisTables {
         self.directions as usize + (t * per_direction + cfg.layers.len() + m) * 2 * cfg.fit_grid_side()
     }
 
-    const fn new(cfg: &Config) -> (AxisTables, Cursor) {
+    /// The tables' entry offsets, or `None` when the entries would exceed 2^32.
+    const fn new(cfg: &Config) -> Option<AxisTables> {
         let mut entries = Cursor::at(0);
         let mut wfs = [0; MAX_WFS];
         let mut g = 0;
@@ -130,11 +131,10 @@ impl AxisTables {
         }
         let per_direction = cfg.layers.len() + cfg.dms.len();
         let directions = entries.take(cfg.fit_directions().len() * per_direction * 2 * cfg.fit_grid_side()).offset;
-        let total = match entries.len() {
-            Some(total) => total,
-            None => 0,
-        };
-        (AxisTables { entries: total, wfs, fitting, directions }, entries)
+        match entries.len() {
+            Some(total) => Some(AxisTables { entries: total, wfs, fitting, directions }),
+            None => None,
+        }
     }
 }
 
@@ -166,11 +166,10 @@ pub struct PlanLayout {
 impl PlanLayout {
     /// The plan arenas of a configuration whose counts are within the core's capacities.
     pub(crate) const fn new(cfg: &Config) -> Result<PlanLayout, Error> {
-        let (axes, entries) = AxisTables::new(cfg);
-        let Some(entry_count) = entries.len() else {
+        let Some(axes) = AxisTables::new(cfg) else {
             return Err(super::too_large("plan.u32"));
         };
-        let entry_count = entry_count as usize;
+        let entry_count = axes.entries as usize;
 
         let mut f = Cursor::at(0);
         let mut u = Cursor::at(0);

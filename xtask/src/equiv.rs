@@ -11,6 +11,11 @@ use std::process::Command;
 
 use crate::firmware;
 
+/// The workspace's target directory (`CARGO_TARGET_DIR`, else `target/` under the root).
+fn target_dir(root: &Path) -> std::path::PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR").map_or_else(|| root.join("target"), std::path::PathBuf::from)
+}
+
 /// Runs the host executors and returns `(name, lines)` per executor. `fewha-equiv` is taken
 /// from the test suite's own build (`cargo test --workspace --no-run`, a no-op after the test
 /// step), so that no second feature set of the workspace is compiled.
@@ -24,7 +29,7 @@ fn host_blocks(cargo: &str, root: &Path) -> Result<Vec<(String, Vec<String>)>, S
     if !built.success() {
         return Err("the test suite did not build".to_string());
     }
-    let target = std::env::var_os("CARGO_TARGET_DIR").map_or_else(|| root.join("target"), std::path::PathBuf::from);
+    let target = target_dir(root);
     let out = Command::new(target.join("debug/fewha-equiv"))
         .current_dir(root)
         .output()
@@ -67,7 +72,7 @@ fn simd_blocks(cargo: &str, root: &Path, notes: &mut Vec<String>) -> Result<Vec<
         notes.push("SIMD widths: not an x86-64 host; only the default build was compared".to_string());
         return Ok(Vec::new());
     }
-    let target = std::env::var_os("CARGO_TARGET_DIR").map_or_else(|| root.join("target"), std::path::PathBuf::from);
+    let target = target_dir(root);
     let mut blocks = Vec::new();
     for (name, cpu, flag) in X86_WIDTHS {
         if !cpu_has(flag) {

@@ -4,8 +4,8 @@
 //! it for several instruction sets (x86-64 baseline, AVX2, AVX-512) and compares the lines:
 //! every SIMD width must give the same bits.
 
-use fewha_core::reference::{fingerprint, SlopeSequence, CONFIG, SEED, STEPS};
-use fewha_core::{Buffers, Frame, Layout, Reconstructor, Serial};
+use fewha_core::reference::{SlopeSequence, StepLine, CONFIG, SEED, STEPS};
+use fewha_core::{Buffers, Layout, Reconstructor, Serial};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
@@ -38,9 +38,7 @@ fn run() -> Result<(), fewha_core::Error> {
     for k in 0..STEPS {
         sequence.fill(&mut slopes);
         let status = reconstructor.step(&Serial, &slopes)?;
-        let verdict = if status.frame == Frame::Good { "good" } else { "bad" };
-        let (commands, whole) = fingerprint(reconstructor.state());
-        println!("step {k} {verdict} iterations {} commands {commands:016x} state {whole:016x}", status.iterations);
+        println!("{}", StepLine::new(k, &status, reconstructor.state()));
     }
     Ok(())
 }

@@ -13,7 +13,8 @@
 
 use crate::config::{Basis, Config, Control, Dm, Layer, Mode, Solver, Telescope, Wfs};
 use crate::hash::{fold, hash, FNV_OFFSET};
-use crate::reconstructor::State;
+use crate::reconstructor::{Frame, State, StepStatus};
+use core::fmt;
 
 /// Guide-star off-axis angle of the reference system: 20 arcsec, in radians.
 const OFF_AXIS: f32 = 9.696_274e-5;
@@ -89,6 +90,44 @@ impl SlopeSequence {
 /// The fingerprint of a step: the FNV-1a hash of the mirror commands and of the whole state.
 pub fn fingerprint(state: &State) -> (u64, u64) {
     (hash(state.commands()), fold(FNV_OFFSET, state.as_slice()))
+}
+
+/// One step of the sequence in the line format every platform prints and `cargo xtask equiv`
+/// parses: `step <k> <good|bad> iterations <n> commands <hex16> state <hex16>`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StepLine {
+    /// The step, from 0.
+    pub step: usize,
+    /// Whether the frame was used.
+    pub good: bool,
+    /// PCG iterations run.
+    pub iterations: u32,
+    /// [`fingerprint`] after the step: commands, whole state.
+    pub fingerprint: (u64, u64),
+}
+
+impl StepLine {
+    /// The line of step `step` with `status`, fingerprinting `state` after it.
+    pub fn new(step: usize, status: &StepStatus, state: &State) -> Self {
+        Self::of(step, &status.frame, status.iterations, fingerprint(state))
+    }
+
+    /// The line from its parts (a platform that fingerprints its own copy of the state).
+    pub fn of(step: usize, frame: &Frame, iterations: u32, fingerprint: (u64, u64)) -> Self {
+        Self { step, good: *frame == Frame::Good, iterations, fingerprint }
+    }
+}
+
+impl fmt::Display for StepLine {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let verdict = if self.good { "good" } else { "bad" };
+        let (commands, state) = self.fingerprint;
+        write!(
+            f,
+            "step {} {verdict} iterations {} commands {commands:016x} state {state:016x}",
+            self.step, self.iterations
+        )
+    }
 }
 
 #[cfg(test)]

@@ -2,8 +2,8 @@
 //! through a [`Reconstructor`] in static-style [`fewha_core::Arenas`], against the golden
 //! per-step hashes that the firmware and every executor reproduce.
 
-use fewha_core::reference::{fingerprint, SlopeSequence, CONFIG, SEED, STEPS};
-use fewha_core::{arenas, Frame, Layout, Reconstruct, Serial};
+use fewha_core::reference::{SlopeSequence, StepLine, CONFIG, SEED, STEPS};
+use fewha_core::{arenas, Layout, Reconstruct, Serial};
 
 const LAYOUT: Layout = match Layout::new(&CONFIG) {
     Ok(layout) => layout,
@@ -25,10 +25,7 @@ fn reference_sequence_matches_the_golden_hashes() {
     for (k, expected) in golden.iter().enumerate() {
         sequence.fill(&mut slopes);
         let status = reconstructor.step(&Serial, &slopes).expect("a valid frame");
-        let verdict = if status.frame == Frame::Good { "good" } else { "bad" };
-        let (commands, state) = fingerprint(reconstructor.state());
-        let line =
-            format!("step {k} {verdict} iterations {} commands {commands:016x} state {state:016x}", status.iterations);
+        let line = StepLine::new(k, &status, reconstructor.state()).to_string();
         assert_eq!(&line, expected, "step {k}");
     }
 }

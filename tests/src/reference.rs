@@ -2,15 +2,13 @@
 //! the firmware prints under QEMU, computed here with any executor, so that `cargo xtask equiv`
 //! and the golden test compare like with like.
 
-use fewha_core::reference::{fingerprint, SlopeSequence, CONFIG, SEED, STEPS};
+use fewha_core::reference::{fingerprint, SlopeSequence, StepLine, CONFIG, SEED, STEPS};
 use fewha_core::{Executor, Frame};
 use fewha_host::storage::Storage;
 
-/// One step's outcome, in the firmware's line format:
-/// `step <k> <good|bad> iterations <n> commands <hex16> state <hex16>`.
+/// One step's outcome, in the firmware's line format ([`StepLine`]).
 pub fn line(k: usize, frame: &Frame, iterations: u32, fingerprint: (u64, u64)) -> String {
-    let verdict = if *frame == Frame::Good { "good" } else { "bad" };
-    format!("step {k} {verdict} iterations {iterations} commands {:016x} state {:016x}", fingerprint.0, fingerprint.1)
+    StepLine::of(k, frame, iterations, fingerprint).to_string()
 }
 
 /// The reference sequence on `exec`: one line per step.

@@ -31,8 +31,8 @@ use cortex_m::singleton;
 use cortex_m_rt::{entry, exception, ExceptionFrame};
 use cortex_m_semihosting::{debug, hprintln};
 use fewha_core::footprint::Class;
-use fewha_core::reference::{fingerprint, SlopeSequence, CONFIG, SEED, STEPS};
-use fewha_core::{arenas, Footprint, Frame, Layout, Reconstructor, Serial};
+use fewha_core::reference::{SlopeSequence, StepLine, CONFIG, SEED, STEPS};
+use fewha_core::{arenas, Footprint, Layout, Reconstructor, Serial};
 use panic_semihosting as _;
 
 /// The layout of the reference configuration; a configuration beyond the core's capacities
@@ -139,16 +139,7 @@ fn main() -> ! {
         deepest = deepest.max(stack_used_below(sp));
         frame = frame.max(addr_of!(_stack_start) as usize - sp);
         let status = status.unwrap_or_else(|e| fail(&e));
-        let (commands, whole) = fingerprint(reconstructor.state());
-        let verdict = if status.frame == Frame::Good { "good" } else { "bad" };
-        hprintln!(
-            "step {} {} iterations {} commands {:016x} state {:016x}",
-            k,
-            verdict,
-            status.iterations,
-            commands,
-            whole
-        );
+        hprintln!("{}", StepLine::new(k, &status, reconstructor.state()));
     }
     hprintln!("stack {} frame {}", deepest, frame);
     hprintln!("done");

@@ -70,47 +70,42 @@ struct UpdateJob<'b> {
     first: bool,
 }
 
+impl UpdateJob<'_> {
+    /// The update's loop, one instance per (first iteration, preconditioning), so that no
+    /// element branches.
+    #[inline(always)]
+    fn lanes<const FIRST: bool, const PRECONDITION: bool>(&mut self, inverse: &[f32]) {
+        let (alpha, beta) = (self.alpha, self.beta);
+        let n = self.z.len().min(self.mz.len()).min(self.p.len()).min(self.q.len());
+        let n = n.min(self.c.len()).min(self.r.len());
+        let n = if PRECONDITION { n.min(inverse.len()) } else { n };
+        let (z, mz, p, q) = (&mut self.z[..n], &self.mz[..n], &mut self.p[..n], &mut self.q[..n]);
+        let (c, r) = (&mut self.c[..n], &mut self.r[..n]);
+        let inverse = if PRECONDITION { &inverse[..n] } else { &[][..] };
+        for i in 0..n {
+            if FIRST {
+                p[i] = z[i];
+                q[i] = mz[i];
+            } else {
+                p[i] = z[i] + beta * p[i];
+                q[i] = mz[i] + beta * q[i];
+            }
+            c[i] += alpha * p[i];
+            r[i] -= alpha * q[i];
+            if PRECONDITION {
+                z[i] = inverse[i] * r[i];
+            }
+        }
+    }
+}
+
 impl Job for UpdateJob<'_> {
     fn run(&mut self) {
-        let (alpha, beta) = (self.alpha, self.beta);
-        // The first iteration's and the others' loops apart, so that neither branches per element.
-        let lanes = self.mz.iter().zip(self.p.iter_mut().zip(self.q.iter_mut()));
-        let lanes = lanes.zip(self.c.iter_mut()).zip(self.r.iter_mut());
         match (self.first, self.inverse) {
-            (true, None) => {
-                for ((((s, (p, q)), c), r), z) in lanes.zip(self.z.iter()) {
-                    *p = *z;
-                    *q = *s;
-                    *c += alpha * *p;
-                    *r -= alpha * *q;
-                }
-            }
-            (false, None) => {
-                for ((((s, (p, q)), c), r), z) in lanes.zip(self.z.iter()) {
-                    *p = *z + beta * *p;
-                    *q = *s + beta * *q;
-                    *c += alpha * *p;
-                    *r -= alpha * *q;
-                }
-            }
-            (true, Some(inverse)) => {
-                for (((((s, (p, q)), c), r), z), j) in lanes.zip(self.z.iter_mut()).zip(inverse) {
-                    *p = *z;
-                    *q = *s;
-                    *c += alpha * *p;
-                    *r -= alpha * *q;
-                    *z = *j * *r;
-                }
-            }
-            (false, Some(inverse)) => {
-                for (((((s, (p, q)), c), r), z), j) in lanes.zip(self.z.iter_mut()).zip(inverse) {
-                    *p = *z + beta * *p;
-                    *q = *s + beta * *q;
-                    *c += alpha * *p;
-                    *r -= alpha * *q;
-                    *z = *j * *r;
-                }
-            }
+            (true, None) => self.lanes::<true, false>(&[]),
+            (false, None) => self.lanes::<false, false>(&[]),
+            (true, Some(inverse)) => self.lanes::<true, true>(inverse),
+            (false, Some(inverse)) => self.lanes::<false, true>(inverse),
         }
     }
 }

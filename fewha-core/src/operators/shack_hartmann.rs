@@ -17,8 +17,7 @@
 //! The adjoint is written as a gather per node over its four neighbouring cells in a fixed
 //! order (the cell whose corner e, c, b, a the node is), so it parallelises over nodes.
 
-use crate::simd::{lit_lanes, load, store, LANES};
-use wide::f32x8;
+use crate::simd::{lit_lanes, load, store, F32s, LANES};
 
 /// A view of one sensor's masks and scales from the plan.
 #[derive(Clone, Copy, Debug)]
@@ -69,7 +68,7 @@ impl ShackHartmann<'_> {
             if k == 1 {
                 // Eight cells at a time: the same expressions lane by lane, the select a blend.
                 let body = nf - nf % LANES;
-                let half = f32x8::splat(0.5);
+                let half = F32s::splat(0.5);
                 let mut j = 0;
                 while j < body {
                     let (w00, w01) = (load(&top[j..]), load(&top[j + 1..]));
@@ -78,7 +77,7 @@ impl ShackHartmann<'_> {
                     let cy = ((w10 - w00) + (w11 - w01)) * half;
                     let lit = lit_lanes(&mask[j..]);
                     let (sx, sy) =
-                        (load(&gx[j..]) + lit.select(cx, f32x8::ZERO), load(&gy[j..]) + lit.select(cy, f32x8::ZERO));
+                        (load(&gx[j..]) + lit.select(cx, F32s::ZERO), load(&gy[j..]) + lit.select(cy, F32s::ZERO));
                     store(&mut gx[j..], sx);
                     store(&mut gy[j..], sy);
                     j += LANES;
@@ -174,12 +173,12 @@ impl ShackHartmann<'_> {
             let row = &mut wavefront[p * nn..(p + 1) * nn];
             // Eight nodes at a time (the same four terms in the same order, lane by lane).
             let body = nn - nn % LANES;
-            let half = f32x8::splat(0.5);
+            let half = F32s::splat(0.5);
             let mut q = 0;
             while q < body {
                 let (a0, b0) = ((load(&ax[q..]), load(&ay[q..])), (load(&bx[q..]), load(&by[q..])));
                 let (a1, b1) = ((load(&ax[q + 1..]), load(&ay[q + 1..])), (load(&bx[q + 1..]), load(&by[q + 1..])));
-                let mut acc = f32x8::ZERO;
+                let mut acc = F32s::ZERO;
                 acc += (a0.0 + a0.1) * half;
                 acc += (a1.1 - a1.0) * half;
                 acc += (b0.0 - b0.1) * half;

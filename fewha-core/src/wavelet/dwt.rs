@@ -7,8 +7,7 @@
 //! when the filter is longer than the signal (the padding then repeats the signal).
 
 use super::{max_levels, scratch_len, Wavelet, PAD};
-use crate::simd::{load, store, LANES};
-use wide::f32x8;
+use crate::simd::{load, store, F32s, LANES};
 
 /// The kernels' preconditions; when false they do nothing.
 fn valid(levels: u32, n: usize, data: &[f32], scratch: &[f32]) -> bool {
@@ -116,11 +115,11 @@ fn analysis_columns<const F: usize>(lo: &[f32], hi: &[f32], n: usize, s: usize, 
         // scalar loop below, lane by lane.
         let mut c = 0;
         while c < body {
-            let (mut a, mut d) = (f32x8::ZERO, f32x8::ZERO);
+            let (mut a, mut d) = (F32s::ZERO, F32s::ZERO);
             for k in 0..F {
                 let x = load(&src[rows[k] + c..]);
-                a += f32x8::splat(lo[k]) * x;
-                d += f32x8::splat(hi[k]) * x;
+                a += F32s::splat(lo[k]) * x;
+                d += F32s::splat(hi[k]) * x;
             }
             store(&mut out_a[c..], a);
             store(&mut out_d[c..], d);
@@ -191,12 +190,12 @@ fn analysis_rows<const F: usize>(
         let (even, odd): (&[f32], &[f32]) = (&*even, &*odd);
         let mut o = 0;
         while o < body {
-            let (mut a, mut d) = (f32x8::ZERO, f32x8::ZERO);
+            let (mut a, mut d) = (F32s::ZERO, F32s::ZERO);
             for &(l, g, is_even, start) in &taps {
                 let phase = if is_even { even } else { odd };
                 let x = load(&phase[start + o..]);
-                a += f32x8::splat(l) * x;
-                d += f32x8::splat(g) * x;
+                a += F32s::splat(l) * x;
+                d += F32s::splat(g) * x;
             }
             store(&mut out_a[o..], a);
             store(&mut out_d[o..], d);
@@ -259,11 +258,11 @@ fn synthesis_rows<const T: usize>(
             let y: &mut [f32] = if p == 0 { &mut *y_even } else { &mut *y_odd };
             let mut u = 0;
             while u < body {
-                let mut acc = f32x8::ZERO;
+                let mut acc = F32s::ZERO;
                 for &(l, g, start) in taps {
                     let at = start + u;
-                    acc += f32x8::splat(l) * load(&a_ext[at..]);
-                    acc += f32x8::splat(g) * load(&d_ext[at..]);
+                    acc += F32s::splat(l) * load(&a_ext[at..]);
+                    acc += F32s::splat(g) * load(&d_ext[at..]);
                 }
                 store(&mut y[u..], acc);
                 u += LANES;
@@ -316,10 +315,10 @@ fn synthesis_columns<const T: usize>(lo: &[f32], hi: &[f32], n: usize, s: usize,
         let taps = &taps[..count];
         let mut c = 0;
         while c < body {
-            let mut y = f32x8::ZERO;
+            let mut y = F32s::ZERO;
             for &(l, g, row) in taps {
-                y += f32x8::splat(l) * load(&src_a[row + c..]);
-                y += f32x8::splat(g) * load(&src_d[row + c..]);
+                y += F32s::splat(l) * load(&src_a[row + c..]);
+                y += F32s::splat(g) * load(&src_d[row + c..]);
             }
             store(&mut out[c..], y);
             c += LANES;

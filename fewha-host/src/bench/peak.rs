@@ -1,18 +1,18 @@
 //! The machine's measured arithmetic peak for the kind of code fewha runs: unfused f32
-//! multiply and add on `wide::f32x8` lanes (no FMA, as docs/design.md §3.9 requires), on every
-//! thread at once.
+//! multiply and add on the kernels' own vector type (`wide::f32x16` in an AVX-512 build,
+//! `wide::F32s` otherwise; no FMA, as docs/design.md §3.9 requires), on every thread at once.
 
+use fewha_core::internals::simd::{F32s, LANES};
 use rayon::prelude::*;
 use std::time::Instant;
-use wide::f32x8;
 
 /// Independent accumulators per thread, enough to hide the add and multiply latencies.
 const CHAINS: usize = 12;
 
 fn kernel(iterations: usize) -> f32 {
-    let mut acc = [f32x8::splat(1.0); CHAINS];
-    let b = f32x8::splat(0.999_999);
-    let c = f32x8::splat(1e-7);
+    let mut acc = [F32s::splat(1.0); CHAINS];
+    let b = F32s::splat(0.999_999);
+    let c = F32s::splat(1e-7);
     for _ in 0..iterations {
         for a in acc.iter_mut() {
             *a = *a * b + c;
@@ -28,7 +28,7 @@ pub fn measure(threads: usize) -> f64 {
         Err(_) => return f64::NAN,
     };
     let iterations = 2_000_000;
-    let flops_per_thread = (iterations * CHAINS * 8 * 2) as f64;
+    let flops_per_thread = (iterations * CHAINS * LANES * 2) as f64;
     let mut best = 0.0f64;
     for _ in 0..3 {
         let started = Instant::now();

@@ -1,12 +1,13 @@
 //! The real-time step never allocates on the host: a counting global allocator sees no
 //! allocation, on any thread, during many closed-loop steps with the serial executor and
-//! with the thread pool running the loop inside the pool (`Rayon::install`).
+//! with the thread pool running the loop inside the pool (`Rayon::install`), and with the hot
+//! team.
 
 // A global allocator is an unsafe trait; this test's counting wrapper is the one exception.
 #![allow(unsafe_code)]
 
 use fewha_core::{Executor, Serial};
-use fewha_host::executor::Rayon;
+use fewha_host::executor::{Rayon, Team};
 use fewha_host::presets::scenario;
 use fewha_host::storage::Storage;
 use fewha_tests::configs::Rng;
@@ -60,5 +61,9 @@ fn steps_allocate_nothing() {
         // `Rayon::new` has started every worker, so none registers during the counted steps.
         let count = pool.install(allocations_during_steps);
         assert_eq!(count, 0, "steps on {threads} threads allocated");
+        // `Team::new` returns once every worker runs, and a team's parked workers wake
+        // through a futex: neither allocates.
+        let team = Team::new(threads).expect("team");
+        assert_eq!(allocations_during_steps(&team), 0, "steps on a team of {threads} allocated");
     }
 }

@@ -10,7 +10,7 @@ pub mod flops;
 pub mod mvm;
 pub mod peak;
 
-use crate::executor::Rayon;
+use crate::executor::{Rayon, Team};
 use crate::presets::Preset;
 use crate::storage::Storage;
 use fewha_core::internals::wavelet;
@@ -24,6 +24,8 @@ pub enum ExecutorKind {
     Serial,
     /// The thread pool.
     Rayon,
+    /// The hot team of threads.
+    Team,
     /// The GPU executor (`fewha-gpu`): the whole step on the device (needs the `gpu` feature).
     Gpu,
 }
@@ -79,7 +81,7 @@ pub struct BenchResult {
     pub flops_by_operator: [u64; 4],
     /// Achieved GFLOP/s at the median.
     pub gflops: f64,
-    /// Measured peak GFLOP/s on the same threads (unfused f32x8 multiply + add).
+    /// Measured peak GFLOP/s on the same threads (unfused multiply + add at the build's SIMD width).
     pub peak_gflops: f64,
     /// The GPU adapter (GPU executor only).
     pub adapter: Option<String>,
@@ -183,6 +185,10 @@ pub fn run(
             let pool = Rayon::new(threads).map_err(|e| BenchError::Pool(e.to_string()))?;
             pool.install(|exec| time_reconstructor(&mut r.on(exec), slopes, steps, warmup))?
         }
+        ExecutorKind::Team => {
+            let team = Team::new(threads).map_err(|e| BenchError::Pool(e.to_string()))?;
+            time_reconstructor(&mut r.on(&team), slopes, steps, warmup)?
+        }
         ExecutorKind::Gpu => {
             let (times, name) = time_gpu(&plan, steps, warmup)?;
             adapter = Some(name);
@@ -192,7 +198,7 @@ pub fn run(
     times.sort_by(f64::total_cmp);
     let flops = flops::step_flops(&plan);
     let median = percentile(&times, 0.5);
-    let used_threads = if executor == ExecutorKind::Rayon { threads } else { 1 };
+    let used_threads = if matches!(executor, ExecutorKind::Rayon | ExecutorKind::Team) { threads } else { 1 };
 
     // Per-operator times on the first layer and sensor.
     let layer = &cfg.layers[0];

@@ -13,6 +13,8 @@ pub(super) enum ExecutorArg {
     Serial,
     /// The thread pool.
     Rayon,
+    /// The hot team of threads.
+    Team,
     /// The GPU executor.
     Gpu,
 }
@@ -23,10 +25,10 @@ pub(super) struct BenchArgs {
     scenario: ScenarioArgs,
     #[command(flatten)]
     sizing: SizingArgs,
-    /// Threads of the thread pool (default: all cores).
+    /// Threads of the thread pool or team (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
-    /// serial, rayon or gpu (the GPU executor needs the `gpu` feature, on by default).
+    /// serial, rayon, team or gpu (the GPU executor needs the `gpu` feature, on by default).
     #[arg(long, value_enum, default_value = "rayon")]
     executor: ExecutorArg,
     /// Timed steps.
@@ -59,6 +61,7 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
     let executor = match args.executor {
         ExecutorArg::Serial => ExecutorKind::Serial,
         ExecutorArg::Rayon => ExecutorKind::Rayon,
+        ExecutorArg::Team => ExecutorKind::Team,
         ExecutorArg::Gpu => ExecutorKind::Gpu,
     };
     let result =
@@ -103,10 +106,11 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
         println!("  adapter: {adapter}; achieved {:.2} GFLOP/s", r.gflops);
     } else {
         println!(
-        "  achieved {:.2} GFLOP/s; measured peak {:.1} GFLOP/s on {} thread(s) (unfused f32x8 mul + add): {:.1} % of peak",
+        "  achieved {:.2} GFLOP/s; measured peak {:.1} GFLOP/s on {} thread(s) (unfused mul + add, {} lanes): {:.1} % of peak",
         r.gflops,
         r.peak_gflops,
         r.threads,
+        fewha_core::internals::simd::LANES,
         100.0 * r.gflops / r.peak_gflops
     );
     }

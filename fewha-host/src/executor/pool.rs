@@ -1,9 +1,5 @@
 //! The thread-pool executor: runs the core's per-unit jobs of each phase on a rayon pool.
 //!
-//! It only decides where jobs run. Every job is the core's own kernel on its own unit, jobs
-//! of a phase write disjoint buffers, and every sum is the core's fixed-order block sum, so
-//! the results are bit-identical to [`fewha_core::Serial`] for any number of threads.
-//!
 //! Allocation: a phase started from outside the pool is handed to it through rayon's
 //! injector queue, which allocates a block every few dozen hand-overs. The real-time loop
 //! therefore runs inside the pool, `pool.install(|exec| loop { plan.step(exec, ..) })`: there

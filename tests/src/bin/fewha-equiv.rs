@@ -1,5 +1,5 @@
 //! Prints the reference sequence's per-step lines for every host executor: the core's serial
-//! executor, the thread pool with 1, 2 and 7 threads, and the GPU, each block headed
+//! executor, the thread pool and the hot team with 1, 2 and 7 threads, and the GPU, each block headed
 //! `executor NAME`. The GPU block ends with `gpu <lavapipe|other> <max relative difference>
 //! <bound> <adapter name>`, or is `executor gpu` then `skip <reason>` without an adapter.
 //! `cargo xtask equiv` runs this beside the firmware under QEMU and compares the lines.
@@ -7,7 +7,7 @@
 use std::process::ExitCode;
 
 use fewha_core::Serial;
-use fewha_host::executor::Rayon;
+use fewha_host::executor::{Rayon, Team};
 use fewha_tests::reference;
 
 /// `--gpu-preset NAME [STEPS]`: only the GPU against the core on a preset's reconstructor,
@@ -57,6 +57,14 @@ fn main() -> ExitCode {
             }
         };
         blocks.push((format!("rayon-{threads}"), lines));
+        let lines = match Team::new(threads) {
+            Ok(team) => reference::run(&team),
+            Err(e) => {
+                eprintln!("error: cannot start a team of {threads} threads: {e}");
+                return ExitCode::FAILURE;
+            }
+        };
+        blocks.push((format!("team-{threads}"), lines));
     }
     for (name, lines) in blocks {
         println!("executor {name}");

@@ -138,6 +138,44 @@ fn analysis_columns<const F: usize>(lo: &[f32], hi: &[f32], n: usize, s: usize, 
     }
 }
 
+/// Elements per block of the (de)interleaving copies: whole fixed-size arrays, which the
+/// compiler turns into vector shuffles.
+const SHUFFLE_BLOCK: usize = 8;
+
+/// `out[2 u] = even[u]`, `out[2 u + 1] = odd[u]` (plain copies).
+#[inline]
+fn interleave(even: &[f32], odd: &[f32], out: &mut [f32]) {
+    let mut pairs = out.chunks_exact_mut(2 * SHUFFLE_BLOCK);
+    let mut e = even.chunks_exact(SHUFFLE_BLOCK);
+    let mut o = odd.chunks_exact(SHUFFLE_BLOCK);
+    for ((pair, e), o) in (&mut pairs).zip(&mut e).zip(&mut o) {
+        let block: [f32; 2 * SHUFFLE_BLOCK] = core::array::from_fn(|i| if i % 2 == 0 { e[i / 2] } else { o[i / 2] });
+        pair.copy_from_slice(&block);
+    }
+    for ((pair, &e), &o) in pairs.into_remainder().chunks_exact_mut(2).zip(e.remainder()).zip(o.remainder()) {
+        pair[0] = e;
+        pair[1] = o;
+    }
+}
+
+/// `even[u] = x[2 u]`, `odd[u] = x[2 u + 1]` (plain copies).
+#[inline]
+fn deinterleave(x: &[f32], even: &mut [f32], odd: &mut [f32]) {
+    let mut pairs = x.chunks_exact(2 * SHUFFLE_BLOCK);
+    let mut e = even.chunks_exact_mut(SHUFFLE_BLOCK);
+    let mut o = odd.chunks_exact_mut(SHUFFLE_BLOCK);
+    for ((pair, e), o) in (&mut pairs).zip(&mut e).zip(&mut o) {
+        let evens: [f32; SHUFFLE_BLOCK] = core::array::from_fn(|i| pair[2 * i]);
+        let odds: [f32; SHUFFLE_BLOCK] = core::array::from_fn(|i| pair[2 * i + 1]);
+        e.copy_from_slice(&evens);
+        o.copy_from_slice(&odds);
+    }
+    for ((pair, e), o) in pairs.remainder().chunks_exact(2).zip(e.into_remainder()).zip(o.into_remainder()) {
+        *e = pair[0];
+        *o = pair[1];
+    }
+}
+
 /// Fills the periodic padding of `ext = [PAD pad | len values | PAD pad]` from its interior:
 /// afterwards `ext[PAD + i] = interior[i mod len]` for every `i` in `-PAD .. len + PAD`.
 fn pad_periodic(ext: &mut [f32], len: usize) {
@@ -178,12 +216,7 @@ fn analysis_rows<const F: usize>(
     let body = half - half % LANES;
     for r in 0..s {
         let x = &src[r * s..(r + 1) * s];
-        for ((e, o), pair) in
-            even[PAD..PAD + half].iter_mut().zip(odd[PAD..PAD + half].iter_mut()).zip(x.chunks_exact(2))
-        {
-            *e = pair[0];
-            *o = pair[1];
-        }
+        deinterleave(x, &mut even[PAD..PAD + half], &mut odd[PAD..PAD + half]);
         pad_periodic(even, half);
         pad_periodic(odd, half);
         let (out_a, out_d) = dst[r * n..r * n + s].split_at_mut(half);
@@ -277,11 +310,7 @@ fn synthesis_rows<const T: usize>(
                 *yv = acc;
             }
         }
-        let out = &mut dst[r * s..(r + 1) * s];
-        for ((pair, &e), &o) in out.chunks_exact_mut(2).zip(y_even.iter()).zip(y_odd.iter()) {
-            pair[0] = e;
-            pair[1] = o;
-        }
+        interleave(y_even, y_odd, &mut dst[r * s..(r + 1) * s]);
     }
 }
 
@@ -301,7 +330,9 @@ fn synthesis_columns<const T: usize>(lo: &[f32], hi: &[f32], n: usize, s: usize,
     let (src_a, src_d) = src.split_at(half * s);
     for t in 0..s {
         let out = &mut dst[t * n..t * n + s];
-        // The (weights, source row) of this output row's taps with an even index, ascending.
+        // The (weights, source row) of this output row's taps with an even index, ascending:
+        // exactly `T` of the `2 T` consecutive indices (`s` is even, so wrapping keeps the
+        // parities alternating), so the array is full and the tap loops unroll.
         let mut taps = [(0.0f32, 0.0f32, 0usize); T];
         let mut count = 0;
         let mut m = (t + m0) % s;
@@ -312,20 +343,24 @@ fn synthesis_columns<const T: usize>(lo: &[f32], hi: &[f32], n: usize, s: usize,
             }
             m = inc_wrap(m, s);
         }
-        let taps = &taps[..count];
+        let rows: [(&[f32], &[f32]); T] = core::array::from_fn(|j| {
+            let row = taps[j].2;
+            (&src_a[row..row + s], &src_d[row..row + s])
+        });
+        let weights: [(F32s, F32s); T] = core::array::from_fn(|j| (F32s::splat(taps[j].0), F32s::splat(taps[j].1)));
         let mut c = 0;
         while c < body {
             let mut y = F32s::ZERO;
-            for &(l, g, row) in taps {
-                y += F32s::splat(l) * load(&src_a[row + c..]);
-                y += F32s::splat(g) * load(&src_d[row + c..]);
+            for (&(l, g), &(a, d)) in weights.iter().zip(&rows) {
+                y += l * load(&a[c..]);
+                y += g * load(&d[c..]);
             }
             store(&mut out[c..], y);
             c += LANES;
         }
         for (c, out) in out.iter_mut().enumerate().skip(body) {
             let mut y = 0.0f32;
-            for &(l, g, row) in taps {
+            for &(l, g, row) in &taps {
                 y += l * src_a[row + c];
                 y += g * src_d[row + c];
             }

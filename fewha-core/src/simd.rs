@@ -73,22 +73,36 @@ pub fn blend_add(out: &mut [f32], u: &[f32], v: &[f32], a: f32, b: f32) {
     }
 }
 
-/// `u[i] = u[i] + a * w[i]` and `v[i] = v[i] + b * w[i]`.
+/// `out[i] = 0 + a * u[i]` (the first term of a sum that starts from zero: `0 + x` is `x`
+/// except that it turns `-0` into `+0`, which the sum's definition includes).
 #[inline]
-pub fn scatter_pair(u: &mut [f32], v: &mut [f32], w: &[f32], a: f32, b: f32) {
-    let n = u.len().min(v.len()).min(w.len());
+pub fn scaled_from_zero(out: &mut [f32], u: &[f32], a: f32) {
+    let n = out.len().min(u.len());
     let body = n - n % LANES;
-    let (va, vb) = (F32s::splat(a), F32s::splat(b));
+    let va = F32s::splat(a);
     let mut i = 0;
     while i < body {
-        let x = load(&w[i..]);
-        let (pu, pv) = (load(&u[i..]), load(&v[i..]));
-        store(&mut u[i..], pu + va * x);
-        store(&mut v[i..], pv + vb * x);
+        store(&mut out[i..], F32s::ZERO + va * load(&u[i..]));
         i += LANES;
     }
-    for ((u, v), w) in u[body..n].iter_mut().zip(v[body..n].iter_mut()).zip(&w[body..n]) {
-        *u += a * *w;
-        *v += b * *w;
+    for (o, u) in out[body..n].iter_mut().zip(&u[body..n]) {
+        *o = 0.0 + a * *u;
+    }
+}
+
+/// `out[i] = out[i] + a * u[i]`.
+#[inline]
+pub fn add_scaled(out: &mut [f32], u: &[f32], a: f32) {
+    let n = out.len().min(u.len());
+    let body = n - n % LANES;
+    let va = F32s::splat(a);
+    let mut i = 0;
+    while i < body {
+        let o = load(&out[i..]);
+        store(&mut out[i..], o + va * load(&u[i..]));
+        i += LANES;
+    }
+    for (o, u) in out[body..n].iter_mut().zip(&u[body..n]) {
+        *o += a * *u;
     }
 }

@@ -125,15 +125,34 @@ impl Separable<'_> {
         if rows.is_empty() {
             return;
         }
-        for t in &mut tmp[rows.start * nx..rows.end * nx] {
-            *t = 0.0;
-        }
-        // Transposed y pass: scatter whole rows in ascending target row.
-        for (i, y_row) in y.chunks_exact(nx).enumerate() {
-            let r = self.y.index[i] as usize;
-            let (a, b) = (self.y.w0[i], self.y.w1[i]);
-            let (t0, t1) = tmp[r * nx..(r + 2) * nx].split_at_mut(nx);
-            simd::scatter_pair(t0, t1, y_row, a, b);
+        // Transposed y pass as a gather: intermediate row `r` collects, in ascending target
+        // row `i`, `w1y[i] y_i` for `iy[i] + 1 == r` and `w0y[i] y_i` for `iy[i] == r`
+        // (`iy` never decreases, so these rows are one contiguous range), starting from
+        // zero: the same additions in the same order as scattering every target row into
+        // a zeroed intermediate, without the zeroing and with one row written at a time.
+        let ny = self.y.len();
+        let mut first = 0;
+        for r in rows.clone() {
+            while first < ny && (self.y.index[first] as usize) + 1 < r {
+                first += 1;
+            }
+            let t = &mut tmp[r * nx..(r + 1) * nx];
+            let mut started = false;
+            let mut i = first;
+            while i < ny && self.y.index[i] as usize <= r {
+                let w = if self.y.index[i] as usize == r { self.y.w0[i] } else { self.y.w1[i] };
+                let y_row = &y[i * nx..(i + 1) * nx];
+                if started {
+                    simd::add_scaled(t, y_row, w);
+                } else {
+                    simd::scaled_from_zero(t, y_row, w);
+                    started = true;
+                }
+                i += 1;
+            }
+            if !started {
+                t.fill(0.0);
+            }
         }
         // Transposed x pass: scatter in ascending target column. Run by run (consecutive
         // source indices) the scatter becomes, per source point inside the run,

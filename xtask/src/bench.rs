@@ -1,10 +1,10 @@
 //! `cargo xtask bench`: the paper's benchmark studies in one command, each case one
 //! `fewha bench --json` run of the release binary:
 //!
-//! - threads 1 .. cores (MAORY, L = M = 6, 4 iterations);
-//! - L = M = 3 .. 9;
-//! - PCG iterations 4 .. 8;
-//! - LGS subapertures n_s = 80 .. 300 (DM 1 n_s + 1 actuators, layers the next power of two);
+//! - threads: serial, then rayon's pool and the hot team with 1, 2, 4, 8, 16 threads and the
+//!   machine's core count (MAORY, L = M = 6, 4 iterations; beyond the cores oversubscribed);
+//! - on the team with all cores: L = M = 3 .. 9; PCG iterations 4 .. 8; LGS subapertures
+//!   n_s = 80 .. 300 (DM 1 n_s + 1 actuators, layers the next power of two);
 //! - per-operator times (W, P, Gamma) in every case, and the dense-MVM baseline once.
 //!
 //! `--steps N` sets the timed steps per case (10^4 steps give the tightest figures; the default here is
@@ -38,7 +38,8 @@ fn case(binary: &Path, args: &[String]) -> Result<String, String> {
 fn row(label: &str, json: &str) {
     let get = |k| number(json, k).unwrap_or(f64::NAN);
     println!(
-        "  {label:<18} {:>9.3} {:>9.3} {:>9.3} {:>9.3} {:>9.2} {:>8.2} {:>6.1}% {:>8.1} {:>8.1} {:>8.1}",
+        "  {label:<18} {:>9.3} {:>9.3} {:>9.3} {:>9.3} {:>9.3} {:>9.2} {:>8.2} {:>6.1}% {:>8.1} {:>8.1} {:>8.1}",
+        get("min_ms"),
         get("median_ms"),
         get("p99_ms"),
         get("p999_ms"),
@@ -55,8 +56,8 @@ fn row(label: &str, json: &str) {
 fn header(title: &str) {
     println!("\n{title}");
     println!(
-        "  {:<18} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8} {:>7} {:>8} {:>8} {:>8}",
-        "case", "median ms", "p99", "p99.9", "max", "Mflop", "GFLOP/s", "peak", "W us", "P us", "Gamma us"
+        "  {:<18} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8} {:>7} {:>8} {:>8} {:>8}",
+        "case", "min ms", "median", "p99", "p99.9", "max", "Mflop", "GFLOP/s", "peak", "W us", "P us", "Gamma us"
     );
 }
 
@@ -103,31 +104,42 @@ pub fn run(root: &Path, args: &[String]) -> ExitCode {
 
     header("threads (MAORY, L = M = 6, 4 iterations)");
     run_case("serial", base(&["--executor", "serial"]));
-    for t in 1..=cores {
-        run_case(&format!("rayon, {t} thread(s)"), base(&["--threads", &t.to_string()]));
+    let mut counts: Vec<usize> = if quick { vec![1, cores] } else { vec![1, 2, 4, 8, 16, cores] };
+    counts.sort_unstable();
+    counts.dedup();
+    for executor in ["rayon", "team"] {
+        for t in &counts {
+            run_case(&format!("{executor}, {t} thr"), base(&["--executor", executor, "--threads", &t.to_string()]));
+        }
     }
     let threads = cores.to_string();
     header(&format!("layers L = M ({threads} threads, 4 iterations)"));
     let layers: Vec<usize> = if quick { vec![3, 9] } else { (3..=9).collect() };
     for l in layers {
-        run_case(&format!("L = M = {l}"), base(&["--threads", &threads, "--layers", &l.to_string()]));
+        run_case(
+            &format!("L = M = {l}"),
+            base(&["--executor", "team", "--threads", &threads, "--layers", &l.to_string()]),
+        );
     }
     header(&format!("PCG iterations ({threads} threads, L = M = 6)"));
     let iterations: Vec<u32> = if quick { vec![4, 8] } else { (4..=8).collect() };
     for i in iterations {
-        run_case(&format!("{i} iterations"), base(&["--threads", &threads, "--iterations", &i.to_string()]));
+        run_case(
+            &format!("{i} iterations"),
+            base(&["--executor", "team", "--threads", &threads, "--iterations", &i.to_string()]),
+        );
     }
     header(&format!("LGS subapertures n_s ({threads} threads, L = M = 6, 4 iterations)"));
     let sizes: &[u32] = if quick { &[80, 300] } else { &[80, 120, 160, 200, 240, 300] };
     for ns in sizes {
         let few = (steps.parse::<usize>().unwrap_or(2000) / (*ns as usize / 80).pow(2).max(1)).max(50).to_string();
-        let mut args = base(&["--threads", &threads, "--subapertures", &ns.to_string()]);
+        let mut args = base(&["--executor", "team", "--threads", &threads, "--subapertures", &ns.to_string()]);
         let at = args.iter().position(|a| a == "--steps").map_or(0, |i| i + 1);
         args[at] = few;
         run_case(&format!("n_s = {ns}"), args);
     }
     println!("\ndense MVM baseline (commands x valid slopes, {threads} threads):");
-    let mut mvm_args = base(&["--threads", &threads, "--mvm"]);
+    let mut mvm_args = base(&["--executor", "team", "--threads", &threads, "--mvm"]);
     if let Some(at) = mvm_args.iter().position(|a| a == "--steps") {
         mvm_args[at + 1] = "200".into();
     }

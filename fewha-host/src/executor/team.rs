@@ -132,6 +132,7 @@ impl Shared {
             }
             spins = spins.wrapping_add(1);
             if spins % 256 == 0 && idle_since.elapsed() >= self.spin {
+                spins = 0;
                 let mut guard = self.sleep.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
                 self.parked.fetch_add(1, Ordering::SeqCst);
                 // Re-checked under the lock: a phase published after this check finds
@@ -142,7 +143,11 @@ impl Shared {
                 self.parked.fetch_sub(1, Ordering::SeqCst);
                 idle_since = Instant::now();
             }
-            std::hint::spin_loop();
+            if spins > YIELD_AFTER_SPINS {
+                std::thread::yield_now();
+            } else {
+                std::hint::spin_loop();
+            }
         }
     }
 
@@ -165,13 +170,18 @@ impl Shared {
     }
 }
 
+/// Busy-wait iterations before a waiting thread starts yielding its CPU at every check: long
+/// enough to cover a phase hand-over, short enough that a team with more threads than free
+/// cores lets the threads that have work run.
+const YIELD_AFTER_SPINS: u32 = 4096;
+
 /// Spins until `ready()`, yielding the CPU after a while (a preempted worker must be able to
 /// run on a machine with fewer free cores than threads).
 fn spin_until(mut ready: impl FnMut() -> bool) {
     let mut spins = 0u32;
     while !ready() {
-        spins = spins.wrapping_add(1);
-        if spins > 4096 {
+        spins = spins.saturating_add(1);
+        if spins > YIELD_AFTER_SPINS {
             std::thread::yield_now();
         } else {
             std::hint::spin_loop();

@@ -3,10 +3,13 @@
 //!
 //! A phase is handed over through shared atomics, with no queue and no allocation:
 //!
-//! 1. the caller stores a pointer to the phase (its jobs, type-erased, with a claim counter
-//!    and a done counter) in `current` and bumps `epoch`;
+//! 1. the caller resets the claim counters, stores a pointer to the phase (its jobs,
+//!    type-erased, with a done counter) in `current` and bumps `epoch`;
 //! 2. every worker, spinning on `epoch`, registers in `active`, loads `current`, and claims
-//!    jobs by `fetch_add` on the claim counter until none is left; so does the caller;
+//!    jobs by `fetch_add` on the claim counters until none is left; so does the caller.
+//!    Thread `t` of `T` first runs its own contiguous share `t len / T .. (t + 1) len / T`
+//!    (so a unit's buffers stay in one core's cache from phase to phase), then helps with
+//!    what is left of the others' shares;
 //! 3. the caller waits until every job is done, clears `current`, and waits until `active`
 //!    is zero: after that no worker holds the pointer, and the phase (on the caller's stack)
 //!    may go.
@@ -54,10 +57,13 @@ struct Phase {
     jobs: *mut (),
     len: usize,
     run_one: unsafe fn(*mut (), usize),
-    next: AtomicUsize,
     done: AtomicUsize,
     panicked: AtomicBool,
 }
+
+/// A thread's claim counter, alone on its cache lines.
+#[repr(align(128))]
+struct Cursor(AtomicUsize);
 
 /// Runs job `i` of the `J` array at `jobs`.
 ///
@@ -70,22 +76,36 @@ unsafe fn run_one<J: Job>(jobs: *mut (), i: usize) {
 }
 
 impl Phase {
-    /// Claims and runs jobs until none is left. A job that panics counts as done, and the
-    /// caller re-raises the panic once the phase is over.
-    fn work(&self) {
-        loop {
-            let i = self.next.fetch_add(1, Ordering::Relaxed);
-            if i >= self.len {
-                return;
+    /// The jobs `thread` owns: a contiguous share, so that the same unit (a layer, a
+    /// sensor, a vector chunk) runs on the same core phase after phase and its buffers stay
+    /// in that core's cache.
+    fn share(&self, thread: usize, threads: usize) -> core::ops::Range<usize> {
+        thread * self.len / threads..(thread + 1) * self.len / threads
+    }
+
+    /// Runs `thread`'s own jobs, then takes what is left of the others' shares (a thread
+    /// that falls behind, preempted or slower, is helped). Every index is claimed once, by
+    /// `fetch_add` on its share's cursor. A job that panics counts as done, and the caller
+    /// re-raises the panic once the phase is over.
+    fn work(&self, cursors: &[Cursor], thread: usize) {
+        let threads = cursors.len();
+        for k in 0..threads {
+            let owner = (thread + k) % threads;
+            let end = self.share(owner, threads).end;
+            loop {
+                let i = cursors[owner].0.fetch_add(1, Ordering::Relaxed);
+                if i >= end {
+                    break;
+                }
+                // SAFETY: `jobs` is the caller's `&mut [J]` of `len` elements, alive until
+                // the caller has seen every job done and `active` at zero; the cursors give
+                // each index to exactly one thread.
+                let outcome = catch_unwind(AssertUnwindSafe(|| unsafe { (self.run_one)(self.jobs, i) }));
+                if outcome.is_err() {
+                    self.panicked.store(true, Ordering::Relaxed);
+                }
+                self.done.fetch_add(1, Ordering::Release);
             }
-            // SAFETY: `jobs` is the caller's `&mut [J]` of `len` elements, alive until the
-            // caller has seen every job done and `active` at zero; the claim counter gives
-            // each index to exactly one thread.
-            let outcome = catch_unwind(AssertUnwindSafe(|| unsafe { (self.run_one)(self.jobs, i) }));
-            if outcome.is_err() {
-                self.panicked.store(true, Ordering::Relaxed);
-            }
-            self.done.fetch_add(1, Ordering::Release);
         }
     }
 }
@@ -98,6 +118,8 @@ struct Shared {
     epoch: AtomicU64,
     /// Workers that may hold the pointer in `current`.
     active: AtomicUsize,
+    /// Per thread (the caller is 0), the next unclaimed job of its share of the phase.
+    cursors: Vec<Cursor>,
     /// Workers parked on `wake`.
     parked: AtomicUsize,
     /// Workers started (for `Team::with_spin` to wait on).
@@ -151,7 +173,7 @@ impl Shared {
         }
     }
 
-    fn worker(&self) {
+    fn worker(&self, thread: usize) {
         let mut seen = self.epoch.load(Ordering::Acquire);
         self.started.fetch_add(1, Ordering::SeqCst);
         while let Some(epoch) = self.wait_for_phase(seen) {
@@ -163,7 +185,7 @@ impl Shared {
                 // zero before the phase goes; this worker registered in `active` before it
                 // loaded the pointer (both SeqCst), so the phase is alive until the
                 // `fetch_sub` below.
-                unsafe { &*phase }.work();
+                unsafe { &*phase }.work(&self.cursors, thread);
             }
             self.active.fetch_sub(1, Ordering::Release);
         }
@@ -211,6 +233,7 @@ impl Team {
             current: AtomicPtr::new(std::ptr::null_mut()),
             epoch: AtomicU64::new(0),
             active: AtomicUsize::new(0),
+            cursors: (0..threads.max(1)).map(|_| Cursor(AtomicUsize::new(0))).collect(),
             parked: AtomicUsize::new(0),
             started: AtomicUsize::new(0),
             shutdown: AtomicBool::new(false),
@@ -223,7 +246,7 @@ impl Team {
             let shared = Arc::clone(&shared);
             let handle = std::thread::Builder::new()
                 .name(format!("fewha-team-{index}"))
-                .spawn(move || shared.worker())
+                .spawn(move || shared.worker(index))
                 .map_err(|source| TeamError::Spawn { index, source })?;
             team.workers.push(handle);
         }
@@ -251,14 +274,19 @@ impl Executor for Team {
             jobs: jobs.as_mut_ptr().cast(),
             len: jobs.len(),
             run_one: run_one::<J>,
-            next: AtomicUsize::new(0),
             done: AtomicUsize::new(0),
             panicked: AtomicBool::new(false),
         };
+        // No worker is inside a phase now (the previous `run` waited for `active` to reach
+        // zero), so the cursors can be reset before the phase is published.
+        let threads = shared.cursors.len();
+        for (t, cursor) in shared.cursors.iter().enumerate() {
+            cursor.0.store(phase.share(t, threads).start, Ordering::Relaxed);
+        }
         shared.current.store((&phase as *const Phase).cast_mut(), Ordering::SeqCst);
         shared.epoch.fetch_add(1, Ordering::SeqCst);
         shared.wake_parked();
-        phase.work();
+        phase.work(&shared.cursors, 0);
         spin_until(|| phase.done.load(Ordering::Acquire) == phase.len);
         shared.current.store(std::ptr::null_mut(), Ordering::SeqCst);
         spin_until(|| shared.active.load(Ordering::SeqCst) == 0);

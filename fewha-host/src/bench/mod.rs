@@ -9,6 +9,7 @@
 pub mod flops;
 pub mod mvm;
 pub mod peak;
+pub mod phases;
 
 use crate::executor::{Rayon, Team};
 use crate::presets::Preset;
@@ -91,7 +92,12 @@ pub struct BenchResult {
     pub propagation_us: f64,
     /// Median time of one Gamma application (sensor 1), microseconds.
     pub shack_hartmann_us: f64,
+    /// Per kind of phase, its time per step (`--phases`; empty otherwise and for the GPU).
+    pub phases: Vec<phases::PhaseFigures>,
 }
+
+/// Steps of the phase-timing pass (after the timed steps, on the same reconstructor).
+const PHASE_STEPS: usize = 300;
 
 fn percentile(sorted: &[f64], q: f64) -> f64 {
     if sorted.is_empty() {
@@ -139,6 +145,24 @@ where
     Ok(times)
 }
 
+/// The phase figures of `PHASE_STEPS` steps of `reconstructor` on `exec` (after a few untimed
+/// ones), or nothing when not `wanted`.
+fn phase_figures<E: fewha_core::Executor>(
+    wanted: bool,
+    reconstructor: &mut fewha_core::Reconstructor,
+    exec: &E,
+    slopes: usize,
+) -> Result<Vec<phases::PhaseFigures>, Error> {
+    if !wanted {
+        return Ok(Vec::new());
+    }
+    let timer = phases::PhaseTimer::new(exec);
+    time_reconstructor(&mut reconstructor.on(&timer), slopes, 10, 0)?;
+    timer.clear();
+    time_reconstructor(&mut reconstructor.on(&timer), slopes, PHASE_STEPS, 0)?;
+    Ok(timer.figures(PHASE_STEPS))
+}
+
 /// `time_steps` of any executor's reconstructor.
 fn time_reconstructor<R: Reconstruct>(
     reconstructor: &mut R,
@@ -165,13 +189,15 @@ fn time_gpu(_: &Plan, _: usize, _: usize) -> Result<(Vec<f64>, String), BenchErr
     Err(BenchError::NoGpuSupport)
 }
 
-/// Runs `warmup` then `steps` timed steps of `preset` on `executor` with `threads`.
+/// Runs `warmup` then `steps` timed steps of `preset` on `executor` with `threads`, and with
+/// `with_phases` then the phase-timing pass (CPU executors).
 pub fn run(
     preset: &Preset,
     executor: ExecutorKind,
     threads: usize,
     steps: usize,
     warmup: usize,
+    with_phases: bool,
 ) -> Result<BenchResult, BenchError> {
     let cfg = preset.config();
     let mut storage = Storage::new(&cfg)?;
@@ -179,15 +205,26 @@ pub fn run(
     let plan = *r.plan();
     let slopes = cfg.slope_len();
     let mut adapter = None;
+    let mut phase_table = Vec::new();
     let mut times = match executor {
-        ExecutorKind::Serial => time_reconstructor(&mut r.on(&Serial), slopes, steps, warmup)?,
+        ExecutorKind::Serial => {
+            let times = time_reconstructor(&mut r.on(&Serial), slopes, steps, warmup)?;
+            phase_table = phase_figures(with_phases, &mut r, &Serial, slopes)?;
+            times
+        }
         ExecutorKind::Rayon => {
             let pool = Rayon::new(threads).map_err(|e| BenchError::Pool(e.to_string()))?;
-            pool.install(|exec| time_reconstructor(&mut r.on(exec), slopes, steps, warmup))?
+            pool.install(|exec| -> Result<_, Error> {
+                let times = time_reconstructor(&mut r.on(exec), slopes, steps, warmup)?;
+                phase_table = phase_figures(with_phases, &mut r, exec, slopes)?;
+                Ok(times)
+            })?
         }
         ExecutorKind::Team => {
             let team = Team::new(threads).map_err(|e| BenchError::Pool(e.to_string()))?;
-            time_reconstructor(&mut r.on(&team), slopes, steps, warmup)?
+            let times = time_reconstructor(&mut r.on(&team), slopes, steps, warmup)?;
+            phase_table = phase_figures(with_phases, &mut r, &team, slopes)?;
+            times
         }
         ExecutorKind::Gpu => {
             let (times, name) = time_gpu(&plan, steps, warmup)?;
@@ -240,5 +277,6 @@ pub fn run(
         wavelet_us,
         propagation_us,
         shack_hartmann_us,
+        phases: phase_table,
     })
 }

@@ -40,6 +40,10 @@ pub(super) struct BenchArgs {
     /// Also measure the dense MVM baseline and extrapolate it to this size.
     #[arg(long)]
     mvm: bool,
+    /// Then time every phase of 300 more steps: wall time and time inside the jobs per kind
+    /// of phase (kernels against scheduling; CPU executors).
+    #[arg(long)]
+    phases: bool,
     /// Print JSON.
     #[arg(long)]
     json: bool,
@@ -64,8 +68,8 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
         ExecutorArg::Team => ExecutorKind::Team,
         ExecutorArg::Gpu => ExecutorKind::Gpu,
     };
-    let result =
-        bench::run(&preset, executor, threads, args.steps, args.warmup).map_err(|e| CliError(e.to_string()))?;
+    let result = bench::run(&preset, executor, threads, args.steps, args.warmup, args.phases)
+        .map_err(|e| CliError(e.to_string()))?;
 
     let mut mvm_points = Vec::new();
     let mut mvm_target = None;
@@ -118,6 +122,38 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
         "  operators (CPU kernels): W^T + W on one layer {:.1} us, P (one sensor, one layer) {:.1} us, Gamma (one sensor) {:.1} us",
         r.wavelet_us, r.propagation_us, r.shack_hartmann_us
     );
+    if !r.phases.is_empty() {
+        println!(
+            "  phases, per step (300 more steps; `in jobs` is summed over threads, `beyond` is wall - in jobs / threads):"
+        );
+        println!(
+            "    {:<28} {:>7} {:>6} {:>10} {:>12} {:>10}",
+            "kind", "phases", "jobs", "wall us", "in jobs us", "beyond us"
+        );
+        let (mut wall, mut in_jobs) = (0.0, 0.0);
+        for f in &r.phases {
+            println!(
+                "    {:<28} {:>7.1} {:>6.1} {:>10.1} {:>12.1} {:>10.1}",
+                f.kind,
+                f.phases_per_step,
+                f.jobs_per_phase,
+                f.wall_us,
+                f.in_jobs_us,
+                f.wall_us - f.in_jobs_us / r.threads as f64
+            );
+            wall += f.wall_us;
+            in_jobs += f.in_jobs_us;
+        }
+        println!(
+            "    {:<28} {:>7} {:>6} {:>10.1} {:>12.1} {:>10.1}",
+            "all phases",
+            "",
+            "",
+            wall,
+            in_jobs,
+            wall - in_jobs / r.threads as f64
+        );
+    }
     if !mvm_points.is_empty() {
         println!("  dense MVM baseline (commands x valid slopes, {} thread(s)):", r.threads);
         for m in &mvm_points {

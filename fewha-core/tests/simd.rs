@@ -1,10 +1,10 @@
-//! The `wide` row helpers and the eight-lane Shack-Hartmann kernels equal their scalar
-//! definitions bit for bit (any length, so both
-//! the eight-lane body and the scalar tail are covered, and any f32 bit pattern, NaN and
-//! infinities included).
+//! The `wide` row helpers and the vector Shack-Hartmann kernels equal their scalar
+//! definitions bit for bit (any length, so both the vector body, 8 or 16 lanes as the build
+//! has them, and the scalar tail are covered, and any f32 bit pattern, NaN and infinities
+//! included).
 #![allow(clippy::panic, clippy::unwrap_used)]
 
-use fewha_core::internals::simd::{blend, blend_add, scatter_pair};
+use fewha_core::internals::simd::{add_scaled, blend, blend_add, scaled_from_zero};
 use proptest::prelude::*;
 
 fn bits(v: &[f32]) -> Vec<u32> {
@@ -31,12 +31,15 @@ proptest! {
         let scalar: Vec<f32> = o.iter().zip(u.iter().zip(&v)).map(|(o, (u, v))| *o + (a * *u + b * *v)).collect();
         prop_assert_eq!(bits(&simd), bits(&scalar));
 
-        let (mut su, mut sv) = (u.clone(), v.clone());
-        scatter_pair(&mut su, &mut sv, &o, a, b);
-        let eu: Vec<f32> = u.iter().zip(&o).map(|(u, w)| *u + a * *w).collect();
-        let ev: Vec<f32> = v.iter().zip(&o).map(|(v, w)| *v + b * *w).collect();
-        prop_assert_eq!(bits(&su), bits(&eu));
-        prop_assert_eq!(bits(&sv), bits(&ev));
+        let mut simd = o.clone();
+        scaled_from_zero(&mut simd, &u, a);
+        let scalar: Vec<f32> = u.iter().map(|u| 0.0 + a * *u).collect();
+        prop_assert_eq!(bits(&simd), bits(&scalar));
+
+        let mut simd = o.clone();
+        add_scaled(&mut simd, &u, b);
+        let scalar: Vec<f32> = o.iter().zip(&u).map(|(o, u)| *o + b * *u).collect();
+        prop_assert_eq!(bits(&simd), bits(&scalar));
     }
 }
 
@@ -90,7 +93,7 @@ fn naive_gamma_adjoint(ns: usize, k: usize, lit: &[u8], scale: &[f32], g: &[f32]
 proptest! {
     #![proptest_config(ProptestConfig { cases: 200, failure_persistence: None, ..ProptestConfig::default() })]
 
-    /// The eight-lane Gamma and Gamma^T (k = 1) and the scalar path (k > 1) equal the naive
+    /// The vector Gamma and Gamma^T (k = 1) and the scalar path (k > 1) equal the naive
     /// transcription bit for bit, for any size (body and tail), mask and scale.
     #[test]
     fn shack_hartmann_equals_the_naive_definition(ns in 1usize..20, k in 1usize..4, seed in any::<u64>()) {

@@ -196,3 +196,58 @@ fn slope_files_of_the_wrong_length_or_type_are_errors() {
         assert!(!out.exists(), "{name}: an output file was written");
     }
 }
+
+/// Every simulation value is checked before any work, by every command that reads the
+/// scenario: a named error and exit code 2, where these used to panic (exit 101), abort, or
+/// run with a wrong result and exit 0.
+#[test]
+fn bad_simulation_values_are_named_errors_with_exit_code_2() {
+    let dir = temp_dir("simulation-values");
+    let config = ltao_config(&dir);
+    let text = std::fs::read_to_string(&config).expect("read");
+    // The simulation section's r0 is the second `r0 = ` of the file (the solver's is first).
+    let second_r0 = text.rfind("r0 = 0.157").expect("atmosphere r0");
+    let cases: Vec<(String, &str)> = vec![
+        (format!("{}r0 = -0.157{}", &text[..second_r0], &text[second_r0 + 10..]), "simulation.atmosphere.r0"),
+        (text.replacen("outer_scale = 25.0", "outer_scale = 0.0", 1), "simulation.atmosphere.outer_scale"),
+        (text.replacen("loop_rate = 500.0", "loop_rate = 0.0", 1), "simulation.loop_rate"),
+        (text.replacen("wavelength_um = 2.2", "wavelength_um = -2.2", 1), "simulation.wavelength_um"),
+        (text.replacen("pupil_samples = 64", "pupil_samples = 0", 1), "simulation.pupil_samples"),
+        (text.replacen("pupil_samples = 64", "pupil_samples = 100000", 1), "simulation.pupil_samples"),
+        (text.replacen("direction_arcsec = [20.0, 0.0]", "direction_arcsec = [20.0, 0.0, 3.0]", 1), "two values"),
+    ];
+    for (i, (changed, expected)) in cases.iter().enumerate() {
+        assert_ne!(changed, &text, "case {i} changed nothing");
+        let path = dir.join(format!("case{i}.toml"));
+        std::fs::write(&path, changed).expect("write");
+        for command in
+            [&["simulate", "--steps", "3"][..], &["footprint"][..], &["bench", "--steps", "2", "--warmup", "0"][..]]
+        {
+            let mut args = command.to_vec();
+            args.extend(["--config", path.to_str().expect("utf-8")]);
+            let o = fewha(&args);
+            assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+            assert!(stderr(&o).contains(expected), "{args:?}: `{expected}` not named: {}", stderr(&o));
+        }
+    }
+}
+
+/// Numbers on the command line are checked by their flags' ranges (exit code 2), and an
+/// adjustment is said on stderr.
+#[test]
+fn command_line_numbers_are_checked_and_adjustments_said() {
+    for args in [
+        &["bench", "--steps", "0"][..],
+        &["bench", "--threads", "0"][..],
+        &["bench", "--subapertures", "50"][..],
+        &["bench", "--layers", "10"][..],
+        &["simulate", "--steps", "0"][..],
+        &["simulate", "--steps", "18446744073709551615"][..],
+    ] {
+        let o = fewha(args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+    }
+    let o = fewha(&["simulate", "--preset", "ltao-small", "--steps", "40", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("settling time shortened"), "{}", stderr(&o));
+}

@@ -26,17 +26,17 @@ pub(super) struct BenchArgs {
     #[command(flatten)]
     sizing: SizingArgs,
     /// Threads of the thread pool or team (default: all cores).
-    #[arg(long)]
-    threads: Option<usize>,
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+    threads: Option<u64>,
     /// serial, rayon, team or gpu (the GPU executor needs the `gpu` feature, on by default).
     #[arg(long, value_enum, default_value = "rayon")]
     executor: ExecutorArg,
-    /// Timed steps.
-    #[arg(long, default_value_t = 10_000)]
-    steps: usize,
-    /// Untimed warm-up steps.
-    #[arg(long, default_value_t = 100)]
-    warmup: usize,
+    /// Timed steps (1 to 10^7).
+    #[arg(long, default_value_t = 10_000, value_parser = clap::value_parser!(u64).range(1..=10_000_000))]
+    steps: u64,
+    /// Untimed warm-up steps (0 to 10^6).
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(0..=1_000_000))]
+    warmup: u64,
     /// Also measure the dense MVM baseline and extrapolate it to this size.
     #[arg(long)]
     mvm: bool,
@@ -61,15 +61,16 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
     let (name, scenario) = super::load_scenario(&args.scenario)?;
     let preset = args.sizing.apply(scenario.reconstructor)?;
     let iterations = preset.solver.iterations;
-    let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let threads =
+        args.threads.map_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()), |t| t as usize);
     let executor = match args.executor {
         ExecutorArg::Serial => ExecutorKind::Serial,
         ExecutorArg::Rayon => ExecutorKind::Rayon,
         ExecutorArg::Team => ExecutorKind::Team,
         ExecutorArg::Gpu => ExecutorKind::Gpu,
     };
-    let result = bench::run(&preset, executor, threads, args.steps, args.warmup, args.phases)
-        .map_err(|e| CliError(e.to_string()))?;
+    let result = bench::run(&preset, executor, threads, args.steps as usize, args.warmup as usize, args.phases)
+        .map_err(|e| CliError::failed(e.to_string()))?;
 
     let mut mvm_points = Vec::new();
     let mut mvm_target = None;
@@ -85,7 +86,7 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
     if args.json {
         let json =
             serde_json::json!({ "case": name, "result": result, "mvm": mvm_points, "mvm_extrapolated": mvm_target });
-        println!("{}", serde_json::to_string_pretty(&json).map_err(|e| CliError(e.to_string()))?);
+        println!("{}", serde_json::to_string_pretty(&json).map_err(|e| CliError::failed(e.to_string()))?);
         return Ok(());
     }
     let r = &result;

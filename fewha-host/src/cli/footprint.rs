@@ -59,7 +59,7 @@ fn report(name: &str, cfg: &Config, json: bool) -> Result<(), CliError> {
             "total_bytes": footprint.total_bytes(),
             "plan_descriptor_bytes": core::mem::size_of::<fewha_core::Plan>(),
         });
-        println!("{}", serde_json::to_string_pretty(&out).map_err(|e| CliError(e.to_string()))?);
+        println!("{}", serde_json::to_string_pretty(&out).map_err(|e| CliError::failed(e.to_string()))?);
         return Ok(());
     }
     println!(

@@ -1,8 +1,12 @@
 //! The `fewha` command line (the `fewha` binary is a thin wrapper around [`main`]).
 //!
-//! Every failure is reported as one message on stderr naming the problem, with exit code 1
-//! (2 for a command-line usage error, from clap); output files are written atomically, so a
-//! failed run leaves no half files.
+//! Every failure is reported as one message on stderr naming the problem, with exit code 2
+//! for input the command refuses (a flag out of its range, from clap; a scenario value, named
+//! by its key; a file whose content is wrong) and 1 for a run that failed (a file the system
+//! could not read or write, a device error). Every scenario value is checked before any work
+//! (the core's `Config::validate` and `sim::check`); an adjustment (a shortened settling time,
+//! iterations rounded up to whole steps, a reconstructor replaced by `--layers`) is said on
+//! stderr. Output files are written atomically, so a failed run leaves no half files.
 
 mod bench;
 mod footprint;
@@ -58,9 +62,9 @@ struct ScenarioArgs {
 struct SimulateArgs {
     #[command(flatten)]
     scenario: ScenarioArgs,
-    /// Number of time steps (overrides the scenario's).
-    #[arg(long)]
-    steps: Option<usize>,
+    /// Number of time steps (overrides the scenario's; 1 to 10^8).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
+    steps: Option<u64>,
     /// Write summary.json, the Strehl map and RMS plots (PNG) and telemetry (FITS) here.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -77,8 +81,9 @@ struct ReconstructArgs {
     /// The slope vector: FITS or NumPy .npy, all sensors concatenated, x then y slopes.
     #[arg(long)]
     slopes: PathBuf,
-    /// PCG iterations in all (default: the configuration's).
-    #[arg(long)]
+    /// PCG iterations in all (default: the configuration's; 1 to 100000). Warm-started runs
+    /// use whole steps of the configuration's iterations (rounded up, and said so).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     iterations: Option<u32>,
     /// One solve of all iterations from c = 0 (default: warm-started steps of the
     /// configuration's iterations each, as the real-time loop runs).
@@ -94,13 +99,13 @@ struct ReconstructArgs {
 #[derive(Args, Debug, Clone, Default)]
 struct SizingArgs {
     /// MAORY family: reconstructed layers = mirrors (1..=9).
-    #[arg(long)]
-    layers: Option<usize>,
-    /// PCG iterations per step.
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=9))]
+    layers: Option<u64>,
+    /// PCG iterations per step (1 to 1000).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1000))]
     iterations: Option<u32>,
     /// MAORY family: LGS subapertures across (80 .. 300).
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u32).range(80..=300))]
     subapertures: Option<u32>,
 }
 
@@ -109,11 +114,12 @@ impl SizingArgs {
     fn apply(&self, mut preset: presets::Preset) -> Result<presets::Preset, CliError> {
         let iterations = self.iterations.unwrap_or(preset.solver.iterations);
         if self.layers.is_some() || self.subapertures.is_some() {
-            let layers = self.layers.unwrap_or(preset.layers.len());
+            let layers = self.layers.map_or(preset.layers.len(), |l| l as usize);
             let ns = self.subapertures.unwrap_or(80);
-            if !(1..=9).contains(&layers) {
-                return Err(CliError(format!("--layers {layers}: the MAORY family has 1 to 9 layers")));
-            }
+            // Not silently: the sizing flags replace whatever reconstructor the scenario had.
+            eprintln!(
+                "fewha: note: --layers/--subapertures: the reconstructor is the MAORY family's with L = M = {layers}, n_s = {ns}"
+            );
             preset = presets::maory_sized(layers, iterations, ns);
         }
         preset.solver.iterations = iterations;
@@ -121,34 +127,69 @@ impl SizingArgs {
     }
 }
 
-/// An error of the command line, already phrased for the user.
+/// An error of the command line, already phrased for the user, with its exit code: 2 for
+/// input the command refuses (a flag, a scenario value, a file that is not what it should
+/// be), 1 for a run that failed.
 #[derive(Debug)]
-pub struct CliError(pub String);
+pub struct CliError {
+    /// The message (one line, naming the problem).
+    pub message: String,
+    /// The process exit code.
+    pub code: u8,
+}
+
+impl CliError {
+    /// A run that failed (exit code 1).
+    pub fn failed(message: impl Into<String>) -> Self {
+        Self { message: message.into(), code: 1 }
+    }
+
+    /// Input the command refuses (exit code 2, as for clap's usage errors).
+    pub fn usage(message: impl Into<String>) -> Self {
+        Self { message: message.into(), code: 2 }
+    }
+}
 
 impl From<FileError> for CliError {
+    /// A file the system could not read or write is a failed run (1); a file whose content
+    /// is refused is bad input (2).
     fn from(e: FileError) -> Self {
-        CliError(e.to_string())
+        match e.problem() {
+            crate::files::Problem::Io { .. } => CliError::failed(e.to_string()),
+            _ => CliError::usage(e.to_string()),
+        }
     }
 }
 
 impl From<fewha_core::Error> for CliError {
     fn from(e: fewha_core::Error) -> Self {
-        CliError(format!("invalid configuration: {e}"))
+        CliError::usage(format!("invalid configuration: {e}"))
     }
 }
 
-/// The scenario named by `--preset` or read from `--config` (default: `maory`).
+impl From<crate::sim::check::SettingError> for CliError {
+    fn from(e: crate::sim::check::SettingError) -> Self {
+        CliError::usage(format!("invalid scenario: {e}"))
+    }
+}
+
+/// The scenario named by `--preset` or read from `--config` (default: `maory`), with every
+/// value checked (the reconstructor's and the simulation's) before any command works on it.
 fn load_scenario(args: &ScenarioArgs) -> Result<(String, Scenario), CliError> {
-    match (&args.preset, &args.config) {
-        (_, Some(path)) => Ok((path.display().to_string(), scenario_file::read_file(path)?)),
+    let (name, scenario) = match (&args.preset, &args.config) {
+        (_, Some(path)) => (path.display().to_string(), scenario_file::read_file(path)?),
         (name, None) => {
             let name = name.as_deref().unwrap_or("maory");
-            presets::scenario(name).map(|s| (name.to_string(), s)).ok_or_else(|| {
+            let scenario = presets::scenario(name).ok_or_else(|| {
                 let known: Vec<&str> = presets::SCENARIOS.iter().map(|(n, _)| *n).collect();
-                CliError(format!("unknown preset `{name}` (known: {})", known.join(", ")))
-            })
+                CliError::usage(format!("unknown preset `{name}` (known: {})", known.join(", ")))
+            })?;
+            (name.to_string(), scenario)
         }
-    }
+    };
+    scenario.reconstructor.config().validate()?;
+    crate::sim::check::check(&scenario)?;
+    Ok((name, scenario))
 }
 
 /// Runs the command line.
@@ -164,9 +205,9 @@ pub fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(CliError(message)) => {
+        Err(CliError { message, code }) => {
             eprintln!("fewha: {message}");
-            ExitCode::FAILURE
+            ExitCode::from(code)
         }
     }
 }

@@ -15,10 +15,12 @@ use fewha_core::{Control, Frame, Serial};
 
 pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     let mut preset = scenario::read_file(&args.config)?.reconstructor;
+    // Checked before anything is derived from it (a zero iteration count would divide by 0).
+    preset.config().validate()?;
     let per_step = preset.solver.iterations;
     let total = args.iterations.unwrap_or(per_step);
     if total == 0 {
-        return Err(CliError("--iterations must be at least 1".into()));
+        return Err(CliError::usage("--iterations must be at least 1"));
     }
     let steps = if args.cold {
         preset.solver.iterations = total;
@@ -26,13 +28,19 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     } else {
         total.div_ceil(per_step)
     };
+    if !args.cold && total % per_step != 0 {
+        eprintln!(
+            "fewha: note: --iterations {total}: {steps} warm-started steps of the configuration's {per_step} iterations run {} iterations (--cold runs exactly {total})",
+            steps * per_step
+        );
+    }
     preset.control = Control::open(1.0);
     let cfg = preset.config();
     cfg.validate()?;
 
     let (values, shape) = read_vector(&args.slopes)?;
     if values.len() != cfg.slope_len() {
-        return Err(CliError(format!(
+        return Err(CliError::usage(format!(
             "{}: {} values (shape {:?}), but the configuration has {} slopes ({} sensors, x then y slopes of every subaperture)",
             args.slopes.display(),
             values.len(),
@@ -47,7 +55,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
         .out
         .file_name()
         .and_then(|n| n.to_str())
-        .ok_or_else(|| CliError(format!("{}: not a file name", args.out.display())))?;
+        .ok_or_else(|| CliError::failed(format!("{}: not a file name", args.out.display())))?;
     let dir = OutputDir::create(parent)?;
 
     let mut storage = Storage::new(&cfg)?;
@@ -57,7 +65,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     for _ in 0..steps {
         let status = r.step(&Serial, &slopes)?;
         if let Frame::Bad(reason) = status.frame {
-            return Err(CliError(format!("{}: the frame was rejected: {reason:?}", args.slopes.display())));
+            return Err(CliError::failed(format!("{}: the frame was rejected: {reason:?}", args.slopes.display())));
         }
         iterations += status.iterations;
         residual = status.residual_norm;

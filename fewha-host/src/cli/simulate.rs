@@ -37,13 +37,20 @@ impl Observer for Watch {
 pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let (name, mut scenario) = load_scenario(&args.scenario)?;
     if let Some(steps) = args.steps {
+        let steps = steps as usize;
         scenario.simulation.steps = steps;
-        scenario.simulation.settle = scenario.simulation.settle.min(steps / 4);
+        // A short run keeps at least three quarters of its steps for the averages; say so.
+        let settle = scenario.simulation.settle.min(steps / 4);
+        if settle != scenario.simulation.settle {
+            eprintln!(
+                "fewha: note: --steps {steps}: settling time shortened from {} to {settle} steps (a quarter of the run)",
+                scenario.simulation.settle
+            );
+            scenario.simulation.settle = settle;
+        }
+        crate::sim::check::check(&scenario).map_err(|e| CliError::usage(format!("--steps {steps}: {e}")))?;
     }
     let sim = &scenario.simulation;
-    if sim.steps == 0 || sim.steps <= sim.settle {
-        return Err(CliError(format!("--steps must exceed the settling time ({} steps)", sim.settle)));
-    }
     // Fail on an unusable output directory before the run, not after it.
     let out = args.out.as_ref().map(OutputDir::create).transpose()?;
     let cfg = scenario.reconstructor.config();
@@ -69,7 +76,7 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let bar = ProgressBar::new(sim.steps as u64);
     bar.set_style(
         ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} steps ({eta} left)")
-            .map_err(|e| CliError(format!("progress bar: {e}")))?
+            .map_err(|e| CliError::failed(format!("progress bar: {e}")))?
             .progress_chars("=> "),
     );
     let telemetry = out.as_ref().map(|_| {
@@ -78,7 +85,10 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         Telemetry::new(layout, keep)
     });
     let mut watch = Watch { bar, telemetry };
-    let result = simulate(&scenario, &mut watch)?;
+    let result = simulate(&scenario, &mut watch).map_err(|e| match e {
+        crate::sim::run::RunError::Setting(_) => CliError::usage(e.to_string()),
+        crate::sim::run::RunError::Core(_) => CliError::failed(e.to_string()),
+    })?;
     watch.bar.finish_and_clear();
 
     let probes: Vec<ProbeRecord> = result
@@ -117,7 +127,7 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         let arcsec: Vec<[f64; 2]> = summary.probes.iter().map(|p| p.direction_arcsec).collect();
         let strehl: Vec<f64> = summary.probes.iter().map(|p| p.strehl).collect();
         let title = format!("{}: Strehl at {:.2} um", summary.scenario, summary.wavelength_um);
-        let map = strehl_map_png(&arcsec, &strehl, &title).map_err(|e| CliError(format!("Strehl map: {e}")))?;
+        let map = strehl_map_png(&arcsec, &strehl, &title).map_err(|e| CliError::failed(format!("Strehl map: {e}")))?;
         dir.write("strehl_map.png", &map)?;
         let n = result.rms_series.first().map_or(0, Vec::len);
         let mean: Vec<f64> = result.rms_series.iter().map(|v| v.iter().sum::<f64>() / n.max(1) as f64).collect();
@@ -128,7 +138,7 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
             &[("field mean", mean), ("closest to axis", on_axis)],
             &format!("{}: residual RMS", summary.scenario),
         )
-        .map_err(|e| CliError(format!("RMS plot: {e}")))?;
+        .map_err(|e| CliError::failed(format!("RMS plot: {e}")))?;
         dir.write("rms.png", &plot)?;
         if let Some(t) = &watch.telemetry {
             t.write_fits(dir)?;

@@ -120,6 +120,7 @@ struct WfsDoc {
     height: Option<f32>,
     subapertures: u32,
     nodes_per_subaperture: u32,
+    #[serde(deserialize_with = "pair::exact")]
     direction_arcsec: [f64; 2],
     noise_sigma: f32,
     tip_tilt_blind: bool,
@@ -172,9 +173,9 @@ enum ModeKind {
 #[serde(deny_unknown_fields)]
 struct ModeDoc {
     kind: ModeKind,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none", deserialize_with = "pair::exact_option")]
     direction_arcsec: Option<[f64; 2]>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none", deserialize_with = "pair::exact_list_option")]
     directions_arcsec: Option<Vec<[f64; 2]>>,
     /// mcao-fit: the optimisation directions' weights.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -272,6 +273,7 @@ struct SimulationDoc {
     settle: usize,
     evaluate_every: usize,
     wavelength_um: f64,
+    #[serde(deserialize_with = "pair::exact_list")]
     probes_arcsec: Vec<[f64; 2]>,
     pupil_samples: usize,
     wfs_oversampling: usize,
@@ -311,6 +313,39 @@ struct TurbulentLayerDoc {
     fraction: f64,
     wind_speed: f64,
     wind_direction_deg: f64,
+}
+
+/// `[x, y]` directions with exactly two values: serde's fixed-size arrays would take the
+/// first two of a longer list and drop the rest without a word.
+mod pair {
+    use serde::de::{self, Deserialize, Deserializer};
+
+    struct Exact([f64; 2]);
+
+    impl<'de> Deserialize<'de> for Exact {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            let values = Vec::<f64>::deserialize(d)?;
+            <[f64; 2]>::try_from(values.as_slice())
+                .map(Exact)
+                .map_err(|_| de::Error::invalid_length(values.len(), &"a direction of two values [x, y]"))
+        }
+    }
+
+    pub(super) fn exact<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
+        Exact::deserialize(d).map(|p| p.0)
+    }
+
+    pub(super) fn exact_option<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[f64; 2]>, D::Error> {
+        exact(d).map(Some)
+    }
+
+    pub(super) fn exact_list<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<[f64; 2]>, D::Error> {
+        Ok(Vec::<Exact>::deserialize(d)?.into_iter().map(|p| p.0).collect())
+    }
+
+    pub(super) fn exact_list_option<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<[f64; 2]>>, D::Error> {
+        exact_list(d).map(Some)
+    }
 }
 
 // ---- unit conversions that round-trip exactly -------------------------------------------

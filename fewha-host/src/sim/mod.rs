@@ -7,6 +7,7 @@
 //! wavefront in probe directions (RMS and Strehl).
 
 pub mod atmosphere;
+pub mod check;
 pub mod evaluation;
 pub mod mirrors;
 pub mod psf;

@@ -45,6 +45,17 @@ pub struct RunResult {
     pub psfs: Vec<Psf>,
 }
 
+/// Why a run could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The reconstructor's configuration.
+    #[error("invalid configuration: {0}")]
+    Core(#[from] Error),
+    /// A simulation setting (see [`super::check`]).
+    #[error("invalid scenario: {0}")]
+    Setting(#[from] super::check::SettingError),
+}
+
 /// Something that watches a run: called after every step with (step, steps).
 pub trait Observer {
     /// A step finished.
@@ -57,8 +68,9 @@ pub trait Observer {
 pub struct Quiet;
 impl Observer for Quiet {}
 
-/// Runs `scenario` for its configured number of steps.
-pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult, Error> {
+/// Runs `scenario` for its configured number of steps, after checking every setting.
+pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult, RunError> {
+    super::check::check(scenario)?;
     let preset = &scenario.reconstructor;
     let sim = &scenario.simulation;
     let cfg = preset.config();

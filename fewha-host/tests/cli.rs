@@ -251,3 +251,14 @@ fn command_line_numbers_are_checked_and_adjustments_said() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("settling time shortened"), "{}", stderr(&o));
 }
+
+/// A run too long for its screens is refused before anything large is allocated (it used to
+/// abort in the allocator after minutes of work).
+#[test]
+fn a_run_too_long_for_its_screens_is_refused_up_front() {
+    let started = std::time::Instant::now();
+    let o = fewha(&["simulate", "--preset", "ltao-small", "--steps", "100000000"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("phase screen would be wider"), "{}", stderr(&o));
+    assert!(started.elapsed().as_secs() < 30, "refused only after {:?}", started.elapsed());
+}

@@ -86,8 +86,12 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     });
     let mut watch = Watch { bar, telemetry };
     let result = simulate(&scenario, &mut watch).map_err(|e| match e {
-        crate::sim::run::RunError::Setting(_) => CliError::usage(e.to_string()),
-        crate::sim::run::RunError::Core(_) => CliError::failed(e.to_string()),
+        crate::sim::run::RunError::Setting(_) | crate::sim::run::RunError::ScreenTooWide { .. } => {
+            CliError::usage(e.to_string())
+        }
+        crate::sim::run::RunError::Core(_) | crate::sim::run::RunError::Memory { .. } => {
+            CliError::failed(e.to_string())
+        }
     })?;
     watch.bar.finish_and_clear();
 

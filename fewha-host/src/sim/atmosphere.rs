@@ -301,6 +301,32 @@ impl Clone for Turbulence {
     }
 }
 
+/// The largest screen side generated (samples): 2^15, a 4 GiB screen.
+pub const MAX_SCREEN_SIDE: usize = 1 << 15;
+
+/// Bytes per sample while a screen is generated: its complex f64 spectrum.
+pub const GENERATION_BYTES_PER_SAMPLE: usize = 16;
+
+/// A layer's wind as `[v_x, v_y]`, m/s.
+pub fn wind_velocity(layer: &TurbulentLayer) -> [f64; 2] {
+    [layer.wind_speed * layer.wind_direction.cos(), layer.wind_speed * layer.wind_direction.sin()]
+}
+
+/// The side `n` of the square screen of a layer that must hold a footprint of half-width
+/// `radius` (metres) while moving at `velocity` for `duration` seconds, sampled at `spacing`:
+/// the smallest power of two with `(n - 1) spacing / 2 >= R + |v_axis| duration / 2 +
+/// MARGIN_SAMPLES spacing` on both axes. `None` when that exceeds [`MAX_SCREEN_SIDE`] (or
+/// the inputs are not finite).
+pub fn screen_side(radius: f64, velocity: [f64; 2], duration: f64, spacing: f64) -> Option<usize> {
+    let half = velocity.iter().map(|v| radius + v.abs() * duration / 2.0).fold(0.0, f64::max)
+        + MARGIN_SAMPLES as f64 * spacing;
+    let samples = (2.0 * half / spacing).ceil();
+    if !(samples.is_finite() && samples >= 0.0 && samples < MAX_SCREEN_SIDE as f64) {
+        return None;
+    }
+    Some((samples as usize + 1).next_power_of_two().max(2))
+}
+
 impl Turbulence {
     /// Generates the screens of `atmosphere` (in parallel over layers) for a run of
     /// `duration` seconds starting at time 0.
@@ -315,7 +341,8 @@ impl Turbulence {
     /// # Panics
     ///
     /// If a radius, the duration or a layer's fraction or wind speed is negative or not
-    /// finite, or `spacing`, `r0` or the outer scale is not positive.
+    /// finite, or `spacing`, `r0` or the outer scale is not positive, or a screen would be
+    /// larger than [`MAX_SCREEN_SIDE`] (check with [`screen_side`] first, as `sim::run` does).
     pub fn new(
         atmosphere: &Atmosphere,
         spacing: f64,
@@ -334,11 +361,8 @@ impl Turbulence {
                 assert!(radius >= 0.0 && radius.is_finite(), "invalid footprint radius {radius}");
                 assert!(layer.fraction >= 0.0 && layer.fraction.is_finite(), "invalid layer {layer:?}");
                 assert!(layer.wind_speed >= 0.0 && layer.wind_speed.is_finite(), "invalid layer {layer:?}");
-                let velocity =
-                    [layer.wind_speed * layer.wind_direction.cos(), layer.wind_speed * layer.wind_direction.sin()];
-                let half = velocity.iter().map(|v| radius + v.abs() * duration / 2.0).fold(0.0, f64::max)
-                    + MARGIN_SAMPLES as f64 * spacing;
-                let n = ((2.0 * half / spacing).ceil() as usize + 1).next_power_of_two().max(2);
+                let velocity = wind_velocity(layer);
+                let n = screen_side(radius, velocity, duration, spacing).expect("screen side within MAX_SCREEN_SIDE");
                 let spec = ScreenSpec {
                     n,
                     spacing,

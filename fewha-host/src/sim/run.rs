@@ -6,7 +6,7 @@
 //! shape applied at t + 1; the residual evaluated at t is the atmosphere at t minus the shape
 //! applied at t. In open loop the sensors see the atmosphere alone.
 
-use super::atmosphere::Turbulence;
+use super::atmosphere::{screen_side, wind_velocity, Turbulence, GENERATION_BYTES_PER_SAMPLE};
 use super::evaluation::{self, ProbeStatistics};
 use super::psf::Psf;
 use super::pupil::PupilGrid;
@@ -54,6 +54,40 @@ pub enum RunError {
     /// A simulation setting (see [`super::check`]).
     #[error("invalid scenario: {0}")]
     Setting(#[from] super::check::SettingError),
+    /// A layer's screen would exceed the largest screen side (a long run in a fast wind).
+    #[error(
+        "simulation.atmosphere.layers[{layer}]: its phase screen would be wider than {max} samples over a run of {seconds:.1} s; shorten the run (steps), slow the wind, or sample more coarsely (wfs_oversampling)"
+    )]
+    ScreenTooWide {
+        /// The layer, from 1.
+        layer: usize,
+        /// The run, seconds.
+        seconds: f64,
+        /// The largest side.
+        max: usize,
+    },
+    /// The run would need more memory than the machine has available (estimated before
+    /// anything large is allocated).
+    #[error(
+        "the run needs about {needed_mib} MiB for {what}, more than the {available_mib} MiB available; shorten the run (steps), slow the wind, or sample the screens more coarsely (wfs_oversampling)"
+    )]
+    Memory {
+        /// What needs it.
+        what: &'static str,
+        /// The estimate, MiB.
+        needed_mib: u64,
+        /// The limit, MiB.
+        available_mib: u64,
+    },
+}
+
+/// Memory the system reports available (`MemAvailable` in `/proc/meminfo`), bytes; `None`
+/// where it cannot tell.
+fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    kib.checked_mul(1024)
 }
 
 /// Something that watches a run: called after every step with (step, steps).
@@ -107,6 +141,27 @@ pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult
         .fold(0.0, f64::max);
     let duration = sim.steps as f64 / sim.loop_rate;
     let radius = move |h: f64| diameter / 2.0 + max_angle * h + 2.0 * finest;
+    // The screens are the run's big allocation: size them first and refuse a run that cannot
+    // fit, instead of aborting in the allocator.
+    let mut screen_bytes = 0u64;
+    let mut largest = 0u64;
+    for (l, layer) in sim.atmosphere.layers.iter().enumerate() {
+        let side = screen_side(radius(layer.height), wind_velocity(layer), duration, finest).ok_or(
+            RunError::ScreenTooWide { layer: l + 1, seconds: duration, max: super::atmosphere::MAX_SCREEN_SIDE },
+        )? as u64;
+        screen_bytes += side * side * 4;
+        largest = largest.max(side * side * GENERATION_BYTES_PER_SAMPLE as u64);
+    }
+    let needed = screen_bytes + largest * threads.min(sim.atmosphere.layers.len()) as u64;
+    if let Some(available) = available_memory() {
+        if needed > available / 10 * 8 {
+            return Err(RunError::Memory {
+                what: "the phase screens",
+                needed_mib: needed >> 20,
+                available_mib: available >> 20,
+            });
+        }
+    }
     let mut turbulence = Turbulence::new(&sim.atmosphere, finest, &radius, duration, sim.seed);
 
     let dt = 1.0 / sim.loop_rate;

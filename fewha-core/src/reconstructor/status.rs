@@ -33,6 +33,25 @@ pub enum BadFrame {
     },
 }
 
+/// Readable text for logs and error messages; sensors and indices are numbered from 1, as in
+/// the tables the host prints.
+impl core::fmt::Display for BadFrame {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            BadFrame::NonFiniteSlope { wfs, index } => {
+                write!(f, "slope {} of sensor {} is not finite (NaN or infinite)", index + 1, wfs + 1)
+            }
+            BadFrame::Breakdown(Breakdown::NonFinite { iteration }) => {
+                write!(f, "the PCG broke down at iteration {}: a step quantity was not finite", iteration + 1)
+            }
+            BadFrame::Breakdown(Breakdown::NonPositive { iteration }) => {
+                write!(f, "the PCG broke down at iteration {}: a curvature was not positive", iteration + 1)
+            }
+            BadFrame::NonFiniteCommand { index } => write!(f, "command {} came out not finite", index + 1),
+        }
+    }
+}
+
 /// Whether the frame was used.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Frame {
@@ -61,5 +80,22 @@ impl StepStatus {
 
     pub(crate) fn bad(iterations: u32, reason: BadFrame) -> Self {
         Self { iterations, residual_norm: f32::NAN, frame: Frame::Bad(reason) }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use super::*;
+    use std::string::ToString;
+
+    #[test]
+    fn bad_frames_read_as_text_numbered_from_one() {
+        assert_eq!(
+            BadFrame::NonFiniteSlope { wfs: 0, index: 5 }.to_string(),
+            "slope 6 of sensor 1 is not finite (NaN or infinite)"
+        );
+        assert_eq!(BadFrame::NonFiniteCommand { index: 0 }.to_string(), "command 1 came out not finite");
+        assert!(BadFrame::Breakdown(Breakdown::NonPositive { iteration: 3 }).to_string().contains("iteration 4"));
     }
 }

@@ -65,7 +65,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     for _ in 0..steps {
         let status = r.step(&Serial, &slopes)?;
         if let Frame::Bad(reason) = status.frame {
-            return Err(CliError::failed(format!("{}: the frame was rejected: {reason:?}", args.slopes.display())));
+            return Err(CliError::usage(format!("{}: the frame was rejected: {reason}", args.slopes.display())));
         }
         iterations += status.iterations;
         residual = status.residual_norm;

@@ -4,7 +4,9 @@ use super::{load_scenario, report, CliError, SimulateArgs};
 use crate::files::fits::{write_file, Card, ImageHdu};
 use crate::files::OutputDir;
 use crate::output::plots::{rms_over_time_png, strehl_map_png};
-use crate::output::summary::{to_json, ConfigurationSummary, FieldMeans, ProbeRecord, Summary, TimeStats};
+use crate::output::summary::{
+    to_json, ConfigurationSummary, FieldMeans, ProbeRecord, Summary, TelemetryRows, TimeStats,
+};
 use crate::output::telemetry::{Keep, Telemetry, TelemetryLayout};
 use crate::presets::ARCSEC;
 use crate::sim::psf::PADDING;
@@ -121,7 +123,24 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         probes,
         reconstruction_ms: TimeStats::from_samples(&result.step_ms),
         simulation_ms: TimeStats::from_samples(&result.simulation_ms),
+        telemetry: watch.telemetry.as_ref().map(|t| TelemetryRows {
+            kept: t.len(),
+            dropped: t.dropped(),
+            every: t.keep().every,
+        }),
     };
+    if let Some(rows) = &summary.telemetry {
+        if rows.dropped > 0 {
+            eprintln!(
+                "fewha: note: telemetry keeps the last {} of {} recorded steps (one every {}; {} MiB cap), the first {} were dropped",
+                rows.kept,
+                rows.kept + rows.dropped,
+                rows.every,
+                TELEMETRY_BUDGET >> 20,
+                rows.dropped
+            );
+        }
+    }
     if result.out_of_screen > 0 {
         eprintln!("fewha: warning: {} samples fell outside the phase screens", result.out_of_screen);
     }

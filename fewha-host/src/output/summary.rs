@@ -38,6 +38,21 @@ pub struct Summary {
     /// Wall time of the rest of one simulated step (atmosphere, sensors, mirrors,
     /// evaluation), ms.
     pub simulation_ms: TimeStats,
+    /// The telemetry written with `--out` (absent without it): rows kept and rows recorded
+    /// but dropped by the memory cap (the oldest go first).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub telemetry: Option<TelemetryRows>,
+}
+
+/// What the telemetry files hold.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TelemetryRows {
+    /// Rows (recorded steps) in the files.
+    pub kept: usize,
+    /// Recorded steps dropped to stay within the cap.
+    pub dropped: usize,
+    /// Every how many steps a row is recorded.
+    pub every: usize,
 }
 
 /// The configuration in brief.

@@ -256,9 +256,72 @@ fn command_line_numbers_are_checked_and_adjustments_said() {
 /// abort in the allocator after minutes of work).
 #[test]
 fn a_run_too_long_for_its_screens_is_refused_up_front() {
+    let parent = temp_dir("too-long");
+    let out = parent.join("run");
     let started = std::time::Instant::now();
-    let o = fewha(&["simulate", "--preset", "ltao-small", "--steps", "100000000"]);
+    let o =
+        fewha(&["simulate", "--preset", "ltao-small", "--steps", "100000000", "--out", out.to_str().expect("utf-8")]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("phase screen would be wider"), "{}", stderr(&o));
     assert!(started.elapsed().as_secs() < 30, "refused only after {:?}", started.elapsed());
+    // The output directory was started (staged) before the run failed: nothing is left.
+    assert_eq!(std::fs::read_dir(&parent).expect("list").count(), 0, "a staging directory or the output was left");
+}
+
+/// SIGINT mid-run: the loop stops at the next step, everything measured so far is written
+/// with `"complete": false` and the steps done, the directory is moved into place whole, no
+/// temporary or staging file is left, and the exit code is 130.
+#[test]
+fn an_interrupted_run_writes_a_whole_directory_marked_partial() {
+    let parent = temp_dir("interrupt");
+    let out = parent.join("run");
+    let child = Command::new(env!("CARGO_BIN_EXE_fewha"))
+        .args(["simulate", "--preset", "ltao-small", "--steps", "20000", "--out", out.to_str().expect("utf-8")])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("start fewha");
+    // Wait until the run is under way (its staging directory exists), then a little more.
+    let started = std::time::Instant::now();
+    while std::fs::read_dir(&parent).expect("list").count() == 0 && started.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let killed = Command::new("sh").args(["-c", &format!("kill -INT {}", child.id())]).status().expect("kill");
+    assert!(killed.success());
+    let o = child.wait_with_output().expect("wait");
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert!(stderr(&o).contains("interrupted after"), "{}", stderr(&o));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary.json")).expect("json");
+    assert_eq!(summary["complete"], serde_json::Value::Bool(false));
+    let done = summary["steps_done"].as_u64().expect("steps_done");
+    assert!(done > 0 && done < 20000, "steps_done {done}");
+    for name in ["summary.json", "strehl_map.png", "rms.png", "slopes.fits", "commands.fits", "residuals.fits"] {
+        assert!(out.join(name).is_file(), "{name} missing");
+    }
+    let leftovers: Vec<String> = std::fs::read_dir(&out)
+        .expect("list")
+        .chain(std::fs::read_dir(&parent).expect("list"))
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert!(leftovers.is_empty(), "left behind: {leftovers:?}");
+}
+
+/// A non-empty output directory is refused before the run unless `--force`, which replaces
+/// it as a whole (no file of the previous run stays beside the new ones).
+#[test]
+fn a_non_empty_output_directory_needs_force() {
+    let out = temp_dir("reuse");
+    std::fs::write(out.join("old-result.fits"), b"previous run").expect("write");
+    let path = out.to_str().expect("utf-8");
+    let o = fewha(&["simulate", "--preset", "ltao-small", "--steps", "8", "--out", path]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
+    assert!(out.join("old-result.fits").exists(), "the refused run touched the directory");
+    let o = fewha(&["simulate", "--preset", "ltao-small", "--steps", "8", "--out", path, "--force"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.join("summary.json").is_file());
+    assert!(!out.join("old-result.fits").exists(), "the previous run's file is still there");
 }

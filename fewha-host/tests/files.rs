@@ -557,6 +557,8 @@ fn summary_json_round_trips() {
         configuration,
         alpha: 1.25e-3,
         steps: 300,
+        steps_done: 300,
+        complete: true,
         settle: 50,
         loop_rate_hz: 500.0,
         wavelength_um: 2.2,

@@ -65,9 +65,13 @@ struct SimulateArgs {
     /// Number of time steps (overrides the scenario's; 1 to 10^8).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
     steps: Option<u64>,
-    /// Write summary.json, the Strehl map and RMS plots (PNG) and telemetry (FITS) here.
+    /// Write summary.json, the Strehl map and RMS plots (PNG) and telemetry (FITS) here: a
+    /// new or empty directory (built beside it and moved into place at the end).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Replace a non-empty `--out` directory (as a whole, at the end of the run).
+    #[arg(long, requires = "out")]
+    force: bool,
     /// Print the summary as JSON on stdout instead of the table.
     #[arg(long)]
     json: bool,

@@ -2,7 +2,7 @@
 
 use super::{load_scenario, report, CliError, SimulateArgs};
 use crate::files::fits::{write_file, Card, ImageHdu};
-use crate::files::OutputDir;
+use crate::files::Staged;
 use crate::output::plots::{rms_over_time_png, strehl_map_png};
 use crate::output::summary::{
     to_json, ConfigurationSummary, FieldMeans, ProbeRecord, Summary, TelemetryRows, TimeStats,
@@ -14,9 +14,13 @@ use crate::sim::run::{run as simulate, Observer};
 use fewha_core::internals::operators::prior::physical_alpha;
 use fewha_core::{LoopMode, Regularization};
 use indicatif::{ProgressBar, ProgressStyle};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Telemetry kept in memory and written with `--out`, bytes.
 const TELEMETRY_BUDGET: usize = 64 << 20;
+
+/// Set by SIGINT or SIGTERM: the run stops at the next step and keeps what it measured.
+static STOP: AtomicBool = AtomicBool::new(false);
 
 struct Watch {
     bar: ProgressBar,
@@ -26,6 +30,10 @@ struct Watch {
 impl Observer for Watch {
     fn step(&mut self, _step: usize, _steps: usize) {
         self.bar.inc(1);
+    }
+
+    fn stop(&self) -> bool {
+        STOP.load(Ordering::SeqCst)
     }
 
     fn frame(&mut self, step: usize, slopes: &[f32], commands: &[f32], rms: Option<&[f64]>) {
@@ -54,7 +62,10 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     }
     let sim = &scenario.simulation;
     // Fail on an unusable output directory before the run, not after it.
-    let out = args.out.as_ref().map(OutputDir::create).transpose()?;
+    let out = args.out.as_ref().map(|path| Staged::begin(path, args.force)).transpose()?;
+    // The first signal stops the loop at the next step; the results so far are kept. (A
+    // handler may already be installed when several runs share a process: keep it.)
+    let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst));
     let cfg = scenario.reconstructor.config();
     cfg.validate()?;
 
@@ -116,6 +127,8 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         configuration,
         alpha: result.alpha as f64,
         steps: sim.steps,
+        steps_done: result.steps_done,
+        complete: result.steps_done == sim.steps,
         settle: sim.settle,
         loop_rate_hz: sim.loop_rate,
         wavelength_um: sim.wavelength * 1e6,
@@ -145,7 +158,9 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         eprintln!("fewha: warning: {} samples fell outside the phase screens", result.out_of_screen);
     }
 
-    if let Some(dir) = &out {
+    let mut written = None;
+    if let Some(staged) = out {
+        let dir = staged.dir();
         dir.write("summary.json", to_json(&summary).as_bytes())?;
         let arcsec: Vec<[f64; 2]> = summary.probes.iter().map(|p| p.direction_arcsec).collect();
         let strehl: Vec<f64> = summary.probes.iter().map(|p| p.strehl).collect();
@@ -181,18 +196,27 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
                 ));
             write_file(dir, "psf.fits", &[], &[hdu])?;
         }
+        written = Some(staged.commit()?);
     }
 
     if args.json {
         println!("{}", to_json(&summary));
     } else {
         print!("{}", report::results(&summary, result.bad_frames, result.threads));
-        if let Some(dir) = &out {
+        if let Some(path) = &written {
             println!(
                 "wrote summary.json, strehl_map.png, rms.png, slopes.fits, commands.fits, residuals.fits to {}",
-                dir.path().display()
+                path.display()
             );
         }
+    }
+    if !summary.complete {
+        let place = written
+            .map_or(String::new(), |p| format!("; what it measured is in {} (\"complete\": false)", p.display()));
+        return Err(CliError {
+            message: format!("interrupted after {} of {} steps{place}", summary.steps_done, summary.steps),
+            code: 130,
+        });
     }
     Ok(())
 }

@@ -1,6 +1,7 @@
 //! Files the `fewha` tools read and write: scenario files (TOML, [`scenario`]), FITS images
-//! ([`fits`]), NumPy `.npy` arrays ([`npy`]), and an output directory whose files are written
-//! atomically ([`OutputDir`]).
+//! ([`fits`]), NumPy `.npy` arrays ([`npy`]), an output directory whose files are written
+//! atomically ([`OutputDir`]), and a run's output directory built whole beside its final
+//! place and moved there at the end ([`Staged`]).
 //!
 //! Every failure is a [`FileError`]: the file it concerns (when there is one) and a
 //! [`Problem`] that says what is wrong in words a user can act on.
@@ -254,6 +255,83 @@ impl OutputDir {
             let _ = fs::remove_file(&temporary);
         }
         result.map(|()| target)
+    }
+}
+
+/// A run's output directory, built whole beside its final place and moved there at the end:
+/// the files go into a hidden staging directory next to the final one (same file system), and
+/// [`Staged::commit`] renames it into place. Until then the final path is untouched; a staged
+/// directory dropped without a commit (a failed write, an error) is removed, so a failure
+/// leaves no half set.
+#[derive(Debug)]
+pub struct Staged {
+    target: PathBuf,
+    staging: OutputDir,
+    replace: bool,
+    committed: bool,
+}
+
+impl Staged {
+    /// Starts the output directory `target`. An existing `target` must be an empty
+    /// directory, unless `replace` (then it is replaced as a whole at the commit). Fails before
+    /// any work when `target` is not usable or its parent is not writable.
+    pub fn begin(target: impl AsRef<Path>, replace: bool) -> Result<Self, FileError> {
+        let target = target.as_ref().to_path_buf();
+        if target.exists() {
+            if !target.is_dir() {
+                return Err(FileError::at(&target, Problem::NotWritable("it exists and is not a directory".into())));
+            }
+            let empty =
+                fs::read_dir(&target).map_err(|e| FileError::io(&target, "list the directory", e))?.next().is_none();
+            if !empty && !replace {
+                return Err(FileError::at(
+                    &target,
+                    Problem::NotWritable("it exists and is not empty (give --force to replace it)".into()),
+                ));
+            }
+        }
+        let name = target
+            .file_name()
+            .ok_or_else(|| FileError::at(&target, Problem::NotWritable("it has no directory name".into())))?;
+        let parent = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        let staging_path = parent.join(format!(
+            ".{}.fewha-staging-{}-{}",
+            name.to_string_lossy(),
+            std::process::id(),
+            next_temporary()
+        ));
+        let staging = OutputDir::create(&staging_path).map_err(|e| e.with_path(&target))?;
+        Ok(Self { target, staging, replace, committed: false })
+    }
+
+    /// Where the files go until the commit.
+    pub fn dir(&self) -> &OutputDir {
+        &self.staging
+    }
+
+    /// The final directory.
+    pub fn target(&self) -> &Path {
+        &self.target
+    }
+
+    /// Moves the staged directory into place (replacing the old one when allowed).
+    pub fn commit(mut self) -> Result<PathBuf, FileError> {
+        if self.target.exists() {
+            let removed = if self.replace { fs::remove_dir_all(&self.target) } else { fs::remove_dir(&self.target) };
+            removed.map_err(|e| FileError::io(&self.target, "remove the previous directory", e))?;
+        }
+        fs::rename(self.staging.path(), &self.target)
+            .map_err(|e| FileError::io(&self.target, "move the finished directory into place", e))?;
+        self.committed = true;
+        Ok(self.target.clone())
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = fs::remove_dir_all(self.staging.path());
+        }
     }
 }
 

@@ -21,8 +21,15 @@ pub struct Summary {
     pub configuration: ConfigurationSummary,
     /// The regularisation weight alpha the plan used.
     pub alpha: f64,
-    /// Time steps simulated.
+    /// Time steps asked for.
     pub steps: usize,
+    /// Time steps run: `steps`, or fewer when the run was interrupted.
+    #[serde(default)]
+    pub steps_done: usize,
+    /// Whether the run did all its steps (false: interrupted, the figures are those of the
+    /// steps done).
+    #[serde(default = "complete_by_default")]
+    pub complete: bool,
     /// Steps discarded before the long-exposure averages.
     pub settle: usize,
     /// Loop rate, Hz.
@@ -42,6 +49,10 @@ pub struct Summary {
     /// but dropped by the memory cap (the oldest go first).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub telemetry: Option<TelemetryRows>,
+}
+
+fn complete_by_default() -> bool {
+    true
 }
 
 /// What the telemetry files hold.

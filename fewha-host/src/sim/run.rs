@@ -43,6 +43,8 @@ pub struct RunResult {
     pub out_of_screen: u64,
     /// Long-exposure point-spread functions per probe (when the settings ask for them).
     pub psfs: Vec<Psf>,
+    /// Steps run: the settings' `steps`, or fewer when the observer stopped the run.
+    pub steps_done: usize,
 }
 
 /// Why a run could not start.
@@ -94,6 +96,11 @@ fn available_memory() -> Option<u64> {
 pub trait Observer {
     /// A step finished.
     fn step(&mut self, _step: usize, _steps: usize) {}
+    /// Whether the run should stop now (asked after every step; an interrupted run returns
+    /// what it measured, with `steps_done` short of the steps asked for).
+    fn stop(&self) -> bool {
+        false
+    }
     /// The slopes and commands of a step (for telemetry).
     fn frame(&mut self, _step: usize, _slopes: &[f32], _commands: &[f32], _rms: Option<&[f64]>) {}
 }
@@ -185,6 +192,7 @@ pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult
         alpha: recon.plan().alpha(),
         out_of_screen: 0,
         psfs: Vec::new(),
+        steps_done: 0,
     };
     let mut psfs: Vec<Psf> = if sim.psf { sim.probes.iter().map(|_| Psf::new(&grid)).collect() } else { Vec::new() };
     let closed = preset.control.loop_mode == LoopMode::Closed;
@@ -262,6 +270,10 @@ pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult
         current.copy_from_slice(recon.state().commands());
         observer.frame(t, &slopes, &current, rms_now);
         observer.step(t, sim.steps);
+        result.steps_done = t + 1;
+        if observer.stop() {
+            break;
+        }
     }
     result.probes = stats;
     result.psfs = psfs;

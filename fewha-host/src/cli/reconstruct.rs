@@ -14,9 +14,12 @@ use fewha_core::internals::wavelet;
 use fewha_core::{Control, Frame, Serial};
 
 pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
-    let mut preset = scenario::read_file(&args.config)?.reconstructor;
-    // Checked before anything is derived from it (a zero iteration count would divide by 0).
-    preset.config().validate()?;
+    let scenario = scenario::read_file(&args.config)?;
+    // The whole file is checked (as every command does) before anything is derived from it
+    // (a zero iteration count would divide by 0), although only its reconstructor is used.
+    scenario.reconstructor.config().validate()?;
+    crate::sim::check::check(&scenario)?;
+    let mut preset = scenario.reconstructor;
     let per_step = preset.solver.iterations;
     let total = args.iterations.unwrap_or(per_step);
     if total == 0 {

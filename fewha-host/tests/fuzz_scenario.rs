@@ -138,7 +138,7 @@ proptest! {
             let stderr = String::from_utf8_lossy(&o.stderr);
             if std::env::var_os("FEWHA_FUZZ_VERBOSE").is_some() { eprintln!("{} {:?} -> {:?}: {}", args[0], path.last(), o.status.code(), stderr.lines().last().unwrap_or("")); }
             prop_assert!(
-                matches!(o.status.code(), Some(0 | 1 | 2)),
+                matches!(o.status.code(), Some(0..=2)),
                 "{args:?} on {path:?} = {:?}: exit {:?}\n{stderr}", mutation(kind), o.status.code()
             );
             prop_assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");

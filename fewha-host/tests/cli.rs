@@ -325,3 +325,15 @@ fn a_non_empty_output_directory_needs_force() {
     assert!(out.join("summary.json").is_file());
     assert!(!out.join("old-result.fits").exists(), "the previous run's file is still there");
 }
+
+/// Values the configuration gives in single precision are written as the configuration
+/// said them (`0.6`, not `0.6000000238418579`), and sizes are in MiB everywhere.
+#[test]
+fn json_numbers_have_no_spurious_digits_and_sizes_are_mib() {
+    let o = fewha(&["simulate", "--preset", "ltao-small", "--steps", "8", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let json = String::from_utf8_lossy(&o.stdout);
+    assert!(json.contains("\"fraction\": 0.6,"), "{json}");
+    assert!(!json.contains("0.6000000"), "{json}");
+    assert!(stderr(&o).contains(" MiB") && !stderr(&o).contains(" MB"), "{}", stderr(&o));
+}

@@ -200,7 +200,13 @@ fn load_scenario(args: &ScenarioArgs) -> Result<(String, Scenario), CliError> {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        None => simulate::run(&SimulateArgs::default()),
+        None => {
+            // Not silently: the bare command starts a run of minutes.
+            eprintln!(
+                "fewha: no command given: running `fewha simulate --preset maory` (about two minutes on two cores; `fewha --help` lists the commands)"
+            );
+            simulate::run(&SimulateArgs::default())
+        }
         Some(Command::Simulate(args)) => simulate::run(&args),
         Some(Command::Reconstruct(args)) => reconstruct::run(&args),
         Some(Command::Bench(args)) => bench::run(&args),

@@ -4,6 +4,9 @@
 use crate::output::summary::{ConfigurationSummary, Summary};
 use std::fmt::Write as _;
 
+/// Bytes per MiB (every size the CLI prints is in MiB, as `fewha footprint`'s).
+const MIB: f64 = (1u64 << 20) as f64;
+
 /// The configuration summary.
 pub(super) fn configuration(name: &str, c: &ConfigurationSummary, alpha: f64, loop_desc: &str) -> String {
     let mut s = String::new();
@@ -65,14 +68,14 @@ pub(super) fn configuration(name: &str, c: &ConfigurationSummary, alpha: f64, lo
     let f = &c.footprint;
     let _ = writeln!(
         s,
-        "\nsizes: {} coefficients, {} slopes, {} commands; memory: plan {:.2} MB, state {:.2} MB, scratch {:.2} MB, total {:.2} MB",
+        "\nsizes: {} coefficients, {} slopes, {} commands; memory: plan {:.2} MiB, state {:.2} MiB, scratch {:.2} MiB, total {:.2} MiB",
         c.coefficients,
         c.slopes,
         c.commands,
-        f.plan_bytes as f64 / 1e6,
-        f.state_bytes as f64 / 1e6,
-        f.scratch_bytes as f64 / 1e6,
-        f.total_bytes as f64 / 1e6
+        f.plan_bytes as f64 / MIB,
+        f.state_bytes as f64 / MIB,
+        f.scratch_bytes as f64 / MIB,
+        f.total_bytes as f64 / MIB
     );
     let _ = writeln!(s, "prior weight alpha = {alpha:.4e}");
     s

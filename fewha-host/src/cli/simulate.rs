@@ -14,7 +14,9 @@ use crate::sim::run::{run as simulate, Observer};
 use fewha_core::internals::operators::prior::physical_alpha;
 use fewha_core::{LoopMode, Regularization};
 use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 
 /// Telemetry kept in memory and written with `--out`, bytes.
 const TELEMETRY_BUDGET: usize = 64 << 20;
@@ -25,11 +27,29 @@ static STOP: AtomicBool = AtomicBool::new(false);
 struct Watch {
     bar: ProgressBar,
     telemetry: Option<Telemetry>,
+    /// Without a terminal (a log file, a batch job) the bar is hidden: a line on stderr
+    /// every `LOG_EVERY` instead.
+    log: Option<(Instant, Instant)>,
 }
 
+/// How often a run without a terminal says where it is.
+const LOG_EVERY: Duration = Duration::from_secs(10);
+
 impl Observer for Watch {
-    fn step(&mut self, _step: usize, _steps: usize) {
+    fn step(&mut self, step: usize, steps: usize) {
         self.bar.inc(1);
+        if let Some((started, last)) = &mut self.log {
+            if last.elapsed() >= LOG_EVERY {
+                *last = Instant::now();
+                let done = step + 1;
+                let elapsed = started.elapsed().as_secs_f64();
+                let left = elapsed / done as f64 * (steps - done) as f64;
+                eprintln!(
+                    "fewha: step {done} of {steps} ({:.0} %), {elapsed:.0} s elapsed, about {left:.0} s left",
+                    100.0 * done as f64 / steps as f64
+                );
+            }
+        }
     }
 
     fn stop(&self) -> bool {
@@ -97,7 +117,8 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         let keep = Keep::within(TELEMETRY_BUDGET, sim.evaluate_every.max(1), &layout);
         Telemetry::new(layout, keep)
     });
-    let mut watch = Watch { bar, telemetry };
+    let log = (!std::io::stderr().is_terminal()).then(|| (Instant::now(), Instant::now()));
+    let mut watch = Watch { bar, telemetry, log };
     let result = simulate(&scenario, &mut watch).map_err(|e| match e {
         crate::sim::run::RunError::Setting(_) | crate::sim::run::RunError::ScreenTooWide { .. } => {
             CliError::usage(e.to_string())

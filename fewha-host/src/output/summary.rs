@@ -51,6 +51,18 @@ pub struct Summary {
     pub telemetry: Option<TelemetryRows>,
 }
 
+/// An f32 value as the f64 of its shortest decimal (`0.6`, not `0.6000000238418579`): what
+/// the configuration said, not the binary expansion of its single-precision rounding.
+fn decimal(x: f32) -> f64 {
+    x.to_string().parse().unwrap_or(x as f64)
+}
+
+/// A derived f64 (from an f32) with 9 significant digits, f32's precision: no digits that
+/// only restate the single-precision rounding.
+fn shortest(x: f64) -> f64 {
+    format!("{x:.8e}").parse().unwrap_or(x)
+}
+
 fn complete_by_default() -> bool {
     true
 }
@@ -271,7 +283,7 @@ impl ConfigurationSummary {
     pub fn new(preset: &Preset) -> Result<Self, fewha_core::Error> {
         let config = preset.config();
         let footprint = Footprint::new(&config)?;
-        let arcsec = |d: f32| d as f64 / ARCSEC;
+        let arcsec = |d: f32| shortest(d as f64 / ARCSEC);
         Ok(Self {
             mode: config.mode.name().to_string(),
             wfs: preset
@@ -285,29 +297,29 @@ impl ConfigurationSummary {
                     .to_string(),
                     height_m: match w.guide_star {
                         GuideStar::Natural => None,
-                        GuideStar::Laser { height } => Some(height as f64),
+                        GuideStar::Laser { height } => Some(decimal(height)),
                     },
                     subapertures: w.subapertures,
                     nodes_per_subaperture: w.nodes_per_subaperture,
                     nodes: w.nodes(),
                     direction_arcsec: [arcsec(w.direction[0]), arcsec(w.direction[1])],
-                    noise_nm: w.noise_sigma as f64,
+                    noise_nm: decimal(w.noise_sigma),
                 })
                 .collect(),
             layers: preset
                 .layers
                 .iter()
                 .map(|l| LayerSummary {
-                    height_m: l.height as f64,
-                    fraction: l.cn2_fraction as f64,
+                    height_m: decimal(l.height),
+                    fraction: decimal(l.cn2_fraction),
                     size: l.size,
-                    spacing_m: l.spacing as f64,
+                    spacing_m: decimal(l.spacing),
                 })
                 .collect(),
             dms: preset
                 .dms
                 .iter()
-                .map(|d| DmSummary { height_m: d.height as f64, actuators: d.actuators, pitch_m: d.pitch as f64 })
+                .map(|d| DmSummary { height_m: decimal(d.height), actuators: d.actuators, pitch_m: decimal(d.pitch) })
                 .collect(),
             iterations: preset.solver.iterations,
             coefficients: config.coefficient_len(),

@@ -337,3 +337,75 @@ fn json_numbers_have_no_spurious_digits_and_sizes_are_mib() {
     assert!(!json.contains("0.6000000"), "{json}");
     assert!(stderr(&o).contains(" MiB") && !stderr(&o).contains(" MB"), "{}", stderr(&o));
 }
+
+/// The telemetry says which slopes the reconstructor uses: an `ACTIVE` extension with the
+/// masks, NaN in the slopes of the subapertures it ignores (finite everywhere else), and the
+/// count per sensor in `summary.json`.
+#[test]
+fn telemetry_marks_the_slopes_the_reconstructor_ignores() {
+    let dir = temp_dir("active");
+    let out = dir.join("run");
+    let o = fewha(&["simulate", "--preset", "ltao-small", "--steps", "8", "--out", out.to_str().expect("utf-8")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let scenario = fewha_host::presets::scenario("ltao-small").expect("preset");
+    let cfg = scenario.reconstructor.config();
+    let mut storage = fewha_host::storage::Storage::new(&cfg).expect("layout");
+    let r = storage.build(cfg).expect("plan");
+    let image = fewha_host::files::fits::read(out.join("slopes.fits")).expect("slopes.fits");
+    let values = image.shape[1];
+    assert_eq!(values, cfg.slope_len());
+    let bytes = std::fs::read(out.join("slopes.fits")).expect("read");
+    assert!(String::from_utf8_lossy(&bytes).contains("EXTNAME = 'ACTIVE  '"), "no ACTIVE extension");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary")).expect("json");
+    let mut offset = 0;
+    for (g, w) in cfg.wfs.iter().enumerate() {
+        let n = (w.subapertures * w.subapertures) as usize;
+        let active = r.plan().operators().active(g);
+        for row in image.data.chunks(values) {
+            for s in 0..n {
+                for v in [row[offset + s], row[offset + n + s]] {
+                    assert_eq!(v.is_nan(), active[s] == 0, "sensor {} subaperture {s}: {v}", g + 1);
+                }
+            }
+        }
+        let count = active.iter().filter(|&&a| a != 0).count() as u64;
+        assert_eq!(summary["configuration"]["wfs"][g]["active_subapertures"].as_u64(), Some(count));
+        offset += 2 * n;
+    }
+}
+
+/// NaN in the slopes of subapertures the reconstructor ignores (as the telemetry writes
+/// them) changes nothing: a row of the simulator's own telemetry is a valid input.
+#[test]
+fn nan_slopes_of_ignored_subapertures_change_nothing() {
+    use fewha_core::Serial;
+    let scenario = fewha_host::presets::scenario("ltao-small").expect("preset");
+    let cfg = scenario.reconstructor.config();
+    let n = cfg.slope_len();
+    let slopes: Vec<f32> = (0..n).map(|i| ((i as f32) * 0.37).sin() * 50.0).collect();
+    let mut marked = slopes.clone();
+    let mut storage = fewha_host::storage::Storage::new(&cfg).expect("layout");
+    let mut r = storage.build(cfg).expect("plan");
+    let mut offset = 0;
+    let mut ignored = 0;
+    for (g, w) in cfg.wfs.iter().enumerate() {
+        let ns = (w.subapertures * w.subapertures) as usize;
+        for s in 0..ns {
+            if r.plan().operators().active(g)[s] == 0 {
+                marked[offset + s] = f32::NAN;
+                marked[offset + ns + s] = f32::NAN;
+                ignored += 1;
+            }
+        }
+        offset += 2 * ns;
+    }
+    assert!(ignored > 0, "the case needs ignored subapertures");
+    r.step(&Serial, &slopes).expect("step");
+    let plain = r.state().commands().to_vec();
+    r.reset();
+    let status = r.step(&Serial, &marked).expect("step");
+    assert!(!status.is_bad(), "{status:?}");
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(r.state().commands()), bits(&plain));
+}

@@ -599,6 +599,7 @@ fn telemetry_is_bounded_and_written_as_fits() {
         actuators: vec![3],
         probes_arcsec: vec![[0.0, 0.0], [30.0, -30.0]],
         loop_rate: 500.0,
+        active: Vec::new(),
     };
     assert_eq!((layout.slopes(), layout.commands(), layout.probes()), (10, 9, 2));
     let keep = Keep { every: 2, last: 3 };

@@ -112,11 +112,14 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
             .map_err(|e| CliError::failed(format!("progress bar: {e}")))?
             .progress_chars("=> "),
     );
-    let telemetry = out.as_ref().map(|_| {
-        let layout = TelemetryLayout::from_scenario(&scenario);
-        let keep = Keep::within(TELEMETRY_BUDGET, sim.evaluate_every.max(1), &layout);
-        Telemetry::new(layout, keep)
-    });
+    let telemetry = match &out {
+        Some(_) => {
+            let layout = TelemetryLayout::from_scenario(&scenario)?;
+            let keep = Keep::within(TELEMETRY_BUDGET, sim.evaluate_every.max(1), &layout);
+            Some(Telemetry::new(layout, keep))
+        }
+        None => None,
+    };
     let log = (!std::io::stderr().is_terminal()).then(|| (Instant::now(), Instant::now()));
     let mut watch = Watch { bar, telemetry, log };
     let result = simulate(&scenario, &mut watch).map_err(|e| match e {

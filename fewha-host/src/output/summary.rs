@@ -118,6 +118,10 @@ pub struct WfsSummary {
     pub direction_arcsec: [f64; 2],
     /// Slope noise standard deviation, nm of OPD per subaperture.
     pub noise_nm: f64,
+    /// Subapertures whose slopes the reconstructor uses (illuminated enough); the others'
+    /// slopes are ignored, and written as NaN in the telemetry (`ACTIVE` in `slopes.fits`).
+    #[serde(default)]
+    pub active_subapertures: u32,
 }
 
 /// One reconstructed layer.
@@ -283,13 +287,17 @@ impl ConfigurationSummary {
     pub fn new(preset: &Preset) -> Result<Self, fewha_core::Error> {
         let config = preset.config();
         let footprint = Footprint::new(&config)?;
+        let mut storage = crate::storage::Storage::new(&config)?;
+        let reconstructor = storage.build(config)?;
+        let plan = reconstructor.plan();
         let arcsec = |d: f32| shortest(d as f64 / ARCSEC);
         Ok(Self {
             mode: config.mode.name().to_string(),
             wfs: preset
                 .wfs
                 .iter()
-                .map(|w| WfsSummary {
+                .enumerate()
+                .map(|(g, w)| WfsSummary {
                     kind: match w.guide_star {
                         GuideStar::Natural => "natural",
                         GuideStar::Laser { .. } => "laser",
@@ -304,6 +312,7 @@ impl ConfigurationSummary {
                     nodes: w.nodes(),
                     direction_arcsec: [arcsec(w.direction[0]), arcsec(w.direction[1])],
                     noise_nm: decimal(w.noise_sigma),
+                    active_subapertures: plan.active_count(g),
                 })
                 .collect(),
             layers: preset

@@ -10,7 +10,9 @@
 //! Each file has an empty primary HDU with the run's keywords and two extensions: the data
 //! (`SLOPES`, `COMMANDS` or `RESIDUALS`: a 2-D image of `rows x values`, one row per kept
 //! step, oldest first, `BUNIT = 'nm'`, with keywords giving each WFS's, mirror's or probe's
-//! place in a row) and `STEPS`, the step index of each row (i32).
+//! place in a row) and `STEPS`, the step index of each row (i32). `slopes.fits` also has
+//! `ACTIVE`, the reconstructor's active-subaperture masks; the slopes of the subapertures it
+//! ignores are written as NaN, so a reader sees which values were used.
 
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -30,17 +32,50 @@ pub struct TelemetryLayout {
     pub probes_arcsec: Vec<[f64; 2]>,
     /// Loop rate, Hz (step `t` is at time `t / rate`).
     pub loop_rate: f64,
+    /// The reconstructor's active-subaperture masks, `n_s^2` per WFS in slope order (1: its
+    /// two slopes are used; 0: ignored, written as NaN). Empty: every subaperture is used.
+    pub active: Vec<u8>,
 }
 
 impl TelemetryLayout {
-    /// The layout of a scenario.
-    pub fn from_scenario(scenario: &Scenario) -> Self {
+    /// The layout of a scenario, with its reconstructor's active-subaperture masks (from
+    /// its plan).
+    ///
+    /// # Errors
+    ///
+    /// The reconstructor's configuration errors.
+    pub fn from_scenario(scenario: &Scenario) -> Result<Self, fewha_core::Error> {
         let p = &scenario.reconstructor;
-        Self {
+        let cfg = p.config();
+        let mut storage = crate::storage::Storage::new(&cfg)?;
+        let reconstructor = storage.build(cfg)?;
+        let operators = reconstructor.plan().operators();
+        let active = (0..p.wfs.len()).flat_map(|g| operators.active(g).iter().copied()).collect();
+        Ok(Self {
             subapertures: p.wfs.iter().map(|w| w.subapertures).collect(),
             actuators: p.dms.iter().map(|d| d.actuators).collect(),
             probes_arcsec: scenario.simulation.probes.iter().map(|d| [d[0] / ARCSEC, d[1] / ARCSEC]).collect(),
             loop_rate: scenario.simulation.loop_rate,
+            active,
+        })
+    }
+
+    /// Sets the slopes of inactive subapertures in `slopes` (one row) to NaN.
+    fn mark_unused(&self, slopes: &mut [f32]) {
+        if self.active.is_empty() {
+            return;
+        }
+        let (mut offset, mut mask) = (0, 0);
+        for &ns in &self.subapertures {
+            let n = ns as usize * ns as usize;
+            for s in 0..n {
+                if self.active.get(mask + s) == Some(&0) {
+                    slopes[offset + s] = f32::NAN;
+                    slopes[offset + n + s] = f32::NAN;
+                }
+            }
+            offset += 2 * n;
+            mask += n;
         }
     }
 
@@ -163,6 +198,7 @@ impl Telemetry {
         row.step = step;
         row.slopes.clear();
         row.slopes.extend_from_slice(slopes);
+        self.layout.mark_unused(&mut row.slopes);
         row.commands.clear();
         row.commands.extend_from_slice(commands);
         row.residuals.clear();
@@ -221,7 +257,18 @@ impl Telemetry {
                 .card(Card::new(&format!("WFS{}NS", g + 1), ns, "subapertures across"));
             offset += len;
         }
-        written.push(fits::write_file(dir, "slopes.fits", &primary("slopes"), &[slopes, steps_hdu()])?);
+        slopes = slopes.card(Card::comment(
+            "NaN: slopes of subapertures the reconstructor does not use (0 in the ACTIVE extension).",
+        ));
+        let active: Vec<i32> = if l.active.is_empty() {
+            vec![1; l.subapertures.iter().map(|&n| n as usize * n as usize).sum()]
+        } else {
+            l.active.iter().map(|&a| i32::from(a != 0)).collect()
+        };
+        let active_hdu = ImageHdu::i32("ACTIVE", &[active.len()], &active).card(Card::comment(
+            "Per WFS in slope order, NS^2 values (row-major): 1 if the reconstructor uses the subaperture's slopes.",
+        ));
+        written.push(fits::write_file(dir, "slopes.fits", &primary("slopes"), &[slopes, steps_hdu(), active_hdu])?);
 
         let mut commands = ImageHdu::with_pixels(
             "COMMANDS",

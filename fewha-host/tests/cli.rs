@@ -409,3 +409,68 @@ fn nan_slopes_of_ignored_subapertures_change_nothing() {
     let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(r.state().commands()), bits(&plain));
 }
+
+/// `reconstruct` reads a row of the simulator's own `slopes.fits` (`--row`), refuses a file
+/// of several rows without it, a unit other than nm, and a data unit that does not match its
+/// checksum (a corrupted file used to give a residual of 5e13 and exit 0).
+#[test]
+fn reconstruct_reads_telemetry_rows_and_refuses_corrupted_files() {
+    let dir = temp_dir("rows");
+    let config = ltao_config(&dir);
+    let run = dir.join("run");
+    let o = fewha(&[
+        "simulate",
+        "--config",
+        config.to_str().expect("utf-8"),
+        "--steps",
+        "8",
+        "--out",
+        run.to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let slopes = run.join("slopes.fits");
+    let out = dir.join("layers.fits");
+    let c = config.to_str().expect("utf-8");
+    let (s, o_path) = (slopes.to_str().expect("utf-8"), out.to_str().expect("utf-8"));
+    let o = fewha(&["reconstruct", "--config", c, "--slopes", s, "--row", "2", "--out", o_path]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = fewha(&["reconstruct", "--config", c, "--slopes", s, "--out", o_path]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--row"), "{}", stderr(&o));
+    let o = fewha(&["reconstruct", "--config", c, "--slopes", s, "--row", "99", "--out", o_path]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+
+    // One flipped bit in the data unit.
+    let mut bytes = std::fs::read(&slopes).expect("read");
+    let data = 2880 * 2 + 100; // inside the SLOPES data (primary and extension headers first)
+    bytes[data] ^= 0x10;
+    let corrupted = dir.join("corrupted.fits");
+    std::fs::write(&corrupted, &bytes).expect("write");
+    let o = fewha(&[
+        "reconstruct",
+        "--config",
+        c,
+        "--slopes",
+        corrupted.to_str().expect("utf-8"),
+        "--row",
+        "2",
+        "--out",
+        o_path,
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("checksum"), "{}", stderr(&o));
+
+    // Slopes in metres.
+    let n = slope_count();
+    let values = vec![0.0f32; n];
+    let metres = fewha_host::files::fits::to_bytes(
+        &[],
+        &[fewha_host::files::fits::ImageHdu::f32("SLOPES", &[n], &values).unit("m")],
+    )
+    .expect("encode");
+    let in_metres = dir.join("metres.fits");
+    std::fs::write(&in_metres, metres).expect("write");
+    let o = fewha(&["reconstruct", "--config", c, "--slopes", in_metres.to_str().expect("utf-8"), "--out", o_path]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("BUNIT"), "{}", stderr(&o));
+}

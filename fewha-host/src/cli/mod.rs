@@ -82,9 +82,13 @@ struct ReconstructArgs {
     /// The scenario file (its reconstructor part is used).
     #[arg(long)]
     config: PathBuf,
-    /// The slope vector: FITS or NumPy .npy, all sensors concatenated, x then y slopes.
+    /// The slope vector: FITS or NumPy .npy, all sensors concatenated, x then y slopes, in
+    /// nm; or a 2-D array of such rows (the simulator's `slopes.fits`), with `--row`.
     #[arg(long)]
     slopes: PathBuf,
+    /// The row of a 2-D slopes file to reconstruct (from 1; needed when it has several).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    row: Option<u64>,
     /// PCG iterations in all (default: the configuration's; 1 to 100000). Warm-started runs
     /// use whole steps of the configuration's iterations (rounded up, and said so).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100_000))]

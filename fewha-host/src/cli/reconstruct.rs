@@ -8,7 +8,7 @@
 
 use super::{CliError, ReconstructArgs};
 use crate::files::fits::{write_file, Card, ImageHdu};
-use crate::files::{read_vector, scenario, OutputDir};
+use crate::files::{read_array, scenario, OutputDir};
 use crate::storage::Storage;
 use fewha_core::internals::wavelet;
 use fewha_core::{Control, Frame, Serial};
@@ -41,7 +41,40 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     let cfg = preset.config();
     cfg.validate()?;
 
-    let (values, shape) = read_vector(&args.slopes)?;
+    let array = read_array(&args.slopes)?;
+    if let Some(unit) = array.unit.as_deref().filter(|u| !u.is_empty() && *u != "nm") {
+        return Err(CliError::usage(format!(
+            "{}: BUNIT = '{unit}', but slopes are nm of optical path difference across a subaperture",
+            args.slopes.display()
+        )));
+    }
+    let shape = array.shape.clone();
+    let values = match (shape.as_slice(), args.row) {
+        ([rows, columns], row) if *columns == cfg.slope_len() => {
+            let row = match row {
+                Some(r) => r as usize,
+                None if *rows == 1 => 1,
+                None => {
+                    return Err(CliError::usage(format!(
+                        "{}: {rows} rows of slopes; choose one with --row (1 to {rows})",
+                        args.slopes.display()
+                    )))
+                }
+            };
+            if row > *rows {
+                return Err(CliError::usage(format!("--row {row}: {} has {rows} rows", args.slopes.display())));
+            }
+            array.data[(row - 1) * columns..row * columns].to_vec()
+        }
+        (_, Some(row)) => {
+            return Err(CliError::usage(format!(
+                "--row {row}: {} is not a 2-D array of {}-value rows (shape {shape:?})",
+                args.slopes.display(),
+                cfg.slope_len()
+            )))
+        }
+        _ => array.data,
+    };
     if values.len() != cfg.slope_len() {
         return Err(CliError::usage(format!(
             "{}: {} values (shape {:?}), but the configuration has {} slopes ({} sensors, x then y slopes of every subaperture)",

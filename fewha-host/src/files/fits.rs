@@ -130,6 +130,17 @@ pub enum Pixels<'a> {
 }
 
 impl Pixels<'_> {
+    /// The data checksum (`DATASUM`) of these pixels as written (big-endian words).
+    fn datasum(&self) -> u32 {
+        match self {
+            Pixels::F32(parts) => ones_complement_sum(parts.iter().flat_map(|p| p.iter().map(|v| v.to_bits()))),
+            Pixels::I32(parts) => ones_complement_sum(parts.iter().flat_map(|p| p.iter().map(|v| *v as u32))),
+            Pixels::F64(parts) => ones_complement_sum(
+                parts.iter().flat_map(|p| p.iter().flat_map(|v| [(v.to_bits() >> 32) as u32, v.to_bits() as u32])),
+            ),
+        }
+    }
+
     fn len(&self) -> usize {
         match self {
             Pixels::F32(parts) => parts.iter().map(|p| p.len()).sum(),
@@ -276,8 +287,32 @@ fn extension_header(image: &ImageHdu<'_>) -> Result<Vec<u8>, String> {
     if let Some(unit) = &image.unit {
         h.push("BUNIT", Value::Text(unit.clone()), "").map_err(text)?;
     }
+    h.push("DATASUM", Value::Text(image.pixels.datasum().to_string()), "data unit checksum").map_err(text)?;
     h.user(&image.cards).map_err(text)?;
     Ok(h.finish())
+}
+
+/// The FITS data checksum (the 32-bit ones' complement sum of the data unit's big-endian
+/// 32-bit words; zero padding adds nothing) of `words`.
+fn ones_complement_sum(words: impl Iterator<Item = u32>) -> u32 {
+    let mut sum: u64 = 0;
+    for w in words {
+        sum += u64::from(w);
+        if sum >> 32 != 0 {
+            sum = (sum & 0xffff_ffff) + (sum >> 32);
+        }
+    }
+    sum as u32
+}
+
+/// The data checksum of raw big-endian data bytes (the zero padding of the last block and
+/// of a last partial word changes nothing).
+fn datasum_of_bytes(raw: &[u8]) -> u32 {
+    let full = raw.len() / 4 * 4;
+    let mut tail = [0u8; 4];
+    tail[..raw.len() - full].copy_from_slice(&raw[full..]);
+    let words = raw[..full].chunks_exact(4).map(|c| u32::from_be_bytes([c[0], c[1], c[2], c[3]]));
+    ones_complement_sum(words.chain((full < raw.len()).then_some(u32::from_be_bytes(tail))))
 }
 
 impl Encoded<'_> {
@@ -593,6 +628,18 @@ pub fn read_first_image(bytes: &[u8]) -> Result<FitsImage, FileError> {
             let bzero = h.optional_real("BZERO")?.unwrap_or(0.0);
             let blank = if bitpix > 0 { h.optional_integer("BLANK")? } else { None };
             let raw = &bytes[data_start..data_start + needed as usize];
+            // The data checksum, when the writer gave one: a corrupted data unit is an
+            // error, not a vector of wrong values.
+            if let Some(stored) = h.text("DATASUM") {
+                let computed = datasum_of_bytes(raw);
+                let matches = stored.trim().parse::<u64>().map(|v| v == u64::from(computed)).unwrap_or(false);
+                if !matches {
+                    return Err(format(format!(
+                        "HDU {hdu}: the data do not match their checksum (DATASUM = {}, computed {computed}): the file is corrupted",
+                        stored.trim()
+                    )));
+                }
+            }
             let scale = |v: f64| if bscale == 1.0 && bzero == 0.0 { v } else { bzero + bscale * v };
             let integer = |v: i64| if blank == Some(v) { f64::NAN } else { scale(v as f64) };
             let data: Vec<f64> = match bitpix {

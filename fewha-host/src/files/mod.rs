@@ -135,6 +135,23 @@ impl From<Problem> for FileError {
 /// f64 in row-major (C) order and the shape, slowest axis first (NumPy's order; for FITS
 /// that is `[NAXISn, ..., NAXIS1]`).
 pub fn read_vector(path: impl AsRef<Path>) -> Result<(Vec<f64>, Vec<usize>), FileError> {
+    read_array(path).map(|a| (a.data, a.shape))
+}
+
+/// An array read by [`read_array`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Array {
+    /// The values, row-major.
+    pub data: Vec<f64>,
+    /// The shape, slowest axis first.
+    pub shape: Vec<usize>,
+    /// The unit (FITS `BUNIT`), when the file states one.
+    pub unit: Option<String>,
+}
+
+/// Reads a FITS image (the first HDU with data, its data checksum verified when it has one)
+/// or a `.npy` array, by the file's extension, with its unit when the file states one.
+pub fn read_array(path: impl AsRef<Path>) -> Result<Array, FileError> {
     let path = path.as_ref();
     let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     let kind = match extension.as_deref() {
@@ -151,8 +168,11 @@ pub fn read_vector(path: impl AsRef<Path>) -> Result<(Vec<f64>, Vec<usize>), Fil
     };
     let bytes = fs::read(path).map_err(|e| FileError::io(path, "read the file", e))?;
     let result = match kind {
-        Kind::Fits => fits::read_first_image(&bytes).map(|image| (image.data, image.shape)),
-        Kind::Npy => npy::read(&bytes).map(|array| (array.data, array.shape)),
+        Kind::Fits => fits::read_first_image(&bytes).map(|image| {
+            let unit = image.keyword("BUNIT").map(|u| u.trim().to_string());
+            Array { data: image.data, shape: image.shape, unit }
+        }),
+        Kind::Npy => npy::read(&bytes).map(|array| Array { data: array.data, shape: array.shape, unit: None }),
     };
     result.map_err(|e| e.with_path(path))
 }

@@ -297,9 +297,15 @@ fn an_interrupted_run_writes_a_whole_directory_marked_partial() {
     assert_eq!(summary["complete"], serde_json::Value::Bool(false));
     let done = summary["steps_done"].as_u64().expect("steps_done");
     assert!(done > 0 && done < 20000, "steps_done {done}");
+    let header = String::from_utf8_lossy(&std::fs::read(out.join("slopes.fits")).expect("read")[..2880]).into_owned();
+    assert!(header.contains("COMPLETE=                    F"), "the FITS header does not say the run is partial");
+    assert!(header.contains(&format!("STEPSRUN= {done:>20}")), "{header}");
     for name in ["summary.json", "strehl_map.png", "rms.png", "slopes.fits", "commands.fits", "residuals.fits"] {
         assert!(out.join(name).is_file(), "{name} missing");
     }
+    let header = String::from_utf8_lossy(&std::fs::read(out.join("slopes.fits")).expect("read")[..2880]).into_owned();
+    assert!(header.contains("COMPLETE=                    F"), "the FITS header does not say the run is partial");
+    assert!(header.contains(&format!("STEPSRUN= {done:>20}")), "{header}");
     let leftovers: Vec<String> = std::fs::read_dir(&out)
         .expect("list")
         .chain(std::fs::read_dir(&parent).expect("list"))

@@ -203,7 +203,12 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::failed(format!("RMS plot: {e}")))?;
         dir.write("rms.png", &plot)?;
         if let Some(t) = &watch.telemetry {
-            t.write_fits(dir)?;
+            let run = [
+                Card::new("COMPLETE", summary.complete, "the run did all its steps (F: interrupted)"),
+                Card::new("NSTEPS", summary.steps, "steps asked for"),
+                Card::new("STEPSRUN", summary.steps_done, "steps run"),
+            ];
+            t.write_fits_with(dir, &run)?;
         }
         if let Some(first) = result.psfs.first() {
             let n = first.size();

@@ -213,6 +213,12 @@ impl Telemetry {
     /// Writes `slopes.fits`, `commands.fits` and `residuals.fits` into `dir` (each
     /// atomically) and returns their paths.
     pub fn write_fits(&self, dir: &OutputDir) -> Result<Vec<PathBuf>, FileError> {
+        self.write_fits_with(dir, &[])
+    }
+
+    /// [`Self::write_fits`] with `run` cards added to each primary header (the run's
+    /// completeness, for one).
+    pub fn write_fits_with(&self, dir: &OutputDir, run: &[Card]) -> Result<Vec<PathBuf>, FileError> {
         let steps: Vec<i32> =
             self.rows.iter().map(|r| i32::try_from(r.step)).collect::<Result<_, _>>().map_err(|_| {
                 FileError::new(Problem::Unwritable("a step index exceeds the i32 range of STEPS".into()))
@@ -233,6 +239,7 @@ impl Telemetry {
                 cards.push(Card::new("FIRSTSTP", first.step, "step of the first row"));
                 cards.push(Card::new("LASTSTP", last.step, "step of the last row"));
             }
+            cards.extend(run.iter().cloned());
             cards.push(Card::comment("Extension 1: the data, rows x values; extension 2 STEPS: step of each row."));
             cards
         };

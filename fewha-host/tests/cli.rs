@@ -480,3 +480,26 @@ fn reconstruct_reads_telemetry_rows_and_refuses_corrupted_files() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("BUNIT"), "{}", stderr(&o));
 }
+
+/// `--max-memory` refuses a run whose estimate exceeds it, with the estimate, before the
+/// screens exist; `--telemetry-mib` sets the telemetry's memory, and the header says what is kept.
+#[test]
+fn memory_limits_are_the_users_choice_and_said() {
+    let o = fewha(&["simulate", "--preset", "maory", "--steps", "20", "--max-memory", "10"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("MiB for the phase screens"), "{}", stderr(&o));
+    let out = temp_dir("telemetry-mib").join("run");
+    let o = fewha(&[
+        "simulate",
+        "--preset",
+        "ltao-small",
+        "--steps",
+        "40",
+        "--out",
+        out.to_str().expect("utf-8"),
+        "--telemetry-mib",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("telemetry: every"), "{}", stderr(&o));
+}

@@ -72,6 +72,13 @@ struct SimulateArgs {
     /// Replace a non-empty `--out` directory (as a whole, at the end of the run).
     #[arg(long, requires = "out")]
     force: bool,
+    /// Memory the telemetry of `--out` may hold, MiB (the latest rows are kept).
+    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u64).range(1..=65536))]
+    telemetry_mib: u64,
+    /// Refuse a run whose estimated memory exceeds this, MiB (default: four fifths of the
+    /// memory available).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    max_memory: Option<u64>,
     /// Print the summary as JSON on stdout instead of the table.
     #[arg(long)]
     json: bool,

@@ -10,16 +10,13 @@ use crate::output::summary::{
 use crate::output::telemetry::{Keep, Telemetry, TelemetryLayout};
 use crate::presets::ARCSEC;
 use crate::sim::psf::PADDING;
-use crate::sim::run::{run as simulate, Observer};
+use crate::sim::run::{run_within as simulate, Observer};
 use fewha_core::internals::operators::prior::physical_alpha;
 use fewha_core::{LoopMode, Regularization};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
-
-/// Telemetry kept in memory and written with `--out`, bytes.
-const TELEMETRY_BUDGET: usize = 64 << 20;
 
 /// Set by SIGINT or SIGTERM: the run stops at the next step and keeps what it measured.
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -115,14 +112,24 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let telemetry = match &out {
         Some(_) => {
             let layout = TelemetryLayout::from_scenario(&scenario)?;
-            let keep = Keep::within(TELEMETRY_BUDGET, sim.evaluate_every.max(1), &layout);
+            let budget = (args.telemetry_mib as usize).saturating_mul(1 << 20);
+            let keep = Keep::within(budget, sim.evaluate_every.max(1), &layout);
+            let recorded = sim.steps.div_ceil(keep.every);
+            eprintln!(
+                "fewha: telemetry: every {} steps, the last {} of {recorded} recorded rows ({:.1} MiB; --telemetry-mib {})",
+                keep.every,
+                keep.last.min(recorded),
+                (keep.last.min(recorded) * layout.row_bytes()) as f64 / (1u64 << 20) as f64,
+                args.telemetry_mib
+            );
             Some(Telemetry::new(layout, keep))
         }
         None => None,
     };
     let log = (!std::io::stderr().is_terminal()).then(|| (Instant::now(), Instant::now()));
     let mut watch = Watch { bar, telemetry, log };
-    let result = simulate(&scenario, &mut watch).map_err(|e| match e {
+    let max_bytes = args.max_memory.map(|mib| mib.saturating_mul(1 << 20));
+    let result = simulate(&scenario, &mut watch, max_bytes).map_err(|e| match e {
         crate::sim::run::RunError::Setting(_) | crate::sim::run::RunError::ScreenTooWide { .. } => {
             CliError::usage(e.to_string())
         }
@@ -169,11 +176,11 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     if let Some(rows) = &summary.telemetry {
         if rows.dropped > 0 {
             eprintln!(
-                "fewha: note: telemetry keeps the last {} of {} recorded steps (one every {}; {} MiB cap), the first {} were dropped",
+                "fewha: note: telemetry keeps the last {} of {} recorded steps (one every {}; {} MiB cap, --telemetry-mib), the first {} were dropped",
                 rows.kept,
                 rows.kept + rows.dropped,
                 rows.every,
-                TELEMETRY_BUDGET >> 20,
+                args.telemetry_mib,
                 rows.dropped
             );
         }

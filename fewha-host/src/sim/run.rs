@@ -8,7 +8,7 @@
 
 use super::atmosphere::{screen_side, wind_velocity, Turbulence, GENERATION_BYTES_PER_SAMPLE};
 use super::evaluation::{self, ProbeStatistics};
-use super::psf::Psf;
+use super::psf::{Psf, PADDING};
 use super::pupil::PupilGrid;
 use super::sensors::SensorModel;
 use crate::executor::GlobalPool;
@@ -71,7 +71,7 @@ pub enum RunError {
     /// The run would need more memory than the machine has available (estimated before
     /// anything large is allocated).
     #[error(
-        "the run needs about {needed_mib} MiB for {what}, more than the {available_mib} MiB available; shorten the run (steps), slow the wind, or sample the screens more coarsely (wfs_oversampling)"
+        "the run needs about {needed_mib} MiB for {what}, more than the limit of {available_mib} MiB (--max-memory, or four fifths of the memory available); shorten the run (steps), slow the wind, sample more coarsely (wfs_oversampling, pupil_samples), or turn off psf"
     )]
     Memory {
         /// What needs it.
@@ -109,8 +109,20 @@ pub trait Observer {
 pub struct Quiet;
 impl Observer for Quiet {}
 
-/// Runs `scenario` for its configured number of steps, after checking every setting.
+/// Runs `scenario` for its configured number of steps, after checking every setting, within
+/// four fifths of the memory the system reports available.
 pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult, RunError> {
+    run_within(scenario, observer, None)
+}
+
+/// [`run`] with a memory limit in bytes (`None`: four fifths of the available memory): the
+/// screens, PSF accumulators and probe wavefronts are estimated before anything large is
+/// allocated, and a run beyond the limit is refused with the estimate.
+pub fn run_within(
+    scenario: &Scenario,
+    observer: &mut dyn Observer,
+    max_bytes: Option<u64>,
+) -> Result<RunResult, RunError> {
     super::check::check(scenario)?;
     let preset = &scenario.reconstructor;
     let sim = &scenario.simulation;
@@ -159,13 +171,19 @@ pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult
         screen_bytes += side * side * 4;
         largest = largest.max(side * side * GENERATION_BYTES_PER_SAMPLE as u64);
     }
-    let needed = screen_bytes + largest * threads.min(sim.atmosphere.layers.len()) as u64;
-    if let Some(available) = available_memory() {
-        if needed > available / 10 * 8 {
+    let probes = sim.probes.len() as u64;
+    let pupil = (grid.n * grid.n) as u64;
+    let padded = pupil * (PADDING * PADDING) as u64;
+    // PSF accumulators: a complex f64 field and an f64 sum per padded sample and probe.
+    let psf_bytes = if sim.psf { probes * padded * 24 } else { 0 };
+    let needed =
+        screen_bytes + largest * threads.min(sim.atmosphere.layers.len()) as u64 + psf_bytes + probes * pupil * 4;
+    if let Some(limit) = max_bytes.or_else(|| available_memory().map(|a| a / 10 * 8)) {
+        if needed > limit {
             return Err(RunError::Memory {
-                what: "the phase screens",
+                what: if sim.psf { "the phase screens and the PSFs" } else { "the phase screens" },
                 needed_mib: needed >> 20,
-                available_mib: available >> 20,
+                available_mib: limit >> 20,
             });
         }
     }

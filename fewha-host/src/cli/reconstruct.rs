@@ -98,13 +98,25 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     let mut r = storage.build(cfg)?;
     let mut iterations = 0;
     let mut residual = f32::NAN;
-    for _ in 0..steps {
+    let started = std::time::Instant::now();
+    let mut last_report = started;
+    for step in 0..steps {
         let status = r.step(&Serial, &slopes)?;
         if let Frame::Bad(reason) = status.frame {
             return Err(CliError::usage(format!("{}: the frame was rejected: {reason}", args.slopes.display())));
         }
         iterations += status.iterations;
         residual = status.residual_norm;
+        // A long solve says where it is (every 5 s, on stderr).
+        if last_report.elapsed().as_secs() >= 5 {
+            last_report = std::time::Instant::now();
+            let elapsed = started.elapsed().as_secs_f64();
+            eprintln!(
+                "fewha: step {} of {steps}, {iterations} iterations, residual norm {residual:.4e}, {elapsed:.0} s elapsed, about {:.0} s left",
+                step + 1,
+                elapsed / (step + 1) as f64 * (steps - step - 1) as f64
+            );
+        }
     }
 
     // phi = W^T c, layer by layer.

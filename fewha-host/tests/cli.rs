@@ -2,6 +2,9 @@
 //! files, the offline reconstruction, and every class of bad input (a clear message naming
 //! the problem, a non-zero exit, no half files).
 
+mod common;
+
+use common::npy;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -18,20 +21,6 @@ fn temp_dir(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("temp dir");
     dir
-}
-
-/// A version-1.0 `.npy` file of a 1-D array (`descr` "<f4" or "<f8" or "<i4").
-fn npy(descr: &str, len: usize, data: &[u8]) -> Vec<u8> {
-    let mut header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': ({len},), }}");
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(' ');
-    }
-    header.push('\n');
-    let mut out = b"\x93NUMPY\x01\x00".to_vec();
-    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
-    out.extend_from_slice(header.as_bytes());
-    out.extend_from_slice(data);
-    out
 }
 
 fn ltao_config(dir: &Path) -> PathBuf {

@@ -4,6 +4,8 @@
 //! `reconstruct`; each ends in a successful run or a named error (exit code 0, 1 or 2),
 //! never a panic (101) or an abort (a signal).
 
+mod common;
+
 use proptest::prelude::*;
 use std::path::PathBuf;
 use std::process::Command;
@@ -92,20 +94,6 @@ fn fixture() -> (String, Vec<Vec<Key>>, PathBuf) {
     (text, all, dir)
 }
 
-/// A version-1.0 `.npy` file of `n` float32 zeros.
-fn npy_zeros(n: usize) -> Vec<u8> {
-    let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({n},), }}");
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(' ');
-    }
-    header.push('\n');
-    let mut out = b"\x93NUMPY\x01\x00".to_vec();
-    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
-    out.extend_from_slice(header.as_bytes());
-    out.extend(std::iter::repeat_n(0u8, 4 * n));
-    out
-}
-
 fn run(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_fewha")).args(args).output().expect("run fewha")
 }
@@ -124,7 +112,7 @@ proptest! {
         std::fs::write(&config, &mutated).expect("write");
         let slopes = dir.join(format!("slopes-{case}.npy"));
         let n = fewha_host::presets::scenario("ltao-small").expect("preset").reconstructor.config().slope_len();
-        std::fs::write(&slopes, npy_zeros(n)).expect("write slopes");
+        std::fs::write(&slopes, common::npy("<f4", n, &vec![0u8; 4 * n])).expect("write slopes");
         let out = dir.join(format!("out-{case}.fits"));
         let c = config.to_str().expect("utf-8");
         let commands: [Vec<&str>; 4] = [

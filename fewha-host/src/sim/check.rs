@@ -65,6 +65,14 @@ fn at_most(value: f64, limit: f64, unit: &str, field: &str) -> Result<(), Settin
     }
 }
 
+fn within(value: usize, range: &core::ops::RangeInclusive<usize>, what: &str, field: &str) -> Result<(), SettingError> {
+    if range.contains(&value) {
+        Ok(())
+    } else {
+        Err(error(field, format!("is {value}; {} to {} {what} are accepted", range.start(), range.end())))
+    }
+}
+
 /// Checks the simulation settings of `scenario` against themselves and its reconstructor's
 /// geometry; the first problem is returned.
 pub fn check(scenario: &Scenario) -> Result<(), SettingError> {
@@ -152,32 +160,12 @@ fn check_evaluation(sim: &Simulation) -> Result<(), SettingError> {
         let angle = (probe[0] * probe[0] + probe[1] * probe[1]).sqrt();
         at_most(angle / ARCSEC, MAX_PROBE_ANGLE / ARCSEC, "arcsec from the axis", &field)?;
     }
-    if !PUPIL_SAMPLES.contains(&sim.pupil_samples) {
-        return Err(error(
-            "simulation.pupil_samples",
-            format!(
-                "is {}; {} to {} samples across the pupil are accepted",
-                sim.pupil_samples,
-                PUPIL_SAMPLES.start(),
-                PUPIL_SAMPLES.end()
-            ),
-        ));
-    }
+    within(sim.pupil_samples, &PUPIL_SAMPLES, "samples across the pupil", "simulation.pupil_samples")?;
     Ok(())
 }
 
 fn check_sensors(sim: &Simulation) -> Result<(), SettingError> {
-    if !WFS_OVERSAMPLING.contains(&sim.wfs_oversampling) {
-        return Err(error(
-            "simulation.wfs_oversampling",
-            format!(
-                "is {}; {} to {} samples per subaperture side are accepted",
-                sim.wfs_oversampling,
-                WFS_OVERSAMPLING.start(),
-                WFS_OVERSAMPLING.end()
-            ),
-        ));
-    }
+    within(sim.wfs_oversampling, &WFS_OVERSAMPLING, "samples per subaperture side", "simulation.wfs_oversampling")?;
     non_negative(sim.lgs_jitter, "simulation.lgs_jitter_arcsec")?;
     at_most(sim.lgs_jitter / ARCSEC, MAX_JITTER / ARCSEC, "arcsec", "simulation.lgs_jitter_arcsec")?;
     if let Some(spots) = &sim.elongated_spots {

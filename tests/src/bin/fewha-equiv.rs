@@ -49,22 +49,19 @@ fn main() -> ExitCode {
     }
     let mut blocks = vec![("serial".to_string(), reference::run(&Serial))];
     for threads in [1, 2, 7] {
-        let lines = match Rayon::new(threads) {
-            Ok(pool) => reference::run(&pool),
-            Err(e) => {
-                eprintln!("error: cannot start a pool of {threads} threads: {e}");
-                return ExitCode::FAILURE;
+        let runs = [
+            ("rayon", Rayon::new(threads).map(|pool| reference::run(&pool)).map_err(|e| e.to_string())),
+            ("team", Team::new(threads).map(|team| reference::run(&team)).map_err(|e| e.to_string())),
+        ];
+        for (kind, lines) in runs {
+            match lines {
+                Ok(lines) => blocks.push((format!("{kind}-{threads}"), lines)),
+                Err(e) => {
+                    eprintln!("error: cannot start {kind} with {threads} threads: {e}");
+                    return ExitCode::FAILURE;
+                }
             }
-        };
-        blocks.push((format!("rayon-{threads}"), lines));
-        let lines = match Team::new(threads) {
-            Ok(team) => reference::run(&team),
-            Err(e) => {
-                eprintln!("error: cannot start a team of {threads} threads: {e}");
-                return ExitCode::FAILURE;
-            }
-        };
-        blocks.push((format!("team-{threads}"), lines));
+        }
     }
     for (name, lines) in blocks {
         println!("executor {name}");

@@ -492,3 +492,49 @@ fn memory_limits_are_the_users_choice_and_said() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("telemetry: every"), "{}", stderr(&o));
 }
+
+/// `reconstruct --tolerance` stops the warm-started steps at the relative residual asked
+/// for, within `--iterations`, and says what stopped it (stdout and the `STOP` card).
+#[test]
+fn reconstruct_stops_at_the_tolerance_and_says_why() {
+    let dir = temp_dir("tolerance");
+    let config = ltao_config(&dir);
+    let n = slope_count();
+    let data: Vec<u8> = (0..n).flat_map(|i| (((i as f32) * 0.37).sin() * 50.0).to_le_bytes()).collect();
+    let slopes = dir.join("s.npy");
+    std::fs::write(&slopes, npy("<f4", n, &data)).expect("write");
+    let out = dir.join("layers.fits");
+    let (c, s, o_path) =
+        (config.to_str().expect("utf-8"), slopes.to_str().expect("utf-8"), out.to_str().expect("utf-8"));
+    let o = fewha(&[
+        "reconstruct",
+        "--config",
+        c,
+        "--slopes",
+        s,
+        "--iterations",
+        "4000",
+        "--tolerance",
+        "1e-2",
+        "--out",
+        o_path,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(text.contains("stopped by the tolerance"), "{text}");
+    let iterations: u32 = text
+        .split(" PCG iterations")
+        .next()
+        .and_then(|t| t.rsplit(' ').next())
+        .and_then(|v| v.parse().ok())
+        .expect("iterations");
+    assert!(iterations < 4000, "{text}");
+    let header = String::from_utf8_lossy(&std::fs::read(&out).expect("read")[..2880]).into_owned();
+    assert!(header.contains("STOP    = 'the tolerance"), "{header}");
+    for bad in [&["--tolerance", "2"][..], &["--tolerance", "1e-3", "--cold"][..]] {
+        let mut args = vec!["reconstruct", "--config", c, "--slopes", s, "--out", o_path];
+        args.extend(bad);
+        let o = fewha(&args);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", stderr(&o));
+    }
+}

@@ -104,6 +104,10 @@ struct ReconstructArgs {
     /// configuration's iterations each, as the real-time loop runs).
     #[arg(long)]
     cold: bool,
+    /// Stop the warm-started steps once the relative residual ||r|| / ||b|| is at most this
+    /// (0 < T < 1); `--iterations` stays the upper bound.
+    #[arg(long, conflicts_with = "cold")]
+    tolerance: Option<f64>,
     /// The output FITS file (layers and commands).
     #[arg(long)]
     out: PathBuf,

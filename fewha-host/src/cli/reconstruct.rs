@@ -10,8 +10,10 @@ use super::{CliError, ReconstructArgs};
 use crate::files::fits::{write_file, Card, ImageHdu};
 use crate::files::{read_array, scenario, OutputDir};
 use crate::storage::Storage;
+use fewha_core::internals::solver::system::right_hand_side;
+use fewha_core::internals::solver::workspace::carve;
 use fewha_core::internals::wavelet;
-use fewha_core::{Control, Frame, Serial};
+use fewha_core::{BadFrame, Control, Frame, Serial};
 
 pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     let scenario = scenario::read_file(&args.config)?;
@@ -94,19 +96,54 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
         .ok_or_else(|| CliError::failed(format!("{}: not a file name", args.out.display())))?;
     let dir = OutputDir::create(parent)?;
 
+    if let Some(t) = args.tolerance {
+        if !(t > 0.0 && t < 1.0) {
+            return Err(CliError::usage(format!("--tolerance {t}: must be between 0 and 1 (a relative residual)")));
+        }
+    }
     let mut storage = Storage::new(&cfg)?;
     let mut r = storage.build(cfg)?;
+    // ||b|| for the relative residual (open loop: b = W A^T C^-1 s).
+    let rhs_norm = {
+        let plan = r.plan();
+        let mut scratch = vec![0.0f32; plan.layout().scratch_len()];
+        let (_, mut ws) = carve(plan.config(), plan.layout(), &mut scratch);
+        let mut b = vec![0.0f32; cfg.coefficient_len()];
+        right_hand_side(plan.operators(), &Serial, &slopes, None, &mut b, &mut ws);
+        b.iter().map(|v| (*v as f64) * (*v as f64)).sum::<f64>().sqrt()
+    };
     let mut iterations = 0;
     let mut residual = f32::NAN;
+    let mut steps_run = 0;
+    let mut stop = String::from("the iterations asked for");
+    // The last good iterate: a breakdown after it (rounding at convergence) ends the solve
+    // with this result and a stated reason instead of throwing the converged result away.
+    let mut good: Option<(Vec<f32>, Vec<f32>)> = None;
     let started = std::time::Instant::now();
     let mut last_report = started;
     for step in 0..steps {
         let status = r.step(&Serial, &slopes)?;
-        if let Frame::Bad(reason) = status.frame {
-            return Err(CliError::usage(format!("{}: the frame was rejected: {reason}", args.slopes.display())));
+        match status.frame {
+            Frame::Good => {}
+            Frame::Bad(reason @ BadFrame::Breakdown(_)) if good.is_some() => {
+                stop = format!("{reason} in step {}; the last good iterate (step {steps_run}) is written", step + 1);
+                eprintln!("fewha: note: {stop}");
+                break;
+            }
+            Frame::Bad(reason) => {
+                return Err(CliError::usage(format!("{}: the frame was rejected: {reason}", args.slopes.display())));
+            }
         }
         iterations += status.iterations;
         residual = status.residual_norm;
+        steps_run = step + 1;
+        good = Some((r.state().coefficients().to_vec(), r.state().commands().to_vec()));
+        if let Some(t) = args.tolerance {
+            if f64::from(residual) <= t * rhs_norm {
+                stop = format!("the tolerance {t:e} (relative residual {:.3e})", f64::from(residual) / rhs_norm);
+                break;
+            }
+        }
         // A long solve says where it is (every 5 s, on stderr).
         if last_report.elapsed().as_secs() >= 5 {
             last_report = std::time::Instant::now();
@@ -119,15 +156,16 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
         }
     }
 
+    let (coefficients, commands) =
+        good.unwrap_or_else(|| (r.state().coefficients().to_vec(), r.state().commands().to_vec()));
     // phi = W^T c, layer by layer.
-    let mut phi = r.state().coefficients().to_vec();
+    let mut phi = coefficients;
     for (l, layer) in cfg.layers.iter().enumerate() {
         let n = layer.size as usize;
         let o = cfg.coefficient_offset(l);
         let mut scratch = vec![0.0; wavelet::scratch_len(n)];
         wavelet::inverse_2d(cfg.basis.wavelet, cfg.levels_of(l), n, &mut phi[o..o + n * n], &mut scratch);
     }
-    let commands = r.state().commands();
     let mut images = Vec::new();
     for (l, layer) in cfg.layers.iter().enumerate() {
         let n = layer.size as usize;
@@ -149,16 +187,19 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
                 .card(Card::new("PITCH", dm.pitch as f64, "actuator pitch [m]")),
         );
     }
+    let relative = f64::from(residual) / rhs_norm;
     let cards = [
         Card::new("ITERS", iterations as i64, "PCG iterations run"),
-        Card::new("STEPS", steps as i64, "warm-started steps"),
+        Card::new("STEPS", steps_run as i64, "warm-started steps run"),
+        Card::new("RELRES", relative, "||r|| / ||b|| at the end"),
+        Card::new("STOP", stop.as_str(), "what ended the solve"),
         Card::new("COLD", args.cold, "one solve from c = 0"),
         Card::new("RESIDUAL", residual as f64, "norm of the carried PCG residual"),
         Card::new("ALPHA", r.plan().alpha() as f64, "prior weight"),
     ];
     let path = write_file(&dir, file_name, &cards, &images)?;
     println!(
-        "wrote {}: {} layers and {} mirrors after {iterations} PCG iterations in {steps} step(s), residual norm {residual:.4e}",
+        "wrote {}: {} layers and {} mirrors after {iterations} PCG iterations in {steps_run} step(s), residual norm {residual:.4e} (relative {relative:.3e}); stopped by {stop}",
         path.display(),
         cfg.layers.len(),
         cfg.dms.len()

@@ -239,6 +239,11 @@ fn command_line_numbers_are_checked_and_adjustments_said() {
     let o = fewha(&["simulate", "--preset", "ltao-small", "--steps", "40", "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("settling time shortened"), "{}", stderr(&o));
+    // The sizing flags replace the reconstructor: said, and the label says so too.
+    let o = fewha(&["footprint", "--preset", "ltao-small", "--layers", "3"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("the reconstructor is the MAORY family's"), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("MAORY family, L = M = 3, n_s = 80 (sized from ltao-small)"));
 }
 
 /// A run too long for its screens is refused before anything large is allocated (it used to

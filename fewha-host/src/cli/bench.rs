@@ -60,6 +60,7 @@ fn active_slopes(preset: &Preset) -> Result<(usize, usize), CliError> {
 pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
     let (name, scenario) = super::load_scenario(&args.scenario)?;
     let preset = args.sizing.apply(scenario.reconstructor)?;
+    let name = args.sizing.label(&name, &preset);
     let iterations = preset.solver.iterations;
     let threads =
         args.threads.map_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()), |t| t as usize);

@@ -92,5 +92,5 @@ pub(super) fn run(args: &FootprintArgs) -> Result<(), CliError> {
     }
     let (name, scenario) = super::load_scenario(&args.scenario)?;
     let preset = args.sizing.apply(scenario.reconstructor)?;
-    report(&name, &preset.config(), args.json)
+    report(&args.sizing.label(&name, &preset), &preset.config(), args.json)
 }

@@ -129,6 +129,17 @@ struct SizingArgs {
 }
 
 impl SizingArgs {
+    /// The case's label: the scenario's name, or the MAORY-family size that replaced its
+    /// reconstructor.
+    fn label(&self, name: &str, preset: &presets::Preset) -> String {
+        if self.layers.is_some() || self.subapertures.is_some() {
+            let ns = preset.wfs.iter().map(|w| w.subapertures).max().unwrap_or(0);
+            format!("MAORY family, L = M = {}, n_s = {ns} (sized from {name})", preset.layers.len())
+        } else {
+            name.to_string()
+        }
+    }
+
     /// `preset` with the overrides applied.
     fn apply(&self, mut preset: presets::Preset) -> Result<presets::Preset, CliError> {
         let iterations = self.iterations.unwrap_or(preset.solver.iterations);

@@ -3,7 +3,7 @@
 //! per-step hashes that the firmware and every executor reproduce.
 
 use fewha_core::reference::{SlopeSequence, StepLine, CONFIG, SEED, STEPS};
-use fewha_core::{arenas, Layout, Reconstruct, Serial};
+use fewha_core::{arenas, BadFrame, Breakdown, Layout, Reconstruct, Serial};
 
 const LAYOUT: Layout = match Layout::new(&CONFIG) {
     Ok(layout) => layout,
@@ -79,4 +79,14 @@ fn a_configuration_beyond_the_capacities_is_a_named_error() {
             "has more entries than the core's capacity"
         ))
     );
+}
+
+#[test]
+fn bad_frames_read_as_text_numbered_from_one() {
+    assert_eq!(
+        BadFrame::NonFiniteSlope { wfs: 0, index: 5 }.to_string(),
+        "slope 6 of sensor 1 is not finite (NaN or infinite)"
+    );
+    assert_eq!(BadFrame::NonFiniteCommand { index: 0 }.to_string(), "command 1 came out not finite");
+    assert!(BadFrame::Breakdown(Breakdown::NonPositive { iteration: 3 }).to_string().contains("iteration 4"));
 }

@@ -82,20 +82,3 @@ impl StepStatus {
         Self { iterations, residual_norm: f32::NAN, frame: Frame::Bad(reason) }
     }
 }
-
-#[cfg(test)]
-mod tests {
-    extern crate std;
-    use super::*;
-    use std::string::ToString;
-
-    #[test]
-    fn bad_frames_read_as_text_numbered_from_one() {
-        assert_eq!(
-            BadFrame::NonFiniteSlope { wfs: 0, index: 5 }.to_string(),
-            "slope 6 of sensor 1 is not finite (NaN or infinite)"
-        );
-        assert_eq!(BadFrame::NonFiniteCommand { index: 0 }.to_string(), "command 1 came out not finite");
-        assert!(BadFrame::Breakdown(Breakdown::NonPositive { iteration: 3 }).to_string().contains("iteration 4"));
-    }
-}

@@ -249,6 +249,22 @@ pub struct LeastSquaresFit {
 }
 
 impl Preset {
+    /// The reconstructor's active-subaperture masks, `n_s^2` per sensor (1: its slopes are
+    /// used), from the same illumination measurement the plan makes
+    /// (`internals::plan::pupil::illuminate`), without building a plan.
+    pub fn active_masks(&self) -> Vec<Vec<u8>> {
+        self.wfs
+            .iter()
+            .map(|w| {
+                let ns = w.subapertures as usize * w.subapertures as usize;
+                let (mut cells, mut active, mut scale) =
+                    (vec![0u8; w.fine_cells() * w.fine_cells()], vec![0u8; ns], vec![0.0f32; ns]);
+                fewha_core::internals::plan::pupil::illuminate(&self.telescope, w, &mut cells, &mut active, &mut scale);
+                active
+            })
+            .collect()
+    }
+
     /// The core configuration borrowing this preset's lists.
     pub fn config(&self) -> Config<'_> {
         let mode = match &self.mode {

@@ -111,7 +111,7 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     );
     let telemetry = match &out {
         Some(_) => {
-            let layout = TelemetryLayout::from_scenario(&scenario)?;
+            let layout = TelemetryLayout::from_scenario(&scenario);
             let budget = (args.telemetry_mib as usize).saturating_mul(1 << 20);
             let keep = Keep::within(budget, sim.evaluate_every.max(1), &layout);
             let recorded = sim.steps.div_ceil(keep.every);

@@ -287,9 +287,7 @@ impl ConfigurationSummary {
     pub fn new(preset: &Preset) -> Result<Self, fewha_core::Error> {
         let config = preset.config();
         let footprint = Footprint::new(&config)?;
-        let mut storage = crate::storage::Storage::new(&config)?;
-        let reconstructor = storage.build(config)?;
-        let plan = reconstructor.plan();
+        let active = preset.active_masks();
         let arcsec = |d: f32| shortest(d as f64 / ARCSEC);
         Ok(Self {
             mode: config.mode.name().to_string(),
@@ -312,7 +310,7 @@ impl ConfigurationSummary {
                     nodes: w.nodes(),
                     direction_arcsec: [arcsec(w.direction[0]), arcsec(w.direction[1])],
                     noise_nm: decimal(w.noise_sigma),
-                    active_subapertures: plan.active_count(g),
+                    active_subapertures: active[g].iter().map(|&a| u32::from(a)).sum(),
                 })
                 .collect(),
             layers: preset

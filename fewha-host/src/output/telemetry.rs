@@ -38,26 +38,17 @@ pub struct TelemetryLayout {
 }
 
 impl TelemetryLayout {
-    /// The layout of a scenario, with its reconstructor's active-subaperture masks (from
-    /// its plan).
-    ///
-    /// # Errors
-    ///
-    /// The reconstructor's configuration errors.
-    pub fn from_scenario(scenario: &Scenario) -> Result<Self, fewha_core::Error> {
+    /// The layout of a scenario, with its reconstructor's active-subaperture masks.
+    pub fn from_scenario(scenario: &Scenario) -> Self {
         let p = &scenario.reconstructor;
-        let cfg = p.config();
-        let mut storage = crate::storage::Storage::new(&cfg)?;
-        let reconstructor = storage.build(cfg)?;
-        let operators = reconstructor.plan().operators();
-        let active = (0..p.wfs.len()).flat_map(|g| operators.active(g).iter().copied()).collect();
-        Ok(Self {
+        let active = p.active_masks().concat();
+        Self {
             subapertures: p.wfs.iter().map(|w| w.subapertures).collect(),
             actuators: p.dms.iter().map(|d| d.actuators).collect(),
             probes_arcsec: scenario.simulation.probes.iter().map(|d| [d[0] / ARCSEC, d[1] / ARCSEC]).collect(),
             loop_rate: scenario.simulation.loop_rate,
             active,
-        })
+        }
     }
 
     /// Sets the slopes of inactive subapertures in `slopes` (one row) to NaN.

@@ -197,6 +197,17 @@ impl From<fewha_core::Error> for CliError {
     }
 }
 
+impl From<crate::sim::run::RunError> for CliError {
+    /// A setting or a screen the run cannot make is refused input (2); the rest failed (1).
+    fn from(e: crate::sim::run::RunError) -> Self {
+        use crate::sim::run::RunError;
+        match e {
+            RunError::Setting(_) | RunError::ScreenTooWide { .. } => CliError::usage(e.to_string()),
+            RunError::Core(_) | RunError::Memory { .. } => CliError::failed(e.to_string()),
+        }
+    }
+}
+
 impl From<crate::sim::check::SettingError> for CliError {
     fn from(e: crate::sim::check::SettingError) -> Self {
         CliError::usage(format!("invalid scenario: {e}"))

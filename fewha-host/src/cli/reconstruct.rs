@@ -23,10 +23,8 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     crate::sim::check::check(&scenario)?;
     let mut preset = scenario.reconstructor;
     let per_step = preset.solver.iterations;
+    // At least 1: clap's range for the flag, validation for the configuration's.
     let total = args.iterations.unwrap_or(per_step);
-    if total == 0 {
-        return Err(CliError::usage("--iterations must be at least 1"));
-    }
     let steps = if args.cold {
         preset.solver.iterations = total;
         1
@@ -116,16 +114,17 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     let mut residual = f32::NAN;
     let mut steps_run = 0;
     let mut stop = String::from("the iterations asked for");
-    // The last good iterate: a breakdown after it (rounding at convergence) ends the solve
-    // with this result and a stated reason instead of throwing the converged result away.
-    let mut good: Option<(Vec<f32>, Vec<f32>)> = None;
+    // The last good iterate (after `steps_run` steps): a breakdown after it (rounding at
+    // convergence) ends the solve with this result and a stated reason instead of throwing
+    // the converged result away. The core resets its state on a breakdown, so it is kept here.
+    let (mut coefficients, mut commands) = (Vec::new(), Vec::new());
     let started = std::time::Instant::now();
     let mut last_report = started;
     for step in 0..steps {
         let status = r.step(&Serial, &slopes)?;
         match status.frame {
             Frame::Good => {}
-            Frame::Bad(reason @ BadFrame::Breakdown(_)) if good.is_some() => {
+            Frame::Bad(reason @ BadFrame::Breakdown(_)) if steps_run > 0 => {
                 stop = format!("{reason} in step {}; the last good iterate (step {steps_run}) is written", step + 1);
                 eprintln!("fewha: note: {stop}");
                 break;
@@ -137,7 +136,10 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
         iterations += status.iterations;
         residual = status.residual_norm;
         steps_run = step + 1;
-        good = Some((r.state().coefficients().to_vec(), r.state().commands().to_vec()));
+        coefficients.clear();
+        coefficients.extend_from_slice(r.state().coefficients());
+        commands.clear();
+        commands.extend_from_slice(r.state().commands());
         if let Some(t) = args.tolerance {
             if f64::from(residual) <= t * rhs_norm {
                 stop = format!("the tolerance {t:e} (relative residual {:.3e})", f64::from(residual) / rhs_norm);
@@ -156,9 +158,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
         }
     }
 
-    let (coefficients, commands) =
-        good.unwrap_or_else(|| (r.state().coefficients().to_vec(), r.state().commands().to_vec()));
-    // phi = W^T c, layer by layer.
+    // phi = W^T c, layer by layer (at least one step was good: a bad first frame returned).
     let mut phi = coefficients;
     for (l, layer) in cfg.layers.iter().enumerate() {
         let n = layer.size as usize;

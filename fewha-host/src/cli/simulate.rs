@@ -83,8 +83,8 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     // The first signal stops the loop at the next step; the results so far are kept. (A
     // handler may already be installed when several runs share a process: keep it.)
     let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst));
+    // `load_scenario` has validated the configuration.
     let cfg = scenario.reconstructor.config();
-    cfg.validate()?;
 
     let configuration = ConfigurationSummary::new(&scenario.reconstructor)?;
     let alpha = match cfg.solver.regularization {
@@ -129,14 +129,7 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let log = (!std::io::stderr().is_terminal()).then(|| (Instant::now(), Instant::now()));
     let mut watch = Watch { bar, telemetry, log };
     let max_bytes = args.max_memory.map(|mib| mib.saturating_mul(1 << 20));
-    let result = simulate(&scenario, &mut watch, max_bytes).map_err(|e| match e {
-        crate::sim::run::RunError::Setting(_) | crate::sim::run::RunError::ScreenTooWide { .. } => {
-            CliError::usage(e.to_string())
-        }
-        crate::sim::run::RunError::Core(_) | crate::sim::run::RunError::Memory { .. } => {
-            CliError::failed(e.to_string())
-        }
-    })?;
+    let result = simulate(&scenario, &mut watch, max_bytes)?;
     watch.bar.finish_and_clear();
 
     let probes: Vec<ProbeRecord> = result

@@ -145,22 +145,24 @@ where
     Ok(times)
 }
 
-/// The phase figures of `PHASE_STEPS` steps of `reconstructor` on `exec` (after a few untimed
-/// ones), or nothing when not `wanted`.
-fn phase_figures<E: fewha_core::Executor>(
-    wanted: bool,
+/// The timed steps of `reconstructor` on `exec`, then, when `with_phases`, the phase figures
+/// of `PHASE_STEPS` more (after a few untimed ones; empty otherwise).
+fn time_with_phases<E: fewha_core::Executor>(
     reconstructor: &mut fewha_core::Reconstructor,
     exec: &E,
     slopes: usize,
-) -> Result<Vec<phases::PhaseFigures>, Error> {
-    if !wanted {
-        return Ok(Vec::new());
+    (steps, warmup): (usize, usize),
+    with_phases: bool,
+) -> Result<(Vec<f64>, Vec<phases::PhaseFigures>), Error> {
+    let times = time_reconstructor(&mut reconstructor.on(exec), slopes, steps, warmup)?;
+    if !with_phases {
+        return Ok((times, Vec::new()));
     }
     let timer = phases::PhaseTimer::new(exec);
     time_reconstructor(&mut reconstructor.on(&timer), slopes, 10, 0)?;
     timer.clear();
     time_reconstructor(&mut reconstructor.on(&timer), slopes, PHASE_STEPS, 0)?;
-    Ok(timer.figures(PHASE_STEPS))
+    Ok((times, timer.figures(PHASE_STEPS)))
 }
 
 /// `time_steps` of any executor's reconstructor.
@@ -205,31 +207,21 @@ pub fn run(
     let plan = *r.plan();
     let slopes = cfg.slope_len();
     let mut adapter = None;
-    let mut phase_table = Vec::new();
-    let mut times = match executor {
-        ExecutorKind::Serial => {
-            let times = time_reconstructor(&mut r.on(&Serial), slopes, steps, warmup)?;
-            phase_table = phase_figures(with_phases, &mut r, &Serial, slopes)?;
-            times
-        }
+    let counts = (steps, warmup);
+    let (mut times, phase_table) = match executor {
+        ExecutorKind::Serial => time_with_phases(&mut r, &Serial, slopes, counts, with_phases)?,
         ExecutorKind::Rayon => {
             let pool = Rayon::new(threads).map_err(|e| BenchError::Pool(e.to_string()))?;
-            pool.install(|exec| -> Result<_, Error> {
-                let times = time_reconstructor(&mut r.on(exec), slopes, steps, warmup)?;
-                phase_table = phase_figures(with_phases, &mut r, exec, slopes)?;
-                Ok(times)
-            })?
+            pool.install(|exec| time_with_phases(&mut r, exec, slopes, counts, with_phases))?
         }
         ExecutorKind::Team => {
             let team = Team::new(threads).map_err(|e| BenchError::Pool(e.to_string()))?;
-            let times = time_reconstructor(&mut r.on(&team), slopes, steps, warmup)?;
-            phase_table = phase_figures(with_phases, &mut r, &team, slopes)?;
-            times
+            time_with_phases(&mut r, &team, slopes, counts, with_phases)?
         }
         ExecutorKind::Gpu => {
             let (times, name) = time_gpu(&plan, steps, warmup)?;
             adapter = Some(name);
-            times
+            (times, Vec::new())
         }
     };
     times.sort_by(f64::total_cmp);

@@ -125,6 +125,10 @@ pub mod internals {
     pub mod plan {
         pub use crate::plan::*;
     }
+    /// The removal of the pistons no sensor sees.
+    pub mod piston {
+        pub use crate::reconstructor::piston::*;
+    }
     /// The fixed-order sums.
     pub mod reduce {
         pub use crate::reduce::*;

@@ -130,6 +130,50 @@ pub fn sum(x: &[f32]) -> f32 {
     total
 }
 
+/// A `side x side` block of a row-major grid: element `(i, j)` at `base + i * stride + j`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Region {
+    /// Offset of element (0, 0).
+    pub base: usize,
+    /// Rows and columns of the block.
+    pub side: usize,
+    /// Row stride of the grid.
+    pub stride: usize,
+}
+
+impl Region {
+    /// Elements of the block.
+    pub const fn count(&self) -> usize {
+        self.side * self.side
+    }
+
+    /// Offset of the `k`-th element in row-major order.
+    #[inline]
+    pub const fn at(&self, k: usize) -> usize {
+        self.base + (k / self.side) * self.stride + k % self.side
+    }
+}
+
+/// The sum of a region of `v` by the core's definition: its elements in row-major order are
+/// the vector summed (blocks of [`BLOCK`], each by the tree, then in block order). Elements
+/// outside `v` count as 0 (a region is always inside its vector; this keeps the core free of
+/// panics).
+pub fn region_sum(v: &[f32], region: Region) -> f32 {
+    let count = region.count();
+    let mut total = 0.0f32;
+    let mut start = 0;
+    while start < count {
+        let end = (start + BLOCK).min(count);
+        let mut block = [0.0f32; BLOCK];
+        for (slot, k) in block.iter_mut().zip(start..end) {
+            *slot = v.get(region.at(k)).copied().unwrap_or(0.0);
+        }
+        total += tree_sum(&mut block);
+        start = end;
+    }
+    total
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -154,6 +198,19 @@ mod tests {
         assert_eq!(block_dot(&x, &y).to_bits(), tree_sum(&mut v).to_bits());
         let mut w = x;
         assert_eq!(block_sum(&x).to_bits(), tree_sum(&mut w).to_bits());
+    }
+
+    #[test]
+    fn a_region_sums_its_rows_as_one_vector() {
+        // A 20 x 20 block of a 32-wide grid: 400 values in row-major order, two blocks.
+        let grid: [f32; 32 * 24] = core::array::from_fn(|i| (i as f32 * 0.37).sin() * 1e3);
+        let region = Region { base: 3 * 32 + 5, side: 20, stride: 32 };
+        let mut rows = [0.0f32; 400];
+        for (k, v) in rows.iter_mut().enumerate() {
+            *v = grid[3 * 32 + 5 + (k / 20) * 32 + k % 20];
+        }
+        assert_eq!(region_sum(&grid, region).to_bits(), sum(&rows).to_bits());
+        assert_eq!(region_sum(&grid, Region { base: 0, side: 1, stride: 32 }).to_bits(), grid[0].to_bits());
     }
 
     #[test]

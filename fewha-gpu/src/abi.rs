@@ -388,9 +388,15 @@ args! {
     PcgScalarsArgs { blocks, rho, mu, iteration, scalars, }
     /// The PCG update of the vectors; `first` = 1 on the first iteration.
     PcgUpdateArgs { n, z, mz, p, q, c, r, scalars, first, }
-    /// The control law in place on `fit` (bits of `gain` and `keep` = 1 - gain; `closed` = 1
-    /// in closed loop).
-    ControlArgs { n, fit, a0, a1, gain, keep, closed, }
+    /// The control law in place on `fit` (bits of `gain` and of `retain`, the factor on a^(0):
+    /// `Control::retain`; `closed` = 1 in closed loop).
+    ControlArgs { n, fit, a0, a1, gain, retain, closed, }
+    /// Block partials (workgroup x = block) of the `side x side` region of `w` at `x` (row
+    /// stride `stride`), in row-major order, into `partials`.
+    PistonSumArgs { x, side, stride, partials, }
+    /// The region's mean (`blocks` partials at `partials`, times the bits of `inverse_count`)
+    /// subtracted from it.
+    PistonRemoveArgs { x, side, stride, partials, blocks, inverse_count, }
     /// Commit a good frame: `a1 = a0, a0 = fit`.
     CommitArgs { n, fit, a0, a1, }
     /// A bad frame resets the warm start: `c = r = b = 0`.
@@ -504,6 +510,10 @@ kernels! {
     PcgUpdate = pcg_update(PcgUpdateArgs),
     /// The control law.
     Control = control(ControlArgs),
+    /// A piston's block partials.
+    PistonSum = piston_sum(PistonSumArgs),
+    /// A piston's removal.
+    PistonRemove = piston_remove(PistonRemoveArgs),
     /// Commit a good frame.
     Commit = commit(CommitArgs),
     /// Reset the warm start after a bad frame.

@@ -201,10 +201,20 @@ struct PcgScalarsArgs { blocks: u32, rho: u32, mu: u32, iteration: u32, scalars:
 struct PcgUpdateArgs { n: u32, z: u32, mz: u32, p: u32, q: u32, c: u32, r: u32, scalars: u32, first: u32, }
 @group(0) @binding(4) var<uniform> pcg_update_args: PcgUpdateArgs;
 
-// The control law in place on `fit` (bits of `gain` and `keep` = 1 - gain; `closed` = 1 in closed
-// loop).
-struct ControlArgs { n: u32, fit: u32, a0: u32, a1: u32, gain: u32, keep: u32, closed: u32, }
+// The control law in place on `fit` (bits of `gain` and of `retain`, the factor on a^(0):
+// `Control::retain`; `closed` = 1 in closed loop).
+struct ControlArgs { n: u32, fit: u32, a0: u32, a1: u32, gain: u32, retain: u32, closed: u32, }
 @group(0) @binding(4) var<uniform> control_args: ControlArgs;
+
+// Block partials (workgroup x = block) of the `side x side` region of `w` at `x` (row stride
+// `stride`), in row-major order, into `partials`.
+struct PistonSumArgs { x: u32, side: u32, stride: u32, partials: u32, }
+@group(0) @binding(4) var<uniform> piston_sum_args: PistonSumArgs;
+
+// The region's mean (`blocks` partials at `partials`, times the bits of `inverse_count`) subtracted
+// from it.
+struct PistonRemoveArgs { x: u32, side: u32, stride: u32, partials: u32, blocks: u32, inverse_count: u32, }
+@group(0) @binding(4) var<uniform> piston_remove_args: PistonRemoveArgs;
 
 // Commit a good frame: `a1 = a0, a0 = fit`.
 struct CommitArgs { n: u32, fit: u32, a0: u32, a1: u32, }

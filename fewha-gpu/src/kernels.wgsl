@@ -527,8 +527,9 @@ fn pcg_update(@builtin(global_invocation_id) gid: vec3<u32>) {
 
 // ---- control (`n` = command count) -------------------------------------------------------
 
-// a~ -> a^(1) in place (fit a~, a0 a^(0), a1 a^(-1), bits of gain and of keep = 1 - gain, closed
-// 1 in closed loop / 0 open loop); the first non-finite command index goes to the status.
+// a~ -> a^(1) in place (fit a~, a0 a^(0), a1 a^(-1), bits of gain and of retain, the factor on
+// a^(0), closed 1 in closed loop / 0 open loop); the first non-finite command index goes to the
+// status.
 @compute @workgroup_size(GROUP)
 fn control(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
@@ -536,11 +537,12 @@ fn control(@builtin(global_invocation_id) gid: vec3<u32>) {
     let gain = bitcast<f32>(control_args.gain);
     let fit = w[control_args.fit + i];
     let a0 = w[control_args.a0 + i];
+    let retain = bitcast<f32>(control_args.retain);
     var v = 0.0;
     if (control_args.closed == 1u) {
-        v = a0 + gain * (fit - w[control_args.a1 + i]);
+        v = retain * a0 + gain * (fit - w[control_args.a1 + i]);
     } else {
-        v = bitcast<f32>(control_args.keep) * a0 + gain * fit;
+        v = retain * a0 + gain * fit;
     }
     w[control_args.fit + i] = v;
     if (!finite(v)) { atomicMin(&st[ST_BAD_COMMAND], i); }
@@ -548,6 +550,42 @@ fn control(@builtin(global_invocation_id) gid: vec3<u32>) {
 
 fn frame_bad() -> bool {
     return atomicLoad(&st[ST_BROKEN]) != 0u || atomicLoad(&st[ST_BAD_COMMAND]) != NONE;
+}
+
+// ---- the pistons no sensor sees (fewha_core::internals::piston) ---------------------------
+
+// Offset of the k-th element (row-major) of a side x side region with row stride `stride`.
+fn region_at(k: u32, side: u32, stride: u32) -> u32 {
+    return (k / side) * stride + k % side;
+}
+
+// Block partials of a region (workgroup x = block); nothing is written on a bad frame.
+@compute @workgroup_size(BLOCK)
+fn piston_sum(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>) {
+    let side = piston_sum_args.side;
+    let k = wid.x * BLOCK + lid;
+    var v = 0.0;
+    if (k < side * side) {
+        v = w[piston_sum_args.x + region_at(k, side, piston_sum_args.stride)];
+    }
+    red_a[lid] = v;
+    red_b[lid] = 0.0;
+    tree_pair(lid);
+    if (lid == 0u && !frame_bad()) {
+        w[piston_sum_args.partials + wid.x] = red_a[0];
+    }
+}
+
+// One element of the region per thread: x -= mean.
+@compute @workgroup_size(GROUP)
+fn piston_remove(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let side = piston_remove_args.side;
+    let k = gid.x;
+    if (k >= side * side || frame_bad()) { return; }
+    let total = combine(piston_remove_args.partials, piston_remove_args.blocks);
+    let mean = total * bitcast<f32>(piston_remove_args.inverse_count);
+    let at = region_at(k, side, piston_remove_args.stride);
+    w[piston_remove_args.x + at] = w[piston_remove_args.x + at] - mean;
 }
 
 // Commit a good frame: a^(-1) = a^(0), a^(0) = a^(1) (a1, a0, fit).

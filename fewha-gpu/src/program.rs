@@ -1,19 +1,22 @@
 //! The step as a fixed list of dispatches (kernel, arguments, workgroups), built once from the
 //! packed plan, in the order of the core's `Plan::step`: right-hand side, warm restart, the
-//! PCG iterations (preconditioner, M, the fused dot products, the scalars, the fused update),
-//! fitting, control, commit or reset, residual norm. Every step records the same list into one
-//! command buffer; only the slopes and the status words are written before it.
+//! PCG iterations (preconditioner and the layers' pistons, M, the fused dot products, the
+//! scalars, the fused update), fitting, control, the mirrors' pistons, commit or reset,
+//! residual norm. Every step records the same list into one command buffer; only the slopes
+//! and the status words are written before it.
 //!
 //! Every dispatch is made through its kernel's constructor in [`crate::abi::call`], with the
 //! kernel's argument struct (named fields, packed into the uniform slot by the abi).
 
 use crate::abi::{
     self, call, Call, CommitArgs, ControlArgs, CopyArgs, DotPairArgs, FitDirectionArgs, FitInitArgs, FitScalarsArgs,
-    FitStartArgs, FitUpdateArgs, LayerOutArgs, NoiseArgs, PcgScalarsArgs, PcgUpdateArgs, PreconditionArgs, PropXtArgs,
-    RecordsArgs, ResetArgs, ResidualNormArgs, RestartArgs, ShForwardArgs, WaveletArgs, ARG_WORDS,
+    FitStartArgs, FitUpdateArgs, LayerOutArgs, NoiseArgs, PcgScalarsArgs, PcgUpdateArgs, PistonRemoveArgs,
+    PistonSumArgs, PreconditionArgs, PropXtArgs, RecordsArgs, ResetArgs, ResidualNormArgs, RestartArgs, ShForwardArgs,
+    WaveletArgs, ARG_WORDS,
 };
 use crate::upload::{FitSet, LeastSquaresUpload, List, Upload};
-use fewha_core::internals::reduce::block_count;
+use fewha_core::internals::piston;
+use fewha_core::internals::reduce::{block_count, Region};
 use fewha_core::{Config, LoopMode};
 
 pub use crate::abi::Kernel;
@@ -64,6 +67,18 @@ impl Builder<'_> {
     /// An element-wise kernel over `n` elements (`call` gets `n`).
     fn vector(&mut self, n: u32, call: impl FnOnce(u32) -> Call) {
         self.push(call(n), [groups_for(n), 1, 1]);
+    }
+
+    /// Removes the mean of `region` of the vector at `x` (a layer's piston or a mirror's),
+    /// through the piston partials.
+    fn remove_piston(&mut self, x: usize, region: Region) {
+        let partials = u(self.up.work.piston_partials);
+        let (x, side, stride) = (u(x), region.side as u32, region.stride as u32);
+        let blocks = block_count(region.count()) as u32;
+        self.push(call::piston_sum(PistonSumArgs { x, side, stride, partials }), [blocks.max(1), 1, 1]);
+        let inverse_count = piston::reciprocal(region.count()).to_bits();
+        let args = PistonRemoveArgs { x, side, stride, partials, blocks, inverse_count };
+        self.vector(region.count() as u32, |_| call::piston_remove(args));
     }
 
     /// A one-thread kernel.
@@ -235,11 +250,18 @@ pub fn step(cfg: &Config, up: &Upload) -> Vec<Dispatch> {
     b.layers(None, work.z);
     b.vector(n, |n| call::restart(RestartArgs { n, b_new: u(work.z), b_old: u(state.b), r: u(state.r) }));
 
-    // PCG.
+    // PCG (z = J^-1 r without the layers' pistons when they are removed).
+    let remove_piston = cfg.control.remove_piston;
     let scalars = u(work.scalars);
     for iteration in 0..cfg.solver.iterations {
         let inverse = up.inverse_preconditioner;
         b.vector(n, |n| call::precondition(PreconditionArgs { n, r: u(state.r), z: u(work.z), inverse }));
+        if remove_piston {
+            for l in 0..cfg.layers.len() {
+                let region = piston::layer_region(cfg, l);
+                b.remove_piston(work.z + region.base, region);
+            }
+        }
         b.system(work.z, work.mz);
         let (r, z, mz) = (u(state.r), u(work.z), u(work.mz));
         b.dot_pair(DotPairArgs { n, a: r, b: z, c: mz, d: z, partials_ab: rho, partials_cd: mu });
@@ -259,10 +281,15 @@ pub fn step(cfg: &Config, up: &Upload) -> Vec<Dispatch> {
         }
     }
     let gain = cfg.control.gain;
-    let keep = (1.0 - gain).to_bits();
+    let retain = cfg.control.retain(gain).to_bits();
     let closed = u32::from(cfg.control.loop_mode == LoopMode::Closed);
     let (fit, a0, a1) = (u(work.fit), u(state.a0), u(state.a1));
-    b.vector(ext.commands, |n| call::control(ControlArgs { n, fit, a0, a1, gain: gain.to_bits(), keep, closed }));
+    b.vector(ext.commands, |n| call::control(ControlArgs { n, fit, a0, a1, gain: gain.to_bits(), retain, closed }));
+    if remove_piston {
+        for m in 0..cfg.dms.len() {
+            b.remove_piston(work.fit + cfg.command_offset(m), piston::mirror_region(cfg, m));
+        }
+    }
     b.vector(ext.commands, |n| call::commit(CommitArgs { n, fit, a0, a1 }));
     b.vector(n, |n| call::reset_warm_start(ResetArgs { n, c: u(state.c), r: u(state.r), b: u(state.b) }));
     if let Some(fit) = &up.fit {

@@ -11,6 +11,7 @@
 
 use crate::abi::{self, fit_scalars, layer, mask, pair, pcg_scalars, unit, wfs};
 use fewha_core::internals::operators::propagation::{Axis, Separable};
+use fewha_core::internals::piston;
 use fewha_core::internals::reduce::block_count;
 use fewha_core::{Config, Layout, LoopMode, Plan};
 
@@ -69,12 +70,20 @@ macro_rules! work_vectors {
     };
 }
 
+/// Blocks of the largest piston region: a layer's approximation block or a mirror's grid.
+fn piston_blocks(cfg: &Config) -> usize {
+    let layers = (0..cfg.layers.len()).map(|l| piston::layer_region(cfg, l).count());
+    let mirrors = (0..cfg.dms.len()).map(|m| piston::mirror_region(cfg, m).count());
+    layers.chain(mirrors).map(block_count).max().unwrap_or(0).max(1)
+}
+
 /// Lengths of the step's vectors.
 struct StepSizes {
     coefficients: usize,
     slopes: usize,
     commands: usize,
     dot_blocks: usize,
+    piston_blocks: usize,
     scalars: usize,
 }
 
@@ -98,6 +107,8 @@ work_vectors! {
         /// Block partials of the two fused dot products: rho = (r, z) and mu = (M z, z).
         rho_partials: dot_blocks,
         mu_partials: dot_blocks,
+        /// Block partials of one piston region (a layer's approximation block, a mirror).
+        piston_partials: piston_blocks,
         /// The PCG scalars (`abi::pcg_scalars`).
         scalars: scalars,
     }
@@ -354,6 +365,7 @@ pub fn pack(plan: &Plan) -> Upload {
         slopes: cfg.slope_len(),
         commands,
         dot_blocks: block_count(coefficients),
+        piston_blocks: piston_blocks(cfg),
         scalars: pcg_scalars::WORDS,
     };
     let work = WorkLayout::assign(&sizes, &mut take);

@@ -135,7 +135,11 @@ fn malformed_toml_has_a_line_number() {
 fn missing_field_is_named() {
     let e = toml_error(&ltao_text().replacen("gain = 0.5\n", "", 1));
     assert!(e.contains("missing field") && e.contains("gain"), "{e}");
-    let e = toml_error(&ltao_text().replacen("[control]\nloop = \"closed\"\ngain = 0.5\n", "", 1));
+    let e = toml_error(&ltao_text().replacen(
+        "[control]\nloop = \"closed\"\ngain = 0.5\nremove_piston = true\nleak = 0.0\n",
+        "",
+        1,
+    ));
     assert!(e.contains("control"), "{e}");
 }
 

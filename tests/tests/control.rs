@@ -21,24 +21,57 @@ fn fitted(plan: &Plan, c: &[f32]) -> Vec<f32> {
     ws.dms.iter().flat_map(|d| d.fitted.iter().copied()).collect()
 }
 
+/// The control law with the leak, bit for bit when the piston removal is off; with it on, the
+/// same law minus each mirror's mean (to f32 rounding, the mean taken here in f64), and no
+/// layer piston in c.
 fn check_control_law(preset: Preset) {
-    let gain = preset.control.gain;
-    let closed = preset.control.loop_mode == fewha_core::LoopMode::Closed;
-    let mut storage = Storage::new(&preset.config()).expect("layout");
+    let control = preset.control;
+    let (gain, keep) = (control.gain, 1.0 - control.leak);
+    let closed = control.loop_mode == fewha_core::LoopMode::Closed;
+    let cfg = preset.config();
+    let mut storage = Storage::new(&cfg).expect("layout");
     let mut r = storage.build(preset.config()).expect("plan");
     let mut rng = Rng(21);
     for step in 0..6 {
-        let s: Vec<f32> = rng.vector(preset.config().slope_len()).iter().map(|v| v * 5.0).collect();
+        let s: Vec<f32> = rng.vector(cfg.slope_len()).iter().map(|v| v * 5.0).collect();
         let a0 = r.state().commands().to_vec();
         let am1 = r.state().previous_commands().to_vec();
         let status = r.step(&Serial, &s).expect("step");
         assert!(!status.is_bad());
         let tilde = fitted(r.plan(), r.state().coefficients());
-        for i in 0..a0.len() {
-            let expected =
-                if closed { a0[i] + gain * (tilde[i] - am1[i]) } else { (1.0 - gain) * a0[i] + gain * tilde[i] };
-            assert_eq!(r.state().commands()[i].to_bits(), expected.to_bits(), "step {step}, command {i}");
-            assert_eq!(r.state().previous_commands()[i].to_bits(), a0[i].to_bits(), "a^(-1) must become a^(0)");
+        let law: Vec<f32> = (0..a0.len())
+            .map(|i| {
+                if closed {
+                    keep * a0[i] + gain * (tilde[i] - am1[i])
+                } else {
+                    ((1.0 - gain) * keep) * a0[i] + gain * tilde[i]
+                }
+            })
+            .collect();
+        let commands = r.state().commands();
+        assert_eq!(r.state().previous_commands(), &a0[..], "a^(-1) must become a^(0)");
+        if !control.remove_piston {
+            for i in 0..a0.len() {
+                assert_eq!(commands[i].to_bits(), law[i].to_bits(), "step {step}, command {i}");
+            }
+            continue;
+        }
+        for (m, dm) in cfg.dms.iter().enumerate() {
+            let range = cfg.command_offset(m)..cfg.command_offset(m) + dm.len();
+            let mean = law[range.clone()].iter().map(|v| f64::from(*v)).sum::<f64>() / dm.len() as f64;
+            let expected: Vec<f64> = law[range.clone()].iter().map(|v| f64::from(*v) - mean).collect();
+            let e = relative_error(&widen(&commands[range.clone()]), &expected);
+            assert!(e < 1e-5, "step {step}, DM {m}: commands against the law less its mean: {e:e}");
+            let left = commands[range].iter().map(|v| f64::from(*v)).sum::<f64>() / dm.len() as f64;
+            let scale = expected.iter().map(|v| v.abs()).fold(0.0, f64::max);
+            assert!(left.abs() <= 1e-6 * scale, "step {step}, DM {m}: mean {left:e} left of {scale:e}");
+        }
+        for l in 0..cfg.layers.len() {
+            let region = fewha_core::internals::piston::layer_region(&cfg, l);
+            let c = r.state().coefficients();
+            let mean: f64 = (0..region.count()).map(|k| f64::from(c[region.at(k)])).sum::<f64>();
+            let size: f64 = c.iter().map(|v| f64::from(*v).abs()).fold(0.0, f64::max);
+            assert!(mean.abs() <= 1e-6 * size, "step {step}, layer {l}: piston {mean:e} in c (largest {size:e})");
         }
     }
 }
@@ -46,7 +79,10 @@ fn check_control_law(preset: Preset) {
 #[test]
 fn closed_loop_control_law_with_two_step_delay() {
     for preset in [small_mcao(), small_ltao(), small_moao()] {
-        check_control_law(preset);
+        check_control_law(preset.clone());
+        let mut leaky = preset;
+        leaky.control = leaky.control.with_piston_removal(false).with_leak(0.01);
+        check_control_law(leaky);
     }
 }
 
@@ -54,8 +90,18 @@ fn closed_loop_control_law_with_two_step_delay() {
 fn open_loop_control_law() {
     for mut preset in [small_mcao(), small_ltao(), small_moao()] {
         preset.control = Control::open(0.3);
+        check_control_law(preset.clone());
+        preset.control = Control::open(0.3).with_piston_removal(false).with_leak(0.02);
         check_control_law(preset);
     }
+}
+
+#[test]
+fn partial_depth_layers_lose_the_mean_of_their_approximation_block() {
+    // Two levels on 16 x 16 layers: a 4 x 4 approximation block whose mean is the piston.
+    let mut preset = small_mcao();
+    preset.basis.levels = fewha_core::config::Levels::Fixed(2);
+    check_control_law(preset);
 }
 
 #[test]

@@ -83,7 +83,8 @@ fn preset() -> impl Strategy<Value = Preset> {
                     r0,
                 };
                 p.basis = fewha_core::Basis { wavelet: Wavelet::Db3, levels: Levels::Full };
-                p.control = Control { loop_mode: if closed { LoopMode::Closed } else { LoopMode::Open }, gain };
+                p.control =
+                    Control { loop_mode: if closed { LoopMode::Closed } else { LoopMode::Open }, gain, ..p.control };
                 match mode {
                     1 => p.mode = fewha_host::presets::PresetMode::Ltao([1e-5, 0.0]),
                     2 => p.mode = fewha_host::presets::PresetMode::Moao(vec![[0.0, 0.0]; p.dms.len()]),

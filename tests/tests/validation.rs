@@ -650,6 +650,18 @@ fn control_gain_above_one() {
 }
 
 #[test]
+fn control_leak_out_of_range() {
+    for leak in [-0.1, 1.0, f32::NAN, f32::INFINITY] {
+        let mut p = small_mcao();
+        p.control.leak = leak;
+        expect_invalid(&p, Field::of("control", "leak"));
+    }
+    let mut p = small_mcao();
+    p.control.leak = 0.999;
+    assert_eq!(p.config().validate(), Ok(()));
+}
+
+#[test]
 fn control_gain_nan() {
     let mut p = small_mcao();
     p.control.gain = f32::NAN;

@@ -363,24 +363,52 @@ pub enum LoopMode {
     Open,
 }
 
-/// The control law.
+/// The control law, with the control of the modes no sensor sees (docs/design.md §3.10).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Control {
     /// Open or closed loop.
     pub loop_mode: LoopMode,
     /// Integrator gain in (0, 1].
     pub gain: f32,
+    /// Remove the pistons no sensor sees, every step: each layer's piston from the warm-started
+    /// coefficients (the carried residual kept consistent) and each mirror's mean from the new
+    /// commands. On by default.
+    pub remove_piston: bool,
+    /// Leak of the integrator in [0, 1): the new commands start from `(1 - leak) a^(0)`, which
+    /// bounds every mode the loop does not drive, seen or not. 0 (no leak) by default.
+    pub leak: f32,
 }
 
 impl Control {
-    /// Closed loop with the given gain.
+    /// Closed loop with the given gain, piston removal on, no leak.
     pub const fn closed(gain: f32) -> Self {
-        Self { loop_mode: LoopMode::Closed, gain }
+        Self { loop_mode: LoopMode::Closed, gain, remove_piston: true, leak: 0.0 }
     }
 
-    /// Open loop with the given gain.
+    /// Open loop with the given gain, piston removal on, no leak.
     pub const fn open(gain: f32) -> Self {
-        Self { loop_mode: LoopMode::Open, gain }
+        Self { loop_mode: LoopMode::Open, gain, remove_piston: true, leak: 0.0 }
+    }
+
+    /// This law with the piston removal on or off.
+    pub const fn with_piston_removal(self, remove_piston: bool) -> Self {
+        Self { remove_piston, ..self }
+    }
+
+    /// This law with the given leak.
+    pub const fn with_leak(self, leak: f32) -> Self {
+        Self { leak, ..self }
+    }
+
+    /// The factor on a^(0) in the control law for `gain`: `1 - leak` in closed loop,
+    /// `(1 - gain)(1 - leak)` in open loop (rounded to f32 in that order; exactly `1` and
+    /// `1 - gain` without a leak).
+    pub fn retain(&self, gain: f32) -> f32 {
+        let keep = 1.0 - self.leak;
+        match self.loop_mode {
+            LoopMode::Closed => keep,
+            LoopMode::Open => (1.0 - gain) * keep,
+        }
     }
 }
 

@@ -285,6 +285,10 @@ impl Config<'_> {
         if self.control.gain > 1.0 {
             return Err(Error::invalid(gain, "must be in (0, 1]"));
         }
+        let leak = self.control.leak;
+        if !(leak.is_finite() && (0.0..1.0).contains(&leak)) {
+            return Err(Error::invalid(Field::of("control", "leak"), "must be finite, in [0, 1)"));
+        }
         Ok(())
     }
 }

@@ -10,6 +10,7 @@
 //!
 //! The step itself is [`Plan::step`] (in `step.rs`); the state is [`State`].
 
+pub mod piston;
 mod state;
 mod status;
 mod step;

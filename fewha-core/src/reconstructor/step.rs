@@ -12,14 +12,19 @@
 //! 4. the PCG from the previous c;
 //! 5. fitting `a~ = F W^T c` (for MCAO with L > M, the least-squares fit over the
 //!    optimisation directions, warm-started: [`crate::solver::least_squares`]);
-//! 6. control: closed loop `a^(1) = a^(0) + gain (a~ - a^(-1))`, open loop
-//!    `a^(1) = (1 - gain) a^(0) + gain a~`; then `a^(-1) = a^(0)`, `a^(0) = a^(1)`.
+//! 6. control: closed loop `a^(1) = (1 - leak) a^(0) + gain (a~ - a^(-1))`, open loop
+//!    `a^(1) = (1 - gain)(1 - leak) a^(0) + gain a~`; then `a^(-1) = a^(0)`, `a^(0) = a^(1)`.
+//!
+//! With [`crate::Control::remove_piston`] (the default) the PCG's search directions carry no
+//! layer piston and each mirror's mean leaves a^(1) after step 6 ([`super::piston`]): no sensor
+//! sees either, so nothing else would stop them drifting.
 //!
 //! A bad frame leaves the commands untouched and is reported in the [`StepStatus`]. For a
 //! rejected slope the warm-start state is untouched too. A PCG breakdown or a non-finite
 //! command resets the warm start (c = r = b_old = 0, a consistent state: r = b - M c for
 //! b = 0) so that the next good frame starts cold; the commands hold.
 
+use super::piston;
 use super::state::State;
 use super::status::{BadFrame, Frame, StepOptions, StepStatus};
 use crate::config::{LoopMode, Mode};
@@ -160,7 +165,7 @@ impl Plan<'_> {
             }
             _ => fitting(operators, exec, s.coefficients, &mut ws),
         }
-        let keep = 1.0 - gain;
+        let retain = cfg.control.retain(gain);
         let mut bad_command = None;
         for (m, dm) in ws.dms.iter_mut().enumerate() {
             let offset = cfg.command_offset(m);
@@ -168,8 +173,8 @@ impl Plan<'_> {
             let previous = &s.previous_commands[offset..offset + dm.fitted.len()];
             for (i, ((new, current), previous)) in dm.fitted.iter_mut().zip(current).zip(previous).enumerate() {
                 *new = match cfg.control.loop_mode {
-                    LoopMode::Closed => *current + gain * (*new - *previous),
-                    LoopMode::Open => keep * *current + gain * *new,
+                    LoopMode::Closed => retain * *current + gain * (*new - *previous),
+                    LoopMode::Open => retain * *current + gain * *new,
                 };
                 if !new.is_finite() && bad_command.is_none() {
                     bad_command = Some((offset + i) as u32);
@@ -179,6 +184,11 @@ impl Plan<'_> {
         if let Some(index) = bad_command {
             state.reset_warm_start();
             return Ok(StepStatus::bad(info.iterations, BadFrame::NonFiniteCommand { index }));
+        }
+        if cfg.control.remove_piston {
+            for (m, dm) in ws.dms.iter_mut().enumerate() {
+                piston::remove_mirror_piston(cfg, m, dm.fitted);
+            }
         }
 
         // Commit: a^(-1) = a^(0), a^(0) = a^(1).

@@ -1,7 +1,8 @@
 //! The preconditioned conjugate gradient of the paper's Algorithm 2, warm-started.
 //!
-//! Per iteration: `z = J^-1 r` (fused into the previous iteration's update after the first);
-//! `s = M z` (the only application of M); one fused pass for
+//! Per iteration: `z = J^-1 r` (fused into the previous iteration's update after the first),
+//! then with `control.remove_piston` each layer's piston taken out of z (`Pi J^-1 Pi`,
+//! docs/design.md §3.10); `s = M z` (the only application of M); one fused pass for
 //! `rho = (r, z)` and `mu = (s, z)`; then
 //!
 //! ```text
@@ -23,6 +24,7 @@ use super::vector::{dot_pair, precondition, update, Iterate};
 use super::workspace::{PcgWork, Workspace};
 use crate::executor::Executor;
 use crate::plan::Plan;
+use crate::reconstructor::piston::remove_layer_pistons;
 use crate::reduce::combine;
 
 /// Why the PCG stopped early.
@@ -65,7 +67,11 @@ pub fn solve<E: Executor>(
     let mut rho_old = 0.0f32;
     let mut alpha_old = 0.0f32;
     // z = J^-1 r of the first iteration; every later one comes out of the previous update.
+    let remove_piston = plan.config().control.remove_piston;
     precondition(exec, plan.inverse_preconditioner(), r, pcg.z);
+    if remove_piston {
+        remove_layer_pistons(plan.config(), pcg.z);
+    }
     for it in 0..iterations {
         apply_system(plan.operators(), exec, pcg.z, pcg.mz, ws);
         let (rho_partials, mu_partials) = pcg.dot_partials.split_at_mut(blocks);
@@ -108,6 +114,9 @@ pub fn solve<E: Executor>(
         let v = Iterate { p: &mut *pcg.p, q: &mut *pcg.q, c: &mut *c, r: &mut *r };
         let next = (it + 1 < iterations).then(|| plan.inverse_preconditioner());
         update(exec, pcg.z, pcg.mz, v, (alpha, beta, it == 0), next);
+        if remove_piston && next.is_some() {
+            remove_layer_pistons(plan.config(), pcg.z);
+        }
         rho_old = rho;
         alpha_old = alpha;
     }

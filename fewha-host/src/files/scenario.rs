@@ -263,6 +263,16 @@ struct ControlDoc {
     #[serde(rename = "loop")]
     loop_mode: LoopDoc,
     gain: f32,
+    /// Remove the layers' and mirrors' pistons every step (on when absent).
+    #[serde(default = "piston_removal_default")]
+    remove_piston: bool,
+    /// The integrator's leak in [0, 1) (0 when absent).
+    #[serde(default)]
+    leak: f32,
+}
+
+fn piston_removal_default() -> bool {
+    true
 }
 
 #[derive(Serialize, Deserialize)]
@@ -509,6 +519,8 @@ impl Document {
                     LoopMode::Open => LoopDoc::Open,
                 },
                 gain: p.control.gain,
+                remove_piston: p.control.remove_piston,
+                leak: p.control.leak,
             },
             simulation: SimulationDoc {
                 loop_rate: sim.loop_rate,
@@ -673,6 +685,8 @@ impl Document {
                         LoopDoc::Open => LoopMode::Open,
                     },
                     gain: self.control.gain,
+                    remove_piston: self.control.remove_piston,
+                    leak: self.control.leak,
                 },
             },
             simulation: Simulation {

@@ -266,7 +266,7 @@ impl GpuReconstructor {
             fewha_core::Error::check_len("state", self.state.len, s.len()).map_err(GpuError::Core)?;
         }
         if let Some(bad) = plan.check_slopes(slopes) {
-            return Ok(StepStatus { iterations: 0, residual_norm: f32::NAN, frame: Frame::Bad(bad) });
+            return Ok(StepStatus { iterations: 0, residual_norm: f32::NAN, frame: Frame::Bad(bad), stopped: None });
         }
 
         let (device, queue) = (&self.gpu.device, &self.gpu.queue);
@@ -358,7 +358,12 @@ fn status_of(st: [u32; STATUS_WORDS]) -> StepStatus {
         } else {
             Breakdown::NonPositive { iteration }
         };
-        return StepStatus { iterations, residual_norm: f32::NAN, frame: Frame::Bad(BadFrame::Breakdown(breakdown)) };
+        return StepStatus {
+            iterations,
+            residual_norm: f32::NAN,
+            frame: Frame::Bad(BadFrame::Breakdown(breakdown)),
+            stopped: None,
+        };
     }
     let bad = st[status::BAD_COMMAND];
     if bad != abi::NONE {
@@ -366,7 +371,8 @@ fn status_of(st: [u32; STATUS_WORDS]) -> StepStatus {
             iterations,
             residual_norm: f32::NAN,
             frame: Frame::Bad(BadFrame::NonFiniteCommand { index: bad }),
+            stopped: None,
         };
     }
-    StepStatus { iterations, residual_norm: f32::from_bits(st[status::RESIDUAL]), frame: Frame::Good }
+    StepStatus { iterations, residual_norm: f32::from_bits(st[status::RESIDUAL]), frame: Frame::Good, stopped: None }
 }

@@ -536,10 +536,60 @@ fn reconstruct_stops_at_the_tolerance_and_says_why() {
     assert!(iterations < 4000, "{text}");
     let header = String::from_utf8_lossy(&std::fs::read(&out).expect("read")[..2880]).into_owned();
     assert!(header.contains("STOP    = 'the tolerance"), "{header}");
-    for bad in [&["--tolerance", "2"][..], &["--tolerance", "1e-3", "--cold"][..]] {
+    for bad in [&["--tolerance", "2"][..], &["--tolerance", "0", "--cold"][..]] {
         let mut args = vec!["reconstruct", "--config", c, "--slopes", s, "--out", o_path];
         args.extend(bad);
         let o = fewha(&args);
         assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", stderr(&o));
     }
+}
+
+/// A cold f32 solve at a tiny alpha run far past convergence loses orthogonality and breaks
+/// down (deterministically: iteration 3457 here): `reconstruct` writes the last good iterate
+/// with the breakdown as its stated stop, exit 0; `--tolerance` with `--cold` stops the same
+/// solve at convergence, long before.
+#[test]
+fn reconstruct_survives_a_breakdown_past_convergence_and_stops_at_a_cold_tolerance() {
+    let dir = temp_dir("breakdown");
+    let config = ltao_config(&dir);
+    let text = std::fs::read_to_string(&config).expect("read").replacen("alpha_scale = 1.0", "alpha = 1e-12", 1);
+    assert!(text.contains("alpha = 1e-12"));
+    std::fs::write(&config, text).expect("write");
+    let n = slope_count();
+    let data: Vec<u8> = (0..n).flat_map(|i| (((i as f32) * 0.37).sin() * 50.0).to_le_bytes()).collect();
+    let slopes = dir.join("s.npy");
+    std::fs::write(&slopes, npy("<f4", n, &data)).expect("write");
+    let out = dir.join("layers.fits");
+    let (c, s, o_path) =
+        (config.to_str().expect("utf-8"), slopes.to_str().expect("utf-8"), out.to_str().expect("utf-8"));
+    let base = ["reconstruct", "--config", c, "--slopes", s, "--cold", "--iterations", "10000"];
+    let o = fewha(&[&base[..], &["--out", o_path][..]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(text.contains("stopped by breakdown at iteration"), "{text}");
+    assert!(stderr(&o).contains("the last good iterate"), "{}", stderr(&o));
+    let header = String::from_utf8_lossy(&std::fs::read(&out).expect("read")[..2880]).into_owned();
+    assert!(header.contains("STOP    = 'breakdown at iteration"), "{header}");
+
+    let second = dir.join("converged.fits");
+    let second = second.to_str().expect("utf-8");
+    let o = fewha(&[&base[..], &["--tolerance", "1e-3", "--out", second][..]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(text.contains("stopped by the tolerance"), "{text}");
+    let iterations: u32 = text
+        .split(" PCG iterations")
+        .next()
+        .and_then(|t| t.rsplit(' ').next())
+        .and_then(|v| v.parse().ok())
+        .expect("iterations");
+    // Converged before the breakdown (iteration 3457 of the first run), to the tolerance.
+    assert!(iterations < 3456, "{text}");
+    let relative: f64 = text
+        .split("(relative ")
+        .nth(1)
+        .and_then(|t| t.split(')').next())
+        .and_then(|v| v.parse().ok())
+        .expect("relative residual");
+    assert!(relative < 1e-2, "{text}");
 }

@@ -109,11 +109,17 @@ fn run_time_gain_and_iterations_are_checked_and_act_like_the_configuration() {
     let f = frames(cfg.slope_len(), 1, 13).remove(0);
     let before = bits(r.state().as_slice());
     for (options, field) in [
-        (StepOptions { iterations: Some(0), gain: None }, Field::of("step", "iterations")),
-        (StepOptions { iterations: Some(10_001), gain: None }, Field::of("step", "iterations")),
-        (StepOptions { iterations: None, gain: Some(0.0) }, Field::of("step", "gain")),
-        (StepOptions { iterations: None, gain: Some(1.5) }, Field::of("step", "gain")),
-        (StepOptions { iterations: None, gain: Some(f32::NAN) }, Field::of("step", "gain")),
+        (StepOptions { iterations: Some(0), gain: None, ..StepOptions::default() }, Field::of("step", "iterations")),
+        (
+            StepOptions { iterations: Some(10_001), gain: None, ..StepOptions::default() },
+            Field::of("step", "iterations"),
+        ),
+        (StepOptions { iterations: None, gain: Some(0.0), ..StepOptions::default() }, Field::of("step", "gain")),
+        (StepOptions { iterations: None, gain: Some(1.5), ..StepOptions::default() }, Field::of("step", "gain")),
+        (StepOptions { iterations: None, gain: Some(f32::NAN), ..StepOptions::default() }, Field::of("step", "gain")),
+        (StepOptions { tolerance: Some(0.0), ..StepOptions::default() }, Field::of("step", "tolerance")),
+        (StepOptions { tolerance: Some(1.0), ..StepOptions::default() }, Field::of("step", "tolerance")),
+        (StepOptions { tolerance: Some(f32::NAN), ..StepOptions::default() }, Field::of("step", "tolerance")),
     ] {
         match r.step_with(&Serial, &f, &options) {
             Err(Error::InvalidParameter { field: got, .. }) => assert_eq!(got, field),
@@ -127,7 +133,7 @@ fn run_time_gain_and_iterations_are_checked_and_act_like_the_configuration() {
     other.control.gain = 0.25;
     let mut storage2 = Storage::new(&other.config()).expect("layout");
     let mut r2 = storage2.build(other.config()).expect("plan");
-    let options = StepOptions { iterations: Some(7), gain: Some(0.25) };
+    let options = StepOptions { iterations: Some(7), gain: Some(0.25), ..StepOptions::default() };
     for f in frames(cfg.slope_len(), 5, 14) {
         let s1 = r.step_with(&Serial, &f, &options).expect("step");
         let s2 = r2.step(&Serial, &f).expect("step");

@@ -11,6 +11,14 @@ pub struct StepOptions {
     pub iterations: Option<u32>,
     /// Loop gain of this step.
     pub gain: Option<f32>,
+    /// For offline solves: stop the PCG, converged, once its preconditioned residual
+    /// `sqrt((r, J^-1 r))` is at most this fraction (in (0, 1)) of the first iteration's.
+    pub tolerance: Option<f32>,
+    /// For offline solves run far past convergence: a PCG breakdown ends the PCG with the
+    /// last good iterate (the failing iteration touched neither c nor r) and the step finishes
+    /// as a good frame, the breakdown reported in [`StepStatus::stopped`]. Off (the real-time
+    /// default): a breakdown is a bad frame and resets the warm start.
+    pub keep_last_iterate: bool,
 }
 
 /// Why a frame was rejected.
@@ -70,6 +78,8 @@ pub struct StepStatus {
     pub residual_norm: f32,
     /// Good, or bad and why.
     pub frame: Frame,
+    /// A breakdown that ended a good frame's PCG early ([`StepOptions::keep_last_iterate`]).
+    pub stopped: Option<Breakdown>,
 }
 
 impl StepStatus {
@@ -79,6 +89,6 @@ impl StepStatus {
     }
 
     pub(crate) fn bad(iterations: u32, reason: BadFrame) -> Self {
-        Self { iterations, residual_norm: f32::NAN, frame: Frame::Bad(reason) }
+        Self { iterations, residual_norm: f32::NAN, frame: Frame::Bad(reason), stopped: None }
     }
 }

@@ -19,7 +19,9 @@
 //! layer piston and each mirror's mean leaves a^(1) after step 6 ([`super::piston`]): no sensor
 //! sees either, so nothing else would stop them drifting.
 //!
-//! A bad frame leaves the commands untouched and is reported in the [`StepStatus`]. For a
+//! A bad frame leaves the commands untouched and is reported in the [`StepStatus`]
+//! ([`StepOptions::keep_last_iterate`] turns a breakdown into an early stop of a good frame,
+//! for offline solves). For a
 //! rejected slope the warm-start state is untouched too. A PCG breakdown or a non-finite
 //! command resets the warm start (c = r = b_old = 0, a consistent state: r = b - M c for
 //! b = 0) so that the next good frame starts cold; the commands hold.
@@ -108,9 +110,11 @@ impl Plan<'_> {
     }
 
     /// [`Self::step`] with run-time overrides of the PCG iterations and the loop gain (an
-    /// operator changing them between frames). Out-of-range values are rejected with
-    /// `InvalidParameter` naming `step.iterations` or `step.gain` (the ranges of the
-    /// configuration's `solver.iterations` and `control.gain`), before anything is touched.
+    /// operator changing them between frames), and for offline solves a tolerance and a
+    /// breakdown policy ([`StepOptions`]). Out-of-range values are rejected with
+    /// `InvalidParameter` naming `step.iterations`, `step.gain` (the ranges of the
+    /// configuration's `solver.iterations` and `control.gain`) or `step.tolerance`, before
+    /// anything is touched.
     ///
     /// # Errors
     ///
@@ -133,6 +137,9 @@ impl Plan<'_> {
         if !(gain.is_finite() && gain > 0.0 && gain <= 1.0) {
             return Err(Error::invalid(Field::of("step", "gain"), "must be finite, in (0, 1]"));
         }
+        if options.tolerance.is_some_and(|t| !(t.is_finite() && t > 0.0 && t < 1.0)) {
+            return Err(Error::invalid(Field::of("step", "tolerance"), "must be finite, in (0, 1)"));
+        }
         Error::check_len("slopes", cfg.slope_len(), slopes.len())?;
         Error::check_len("scratch", layout.scratch_len(), scratch.len())?;
         Error::check_len("state", layout.state_len(), state.as_slice().len())?;
@@ -153,10 +160,15 @@ impl Plan<'_> {
         right_hand_side(operators, exec, slopes, commands, pcg.z, &mut ws);
         restart(exec, pcg.z, s.rhs, s.residual);
 
-        let info = pcg::solve(self, exec, s.coefficients, s.residual, &mut pcg, &mut ws, iterations);
+        let tolerance = options.tolerance.unwrap_or(0.0);
+        let info = pcg::solve(self, exec, s.coefficients, s.residual, &mut pcg, &mut ws, iterations, tolerance);
+        let mut stopped = None;
         if let Some(breakdown) = info.breakdown {
-            state.reset_warm_start();
-            return Ok(StepStatus::bad(info.iterations, BadFrame::Breakdown(breakdown)));
+            if !options.keep_last_iterate {
+                state.reset_warm_start();
+                return Ok(StepStatus::bad(info.iterations, BadFrame::Breakdown(breakdown)));
+            }
+            stopped = Some(breakdown);
         }
 
         match cfg.mode {
@@ -202,6 +214,6 @@ impl Plan<'_> {
         let (first, second) = pcg.dot_partials.split_at_mut(blocks);
         dot_pair(exec, (&*s.residual, &*s.residual), (&*s.residual, &*s.residual), first, second);
         let residual_norm = libm::sqrtf(combine(first));
-        Ok(StepStatus { iterations: info.iterations, residual_norm, frame: Frame::Good })
+        Ok(StepStatus { iterations: info.iterations, residual_norm, frame: Frame::Good, stopped })
     }
 }

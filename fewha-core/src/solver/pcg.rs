@@ -53,7 +53,10 @@ pub struct PcgInfo {
     pub breakdown: Option<Breakdown>,
 }
 
-/// Runs `iterations` PCG iterations on `M c = b`, from `c` with carried residual `r`.
+/// Runs `iterations` PCG iterations on `M c = b`, from `c` with carried residual `r`; with a
+/// `tolerance` above 0 it stops early, converged, at the first iteration whose preconditioned
+/// residual `sqrt((r, z))` is at most `tolerance` times the first iteration's.
+#[allow(clippy::too_many_arguments)]
 pub fn solve<E: Executor>(
     plan: &Plan,
     exec: &E,
@@ -62,8 +65,10 @@ pub fn solve<E: Executor>(
     pcg: &mut PcgWork,
     ws: &mut Workspace,
     iterations: u32,
+    tolerance: f32,
 ) -> PcgInfo {
     let blocks = pcg.dot_partials.len() / 2;
+    let mut rho_first = 0.0f32;
     let mut rho_old = 0.0f32;
     let mut alpha_old = 0.0f32;
     // z = J^-1 r of the first iteration; every later one comes out of the previous update.
@@ -94,6 +99,11 @@ pub fn solve<E: Executor>(
         }
         if rho < 0.0 {
             return broken(false);
+        }
+        if it == 0 {
+            rho_first = rho;
+        } else if rho <= tolerance * tolerance * rho_first {
+            return PcgInfo { iterations: it, breakdown: None };
         }
         let (beta, denominator) = if it == 0 {
             (0.0, mu)

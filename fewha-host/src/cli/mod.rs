@@ -104,9 +104,10 @@ struct ReconstructArgs {
     /// configuration's iterations each, as the real-time loop runs).
     #[arg(long)]
     cold: bool,
-    /// Stop the warm-started steps once the relative residual ||r|| / ||b|| is at most this
-    /// (0 < T < 1); `--iterations` stays the upper bound.
-    #[arg(long, conflicts_with = "cold")]
+    /// Stop once the relative residual is at most this (0 < T < 1): ||r|| / ||b|| after a
+    /// warm-started step, or with --cold the PCG's preconditioned residual against its first;
+    /// `--iterations` stays the upper bound.
+    #[arg(long)]
     tolerance: Option<f64>,
     /// The output FITS file (layers and commands).
     #[arg(long)]

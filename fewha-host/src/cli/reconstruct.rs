@@ -13,7 +13,7 @@ use crate::storage::Storage;
 use fewha_core::internals::solver::system::right_hand_side;
 use fewha_core::internals::solver::workspace::carve;
 use fewha_core::internals::wavelet;
-use fewha_core::{BadFrame, Control, Frame, Serial};
+use fewha_core::{BadFrame, Breakdown, Control, Frame, Serial, StepOptions};
 
 pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     let scenario = scenario::read_file(&args.config)?;
@@ -114,32 +114,52 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     let mut residual = f32::NAN;
     let mut steps_run = 0;
     let mut stop = String::from("the iterations asked for");
-    // The last good iterate (after `steps_run` steps): a breakdown after it (rounding at
-    // convergence) ends the solve with this result and a stated reason instead of throwing
-    // the converged result away. The core resets its state on a breakdown, so it is kept here.
-    let (mut coefficients, mut commands) = (Vec::new(), Vec::new());
+    // A breakdown (rounding far past convergence) ends the solve with the last good iterate
+    // and a stated reason instead of throwing the converged result away.
+    let tolerance = args.tolerance.filter(|_| args.cold).map(|t| t as f32);
+    let options = StepOptions { keep_last_iterate: true, tolerance, ..StepOptions::default() };
+    // Warm-started steps keep the step of the smallest residual: far past convergence at a
+    // tiny alpha the f32 iteration loses orthogonality and its residual grows again.
+    let (mut best_residual, mut best_step) = (f32::INFINITY, 0);
+    let (mut best_coefficients, mut best_commands) = (Vec::new(), Vec::new());
     let started = std::time::Instant::now();
     let mut last_report = started;
     for step in 0..steps {
-        let status = r.step(&Serial, &slopes)?;
-        match status.frame {
-            Frame::Good => {}
-            Frame::Bad(reason @ BadFrame::Breakdown(_)) if steps_run > 0 => {
-                stop = format!("{reason} in step {}; the last good iterate (step {steps_run}) is written", step + 1);
-                eprintln!("fewha: note: {stop}");
-                break;
-            }
-            Frame::Bad(reason) => {
-                return Err(CliError::usage(format!("{}: the frame was rejected: {reason}", args.slopes.display())));
-            }
+        let status = r.step_with(&Serial, &slopes, &options)?;
+        if let Frame::Bad(reason) = status.frame {
+            return Err(CliError::usage(format!("{}: the frame was rejected: {reason}", args.slopes.display())));
         }
         iterations += status.iterations;
         residual = status.residual_norm;
         steps_run = step + 1;
-        coefficients.clear();
-        coefficients.extend_from_slice(r.state().coefficients());
-        commands.clear();
-        commands.extend_from_slice(r.state().commands());
+        if !args.cold && residual < best_residual {
+            (best_residual, best_step) = (residual, steps_run);
+            best_coefficients.clear();
+            best_coefficients.extend_from_slice(r.state().coefficients());
+            best_commands.clear();
+            best_commands.extend_from_slice(r.state().commands());
+        }
+        if args.cold && status.stopped.is_none() && status.iterations < total {
+            stop = format!("the tolerance {:e} (preconditioned)", args.tolerance.unwrap_or(0.0));
+        }
+        if let Some(breakdown) = status.stopped {
+            let kind = match breakdown {
+                Breakdown::NonPositive { .. } => "curvature",
+                _ => "not finite",
+            };
+            eprintln!(
+                "fewha: note: {} in step {steps_run}; the last good iterate (after {iterations} iterations) is written{}",
+                BadFrame::Breakdown(breakdown),
+                if args.cold {
+                    " (a cold f32 solve run far past convergence loses orthogonality: --tolerance stops it at convergence)"
+                } else {
+                    ""
+                }
+            );
+            // Short enough for the STOP card (68 characters).
+            stop = format!("breakdown at iteration {} ({kind})", iterations + 1);
+            break;
+        }
         if let Some(t) = args.tolerance {
             if f64::from(residual) <= t * rhs_norm {
                 stop = format!("the tolerance {t:e} (relative residual {:.3e})", f64::from(residual) / rhs_norm);
@@ -158,8 +178,19 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
         }
     }
 
-    // phi = W^T c, layer by layer (at least one step was good: a bad first frame returned).
-    let mut phi = coefficients;
+    // phi = W^T c, layer by layer (every step run was good: a bad frame returned), of the
+    // best step when a later one was worse.
+    let (mut phi, commands) = if !args.cold && best_step < steps_run {
+        eprintln!(
+            "fewha: note: the residual was smallest after step {best_step} ({best_residual:.4e}, against {residual:.4e} at the end); that step's result is written"
+        );
+        stop = format!("{stop}; best step {best_step}");
+        (iterations, residual) = (best_step * per_step, best_residual);
+        steps_run = best_step;
+        (best_coefficients, best_commands.as_slice())
+    } else {
+        (r.state().coefficients().to_vec(), r.state().commands())
+    };
     for (l, layer) in cfg.layers.iter().enumerate() {
         let n = layer.size as usize;
         let o = cfg.coefficient_offset(l);

@@ -62,6 +62,20 @@ pub struct Scenario {
 }
 
 /// The names of the built-in scenarios, with a line each.
+impl Scenario {
+    /// Runs `steps` time steps instead of the scenario's: a short run keeps at least three
+    /// quarters of its steps for the averages, so the settling time is shortened to a quarter
+    /// of the run where it was longer. Returns the settling time it replaced, if it did (the
+    /// caller says so); check the scenario again afterwards.
+    pub fn set_steps(&mut self, steps: usize) -> Option<usize> {
+        self.simulation.steps = steps;
+        let settle = self.simulation.settle.min(steps / 4);
+        let before = self.simulation.settle;
+        self.simulation.settle = settle;
+        (settle != before).then_some(before)
+    }
+}
+
 pub const SCENARIOS: [(&str, &str); 6] = [
     ("maory", "MAORY MCAO on the ELT: 6 LGS + 3 NGS, L = M = 6, 4 PCG iterations (docs/design.md §5)"),
     ("maory-quality", "MAORY with 8 PCG iterations"),

@@ -26,6 +26,28 @@ pub fn run<E: Executor>(exec: &E) -> Result<Vec<String>, fewha_core::Error> {
     Ok(lines)
 }
 
+/// The reference slope sequence (`SlopeSequence::new(SEED)`, sized to the configuration) fed
+/// for `steps` closed-loop steps to `preset`'s reconstructor on `exec`: one line per step, as
+/// [`run`] (the Python tests compare `ltao-small`'s with `tests/data/ltao_small_steps.txt`).
+pub fn run_preset<E: Executor>(
+    preset: &fewha_host::presets::Preset,
+    steps: usize,
+    exec: &E,
+) -> Result<Vec<String>, fewha_core::Error> {
+    let cfg = preset.config();
+    let mut storage = Storage::new(&cfg)?;
+    let mut r = storage.build(preset.config())?;
+    let mut sequence = SlopeSequence::new(SEED);
+    let mut slopes = vec![0.0f32; cfg.slope_len()];
+    let mut lines = Vec::with_capacity(steps);
+    for k in 0..steps {
+        sequence.fill(&mut slopes);
+        let status = r.step(exec, &slopes)?;
+        lines.push(line(k, &status.frame, status.iterations, fingerprint(r.state())));
+    }
+    Ok(lines)
+}
+
 /// The reference sequence on the GPU.
 pub struct GpuRun {
     /// One line per step, as [`run`] (the state read back every step).

@@ -18,6 +18,7 @@ mod equiv;
 mod firmware;
 mod footprint;
 mod gpu;
+mod python;
 mod steps;
 mod tidy;
 
@@ -31,9 +32,9 @@ commands:
   test [--strict] [-- ARGS]  run every check in order: toolchain (targets, rustfmt, clippy),
                              fmt, codegen --check, clippy (core with -D warnings, then the
                              rest, then the CLI without its gpu feature), the test suite
-                             (`cargo test --workspace ARGS`), the cross build, and equiv
-                             (the firmware, the SIMD builds and lavapipe against the host);
-                             prints a summary table. Exits non-zero if a step failed, or,
+                             (`cargo test --workspace ARGS`), the cross build, equiv
+                             (the firmware, the SIMD builds and lavapipe against the host),
+                             and python (the package and its tests); prints a summary table. Exits non-zero if a step failed, or,
                              with --strict, if a step was skipped.
   cross                      build fewha-core alone, in release, for the bare-metal targets
                              (thumbv7em-none-eabihf, thumbv7m-none-eabi, aarch64-unknown-none,
@@ -42,6 +43,10 @@ commands:
                              (mps2-an386, Cortex-M4F) and on the host's serial executor and
                              thread pool (1, 2, 7 threads): a table of per-step hashes of the
                              mirror commands and the state; fails on any difference
+  python                     the Python package as a user installs it (`pip install ./fewha-py`
+                             into a fresh virtual environment) and its pytest tests: bit
+                             equality with the Rust lines, the CLI's summary, bad input, the
+                             GIL released, zero-copy slopes
   footprint [--preset NAME | --config FILE] [--layers L] [--iterations N]
             [--subapertures NS] [--json]
                              every buffer of the configuration (default: the firmware's),
@@ -109,6 +114,13 @@ fn main() -> ExitCode {
             }
             let ctx = steps::Ctx::new(workspace_root(), Vec::new());
             steps::run_all(&ctx, steps::EQUIV_STEPS, true)
+        }
+        "python" => {
+            if let Some(other) = rest.first() {
+                return usage_error(&format!("`python` takes no arguments, got {other}"));
+            }
+            let ctx = steps::Ctx::new(workspace_root(), Vec::new());
+            steps::run_all(&ctx, steps::PYTHON_STEPS, true)
         }
         "footprint" => footprint::run(&workspace_root(), rest),
         "gpu" => gpu::run_all(&workspace_root(), rest),

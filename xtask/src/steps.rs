@@ -64,8 +64,21 @@ pub const TEST_STEPS: &[Step] = &[
     Step { name: "test", skip_if: never, run: run_test },
     CROSS,
     EQUIV,
-    // Later: Step { name: "gpu-lavapipe", skip_if: skip_without_vulkan, run: run_gpu },
+    PYTHON,
 ];
+
+/// `cargo xtask python`.
+pub const PYTHON_STEPS: &[Step] = &[PYTHON];
+
+const PYTHON: Step = Step { name: "python", skip_if: skip_without_python, run: run_python };
+
+fn skip_without_python(_: &Ctx) -> Option<String> {
+    crate::python::missing()
+}
+
+fn run_python(ctx: &Ctx) -> Result<(), String> {
+    crate::python::run_tests(&ctx.cargo, &ctx.root)
+}
 
 /// `cargo xtask cross`.
 pub const CROSS_STEPS: &[Step] = &[CROSS];

@@ -4,9 +4,7 @@ use super::{load_scenario, report, CliError, SimulateArgs};
 use crate::files::fits::{write_file, Card, ImageHdu};
 use crate::files::Staged;
 use crate::output::plots::{rms_over_time_png, strehl_map_png};
-use crate::output::summary::{
-    to_json, ConfigurationSummary, FieldMeans, ProbeRecord, Summary, TelemetryRows, TimeStats,
-};
+use crate::output::summary::{to_json, ConfigurationSummary, Summary, TelemetryRows};
 use crate::output::telemetry::{Keep, Telemetry, TelemetryLayout};
 use crate::presets::ARCSEC;
 use crate::sim::psf::PADDING;
@@ -65,15 +63,11 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let (name, mut scenario) = load_scenario(&args.scenario)?;
     if let Some(steps) = args.steps {
         let steps = steps as usize;
-        scenario.simulation.steps = steps;
-        // A short run keeps at least three quarters of its steps for the averages; say so.
-        let settle = scenario.simulation.settle.min(steps / 4);
-        if settle != scenario.simulation.settle {
+        if let Some(before) = scenario.set_steps(steps) {
             eprintln!(
-                "fewha: note: --steps {steps}: settling time shortened from {} to {settle} steps (a quarter of the run)",
+                "fewha: note: --steps {steps}: settling time shortened from {before} to {} steps (a quarter of the run)",
                 scenario.simulation.settle
             );
-            scenario.simulation.settle = settle;
         }
         crate::sim::check::check(&scenario).map_err(|e| CliError::usage(format!("--steps {steps}: {e}")))?;
     }
@@ -132,40 +126,9 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let result = simulate(&scenario, &mut watch, max_bytes)?;
     watch.bar.finish_and_clear();
 
-    let probes: Vec<ProbeRecord> = result
-        .probes
-        .iter()
-        .zip(&sim.probes)
-        .enumerate()
-        .map(|(i, (p, d))| ProbeRecord {
-            direction_arcsec: [d[0] / ARCSEC, d[1] / ARCSEC],
-            strehl: p.strehl(),
-            rms_nm: p.rms(),
-            uncorrected_strehl: p.open_strehl(),
-            uncorrected_rms_nm: p.open_rms(),
-            psf_strehl: result.psfs.get(i).map(|psf| psf.strehl()),
-        })
-        .collect();
-    let summary = Summary {
-        scenario: name,
-        configuration,
-        alpha: result.alpha as f64,
-        steps: sim.steps,
-        steps_done: result.steps_done,
-        complete: result.steps_done == sim.steps,
-        settle: sim.settle,
-        loop_rate_hz: sim.loop_rate,
-        wavelength_um: sim.wavelength * 1e6,
-        field: FieldMeans::from_probes(&probes),
-        probes,
-        reconstruction_ms: TimeStats::from_samples(&result.step_ms),
-        simulation_ms: TimeStats::from_samples(&result.simulation_ms),
-        telemetry: watch.telemetry.as_ref().map(|t| TelemetryRows {
-            kept: t.len(),
-            dropped: t.dropped(),
-            every: t.keep().every,
-        }),
-    };
+    let rows =
+        watch.telemetry.as_ref().map(|t| TelemetryRows { kept: t.len(), dropped: t.dropped(), every: t.keep().every });
+    let summary = Summary::of_run(name, &scenario, &result, rows)?;
     if let Some(rows) = &summary.telemetry {
         if rows.dropped > 0 {
             eprintln!(

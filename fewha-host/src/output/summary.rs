@@ -10,7 +10,8 @@ use fewha_core::config::GuideStar;
 use fewha_core::footprint::{Class, Footprint};
 use serde::{Deserialize, Serialize};
 
-use crate::presets::{Preset, ARCSEC};
+use crate::presets::{Preset, Scenario, ARCSEC};
+use crate::sim::run::RunResult;
 
 /// The summary of one run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -49,6 +50,54 @@ pub struct Summary {
     /// but dropped by the memory cap (the oldest go first).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub telemetry: Option<TelemetryRows>,
+}
+
+impl Summary {
+    /// The summary of a run `result` of `scenario` named `name`: what `fewha simulate`
+    /// prints and writes, and what the Python `simulate` returns (one definition for both).
+    ///
+    /// # Errors
+    ///
+    /// The configuration's (its footprint cannot be laid out), which a run that happened
+    /// cannot have.
+    pub fn of_run(
+        name: String,
+        scenario: &Scenario,
+        result: &RunResult,
+        telemetry: Option<TelemetryRows>,
+    ) -> Result<Self, fewha_core::Error> {
+        let sim = &scenario.simulation;
+        let probes: Vec<ProbeRecord> = result
+            .probes
+            .iter()
+            .zip(&sim.probes)
+            .enumerate()
+            .map(|(i, (p, d))| ProbeRecord {
+                direction_arcsec: [d[0] / ARCSEC, d[1] / ARCSEC],
+                strehl: p.strehl(),
+                rms_nm: p.rms(),
+                uncorrected_strehl: p.open_strehl(),
+                uncorrected_rms_nm: p.open_rms(),
+                psf_strehl: result.psfs.get(i).map(|psf| psf.strehl()),
+            })
+            .collect();
+        Ok(Summary {
+            scenario: name,
+            configuration: ConfigurationSummary::new(&scenario.reconstructor)?,
+            alpha: result.alpha as f64,
+            steps: sim.steps,
+            steps_done: result.steps_done,
+            complete: result.steps_done == sim.steps,
+            settle: sim.settle,
+            loop_rate_hz: sim.loop_rate,
+            wavelength_um: sim.wavelength * 1e6,
+            field: FieldMeans::from_probes(&probes),
+            probes,
+            reconstruction_ms: TimeStats::from_samples(&result.step_ms),
+            simulation_ms: TimeStats::from_samples(&result.simulation_ms),
+            telemetry,
+        })
+    }
 }
 
 /// An f32 value as the f64 of its shortest decimal (`0.6`, not `0.6000000238418579`): what

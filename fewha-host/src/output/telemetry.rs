@@ -154,6 +154,12 @@ impl Telemetry {
         self.dropped
     }
 
+    /// The kept rows, oldest first: (step, slopes with NaN on the subapertures the
+    /// reconstructor ignores, commands, residual RMS per probe in nm, NaN without evaluation).
+    pub fn rows(&self) -> impl Iterator<Item = (usize, &[f32], &[f32], &[f32])> + '_ {
+        self.rows.iter().map(|r| (r.step, r.slopes.as_slice(), r.commands.as_slice(), r.residuals.as_slice()))
+    }
+
     /// The step indices kept, oldest first.
     pub fn steps(&self) -> impl Iterator<Item = usize> + '_ {
         self.rows.iter().map(|r| r.step)

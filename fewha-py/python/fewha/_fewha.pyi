@@ -1,0 +1,156 @@
+"""Type stubs of the extension module (the classes the ``fewha`` package re-exports)."""
+
+from os import PathLike
+from typing import Any, Optional, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+class ConfigurationError(ValueError):
+    """A configuration or scenario value is out of range; ``field`` names it
+    (``control.gain``, ``simulation.atmosphere.r0``), as the Rust error does."""
+
+    field: Optional[str]
+
+class DeviceError(RuntimeError):
+    """The GPU could not be opened, or a step on it failed."""
+
+def reference_sequence(n: int, steps: int, seed: Optional[int] = None) -> npt.NDArray[np.float32]:
+    """``steps`` frames of ``n`` slopes of the deterministic reference sequence, (steps, n)."""
+
+def fingerprint(values: npt.NDArray[np.float32]) -> int:
+    """The FNV-1a hash of the bits of a float32 vector (the reference lines' fingerprints)."""
+
+def presets() -> list[tuple[str, str]]:
+    """The built-in scenarios: (name, one line on it)."""
+
+class Scenario:
+    """A reconstructor configuration and its simulation settings (the TOML format of
+    ``fewha preset NAME``). Every value is checked when it is made."""
+
+    def __init__(self, source: Union[str, PathLike[str]]) -> None:
+        """A preset name (``fewha.presets()``) or a TOML file."""
+    @staticmethod
+    def preset(name: str) -> "Scenario":
+        """A built-in scenario by name."""
+    @staticmethod
+    def from_file(path: Union[str, PathLike[str]]) -> "Scenario":
+        """A scenario file (TOML)."""
+    @staticmethod
+    def from_toml(text: str) -> "Scenario":
+        """A scenario from TOML text."""
+    def to_toml(self) -> str:
+        """The scenario as TOML."""
+    @property
+    def name(self) -> str:
+        """The preset name or the file it came from."""
+    @property
+    def slope_count(self) -> int:
+        """Length of the slope vector (all sensors in order, each x then y slopes)."""
+    @property
+    def command_count(self) -> int:
+        """Length of the command vector (all mirrors in order)."""
+    @property
+    def diameter(self) -> float:
+        """Telescope diameter, m."""
+    @property
+    def obstruction(self) -> float:
+        """Central obstruction, fraction of the diameter."""
+    @property
+    def sensors(self) -> list[dict[str, Any]]:
+        """Per sensor: kind, direction_arcsec, height_m, subapertures, active (n_s x n_s bool
+        array), slope_offset, slope_count, noise_sigma_nm, tip_tilt_blind, elongated."""
+    @property
+    def layers(self) -> list[dict[str, Any]]:
+        """Per reconstructed layer: height_m, cn2_fraction, size, spacing_m, x_m."""
+    @property
+    def mirrors(self) -> list[dict[str, Any]]:
+        """Per mirror: height_m, actuators, pitch_m, x_m, command_offset, command_count."""
+    @property
+    def probes_arcsec(self) -> npt.NDArray[np.float64]:
+        """The simulation's probe directions, an (n, 2) array in arcsec."""
+    @property
+    def steps(self) -> int:
+        """Time steps the simulation runs."""
+    @property
+    def loop_rate_hz(self) -> float:
+        """Loop rate, Hz."""
+
+class StepResult:
+    """What one step did (Rust's ``StepStatus``) and the commands after it."""
+
+    good: bool
+    frame: str
+    kind: Optional[str]
+    reason: Optional[str]
+    wfs: Optional[int]
+    index: Optional[int]
+    iterations: int
+    residual_norm: float
+    commands: npt.NDArray[np.float32]
+    mirrors: list[npt.NDArray[np.float32]]
+    borrowed: bool
+    slopes_address: int
+    compute_ms: float
+
+class Reconstructor:
+    """The real-time reconstructor of a scenario's configuration."""
+
+    def __init__(self, scenario: Scenario, executor: str = "serial", threads: Optional[int] = None) -> None:
+        """Builds the plan and a zero state; ``executor`` is "serial", "threads" (``threads``
+        threads, all cores by default) or "gpu"."""
+    def step(self, slopes: npt.ArrayLike, *, convert: bool = False) -> StepResult:
+        """One time step (slopes in nm; float32 is read in place, another dtype converted with
+        a warning unless ``convert``). The GIL is released while it computes."""
+    def reset(self) -> None:
+        """A cold start with flat mirrors."""
+    def state_vector(self) -> npt.NDArray[np.float32]:
+        """The whole state vector, as Rust's ``State::as_slice``."""
+    @property
+    def commands(self) -> npt.NDArray[np.float32]:
+        """The latest commands (nm)."""
+    @property
+    def state(self) -> dict[str, npt.NDArray[np.float32]]:
+        """coefficients, residual, rhs, commands, previous_commands."""
+    def layers(self, unit: str = "nm") -> list[dict[str, Any]]:
+        """The reconstructed layers: phase (n x n, in ``unit``), x_m, height_m."""
+    @property
+    def executor(self) -> str: ...
+    @property
+    def threads(self) -> int: ...
+    @property
+    def alpha(self) -> float:
+        """The prior weight of the plan."""
+
+class SimulationResult:
+    """What a simulation measured (see ``fewha.simulate``)."""
+
+    summary: dict[str, Any]
+    strehl: npt.NDArray[np.float64]
+    rms_nm: npt.NDArray[np.float64]
+    uncorrected_strehl: npt.NDArray[np.float64]
+    uncorrected_rms_nm: npt.NDArray[np.float64]
+    times_s: npt.NDArray[np.float64]
+    rms_series_nm: npt.NDArray[np.float64]
+    telemetry_steps: npt.NDArray[np.uint64]
+    slopes: npt.NDArray[np.float32]
+    commands: npt.NDArray[np.float32]
+    residuals_nm: npt.NDArray[np.float32]
+    psfs: list[dict[str, Any]]
+    reconstruction_ms: npt.NDArray[np.float64]
+    simulation_ms: npt.NDArray[np.float64]
+    complete: bool
+    steps_done: int
+    wavelength_um: float
+
+def simulate(
+    scenario: Scenario,
+    steps: Optional[int] = None,
+    seed: Optional[int] = None,
+    progress: bool = True,
+    telemetry_mib: int = 64,
+    keep_partial: bool = False,
+) -> SimulationResult:
+    """The closed loop of ``fewha simulate``; the GIL is released while it runs."""

@@ -1,0 +1,387 @@
+//! `fewha.Reconstructor`: the real-time step of a scenario's configuration on the serial
+//! executor, the host's thread team or the GPU, with the GIL released while it computes.
+
+use crate::errors;
+use crate::scenario::{centred, Scenario};
+use crate::slopes;
+use fewha_core::internals::wavelet;
+use fewha_core::{BadFrame, Breakdown, Frame, Reconstructor as CoreReconstructor, Serial, StepStatus};
+use fewha_gpu::{Gpu, GpuReconstructor};
+use fewha_host::executor::Team;
+use fewha_host::presets::Preset;
+use fewha_host::storage::Storage;
+use numpy::{PyArray1, PyArrayMethods};
+use ouroboros::self_referencing;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+/// The configuration, its arenas and the core reconstructor built in them.
+#[self_referencing]
+struct Engine {
+    preset: Preset,
+    storage: Storage,
+    #[borrows(preset, mut storage)]
+    #[not_covariant]
+    reconstructor: CoreReconstructor<'this>,
+}
+
+/// Where the steps run.
+enum Backend {
+    Serial,
+    /// The team is used from one thread at a time (it is not `Sync`): the lock says so.
+    Threads(std::sync::Mutex<Team>),
+    /// The device keeps the state; `state` is read back with every step.
+    Gpu {
+        gpu: Box<GpuReconstructor>,
+        commands: Vec<f32>,
+        state: Vec<f32>,
+    },
+}
+
+/// Offsets and lengths of the state's parts in the state vector (c, r, b, a^(0), a^(-1)).
+#[derive(Clone, Copy, Default)]
+struct Regions {
+    coefficients: (usize, usize),
+    residual: (usize, usize),
+    rhs: (usize, usize),
+    commands: (usize, usize),
+    previous_commands: (usize, usize),
+}
+
+/// The real-time reconstructor of a scenario's configuration.
+///
+/// `Reconstructor(scenario, executor="serial", threads=None)` builds the plan (the
+/// operators' tables, once) and a zero state. `executor` is where every step runs:
+///
+/// - `"serial"`: the core's serial executor, on the calling thread;
+/// - `"threads"`: the host's thread team (`threads` threads, all cores by default), the
+///   same bits as serial;
+/// - `"gpu"`: the whole step on the GPU (wgpu); bit-identical to serial on lavapipe, within
+///   a documented bound elsewhere.
+///
+/// `step(slopes)` turns one slope vector (nm, `scenario.slope_count` values: all sensors in
+/// order, each its x then y slopes) into new mirror commands and returns a `StepResult`. A bad
+/// frame (a non-finite slope on an active subaperture, a PCG breakdown, a non-finite command)
+/// is a status in the result, never an exception; the commands then hold.
+#[pyclass(module = "fewha")]
+pub struct Reconstructor {
+    engine: Engine,
+    backend: Backend,
+    executor: &'static str,
+    threads: usize,
+    regions: Regions,
+    mirror_sides: Vec<usize>,
+    layer_sides: Vec<(usize, usize, f64)>,
+    slope_count: usize,
+}
+
+fn offset_in(whole: &[f32], part: &[f32]) -> (usize, usize) {
+    let start = (part.as_ptr() as usize).saturating_sub(whole.as_ptr() as usize) / std::mem::size_of::<f32>();
+    (start, part.len())
+}
+
+fn slice(v: &[f32], (at, len): (usize, usize)) -> &[f32] {
+    v.get(at..at + len).unwrap_or(&[])
+}
+
+#[pymethods]
+impl Reconstructor {
+    #[new]
+    #[pyo3(signature = (scenario, executor = "serial", threads = None))]
+    fn new(py: Python<'_>, scenario: &Scenario, executor: &str, threads: Option<usize>) -> PyResult<Self> {
+        let preset = scenario.inner.reconstructor.clone();
+        let cfg = preset.config();
+        cfg.validate().map_err(errors::core)?;
+        let storage = Storage::new(&cfg).map_err(errors::core)?;
+        let mirror_sides = preset.dms.iter().map(|d| d.actuators as usize).collect();
+        let layer_sides = (0..preset.layers.len())
+            .map(|l| (preset.layers[l].size as usize, cfg.levels_of(l) as usize, preset.layers[l].spacing as f64))
+            .collect();
+        let slope_count = cfg.slope_len();
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let threads = match (executor, threads) {
+            (_, Some(0)) => return Err(PyValueError::new_err("threads: must be at least 1")),
+            ("threads", t) => t.unwrap_or(cores),
+            (_, _) => 1,
+        };
+        // The plan build (220 ms for MAORY) runs without the GIL.
+        let engine = py
+            .detach(|| {
+                EngineTryBuilder {
+                    preset,
+                    storage,
+                    reconstructor_builder: |preset: &Preset, storage: &mut Storage| storage.build(preset.config()),
+                }
+                .try_build()
+            })
+            .map_err(errors::core)?;
+        let regions = engine.with_reconstructor(|r| {
+            let s = r.state();
+            let whole = s.as_slice();
+            Regions {
+                coefficients: offset_in(whole, s.coefficients()),
+                residual: offset_in(whole, s.residual()),
+                rhs: offset_in(whole, s.rhs()),
+                commands: offset_in(whole, s.commands()),
+                previous_commands: offset_in(whole, s.previous_commands()),
+            }
+        });
+        let (backend, name) = match executor {
+            "serial" => (Backend::Serial, "serial"),
+            "threads" => {
+                let team = Team::new(threads).map_err(|e| PyValueError::new_err(format!("threads: {e}")))?;
+                (Backend::Threads(std::sync::Mutex::new(team)), "threads")
+            }
+            "gpu" => {
+                let gpu = py.detach(|| {
+                    let device = Gpu::new()?;
+                    engine.with_reconstructor(|r| GpuReconstructor::new(device, r.plan()))
+                });
+                let gpu = gpu.map_err(errors::device)?;
+                let (commands, state) = engine
+                    .with_reconstructor(|r| (vec![0.0; r.commands().len()], vec![0.0; r.state().as_slice().len()]));
+                (Backend::Gpu { gpu: Box::new(gpu), commands, state }, "gpu")
+            }
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "executor: {other:?}: expected \"serial\", \"threads\" or \"gpu\""
+                )))
+            }
+        };
+        Ok(Self { engine, backend, executor: name, threads, regions, mirror_sides, layer_sides, slope_count })
+    }
+
+    /// One time step: the slope vector (nm; float32, read in place when contiguous; another
+    /// dtype is converted with a warning unless `convert=True`) to new commands. The GIL is
+    /// released while it computes.
+    ///
+    /// Raises `ValueError` (naming `slopes`) for a wrong length, shape or dtype; a bad frame
+    /// is reported in the returned `StepResult` (`good` is False, `kind` and `reason` say
+    /// why), not raised.
+    #[pyo3(signature = (slopes, *, convert = false))]
+    fn step(&mut self, py: Python<'_>, slopes: &Bound<'_, PyAny>, convert: bool) -> PyResult<StepResult> {
+        let input = slopes::take(py, slopes, self.slope_count, convert)?;
+        let values = input.as_slice()?;
+        let address = values.as_ptr() as usize;
+        let (status, seconds) = py.detach(|| {
+            let start = std::time::Instant::now();
+            let status = self.step_slice(values);
+            (status, start.elapsed().as_secs_f64())
+        });
+        let commands = self.commands_vec();
+        StepResult::new(py, status?, commands, &self.mirror_sides, (input.borrowed(), address), seconds * 1e3)
+    }
+
+    /// A cold start with flat mirrors (zero state).
+    fn reset(&mut self) {
+        self.engine.with_reconstructor_mut(|r| r.reset());
+        if let Backend::Gpu { gpu, commands, state } = &mut self.backend {
+            gpu.reset();
+            commands.fill(0.0);
+            state.fill(0.0);
+        }
+    }
+
+    /// The latest commands a^(0) (nm, all mirrors in order), a float32 copy.
+    #[getter]
+    fn commands<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        PyArray1::from_vec(py, self.commands_vec())
+    }
+
+    /// The carried state, as float32 copies: `coefficients` (the wavelet coefficients c of
+    /// every layer, in order), `residual` (the carried PCG residual r), `rhs` (the latest
+    /// right-hand side b), `commands` (a^(0)) and `previous_commands` (a^(-1)).
+    #[getter]
+    fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let whole = self.state_vec();
+        let d = PyDict::new(py);
+        let r = self.regions;
+        for (name, at) in [
+            ("coefficients", r.coefficients),
+            ("residual", r.residual),
+            ("rhs", r.rhs),
+            ("commands", r.commands),
+            ("previous_commands", r.previous_commands),
+        ] {
+            d.set_item(name, PyArray1::from_slice(py, slice(&whole, at)))?;
+        }
+        Ok(d)
+    }
+
+    /// The whole state vector (float32 copy), in the order of Rust's `State::as_slice`: what
+    /// the reference lines fingerprint.
+    fn state_vector<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        PyArray1::from_vec(py, self.state_vec())
+    }
+
+    /// The reconstructed layers phi_l = W^T c_l of the latest step: one dict per layer with
+    /// `phase` (an n x n float64 array in `unit`: "nm" of optical path, or "m"), `x_m` (the
+    /// grid's coordinates, the same along y) and `height_m`.
+    #[pyo3(signature = (unit = "nm"))]
+    fn layers<'py>(&self, py: Python<'py>, unit: &str) -> PyResult<Bound<'py, PyList>> {
+        let scale = match unit {
+            "nm" => 1.0,
+            "m" => 1e-9,
+            other => return Err(PyValueError::new_err(format!("unit: {other:?}: expected \"nm\" or \"m\""))),
+        };
+        let whole = self.state_vec();
+        let c = slice(&whole, self.regions.coefficients);
+        let (wavelet_kind, heights) =
+            self.engine.with_preset(|p| (p.basis.wavelet, p.layers.iter().map(|l| l.height).collect::<Vec<_>>()));
+        let list = PyList::empty(py);
+        let mut offset = 0;
+        for (l, &(n, levels, spacing)) in self.layer_sides.iter().enumerate() {
+            let mut grid = c.get(offset..offset + n * n).map(<[f32]>::to_vec).unwrap_or_else(|| vec![0.0; n * n]);
+            let mut scratch = vec![0.0f32; wavelet::scratch_len(n)];
+            wavelet::inverse_2d(wavelet_kind, levels as u32, n, &mut grid, &mut scratch);
+            offset += n * n;
+            let phase: Vec<f64> = grid.iter().map(|v| f64::from(*v) * scale).collect();
+            let d = PyDict::new(py);
+            d.set_item("phase", PyArray1::from_vec(py, phase).reshape([n, n])?)?;
+            d.set_item("x_m", PyArray1::from_vec(py, centred(n, spacing)))?;
+            d.set_item("height_m", heights.get(l).copied().unwrap_or(0.0))?;
+            list.append(d)?;
+        }
+        Ok(list)
+    }
+
+    /// Where the steps run: "serial", "threads" or "gpu".
+    #[getter]
+    fn executor(&self) -> &'static str {
+        self.executor
+    }
+
+    /// Threads of the "threads" executor (1 otherwise).
+    #[getter]
+    fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// The prior weight alpha of the plan.
+    #[getter]
+    fn alpha(&self) -> f32 {
+        self.engine.with_reconstructor(|r| r.plan().alpha())
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Reconstructor(executor={:?}, threads={}, slopes={})", self.executor, self.threads, self.slope_count)
+    }
+}
+
+impl Reconstructor {
+    fn step_slice(&mut self, values: &[f32]) -> PyResult<StepStatus> {
+        let backend = &mut self.backend;
+        self.engine.with_reconstructor_mut(|r| match backend {
+            Backend::Serial => r.step(&Serial, values).map_err(errors::core),
+            Backend::Threads(team) => {
+                let team =
+                    team.get_mut().map_err(|_| PyValueError::new_err("the thread team failed in an earlier step"))?;
+                r.step(&*team, values).map_err(errors::core)
+            }
+            Backend::Gpu { gpu, commands, state } => {
+                gpu.step(r.plan(), values, commands, Some(state)).map_err(errors::device)
+            }
+        })
+    }
+
+    fn commands_vec(&self) -> Vec<f32> {
+        match &self.backend {
+            Backend::Gpu { commands, .. } => commands.clone(),
+            _ => self.engine.with_reconstructor(|r| r.commands().to_vec()),
+        }
+    }
+
+    fn state_vec(&self) -> Vec<f32> {
+        match &self.backend {
+            Backend::Gpu { state, .. } => state.clone(),
+            _ => self.engine.with_reconstructor(|r| r.state().as_slice().to_vec()),
+        }
+    }
+}
+
+/// What one step did, as Rust's `StepStatus`, with the new commands.
+///
+/// - `good`: whether new commands were computed (`frame` is "good" or "bad");
+/// - `kind`: for a bad frame, Rust's `BadFrame` variant ("NonFiniteSlope", "Breakdown",
+///   "NonFiniteCommand"), `reason` its text (sensors and indices from 1, as the CLI prints),
+///   `wfs` and `index` (from 0, as in Rust) where the variant has them;
+/// - `iterations`: PCG iterations run; `residual_norm`: the carried residual's norm (NaN on a
+///   bad frame);
+/// - `commands`: the commands after the step (nm, float32; the held ones after a bad frame);
+///   `mirrors`: the same per mirror as n_a x n_a arrays;
+/// - `borrowed`: whether the slopes were read in place (a contiguous float32 array);
+///   `slopes_address` the address of the memory the step read (the caller's array's
+///   `ctypes.data` when borrowed);
+/// - `compute_ms`: the time of the Rust step itself (without the GIL), milliseconds.
+#[pyclass(module = "fewha", frozen, get_all)]
+pub struct StepResult {
+    good: bool,
+    frame: &'static str,
+    kind: Option<&'static str>,
+    reason: Option<String>,
+    wfs: Option<u32>,
+    index: Option<u32>,
+    iterations: u32,
+    residual_norm: f32,
+    commands: Py<PyArray1<f32>>,
+    mirrors: Py<PyList>,
+    borrowed: bool,
+    slopes_address: usize,
+    compute_ms: f64,
+}
+
+impl StepResult {
+    fn new(
+        py: Python<'_>,
+        status: StepStatus,
+        commands: Vec<f32>,
+        sides: &[usize],
+        (borrowed, slopes_address): (bool, usize),
+        compute_ms: f64,
+    ) -> PyResult<Self> {
+        let mirrors = PyList::empty(py);
+        let mut at = 0;
+        for &n in sides {
+            let part = commands.get(at..at + n * n).unwrap_or(&[]);
+            mirrors.append(PyArray1::from_slice(py, part).reshape([n, n])?)?;
+            at += n * n;
+        }
+        let (kind, wfs, index) = match status.frame {
+            Frame::Good => (None, None, None),
+            Frame::Bad(BadFrame::NonFiniteSlope { wfs, index }) => (Some("NonFiniteSlope"), Some(wfs), Some(index)),
+            Frame::Bad(BadFrame::Breakdown(_)) => (Some("Breakdown"), None, None),
+            Frame::Bad(BadFrame::NonFiniteCommand { index }) => (Some("NonFiniteCommand"), None, Some(index)),
+            Frame::Bad(_) => (Some("Other"), None, None),
+        };
+        let reason = match status.frame {
+            Frame::Good => status.stopped.map(|b: Breakdown| format!("stopped early: {}", BadFrame::Breakdown(b))),
+            Frame::Bad(b) => Some(b.to_string()),
+        };
+        Ok(Self {
+            good: !status.is_bad(),
+            frame: if status.is_bad() { "bad" } else { "good" },
+            kind,
+            reason,
+            wfs,
+            index,
+            iterations: status.iterations,
+            residual_norm: status.residual_norm,
+            commands: PyArray1::from_vec(py, commands).unbind(),
+            mirrors: mirrors.unbind(),
+            borrowed,
+            slopes_address,
+            compute_ms,
+        })
+    }
+}
+
+#[pymethods]
+impl StepResult {
+    fn __repr__(&self) -> String {
+        match &self.reason {
+            Some(r) if !self.good => format!("StepResult(bad: {r})"),
+            _ => format!("StepResult(good, {} iterations, residual {:.4e})", self.iterations, self.residual_norm),
+        }
+    }
+}

@@ -1,0 +1,206 @@
+//! `fewha.simulate`: the closed loop of `fewha simulate` (atmosphere, sensors, the
+//! reconstructor on the thread pool, mirrors, evaluation), with the GIL released, returning
+//! what the CLI prints and writes: the summary, the RMS series, the telemetry and the PSFs.
+
+use crate::errors;
+use crate::scenario::Scenario;
+use fewha_host::output::summary::{to_json, Summary, TelemetryRows};
+use fewha_host::output::telemetry::{Keep, Telemetry, TelemetryLayout};
+use fewha_host::presets::ARCSEC;
+use fewha_host::sim::psf::PADDING;
+use fewha_host::sim::run::{run_within, Observer, RunResult};
+use numpy::{PyArray1, PyArrayMethods};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use std::time::{Duration, Instant};
+
+/// Watches the run: telemetry, a progress line on stderr, Ctrl-C.
+struct Watch {
+    telemetry: Telemetry,
+    progress: bool,
+    started: Instant,
+    last: Instant,
+    interrupted: bool,
+}
+
+const PROGRESS_EVERY: Duration = Duration::from_secs(5);
+
+impl Observer for Watch {
+    fn step(&mut self, step: usize, steps: usize) {
+        let done = step + 1;
+        if self.progress && (self.last.elapsed() >= PROGRESS_EVERY || done == steps) {
+            self.last = Instant::now();
+            let elapsed = self.started.elapsed().as_secs_f64();
+            let left = elapsed / done as f64 * (steps - done) as f64;
+            eprintln!(
+                "fewha: step {done} of {steps} ({:.0} %), {elapsed:.0} s elapsed, about {left:.0} s left",
+                100.0 * done as f64 / steps as f64
+            );
+        }
+        // A Ctrl-C in Python is seen here (the GIL is taken for a moment every 64 steps).
+        if step % 64 == 63 && !self.interrupted {
+            self.interrupted = Python::attach(|py| py.check_signals().is_err());
+        }
+    }
+
+    fn stop(&self) -> bool {
+        self.interrupted
+    }
+
+    fn frame(&mut self, step: usize, slopes: &[f32], commands: &[f32], rms: Option<&[f64]>) {
+        let rms: Option<Vec<f32>> = rms.map(|r| r.iter().map(|v| *v as f32).collect());
+        self.telemetry.record(step, slopes, commands, rms.as_deref());
+    }
+}
+
+/// What a simulation measured.
+///
+/// - `summary`: the dict `fewha simulate --json` prints (the configuration in brief, alpha,
+///   Strehl and RMS per probe and over the field, the timings);
+/// - `strehl`, `rms_nm`: per probe (float64 arrays, long exposure at `wavelength_um`);
+///   `uncorrected_strehl`, `uncorrected_rms_nm` the same without correction;
+/// - `times_s`, `rms_series_nm`: the evaluation times and the corrected RMS per probe at each
+///   (an (evaluations, probes) array);
+/// - `telemetry_steps`, `slopes`, `commands`, `residuals_nm`: the telemetry rows kept (one
+///   every `evaluate_every` steps within `telemetry_mib`; slopes NaN on the subapertures the
+///   reconstructor ignores, residuals NaN at a step without evaluation);
+/// - `psfs`: per probe a dict (`image`, `pixel_arcsec`, `strehl`) when the scenario asks for
+///   PSFs, else empty;
+/// - `reconstruction_ms`, `simulation_ms`: the time of every step (arrays);
+/// - `complete`, `steps_done`: False and the steps run when Ctrl-C stopped it early.
+#[pyclass(module = "fewha", frozen, get_all)]
+pub struct SimulationResult {
+    summary: Py<PyDict>,
+    strehl: Py<PyArray1<f64>>,
+    rms_nm: Py<PyArray1<f64>>,
+    uncorrected_strehl: Py<PyArray1<f64>>,
+    uncorrected_rms_nm: Py<PyArray1<f64>>,
+    times_s: Py<PyArray1<f64>>,
+    rms_series_nm: Py<PyAny>,
+    telemetry_steps: Py<PyArray1<u64>>,
+    slopes: Py<PyAny>,
+    commands: Py<PyAny>,
+    residuals_nm: Py<PyAny>,
+    psfs: Py<PyList>,
+    reconstruction_ms: Py<PyArray1<f64>>,
+    simulation_ms: Py<PyArray1<f64>>,
+    complete: bool,
+    steps_done: usize,
+    wavelength_um: f64,
+}
+
+#[pymethods]
+impl SimulationResult {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let field = self.summary.bind(py).get_item("field").ok().flatten();
+        let text = field.map(|f| f.to_string()).unwrap_or_default();
+        format!("SimulationResult(steps_done={}, complete={}, field={text})", self.steps_done, self.complete)
+    }
+}
+
+/// A (rows, columns) float array from rows of equal length.
+fn matrix<'py, T: numpy::Element + Copy>(
+    py: Python<'py>,
+    rows: &[Vec<T>],
+    columns: usize,
+) -> PyResult<Bound<'py, PyAny>> {
+    let flat: Vec<T> = rows.iter().flat_map(|r| r.iter().copied()).collect();
+    Ok(PyArray1::from_vec(py, flat).reshape([rows.len(), columns])?.into_any())
+}
+
+/// Runs the closed loop of `scenario` (its `[simulation]` settings): `steps` and `seed`
+/// override the scenario's (a short run's settling time is shortened to a quarter of it, as
+/// the CLI does, with a note on stderr); `progress` prints a line on stderr every 5 s;
+/// `telemetry_mib` caps the telemetry kept (the latest rows). The GIL is released during the
+/// run; Ctrl-C stops it at the next step and raises `KeyboardInterrupt`... unless
+/// `keep_partial=True`, which returns what was measured with `complete` False.
+#[pyfunction]
+#[pyo3(signature = (scenario, steps = None, seed = None, progress = true, telemetry_mib = 64, keep_partial = false))]
+pub fn simulate(
+    py: Python<'_>,
+    scenario: &Scenario,
+    steps: Option<usize>,
+    seed: Option<u64>,
+    progress: bool,
+    telemetry_mib: usize,
+    keep_partial: bool,
+) -> PyResult<SimulationResult> {
+    let mut s = scenario.inner.clone();
+    if let Some(steps) = steps {
+        if steps == 0 || steps > 100_000_000 {
+            return Err(PyValueError::new_err(format!("steps: {steps}: must be in 1..=100000000")));
+        }
+        if let Some(before) = s.set_steps(steps) {
+            eprintln!(
+                "fewha: note: steps={steps}: settling time shortened from {before} to {} steps (a quarter of the run)",
+                s.simulation.settle
+            );
+        }
+    }
+    if let Some(seed) = seed {
+        s.simulation.seed = seed;
+    }
+    fewha_host::sim::check::check(&s).map_err(errors::setting)?;
+    let layout = TelemetryLayout::from_scenario(&s);
+    let keep = Keep::within(telemetry_mib.saturating_mul(1 << 20), s.simulation.evaluate_every.max(1), &layout);
+    let now = Instant::now();
+    let mut watch =
+        Watch { telemetry: Telemetry::new(layout, keep), progress, started: now, last: now, interrupted: false };
+    let result: RunResult = py.detach(|| run_within(&s, &mut watch, None)).map_err(errors::run)?;
+    if watch.interrupted && !keep_partial {
+        return Err(PyKeyboardInterrupt::new_err(format!(
+            "the simulation was interrupted after {} of {} steps (keep_partial=True returns what was measured)",
+            result.steps_done, s.simulation.steps
+        )));
+    }
+    let t = &watch.telemetry;
+    let rows = TelemetryRows { kept: t.len(), dropped: t.dropped(), every: t.keep().every };
+    let summary = Summary::of_run(scenario.name.clone(), &s, &result, Some(rows)).map_err(errors::core)?;
+    let json = py.import("json")?;
+    let summary_dict: Bound<'_, PyDict> = json.getattr("loads")?.call1((to_json(&summary),))?.cast_into()?;
+
+    let per_probe = |f: &dyn Fn(&fewha_host::output::summary::ProbeRecord) -> f64| -> Vec<f64> {
+        summary.probes.iter().map(f).collect()
+    };
+    let probes = summary.probes.len();
+    let mut telemetry_steps = Vec::new();
+    let (mut slopes, mut commands, mut residuals) = (Vec::new(), Vec::new(), Vec::new());
+    for (step, s_row, c_row, r_row) in t.rows() {
+        telemetry_steps.push(step as u64);
+        slopes.push(s_row.to_vec());
+        commands.push(c_row.to_vec());
+        residuals.push(r_row.to_vec());
+    }
+    let layout = t.layout();
+    let psfs = PyList::empty(py);
+    // Pixels of lambda / (PADDING D), as the CLI's psf.fits says.
+    let pixel = s.simulation.wavelength / (PADDING as f64 * f64::from(s.reconstructor.telescope.diameter)) / ARCSEC;
+    for psf in &result.psfs {
+        let d = PyDict::new(py);
+        let n = psf.size();
+        d.set_item("image", PyArray1::from_vec(py, psf.image()).reshape([n, n])?)?;
+        d.set_item("pixel_arcsec", pixel)?;
+        d.set_item("strehl", psf.strehl())?;
+        psfs.append(d)?;
+    }
+    Ok(SimulationResult {
+        summary: summary_dict.unbind(),
+        strehl: PyArray1::from_vec(py, per_probe(&|p| p.strehl)).unbind(),
+        rms_nm: PyArray1::from_vec(py, per_probe(&|p| p.rms_nm)).unbind(),
+        uncorrected_strehl: PyArray1::from_vec(py, per_probe(&|p| p.uncorrected_strehl)).unbind(),
+        uncorrected_rms_nm: PyArray1::from_vec(py, per_probe(&|p| p.uncorrected_rms_nm)).unbind(),
+        times_s: PyArray1::from_slice(py, &result.times).unbind(),
+        rms_series_nm: matrix(py, &result.rms_series, probes)?.unbind(),
+        telemetry_steps: PyArray1::from_vec(py, telemetry_steps).unbind(),
+        slopes: matrix(py, &slopes, layout.slopes())?.unbind(),
+        commands: matrix(py, &commands, layout.commands())?.unbind(),
+        residuals_nm: matrix(py, &residuals, layout.probes())?.unbind(),
+        psfs: psfs.unbind(),
+        reconstruction_ms: PyArray1::from_slice(py, &result.step_ms).unbind(),
+        simulation_ms: PyArray1::from_slice(py, &result.simulation_ms).unbind(),
+        complete: summary.complete,
+        steps_done: summary.steps_done,
+        wavelength_um: summary.wavelength_um,
+    })
+}

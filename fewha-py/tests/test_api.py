@@ -1,0 +1,178 @@
+"""The Python API: scenario geometry, step results, state and layers, bad input."""
+
+import threading
+import time
+import warnings
+
+import numpy as np
+import pytest
+
+import fewha
+
+
+@pytest.fixture(scope="module")
+def ltao():
+    return fewha.Scenario.preset("ltao-small")
+
+
+def test_presets_and_scenario_sources(tmp_path, ltao):
+    names = [n for n, _ in fewha.presets()]
+    assert "maory" in names and "ltao-small" in names
+    text = ltao.to_toml()
+    assert fewha.Scenario.from_toml(text).slope_count == ltao.slope_count
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    assert fewha.Scenario(str(path)).command_count == ltao.command_count
+    assert fewha.Scenario("ltao-small").name == "ltao-small"
+
+
+def test_geometry(ltao):
+    sensors = ltao.sensors
+    assert len(sensors) == 5
+    assert sum(s["slope_count"] for s in sensors) == ltao.slope_count
+    first = sensors[0]
+    assert first["kind"] == "laser" and first["height_m"] == 90000.0
+    assert first["active"].shape == (16, 16) and first["active"].dtype == bool
+    assert 0 < first["active"].sum() < 256
+    assert sensors[-1]["kind"] == "natural" and sensors[-1]["height_m"] is None
+    assert [s["slope_offset"] for s in sensors] == list(np.cumsum([0] + [s["slope_count"] for s in sensors[:-1]]))
+    (dm,) = ltao.mirrors
+    assert dm["command_count"] == ltao.command_count == 17 * 17
+    np.testing.assert_allclose(dm["x_m"], (np.arange(17) - 8) * 0.5)
+    assert [l["size"] for l in ltao.layers] == [32, 32, 32]
+    assert ltao.probes_arcsec.shape[1] == 2
+
+
+def test_step_result_and_state(ltao):
+    r = fewha.Reconstructor(ltao)
+    frame = fewha.reference_sequence(ltao.slope_count, 1)[0]
+    result = r.step(frame)
+    assert result.good and result.frame == "good" and result.kind is None
+    assert result.iterations == 4 and np.isfinite(result.residual_norm)
+    assert result.commands.dtype == np.float32 and result.commands.shape == (ltao.command_count,)
+    assert result.mirrors[0].shape == (17, 17)
+    np.testing.assert_array_equal(result.mirrors[0].ravel(), result.commands)
+    np.testing.assert_array_equal(r.commands, result.commands)
+    state = r.state
+    assert set(state) == {"coefficients", "residual", "rhs", "commands", "previous_commands"}
+    assert state["coefficients"].size == 3 * 32 * 32
+    layers = r.layers()
+    assert len(layers) == 3 and layers[0]["phase"].shape == (32, 32)
+    np.testing.assert_allclose(r.layers(unit="m")[1]["phase"], layers[1]["phase"] * 1e-9)
+    # The layer pistons are removed (docs/design.md §3.10).
+    assert abs(layers[0]["phase"].mean()) < 1e-3 * np.abs(layers[0]["phase"]).max()
+
+
+def test_bad_frames_are_statuses_not_exceptions(ltao):
+    r = fewha.Reconstructor(ltao)
+    good = r.step(fewha.reference_sequence(ltao.slope_count, 1)[0]).commands.copy()
+    active = np.flatnonzero(ltao.sensors[1]["active"].ravel())
+    frame = np.zeros(ltao.slope_count, np.float32)
+    frame[ltao.sensors[1]["slope_offset"] + active[0]] = np.nan
+    bad = r.step(frame)
+    assert not bad.good and bad.kind == "NonFiniteSlope" and bad.wfs == 1 and bad.index == active[0]
+    assert "sensor 2" in bad.reason
+    np.testing.assert_array_equal(bad.commands, good)
+    # A NaN where the reconstructor never reads changes nothing.
+    inactive = np.flatnonzero(~ltao.sensors[1]["active"].ravel())
+    frame[:] = 0
+    frame[ltao.sensors[1]["slope_offset"] + inactive[0]] = np.nan
+    assert r.step(frame).good
+    huge = np.full(ltao.slope_count, 3e38, np.float32)
+    overflow = r.step(huge)
+    assert not overflow.good and overflow.kind in ("Breakdown", "NonFiniteCommand")
+
+
+def test_bad_arguments_raise_value_errors(ltao):
+    r = fewha.Reconstructor(ltao)
+    with pytest.raises(ValueError, match="slopes: 3 values"):
+        r.step(np.zeros(3, np.float32))
+    with pytest.raises(ValueError, match="slopes: shape"):
+        r.step(np.zeros((2, ltao.slope_count), np.float32))
+    with pytest.raises(ValueError, match="slopes: dtype"):
+        r.step(np.array(["x"] * ltao.slope_count))
+    with pytest.raises(ValueError, match="slopes"):
+        r.step("not slopes")
+    with pytest.raises(ValueError, match="executor"):
+        fewha.Reconstructor(ltao, executor="quantum")
+    with pytest.raises(ValueError, match="threads"):
+        fewha.Reconstructor(ltao, executor="threads", threads=0)
+    with pytest.raises(ValueError, match="unit"):
+        r.layers(unit="furlong")
+
+
+def test_configuration_errors_name_the_field(ltao):
+    text = ltao.to_toml()
+    with pytest.raises(fewha.ConfigurationError) as e:
+        fewha.Scenario.from_toml(text.replace("gain = 0.5", "gain = 2.0"))
+    assert e.value.field == "control.gain"
+    assert isinstance(e.value, ValueError)
+    with pytest.raises(fewha.ConfigurationError) as e:
+        fewha.Scenario.from_toml(text.replace("r0 = 0.157\nouter_scale", "r0 = -0.157\nouter_scale"))
+    assert e.value.field == "simulation.atmosphere.r0"
+    with pytest.raises(fewha.ConfigurationError, match="line"):
+        fewha.Scenario.from_toml("not = [toml")
+    with pytest.raises(fewha.ConfigurationError) as e:
+        fewha.Scenario.preset("no-such-preset")
+    assert e.value.field == "preset"
+    with pytest.raises(OSError):
+        fewha.Scenario.from_file("/no/such/file.toml")
+
+
+def test_float64_is_converted_with_a_warning(ltao):
+    r = fewha.Reconstructor(ltao)
+    frame = fewha.reference_sequence(ltao.slope_count, 1)[0]
+    with pytest.warns(UserWarning, match="float64"):
+        a = r.step(frame.astype(np.float64))
+    assert not a.borrowed
+    r.reset()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        b = r.step(frame.astype(np.float64), convert=True)
+        c_list = r.step(list(map(float, frame)), convert=True)
+    np.testing.assert_array_equal(a.commands, b.commands)
+    assert c_list.good
+
+
+def test_contiguous_float32_is_not_copied(ltao):
+    r = fewha.Reconstructor(ltao)
+    frame = fewha.reference_sequence(ltao.slope_count, 1)[0]
+    assert frame.flags["C_CONTIGUOUS"]
+    result = r.step(frame)
+    # The step read the caller's own memory.
+    assert result.borrowed and result.slopes_address == frame.ctypes.data
+    strided = np.zeros(2 * ltao.slope_count, np.float32)[::2]
+    result = r.step(strided)
+    assert not result.borrowed and result.slopes_address != strided.ctypes.data
+    as_float64 = frame.astype(np.float64)
+    result = r.step(as_float64, convert=True)
+    assert not result.borrowed and result.slopes_address != as_float64.ctypes.data
+    assert result.compute_ms > 0
+
+
+def test_the_gil_is_released_during_a_step():
+    scenario = fewha.Scenario.preset("maory")
+    r = fewha.Reconstructor(scenario)
+    frame = fewha.reference_sequence(scenario.slope_count, 1)[0]
+    r.step(frame)
+    ticks = []
+    stop = threading.Event()
+
+    def count():
+        while not stop.is_set():
+            ticks.append(time.perf_counter())
+
+    counter = threading.Thread(target=count)
+    counter.start()
+    try:
+        start = time.perf_counter()
+        for _ in range(5):
+            r.step(frame)
+        end = time.perf_counter()
+    finally:
+        stop.set()
+        counter.join()
+    during = [t for t in ticks if start <= t <= end]
+    # Without the GIL released, the counting thread would get only the interpreter's switch
+    # interval between steps; with it, it runs throughout the steps.
+    assert len(during) > 1000, f"{len(during)} ticks during {end - start:.3f} s of steps"

@@ -1,0 +1,54 @@
+"""The Python reconstructor gives the Rust executors' bits: over the reference sequence, the
+commands and the whole state after every step hash to the golden lines the Rust serial
+executor (and the firmware, the thread pools and lavapipe) produce."""
+
+import numpy as np
+import pytest
+
+import fewha
+from conftest import golden_lines, run_lines
+
+
+def test_reference_configuration_matches_the_rust_lines(data):
+    scenario = fewha.Scenario.from_file(data / "reference.toml")
+    golden = golden_lines(data / "reference_steps.txt")
+    frames = fewha.reference_sequence(scenario.slope_count, len(golden))
+    for executor in ["serial", "threads"]:
+        r = fewha.Reconstructor(scenario, executor=executor, threads=2 if executor == "threads" else None)
+        assert run_lines(r, frames) == golden, executor
+
+
+def test_ltao_small_matches_the_rust_lines(data):
+    scenario = fewha.Scenario.preset("ltao-small")
+    golden = golden_lines(data / "ltao_small_steps.txt")
+    frames = fewha.reference_sequence(scenario.slope_count, len(golden))
+    for executor, threads in [("serial", None), ("threads", 2), ("threads", 3)]:
+        r = fewha.Reconstructor(scenario, executor=executor, threads=threads)
+        assert run_lines(r, frames) == golden, (executor, threads)
+
+
+def test_gpu_matches_on_lavapipe(data):
+    scenario = fewha.Scenario.from_file(data / "reference.toml")
+    try:
+        r = fewha.Reconstructor(scenario, executor="gpu")
+    except fewha.DeviceError as e:
+        pytest.skip(f"no GPU adapter: {e}")
+    golden = golden_lines(data / "reference_steps.txt")
+    frames = fewha.reference_sequence(scenario.slope_count, len(golden))
+    lines = run_lines(r, frames)
+    # Bit-identical on lavapipe (the CI's adapter); elsewhere the documented bound applies,
+    # which the Rust tests check.
+    import os
+    if os.environ.get("FEWHA_REQUIRE_GPU"):
+        assert lines == golden
+
+
+def test_reset_starts_cold(data):
+    scenario = fewha.Scenario.from_file(data / "reference.toml")
+    golden = golden_lines(data / "reference_steps.txt")
+    frames = fewha.reference_sequence(scenario.slope_count, 3)
+    r = fewha.Reconstructor(scenario)
+    run_lines(r, frames)
+    r.reset()
+    assert not np.any(r.state_vector())
+    assert run_lines(r, frames) == golden[:3]

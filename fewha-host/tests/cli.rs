@@ -593,3 +593,30 @@ fn reconstruct_survives_a_breakdown_past_convergence_and_stops_at_a_cold_toleran
         .expect("relative residual");
     assert!(relative < 1e-2, "{text}");
 }
+
+/// All-zero slopes (b = 0) have the solution c = 0: `reconstruct` writes zero layers and
+/// commands with a relative residual of 0 (not NaN, which no FITS card can hold).
+#[test]
+fn reconstruct_of_zero_slopes_writes_zero_layers() {
+    let dir = temp_dir("zero-slopes");
+    let config = ltao_config(&dir);
+    let n = slope_count();
+    let slopes = dir.join("zero.npy");
+    std::fs::write(&slopes, npy("<f4", n, &vec![0u8; 4 * n])).expect("write");
+    let out = dir.join("zero.fits");
+    let o = fewha(&[
+        "reconstruct",
+        "--config",
+        config.to_str().expect("utf-8"),
+        "--slopes",
+        slopes.to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let header = String::from_utf8_lossy(&std::fs::read(&out).expect("read")[..2880]).into_owned();
+    assert!(
+        header.contains("RELRES  =                  0.0") || header.contains("RELRES  =                    0"),
+        "{header}"
+    );
+}

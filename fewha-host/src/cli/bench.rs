@@ -70,8 +70,12 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
         ExecutorArg::Team => ExecutorKind::Team,
         ExecutorArg::Gpu => ExecutorKind::Gpu,
     };
+    // A configuration the plan refuses is bad input (2); a device failure failed (1).
     let result = bench::run(&preset, executor, threads, args.steps as usize, args.warmup as usize, args.phases)
-        .map_err(|e| CliError::failed(e.to_string()))?;
+        .map_err(|e| match e {
+            bench::BenchError::Core(e) => CliError::from(e),
+            other => CliError::failed(other.to_string()),
+        })?;
 
     let mut mvm_points = Vec::new();
     let mut mvm_target = None;

@@ -199,12 +199,13 @@ impl From<fewha_core::Error> for CliError {
 }
 
 impl From<crate::sim::run::RunError> for CliError {
-    /// A setting or a screen the run cannot make is refused input (2); the rest failed (1).
+    /// A setting, a configuration the plan refuses (a footprint outside its grid) or a
+    /// screen the run cannot make is refused input (2); a run beyond the memory failed (1).
     fn from(e: crate::sim::run::RunError) -> Self {
         use crate::sim::run::RunError;
         match e {
-            RunError::Setting(_) | RunError::ScreenTooWide { .. } => CliError::usage(e.to_string()),
-            RunError::Core(_) | RunError::Memory { .. } => CliError::failed(e.to_string()),
+            RunError::Setting(_) | RunError::ScreenTooWide { .. } | RunError::Core(_) => CliError::usage(e.to_string()),
+            RunError::Memory { .. } => CliError::failed(e.to_string()),
         }
     }
 }

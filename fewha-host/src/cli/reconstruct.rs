@@ -162,7 +162,8 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
         }
         if let Some(t) = args.tolerance {
             if f64::from(residual) <= t * rhs_norm {
-                stop = format!("the tolerance {t:e} (relative residual {:.3e})", f64::from(residual) / rhs_norm);
+                let relative = if rhs_norm > 0.0 { f64::from(residual) / rhs_norm } else { 0.0 };
+                stop = format!("the tolerance {t:e} (relative residual {relative:.3e})");
                 break;
             }
         }
@@ -218,7 +219,8 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
                 .card(Card::new("PITCH", dm.pitch as f64, "actuator pitch [m]")),
         );
     }
-    let relative = f64::from(residual) / rhs_norm;
+    // b = 0 (all-zero slopes) has the solution c = 0 and nothing left: relative residual 0.
+    let relative = if rhs_norm > 0.0 { f64::from(residual) / rhs_norm } else { 0.0 };
     let cards = [
         Card::new("ITERS", iterations as i64, "PCG iterations run"),
         Card::new("STEPS", steps_run as i64, "warm-started steps run"),

@@ -188,8 +188,8 @@ fn tree_pair(lid: u32) {
 }
 
 // C^-1, part 1, workgroup (block, half, sensor): selects the active slopes (0 elsewhere) in
-// place and writes the block's sum (for the tip-tilt means). `second` = 1 is the second pass of an
-// elongated sensor (Pi B Pi), which leaves round-spot sensors alone.
+// place and writes the block's sum (for the tip-tilt means). `second` = 1 is the pass after an
+// elongated sensor's blocks (the sums of u = B s), which leaves round-spot sensors alone.
 @compute @workgroup_size(BLOCK)
 fn noise_select(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: vec3<u32>) {
     let g = tu[noise_args.list + wid.z];
@@ -212,38 +212,54 @@ fn noise_select(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id
     }
 }
 
-// C^-1, part 2, one slope per thread: tip-tilt-blind sensors subtract the mean of their half
-// (blocks added in order, one division by the active count; 0 on inactive subapertures);
-// then round-spot sensors multiply every slope by sigma^-2 (elongated ones apply their blocks
-// next, and `second` = 1 is their second projection).
+// C^-1, part 2, one slope per thread. Round spots (first pass): a tip-tilt-blind sensor
+// subtracts the mean of its half (blocks added in order, one division by the active count; 0 on
+// inactive subapertures), then every slope is multiplied by sigma^-2. Elongated spots: nothing
+// in the first pass (the blocks come next); in the second (`second` = 1) a tip-tilt-blind sensor
+// takes the exact MAP weight's tip-tilt term on u = B s: t = the sums of both halves,
+// l = G^-1 t, and u - (a l_x + b l_y, b l_x + c l_y) on active subapertures, 0 elsewhere.
 @compute @workgroup_size(GROUP)
 fn noise_finish(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
     let g = tu[noise_args.list + wid.z];
     let ns = tu[g + WR_NS];
     let m = ns * ns;
     if (gid.x >= 2u * m) { return; }
-    let round = tu[g + WR_NOISE_BLOCKS] == NONE;
-    if (noise_args.second == 1u && round) { return; }
+    let nb = tu[g + WR_NOISE_BLOCKS];
+    let round = nb == NONE;
+    if (round == (noise_args.second == 1u)) { return; }
     let half = gid.x / m;
     let i = gid.x % m;
     let slot = tu[g + WR_SLOPES] + gid.x;
-    var s = w[slot];
+    let lit = tu[tu[g + WR_ACTIVE] + i] != 0u;
     let count = tu[g + WR_COUNT];
-    if (tu[g + WR_TT] != 0u && count != 0u) {
-        let blocks = tu[g + WR_BLOCKS];
-        let partials = tu[g + WR_PARTIALS] + half * blocks;
-        var total = 0.0;
-        for (var b = 0u; b < blocks; b++) {
-            total = total + w[partials + b];
-        }
-        let mean = total / f32(count);
-        s = select(0.0, s - mean, tu[tu[g + WR_ACTIVE] + i] != 0u);
-    }
+    let tt = tu[g + WR_TT] != 0u;
+    let blocks = tu[g + WR_BLOCKS];
+    let partials = tu[g + WR_PARTIALS];
     if (round) {
+        var s = w[slot];
+        if (tt && count != 0u) {
+            let mean = combine(partials + half * blocks, blocks) / f32(count);
+            s = select(0.0, s - mean, lit);
+        }
         w[slot] = s * bitcast<f32>(tu[g + WR_INV_VAR]);
-    } else {
-        w[slot] = s;
+        return;
     }
+    if (!tt) { return; }
+    let tx = combine(partials, blocks);
+    let ty = combine(partials + blocks, blocks);
+    let g00 = tf[nb + 3u * m];
+    let g01 = tf[nb + 3u * m + 1u];
+    let g11 = tf[nb + 3u * m + 2u];
+    let lx = g00 * tx + g01 * ty;
+    let ly = g01 * tx + g11 * ty;
+    let a = tf[nb + 3u * i];
+    let b = tf[nb + 3u * i + 1u];
+    let c = tf[nb + 3u * i + 2u];
+    var correction = b * lx + c * ly;
+    if (half == 0u) {
+        correction = a * lx + b * ly;
+    }
+    w[slot] = select(0.0, w[slot] - correction, lit);
 }
 
 // The elongated spot's blocks, one subaperture per thread: (x, y) = (a x + b y, b x + c y).

@@ -127,7 +127,8 @@ impl Builder<'_> {
         self.push(call::noise_select(NoiseArgs { list, count, second: 0 }), select);
         self.over(wfs, 2 * ext.subapertures, finish(0));
         if ext.elongated {
-            // Pi B Pi: the blocks, then the second selection and projection.
+            // Elongated spots: u = B s, then the sums of u and, for a tip-tilt-blind sensor, the
+            // exact MAP weight's tip-tilt term u - B T G^-1 T^T u.
             self.records(call::noise_blocks, wfs, ext.subapertures);
             self.push(call::noise_select(NoiseArgs { list, count, second: 1 }), select);
             self.over(wfs, 2 * ext.subapertures, finish(1));

@@ -53,20 +53,34 @@ pub fn elongated_covariance(telescope: &Telescope, wfs: &Wfs, s: usize) -> nalge
     rotation * diagonal * rotation.transpose()
 }
 
-/// `C^-1` of sensor `g` from its definition: `P B P` with P the selection of the active slopes
-/// (and, tip-tilt blind, the removal of each axis's mean over them) and B the inverse of each
-/// subaperture's 2 x 2 covariance ([`elongated_covariance`]; `sigma^-2 I` for a round spot).
+/// `C^-1` of sensor `g` from its definition. B is the inverse of each active subaperture's
+/// 2 x 2 covariance ([`elongated_covariance`]; `sigma^-2 I` for a round spot), zero on inactive
+/// ones. A sensor that sees tip-tilt is weighted by B; a tip-tilt-blind one by the MAP weight
+/// with its tip-tilt of unbounded variance, the limit `B - B T (T^T B T)^-1 T^T B`, T the two
+/// tip-tilt columns (ones on the active x slopes, ones on the active y slopes).
 pub fn noise_of(telescope: &Telescope, wfs: &Wfs, active: &[u8]) -> DMatrix<f64> {
     let n = active.len();
-    let projection = noise_block(active, 1.0, wfs.tip_tilt_blind);
     let mut b = DMatrix::zeros(2 * n, 2 * n);
-    for s in 0..n {
+    for s in (0..n).filter(|s| active[*s] != 0) {
         let inverse = elongated_covariance(telescope, wfs, s).try_inverse().expect("SPD covariance");
         for (i, j) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
             b[(i * n + s, j * n + s)] = inverse[(i, j)];
         }
     }
-    &projection * b * &projection
+    if !wfs.tip_tilt_blind {
+        return b;
+    }
+    let mut t = DMatrix::zeros(2 * n, 2);
+    for s in (0..n).filter(|s| active[*s] != 0) {
+        t[(s, 0)] = 1.0;
+        t[(n + s, 1)] = 1.0;
+    }
+    let bt = &b * &t;
+    let g = t.transpose() * &bt;
+    match g.try_inverse() {
+        Some(g_inverse) => &b - &bt * g_inverse * bt.transpose(),
+        None => b,
+    }
 }
 
 /// The block of `C^-1` for one sensor from its definition: `sigma^-2` on active slopes, with

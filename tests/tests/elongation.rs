@@ -1,6 +1,7 @@
 //! LGS spot elongation in the noise model (docs/design.md §3.3): the plan's 2 x 2 blocks are symmetric
 //! positive definite and are the inverses of the covariances the physics gives (dense f64
-//! oracle), the core's `C^-1` equals the dense `P B P`, and the simulation's elongated noise
+//! oracle), the core's `C^-1` equals the dense MAP weight `B - B T (T^T B T)^-1 T^T B` (blind to
+//! tip-tilt), and the simulation's elongated noise
 //! has that covariance.
 
 use fewha_core::Wfs;
@@ -25,7 +26,7 @@ fn blocks_are_spd_inverses_of_the_physical_covariances() {
             assert!(noise.blocks.is_empty(), "a round spot has no blocks");
             continue;
         }
-        for (s, block) in noise.blocks.chunks_exact(3).enumerate() {
+        for (s, block) in noise.blocks.chunks_exact(3).take(noise.active.len()).enumerate() {
             if noise.active[s] == 0 {
                 assert_eq!(block, [0.0, 0.0, 0.0]);
                 continue;
@@ -45,7 +46,7 @@ fn blocks_are_spd_inverses_of_the_physical_covariances() {
 }
 
 #[test]
-fn core_noise_weighting_equals_the_dense_p_b_p() {
+fn core_noise_weighting_equals_the_dense_map_weight() {
     let preset = small_mcao_elongated();
     let cfg = preset.config();
     let mut storage = Storage::new(&cfg).expect("layout");
@@ -60,9 +61,31 @@ fn core_noise_weighting_equals_the_dense_p_b_p() {
         let dense = noise_of(&cfg.telescope, wfs, noise.active) * DVector::from_vec(widen(&slopes));
         let e = relative_error(&widen(&applied), dense.as_slice());
         println!("WFS {g}: relative error {e:.2e}");
-        assert!(e < 1e-5, "WFS {g}: C^-1 s differs from the dense P B P s: {e}");
+        assert!(e < 1e-5, "WFS {g}: C^-1 s differs from the dense MAP weight: {e}");
         let m = noise_of(&cfg.telescope, wfs, noise.active);
-        assert!((&m - m.transpose()).norm() <= 1e-12 * m.norm(), "P B P is symmetric");
+        assert!((&m - m.transpose()).norm() <= 1e-12 * m.norm(), "the weight is symmetric");
+        if wfs.tip_tilt_blind {
+            // Blind to tip-tilt: C^-1 T = 0 (dense), and the core's weight of a pure tip-tilt
+            // vanishes to f32 rounding.
+            let n = noise.active.len();
+            let mut tilt = vec![0.0f32; 2 * n];
+            for (i, a) in noise.active.iter().enumerate() {
+                if *a != 0 {
+                    tilt[i] = 1.0;
+                    tilt[n + i] = -0.5;
+                }
+            }
+            let dense_tilt = &m * DVector::from_vec(widen(&tilt));
+            assert!(dense_tilt.norm() <= 1e-9 * m.norm(), "WFS {g}: dense C^-1 T is not 0");
+            let mut core_tilt = tilt.clone();
+            noise.apply(&mut core_tilt, &mut partials);
+            let size: f64 = noise.blocks.iter().map(|v| (*v as f64).abs()).fold(0.0, f64::max) * (n as f64).sqrt();
+            let left = core_tilt.iter().map(|v| (*v as f64).powi(2)).sum::<f64>().sqrt();
+            assert!(
+                left <= 1e-5 * size.max(noise.inverse_variance as f64 * (n as f64).sqrt()),
+                "WFS {g}: core C^-1 T = {left:e}"
+            );
+        }
     }
 }
 

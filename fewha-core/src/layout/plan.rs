@@ -34,8 +34,9 @@ crate::regions! {
         /// The slope scale k / (illuminated cells) of each subaperture, 0 if inactive.
         subaperture_scale = subapertures,
         /// The 2 x 2 inverse noise covariance of each subaperture as `[a, b, c]`
-        /// (`[[a, b], [b, c]]`); empty for a round spot.
-        noise_blocks = if elongated { 3 * subapertures } else { 0 },
+        /// (`[[a, b], [b, c]]`), then `(T^T B T)^-1` as `[g00, g01, g11]` (the exact MAP
+        /// weight of a tip-tilt-blind sensor); empty for a round spot.
+        noise_blocks = if elongated { 3 * subapertures + 3 } else { 0 },
     }
 }
 

@@ -7,10 +7,21 @@
 //! core's block sums (`reduce`) over the selected (zeroed) vectors, then one IEEE
 //! division by the active count.
 //!
-//! With an elongated laser spot (docs/design.md §3.3) the weighting is `Pi B Pi` instead, B the
-//! block-diagonal 2 x 2 inverse covariances `[[a, b], [b, c]]` per subaperture (from the plan):
-//! select, project, `(x, y) = (a x + b y, b x + c y)` per subaperture (zero blocks on inactive
-//! ones), project again. Symmetric, since Pi and B are.
+//! With an elongated laser spot (docs/design.md §3.3), B the block-diagonal 2 x 2 inverse
+//! covariances `[[a, b], [b, c]]` per subaperture (from the plan), the weighting is B for a
+//! sensor that sees tip-tilt, and for a tip-tilt-blind one the exact MAP weight
+//!
+//! ```text
+//! C^-1 = B - B T (T^T B T)^-1 T^T B
+//! ```
+//!
+//! (T the tip-tilt columns: ones on the active x slopes, ones on the active y slopes; the limit
+//! of a tip-tilt covariance growing without bound, docs/design.md §3.3). Applied as: select;
+//! `u = B s` per subaperture (`(x, y) = (a x + b y, b x + c y)`); `t = (sum u_x, sum u_y)`
+//! by the core's block sums; `l = G^-1 t` (`G^-1` from the plan,
+//! `l_x = g00 t_x + g01 t_y`, `l_y = g01 t_x + g11 t_y`); then on the active subapertures
+//! `x = u_x - (a l_x + b l_y)`, `y = u_y - (b l_x + c l_y)`, 0 elsewhere. For a round spot
+//! (B = sigma^-2 I) this is `sigma^-2 Pi`, the round path above.
 
 use crate::reduce::{combine, sum_partials};
 
@@ -25,7 +36,8 @@ pub struct NoiseWeighting<'a> {
     pub inverse_variance: f32,
     /// Project out the mean slopes (LGS tip-tilt blindness).
     pub tip_tilt_blind: bool,
-    /// `[a, b, c]` per subaperture for an elongated spot, or empty (round spot).
+    /// `[a, b, c]` per subaperture then `[g00, g01, g11]` of `(T^T B T)^-1` for an elongated
+    /// spot, or empty (round spot).
     pub blocks: &'a [f32],
 }
 
@@ -61,10 +73,10 @@ impl NoiseWeighting<'_> {
     /// `slopes = C_eta^-1 slopes` in place.
     pub fn apply(&self, slopes: &mut [f32], partials: &mut [f32]) {
         self.select(slopes);
-        if self.tip_tilt_blind {
-            self.project_tip_tilt(slopes, partials);
-        }
         if self.blocks.is_empty() {
+            if self.tip_tilt_blind {
+                self.project_tip_tilt(slopes, partials);
+            }
             let w = self.inverse_variance;
             for s in slopes.iter_mut() {
                 *s *= w;
@@ -73,7 +85,31 @@ impl NoiseWeighting<'_> {
         }
         self.apply_blocks(slopes);
         if self.tip_tilt_blind {
-            self.project_tip_tilt(slopes, partials);
+            self.remove_weighted_tip_tilt(slopes, partials);
+        }
+    }
+
+    /// The exact MAP weight's tip-tilt term on `u = B s` (selected): `u - B T G^-1 T^T u`.
+    fn remove_weighted_tip_tilt(&self, slopes: &mut [f32], partials: &mut [f32]) {
+        let n = self.active.len();
+        let half_partials = partials.len() / 2;
+        let mut t = [0.0f32; 2];
+        for ((half, part), t) in slopes.chunks_exact(n).zip(partials.chunks_exact_mut(half_partials)).zip(&mut t) {
+            sum_partials(half, part);
+            *t = combine(part);
+        }
+        let g = match self.blocks.get(3 * n..3 * n + 3) {
+            Some(&[g00, g01, g11]) => [g00, g01, g11],
+            _ => [0.0; 3],
+        };
+        let lx = g[0] * t[0] + g[1] * t[1];
+        let ly = g[1] * t[0] + g[2] * t[1];
+        let (sx, sy) = slopes.split_at_mut(n);
+        for (((x, y), block), a) in sx.iter_mut().zip(sy.iter_mut()).zip(self.blocks.chunks_exact(3)).zip(self.active) {
+            let (ba, bb, bc) = (block[0], block[1], block[2]);
+            let (cx, cy) = (ba * lx + bb * ly, bb * lx + bc * ly);
+            *x = if *a != 0 { *x - cx } else { 0.0 };
+            *y = if *a != 0 { *y - cy } else { 0.0 };
         }
     }
 

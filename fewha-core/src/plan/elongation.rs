@@ -11,10 +11,17 @@
 //!
 //! with `q = 1 / (1 + e^2)`: symmetric positive definite (eigenvalues `sigma^-2 q` radially and
 //! `sigma^-2` tangentially). At the launch position itself (r = 0) the spot is round.
+//!
+//! After the blocks comes `G^-1 = (T^T B T)^-1` as `[g00, g01, g11]`, T the two tip-tilt
+//! columns over the active subapertures: `G = [[sum a, sum b], [sum b, sum c]]`, summed in f64
+//! over the stored (f32) blocks so that the weight of [`crate::operators::noise`] is blind to
+//! exactly the tip-tilt of the blocks it applies, and inverted in f64 (zeros when singular, no
+//! active subaperture).
 
 use crate::config::{GuideStar, Telescope, Wfs};
 
-/// Writes `[a, b, c]` per subaperture into `out` (3 n_s^2 values; zeros for inactive ones).
+/// Writes `[a, b, c]` per subaperture into `out` (zeros for inactive ones), then
+/// `[g00, g01, g11]` of `(T^T B T)^-1`: `3 n_s^2 + 3` values.
 pub fn inverse_covariance(telescope: &Telescope, wfs: &Wfs, active: &[u8], out: &mut [f32]) {
     let (Some(e), GuideStar::Laser { height }) = (wfs.elongation, wfs.guide_star) else {
         out.fill(0.0);
@@ -26,7 +33,8 @@ pub fn inverse_covariance(telescope: &Telescope, wfs: &Wfs, active: &[u8], out: 
     let sigma = wfs.noise_sigma as f64;
     let w = 1.0 / (sigma * sigma);
     let per_metre = e.sodium_thickness as f64 / (h2 * e.spot_size as f64);
-    for (s, (block, on)) in out.chunks_exact_mut(3).zip(active).enumerate() {
+    let (blocks, inverse) = out.split_at_mut(out.len().saturating_sub(3));
+    for (s, (block, on)) in blocks.chunks_exact_mut(3).zip(active).enumerate() {
         if *on == 0 {
             block.fill(0.0);
             continue;
@@ -40,5 +48,17 @@ pub fn inverse_covariance(telescope: &Telescope, wfs: &Wfs, active: &[u8], out: 
         block[0] = (w * (cos * cos * q + sin * sin)) as f32;
         block[1] = (w * (cos * sin * (q - 1.0))) as f32;
         block[2] = (w * (sin * sin * q + cos * cos)) as f32;
+    }
+    // G = T^T B T over the stored blocks (inactive ones are zero), inverted in f64.
+    let (mut g00, mut g01, mut g11) = (0.0f64, 0.0f64, 0.0f64);
+    for block in blocks.chunks_exact(3) {
+        g00 += block[0] as f64;
+        g01 += block[1] as f64;
+        g11 += block[2] as f64;
+    }
+    let det = g00 * g11 - g01 * g01;
+    let g = if det > 0.0 && det.is_finite() { [g11 / det, -g01 / det, g00 / det] } else { [0.0; 3] };
+    for (o, v) in inverse.iter_mut().zip(g) {
+        *o = v as f32;
     }
 }

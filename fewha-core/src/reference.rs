@@ -11,7 +11,7 @@
 //! converted to f32, a multiplication by a power of two, then lane-wise `+ - *` on finite
 //! values), so it is bit-identical on every IEEE-754 target, soft-float ones included.
 
-use crate::config::{Basis, Config, Control, Dm, Layer, Mode, Solver, Telescope, Wfs};
+use crate::config::{Basis, Config, Control, Dm, Elongation, Layer, Mode, Solver, Telescope, Wfs};
 use crate::hash::{fold, hash, FNV_OFFSET};
 use crate::reconstructor::{Frame, State, StepStatus};
 use core::fmt;
@@ -19,16 +19,21 @@ use core::fmt;
 /// Guide-star off-axis angle of the reference system: 20 arcsec, in radians.
 const OFF_AXIS: f32 = 9.696_274e-5;
 
+/// The first laser's spot is elongated as at an ELT (launched from 4 m off axis, a 20 km sodium
+/// layer, a 0.5 arcsec spot: up to eight spot sizes of streak), so that the reference sequence
+/// covers the exact MAP weight of an elongated tip-tilt-blind sensor; the second stays round.
+const ELONGATION: Elongation = Elongation { launch: [4.0, 0.0], sodium_thickness: 20_000.0, spot_size: 2.424_068_4e-6 };
+
 const WFS: [Wfs; 3] = [
-    Wfs::laser(8, [OFF_AXIS, 0.0], 90_000.0, 1.0),
+    Wfs::laser(8, [OFF_AXIS, 0.0], 90_000.0, 1.0).with_elongation(ELONGATION),
     Wfs::laser(8, [-OFF_AXIS, 0.0], 90_000.0, 1.0),
     Wfs::natural(2, [0.0, OFF_AXIS], 0.5).with_nodes(4),
 ];
 const LAYERS: [Layer; 2] = [Layer::new(0.0, 0.6, 16, 1.0), Layer::new(4000.0, 0.4, 16, 1.0)];
 const DMS: [Dm; 2] = [Dm::new(0.0, 9, 1.0), Dm::new(4000.0, 9, 1.0)];
 
-/// The reference configuration: an 8 m telescope, two LGS (8 x 8 subapertures, 90 km) and one
-/// NGS (2 x 2, k = 4), two 16 x 16 layers at 0 and 4 km, MCAO with two 9 x 9 mirrors, 4 PCG
+/// The reference configuration: an 8 m telescope, two LGS (8 x 8 subapertures, 90 km; the
+/// first with an elongated spot) and one NGS (2 x 2, k = 4), two 16 x 16 layers at 0 and 4 km, MCAO with two 9 x 9 mirrors, 4 PCG
 /// iterations, closed loop with gain 0.5. Its whole footprint is about 48 kB.
 pub const CONFIG: Config<'static> = Config {
     telescope: Telescope::new(8.0, 0.2),

@@ -99,8 +99,8 @@ mod solver;
 mod wavelet;
 
 pub use config::{
-    Basis, Config, Control, Dm, Elongation, GuideStar, Layer, Levels, LoopMode, Mode, Regularization, Solver,
-    Telescope, Wavelet, Wfs,
+    Basis, Config, Control, Dm, ElongatedWeight, Elongation, GuideStar, Layer, Levels, LoopMode, Mode, Regularization,
+    Solver, Telescope, Wavelet, Wfs,
 };
 pub use error::{Error, Field};
 pub use executor::{Executor, Job, Serial};

@@ -11,7 +11,7 @@
 //! converted to f32, a multiplication by a power of two, then lane-wise `+ - *` on finite
 //! values), so it is bit-identical on every IEEE-754 target, soft-float ones included.
 
-use crate::config::{Basis, Config, Control, Dm, Elongation, Layer, Mode, Solver, Telescope, Wfs};
+use crate::config::{Basis, Config, Control, Dm, ElongatedWeight, Elongation, Layer, Mode, Solver, Telescope, Wfs};
 use crate::hash::{fold, hash, FNV_OFFSET};
 use crate::reconstructor::{Frame, State, StepStatus};
 use core::fmt;
@@ -22,7 +22,12 @@ const OFF_AXIS: f32 = 9.696_274e-5;
 /// The first laser's spot is elongated as at an ELT (launched from 4 m off axis, a 20 km sodium
 /// layer, a 0.5 arcsec spot: up to eight spot sizes of streak), so that the reference sequence
 /// covers the exact MAP weight of an elongated tip-tilt-blind sensor; the second stays round.
-const ELONGATION: Elongation = Elongation { launch: [4.0, 0.0], sodium_thickness: 20_000.0, spot_size: 2.424_068_4e-6 };
+const ELONGATION: Elongation = Elongation {
+    launch: [4.0, 0.0],
+    sodium_thickness: 20_000.0,
+    spot_size: 2.424_068_4e-6,
+    weight: ElongatedWeight::Map,
+};
 
 const WFS: [Wfs; 3] = [
     Wfs::laser(8, [OFF_AXIS, 0.0], 90_000.0, 1.0).with_elongation(ELONGATION),

@@ -211,7 +211,7 @@ proptest! {
     fn tip_tilt_projection_is_a_symmetric_idempotent_projection(n in 1usize..600, seed in any::<u64>(), density in 0.05f64..1.0) {
         let active: Vec<u8> = vector(seed ^ 9, n).iter().map(|v| u8::from(((*v as f64) + 1.0) / 2.0 < density)).collect();
         let count = active.iter().map(|a| *a as u32).sum();
-        let noise = NoiseWeighting { blocks: &[], active: &active, active_count: count, inverse_variance: 1.0, tip_tilt_blind: true };
+        let noise = NoiseWeighting { blocks: &[], active: &active, active_count: count, inverse_variance: 1.0, tip_tilt_blind: true, projected: false };
         let mut partials = vec![0.0; 2 * n.div_ceil(fewha_core::internals::reduce::BLOCK)];
         let project = |v: &[f32], partials: &mut [f32]| {
             let mut v = v.to_vec();

@@ -239,7 +239,9 @@ records! {
         COUNT,
         /// Bits of sigma^-2 (round spot).
         INV_VAR,
-        /// 1 when the sensor is tip-tilt blind.
+        /// 0 when the sensor sees tip-tilt; 1 when it is blind (sigma^-2 Pi, or with an
+        /// elongated spot the exact MAP weight); 2 when blind with an elongated spot weighted
+        /// `Pi B Pi`.
         TT,
         /// `w` offset of the sensor's measured slopes.
         MEASURED,

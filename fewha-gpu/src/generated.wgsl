@@ -81,7 +81,8 @@ const WR_ACTIVE: u32 = 8u;
 const WR_COUNT: u32 = 9u;
 // Bits of sigma^-2 (round spot).
 const WR_INV_VAR: u32 = 10u;
-// 1 when the sensor is tip-tilt blind.
+// 0 when the sensor sees tip-tilt; 1 when it is blind (sigma^-2 Pi, or with an elongated spot the
+// exact MAP weight); 2 when blind with an elongated spot weighted `Pi B Pi`.
 const WR_TT: u32 = 11u;
 // `w` offset of the sensor's measured slopes.
 const WR_MEASURED: u32 = 12u;

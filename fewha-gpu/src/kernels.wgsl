@@ -214,10 +214,11 @@ fn noise_select(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id
 
 // C^-1, part 2, one slope per thread. Round spots (first pass): a tip-tilt-blind sensor
 // subtracts the mean of its half (blocks added in order, one division by the active count; 0 on
-// inactive subapertures), then every slope is multiplied by sigma^-2. Elongated spots: nothing
-// in the first pass (the blocks come next); in the second (`second` = 1) a tip-tilt-blind sensor
-// takes the exact MAP weight's tip-tilt term on u = B s: t = the sums of both halves,
-// l = G^-1 t, and u - (a l_x + b l_y, b l_x + c l_y) on active subapertures, 0 elsewhere.
+// inactive subapertures), then every slope is multiplied by sigma^-2. Elongated spots with the
+// exact MAP weight (TT 1): nothing in the first pass (the blocks come next); in the second
+// (`second` = 1) the tip-tilt term on u = B s: t = the sums of both halves, l = G^-1 t, and
+// u - (a l_x + b l_y, b l_x + c l_y) on active subapertures, 0 elsewhere. Elongated spots
+// weighted Pi B Pi (TT 2): the mean removed in both passes, around the blocks.
 @compute @workgroup_size(GROUP)
 fn noise_finish(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
     let g = tu[noise_args.list + wid.z];
@@ -226,7 +227,9 @@ fn noise_finish(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgrou
     if (gid.x >= 2u * m) { return; }
     let nb = tu[g + WR_NOISE_BLOCKS];
     let round = nb == NONE;
-    if (round == (noise_args.second == 1u)) { return; }
+    let second = noise_args.second == 1u;
+    if (round && second) { return; }
+    if (!round && !second && tu[g + WR_TT] != 2u) { return; }
     let half = gid.x / m;
     let i = gid.x % m;
     let slot = tu[g + WR_SLOPES] + gid.x;
@@ -235,6 +238,13 @@ fn noise_finish(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgrou
     let tt = tu[g + WR_TT] != 0u;
     let blocks = tu[g + WR_BLOCKS];
     let partials = tu[g + WR_PARTIALS];
+    if (tu[g + WR_TT] == 2u) {
+        if (count != 0u) {
+            let mean = combine(partials + half * blocks, blocks) / f32(count);
+            w[slot] = select(0.0, w[slot] - mean, lit);
+        }
+        return;
+    }
     if (round) {
         var s = w[slot];
         if (tt && count != 0u) {

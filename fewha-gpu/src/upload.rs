@@ -402,7 +402,13 @@ pub fn pack(plan: &Plan) -> Upload {
         r[wfs::ADJ] = at(adjoint);
         r[wfs::COUNT] = noise.active_count;
         r[wfs::INV_VAR] = noise.inverse_variance.to_bits();
-        r[wfs::TT] = noise.tip_tilt_blind as u32;
+        // 0: sees tip-tilt; 1: blind (sigma^-2 Pi, or the exact MAP weight with blocks);
+        // 2: blind with blocks, weighted Pi B Pi.
+        r[wfs::TT] = match (noise.tip_tilt_blind, noise.projected && !noise.blocks.is_empty()) {
+            (false, _) => 0,
+            (true, false) => 1,
+            (true, true) => 2,
+        };
         r[wfs::MEASURED] = at(work.measured + cfg.slope_offset(g));
         r[wfs::PARTIALS] = at(partials);
         r[wfs::BLOCKS] = at(blocks);

@@ -37,6 +37,16 @@ pub fn small_mcao_elongated() -> Preset {
     p
 }
 
+/// [`small_mcao_elongated`] with its tip-tilt-blind sensors weighted `Pi B Pi`
+/// (`ElongatedWeight::Projected`) instead of the exact MAP weight.
+pub fn small_mcao_elongated_projected() -> Preset {
+    let mut p = small_mcao_elongated();
+    for e in p.wfs.iter_mut().filter_map(|w| w.elongation.as_mut()) {
+        e.weight = fewha_core::ElongatedWeight::Projected;
+    }
+    p
+}
+
 /// MCAO with more layers than mirrors: `small_mcao`'s sensors, three layers (0, 4, 8 km),
 /// two mirrors (0 km, 9 x 9 of 1 m; 6 km, 7 x 7 of 2 m), the least-squares fit over three
 /// directions (on axis and +-30" in x, weights 1, 0.5, 0.5) with `fit_iterations` CG steps.

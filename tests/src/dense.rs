@@ -70,6 +70,11 @@ pub fn noise_of(telescope: &Telescope, wfs: &Wfs, active: &[u8]) -> DMatrix<f64>
     if !wfs.tip_tilt_blind {
         return b;
     }
+    if wfs.elongation.is_some_and(|e| e.weight == fewha_core::ElongatedWeight::Projected) {
+        // Pi B Pi, Pi the removal of each axis's mean over the active slopes.
+        let projection = noise_block(active, 1.0, true);
+        return &projection * b * &projection;
+    }
     let mut t = DMatrix::zeros(2 * n, 2);
     for s in (0..n).filter(|s| active[*s] != 0) {
         t[(s, 0)] = 1.0;

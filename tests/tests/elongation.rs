@@ -47,7 +47,15 @@ fn blocks_are_spd_inverses_of_the_physical_covariances() {
 
 #[test]
 fn core_noise_weighting_equals_the_dense_map_weight() {
-    let preset = small_mcao_elongated();
+    check_against_dense(small_mcao_elongated());
+}
+
+#[test]
+fn the_projected_weight_equals_the_dense_p_b_p() {
+    check_against_dense(fewha_tests::configs::small_mcao_elongated_projected());
+}
+
+fn check_against_dense(preset: fewha_host::presets::Preset) {
     let cfg = preset.config();
     let mut storage = Storage::new(&cfg).expect("layout");
     let r = storage.build(cfg).expect("plan");

@@ -8,7 +8,9 @@ use fewha_core::{Executor, Serial};
 use fewha_host::executor::{GlobalPool, Rayon, Team};
 use fewha_host::presets::{scenario, Preset};
 use fewha_host::storage::Storage;
-use fewha_tests::configs::{small_fit, small_ltao, small_mcao, small_mcao_elongated, small_moao, Rng};
+use fewha_tests::configs::{
+    small_fit, small_ltao, small_mcao, small_mcao_elongated, small_mcao_elongated_projected, small_moao, Rng,
+};
 
 /// Per-step (commands hash, state hash) of a closed-loop sequence of `steps` frames.
 fn hashes<E: Executor>(preset: &Preset, exec: &E, steps: usize) -> Vec<(u64, u64)> {
@@ -35,6 +37,7 @@ fn thread_pool_and_team_are_bit_identical_to_serial_for_any_thread_count() {
         ("small_moao", small_moao()),
         ("ltao-small", ltao),
         ("elongated", small_mcao_elongated()),
+        ("elongated-projected", small_mcao_elongated_projected()),
         ("L > M fit", small_fit(4)),
     ] {
         let reference = hashes(&preset, &Serial, 12);

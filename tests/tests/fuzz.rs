@@ -43,7 +43,12 @@ fn wfs() -> impl Strategy<Value = Wfs> {
             noise_sigma: sigma,
             tip_tilt_blind: tt,
             illumination_threshold: threshold,
-            elongation: elongation.map(|(x, t, s)| Elongation { launch: [x, 0.0], sodium_thickness: t, spot_size: s }),
+            elongation: elongation.map(|(x, t, s)| Elongation {
+                launch: [x, 0.0],
+                sodium_thickness: t,
+                spot_size: s,
+                weight: Default::default(),
+            }),
         })
 }
 

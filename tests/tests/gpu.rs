@@ -8,7 +8,9 @@
 
 use fewha_core::{BadFrame, Frame, Reconstruct};
 use fewha_host::presets::scenario;
-use fewha_tests::configs::{small_fit, small_ltao, small_mcao, small_mcao_elongated, small_moao, Rng};
+use fewha_tests::configs::{
+    small_fit, small_ltao, small_mcao, small_mcao_elongated, small_mcao_elongated_projected, small_moao, Rng,
+};
 use fewha_tests::gpu::{compare, gpu_or_skip};
 
 const GOLDEN: &str = include_str!("../data/reference_steps.txt");
@@ -41,6 +43,7 @@ fn every_mode_and_loop_matches_the_core_step_by_step() {
         ("open loop", open),
         ("ltao-small", ltao),
         ("elongated", small_mcao_elongated()),
+        ("elongated-projected", small_mcao_elongated_projected()),
         ("L > M fit", small_fit(4)),
         ("L > M fit, converging", small_fit(60)),
     ] {

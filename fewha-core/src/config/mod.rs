@@ -110,6 +110,21 @@ pub struct Elongation {
     pub sodium_thickness: f32,
     /// The round spot's angular size, radians (about 1 arcsec).
     pub spot_size: f32,
+    /// How a tip-tilt-blind sensor weights its slopes with these blocks (docs/design.md §3.3).
+    pub weight: ElongatedWeight,
+}
+
+/// The noise weight of a tip-tilt-blind sensor with an elongated spot, B its blocks.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ElongatedWeight {
+    /// The exact MAP weight `B - B T (T^T B T)^-1 T^T B` (the default): the inverse of the
+    /// noise covariance once tip-tilt is unknown.
+    #[default]
+    Map,
+    /// `Pi B Pi`, Pi the removal of the mean slopes: not the inverse covariance, but measured
+    /// slightly better in closed loop at strong elongation with the MAORY presets' tuned alpha
+    /// (docs/design.md §3.3), so it stays selectable.
+    Projected,
 }
 
 impl Wfs {

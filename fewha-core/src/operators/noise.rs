@@ -21,7 +21,9 @@
 //! by the core's block sums; `l = G^-1 t` (`G^-1` from the plan,
 //! `l_x = g00 t_x + g01 t_y`, `l_y = g01 t_x + g11 t_y`); then on the active subapertures
 //! `x = u_x - (a l_x + b l_y)`, `y = u_y - (b l_x + c l_y)`, 0 elsewhere. For a round spot
-//! (B = sigma^-2 I) this is `sigma^-2 Pi`, the round path above.
+//! (B = sigma^-2 I) this is `sigma^-2 Pi`, the round path above. With
+//! `ElongatedWeight::Projected` the weight is `Pi B Pi` instead (select, project, the blocks,
+//! project again).
 
 use crate::reduce::{combine, sum_partials};
 
@@ -39,6 +41,8 @@ pub struct NoiseWeighting<'a> {
     /// `[a, b, c]` per subaperture then `[g00, g01, g11]` of `(T^T B T)^-1` for an elongated
     /// spot, or empty (round spot).
     pub blocks: &'a [f32],
+    /// With blocks and tip-tilt blindness: `Pi B Pi` instead of the exact MAP weight.
+    pub projected: bool,
 }
 
 impl NoiseWeighting<'_> {
@@ -81,6 +85,13 @@ impl NoiseWeighting<'_> {
             for s in slopes.iter_mut() {
                 *s *= w;
             }
+            return;
+        }
+        if self.tip_tilt_blind && self.projected {
+            // Pi B Pi: project, the blocks, project again.
+            self.project_tip_tilt(slopes, partials);
+            self.apply_blocks(slopes);
+            self.project_tip_tilt(slopes, partials);
             return;
         }
         self.apply_blocks(slopes);

@@ -302,6 +302,7 @@ impl<'a> Operators<'a> {
             inverse_variance: 1.0 / (sigma * sigma),
             tip_tilt_blind: wfs.tip_tilt_blind,
             blocks: region(self.tables, self.layout.plan.wfs_tables[g].noise_blocks),
+            projected: wfs.elongation.is_some_and(|e| e.weight == crate::config::ElongatedWeight::Projected),
         }
     }
 }

@@ -49,7 +49,8 @@ use std::path::Path;
 use crate::presets::PresetMode;
 
 use fewha_core::config::{
-    Basis, Control, Dm, Elongation, GuideStar, Layer, Levels, LoopMode, Regularization, Solver, Telescope, Wavelet, Wfs,
+    Basis, Control, Dm, ElongatedWeight, Elongation, GuideStar, Layer, Levels, LoopMode, Regularization, Solver,
+    Telescope, Wavelet, Wfs,
 };
 use serde::de::{self, Visitor};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -139,6 +140,18 @@ struct ElongationDoc {
     sodium_thickness: f32,
     /// Round spot size, arcsec.
     spot_size_arcsec: f64,
+    /// The weight of a tip-tilt-blind sensor: "map" (the exact MAP weight, the default) or
+    /// "projected" (Pi B Pi).
+    #[serde(default)]
+    weight: WeightDoc,
+}
+
+#[derive(Clone, Copy, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+enum WeightDoc {
+    #[default]
+    Map,
+    Projected,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -489,6 +502,10 @@ impl Document {
                             launch: e.launch,
                             sodium_thickness: e.sodium_thickness,
                             spot_size_arcsec: arcsec_from_f32_radians(e.spot_size),
+                            weight: match e.weight {
+                                ElongatedWeight::Map => WeightDoc::Map,
+                                ElongatedWeight::Projected => WeightDoc::Projected,
+                            },
                         }),
                     }
                 })
@@ -586,6 +603,10 @@ impl Document {
                     launch: e.launch,
                     sodium_thickness: e.sodium_thickness,
                     spot_size: f32_radians_from_arcsec(e.spot_size_arcsec),
+                    weight: match e.weight {
+                        WeightDoc::Map => ElongatedWeight::Map,
+                        WeightDoc::Projected => ElongatedWeight::Projected,
+                    },
                 }),
             });
         }

@@ -89,6 +89,7 @@ impl SpotElongation {
             launch: [(self.launch_radius * ux) as f32, (self.launch_radius * uy) as f32],
             sodium_thickness: self.sodium_thickness as f32,
             spot_size: self.spot_size as f32,
+            weight: fewha_core::config::ElongatedWeight::Map,
         })
     }
 }

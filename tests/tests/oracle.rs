@@ -194,3 +194,38 @@ fn warm_restart_keeps_the_carried_residual_close_to_the_true_one() {
     println!("60 warm steps: max ||r - (b - M c)|| / ||b|| = {worst:.2e}");
     assert!(worst < 1e-4, "carried residual drifted: {worst}");
 }
+
+/// Both weights of an elongated tip-tilt-blind sensor (the exact MAP weight and `Pi B Pi`)
+/// converge to their own dense direct solutions in the energy norm; printed: the error after
+/// 4, 8, 50, 200 and 800 cold iterations for each, and how far apart the two solutions are.
+#[test]
+fn both_elongated_weights_converge_to_their_direct_solutions() {
+    let mut solutions = Vec::new();
+    for (name, mut preset) in [
+        ("exact MAP", fewha_tests::configs::small_mcao_elongated()),
+        ("Pi B Pi", fewha_tests::configs::small_mcao_elongated_projected()),
+    ] {
+        for w in preset.wfs.iter_mut() {
+            w.noise_sigma *= 30.0;
+        }
+        let mut storage = Storage::new(&preset.config()).expect("layout");
+        let r = storage.build(preset.config()).expect("plan");
+        let dense = DenseSystem::assemble(r.plan());
+        let s: Vec<f32> = Rng(11).vector(preset.config().slope_len()).iter().map(|v| v * 300.0).collect();
+        let direct = dense.solve(&dense.rhs(&s)).expect("Cholesky");
+        let mut previous = f64::INFINITY;
+        for iterations in [4, 8, 50, 200, 800] {
+            let c = widen(&cold_solve(&preset, iterations, &s));
+            let e = dense.energy_error(&c, direct.as_slice());
+            println!("{name}: {iterations} iterations: energy-norm error {e:.3e}");
+            assert!(e < previous, "{name}: the energy-norm error must decrease: {e} after {previous}");
+            previous = e;
+        }
+        assert!(previous < 1e-2, "{name}: energy-norm error after 800 iterations: {previous}");
+        solutions.push((dense, direct));
+    }
+    let (map, map_solution) = &solutions[0];
+    let apart = map.energy_error(solutions[1].1.as_slice(), map_solution.as_slice());
+    println!("the Pi B Pi solution is {apart:.3e} from the MAP one in the MAP system's energy norm");
+    assert!(apart > 1e-6, "the two weights should differ with elongation");
+}

@@ -527,12 +527,7 @@ fn reconstruct_stops_at_the_tolerance_and_says_why() {
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(text.contains("stopped by the tolerance"), "{text}");
-    let iterations: u32 = text
-        .split(" PCG iterations")
-        .next()
-        .and_then(|t| t.rsplit(' ').next())
-        .and_then(|v| v.parse().ok())
-        .expect("iterations");
+    let iterations = iterations_in(&text);
     assert!(iterations < 4000, "{text}");
     let header = String::from_utf8_lossy(&std::fs::read(&out).expect("read")[..2880]).into_owned();
     assert!(header.contains("STOP    = 'the tolerance"), "{header}");
@@ -577,12 +572,7 @@ fn reconstruct_survives_a_breakdown_past_convergence_and_stops_at_a_cold_toleran
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(text.contains("stopped by the tolerance"), "{text}");
-    let iterations: u32 = text
-        .split(" PCG iterations")
-        .next()
-        .and_then(|t| t.rsplit(' ').next())
-        .and_then(|v| v.parse().ok())
-        .expect("iterations");
+    let iterations = iterations_in(&text);
     // Converged before the breakdown (iteration 3457 of the first run), to the tolerance.
     assert!(iterations < 3456, "{text}");
     let relative: f64 = text
@@ -619,4 +609,13 @@ fn reconstruct_of_zero_slopes_writes_zero_layers() {
         header.contains("RELRES  =                  0.0") || header.contains("RELRES  =                    0"),
         "{header}"
     );
+}
+
+/// The PCG iterations `reconstruct` says it ran ("... after N PCG iterations ...").
+fn iterations_in(text: &str) -> u32 {
+    text.split(" PCG iterations")
+        .next()
+        .and_then(|t| t.rsplit(' ').next())
+        .and_then(|v| v.parse().ok())
+        .expect("iterations")
 }

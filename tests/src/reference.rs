@@ -3,7 +3,7 @@
 //! and the golden test compare like with like.
 
 use fewha_core::reference::{fingerprint, SlopeSequence, StepLine, CONFIG, SEED, STEPS};
-use fewha_core::{Executor, Frame};
+use fewha_core::{Config, Executor, Frame};
 use fewha_host::storage::Storage;
 
 /// One step's outcome, in the firmware's line format ([`StepLine`]).
@@ -13,17 +13,7 @@ pub fn line(k: usize, frame: &Frame, iterations: u32, fingerprint: (u64, u64)) -
 
 /// The reference sequence on `exec`: one line per step.
 pub fn run<E: Executor>(exec: &E) -> Result<Vec<String>, fewha_core::Error> {
-    let mut storage = Storage::new(&CONFIG).expect("layout");
-    let mut r = storage.build(CONFIG)?;
-    let mut sequence = SlopeSequence::new(SEED);
-    let mut slopes = vec![0.0f32; CONFIG.slope_len()];
-    let mut lines = Vec::with_capacity(STEPS);
-    for k in 0..STEPS {
-        sequence.fill(&mut slopes);
-        let status = r.step(exec, &slopes)?;
-        lines.push(line(k, &status.frame, status.iterations, fingerprint(r.state())));
-    }
-    Ok(lines)
+    run_config(CONFIG, STEPS, exec)
 }
 
 /// The reference slope sequence (`SlopeSequence::new(SEED)`, sized to the configuration) fed
@@ -34,9 +24,13 @@ pub fn run_preset<E: Executor>(
     steps: usize,
     exec: &E,
 ) -> Result<Vec<String>, fewha_core::Error> {
-    let cfg = preset.config();
+    run_config(preset.config(), steps, exec)
+}
+
+/// The reference slope sequence for `steps` closed-loop steps of `cfg` on `exec`.
+fn run_config<E: Executor>(cfg: Config<'_>, steps: usize, exec: &E) -> Result<Vec<String>, fewha_core::Error> {
     let mut storage = Storage::new(&cfg)?;
-    let mut r = storage.build(preset.config())?;
+    let mut r = storage.build(cfg)?;
     let mut sequence = SlopeSequence::new(SEED);
     let mut slopes = vec![0.0f32; cfg.slope_len()];
     let mut lines = Vec::with_capacity(steps);

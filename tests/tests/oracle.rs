@@ -111,9 +111,10 @@ fn pcg_reaches_the_direct_solution() {
     }
 }
 
-#[test]
-fn pcg_converges_in_energy_norm_with_the_physical_alpha() {
-    let mut preset = small_mcao();
+/// `preset` with realistic noise (30 times the small systems' sigma), its dense system and
+/// its direct solution for a random slope vector, and the energy-norm error of cold solves
+/// of each of `iterations` (which must decrease).
+fn energy_errors(mut preset: Preset, iterations: &[u32]) -> (DenseSystem, nalgebra::DVector<f64>, Vec<f64>) {
     for w in preset.wfs.iter_mut() {
         w.noise_sigma *= 30.0; // 30 nm on the LGS, 15 nm on the NGS: a realistic SNR
     }
@@ -122,15 +123,22 @@ fn pcg_converges_in_energy_norm_with_the_physical_alpha() {
     let dense = DenseSystem::assemble(r.plan());
     let s: Vec<f32> = Rng(11).vector(preset.config().slope_len()).iter().map(|v| v * 300.0).collect();
     let direct = dense.solve(&dense.rhs(&s)).expect("Cholesky");
-    let mut previous = f64::INFINITY;
-    for iterations in [4, 8, 50, 200, 400] {
-        let c = widen(&cold_solve(&preset, iterations, &s));
+    let mut errors = Vec::new();
+    for &n in iterations {
+        let c = widen(&cold_solve(&preset, n, &s));
         let e = dense.energy_error(&c, direct.as_slice());
-        println!("physical alpha, {iterations} iterations: energy-norm error {e:.2e}");
-        assert!(e < previous, "the energy-norm error must decrease: {e} after {previous}");
-        previous = e;
+        println!("{n} iterations: energy-norm error {e:.3e}");
+        assert!(errors.last().is_none_or(|p| e < *p), "the energy-norm error must decrease: {e} after {errors:?}");
+        errors.push(e);
     }
-    assert!(previous < 1e-2, "energy-norm error after 400 iterations: {previous}");
+    (dense, direct, errors)
+}
+
+#[test]
+fn pcg_converges_in_energy_norm_with_the_physical_alpha() {
+    let (_, _, errors) = energy_errors(small_mcao(), &[4, 8, 50, 200, 400]);
+    let last = errors.last().copied().unwrap_or(f64::INFINITY);
+    assert!(last < 1e-2, "energy-norm error after 400 iterations: {last}");
 }
 
 #[test]
@@ -201,27 +209,14 @@ fn warm_restart_keeps_the_carried_residual_close_to_the_true_one() {
 #[test]
 fn both_elongated_weights_converge_to_their_direct_solutions() {
     let mut solutions = Vec::new();
-    for (name, mut preset) in [
+    for (name, preset) in [
         ("exact MAP", fewha_tests::configs::small_mcao_elongated()),
         ("Pi B Pi", fewha_tests::configs::small_mcao_elongated_projected()),
     ] {
-        for w in preset.wfs.iter_mut() {
-            w.noise_sigma *= 30.0;
-        }
-        let mut storage = Storage::new(&preset.config()).expect("layout");
-        let r = storage.build(preset.config()).expect("plan");
-        let dense = DenseSystem::assemble(r.plan());
-        let s: Vec<f32> = Rng(11).vector(preset.config().slope_len()).iter().map(|v| v * 300.0).collect();
-        let direct = dense.solve(&dense.rhs(&s)).expect("Cholesky");
-        let mut previous = f64::INFINITY;
-        for iterations in [4, 8, 50, 200, 800] {
-            let c = widen(&cold_solve(&preset, iterations, &s));
-            let e = dense.energy_error(&c, direct.as_slice());
-            println!("{name}: {iterations} iterations: energy-norm error {e:.3e}");
-            assert!(e < previous, "{name}: the energy-norm error must decrease: {e} after {previous}");
-            previous = e;
-        }
-        assert!(previous < 1e-2, "{name}: energy-norm error after 800 iterations: {previous}");
+        println!("{name}:");
+        let (dense, direct, errors) = energy_errors(preset, &[4, 8, 50, 200, 800]);
+        let last = errors.last().copied().unwrap_or(f64::INFINITY);
+        assert!(last < 1e-2, "{name}: energy-norm error after 800 iterations: {last}");
         solutions.push((dense, direct));
     }
     let (map, map_solution) = &solutions[0];

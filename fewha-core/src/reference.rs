@@ -38,8 +38,9 @@ const LAYERS: [Layer; 2] = [Layer::new(0.0, 0.6, 16, 1.0), Layer::new(4000.0, 0.
 const DMS: [Dm; 2] = [Dm::new(0.0, 9, 1.0), Dm::new(4000.0, 9, 1.0)];
 
 /// The reference configuration: an 8 m telescope, two LGS (8 x 8 subapertures, 90 km; the
-/// first with an elongated spot) and one NGS (2 x 2, k = 4), two 16 x 16 layers at 0 and 4 km, MCAO with two 9 x 9 mirrors, 4 PCG
-/// iterations, closed loop with gain 0.5. Its whole footprint is about 48 kB.
+/// first with an elongated spot) and one NGS (2 x 2, k = 4), two 16 x 16 layers at 0 and 4 km,
+/// MCAO with two 9 x 9 mirrors, 4 PCG iterations, closed loop with gain 0.5. Its whole
+/// footprint is about 48 kB.
 pub const CONFIG: Config<'static> = Config {
     telescope: Telescope::new(8.0, 0.2),
     wfs: &WFS,

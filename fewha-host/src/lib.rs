@@ -9,6 +9,7 @@ pub mod bench;
 pub mod cli;
 pub mod executor;
 pub mod files;
+pub mod layers;
 pub mod output;
 pub mod presets;
 pub mod sim;

@@ -31,6 +31,21 @@ fn ltao_config(dir: &Path) -> PathBuf {
     path
 }
 
+/// `fewha reconstruct --config CONFIG --slopes SLOPES --out OUT` and `flags`.
+fn reconstruct(config: &Path, slopes: &Path, out: &Path, flags: &[&str]) -> Output {
+    let mut args = vec![
+        "reconstruct",
+        "--config",
+        config.to_str().expect("utf-8"),
+        "--slopes",
+        slopes.to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+    ];
+    args.extend(flags);
+    fewha(&args)
+}
+
 fn slope_count() -> usize {
     let s = fewha_host::presets::scenario("ltao-small").expect("preset");
     s.reconstructor.config().slope_len()
@@ -132,18 +147,8 @@ fn reconstruct_writes_layers_and_commands() {
     std::fs::write(&slopes, npy("<f4", n, &data)).expect("write");
     let out = dir.join("solution.fits");
     for cold in [false, true] {
-        let mut args = vec![
-            "reconstruct",
-            "--config",
-            config.to_str().expect("utf-8"),
-            "--slopes",
-            slopes.to_str().expect("utf-8"),
-        ];
-        args.extend(["--iterations", "12", "--out", out.to_str().expect("utf-8")]);
-        if cold {
-            args.push("--cold");
-        }
-        let o = fewha(&args);
+        let flags: &[&str] = if cold { &["--iterations", "12", "--cold"] } else { &["--iterations", "12"] };
+        let o = reconstruct(&config, &slopes, &out, flags);
         assert!(o.status.success(), "{}", stderr(&o));
         let bytes = std::fs::read(&out).expect("output");
         let text = String::from_utf8_lossy(&bytes);
@@ -169,15 +174,7 @@ fn slope_files_of_the_wrong_length_or_type_are_errors() {
         let path = dir.join(name);
         std::fs::write(&path, bytes).expect("write");
         let out = dir.join(format!("{name}.fits"));
-        let o = fewha(&[
-            "reconstruct",
-            "--config",
-            config.to_str().expect("utf-8"),
-            "--slopes",
-            path.to_str().expect("utf-8"),
-            "--out",
-            out.to_str().expect("utf-8"),
-        ]);
+        let o = reconstruct(&config, &path, &out, &[]);
         assert!(!o.status.success(), "{name} was accepted");
         let message = stderr(&o);
         assert!(message.contains(name), "{name}: the file is not named: {message}");
@@ -594,15 +591,7 @@ fn reconstruct_of_zero_slopes_writes_zero_layers() {
     let slopes = dir.join("zero.npy");
     std::fs::write(&slopes, npy("<f4", n, &vec![0u8; 4 * n])).expect("write");
     let out = dir.join("zero.fits");
-    let o = fewha(&[
-        "reconstruct",
-        "--config",
-        config.to_str().expect("utf-8"),
-        "--slopes",
-        slopes.to_str().expect("utf-8"),
-        "--out",
-        out.to_str().expect("utf-8"),
-    ]);
+    let o = reconstruct(&config, &slopes, &out, &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     let header = String::from_utf8_lossy(&std::fs::read(&out).expect("read")[..2880]).into_owned();
     assert!(

@@ -4,10 +4,11 @@
 use crate::errors;
 use crate::scenario::{centred, Scenario};
 use crate::slopes;
-use fewha_core::internals::wavelet;
+use fewha_core::layout::{Region, StateRegions};
 use fewha_core::{BadFrame, Breakdown, Frame, Reconstructor as CoreReconstructor, Serial, StepStatus};
 use fewha_gpu::{Gpu, GpuReconstructor};
 use fewha_host::executor::Team;
+use fewha_host::layers::layer_phases;
 use fewha_host::presets::Preset;
 use fewha_host::storage::Storage;
 use numpy::{PyArray1, PyArrayMethods};
@@ -39,16 +40,6 @@ enum Backend {
     },
 }
 
-/// Offsets and lengths of the state's parts in the state vector (c, r, b, a^(0), a^(-1)).
-#[derive(Clone, Copy, Default)]
-struct Regions {
-    coefficients: (usize, usize),
-    residual: (usize, usize),
-    rhs: (usize, usize),
-    commands: (usize, usize),
-    previous_commands: (usize, usize),
-}
-
 /// The real-time reconstructor of a scenario's configuration.
 ///
 /// `Reconstructor(scenario, executor="serial", threads=None)` builds the plan (the
@@ -70,19 +61,15 @@ pub struct Reconstructor {
     backend: Backend,
     executor: &'static str,
     threads: usize,
-    regions: Regions,
+    /// Where c, r, b, a^(0) and a^(-1) lie in the state vector (the plan's layout; the GPU's
+    /// read-back state has the same).
+    regions: StateRegions,
     mirror_sides: Vec<usize>,
-    layer_sides: Vec<(usize, usize, f64)>,
     slope_count: usize,
 }
 
-fn offset_in(whole: &[f32], part: &[f32]) -> (usize, usize) {
-    let start = (part.as_ptr() as usize).saturating_sub(whole.as_ptr() as usize) / std::mem::size_of::<f32>();
-    (start, part.len())
-}
-
-fn slice(v: &[f32], (at, len): (usize, usize)) -> &[f32] {
-    v.get(at..at + len).unwrap_or(&[])
+fn slice(v: &[f32], region: Region) -> &[f32] {
+    v.get(region.range()).unwrap_or(&[])
 }
 
 #[pymethods]
@@ -95,9 +82,6 @@ impl Reconstructor {
         cfg.validate().map_err(errors::core)?;
         let storage = Storage::new(&cfg).map_err(errors::core)?;
         let mirror_sides = preset.dms.iter().map(|d| d.actuators as usize).collect();
-        let layer_sides = (0..preset.layers.len())
-            .map(|l| (preset.layers[l].size as usize, cfg.levels_of(l) as usize, preset.layers[l].spacing as f64))
-            .collect();
         let slope_count = cfg.slope_len();
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let threads = match (executor, threads) {
@@ -116,17 +100,7 @@ impl Reconstructor {
                 .try_build()
             })
             .map_err(errors::core)?;
-        let regions = engine.with_reconstructor(|r| {
-            let s = r.state();
-            let whole = s.as_slice();
-            Regions {
-                coefficients: offset_in(whole, s.coefficients()),
-                residual: offset_in(whole, s.residual()),
-                rhs: offset_in(whole, s.rhs()),
-                commands: offset_in(whole, s.commands()),
-                previous_commands: offset_in(whole, s.previous_commands()),
-            }
-        });
+        let regions = engine.with_reconstructor(|r| r.plan().layout().state);
         let (backend, name) = match executor {
             "serial" => (Backend::Serial, "serial"),
             "threads" => {
@@ -149,7 +123,7 @@ impl Reconstructor {
                 )))
             }
         };
-        Ok(Self { engine, backend, executor: name, threads, regions, mirror_sides, layer_sides, slope_count })
+        Ok(Self { engine, backend, executor: name, threads, regions, mirror_sides, slope_count })
     }
 
     /// One time step: the slope vector (nm; float32, read in place when contiguous; another
@@ -170,7 +144,7 @@ impl Reconstructor {
             (status, start.elapsed().as_secs_f64())
         });
         let commands = self.commands_vec();
-        StepResult::new(py, status?, commands, &self.mirror_sides, (input.borrowed(), address), seconds * 1e3)
+        StepResult::new(py, status?, commands, &self.mirror_sides, (input.borrowed, address), seconds * 1e3)
     }
 
     /// A cold start with flat mirrors (zero state).
@@ -226,23 +200,23 @@ impl Reconstructor {
             other => return Err(PyValueError::new_err(format!("unit: {other:?}: expected \"nm\" or \"m\""))),
         };
         let whole = self.state_vec();
-        let c = slice(&whole, self.regions.coefficients);
-        let (wavelet_kind, heights) =
-            self.engine.with_preset(|p| (p.basis.wavelet, p.layers.iter().map(|l| l.height).collect::<Vec<_>>()));
+        let coefficients = slice(&whole, self.regions.coefficients);
         let list = PyList::empty(py);
-        let mut offset = 0;
-        for (l, &(n, levels, spacing)) in self.layer_sides.iter().enumerate() {
-            let mut grid = c.get(offset..offset + n * n).map(<[f32]>::to_vec).unwrap_or_else(|| vec![0.0; n * n]);
-            let mut scratch = vec![0.0f32; wavelet::scratch_len(n)];
-            wavelet::inverse_2d(wavelet_kind, levels as u32, n, &mut grid, &mut scratch);
-            offset += n * n;
-            let phase: Vec<f64> = grid.iter().map(|v| f64::from(*v) * scale).collect();
-            let d = PyDict::new(py);
-            d.set_item("phase", PyArray1::from_vec(py, phase).reshape([n, n])?)?;
-            d.set_item("x_m", PyArray1::from_vec(py, centred(n, spacing)))?;
-            d.set_item("height_m", heights.get(l).copied().unwrap_or(0.0))?;
-            list.append(d)?;
-        }
+        self.engine.with_preset(|preset| -> PyResult<()> {
+            let cfg = preset.config();
+            let phi = layer_phases(&cfg, coefficients);
+            for (l, layer) in preset.layers.iter().enumerate() {
+                let (n, o) = (layer.size as usize, cfg.coefficient_offset(l));
+                let phase: Vec<f64> =
+                    phi.get(o..o + n * n).unwrap_or(&[]).iter().map(|v| f64::from(*v) * scale).collect();
+                let d = PyDict::new(py);
+                d.set_item("phase", PyArray1::from_vec(py, phase).reshape([n, n])?)?;
+                d.set_item("x_m", PyArray1::from_vec(py, centred(n, layer.spacing as f64)))?;
+                d.set_item("height_m", layer.height)?;
+                list.append(d)?;
+            }
+            Ok(())
+        })?;
         Ok(list)
     }
 

@@ -4,6 +4,7 @@
 
 use crate::errors;
 use crate::scenario::Scenario;
+use fewha_host::output::progress::ProgressLog;
 use fewha_host::output::summary::{to_json, Summary, TelemetryRows};
 use fewha_host::output::telemetry::{Keep, Telemetry, TelemetryLayout};
 use fewha_host::presets::ARCSEC;
@@ -13,30 +14,19 @@ use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Watches the run: telemetry, a progress line on stderr, Ctrl-C.
 struct Watch {
     telemetry: Telemetry,
-    progress: bool,
-    started: Instant,
-    last: Instant,
+    progress: Option<ProgressLog>,
     interrupted: bool,
 }
 
-const PROGRESS_EVERY: Duration = Duration::from_secs(5);
-
 impl Observer for Watch {
     fn step(&mut self, step: usize, steps: usize) {
-        let done = step + 1;
-        if self.progress && (self.last.elapsed() >= PROGRESS_EVERY || done == steps) {
-            self.last = Instant::now();
-            let elapsed = self.started.elapsed().as_secs_f64();
-            let left = elapsed / done as f64 * (steps - done) as f64;
-            eprintln!(
-                "fewha: step {done} of {steps} ({:.0} %), {elapsed:.0} s elapsed, about {left:.0} s left",
-                100.0 * done as f64 / steps as f64
-            );
+        if let Some(log) = &mut self.progress {
+            log.step(step, steps);
         }
         // A Ctrl-C in Python is seen here (the GIL is taken for a moment every 64 steps).
         if step % 64 == 63 && !self.interrupted {
@@ -49,8 +39,7 @@ impl Observer for Watch {
     }
 
     fn frame(&mut self, step: usize, slopes: &[f32], commands: &[f32], rms: Option<&[f64]>) {
-        let rms: Option<Vec<f32>> = rms.map(|r| r.iter().map(|v| *v as f32).collect());
-        self.telemetry.record(step, slopes, commands, rms.as_deref());
+        self.telemetry.record_frame(step, slopes, commands, rms);
     }
 }
 
@@ -144,9 +133,8 @@ pub fn simulate(
     fewha_host::sim::check::check(&s).map_err(errors::setting)?;
     let layout = TelemetryLayout::from_scenario(&s);
     let keep = Keep::within(telemetry_mib.saturating_mul(1 << 20), s.simulation.evaluate_every.max(1), &layout);
-    let now = Instant::now();
-    let mut watch =
-        Watch { telemetry: Telemetry::new(layout, keep), progress, started: now, last: now, interrupted: false };
+    let progress = progress.then(|| ProgressLog::new(Duration::from_secs(5)));
+    let mut watch = Watch { telemetry: Telemetry::new(layout, keep), progress, interrupted: false };
     let result: RunResult = py.detach(|| run_within(&s, &mut watch, None)).map_err(errors::run)?;
     if watch.interrupted && !keep_partial {
         return Err(PyKeyboardInterrupt::new_err(format!(

@@ -8,26 +8,17 @@ use pyo3::exceptions::{PyUserWarning, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyAnyMethods;
 
-/// The slopes of one step, borrowed from the caller's array or converted.
-pub enum Slopes<'py> {
-    /// The caller's float32 array itself.
-    Borrowed(PyReadonlyArray1<'py, f32>),
-    /// A float32 copy numpy made.
-    Converted(PyReadonlyArray1<'py, f32>),
+/// The slopes of one step: the caller's float32 array itself, or the copy numpy made.
+pub struct Slopes<'py> {
+    array: PyReadonlyArray1<'py, f32>,
+    /// Whether `array` is the caller's own (read in place).
+    pub borrowed: bool,
 }
 
 impl Slopes<'_> {
     /// The values.
     pub fn as_slice(&self) -> PyResult<&[f32]> {
-        let array = match self {
-            Slopes::Borrowed(a) | Slopes::Converted(a) => a,
-        };
-        array.as_slice().map_err(|e| PyValueError::new_err(format!("slopes: {e}")))
-    }
-
-    /// Whether the caller's memory is read in place.
-    pub fn borrowed(&self) -> bool {
-        matches!(self, Slopes::Borrowed(_))
+        self.array.as_slice().map_err(|e| PyValueError::new_err(format!("slopes: {e}")))
     }
 }
 
@@ -36,7 +27,7 @@ pub fn take<'py>(py: Python<'py>, value: &Bound<'py, PyAny>, expected: usize, co
     if let Ok(array) = value.extract::<PyReadonlyArray1<'py, f32>>() {
         if array.is_c_contiguous() {
             check_len(array.len(), expected)?;
-            return Ok(Slopes::Borrowed(array));
+            return Ok(Slopes { array, borrowed: true });
         }
     }
     let numpy = py.import("numpy")?;
@@ -74,7 +65,7 @@ pub fn take<'py>(py: Python<'py>, value: &Bound<'py, PyAny>, expected: usize, co
     let converted = numpy.getattr("ascontiguousarray")?.call((asarray,), Some(&kwargs))?;
     let array: PyReadonlyArray1<'py, f32> = converted.extract()?;
     check_len(array.len(), expected)?;
-    Ok(Slopes::Converted(array))
+    Ok(Slopes { array, borrowed: false })
 }
 
 fn check_len(found: usize, expected: usize) -> PyResult<()> {

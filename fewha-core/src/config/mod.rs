@@ -385,9 +385,8 @@ pub struct Control {
     pub loop_mode: LoopMode,
     /// Integrator gain in (0, 1].
     pub gain: f32,
-    /// Remove the pistons no sensor sees, every step: each layer's piston from the warm-started
-    /// coefficients (the carried residual kept consistent) and each mirror's mean from the new
-    /// commands. On by default.
+    /// Remove the pistons no sensor sees, every step: the PCG's search directions carry no layer
+    /// piston (`Pi J^-1 Pi`) and each mirror's mean leaves the new commands. On by default.
     pub remove_piston: bool,
     /// Leak of the integrator in [0, 1): the new commands start from `(1 - leak) a^(0)`, which
     /// bounds every mode the loop does not drive, seen or not. 0 (no leak) by default.

@@ -9,10 +9,10 @@
 use super::{CliError, ReconstructArgs};
 use crate::files::fits::{write_file, Card, ImageHdu};
 use crate::files::{read_array, scenario, OutputDir};
+use crate::layers::layer_phases;
 use crate::storage::Storage;
 use fewha_core::internals::solver::system::right_hand_side;
 use fewha_core::internals::solver::workspace::carve;
-use fewha_core::internals::wavelet;
 use fewha_core::{BadFrame, Breakdown, Control, Frame, Serial, StepOptions};
 
 pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
@@ -110,6 +110,8 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
         right_hand_side(plan.operators(), &Serial, &slopes, None, &mut b, &mut ws);
         b.iter().map(|v| (*v as f64) * (*v as f64)).sum::<f64>().sqrt()
     };
+    // ||r|| / ||b||; b = 0 (all-zero slopes) has the solution c = 0 and nothing left: 0.
+    let relative_of = |residual: f32| if rhs_norm > 0.0 { f64::from(residual) / rhs_norm } else { 0.0 };
     let mut iterations = 0;
     let mut residual = f32::NAN;
     let mut steps_run = 0;
@@ -162,8 +164,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
         }
         if let Some(t) = args.tolerance {
             if f64::from(residual) <= t * rhs_norm {
-                let relative = if rhs_norm > 0.0 { f64::from(residual) / rhs_norm } else { 0.0 };
-                stop = format!("the tolerance {t:e} (relative residual {relative:.3e})");
+                stop = format!("the tolerance {t:e} (relative residual {:.3e})", relative_of(residual));
                 break;
             }
         }
@@ -181,7 +182,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
 
     // phi = W^T c, layer by layer (every step run was good: a bad frame returned), of the
     // best step when a later one was worse.
-    let (mut phi, commands) = if !args.cold && best_step < steps_run {
+    let (coefficients, commands) = if !args.cold && best_step < steps_run {
         eprintln!(
             "fewha: note: the residual was smallest after step {best_step} ({best_residual:.4e}, against {residual:.4e} at the end); that step's result is written"
         );
@@ -192,12 +193,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     } else {
         (r.state().coefficients().to_vec(), r.state().commands())
     };
-    for (l, layer) in cfg.layers.iter().enumerate() {
-        let n = layer.size as usize;
-        let o = cfg.coefficient_offset(l);
-        let mut scratch = vec![0.0; wavelet::scratch_len(n)];
-        wavelet::inverse_2d(cfg.basis.wavelet, cfg.levels_of(l), n, &mut phi[o..o + n * n], &mut scratch);
-    }
+    let phi = layer_phases(&cfg, &coefficients);
     let mut images = Vec::new();
     for (l, layer) in cfg.layers.iter().enumerate() {
         let n = layer.size as usize;
@@ -219,8 +215,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
                 .card(Card::new("PITCH", dm.pitch as f64, "actuator pitch [m]")),
         );
     }
-    // b = 0 (all-zero slopes) has the solution c = 0 and nothing left: relative residual 0.
-    let relative = if rhs_norm > 0.0 { f64::from(residual) / rhs_norm } else { 0.0 };
+    let relative = relative_of(residual);
     let cards = [
         Card::new("ITERS", iterations as i64, "PCG iterations run"),
         Card::new("STEPS", steps_run as i64, "warm-started steps run"),

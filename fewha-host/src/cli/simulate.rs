@@ -4,6 +4,7 @@ use super::{load_scenario, report, CliError, SimulateArgs};
 use crate::files::fits::{write_file, Card, ImageHdu};
 use crate::files::Staged;
 use crate::output::plots::{rms_over_time_png, strehl_map_png};
+use crate::output::progress::ProgressLog;
 use crate::output::summary::{to_json, ConfigurationSummary, Summary, TelemetryRows};
 use crate::output::telemetry::{Keep, Telemetry, TelemetryLayout};
 use crate::presets::ARCSEC;
@@ -14,7 +15,7 @@ use fewha_core::{LoopMode, Regularization};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Set by SIGINT or SIGTERM: the run stops at the next step and keeps what it measured.
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -24,7 +25,7 @@ struct Watch {
     telemetry: Option<Telemetry>,
     /// Without a terminal (a log file, a batch job) the bar is hidden: a line on stderr
     /// every `LOG_EVERY` instead.
-    log: Option<(Instant, Instant)>,
+    log: Option<ProgressLog>,
 }
 
 /// How often a run without a terminal says where it is.
@@ -33,17 +34,8 @@ const LOG_EVERY: Duration = Duration::from_secs(10);
 impl Observer for Watch {
     fn step(&mut self, step: usize, steps: usize) {
         self.bar.inc(1);
-        if let Some((started, last)) = &mut self.log {
-            if last.elapsed() >= LOG_EVERY {
-                *last = Instant::now();
-                let done = step + 1;
-                let elapsed = started.elapsed().as_secs_f64();
-                let left = elapsed / done as f64 * (steps - done) as f64;
-                eprintln!(
-                    "fewha: step {done} of {steps} ({:.0} %), {elapsed:.0} s elapsed, about {left:.0} s left",
-                    100.0 * done as f64 / steps as f64
-                );
-            }
+        if let Some(log) = &mut self.log {
+            log.step(step, steps);
         }
     }
 
@@ -53,8 +45,7 @@ impl Observer for Watch {
 
     fn frame(&mut self, step: usize, slopes: &[f32], commands: &[f32], rms: Option<&[f64]>) {
         if let Some(t) = &mut self.telemetry {
-            let rms: Option<Vec<f32>> = rms.map(|r| r.iter().map(|v| *v as f32).collect());
-            t.record(step, slopes, commands, rms.as_deref());
+            t.record_frame(step, slopes, commands, rms);
         }
     }
 }
@@ -120,7 +111,7 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         }
         None => None,
     };
-    let log = (!std::io::stderr().is_terminal()).then(|| (Instant::now(), Instant::now()));
+    let log = (!std::io::stderr().is_terminal()).then(|| ProgressLog::new(LOG_EVERY));
     let mut watch = Watch { bar, telemetry, log };
     let max_bytes = args.max_memory.map(|mib| mib.saturating_mul(1 << 20));
     let result = simulate(&scenario, &mut watch, max_bytes)?;

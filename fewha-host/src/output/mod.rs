@@ -1,7 +1,9 @@
-//! What a run leaves behind: the JSON [`summary`], PNG [`plots`] and FITS [`telemetry`].
+//! What a run leaves behind: the JSON [`summary`], PNG [`plots`] and FITS [`telemetry`], and
+//! the [`progress`] line it prints on the way.
 //! Everything is written through [`crate::files::OutputDir`], atomically.
 
 pub mod plots;
+pub mod progress;
 pub mod summary;
 pub mod telemetry;
 

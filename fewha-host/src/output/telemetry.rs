@@ -207,6 +207,18 @@ impl Telemetry {
         true
     }
 
+    /// [`Self::record`] with the residual RMS per probe in f64, as a run's observer sees it.
+    pub fn record_frame(
+        &mut self,
+        step: usize,
+        slopes: &[f32],
+        commands: &[f32],
+        residual_rms_nm: Option<&[f64]>,
+    ) -> bool {
+        let rms: Option<Vec<f32>> = residual_rms_nm.map(|r| r.iter().map(|v| *v as f32).collect());
+        self.record(step, slopes, commands, rms.as_deref())
+    }
+
     /// Writes `slopes.fits`, `commands.fits` and `residuals.fits` into `dir` (each
     /// atomically) and returns their paths.
     pub fn write_fits(&self, dir: &OutputDir) -> Result<Vec<PathBuf>, FileError> {

@@ -31,6 +31,15 @@ fn ltao_config(dir: &Path) -> PathBuf {
     path
 }
 
+/// `s.npy` in `dir`: `ltao-small`'s slope vector of `50 sin(0.37 i)` values.
+fn sine_slopes(dir: &Path) -> PathBuf {
+    let n = slope_count();
+    let data: Vec<u8> = (0..n).flat_map(|i| (((i as f32) * 0.37).sin() * 50.0).to_le_bytes()).collect();
+    let slopes = dir.join("s.npy");
+    std::fs::write(&slopes, npy("<f4", n, &data)).expect("write");
+    slopes
+}
+
 /// `fewha reconstruct --config CONFIG --slopes SLOPES --out OUT` and `flags`.
 fn reconstruct(config: &Path, slopes: &Path, out: &Path, flags: &[&str]) -> Output {
     let mut args = vec![
@@ -501,26 +510,9 @@ fn memory_limits_are_the_users_choice_and_said() {
 fn reconstruct_stops_at_the_tolerance_and_says_why() {
     let dir = temp_dir("tolerance");
     let config = ltao_config(&dir);
-    let n = slope_count();
-    let data: Vec<u8> = (0..n).flat_map(|i| (((i as f32) * 0.37).sin() * 50.0).to_le_bytes()).collect();
-    let slopes = dir.join("s.npy");
-    std::fs::write(&slopes, npy("<f4", n, &data)).expect("write");
+    let slopes = sine_slopes(&dir);
     let out = dir.join("layers.fits");
-    let (c, s, o_path) =
-        (config.to_str().expect("utf-8"), slopes.to_str().expect("utf-8"), out.to_str().expect("utf-8"));
-    let o = fewha(&[
-        "reconstruct",
-        "--config",
-        c,
-        "--slopes",
-        s,
-        "--iterations",
-        "4000",
-        "--tolerance",
-        "1e-2",
-        "--out",
-        o_path,
-    ]);
+    let o = reconstruct(&config, &slopes, &out, &["--iterations", "4000", "--tolerance", "1e-2"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(text.contains("stopped by the tolerance"), "{text}");
@@ -529,9 +521,7 @@ fn reconstruct_stops_at_the_tolerance_and_says_why() {
     let header = String::from_utf8_lossy(&std::fs::read(&out).expect("read")[..2880]).into_owned();
     assert!(header.contains("STOP    = 'the tolerance"), "{header}");
     for bad in [&["--tolerance", "2"][..], &["--tolerance", "0", "--cold"][..]] {
-        let mut args = vec!["reconstruct", "--config", c, "--slopes", s, "--out", o_path];
-        args.extend(bad);
-        let o = fewha(&args);
+        let o = reconstruct(&config, &slopes, &out, bad);
         assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", stderr(&o));
     }
 }
@@ -547,15 +537,10 @@ fn reconstruct_survives_a_breakdown_past_convergence_and_stops_at_a_cold_toleran
     let text = std::fs::read_to_string(&config).expect("read").replacen("alpha_scale = 1.0", "alpha = 1e-12", 1);
     assert!(text.contains("alpha = 1e-12"));
     std::fs::write(&config, text).expect("write");
-    let n = slope_count();
-    let data: Vec<u8> = (0..n).flat_map(|i| (((i as f32) * 0.37).sin() * 50.0).to_le_bytes()).collect();
-    let slopes = dir.join("s.npy");
-    std::fs::write(&slopes, npy("<f4", n, &data)).expect("write");
+    let slopes = sine_slopes(&dir);
     let out = dir.join("layers.fits");
-    let (c, s, o_path) =
-        (config.to_str().expect("utf-8"), slopes.to_str().expect("utf-8"), out.to_str().expect("utf-8"));
-    let base = ["reconstruct", "--config", c, "--slopes", s, "--cold", "--iterations", "10000"];
-    let o = fewha(&[&base[..], &["--out", o_path][..]].concat());
+    let base = ["--cold", "--iterations", "10000"];
+    let o = reconstruct(&config, &slopes, &out, &base);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(text.contains("stopped by breakdown at iteration"), "{text}");
@@ -563,9 +548,8 @@ fn reconstruct_survives_a_breakdown_past_convergence_and_stops_at_a_cold_toleran
     let header = String::from_utf8_lossy(&std::fs::read(&out).expect("read")[..2880]).into_owned();
     assert!(header.contains("STOP    = 'breakdown at iteration"), "{header}");
 
-    let second = dir.join("converged.fits");
-    let second = second.to_str().expect("utf-8");
-    let o = fewha(&[&base[..], &["--tolerance", "1e-3", "--out", second][..]].concat());
+    let o =
+        reconstruct(&config, &slopes, &dir.join("converged.fits"), &[&base[..], &["--tolerance", "1e-3"][..]].concat());
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(text.contains("stopped by the tolerance"), "{text}");

@@ -43,21 +43,25 @@ proptest! {
     }
 }
 
-/// The Shack-Hartmann module docs transcribed naively: per subaperture, its lit cells' slopes
-/// summed in row-major cell order from 0, times the scale (0 when the scale is 0).
+/// The Shack-Hartmann module docs transcribed naively: per subaperture, each fine column's lit
+/// cells' slopes summed top to bottom from 0, the column sums left to right from 0, times the
+/// scale (0 when the scale is 0).
 fn naive_gamma(ns: usize, k: usize, lit: &[u8], scale: &[f32], w: &[f32]) -> Vec<f32> {
     let (nf, nn) = (ns * k, ns * k + 1);
     let mut out = vec![0.0f32; 2 * ns * ns];
     for s in 0..ns * ns {
         let (si, sj) = (s / ns, s % ns);
         let (mut x, mut y) = (0.0f32, 0.0f32);
-        for i in si * k..(si + 1) * k {
-            for j in sj * k..(sj + 1) * k {
+        for j in sj * k..(sj + 1) * k {
+            let (mut column_x, mut column_y) = (0.0f32, 0.0f32);
+            for i in si * k..(si + 1) * k {
                 let (a, b, c, e) = (w[i * nn + j], w[i * nn + j + 1], w[(i + 1) * nn + j], w[(i + 1) * nn + j + 1]);
                 let on = lit[i * nf + j] != 0;
-                x += if on { ((b - a) + (e - c)) * 0.5 } else { 0.0 };
-                y += if on { ((c - a) + (e - b)) * 0.5 } else { 0.0 };
+                column_x += if on { ((b - a) + (e - c)) * 0.5 } else { 0.0 };
+                column_y += if on { ((c - a) + (e - b)) * 0.5 } else { 0.0 };
             }
+            x += column_x;
+            y += column_y;
         }
         out[s] = if scale[s] == 0.0 { 0.0 } else { scale[s] * x };
         out[ns * ns + s] = if scale[s] == 0.0 { 0.0 } else { scale[s] * y };
@@ -93,10 +97,14 @@ fn naive_gamma_adjoint(ns: usize, k: usize, lit: &[u8], scale: &[f32], g: &[f32]
 proptest! {
     #![proptest_config(ProptestConfig { cases: 200, failure_persistence: None, ..ProptestConfig::default() })]
 
-    /// The vector Gamma and Gamma^T (k = 1) and the scalar path (k > 1) equal the naive
-    /// transcription bit for bit, for any size (body and tail), mask and scale.
+    /// The vector Gamma and Gamma^T equal the naive transcription bit for bit, for any size
+    /// (body and tail), mask and scale: small k, and the NGS' large k with fine rows longer
+    /// than one chunk of column sums.
     #[test]
-    fn shack_hartmann_equals_the_naive_definition(ns in 1usize..20, k in 1usize..4, seed in any::<u64>()) {
+    fn shack_hartmann_equals_the_naive_definition(
+        (ns, k) in prop_oneof![(1usize..20, 1usize..4), (1usize..4, 20usize..90)],
+        seed in any::<u64>(),
+    ) {
         use fewha_core::internals::operators::shack_hartmann::ShackHartmann;
         let (nf, nn) = (ns * k, ns * k + 1);
         let mut state = seed | 1;

@@ -117,9 +117,10 @@ fn prop_xt(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id)
 
 // ---- Shack-Hartmann and noise ------------------------------------------------------------
 
-// Gamma for the WFS records at `list` (workgroup z = sensor), one subaperture per thread: the
-// lit cells' slopes summed in row-major cell order from 0, times the scale (0 if inactive);
-// `add_measured` = 1 adds the measured slopes (pseudo-open-loop slopes).
+// Gamma for the WFS records at `list` (workgroup z = sensor), one subaperture per thread: each
+// fine column's lit cells' slopes summed top to bottom from 0, the column sums left to right
+// from 0, times the scale (0 if inactive); `add_measured` = 1 adds the measured slopes
+// (pseudo-open-loop slopes).
 @compute @workgroup_size(GROUP)
 fn sh_forward(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
     let g = tu[sh_forward_args.list + wid.z];
@@ -135,10 +136,12 @@ fn sh_forward(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_
     let illum = tu[g + WR_ILLUM];
     var sx = 0.0;
     var sy = 0.0;
-    for (var bi = 0u; bi < k; bi++) {
-        let i = si * k + bi;
-        for (var bj = 0u; bj < k; bj++) {
-            let j = sj * k + bj;
+    for (var bj = 0u; bj < k; bj++) {
+        let j = sj * k + bj;
+        var column_x = 0.0;
+        var column_y = 0.0;
+        for (var bi = 0u; bi < k; bi++) {
+            let i = si * k + bi;
             let w00 = w[wave + i * nn + j];
             let w01 = w[wave + i * nn + j + 1u];
             let w10 = w[wave + (i + 1u) * nn + j];
@@ -146,9 +149,11 @@ fn sh_forward(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(workgroup_
             let cx = ((w01 - w00) + (w11 - w10)) * 0.5;
             let cy = ((w10 - w00) + (w11 - w01)) * 0.5;
             let lit = tu[illum + i * nf + j] != 0u;
-            sx = sx + select(0.0, cx, lit);
-            sy = sy + select(0.0, cy, lit);
+            column_x = column_x + select(0.0, cx, lit);
+            column_y = column_y + select(0.0, cy, lit);
         }
+        sx = sx + column_x;
+        sy = sy + column_y;
     }
     let scale = tf[tu[g + WR_SCALE] + gid.x];
     var x = select(scale * sx, 0.0, scale == 0.0);

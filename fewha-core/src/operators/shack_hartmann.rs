@@ -9,10 +9,15 @@
 //! ```
 //!
 //! the exact mean gradient of the bilinear wavefront over the cell times the cell size.
-//! A subaperture's slope is `scale * sum of its illuminated cells' slopes` (row-major cell
-//! order), with `scale = k / (illuminated cells)`: the mean fine slope scaled to a whole
-//! subaperture, i.e. the exact mean gradient over the illuminated part times d. Inactive
-//! subapertures have `scale = 0` and give 0. For k = 1 this is the paper's model.
+//! A subaperture's slope is `scale * sum of its illuminated cells' slopes`, with
+//! `scale = k / (illuminated cells)`: the mean fine slope scaled to a whole subaperture, i.e.
+//! the exact mean gradient over the illuminated part times d. Inactive subapertures have
+//! `scale = 0` and give 0. For k = 1 this is the paper's model.
+//!
+//! The sum's order (docs/design.md §3.2): each of the subaperture's k fine columns is summed
+//! top to bottom from `+0.0`, then the k column sums left to right from `+0.0`. The column
+//! sums of a whole row of subapertures are independent lanes, so the k > 1 sensors (the NGS,
+//! k = 40 or 80) vectorise instead of being one chain of k^2 dependent additions.
 //!
 //! The adjoint is written as a gather per node over its four neighbouring cells in a fixed
 //! order (the cell whose corner e, c, b, a the node is), so it parallelises over nodes.
@@ -41,67 +46,72 @@ impl ShackHartmann<'_> {
 
     /// `slopes = Gamma wavefront`; `slopes` is `[sx (n_s^2) | sy (n_s^2)]`.
     ///
-    /// Computed cell row by cell row: each cell's slopes (or `+0.0` when it is not lit) are
-    /// added to its subaperture's sums, so every subaperture sums its cells in row-major
-    /// order starting from `+0.0` (adding `+0.0` for an unlit cell leaves the bits unchanged,
-    /// since the sum is never `-0.0`). For k = 1 the row loop vectorises. Then
-    /// `s = scale * sum`, or 0 for an inactive subaperture.
+    /// Every lit cell contributes its slopes and every unlit one `+0.0` (adding `+0.0` leaves
+    /// the bits unchanged, since a sum that starts from `+0.0` is never `-0.0`), in the order of
+    /// the module docs; then `s = scale * sum`, or 0 for an inactive subaperture. For k = 1
+    /// both sums have one term, so a subaperture's sum is `0 + cell` computed in one
+    /// vectorised pass per cell row.
     pub fn apply(&self, wavefront: &[f32], slopes: &mut [f32]) {
         let ns = self.subapertures;
-        let k = self.k;
-        let nf = ns * k;
-        let nn = nf + 1;
         let (sx, sy) = slopes.split_at_mut(ns * ns);
         sx.fill(0.0);
         sy.fill(0.0);
-        for i in 0..nf {
-            let si = i / k;
-            let top = &wavefront[i * nn..(i + 1) * nn];
-            let bottom = &wavefront[(i + 1) * nn..(i + 2) * nn];
-            let mask = &self.illuminated[i * nf..(i + 1) * nf];
-            let gx = &mut sx[si * ns..(si + 1) * ns];
-            let gy = &mut sy[si * ns..(si + 1) * ns];
-            let cell = |j: usize| {
-                let (w00, w01, w10, w11) = (top[j], top[j + 1], bottom[j], bottom[j + 1]);
-                (((w01 - w00) + (w11 - w10)) * 0.5, ((w10 - w00) + (w11 - w01)) * 0.5)
-            };
-            if k == 1 {
-                // Eight cells at a time: the same expressions lane by lane, the select a blend.
-                let body = nf - nf % LANES;
-                let half = F32s::splat(0.5);
-                let mut j = 0;
-                while j < body {
-                    let (w00, w01) = (load(&top[j..]), load(&top[j + 1..]));
-                    let (w10, w11) = (load(&bottom[j..]), load(&bottom[j + 1..]));
-                    let cx = ((w01 - w00) + (w11 - w10)) * half;
-                    let cy = ((w10 - w00) + (w11 - w01)) * half;
-                    let lit = lit_lanes(&mask[j..]);
-                    let (sx, sy) =
-                        (load(&gx[j..]) + lit.select(cx, F32s::ZERO), load(&gy[j..]) + lit.select(cy, F32s::ZERO));
-                    store(&mut gx[j..], sx);
-                    store(&mut gy[j..], sy);
-                    j += LANES;
-                }
-                let corners =
-                    top[body..nf].iter().zip(&top[body + 1..]).zip(bottom[body..nf].iter().zip(&bottom[body + 1..]));
-                let (gx, gy, mask) = (&mut gx[body..], &mut gy[body..], &mask[body..]);
-                for (((x, y), m), ((w00, w01), (w10, w11))) in gx.iter_mut().zip(gy.iter_mut()).zip(mask).zip(corners) {
-                    let cx = ((*w01 - *w00) + (*w11 - *w10)) * 0.5;
-                    let cy = ((*w10 - *w00) + (*w11 - *w01)) * 0.5;
-                    *x += if *m != 0 { cx } else { 0.0 };
-                    *y += if *m != 0 { cy } else { 0.0 };
-                }
-            } else {
-                for (j, m) in mask.iter().enumerate() {
-                    let (cx, cy) = cell(j);
-                    gx[j / k] += if *m != 0 { cx } else { 0.0 };
-                    gy[j / k] += if *m != 0 { cy } else { 0.0 };
-                }
-            }
+        if self.k == 1 {
+            self.sum_cells_k1(wavefront, sx, sy);
+        } else {
+            self.sum_cells_by_columns(wavefront, sx, sy);
         }
         for ((x, y), scale) in sx.iter_mut().zip(sy.iter_mut()).zip(self.scale) {
             *x = if *scale == 0.0 { 0.0 } else { *scale * *x };
             *y = if *scale == 0.0 { 0.0 } else { *scale * *y };
+        }
+    }
+
+    /// k = 1: `sx[i][j] = 0 + cell(i, j)` (the same for y), a whole cell row at a time.
+    fn sum_cells_k1(&self, wavefront: &[f32], sx: &mut [f32], sy: &mut [f32]) {
+        let nf = self.subapertures;
+        let nn = nf + 1;
+        for i in 0..nf {
+            let top = &wavefront[i * nn..(i + 1) * nn];
+            let bottom = &wavefront[(i + 1) * nn..(i + 2) * nn];
+            let mask = &self.illuminated[i * nf..(i + 1) * nf];
+            let gx = &mut sx[i * nf..(i + 1) * nf];
+            let gy = &mut sy[i * nf..(i + 1) * nf];
+            accumulate_cell_row(top, bottom, mask, gx, gy);
+        }
+    }
+
+    /// k > 1: per row of subapertures and per chunk of [`COLUMN_CHUNK`] fine columns, the
+    /// column sums over the k fine rows (one lane per column), then each column sum added to
+    /// its subaperture's sum, columns left to right.
+    fn sum_cells_by_columns(&self, wavefront: &[f32], sx: &mut [f32], sy: &mut [f32]) {
+        let (ns, k) = (self.subapertures, self.k);
+        let nf = ns * k;
+        let nn = nf + 1;
+        let mut column_x = [0.0f32; COLUMN_CHUNK];
+        let mut column_y = [0.0f32; COLUMN_CHUNK];
+        for si in 0..ns {
+            let gx = &mut sx[si * ns..(si + 1) * ns];
+            let gy = &mut sy[si * ns..(si + 1) * ns];
+            let mut c0 = 0;
+            while c0 < nf {
+                let width = COLUMN_CHUNK.min(nf - c0);
+                let (cx, cy) = (&mut column_x[..width], &mut column_y[..width]);
+                cx.fill(0.0);
+                cy.fill(0.0);
+                for i in si * k..(si + 1) * k {
+                    let top = &wavefront[i * nn + c0..i * nn + c0 + width + 1];
+                    let bottom = &wavefront[(i + 1) * nn + c0..(i + 1) * nn + c0 + width + 1];
+                    let mask = &self.illuminated[i * nf + c0..i * nf + c0 + width];
+                    accumulate_cell_row(top, bottom, mask, cx, cy);
+                }
+                for (j, (x, y)) in cx.iter().zip(cy.iter()).enumerate() {
+                    let sj = (c0 + j) / k;
+                    gx[sj] += *x;
+                    gy[sj] += *y;
+                }
+                c0 += width;
+            }
         }
     }
 
@@ -197,5 +207,39 @@ impl ShackHartmann<'_> {
             core::mem::swap(&mut ax, &mut bx);
             core::mem::swap(&mut ay, &mut by);
         }
+    }
+}
+
+/// Fine columns whose sums are held at once by the k > 1 forward operator (a multiple of every
+/// SIMD width).
+const COLUMN_CHUNK: usize = 64;
+
+/// `gx[j] += lit ? cell_x(j) : +0.0` (the same for y) for the `gx.len()` cells between the node
+/// rows `top` and `bottom` (one node more than cells), lane by lane: the same expressions as
+/// the scalar tail, in the same order, at every SIMD width.
+#[inline(always)]
+fn accumulate_cell_row(top: &[f32], bottom: &[f32], mask: &[u8], gx: &mut [f32], gy: &mut [f32]) {
+    let cells = gx.len();
+    let body = cells - cells % LANES;
+    let half = F32s::splat(0.5);
+    let mut j = 0;
+    while j < body {
+        let (w00, w01) = (load(&top[j..]), load(&top[j + 1..]));
+        let (w10, w11) = (load(&bottom[j..]), load(&bottom[j + 1..]));
+        let cx = ((w01 - w00) + (w11 - w10)) * half;
+        let cy = ((w10 - w00) + (w11 - w01)) * half;
+        let lit = lit_lanes(&mask[j..]);
+        let (x, y) = (load(&gx[j..]) + lit.select(cx, F32s::ZERO), load(&gy[j..]) + lit.select(cy, F32s::ZERO));
+        store(&mut gx[j..], x);
+        store(&mut gy[j..], y);
+        j += LANES;
+    }
+    let corners = top[body..cells].iter().zip(&top[body + 1..]).zip(bottom[body..cells].iter().zip(&bottom[body + 1..]));
+    let (gx, gy, mask) = (&mut gx[body..], &mut gy[body..], &mask[body..cells]);
+    for (((x, y), m), ((w00, w01), (w10, w11))) in gx.iter_mut().zip(gy.iter_mut()).zip(mask).zip(corners) {
+        let cx = ((*w01 - *w00) + (*w11 - *w10)) * 0.5;
+        let cy = ((*w10 - *w00) + (*w11 - *w01)) * 0.5;
+        *x += if *m != 0 { cx } else { 0.0 };
+        *y += if *m != 0 { cy } else { 0.0 };
     }
 }

@@ -2,8 +2,9 @@
 //!
 //! Per iteration: `z = J^-1 r` (fused into the previous iteration's update after the first),
 //! then with `control.remove_piston` each layer's piston taken out of z (`Pi J^-1 Pi`,
-//! docs/design.md §3.10); `s = M z` (the only application of M); one fused pass for
-//! `rho = (r, z)` and `mu = (s, z)`; then
+//! docs/design.md §3.10); `s = M z` (the only application of M); `rho = (r, z)` and
+//! `mu = (s, z)`, formed by the layer jobs of `M z` when the layers are whole reduction blocks
+//! (otherwise by one fused pass; the same partials either way); then
 //!
 //! ```text
 //! iteration 0: beta = 0,               alpha = rho / mu
@@ -19,7 +20,7 @@
 //! iteration before it touches c or r and is reported; `rho = 0` means r = 0 exactly, a
 //! converged solve, and stops without error.
 
-use super::system::apply_system;
+use super::system::{apply_system, apply_system_with_dots, dots_fuse};
 use super::vector::{dot_pair, precondition, update, Iterate};
 use super::workspace::{PcgWork, Workspace};
 use crate::executor::Executor;
@@ -73,14 +74,19 @@ pub fn solve<E: Executor>(
     let mut alpha_old = 0.0f32;
     // z = J^-1 r of the first iteration; every later one comes out of the previous update.
     let remove_piston = plan.config().control.remove_piston;
+    let fused_dots = dots_fuse(plan.operators());
     precondition(exec, plan.inverse_preconditioner(), r, pcg.z);
     if remove_piston {
         remove_layer_pistons(plan.config(), pcg.z);
     }
     for it in 0..iterations {
-        apply_system(plan.operators(), exec, pcg.z, pcg.mz, ws);
         let (rho_partials, mu_partials) = pcg.dot_partials.split_at_mut(blocks);
-        dot_pair(exec, (r, pcg.z), (pcg.mz, pcg.z), rho_partials, mu_partials);
+        if fused_dots {
+            apply_system_with_dots(plan.operators(), exec, pcg.z, pcg.mz, ws, (r, rho_partials, mu_partials));
+        } else {
+            apply_system(plan.operators(), exec, pcg.z, pcg.mz, ws);
+            dot_pair(exec, (r, pcg.z), (pcg.mz, pcg.z), rho_partials, mu_partials);
+        }
         let rho = combine(rho_partials);
         let mu = combine(mu_partials);
         let broken = |nonfinite: bool| PcgInfo {

@@ -14,6 +14,7 @@ use super::workspace::{DmWork, LayerWork, WfsWork, Workspace};
 use crate::config::{MAX_DMS, MAX_LAYERS, MAX_WFS};
 use crate::executor::{Executor, Job, Phase};
 use crate::plan::Operators;
+use crate::reduce::{block_count, dot_partials, BLOCK};
 use crate::wavelet;
 use heapless::Vec;
 
@@ -111,6 +112,16 @@ struct LayerJob<'p, 'w, 'b> {
     work: &'b mut LayerWork<'w>,
     x: Option<&'b [f32]>,
     out: &'b mut [f32],
+    dots: Option<LayerDots<'b>>,
+}
+
+/// The PCG's two dot products over one layer, formed by its layer job while `out` and `x` are
+/// still in cache: the block partials of `(r, x)` and `(out, x)` over the layer's own blocks
+/// (docs/design.md §3.9: the same blocks and trees as a separate pass, so the same bits).
+struct LayerDots<'b> {
+    r: &'b [f32],
+    rho: &'b mut [f32],
+    mu: &'b mut [f32],
 }
 
 impl Job for LayerJob<'_, '_, '_> {
@@ -136,6 +147,10 @@ impl Job for LayerJob<'_, '_, '_> {
                 }
             }
             None => self.out.copy_from_slice(w.accumulator),
+        }
+        if let (Some(dots), Some(x)) = (self.dots.as_mut(), self.x) {
+            dot_partials(dots.r, x, dots.rho);
+            dot_partials(self.out, x, dots.mu);
         }
     }
 }
@@ -213,18 +228,49 @@ pub fn layers<E: Executor>(
     out: &mut [f32],
     only: Option<usize>,
 ) {
+    layers_with_dots(plan, exec, ws, x, out, only, None);
+}
+
+/// [`layers`], and with `dots = (r, rho, mu)` (every layer, `x` given, [`dots_fuse`]) also the
+/// block partials `rho` of `(r, x)` and `mu` of `(out, x)`, each layer job over its own blocks.
+fn layers_with_dots<E: Executor>(
+    plan: &Operators,
+    exec: &E,
+    ws: &mut Workspace,
+    x: Option<&[f32]>,
+    out: &mut [f32],
+    only: Option<usize>,
+    dots: Option<(&[f32], &mut [f32], &mut [f32])>,
+) {
     let cfg = plan.config();
     let mut jobs: Phase<LayerJob, MAX_LAYERS> = Phase::new();
     let outs = per_layer(plan, out);
     let sensors = &ws.wfs[..];
+    let (r, mut rho, mut mu) = match dots {
+        Some((r, rho, mu)) => (Some(r), rho, mu),
+        None => (None, &mut [][..], &mut [][..]),
+    };
     for ((l, out), work) in outs.into_iter().enumerate().zip(ws.layers.iter_mut()) {
+        let len = cfg.layers[l].len();
+        let offset = cfg.coefficient_offset(l);
+        // This layer's blocks of the partials (the layers are whole blocks, `dots_fuse`).
+        let blocks = block_count(len).min(rho.len()).min(mu.len());
+        let (layer_rho, rest_rho) = core::mem::take(&mut rho).split_at_mut(blocks);
+        let (layer_mu, rest_mu) = core::mem::take(&mut mu).split_at_mut(blocks);
+        (rho, mu) = (rest_rho, rest_mu);
         if wanted(only, l) {
-            let offset = cfg.coefficient_offset(l);
-            let x = x.map(|x| &x[offset..offset + cfg.layers[l].len()]);
-            jobs.push(LayerJob { plan, l, sensors, work, x, out });
+            let x = x.map(|x| &x[offset..offset + len]);
+            let dots = r.map(|r| LayerDots { r: &r[offset..offset + len], rho: layer_rho, mu: layer_mu });
+            jobs.push(LayerJob { plan, l, sensors, work, x, out, dots });
         }
     }
     jobs.run(exec);
+}
+
+/// Whether [`apply_system_with_dots`] can form the dot products in the layer jobs: every
+/// layer is a whole number of reduction blocks, so no block straddles two layers.
+pub fn dots_fuse(plan: &Operators) -> bool {
+    plan.config().layers.iter().all(|layer| layer.len() % BLOCK == 0)
 }
 
 /// `out = M x`.
@@ -232,6 +278,22 @@ pub fn apply_system<E: Executor>(plan: &Operators, exec: &E, x: &[f32], out: &mu
     inverse_transform(plan, exec, x, ws, None);
     sensors(plan, exec, SensorInput::Layers { grids: ws.grids, only: None }, &mut ws.wfs);
     layers(plan, exec, ws, Some(x), out, None);
+}
+
+/// `out = M x` and the block partials `rho` of `(r, x)` and `mu` of `(out, x)`, formed in the
+/// layer jobs (one phase and one pass over three vectors fewer than a separate dot pass);
+/// only when [`dots_fuse`] holds.
+pub fn apply_system_with_dots<E: Executor>(
+    plan: &Operators,
+    exec: &E,
+    x: &[f32],
+    out: &mut [f32],
+    ws: &mut Workspace,
+    dots: (&[f32], &mut [f32], &mut [f32]),
+) {
+    inverse_transform(plan, exec, x, ws, None);
+    sensors(plan, exec, SensorInput::Layers { grids: ws.grids, only: None }, &mut ws.wfs);
+    layers_with_dots(plan, exec, ws, Some(x), out, None, Some(dots));
 }
 
 /// `out = b = W A^T C^-1 s` with `s` the (pseudo-open-loop when `commands` is given) slopes.

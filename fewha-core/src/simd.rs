@@ -106,3 +106,76 @@ pub fn add_scaled(out: &mut [f32], u: &[f32], a: f32) {
         *o += a * *u;
     }
 }
+
+/// `out[j] = w0[j] * src[index[j]] + w1[j] * src[index[j] + 1]` for every `j < out.len()`
+/// (`index` non-decreasing): the x pass of a bilinear interpolation over one source row
+/// (`src` starts at the row; it may run on past it, those values are never selected).
+///
+/// With AVX-512, sixteen targets at a time whose sources lie in a window of 32: two loads of
+/// the window and two lane permutes form `src[index[j]]` and `src[index[j] + 1]`, whatever the
+/// pattern of repeated indices (the cone-compressed footprints of high layers repeat one in
+/// every few). Elsewhere, and for a window that does not fit, run by run of consecutive
+/// indices. Each element is the same two rounded products and one addition either way.
+#[inline]
+pub fn interpolate(out: &mut [f32], index: &[u32], w0: &[f32], w1: &[f32], src: &[f32]) {
+    let n = out.len().min(index.len()).min(w0.len()).min(w1.len());
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+    let done = interpolate_permuted(&mut out[..n], &index[..n], &w0[..n], &w1[..n], src);
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+    let done = 0;
+    interpolate_runs(&mut out[done..n], &index[done..n], &w0[done..n], &w1[done..n], src);
+}
+
+/// [`interpolate`] run by run of consecutive source indices (contiguous reads per run).
+#[inline]
+fn interpolate_runs(out: &mut [f32], index: &[u32], w0: &[f32], w1: &[f32], src: &[f32]) {
+    let n = out.len();
+    let mut j0 = 0;
+    while j0 < n {
+        let i0 = index[j0] as usize;
+        let mut j1 = j0 + 1;
+        while j1 < n && index[j1] == index[j1 - 1] + 1 {
+            j1 += 1;
+        }
+        let s = &src[i0..i0 + (j1 - j0) + 1];
+        let terms = out[j0..j1].iter_mut().zip(&w0[j0..j1]).zip(&w1[j0..j1]);
+        for (((o, a), b), (u, v)) in terms.zip(s.iter().zip(&s[1..])) {
+            *o = *a * *u + *b * *v;
+        }
+        j0 = j1;
+    }
+}
+
+/// The AVX-512 chunks of [`interpolate`]: returns how many leading targets it wrote (whole
+/// chunks of 16, up to the first whose window does not fit): each chunk permutes its two
+/// operands out of a window of 32 source values.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+#[inline]
+fn interpolate_permuted(out: &mut [f32], index: &[u32], w0: &[f32], w1: &[f32], src: &[f32]) -> usize {
+    use safe_arch::{add_i32_m512i, add_m512, cast_to_m512_from_m512i, cast_to_m512i_from_m512};
+    use safe_arch::{m512, m512i, mul_m512, set_splat_i32_m512i, shuffle_abv_i32_all_m512i, sub_i32_m512i};
+    const W: usize = 16;
+    let floats = |v: &[f32]| -> m512 {
+        let a: [f32; W] = v[..W].try_into().unwrap_or([0.0; W]);
+        m512::from(a)
+    };
+    let one = set_splat_i32_m512i(1);
+    let mut j = 0;
+    while j + W <= out.len() {
+        let base = index[j] as usize;
+        let last = index[j + W - 1] as usize;
+        if last + 1 - base >= 2 * W || base + 2 * W > src.len() {
+            break;
+        }
+        let lo = cast_to_m512i_from_m512(floats(&src[base..]));
+        let hi = cast_to_m512i_from_m512(floats(&src[base + W..]));
+        let lanes: [u32; W] = index[j..j + W].try_into().unwrap_or([0; W]);
+        let at = sub_i32_m512i(m512i::from(lanes), set_splat_i32_m512i(base as i32));
+        let u = cast_to_m512_from_m512i(shuffle_abv_i32_all_m512i(lo, at, hi));
+        let v = cast_to_m512_from_m512i(shuffle_abv_i32_all_m512i(lo, add_i32_m512i(at, one), hi));
+        let value: [f32; W] = add_m512(mul_m512(floats(&w0[j..]), u), mul_m512(floats(&w1[j..]), v)).into();
+        out[j..j + W].copy_from_slice(&value);
+        j += W;
+    }
+    j
+}

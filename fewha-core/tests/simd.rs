@@ -4,7 +4,7 @@
 //! included).
 #![allow(clippy::panic, clippy::unwrap_used)]
 
-use fewha_core::internals::simd::{add_scaled, blend, blend_add, scaled_from_zero};
+use fewha_core::internals::simd::{add_scaled, blend, blend_add, interpolate, scaled_from_zero};
 use proptest::prelude::*;
 
 fn bits(v: &[f32]) -> Vec<u32> {
@@ -40,6 +40,30 @@ proptest! {
         add_scaled(&mut simd, &u, b);
         let scalar: Vec<f32> = o.iter().zip(&u).map(|(o, u)| *o + b * *u).collect();
         prop_assert_eq!(bits(&simd), bits(&scalar));
+    }
+
+    /// The interpolation gather (AVX-512 permutes, consecutive-index chunks, runs) equals
+    /// `w0 src[i] + w1 src[i + 1]` per element for any non-decreasing index pattern: steps of
+    /// 0 (a cone-compressed footprint), 1 (a run) and 2 or more (a window that does not fit),
+    /// any length and weights, sources shorter or longer than one 32-element window.
+    #[test]
+    fn interpolate_equals_the_scalar_definition(
+        steps in prop::collection::vec(prop_oneof![3 => Just(1u32), 2 => Just(0u32), 1 => 2u32..4], 0..90),
+        start in 0u32..5,
+        seed in any::<u64>(),
+    ) {
+        let index: Vec<u32> = steps.iter().scan(start, |i, s| { let now = *i; *i += s; Some(now) }).collect();
+        let len = index.last().map_or(0, |i| *i as usize + 2) + (seed % 40) as usize;
+        let mut state = seed | 1;
+        let mut next = move || { state ^= state << 13; state ^= state >> 7; state ^= state << 17; state };
+        let mut value = move || (next() % 20001) as f32 * 1e-2 - 100.0;
+        let src: Vec<f32> = (0..len).map(|_| value()).collect();
+        let w0: Vec<f32> = index.iter().map(|_| value()).collect();
+        let w1: Vec<f32> = index.iter().map(|_| value()).collect();
+        let mut out = vec![f32::NAN; index.len()];
+        interpolate(&mut out, &index, &w0, &w1, &src);
+        let scalar: Vec<f32> = index.iter().enumerate().map(|(j, i)| w0[j] * src[*i as usize] + w1[j] * src[*i as usize + 1]).collect();
+        prop_assert_eq!(bits(&out), bits(&scalar));
     }
 }
 

@@ -51,6 +51,17 @@ impl Axis<'_> {
         j1
     }
 
+    /// The number of runs of consecutive source indices.
+    #[inline]
+    fn runs(&self) -> usize {
+        let steps = self.index.windows(2).filter(|w| w[1] != w[0] + 1).count();
+        if self.index.is_empty() {
+            0
+        } else {
+            steps + 1
+        }
+    }
+
     /// The source rows (or columns) touched, as `first..last + 1` (empty for an empty axis).
     #[inline]
     fn source_span(&self) -> core::ops::Range<usize> {
@@ -85,22 +96,31 @@ impl Separable<'_> {
         let nx = self.x.len();
         let n = self.source_n;
         let rows = self.y.source_span();
-        // x pass over the source rows in use, run by run: within a run of consecutive source
-        // indices the reads are contiguous, so the loop vectorises (same arithmetic per
-        // element as the plain gather).
-        let mut j0 = 0;
-        while j0 < nx {
-            let j1 = self.x.run_end(j0);
-            let i0 = self.x.index[j0] as usize;
-            let (w0, w1) = (&self.x.w0[j0..j1], &self.x.w1[j0..j1]);
-            for r in rows.clone() {
-                let s = &src[r * n + i0..r * n + i0 + (j1 - j0) + 1];
-                let t = &mut tmp[r * nx + j0..r * nx + j1];
-                for ((((t, a), b), u), v) in t.iter_mut().zip(w0).zip(w1).zip(&s[..j1 - j0]).zip(&s[1..]) {
-                    *t = *a * *u + *b * *v;
-                }
+        // x pass over the source rows in use. Long runs of consecutive source indices (low
+        // layers, mirrors): run by run, each a contiguous, vectorised loop over every row.
+        // Short runs (the cone-compressed footprints of high layers, a repeated index every
+        // few targets): a row at a time through `simd::interpolate`, which gathers across
+        // runs. The same arithmetic per element either way.
+        if self.x.runs() * simd::LANES > nx {
+            for r in rows {
+                let t = &mut tmp[r * nx..(r + 1) * nx];
+                simd::interpolate(t, self.x.index, self.x.w0, self.x.w1, &src[r * n..]);
             }
-            j0 = j1;
+        } else {
+            let mut j0 = 0;
+            while j0 < nx {
+                let j1 = self.x.run_end(j0);
+                let i0 = self.x.index[j0] as usize;
+                let (w0, w1) = (&self.x.w0[j0..j1], &self.x.w1[j0..j1]);
+                for r in rows.clone() {
+                    let s = &src[r * n + i0..r * n + i0 + (j1 - j0) + 1];
+                    let t = &mut tmp[r * nx + j0..r * nx + j1];
+                    for ((((t, a), b), u), v) in t.iter_mut().zip(w0).zip(w1).zip(&s[..j1 - j0]).zip(&s[1..]) {
+                        *t = *a * *u + *b * *v;
+                    }
+                }
+                j0 = j1;
+            }
         }
         // y pass, whole rows at a time.
         for (i, out_row) in out.chunks_exact_mut(nx).enumerate() {

@@ -234,7 +234,8 @@ fn accumulate_cell_row(top: &[f32], bottom: &[f32], mask: &[u8], gx: &mut [f32],
         store(&mut gy[j..], y);
         j += LANES;
     }
-    let corners = top[body..cells].iter().zip(&top[body + 1..]).zip(bottom[body..cells].iter().zip(&bottom[body + 1..]));
+    let corners =
+        top[body..cells].iter().zip(&top[body + 1..]).zip(bottom[body..cells].iter().zip(&bottom[body + 1..]));
     let (gx, gy, mask) = (&mut gx[body..], &mut gy[body..], &mask[body..cells]);
     for (((x, y), m), ((w00, w01), (w10, w11))) in gx.iter_mut().zip(gy.iter_mut()).zip(mask).zip(corners) {
         let cx = ((*w01 - *w00) + (*w11 - *w10)) * 0.5;

@@ -146,4 +146,68 @@ proptest! {
         sh.apply_adjoint(&slopes, &mut adjoint, &mut scratch);
         prop_assert_eq!(bits(&adjoint), bits(&naive_gamma_adjoint(ns, k, &lit, &scale, &slopes)));
     }
+
+    /// P^T of a separable interpolation (the AVX-512 gather for short runs, the run-wise
+    /// scatter otherwise) equals the plain scatter in ascending target order, onto any
+    /// accumulator (negative zeros included), for index patterns with steps of 0, 1 and 2 on
+    /// both axes.
+    #[test]
+    fn separable_adjoint_equals_the_scatter_definition(
+        x_tokens in prop::collection::vec(prop_oneof![3 => Just(1u32), 2 => Just(0u32), 1 => Just(2u32)], 1..90),
+        pairs_only in any::<bool>(),
+        y_steps in prop::collection::vec(prop_oneof![3 => Just(1u32), 1 => Just(0u32)], 1..6),
+        seed in any::<u64>(),
+    ) {
+        use fewha_core::internals::operators::propagation::{Axis, Separable};
+        let scan = |steps: &[u32], start: u32| -> Vec<u32> {
+            steps.iter().scan(start, |i, s| { let now = *i; *i += s; Some(now) }).collect()
+        };
+        // At most two targets per source interval (the cone's compression, where the gather
+        // applies: a 0 step is always followed by a 1), or any pattern (the scatter's cases).
+        let x_steps: Vec<u32> = if pairs_only {
+            x_tokens.iter().flat_map(|t| if *t == 0 { vec![0, 1] } else { vec![*t] }).collect()
+        } else {
+            x_tokens
+        };
+        let (xi, yi) = (scan(&x_steps, (seed % 3) as u32), scan(&y_steps, (seed % 5) as u32));
+        let n = (*xi.last().unwrap()).max(*yi.last().unwrap()) as usize + 2 + (seed % 7) as usize;
+        let mut state = seed | 1;
+        let mut next = move || { state ^= state << 13; state ^= state >> 7; state ^= state << 17; state };
+        let mut value = move || if next() % 17 == 0 { -0.0 } else { (next() % 20001) as f32 * 1e-2 - 100.0 };
+        let weights = |len: usize, value: &mut dyn FnMut() -> f32| -> Vec<f32> { (0..len).map(|_| value()).collect() };
+        let (xw0, xw1) = (weights(xi.len(), &mut value), weights(xi.len(), &mut value));
+        let (yw0, yw1) = (weights(yi.len(), &mut value), weights(yi.len(), &mut value));
+        let y: Vec<f32> = weights(xi.len() * yi.len(), &mut value);
+        let acc0: Vec<f32> = weights(n * n, &mut value);
+        let p = Separable {
+            source_n: n,
+            x: Axis { index: &xi, w0: &xw0, w1: &xw1 },
+            y: Axis { index: &yi, w0: &yw0, w1: &yw1 },
+        };
+        let mut acc = acc0.clone();
+        let mut tmp = vec![f32::NAN; Separable::scratch_len(n, xi.len())];
+        p.apply_adjoint(&y, &mut tmp, &mut acc);
+        // The definition: the y pass scattered into a zeroed intermediate, then the x pass
+        // scattered onto the accumulator, both in ascending target order.
+        let nx = xi.len();
+        let mut t = vec![0.0f32; n * nx];
+        for (i, r) in yi.iter().enumerate() {
+            let r = *r as usize;
+            for j in 0..nx {
+                t[r * nx + j] += yw0[i] * y[i * nx + j];
+            }
+            for j in 0..nx {
+                t[(r + 1) * nx + j] += yw1[i] * y[i * nx + j];
+            }
+        }
+        let mut expected = acc0.clone();
+        let rows = yi[0] as usize..*yi.last().unwrap() as usize + 2;
+        for r in rows {
+            for (j, i) in xi.iter().enumerate() {
+                expected[r * n + *i as usize] += xw0[j] * t[r * nx + j];
+                expected[r * n + *i as usize + 1] += xw1[j] * t[r * nx + j];
+            }
+        }
+        prop_assert_eq!(bits(&acc), bits(&expected));
+    }
 }

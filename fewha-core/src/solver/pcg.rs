@@ -13,6 +13,9 @@
 //!
 //! (`mu - rho beta / alpha_old = (p, M p)` by conjugacy), and one fused pass
 //! `p = z + beta p; q = s + beta q; c += alpha p; r -= alpha q` (q = M p carried recursively).
+//! Before the last iteration that pass, the next `z = J^-1 r` and its piston removal run per
+//! layer inside the next iteration's first phase of `M z`, right before `W^T z` of the same
+//! layer (one phase fewer per iteration; the same element-wise arithmetic).
 //! The PCG's `alpha` is not the prior weight alpha. `r` is the carried residual; it is not
 //! recomputed from `b - M c`.
 //!
@@ -20,7 +23,7 @@
 //! iteration before it touches c or r and is reported; `rho = 0` means r = 0 exactly, a
 //! converged solve, and stops without error.
 
-use super::system::{apply_system, apply_system_with_dots, dots_fuse};
+use super::system::{dots_fuse, inverse_transform, system_after_inverse, update_and_inverse_transform, Pending};
 use super::vector::{dot_pair, precondition, update, Iterate};
 use super::workspace::{PcgWork, Workspace};
 use crate::executor::Executor;
@@ -79,12 +82,24 @@ pub fn solve<E: Executor>(
     if remove_piston {
         remove_layer_pistons(plan.config(), pcg.z);
     }
+    // The update of iteration k runs inside iteration k + 1's first phase (with the next z, its
+    // pistons removed, and W^T z per layer while in cache); the last one runs on its own.
+    let mut pending: Option<(f32, f32, bool)> = None;
     for it in 0..iterations {
+        match pending.take() {
+            None => inverse_transform(plan.operators(), exec, pcg.z, ws, None),
+            Some(step) => {
+                let iterate = Iterate { p: &mut *pcg.p, q: &mut *pcg.q, c: &mut *c, r: &mut *r };
+                let inverse = plan.inverse_preconditioner();
+                let update = Pending { z: &mut *pcg.z, mz: pcg.mz, iterate, step, inverse, remove_piston };
+                update_and_inverse_transform(plan.operators(), exec, update, ws);
+            }
+        }
         let (rho_partials, mu_partials) = pcg.dot_partials.split_at_mut(blocks);
         if fused_dots {
-            apply_system_with_dots(plan.operators(), exec, pcg.z, pcg.mz, ws, (r, rho_partials, mu_partials));
+            system_after_inverse(plan.operators(), exec, pcg.z, pcg.mz, ws, Some((r, rho_partials, mu_partials)));
         } else {
-            apply_system(plan.operators(), exec, pcg.z, pcg.mz, ws);
+            system_after_inverse(plan.operators(), exec, pcg.z, pcg.mz, ws, None);
             dot_pair(exec, (r, pcg.z), (pcg.mz, pcg.z), rho_partials, mu_partials);
         }
         let rho = combine(rho_partials);
@@ -127,11 +142,11 @@ pub fn solve<E: Executor>(
         if !alpha.is_finite() {
             return broken(true);
         }
-        let v = Iterate { p: &mut *pcg.p, q: &mut *pcg.q, c: &mut *c, r: &mut *r };
-        let next = (it + 1 < iterations).then(|| plan.inverse_preconditioner());
-        update(exec, pcg.z, pcg.mz, v, (alpha, beta, it == 0), next);
-        if remove_piston && next.is_some() {
-            remove_layer_pistons(plan.config(), pcg.z);
+        if it + 1 < iterations {
+            pending = Some((alpha, beta, it == 0));
+        } else {
+            let v = Iterate { p: &mut *pcg.p, q: &mut *pcg.q, c: &mut *c, r: &mut *r };
+            update(exec, pcg.z, pcg.mz, v, (alpha, beta, it == 0), None);
         }
         rho_old = rho;
         alpha_old = alpha;

@@ -10,11 +10,13 @@
 //! Fitting (docs/design.md §3.8) is one more per-mirror phase after phase 1. Each phase's jobs write
 //! only their own unit's buffers.
 
+use super::vector::{Iterate, UpdateJob};
 use super::workspace::{DmWork, LayerWork, WfsWork, Workspace};
 use crate::config::{MAX_DMS, MAX_LAYERS, MAX_WFS};
 use crate::executor::{Executor, Job, Phase};
 use crate::plan::Operators;
-use crate::reduce::{block_count, dot_partials, BLOCK};
+use crate::reconstructor::piston::{layer_region, remove_mean};
+use crate::reduce::{block_count, dot_partials, Region, BLOCK};
 use crate::wavelet;
 use heapless::Vec;
 
@@ -40,16 +42,37 @@ pub enum SensorInput<'b> {
 struct InverseJob<'p, 'b> {
     plan: &'b Operators<'p>,
     l: usize,
-    x: &'b [f32],
+    x: LayerInput<'b>,
     grid: &'b mut [f32],
     scratch: &'b mut [f32],
+}
+
+/// What phase 1 transforms for one layer.
+enum LayerInput<'b> {
+    /// The layer's coefficients as they are.
+    Ready(&'b [f32]),
+    /// The PCG's update of the previous iteration for this layer's slice of the vectors first
+    /// (docs/design.md §3.7: the element-wise update and `z = J^-1 r`, then, with
+    /// `remove_piston`, the layer's piston off z), then z is transformed while in cache.
+    Updated { update: UpdateJob<'b>, remove_piston: bool },
 }
 
 impl Job for InverseJob<'_, '_> {
     fn run(&mut self) {
         let cfg = self.plan.config();
         let n = cfg.layers[self.l].size as usize;
-        self.grid.copy_from_slice(self.x);
+        match &mut self.x {
+            LayerInput::Ready(x) => self.grid.copy_from_slice(x),
+            LayerInput::Updated { update, remove_piston, .. } => {
+                update.run();
+                let z = update.z();
+                if *remove_piston {
+                    let region = layer_region(cfg, self.l);
+                    remove_mean(z, Region { base: 0, ..region });
+                }
+                self.grid.copy_from_slice(z);
+            }
+        }
         wavelet::inverse_2d(cfg.basis.wavelet, cfg.levels_of(self.l), n, self.grid, self.scratch);
     }
 }
@@ -204,10 +227,52 @@ pub fn inverse_transform<E: Executor>(plan: &Operators, exec: &E, x: &[f32], ws:
         if wanted(only, l) {
             let offset = cfg.coefficient_offset(l);
             let x = &x[offset..offset + cfg.layers[l].len()];
-            jobs.push(InverseJob { plan, l, x, grid, scratch: work.wavelet });
+            jobs.push(InverseJob { plan, l, x: LayerInput::Ready(x), grid, scratch: work.wavelet });
         }
     }
     jobs.run(exec);
+}
+
+/// The PCG's update of the previous iteration, applied to the vectors `pending` names (see
+/// [`Pending`]), fused with phase 1 on its result: per layer, the update of the layer's slice,
+/// its piston off z (with `remove_piston`), then `grids_l = W^T z_l` while z_l is in cache.
+/// The same element-wise arithmetic as the separate update pass and piston removal, one
+/// phase fewer.
+pub fn update_and_inverse_transform<E: Executor>(plan: &Operators, exec: &E, pending: Pending, ws: &mut Workspace) {
+    let cfg = plan.config();
+    let Pending { z, mz, iterate, step, inverse, remove_piston } = pending;
+    let mut jobs: Phase<InverseJob, MAX_LAYERS> = Phase::new();
+    let grids = per_layer(plan, &mut *ws.grids);
+    let Iterate { p, q, c, r } = iterate;
+    let slices = per_layer(plan, z).into_iter().zip(per_layer(plan, p)).zip(per_layer(plan, q));
+    let slices = slices.zip(per_layer(plan, c).into_iter().zip(per_layer(plan, r)));
+    for (((l, grid), work), (((z, p), q), (c, r))) in
+        grids.into_iter().enumerate().zip(ws.layers.iter_mut()).zip(slices)
+    {
+        let (offset, len) = (cfg.coefficient_offset(l), cfg.layers[l].len());
+        let mz = &mz[offset..offset + len];
+        let inverse = &inverse[offset..offset + len];
+        let update = UpdateJob::new(z, mz, Iterate { p, q, c, r }, step, Some(inverse));
+        let x = LayerInput::Updated { update, remove_piston };
+        jobs.push(InverseJob { plan, l, x, grid, scratch: work.wavelet });
+    }
+    jobs.run(exec);
+}
+
+/// An update of Algorithm 2 not yet applied (see [`update_and_inverse_transform`]).
+pub struct Pending<'b> {
+    /// The preconditioned residual, replaced by the next one.
+    pub z: &'b mut [f32],
+    /// `M z` of the iteration that computed the step.
+    pub mz: &'b [f32],
+    /// p, q, c and r.
+    pub iterate: Iterate<'b>,
+    /// `(alpha, beta, first iteration)`.
+    pub step: (f32, f32, bool),
+    /// The inverse preconditioner `J^-1`.
+    pub inverse: &'b [f32],
+    /// Remove each layer's piston from the new z.
+    pub remove_piston: bool,
 }
 
 /// Phase 2 for every sensor.
@@ -267,7 +332,7 @@ fn layers_with_dots<E: Executor>(
     jobs.run(exec);
 }
 
-/// Whether [`apply_system_with_dots`] can form the dot products in the layer jobs: every
+/// Whether [`system_after_inverse`] can form the dot products in the layer jobs: every
 /// layer is a whole number of reduction blocks, so no block straddles two layers.
 pub fn dots_fuse(plan: &Operators) -> bool {
     plan.config().layers.iter().all(|layer| layer.len() % BLOCK == 0)
@@ -280,20 +345,20 @@ pub fn apply_system<E: Executor>(plan: &Operators, exec: &E, x: &[f32], out: &mu
     layers(plan, exec, ws, Some(x), out, None);
 }
 
-/// `out = M x` and the block partials `rho` of `(r, x)` and `mu` of `(out, x)`, formed in the
-/// layer jobs (one phase and one pass over three vectors fewer than a separate dot pass);
-/// only when [`dots_fuse`] holds.
-pub fn apply_system_with_dots<E: Executor>(
+/// Phases 2 and 3 of `out = M x` on the layer grids phase 1 left in `ws.grids`; with
+/// `dots = (r, rho, mu)` (only when [`dots_fuse`] holds) the layer jobs also form the block
+/// partials `rho` of `(r, x)` and `mu` of `(out, x)` (one phase and one pass over three
+/// vectors fewer than a separate dot pass).
+pub fn system_after_inverse<E: Executor>(
     plan: &Operators,
     exec: &E,
     x: &[f32],
     out: &mut [f32],
     ws: &mut Workspace,
-    dots: (&[f32], &mut [f32], &mut [f32]),
+    dots: Option<(&[f32], &mut [f32], &mut [f32])>,
 ) {
-    inverse_transform(plan, exec, x, ws, None);
     sensors(plan, exec, SensorInput::Layers { grids: ws.grids, only: None }, &mut ws.wfs);
-    layers_with_dots(plan, exec, ws, Some(x), out, None, Some(dots));
+    layers_with_dots(plan, exec, ws, Some(x), out, None, dots);
 }
 
 /// `out = b = W A^T C^-1 s` with `s` the (pseudo-open-loop when `commands` is given) slopes.

@@ -57,7 +57,7 @@ impl Job for DotJob<'_> {
 /// `r = r - alpha q`; in the first iteration `p = z`, `q = s`. With `inverse` given it also
 /// preconditions the new residual for the next iteration, `z = J^-1 r`, element by element
 /// after `z` was read (the same products as [`precondition`], one pass less over the vectors).
-struct UpdateJob<'b> {
+pub(crate) struct UpdateJob<'b> {
     z: &'b mut [f32],
     mz: &'b [f32],
     p: &'b mut [f32],
@@ -70,7 +70,25 @@ struct UpdateJob<'b> {
     first: bool,
 }
 
-impl UpdateJob<'_> {
+impl<'b> UpdateJob<'b> {
+    /// The update of one slice of the vectors (`step` is `(alpha, beta, first iteration)`),
+    /// with `inverse` also the next `z = J^-1 r`.
+    pub(crate) fn new(
+        z: &'b mut [f32],
+        mz: &'b [f32],
+        v: Iterate<'b>,
+        step: (f32, f32, bool),
+        inverse: Option<&'b [f32]>,
+    ) -> Self {
+        let (alpha, beta, first) = step;
+        UpdateJob { z, mz, p: v.p, q: v.q, c: v.c, r: v.r, inverse, alpha, beta, first }
+    }
+
+    /// The preconditioned residual this job updates (after [`Job::run`]: the next z).
+    pub(crate) fn z(&mut self) -> &mut [f32] {
+        self.z
+    }
+
     /// The update's loop, one instance per (first iteration, preconditioning), so that no
     /// element branches.
     #[inline(always)]

@@ -107,6 +107,39 @@ pub fn add_scaled(out: &mut [f32], u: &[f32], a: f32) {
     }
 }
 
+/// `out[i] = a[i] * u[i] + b[i] * v[i]` (per-element weights: the x pass of an interpolation
+/// within a run of consecutive source indices, `v` being `u` one element on).
+#[inline]
+pub fn weighted_pair(out: &mut [f32], a: &[f32], b: &[f32], u: &[f32], v: &[f32]) {
+    let n = out.len().min(a.len()).min(b.len()).min(u.len()).min(v.len());
+    let body = n - n % LANES;
+    let mut i = 0;
+    while i < body {
+        store(&mut out[i..], load(&a[i..]) * load(&u[i..]) + load(&b[i..]) * load(&v[i..]));
+        i += LANES;
+    }
+    for i in body..n {
+        out[i] = a[i] * u[i] + b[i] * v[i];
+    }
+}
+
+/// `out[i] = (out[i] + a[i] * u[i]) + b[i] * v[i]` (the transposed x pass within a run: each
+/// source point receives the `w1` term of the target before it, then the `w0` term of its own).
+#[inline]
+pub fn add_weighted_pair(out: &mut [f32], a: &[f32], u: &[f32], b: &[f32], v: &[f32]) {
+    let n = out.len().min(a.len()).min(b.len()).min(u.len()).min(v.len());
+    let body = n - n % LANES;
+    let mut i = 0;
+    while i < body {
+        let o = load(&out[i..]);
+        store(&mut out[i..], (o + load(&a[i..]) * load(&u[i..])) + load(&b[i..]) * load(&v[i..]));
+        i += LANES;
+    }
+    for i in body..n {
+        out[i] = (out[i] + a[i] * u[i]) + b[i] * v[i];
+    }
+}
+
 /// `out[j] = w0[j] * src[index[j]] + w1[j] * src[index[j] + 1]` for every `j < out.len()`
 /// (`index` non-decreasing): the x pass of a bilinear interpolation over one source row
 /// (`src` starts at the row; it may run on past it, those values are never selected).

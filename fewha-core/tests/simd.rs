@@ -4,7 +4,9 @@
 //! included).
 #![allow(clippy::panic, clippy::unwrap_used)]
 
-use fewha_core::internals::simd::{add_scaled, blend, blend_add, interpolate, scaled_from_zero};
+use fewha_core::internals::simd::{
+    add_scaled, add_weighted_pair, blend, blend_add, interpolate, scaled_from_zero, weighted_pair,
+};
 use proptest::prelude::*;
 
 fn bits(v: &[f32]) -> Vec<u32> {
@@ -39,6 +41,17 @@ proptest! {
         let mut simd = o.clone();
         add_scaled(&mut simd, &u, b);
         let scalar: Vec<f32> = o.iter().zip(&u).map(|(o, u)| *o + b * *u).collect();
+        prop_assert_eq!(bits(&simd), bits(&scalar));
+
+        // Per-element weights (the run-wise x passes): u, v, o as weights too.
+        let mut simd = o.clone();
+        weighted_pair(&mut simd, &v, &o, &u, &v);
+        let scalar: Vec<f32> = (0..u.len()).map(|i| v[i] * u[i] + o[i] * v[i]).collect();
+        prop_assert_eq!(bits(&simd), bits(&scalar));
+
+        let mut simd = o.clone();
+        add_weighted_pair(&mut simd, &v, &u, &u, &v);
+        let scalar: Vec<f32> = (0..u.len()).map(|i| (o[i] + v[i] * u[i]) + u[i] * v[i]).collect();
         prop_assert_eq!(bits(&simd), bits(&scalar));
     }
 

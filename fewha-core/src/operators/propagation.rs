@@ -115,9 +115,7 @@ impl Separable<'_> {
                 for r in rows.clone() {
                     let s = &src[r * n + i0..r * n + i0 + (j1 - j0) + 1];
                     let t = &mut tmp[r * nx + j0..r * nx + j1];
-                    for ((((t, a), b), u), v) in t.iter_mut().zip(w0).zip(w1).zip(&s[..j1 - j0]).zip(&s[1..]) {
-                        *t = *a * *u + *b * *v;
-                    }
+                    simd::weighted_pair(t, w0, w1, &s[..j1 - j0], &s[1..]);
                 }
                 j0 = j1;
             }
@@ -197,11 +195,7 @@ impl Separable<'_> {
                 let (head, rest) = s.split_at_mut(1);
                 let (middle, tail) = rest.split_at_mut(len - 1);
                 head[0] += w0[0] * t[0];
-                let previous = w1[..len - 1].iter().zip(&t[..len - 1]);
-                let current = w0[1..].iter().zip(&t[1..]);
-                for (o, ((a1, t1), (a0, t0))) in middle.iter_mut().zip(previous.zip(current)) {
-                    *o = (*o + *a1 * *t1) + *a0 * *t0;
-                }
+                simd::add_weighted_pair(middle, &w1[..len - 1], &t[..len - 1], &w0[1..], &t[1..]);
                 tail[0] += w1[len - 1] * t[len - 1];
             }
             j0 = j1;

@@ -228,11 +228,10 @@ const ADJOINT_CAP: usize = 1024;
 /// each added under a mask only where the term exists. Returns false, having done nothing,
 /// where that does not apply (no AVX-512, a source interval holding more than two targets, or
 /// rows beyond the capacity): the caller then scatters.
-#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
 #[allow(clippy::too_many_arguments)]
 // The integer compare's operator constant is stable since Rust 1.89, like every AVX-512
 // intrinsic `wide` itself uses in these builds: an AVX-512 build needs 1.89 either way.
-#[allow(clippy::incompatible_msrv)]
+#[cfg_attr(all(target_arch = "x86_64", target_feature = "avx512f"), allow(clippy::incompatible_msrv))]
 pub fn interpolate_adjoint_rows(
     acc: &mut [f32],
     n: usize,
@@ -242,97 +241,92 @@ pub fn interpolate_adjoint_rows(
     w0: &[f32],
     w1: &[f32],
 ) -> bool {
-    use safe_arch::{add_i32_m512i, add_m512, blend_varying_m512, cast_to_m512_from_m512i, cast_to_m512i_from_m512};
-    use safe_arch::{cmp_int_op, cmp_op_mask_i32, m512, m512i, set_splat_i32_m512i};
-    use safe_arch::{shuffle_abv_i32_all_m512i, sub_i32_m512i};
-    const W: usize = 16;
-    let nt = index.len().min(w0.len()).min(w1.len());
-    if nt == 0 || nt + 2 * W > ADJOINT_CAP {
-        return false;
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+    {
+        let _ = (acc, n, rows, tmp, index, w0, w1);
+        false
     }
-    // Sources lo..hi; `first[k]` is the first target whose index is at least i = lo + k - 1.
-    let lo = index[0] as usize;
-    let hi = index[nt - 1] as usize + 2;
-    let count = hi - lo + 2 * W + 2;
-    if count > ADJOINT_CAP || hi > n || rows.end * n > acc.len() || rows.end * nt > tmp.len() {
-        return false;
-    }
-    let mut first = [0u32; ADJOINT_CAP];
-    let mut j = 0;
-    for (k, f) in first[..count].iter_mut().enumerate() {
-        while j < nt && (index[j] as usize) + 1 < lo + k {
-            j += 1;
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+    {
+        use safe_arch::{
+            add_i32_m512i, add_m512, blend_varying_m512, cast_to_m512_from_m512i, cast_to_m512i_from_m512,
+        };
+        use safe_arch::{cmp_int_op, cmp_op_mask_i32, m512, m512i, set_splat_i32_m512i};
+        use safe_arch::{shuffle_abv_i32_all_m512i, sub_i32_m512i};
+        const W: usize = 16;
+        let nt = index.len().min(w0.len()).min(w1.len());
+        if nt == 0 || nt + 2 * W > ADJOINT_CAP {
+            return false;
         }
-        *f = j as u32;
-    }
-    if first[..count].windows(2).any(|f| f[1] - f[0] > 2) {
-        return false;
-    }
-    let word = |v: &[u32]| -> m512i { m512i::from(<[u32; W]>::try_from(&v[..W]).unwrap_or([0; W])) };
-    let floats = |v: &[f32]| -> m512 { m512::from(<[f32; W]>::try_from(&v[..W]).unwrap_or([0.0; W])) };
-    let bits = |v: &[f32]| cast_to_m512i_from_m512(floats(v));
-    let one = set_splat_i32_m512i(1);
-    // The products of a row, zero past its targets (never selected there).
-    let mut c0 = [0.0f32; ADJOINT_CAP];
-    let mut c1 = [0.0f32; ADJOINT_CAP];
-    for r in rows {
-        let t = &tmp[r * nt..(r + 1) * nt];
-        for (((c0, c1), t), (a, b)) in c0.iter_mut().zip(c1.iter_mut()).zip(t).zip(w0.iter().zip(w1)) {
-            *c0 = *a * *t;
-            *c1 = *b * *t;
+        // Sources lo..hi; `first[k]` is the first target whose index is at least i = lo + k - 1.
+        let lo = index[0] as usize;
+        let hi = index[nt - 1] as usize + 2;
+        let count = hi - lo + 2 * W + 2;
+        if count > ADJOINT_CAP || hi > n || rows.end * n > acc.len() || rows.end * nt > tmp.len() {
+            return false;
         }
-        let a = &mut acc[r * n..r * n + n];
-        let mut i = lo;
-        while i + W <= hi {
-            let k = i - lo + 1;
-            let base = first[k - 1] as usize;
-            if first[k + W] as usize - base > 2 * W {
-                break;
+        let mut first = [0u32; ADJOINT_CAP];
+        let mut j = 0;
+        for (k, f) in first[..count].iter_mut().enumerate() {
+            while j < nt && (index[j] as usize) + 1 < lo + k {
+                j += 1;
             }
-            let (previous, current, next) = (word(&first[k - 1..]), word(&first[k..]), word(&first[k + 1..]));
-            let at = set_splat_i32_m512i(base as i32);
-            let (s1, s3) = (sub_i32_m512i(previous, at), sub_i32_m512i(current, at));
-            let lt = |x: m512i, y: m512i| cmp_op_mask_i32::<{ cmp_int_op!(Lt) }>(x, y);
-            let terms = [
-                (&c1, s1, lt(previous, current)),
-                (&c1, add_i32_m512i(s1, one), lt(add_i32_m512i(previous, one), current)),
-                (&c0, s3, lt(current, next)),
-                (&c0, add_i32_m512i(s3, one), lt(add_i32_m512i(current, one), next)),
-            ];
-            let mut v = floats(&a[i..]);
-            for (products, slot, present) in terms {
-                let (low, high) = (bits(&products[base..]), bits(&products[base + W..]));
-                let term = cast_to_m512_from_m512i(shuffle_abv_i32_all_m512i(low, slot, high));
-                v = blend_varying_m512(v, add_m512(v, term), present);
-            }
-            let v: [f32; W] = v.into();
-            a[i..i + W].copy_from_slice(&v);
-            i += W;
+            *f = j as u32;
         }
-        for (i, a) in a.iter_mut().enumerate().take(hi).skip(i) {
-            let k = i - lo + 1;
-            for c in &c1[first[k - 1] as usize..first[k] as usize] {
-                *a += *c;
+        if first[..count].windows(2).any(|f| f[1] - f[0] > 2) {
+            return false;
+        }
+        let word = |v: &[u32]| -> m512i { m512i::from(<[u32; W]>::try_from(&v[..W]).unwrap_or([0; W])) };
+        let floats = |v: &[f32]| -> m512 { m512::from(<[f32; W]>::try_from(&v[..W]).unwrap_or([0.0; W])) };
+        let bits = |v: &[f32]| cast_to_m512i_from_m512(floats(v));
+        let one = set_splat_i32_m512i(1);
+        // The products of a row, zero past its targets (never selected there).
+        let mut c0 = [0.0f32; ADJOINT_CAP];
+        let mut c1 = [0.0f32; ADJOINT_CAP];
+        for r in rows {
+            let t = &tmp[r * nt..(r + 1) * nt];
+            for (((c0, c1), t), (a, b)) in c0.iter_mut().zip(c1.iter_mut()).zip(t).zip(w0.iter().zip(w1)) {
+                *c0 = *a * *t;
+                *c1 = *b * *t;
             }
-            for c in &c0[first[k] as usize..first[k + 1] as usize] {
-                *a += *c;
+            let a = &mut acc[r * n..r * n + n];
+            let mut i = lo;
+            while i + W <= hi {
+                let k = i - lo + 1;
+                let base = first[k - 1] as usize;
+                if first[k + W] as usize - base > 2 * W {
+                    break;
+                }
+                let (previous, current, next) = (word(&first[k - 1..]), word(&first[k..]), word(&first[k + 1..]));
+                let at = set_splat_i32_m512i(base as i32);
+                let (s1, s3) = (sub_i32_m512i(previous, at), sub_i32_m512i(current, at));
+                let lt = |x: m512i, y: m512i| cmp_op_mask_i32::<{ cmp_int_op!(Lt) }>(x, y);
+                let terms = [
+                    (&c1, s1, lt(previous, current)),
+                    (&c1, add_i32_m512i(s1, one), lt(add_i32_m512i(previous, one), current)),
+                    (&c0, s3, lt(current, next)),
+                    (&c0, add_i32_m512i(s3, one), lt(add_i32_m512i(current, one), next)),
+                ];
+                let mut v = floats(&a[i..]);
+                for (products, slot, present) in terms {
+                    let (low, high) = (bits(&products[base..]), bits(&products[base + W..]));
+                    let term = cast_to_m512_from_m512i(shuffle_abv_i32_all_m512i(low, slot, high));
+                    v = blend_varying_m512(v, add_m512(v, term), present);
+                }
+                let v: [f32; W] = v.into();
+                a[i..i + W].copy_from_slice(&v);
+                i += W;
+            }
+            for (i, a) in a.iter_mut().enumerate().take(hi).skip(i) {
+                let k = i - lo + 1;
+                for c in &c1[first[k - 1] as usize..first[k] as usize] {
+                    *a += *c;
+                }
+                for c in &c0[first[k] as usize..first[k + 1] as usize] {
+                    *a += *c;
+                }
             }
         }
+        true
     }
-    true
-}
-
-/// Without AVX-512 the transposed x pass scatters (see the AVX-512 version).
-#[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
-#[allow(clippy::too_many_arguments)]
-pub fn interpolate_adjoint_rows(
-    _acc: &mut [f32],
-    _n: usize,
-    _rows: core::ops::Range<usize>,
-    _tmp: &[f32],
-    _index: &[u32],
-    _w0: &[f32],
-    _w1: &[f32],
-) -> bool {
-    false
 }

@@ -80,7 +80,7 @@ pub fn probe(plan: &Operators, scratch: &mut [f32], out: &mut [f32]) {
                 unit[k] = 1.0;
                 inverse_transform(plan, &Serial, unit, &mut ws, Some(l));
                 sensors(plan, &Serial, SensorInput::Layers { grids: ws.grids, only: Some(l) }, &mut ws.wfs);
-                layers(plan, &Serial, &mut ws, None, response, Some(l));
+                layers(plan, &Serial, &mut ws, None, response, Some(l), None);
                 unit[k] = 0.0;
                 let (j, o) = wavelet::classify(n, levels, r, c);
                 let (j, o) = ((j as usize).min(MAX_LEVELS - 1), orientation_index(o));

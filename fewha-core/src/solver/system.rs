@@ -284,21 +284,10 @@ pub fn sensors<E: Executor>(plan: &Operators, exec: &E, input: SensorInput, wfs:
     jobs.run(exec);
 }
 
-/// Phase 3: `out_l = W sum_g P^T psi_g (+ alpha D x_l)` (every layer, or only one).
+/// Phase 3: `out_l = W sum_g P^T psi_g (+ alpha D x_l)` (every layer, or only one); with
+/// `dots = (r, rho, mu)` (every layer, `x` given, [`dots_fuse`]) also the block partials `rho`
+/// of `(r, x)` and `mu` of `(out, x)`, each layer job over its own blocks.
 pub fn layers<E: Executor>(
-    plan: &Operators,
-    exec: &E,
-    ws: &mut Workspace,
-    x: Option<&[f32]>,
-    out: &mut [f32],
-    only: Option<usize>,
-) {
-    layers_with_dots(plan, exec, ws, x, out, only, None);
-}
-
-/// [`layers`], and with `dots = (r, rho, mu)` (every layer, `x` given, [`dots_fuse`]) also the
-/// block partials `rho` of `(r, x)` and `mu` of `(out, x)`, each layer job over its own blocks.
-fn layers_with_dots<E: Executor>(
     plan: &Operators,
     exec: &E,
     ws: &mut Workspace,
@@ -342,7 +331,7 @@ pub fn dots_fuse(plan: &Operators) -> bool {
 pub fn apply_system<E: Executor>(plan: &Operators, exec: &E, x: &[f32], out: &mut [f32], ws: &mut Workspace) {
     inverse_transform(plan, exec, x, ws, None);
     sensors(plan, exec, SensorInput::Layers { grids: ws.grids, only: None }, &mut ws.wfs);
-    layers(plan, exec, ws, Some(x), out, None);
+    layers(plan, exec, ws, Some(x), out, None, None);
 }
 
 /// Phases 2 and 3 of `out = M x` on the layer grids phase 1 left in `ws.grids`; with
@@ -358,7 +347,7 @@ pub fn system_after_inverse<E: Executor>(
     dots: Option<(&[f32], &mut [f32], &mut [f32])>,
 ) {
     sensors(plan, exec, SensorInput::Layers { grids: ws.grids, only: None }, &mut ws.wfs);
-    layers_with_dots(plan, exec, ws, Some(x), out, None, dots);
+    layers(plan, exec, ws, Some(x), out, None, dots);
 }
 
 /// `out = b = W A^T C^-1 s` with `s` the (pseudo-open-loop when `commands` is given) slopes.
@@ -371,7 +360,7 @@ pub fn right_hand_side<E: Executor>(
     ws: &mut Workspace,
 ) {
     sensors(plan, exec, SensorInput::Measurements { slopes, commands }, &mut ws.wfs);
-    layers(plan, exec, ws, None, out, None);
+    layers(plan, exec, ws, None, out, None, None);
 }
 
 /// DM fitting: `ws.dms[m].fitted = F_m W^T c` for every mirror.

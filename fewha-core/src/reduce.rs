@@ -33,26 +33,22 @@ pub fn tree_sum(v: &mut [f32; BLOCK]) -> f32 {
 }
 
 /// The halving tree from its second level on: `v` holds the `BLOCK / 2` sums
-/// `v[i] + v[i + BLOCK/2]` of the first level (the levels' lengths are constants, so every
-/// level is a straight vector add).
+/// `v[i] + v[i + BLOCK/2]` of the first level. Each level is a new array of constant length
+/// (`l[i] = v[i] + v[i + s]`, the same additions in the same order), so the compiler keeps the
+/// short levels in registers: folding them in place through memory made every level reload
+/// what the previous one had just stored, a store-forwarding stall per block.
 #[inline]
-fn tree_sum_from_half(v: &mut [f32; BLOCK / 2]) -> f32 {
-    macro_rules! level {
-        ($s:expr) => {
-            let (lo, hi) = v.split_at_mut($s);
-            for (a, b) in lo.iter_mut().zip(hi[..$s].iter()) {
-                *a += *b;
-            }
-        };
+fn tree_sum_from_half(v: &[f32; BLOCK / 2]) -> f32 {
+    fn level<const S: usize, const H: usize>(v: &[f32; S]) -> [f32; H] {
+        core::array::from_fn(|i| v[i] + v[i + H])
     }
-    level!(64);
-    level!(32);
-    level!(16);
-    level!(8);
-    level!(4);
-    level!(2);
-    level!(1);
-    v[0]
+    let v: [f32; 64] = level::<128, 64>(v);
+    let v: [f32; 32] = level::<64, 32>(&v);
+    let v: [f32; 16] = level::<32, 16>(&v);
+    let v: [f32; 8] = level::<16, 8>(&v);
+    let v: [f32; 4] = level::<8, 4>(&v);
+    let v: [f32; 2] = level::<4, 2>(&v);
+    v[0] + v[1]
 }
 
 /// The block sum of `x[i] * y[i]` over one block (at most `BLOCK` elements).
@@ -62,8 +58,8 @@ pub fn block_dot(x: &[f32], y: &[f32]) -> f32 {
         // A whole block: the products and the tree's first level in one pass (the same
         // rounded products and the same additions as `tree_sum` on them).
         const HALF: usize = BLOCK / 2;
-        let mut v: [f32; HALF] = core::array::from_fn(|i| x[i] * y[i] + x[i + HALF] * y[i + HALF]);
-        return tree_sum_from_half(&mut v);
+        let v: [f32; HALF] = core::array::from_fn(|i| x[i] * y[i] + x[i + HALF] * y[i + HALF]);
+        return tree_sum_from_half(&v);
     }
     let mut v = [0.0f32; BLOCK];
     for ((v, a), b) in v.iter_mut().zip(x).zip(y) {
@@ -78,8 +74,8 @@ pub fn block_sum(x: &[f32]) -> f32 {
     if let Ok(x) = <&[f32; BLOCK]>::try_from(x) {
         // A whole block: the tree's first level read straight from `x`.
         const HALF: usize = BLOCK / 2;
-        let mut v: [f32; HALF] = core::array::from_fn(|i| x[i] + x[i + HALF]);
-        return tree_sum_from_half(&mut v);
+        let v: [f32; HALF] = core::array::from_fn(|i| x[i] + x[i + HALF]);
+        return tree_sum_from_half(&v);
     }
     let mut v = [0.0f32; BLOCK];
     for (v, a) in v.iter_mut().zip(x) {

@@ -78,12 +78,21 @@ impl Plan<'_> {
             let own = slopes.get(offset..offset + cfg.wfs[g].slope_len()).unwrap_or(&[]);
             let active = self.operators().active(g);
             for (half, values) in own.chunks_exact(active.len()).enumerate() {
-                for (i, (s, a)) in values.iter().zip(active).enumerate() {
-                    if *a != 0 && !s.is_finite() {
-                        return Some(BadFrame::NonFiniteSlope {
-                            wfs: g as u32,
-                            index: (half * active.len() + i) as u32,
-                        });
+                // Branch-free over chunks of 64 (the common, all-finite case vectorises);
+                // the first bad chunk is searched element by element for its first index.
+                const CHUNK: usize = 64;
+                for (c, (chunk, lit)) in values.chunks(CHUNK).zip(active.chunks(CHUNK)).enumerate() {
+                    let bad = chunk.iter().zip(lit).fold(false, |bad, (s, a)| bad | ((*a != 0) & !s.is_finite()));
+                    if !bad {
+                        continue;
+                    }
+                    for (i, (s, a)) in chunk.iter().zip(lit).enumerate() {
+                        if *a != 0 && !s.is_finite() {
+                            return Some(BadFrame::NonFiniteSlope {
+                                wfs: g as u32,
+                                index: (half * active.len() + c * CHUNK + i) as u32,
+                            });
+                        }
                     }
                 }
             }

@@ -171,10 +171,7 @@ fn interpolate_runs(out: &mut [f32], index: &[u32], w0: &[f32], w1: &[f32], src:
             j1 += 1;
         }
         let s = &src[i0..i0 + (j1 - j0) + 1];
-        let terms = out[j0..j1].iter_mut().zip(&w0[j0..j1]).zip(&w1[j0..j1]);
-        for (((o, a), b), (u, v)) in terms.zip(s.iter().zip(&s[1..])) {
-            *o = *a * *u + *b * *v;
-        }
+        weighted_pair(&mut out[j0..j1], &w0[j0..j1], &w1[j0..j1], &s[..j1 - j0], &s[1..]);
         j0 = j1;
     }
 }

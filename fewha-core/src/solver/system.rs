@@ -330,8 +330,7 @@ pub fn dots_fuse(plan: &Operators) -> bool {
 /// `out = M x`.
 pub fn apply_system<E: Executor>(plan: &Operators, exec: &E, x: &[f32], out: &mut [f32], ws: &mut Workspace) {
     inverse_transform(plan, exec, x, ws, None);
-    sensors(plan, exec, SensorInput::Layers { grids: ws.grids, only: None }, &mut ws.wfs);
-    layers(plan, exec, ws, Some(x), out, None, None);
+    system_after_inverse(plan, exec, x, out, ws, None);
 }
 
 /// Phases 2 and 3 of `out = M x` on the layer grids phase 1 left in `ws.grids`; with

@@ -17,6 +17,13 @@ pub trait Job: Send {
 pub trait Executor {
     /// Runs every job of `jobs` exactly once, returning when all are done.
     fn run<J: Job>(&self, jobs: &mut [J]);
+
+    /// How many jobs it runs at once. Where this exceeds a phase's natural units (6 layers,
+    /// 9 sensors), the core splits units further (row blocks) so that every thread has
+    /// work; the split changes no result (docs/design.md §4.3).
+    fn threads(&self) -> usize {
+        1
+    }
 }
 
 /// Runs jobs one after the other on the calling thread: the core's reference executor.

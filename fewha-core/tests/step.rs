@@ -30,6 +30,53 @@ fn reference_sequence_matches_the_golden_hashes() {
     }
 }
 
+/// Runs every job on the calling thread but reports `threads` threads, so that the core
+/// splits the layers and sensors into row blocks; records the largest phase it was given.
+struct Wide {
+    threads: usize,
+    largest: std::cell::Cell<usize>,
+    phases: std::cell::Cell<usize>,
+}
+
+impl fewha_core::Executor for Wide {
+    fn run<J: fewha_core::Job>(&self, jobs: &mut [J]) {
+        self.largest.set(self.largest.get().max(jobs.len()));
+        self.phases.set(self.phases.get() + 1);
+        for job in jobs {
+            job.run();
+        }
+    }
+
+    fn threads(&self) -> usize {
+        self.threads
+    }
+}
+
+#[test]
+fn row_blocks_for_many_threads_keep_the_golden_hashes() {
+    let golden: Vec<&str> = GOLDEN.lines().collect();
+    let mut phases = Vec::new();
+    for threads in [1, 4, 16, 64] {
+        let mut arenas = Box::new(ReferenceArenas::new());
+        let mut reconstructor = arenas.reconstructor(CONFIG).expect("valid");
+        let exec = Wide { threads, largest: 0.into(), phases: 0.into() };
+        let mut sequence = SlopeSequence::new(SEED);
+        let mut slopes = vec![0.0f32; CONFIG.slope_len()];
+        for (k, expected) in golden.iter().enumerate() {
+            sequence.fill(&mut slopes);
+            let status = reconstructor.step(&exec, &slopes).expect("a valid frame");
+            let line = StepLine::new(k, &status, reconstructor.state()).to_string();
+            assert_eq!(&line, expected, "{threads} threads, step {k}");
+        }
+        phases.push((exec.largest.get(), exec.phases.get()));
+    }
+    let units = CONFIG.layers.len().max(CONFIG.wfs.len());
+    assert!(phases[0].0 <= units, "one thread: whole units only, {phases:?}");
+    assert!(phases[2].0 > units && phases[2].1 > phases[0].1, "16 threads: finer phases, {phases:?}");
+    assert!(phases[2].0 > phases[1].0, "16 threads: more blocks than 4, {phases:?}");
+    assert_eq!(phases[3].0, phases[2].0, "64 threads: no more than MAX_ROW_BLOCKS per unit, {phases:?}");
+}
+
 #[test]
 fn a_wrong_slope_length_is_an_error_and_changes_nothing() {
     let mut arenas = Box::new(ReferenceArenas::new());

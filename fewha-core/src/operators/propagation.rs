@@ -93,17 +93,42 @@ impl Separable<'_> {
     /// `out = P src` (or `out += P src` when `accumulate`). `src` is `source_n^2`, `out` is
     /// `y.len() * x.len()`, `tmp` at least `source_n * x.len()`.
     pub fn apply(&self, src: &[f32], tmp: &mut [f32], out: &mut [f32], accumulate: bool) {
+        self.apply_rows(src, tmp, out, accumulate, 0..self.y.len());
+    }
+
+    /// The source rows that the target rows `rows` interpolate between (empty for none).
+    pub fn source_rows(&self, rows: core::ops::Range<usize>) -> core::ops::Range<usize> {
+        match (self.y.index.get(rows.start), rows.end.checked_sub(1).and_then(|i| self.y.index.get(i))) {
+            (Some(&a), Some(&b)) if rows.start < rows.end => a as usize..b as usize + 2,
+            _ => 0..0,
+        }
+    }
+
+    /// The target rows `rows` of `out = P src` (or `+=`): `out` holds those rows, `tmp` at
+    /// least [`Self::source_rows`]`(rows).len() * x.len()`. Every target row is its own
+    /// blend of two x-interpolated source rows, so row blocks are separate units with the
+    /// same bits as the whole (the source rows two blocks share are interpolated by both,
+    /// each into its own `tmp`, by the same expression).
+    pub fn apply_rows(
+        &self,
+        src: &[f32],
+        tmp: &mut [f32],
+        out: &mut [f32],
+        accumulate: bool,
+        rows: core::ops::Range<usize>,
+    ) {
         let nx = self.x.len();
         let n = self.source_n;
-        let rows = self.y.source_span();
+        let sources = self.source_rows(rows.clone());
+        let s0 = sources.start;
         // x pass over the source rows in use. Long runs of consecutive source indices (low
         // layers, mirrors): run by run, each a contiguous, vectorised loop over every row.
         // Short runs (the cone-compressed footprints of high layers, a repeated index every
         // few targets): a row at a time through `simd::interpolate`, which gathers across
         // runs. The same arithmetic per element either way.
         if self.x.runs() * simd::LANES > nx {
-            for r in rows {
-                let t = &mut tmp[r * nx..(r + 1) * nx];
+            for r in sources {
+                let t = &mut tmp[(r - s0) * nx..(r - s0 + 1) * nx];
                 simd::interpolate(t, self.x.index, self.x.w0, self.x.w1, &src[r * n..]);
             }
         } else {
@@ -112,17 +137,17 @@ impl Separable<'_> {
                 let j1 = self.x.run_end(j0);
                 let i0 = self.x.index[j0] as usize;
                 let (w0, w1) = (&self.x.w0[j0..j1], &self.x.w1[j0..j1]);
-                for r in rows.clone() {
+                for r in sources.clone() {
                     let s = &src[r * n + i0..r * n + i0 + (j1 - j0) + 1];
-                    let t = &mut tmp[r * nx + j0..r * nx + j1];
+                    let t = &mut tmp[(r - s0) * nx + j0..(r - s0) * nx + j1];
                     simd::weighted_pair(t, w0, w1, &s[..j1 - j0], &s[1..]);
                 }
                 j0 = j1;
             }
         }
         // y pass, whole rows at a time.
-        for (i, out_row) in out.chunks_exact_mut(nx).enumerate() {
-            let r = self.y.index[i] as usize;
+        for (i, out_row) in rows.zip(out.chunks_exact_mut(nx)) {
+            let r = self.y.index[i] as usize - s0;
             let (a, b) = (self.y.w0[i], self.y.w1[i]);
             let t0 = &tmp[r * nx..(r + 1) * nx];
             let t1 = &tmp[(r + 1) * nx..(r + 2) * nx];
@@ -137,9 +162,19 @@ impl Separable<'_> {
     /// `acc += P^T y`. `y` is `y.len() * x.len()`, `acc` is `source_n^2`, `tmp` at least
     /// `source_n * x.len()`.
     pub fn apply_adjoint(&self, y: &[f32], tmp: &mut [f32], acc: &mut [f32]) {
+        self.apply_adjoint_rows(y, tmp, acc, 0..self.source_n);
+    }
+
+    /// The source rows `rows` of `acc += P^T y`: `acc` holds those rows (`rows.len() *
+    /// source_n`), `tmp` at least `rows.len() * x.len()`. The rows of the source grid are
+    /// independent (each its own gather over the target rows, then its own x pass), so row
+    /// blocks of one grid are separate units with the same bits as the whole.
+    pub fn apply_adjoint_rows(&self, y: &[f32], tmp: &mut [f32], acc: &mut [f32], rows: core::ops::Range<usize>) {
         let nx = self.x.len();
         let n = self.source_n;
-        let rows = self.y.source_span();
+        let span = self.y.source_span();
+        let r0 = rows.start;
+        let rows = span.start.max(rows.start)..span.end.min(rows.end);
         if rows.is_empty() {
             return;
         }
@@ -154,7 +189,7 @@ impl Separable<'_> {
             while first < ny && (self.y.index[first] as usize) + 1 < r {
                 first += 1;
             }
-            let t = &mut tmp[r * nx..(r + 1) * nx];
+            let t = &mut tmp[(r - r0) * nx..(r - r0 + 1) * nx];
             let mut started = false;
             let mut i = first;
             while i < ny && self.y.index[i] as usize <= r {
@@ -172,6 +207,8 @@ impl Separable<'_> {
                 t.fill(0.0);
             }
         }
+        // From here on rows are counted from `r0`, as `acc` and `tmp` are.
+        let rows = rows.start - r0..rows.end - r0;
         // Transposed x pass: scatter in ascending target column. Run by run (consecutive
         // source indices) the scatter becomes, per source point inside the run,
         // `s[i] = (s[i] + w1[j-1] t[j-1]) + w0[j] t[j]`: the same additions in the same order

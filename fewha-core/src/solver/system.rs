@@ -82,6 +82,54 @@ struct SensorJob<'p, 'w, 'b> {
     g: usize,
     input: SensorInput<'b>,
     work: &'b mut WfsWork<'w>,
+    /// The wavefront was formed by row blocks in a phase before (see [`sensors`]).
+    propagated: bool,
+}
+
+/// Phase 2's first half when the sensors are split: one block of a sensor's node rows of
+/// `sum_l P_{g,l} phi_l`.
+struct WavefrontRowsJob<'p, 'b> {
+    plan: &'b Operators<'p>,
+    g: usize,
+    grids: &'b [f32],
+    only: Option<usize>,
+    rows: core::ops::Range<usize>,
+    interp: &'b mut [f32],
+    wavefront: &'b mut [f32],
+}
+
+impl Job for WavefrontRowsJob<'_, '_> {
+    fn run(&mut self) {
+        let (plan, g, only) = (self.plan, self.g, self.only);
+        propagate_rows(plan, g, self.grids, only, self.interp, self.wavefront, self.rows.clone());
+    }
+}
+
+/// The layers phase 2 propagates for `only`.
+fn sensor_layers(plan: &Operators, only: Option<usize>) -> core::ops::Range<usize> {
+    match only {
+        Some(l) => l..l + 1,
+        None => 0..plan.config().layers.len(),
+    }
+}
+
+/// `wavefront = sum_l P_{g,l} phi_l` (layers in order) over the node rows `rows`:
+/// `wavefront` holds those rows, `interp` is the block's own scratch.
+fn propagate_rows(
+    plan: &Operators,
+    g: usize,
+    grids: &[f32],
+    only: Option<usize>,
+    interp: &mut [f32],
+    wavefront: &mut [f32],
+    rows: core::ops::Range<usize>,
+) {
+    let cfg = plan.config();
+    for (i, l) in sensor_layers(plan, only).enumerate() {
+        let offset = cfg.coefficient_offset(l);
+        let grid = &grids[offset..offset + cfg.layers[l].len()];
+        plan.propagation(g, l).apply_rows(grid, interp, wavefront, i > 0, rows.clone());
+    }
 }
 
 impl Job for SensorJob<'_, '_, '_> {
@@ -93,14 +141,9 @@ impl Job for SensorJob<'_, '_, '_> {
         let sh = plan.shack_hartmann(g);
         match self.input {
             SensorInput::Layers { grids, only } => {
-                let layers = match only {
-                    Some(l) => l..l + 1,
-                    None => 0..cfg.layers.len(),
-                };
-                for (i, l) in layers.enumerate() {
-                    let offset = cfg.coefficient_offset(l);
-                    let grid = &grids[offset..offset + cfg.layers[l].len()];
-                    plan.propagation(g, l).apply(grid, w.interp, w.wavefront, i > 0);
+                if !self.propagated {
+                    let nodes = cfg.wfs[g].nodes();
+                    propagate_rows(plan, g, grids, only, w.interp, w.wavefront, 0..nodes);
                 }
                 sh.apply(w.wavefront, w.slopes);
             }
@@ -149,32 +192,101 @@ struct LayerDots<'b> {
 
 impl Job for LayerJob<'_, '_, '_> {
     fn run(&mut self) {
-        let plan = self.plan;
-        let cfg = plan.config();
-        let l = self.l;
-        let n = cfg.layers[l].size as usize;
+        let n = self.plan.config().layers[self.l].size as usize;
         let w = &mut *self.work;
-        for a in w.accumulator.iter_mut() {
-            *a = 0.0;
-        }
-        for (g, sensor) in self.sensors.iter().enumerate() {
-            plan.propagation(g, l).apply_adjoint(sensor.adjoint, w.interp, w.accumulator);
-        }
-        wavelet::forward_2d(cfg.basis.wavelet, cfg.levels_of(l), n, w.accumulator, w.wavelet);
-        match self.x {
-            Some(x) => {
-                let offset = cfg.coefficient_offset(l);
-                let prior = &plan.prior()[offset..offset + n * n];
-                for (((o, a), d), x) in self.out.iter_mut().zip(w.accumulator.iter()).zip(prior).zip(x) {
-                    *o = *a + *d * *x;
-                }
+        accumulate_adjoint(self.plan, self.l, self.sensors, w.interp, w.accumulator, 0..n);
+        finish_layer(self.plan, self.l, w, self.x, self.out, self.dots.as_mut());
+    }
+}
+
+/// `acc = sum_g P_{g,l}^T psi_g` (sensors in order) over the layer rows `rows`: `acc` and
+/// `interp` hold those rows only.
+fn accumulate_adjoint(
+    plan: &Operators,
+    l: usize,
+    sensors: &[WfsWork],
+    interp: &mut [f32],
+    acc: &mut [f32],
+    rows: core::ops::Range<usize>,
+) {
+    acc.fill(0.0);
+    for (g, sensor) in sensors.iter().enumerate() {
+        plan.propagation(g, l).apply_adjoint_rows(sensor.adjoint, interp, acc, rows.clone());
+    }
+}
+
+/// The rest of a layer job once its accumulator holds `sum_g P^T psi_g`: `W`, then
+/// `out = acc + alpha D x` (or `acc`), then the dot partials.
+fn finish_layer(
+    plan: &Operators,
+    l: usize,
+    w: &mut LayerWork,
+    x: Option<&[f32]>,
+    out: &mut [f32],
+    dots: Option<&mut LayerDots>,
+) {
+    let cfg = plan.config();
+    let n = cfg.layers[l].size as usize;
+    wavelet::forward_2d(cfg.basis.wavelet, cfg.levels_of(l), n, w.accumulator, w.wavelet);
+    match x {
+        Some(x) => {
+            let offset = cfg.coefficient_offset(l);
+            let prior = &plan.prior()[offset..offset + n * n];
+            for (((o, a), d), x) in out.iter_mut().zip(w.accumulator.iter()).zip(prior).zip(x) {
+                *o = *a + *d * *x;
             }
-            None => self.out.copy_from_slice(w.accumulator),
         }
-        if let (Some(dots), Some(x)) = (self.dots.as_mut(), self.x) {
-            dot_partials(dots.r, x, dots.rho);
-            dot_partials(self.out, x, dots.mu);
-        }
+        None => out.copy_from_slice(w.accumulator),
+    }
+    if let (Some(dots), Some(x)) = (dots, x) {
+        dot_partials(dots.r, x, dots.rho);
+        dot_partials(out, x, dots.mu);
+    }
+}
+
+/// Phase 3's first half when the layers are split (see [`layers`]): one block of a layer's
+/// rows of `sum_g P^T psi_g`.
+struct AdjointRowsJob<'p, 'w, 'b> {
+    plan: &'b Operators<'p>,
+    l: usize,
+    sensors: &'b [WfsWork<'w>],
+    rows: core::ops::Range<usize>,
+    interp: &'b mut [f32],
+    acc: &'b mut [f32],
+}
+
+impl Job for AdjointRowsJob<'_, '_, '_> {
+    fn run(&mut self) {
+        accumulate_adjoint(self.plan, self.l, self.sensors, self.interp, self.acc, self.rows.clone());
+    }
+}
+
+/// Phase 3's second half when the layers are split: [`finish_layer`].
+struct FinishJob<'p, 'w, 'b> {
+    plan: &'b Operators<'p>,
+    l: usize,
+    work: &'b mut LayerWork<'w>,
+    x: Option<&'b [f32]>,
+    out: &'b mut [f32],
+    dots: Option<LayerDots<'b>>,
+}
+
+impl Job for FinishJob<'_, '_, '_> {
+    fn run(&mut self) {
+        finish_layer(self.plan, self.l, self.work, self.x, self.out, self.dots.as_mut());
+    }
+}
+
+/// Most row blocks a layer is split into.
+pub const MAX_ROW_BLOCKS: usize = 8;
+
+/// Row blocks per layer for an executor of `threads` threads over `layers` layers: 1 (the
+/// whole layer, one fused job) unless the threads outnumber the layers.
+pub fn row_blocks(threads: usize, layers: usize) -> usize {
+    if layers == 0 || threads <= layers {
+        1
+    } else {
+        threads.div_ceil(layers).min(MAX_ROW_BLOCKS)
     }
 }
 
@@ -276,17 +388,87 @@ pub struct Pending<'b> {
 }
 
 /// Phase 2 for every sensor.
+///
+/// When the executor has more threads than there are sensors and the input is the layer
+/// grids, the phase runs as two: the propagated wavefront per block of each sensor's node
+/// rows ([`row_blocks`]), then the rest per sensor; the same kernels on the same elements,
+/// so the same bits.
 pub fn sensors<E: Executor>(plan: &Operators, exec: &E, input: SensorInput, wfs: &mut [WfsWork]) {
+    let blocks = row_blocks(exec.threads(), wfs.len());
+    let split = match (blocks > 1, input) {
+        (true, SensorInput::Layers { grids, only }) => wavefronts(plan, exec, grids, only, blocks, wfs),
+        _ => [false; MAX_WFS],
+    };
     let mut jobs: Phase<SensorJob, MAX_WFS> = Phase::new();
-    for (g, work) in wfs.iter_mut().enumerate() {
-        jobs.push(SensorJob { plan, g, input, work });
+    for ((g, work), propagated) in wfs.iter_mut().enumerate().zip(split) {
+        jobs.push(SensorJob { plan, g, input, work, propagated });
     }
     jobs.run(exec);
+}
+
+/// The first half of a split phase 2: every sensor's wavefront by row blocks; which
+/// sensors were split. Not inlined: its phase of up to `MAX_WFS * MAX_ROW_BLOCKS` jobs is on
+/// the stack only when it runs (never on a one-thread executor, such as a firmware's).
+#[inline(never)]
+fn wavefronts<E: Executor>(
+    plan: &Operators,
+    exec: &E,
+    grids: &[f32],
+    only: Option<usize>,
+    blocks: usize,
+    wfs: &mut [WfsWork],
+) -> [bool; MAX_WFS] {
+    let mut split = [false; MAX_WFS];
+    let mut jobs: Phase<WavefrontRowsJob, { MAX_WFS * MAX_ROW_BLOCKS }> = Phase::new();
+    for ((g, work), split) in wfs.iter_mut().enumerate().zip(split.iter_mut()) {
+        *split = wavefront_rows(plan, g, grids, only, blocks, work, &mut jobs);
+    }
+    jobs.run(exec);
+    split
+}
+
+/// Pushes the row-block jobs of sensor `g`'s wavefront, each with its own part of the
+/// sensor's interpolation scratch; false (nothing pushed) when the parts do not fit.
+fn wavefront_rows<'p, 'b>(
+    plan: &'b Operators<'p>,
+    g: usize,
+    grids: &'b [f32],
+    only: Option<usize>,
+    blocks: usize,
+    work: &'b mut WfsWork,
+    jobs: &mut Phase<WavefrontRowsJob<'p, 'b>, { MAX_WFS * MAX_ROW_BLOCKS }>,
+) -> bool {
+    let nodes = plan.config().wfs[g].nodes();
+    let per = nodes.div_ceil(blocks).max(1);
+    let block_rows = |start: usize| start..(start + per).min(nodes);
+    let need = |rows: core::ops::Range<usize>| {
+        let source = sensor_layers(plan, only).map(|l| plan.propagation(g, l).source_rows(rows.clone()).len());
+        source.max().unwrap_or(0) * nodes
+    };
+    let total: usize = (0..nodes).step_by(per).map(|start| need(block_rows(start))).sum();
+    if total > work.interp.len() || nodes * nodes > work.wavefront.len() {
+        return false;
+    }
+    let mut interp = &mut work.interp[..];
+    let mut wavefront = &mut work.wavefront[..nodes * nodes];
+    for start in (0..nodes).step_by(per) {
+        let rows = block_rows(start);
+        let (t_len, w_len) = (need(rows.clone()), rows.len() * nodes);
+        let (t, rest_t) = core::mem::take(&mut interp).split_at_mut(t_len);
+        let (w, rest_w) = core::mem::take(&mut wavefront).split_at_mut(w_len);
+        (interp, wavefront) = (rest_t, rest_w);
+        jobs.push(WavefrontRowsJob { plan, g, grids, only, rows, interp: t, wavefront: w });
+    }
+    true
 }
 
 /// Phase 3: `out_l = W sum_g P^T psi_g (+ alpha D x_l)` (every layer, or only one); with
 /// `dots = (r, rho, mu)` (every layer, `x` given, [`dots_fuse`]) also the block partials `rho`
 /// of `(r, x)` and `mu` of `(out, x)`, each layer job over its own blocks.
+///
+/// When the executor has more threads than there are layers, the phase runs as two: the
+/// adjoint propagation per row block of each layer ([`row_blocks`]), then the rest per
+/// layer; the same kernels on the same elements, so the same bits.
 pub fn layers<E: Executor>(
     plan: &Operators,
     exec: &E,
@@ -297,25 +479,69 @@ pub fn layers<E: Executor>(
     dots: Option<(&[f32], &mut [f32], &mut [f32])>,
 ) {
     let cfg = plan.config();
-    let mut jobs: Phase<LayerJob, MAX_LAYERS> = Phase::new();
+    let blocks = row_blocks(exec.threads(), cfg.layers.len());
+    if blocks > 1 {
+        adjoint_rows(plan, exec, ws, only, blocks);
+    }
     let outs = per_layer(plan, out);
     let sensors = &ws.wfs[..];
     let (r, mut rho, mut mu) = match dots {
         Some((r, rho, mu)) => (Some(r), rho, mu),
         None => (None, &mut [][..], &mut [][..]),
     };
+    let mut fused: Phase<LayerJob, MAX_LAYERS> = Phase::new();
+    let mut finish: Phase<FinishJob, MAX_LAYERS> = Phase::new();
     for ((l, out), work) in outs.into_iter().enumerate().zip(ws.layers.iter_mut()) {
         let len = cfg.layers[l].len();
         let offset = cfg.coefficient_offset(l);
         // This layer's blocks of the partials (the layers are whole blocks, `dots_fuse`).
-        let blocks = block_count(len).min(rho.len()).min(mu.len());
-        let (layer_rho, rest_rho) = core::mem::take(&mut rho).split_at_mut(blocks);
-        let (layer_mu, rest_mu) = core::mem::take(&mut mu).split_at_mut(blocks);
+        let count = block_count(len).min(rho.len()).min(mu.len());
+        let (layer_rho, rest_rho) = core::mem::take(&mut rho).split_at_mut(count);
+        let (layer_mu, rest_mu) = core::mem::take(&mut mu).split_at_mut(count);
         (rho, mu) = (rest_rho, rest_mu);
         if wanted(only, l) {
             let x = x.map(|x| &x[offset..offset + len]);
             let dots = r.map(|r| LayerDots { r: &r[offset..offset + len], rho: layer_rho, mu: layer_mu });
-            jobs.push(LayerJob { plan, l, sensors, work, x, out, dots });
+            if blocks > 1 {
+                finish.push(FinishJob { plan, l, work, x, out, dots });
+            } else {
+                fused.push(LayerJob { plan, l, sensors, work, x, out, dots });
+            }
+        }
+    }
+    if blocks > 1 {
+        finish.run(exec);
+    } else {
+        fused.run(exec);
+    }
+}
+
+/// The first half of a split phase 3: `accumulator_l = sum_g P_{g,l}^T psi_g` by row blocks
+/// of `ceil(n / blocks)` rows, each block with its own rows of the layer's accumulator and
+/// of its interpolation scratch. Not inlined, for the same reason as [`wavefronts`].
+#[inline(never)]
+fn adjoint_rows<E: Executor>(plan: &Operators, exec: &E, ws: &mut Workspace, only: Option<usize>, blocks: usize) {
+    let cfg = plan.config();
+    let mut jobs: Phase<AdjointRowsJob, { MAX_LAYERS * MAX_ROW_BLOCKS }> = Phase::new();
+    let sensors = &ws.wfs[..];
+    for (l, work) in ws.layers.iter_mut().enumerate() {
+        if !wanted(only, l) {
+            continue;
+        }
+        let n = cfg.layers[l].size as usize;
+        let nodes = work.interp.len() / n.max(1);
+        let per = n.div_ceil(blocks).max(1);
+        let mut acc = &mut work.accumulator[..];
+        let mut interp = &mut work.interp[..];
+        let mut start = 0;
+        while start < n {
+            let end = (start + per).min(n);
+            let (acc_len, interp_len) = (((end - start) * n).min(acc.len()), ((end - start) * nodes).min(interp.len()));
+            let (a, rest_a) = core::mem::take(&mut acc).split_at_mut(acc_len);
+            let (t, rest_t) = core::mem::take(&mut interp).split_at_mut(interp_len);
+            (acc, interp) = (rest_a, rest_t);
+            jobs.push(AdjointRowsJob { plan, l, sensors, rows: start..end, interp: t, acc: a });
+            start = end;
         }
     }
     jobs.run(exec);

@@ -84,6 +84,10 @@ impl<'e, E: Executor> PhaseTimer<'e, E> {
 }
 
 impl<E: Executor> Executor for PhaseTimer<'_, E> {
+    fn threads(&self) -> usize {
+        self.inner.threads()
+    }
+
     fn run<J: Job>(&self, jobs: &mut [J]) {
         let mut timed: Vec<Timed<J>> = jobs.iter_mut().map(|job| Timed { job, seconds: 0.0 }).collect();
         let started = Instant::now();

@@ -49,6 +49,10 @@ impl Executor for GlobalPool {
     fn run<J: Job>(&self, jobs: &mut [J]) {
         InPool.run(jobs)
     }
+
+    fn threads(&self) -> usize {
+        rayon::current_num_threads()
+    }
 }
 
 /// The executor of code already running on a pool's thread (see [`Rayon::install`]).
@@ -63,10 +67,18 @@ impl Executor for InPool {
             _ => jobs.par_iter_mut().with_max_len(1).for_each(|job| job.run()),
         }
     }
+
+    fn threads(&self) -> usize {
+        rayon::current_num_threads()
+    }
 }
 
 impl Executor for Rayon {
     fn run<J: Job>(&self, jobs: &mut [J]) {
         self.pool.install(|| InPool.run(jobs))
+    }
+
+    fn threads(&self) -> usize {
+        self.pool.current_num_threads()
     }
 }

@@ -262,6 +262,10 @@ impl Team {
 }
 
 impl Executor for Team {
+    fn threads(&self) -> usize {
+        Team::threads(self)
+    }
+
     fn run<J: Job>(&self, jobs: &mut [J]) {
         if self.workers.is_empty() || jobs.len() <= 1 {
             for job in jobs {

@@ -31,17 +31,19 @@ fn reference_sequence_matches_the_golden_hashes() {
 }
 
 /// Runs every job on the calling thread but reports `threads` threads, so that the core
-/// splits the layers and sensors into row blocks; records the largest phase it was given.
+/// splits the layers and sensors into row blocks; records the largest phase it was given
+/// and the kinds of job it ran.
 struct Wide {
     threads: usize,
     largest: std::cell::Cell<usize>,
-    phases: std::cell::Cell<usize>,
+    kinds: std::cell::RefCell<std::collections::BTreeSet<&'static str>>,
 }
 
 impl fewha_core::Executor for Wide {
     fn run<J: fewha_core::Job>(&self, jobs: &mut [J]) {
         self.largest.set(self.largest.get().max(jobs.len()));
-        self.phases.set(self.phases.get() + 1);
+        let kind = std::any::type_name::<J>();
+        self.kinds.borrow_mut().insert(kind.rsplit("::").next().unwrap_or(kind).split('<').next().unwrap_or(kind));
         for job in jobs {
             job.run();
         }
@@ -55,11 +57,11 @@ impl fewha_core::Executor for Wide {
 #[test]
 fn row_blocks_for_many_threads_keep_the_golden_hashes() {
     let golden: Vec<&str> = GOLDEN.lines().collect();
-    let mut phases = Vec::new();
+    let mut seen = Vec::new();
     for threads in [1, 4, 16, 64] {
         let mut arenas = Box::new(ReferenceArenas::new());
         let mut reconstructor = arenas.reconstructor(CONFIG).expect("valid");
-        let exec = Wide { threads, largest: 0.into(), phases: 0.into() };
+        let exec = Wide { threads, largest: 0.into(), kinds: Default::default() };
         let mut sequence = SlopeSequence::new(SEED);
         let mut slopes = vec![0.0f32; CONFIG.slope_len()];
         for (k, expected) in golden.iter().enumerate() {
@@ -68,13 +70,17 @@ fn row_blocks_for_many_threads_keep_the_golden_hashes() {
             let line = StepLine::new(k, &status, reconstructor.state()).to_string();
             assert_eq!(&line, expected, "{threads} threads, step {k}");
         }
-        phases.push((exec.largest.get(), exec.phases.get()));
+        seen.push((exec.largest.get(), exec.kinds.into_inner()));
     }
+    println!("largest phase and job kinds per thread count (1, 4, 16, 64): {seen:?}");
     let units = CONFIG.layers.len().max(CONFIG.wfs.len());
-    assert!(phases[0].0 <= units, "one thread: whole units only, {phases:?}");
-    assert!(phases[2].0 > units && phases[2].1 > phases[0].1, "16 threads: finer phases, {phases:?}");
-    assert!(phases[2].0 > phases[1].0, "16 threads: more blocks than 4, {phases:?}");
-    assert_eq!(phases[3].0, phases[2].0, "64 threads: no more than MAX_ROW_BLOCKS per unit, {phases:?}");
+    let blocks = ["WavefrontRowsJob", "AdjointRowsJob", "PassJob"];
+    assert!(seen[0].0 <= units && blocks.iter().all(|b| !seen[0].1.contains(b)), "one thread: whole units, {seen:?}");
+    // Four threads over two layers and three sensors: every kind of row block, the
+    // wavelet's finest level included.
+    assert!(blocks.iter().all(|b| seen[1].1.contains(b)), "4 threads: {seen:?}");
+    assert!(seen[2].0 > seen[1].0 && seen[2].0 > units, "16 threads: more blocks than 4, {seen:?}");
+    assert_eq!(seen[3].0, seen[2].0, "64 threads: no more than MAX_ROW_BLOCKS per unit, {seen:?}");
 }
 
 #[test]

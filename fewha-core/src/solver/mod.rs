@@ -3,6 +3,7 @@
 
 pub mod least_squares;
 pub mod pcg;
+pub mod row_blocks;
 pub mod system;
 pub mod vector;
 pub mod workspace;

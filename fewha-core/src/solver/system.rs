@@ -10,6 +10,7 @@
 //! Fitting (docs/design.md §3.8) is one more per-mirror phase after phase 1. Each phase's jobs write
 //! only their own unit's buffers.
 
+use super::row_blocks::{self, row_blocks, splits_wavelet, MAX_ROW_BLOCKS};
 use super::vector::{Iterate, UpdateJob};
 use super::workspace::{DmWork, LayerWork, WfsWork, Workspace};
 use crate::config::{MAX_DMS, MAX_LAYERS, MAX_WFS};
@@ -45,6 +46,8 @@ struct InverseJob<'p, 'b> {
     x: LayerInput<'b>,
     grid: &'b mut [f32],
     scratch: &'b mut [f32],
+    /// The finest level this job transforms: 1 when row blocks do level 0 after it.
+    last: u32,
 }
 
 /// What phase 1 transforms for one layer.
@@ -73,7 +76,7 @@ impl Job for InverseJob<'_, '_> {
                 self.grid.copy_from_slice(z);
             }
         }
-        wavelet::inverse_2d(cfg.basis.wavelet, cfg.levels_of(self.l), n, self.grid, self.scratch);
+        wavelet::inverse_levels(cfg.basis.wavelet, cfg.levels_of(self.l), self.last, n, self.grid, self.scratch);
     }
 }
 
@@ -195,7 +198,7 @@ impl Job for LayerJob<'_, '_, '_> {
         let n = self.plan.config().layers[self.l].size as usize;
         let w = &mut *self.work;
         accumulate_adjoint(self.plan, self.l, self.sensors, w.interp, w.accumulator, 0..n);
-        finish_layer(self.plan, self.l, w, self.x, self.out, self.dots.as_mut());
+        finish_layer(self.plan, self.l, w, self.x, self.out, self.dots.as_mut(), 0);
     }
 }
 
@@ -215,8 +218,9 @@ fn accumulate_adjoint(
     }
 }
 
-/// The rest of a layer job once its accumulator holds `sum_g P^T psi_g`: `W`, then
-/// `out = acc + alpha D x` (or `acc`), then the dot partials.
+/// The rest of a layer job once its accumulator holds `sum_g P^T psi_g`: `W` from level
+/// `first` (1 when row blocks did level 0), then `out = acc + alpha D x` (or `acc`), then
+/// the dot partials.
 fn finish_layer(
     plan: &Operators,
     l: usize,
@@ -224,10 +228,11 @@ fn finish_layer(
     x: Option<&[f32]>,
     out: &mut [f32],
     dots: Option<&mut LayerDots>,
+    first: u32,
 ) {
     let cfg = plan.config();
     let n = cfg.layers[l].size as usize;
-    wavelet::forward_2d(cfg.basis.wavelet, cfg.levels_of(l), n, w.accumulator, w.wavelet);
+    wavelet::forward_levels(cfg.basis.wavelet, cfg.levels_of(l), first, n, w.accumulator, w.wavelet);
     match x {
         Some(x) => {
             let offset = cfg.coefficient_offset(l);
@@ -269,24 +274,12 @@ struct FinishJob<'p, 'w, 'b> {
     x: Option<&'b [f32]>,
     out: &'b mut [f32],
     dots: Option<LayerDots<'b>>,
+    first: u32,
 }
 
 impl Job for FinishJob<'_, '_, '_> {
     fn run(&mut self) {
-        finish_layer(self.plan, self.l, self.work, self.x, self.out, self.dots.as_mut());
-    }
-}
-
-/// Most row blocks a layer is split into.
-pub const MAX_ROW_BLOCKS: usize = 8;
-
-/// Row blocks per layer for an executor of `threads` threads over `layers` layers: 1 (the
-/// whole layer, one fused job) unless the threads outnumber the layers.
-pub fn row_blocks(threads: usize, layers: usize) -> usize {
-    if layers == 0 || threads <= layers {
-        1
-    } else {
-        threads.div_ceil(layers).min(MAX_ROW_BLOCKS)
+        finish_layer(self.plan, self.l, self.work, self.x, self.out, self.dots.as_mut(), self.first);
     }
 }
 
@@ -333,16 +326,48 @@ fn wanted(only: Option<usize>, l: usize) -> bool {
 /// Phase 1: `grids_l = W^T x_l` (for every layer, or only one).
 pub fn inverse_transform<E: Executor>(plan: &Operators, exec: &E, x: &[f32], ws: &mut Workspace, only: Option<usize>) {
     let cfg = plan.config();
+    let (blocks, split) = inverse_split(plan, exec, ws, only);
     let mut jobs: Phase<InverseJob, MAX_LAYERS> = Phase::new();
     let grids = per_layer(plan, &mut *ws.grids);
     for ((l, grid), work) in grids.into_iter().enumerate().zip(ws.layers.iter_mut()) {
         if wanted(only, l) {
             let offset = cfg.coefficient_offset(l);
             let x = &x[offset..offset + cfg.layers[l].len()];
-            jobs.push(InverseJob { plan, l, x: LayerInput::Ready(x), grid, scratch: work.wavelet });
+            let last = u32::from(split[l]);
+            jobs.push(InverseJob { plan, l, x: LayerInput::Ready(x), grid, scratch: work.wavelet, last });
         }
     }
     jobs.run(exec);
+    inverse_finest(plan, exec, ws, &split, blocks);
+}
+
+/// The row blocks of phase 1 for this executor: how many, and which layers' finest level.
+fn inverse_split<E: Executor>(
+    plan: &Operators,
+    exec: &E,
+    ws: &Workspace,
+    only: Option<usize>,
+) -> (usize, [bool; MAX_LAYERS]) {
+    let blocks = row_blocks(exec.threads(), plan.config().layers.len());
+    let mut split = [false; MAX_LAYERS];
+    for ((l, work), split) in ws.layers.iter().enumerate().zip(split.iter_mut()) {
+        *split = wanted(only, l) && splits_wavelet(plan, l, work, blocks);
+    }
+    (blocks, split)
+}
+
+/// Phase 1's finest level in row blocks for the layers in `split` (none: nothing to do).
+fn inverse_finest<E: Executor>(
+    plan: &Operators,
+    exec: &E,
+    ws: &mut Workspace,
+    split: &[bool; MAX_LAYERS],
+    blocks: usize,
+) {
+    if split.iter().any(|&s| s) {
+        let mut grids = per_layer(plan, &mut *ws.grids);
+        row_blocks::inverse_finest(plan, exec, &mut ws.layers, &mut grids, split, blocks);
+    }
 }
 
 /// The PCG's update of the previous iteration, applied to the vectors `pending` names (see
@@ -353,6 +378,7 @@ pub fn inverse_transform<E: Executor>(plan: &Operators, exec: &E, x: &[f32], ws:
 pub fn update_and_inverse_transform<E: Executor>(plan: &Operators, exec: &E, pending: Pending, ws: &mut Workspace) {
     let cfg = plan.config();
     let Pending { z, mz, iterate, step, inverse, remove_piston } = pending;
+    let (blocks, split) = inverse_split(plan, exec, ws, None);
     let mut jobs: Phase<InverseJob, MAX_LAYERS> = Phase::new();
     let grids = per_layer(plan, &mut *ws.grids);
     let Iterate { p, q, c, r } = iterate;
@@ -366,9 +392,10 @@ pub fn update_and_inverse_transform<E: Executor>(plan: &Operators, exec: &E, pen
         let inverse = &inverse[offset..offset + len];
         let update = UpdateJob::new(z, mz, Iterate { p, q, c, r }, step, Some(inverse));
         let x = LayerInput::Updated { update, remove_piston };
-        jobs.push(InverseJob { plan, l, x, grid, scratch: work.wavelet });
+        jobs.push(InverseJob { plan, l, x, grid, scratch: work.wavelet, last: u32::from(split[l]) });
     }
     jobs.run(exec);
+    inverse_finest(plan, exec, ws, &split, blocks);
 }
 
 /// An update of Algorithm 2 not yet applied (see [`update_and_inverse_transform`]).
@@ -480,8 +507,13 @@ pub fn layers<E: Executor>(
 ) {
     let cfg = plan.config();
     let blocks = row_blocks(exec.threads(), cfg.layers.len());
+    let mut split = [false; MAX_LAYERS];
     if blocks > 1 {
         adjoint_rows(plan, exec, ws, only, blocks);
+        for ((l, work), split) in ws.layers.iter().enumerate().zip(split.iter_mut()) {
+            *split = wanted(only, l) && splits_wavelet(plan, l, work, blocks);
+        }
+        row_blocks::forward_finest(plan, exec, ws, &split, blocks);
     }
     let outs = per_layer(plan, out);
     let sensors = &ws.wfs[..];
@@ -503,7 +535,7 @@ pub fn layers<E: Executor>(
             let x = x.map(|x| &x[offset..offset + len]);
             let dots = r.map(|r| LayerDots { r: &r[offset..offset + len], rho: layer_rho, mu: layer_mu });
             if blocks > 1 {
-                finish.push(FinishJob { plan, l, work, x, out, dots });
+                finish.push(FinishJob { plan, l, work, x, out, dots, first: u32::from(split[l]) });
             } else {
                 fused.push(LayerJob { plan, l, sensors, work, x, out, dots });
             }

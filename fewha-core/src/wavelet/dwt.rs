@@ -58,17 +58,68 @@ fn inc_wrap(i: usize, s: usize) -> usize {
 /// `scratch` needs [`scratch_len`]`(n)` elements; its contents on entry are irrelevant.
 /// Does nothing when a precondition fails (see the module docs).
 pub fn forward_2d(w: Wavelet, levels: u32, n: usize, data: &mut [f32], scratch: &mut [f32]) {
+    forward_levels(w, levels, 0, n, data, scratch);
+}
+
+/// Levels `first .. levels` of [`forward_2d`] (the finer ones already done, for example by
+/// [`forward_finest_columns`] and [`forward_finest_rows`] in row blocks).
+pub fn forward_levels(w: Wavelet, levels: u32, first: u32, n: usize, data: &mut [f32], scratch: &mut [f32]) {
     if !valid(levels, n, data, scratch) {
         return;
     }
     let lo = w.dec_lo();
     let hi = w.dec_hi();
-    for l in 0..levels {
+    for l in first..levels {
         let s = n >> l;
         let (block, tail) = scratch.split_at_mut(s * s);
-        per_filter_length!(lo.len(), 1, analysis_columns(lo, hi, n, s, data, block));
-        per_filter_length!(lo.len(), 1, analysis_rows(lo, hi, n, s, block, data, tail));
+        per_filter_length!(lo.len(), 1, analysis_columns(lo, hi, n, s, data, block, 0..s / 2));
+        per_filter_length!(lo.len(), 1, analysis_rows(lo, hi, n, s, block, data, tail, 0..s));
     }
+}
+
+/// The finest level's column pass of [`forward_2d`] for the output rows `rows` of each band
+/// (`rows` within `0 .. n/2`): `data` is the `n x n` grid, `low` and `high` hold rows `rows`
+/// and `n/2 + rows` of the level's `n x n` intermediate (the first `n^2` elements of the
+/// transform's scratch). Row blocks are independent units with the bits of the whole pass.
+pub fn forward_finest_columns(
+    w: Wavelet,
+    n: usize,
+    data: &[f32],
+    low: &mut [f32],
+    high: &mut [f32],
+    rows: core::ops::Range<usize>,
+) {
+    let need = rows.len() * n;
+    if !n.is_power_of_two() || n < 2 || data.len() != n * n || rows.end > n / 2 || low.len() < need || high.len() < need
+    {
+        return;
+    }
+    let (lo, hi) = (w.dec_lo(), w.dec_hi());
+    per_filter_length!(lo.len(), 1, analysis_columns_into(lo, hi, n, n, data, low, high, rows));
+}
+
+/// The finest level's row pass of [`forward_2d`] for the rows `rows`: `block` is the whole
+/// intermediate ([`forward_finest_columns`]), `out` holds rows `rows` of the grid, `tmp`
+/// at least `2 n + 8` elements of the block's own.
+pub fn forward_finest_rows(
+    w: Wavelet,
+    n: usize,
+    block: &[f32],
+    out: &mut [f32],
+    tmp: &mut [f32],
+    rows: core::ops::Range<usize>,
+) {
+    if !n.is_power_of_two()
+        || n < 2
+        || block.len() < n * n
+        || rows.end > n
+        || out.len() < rows.len() * n
+        || tmp.len() < 2 * n + 4 * PAD
+    {
+        return;
+    }
+    let (lo, hi) = (w.dec_lo(), w.dec_hi());
+    per_filter_length!(lo.len(), 1, analysis_rows(lo, hi, n, n, block, out, tmp, rows));
 }
 
 /// In place: the exact transpose of [`forward_2d`] (= its inverse up to rounding). `W^T = W^-1`.
@@ -78,33 +129,97 @@ pub fn forward_2d(w: Wavelet, levels: u32, n: usize, data: &mut [f32], scratch: 
 /// `scratch` needs [`scratch_len`]`(n)` elements; its contents on entry are irrelevant.
 /// Does nothing when a precondition fails (see the module docs).
 pub fn inverse_2d(w: Wavelet, levels: u32, n: usize, data: &mut [f32], scratch: &mut [f32]) {
+    inverse_levels(w, levels, 0, n, data, scratch);
+}
+
+/// Levels `levels - 1` down to `last` of [`inverse_2d`] (the finer ones left, for example for
+/// [`inverse_finest_rows`] and [`inverse_finest_columns`] in row blocks).
+pub fn inverse_levels(w: Wavelet, levels: u32, last: u32, n: usize, data: &mut [f32], scratch: &mut [f32]) {
     if !valid(levels, n, data, scratch) {
         return;
     }
     let lo = w.dec_lo();
     let hi = w.dec_hi();
-    for l in (0..levels).rev() {
+    for l in (last..levels).rev() {
         let s = n >> l;
         let (block, tail) = scratch.split_at_mut(s * s);
-        per_filter_length!(lo.len(), 2, synthesis_rows(lo, hi, n, s, data, block, tail));
-        per_filter_length!(lo.len(), 2, synthesis_columns(lo, hi, n, s, block, data));
+        per_filter_length!(lo.len(), 2, synthesis_rows(lo, hi, n, s, data, block, tail, 0..s));
+        per_filter_length!(lo.len(), 2, synthesis_columns(lo, hi, n, s, block, data, 0..s));
     }
+}
+
+/// The finest level's transposed row pass of [`inverse_2d`] for the rows `rows`: `data` the
+/// `n x n` coefficients, `out` rows `rows` of the level's `n x n` intermediate, `tmp` at
+/// least `2 n + 8` elements of the block's own.
+pub fn inverse_finest_rows(
+    w: Wavelet,
+    n: usize,
+    data: &[f32],
+    out: &mut [f32],
+    tmp: &mut [f32],
+    rows: core::ops::Range<usize>,
+) {
+    if !n.is_power_of_two()
+        || n < 2
+        || data.len() != n * n
+        || rows.end > n
+        || out.len() < rows.len() * n
+        || tmp.len() < 2 * n + 4 * PAD
+    {
+        return;
+    }
+    let (lo, hi) = (w.dec_lo(), w.dec_hi());
+    per_filter_length!(lo.len(), 2, synthesis_rows(lo, hi, n, n, data, out, tmp, rows));
+}
+
+/// The finest level's transposed column pass of [`inverse_2d`] for the grid rows `rows`:
+/// `block` the whole intermediate ([`inverse_finest_rows`]), `out` rows `rows` of the grid.
+pub fn inverse_finest_columns(w: Wavelet, n: usize, block: &[f32], out: &mut [f32], rows: core::ops::Range<usize>) {
+    if !n.is_power_of_two() || n < 2 || block.len() < n * n || rows.end > n || out.len() < rows.len() * n {
+        return;
+    }
+    let (lo, hi) = (w.dec_lo(), w.dec_hi());
+    per_filter_length!(lo.len(), 2, synthesis_columns(lo, hi, n, n, block, out, rows));
 }
 
 /// Column pass (along y): `src` is the top-left `s x s` block of an array of row stride `n`,
 /// `dst` an `s x s` array of row stride `s`. Output row `o` (low-pass) and `s/2 + o`
 /// (high-pass) accumulate input rows `(2 o + h - k) mod s`, `k` ascending, whole rows at once.
+fn analysis_columns<const F: usize>(
+    lo: &[f32],
+    hi: &[f32],
+    n: usize,
+    s: usize,
+    src: &[f32],
+    dst: &mut [f32],
+    rows: core::ops::Range<usize>,
+) {
+    let (dst_a, dst_d) = dst.split_at_mut(s / 2 * s);
+    analysis_columns_into::<F>(lo, hi, n, s, src, dst_a, dst_d, rows);
+}
+
+/// [`analysis_columns`] for the output rows `rows`, `out_a` and `out_d` holding rows `rows` of
+/// the low and the high band (row stride `s`).
 ///
 /// One instance per filter length `F` (const generics), so that the taps unroll.
-fn analysis_columns<const F: usize>(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32]) {
-    let half = s / 2;
+#[allow(clippy::too_many_arguments)]
+fn analysis_columns_into<const F: usize>(
+    lo: &[f32],
+    hi: &[f32],
+    n: usize,
+    s: usize,
+    src: &[f32],
+    dst_a: &mut [f32],
+    dst_d: &mut [f32],
+    rows: core::ops::Range<usize>,
+) {
     let h = F / 2;
     let body = s - s % LANES;
-    let (dst_a, dst_d) = dst.split_at_mut(half * s);
     let (lo, hi): ([f32; F], [f32; F]) = (core::array::from_fn(|k| lo[k]), core::array::from_fn(|k| hi[k]));
-    for o in 0..half {
-        let out_a = &mut dst_a[o * s..(o + 1) * s];
-        let out_d = &mut dst_d[o * s..(o + 1) * s];
+    let o0 = rows.start;
+    for o in rows {
+        let out_a = &mut dst_a[(o - o0) * s..(o - o0 + 1) * s];
+        let out_d = &mut dst_d[(o - o0) * s..(o - o0 + 1) * s];
         let mut rows = [0usize; F];
         let mut r = (2 * o + h) % s;
         for row in rows.iter_mut() {
@@ -194,6 +309,7 @@ fn pad_periodic(ext: &mut [f32], len: usize) {
 ///
 /// One instance per filter length `F` (const generics), so that the taps unroll; each tap's
 /// phase and offset are fixed before the rows are visited.
+#[allow(clippy::too_many_arguments)]
 fn analysis_rows<const F: usize>(
     lo: &[f32],
     hi: &[f32],
@@ -202,6 +318,7 @@ fn analysis_rows<const F: usize>(
     src: &[f32],
     dst: &mut [f32],
     tmp: &mut [f32],
+    rows: core::ops::Range<usize>,
 ) {
     let half = s / 2;
     let h = F / 2;
@@ -214,12 +331,13 @@ fn analysis_rows<const F: usize>(
         (lo[k], hi[k], shifted % 2 == 0, shifted / 2)
     });
     let body = half - half % LANES;
-    for r in 0..s {
+    let r0 = rows.start;
+    for r in rows {
         let x = &src[r * s..(r + 1) * s];
         deinterleave(x, &mut even[PAD..PAD + half], &mut odd[PAD..PAD + half]);
         pad_periodic(even, half);
         pad_periodic(odd, half);
-        let (out_a, out_d) = dst[r * n..r * n + s].split_at_mut(half);
+        let (out_a, out_d) = dst[(r - r0) * n..(r - r0) * n + s].split_at_mut(half);
         let (even, odd): (&[f32], &[f32]) = (&*even, &*odd);
         let mut o = 0;
         while o < body {
@@ -256,6 +374,7 @@ fn analysis_rows<const F: usize>(
 /// One instance per half filter length `T` (const generics), so that the taps unroll: per
 /// parity `p`, the `T` taps `k = (h + p) mod 2, + 2, ..` ascending, each with its weights and
 /// its offset into the padded `a` and `d` rows, fixed before the rows are visited.
+#[allow(clippy::too_many_arguments)]
 fn synthesis_rows<const T: usize>(
     lo: &[f32],
     hi: &[f32],
@@ -264,6 +383,7 @@ fn synthesis_rows<const T: usize>(
     src: &[f32],
     dst: &mut [f32],
     tmp: &mut [f32],
+    rows: core::ops::Range<usize>,
 ) {
     let half = s / 2;
     let h = T;
@@ -281,7 +401,8 @@ fn synthesis_rows<const T: usize>(
     };
     let taps = [parity(0), parity(1)];
     let body = half - half % LANES;
-    for r in 0..s {
+    let r0 = rows.start;
+    for r in rows {
         let (a, d) = src[r * n..r * n + s].split_at(half);
         a_ext[PAD..PAD + half].copy_from_slice(a);
         d_ext[PAD..PAD + half].copy_from_slice(d);
@@ -310,7 +431,7 @@ fn synthesis_rows<const T: usize>(
                 *yv = acc;
             }
         }
-        interleave(y_even, y_odd, &mut dst[r * s..(r + 1) * s]);
+        interleave(y_even, y_odd, &mut dst[(r - r0) * s..(r - r0 + 1) * s]);
     }
 }
 
@@ -321,15 +442,24 @@ fn synthesis_rows<const T: usize>(
 ///
 /// One instance per half filter length `T` (const generics): of the `2 T` consecutive indices
 /// `m` of an output row exactly `T` are even.
-fn synthesis_columns<const T: usize>(lo: &[f32], hi: &[f32], n: usize, s: usize, src: &[f32], dst: &mut [f32]) {
+fn synthesis_columns<const T: usize>(
+    lo: &[f32],
+    hi: &[f32],
+    n: usize,
+    s: usize,
+    src: &[f32],
+    dst: &mut [f32],
+    rows: core::ops::Range<usize>,
+) {
     let half = s / 2;
     let f = 2 * T;
     let h = T;
     let m0 = s - h % s;
     let body = s - s % LANES;
     let (src_a, src_d) = src.split_at(half * s);
-    for t in 0..s {
-        let out = &mut dst[t * n..t * n + s];
+    let t0 = rows.start;
+    for t in rows {
+        let out = &mut dst[(t - t0) * n..(t - t0) * n + s];
         // The (weights, source row) of this output row's taps with an even index, ascending:
         // exactly `T` of the `2 T` consecutive indices (`s` is even, so wrapping keeps the
         // parities alternating), so the array is full and the tap loops unroll.

@@ -11,7 +11,8 @@
 //! converted to f32, a multiplication by a power of two, then lane-wise `+ - *` on finite
 //! values), so it is bit-identical on every IEEE-754 target, soft-float ones included.
 
-use crate::config::{Basis, Config, Control, Dm, ElongatedWeight, Elongation, Layer, Mode, Solver, Telescope, Wfs};
+use crate::config::{Basis, Config, Control, Dm, ElongatedWeight, Elongation, Layer, Mode, Regularization, Solver};
+use crate::config::{Telescope, Wfs};
 use crate::hash::{fold, hash, FNV_OFFSET};
 use crate::reconstructor::{Frame, State, StepStatus};
 use core::fmt;
@@ -51,6 +52,54 @@ pub const CONFIG: Config<'static> = Config {
     solver: Solver::new(4),
     control: Control::closed(0.5),
 };
+
+const MAORY_LGS: f32 = 90_000.0;
+const MAORY_WFS: [Wfs; 9] = [
+    Wfs::laser(80, [0.000_290_888_22, 0.0], MAORY_LGS, 20.0),
+    Wfs::laser(80, [0.000_145_444_11, 0.000_251_916_6], MAORY_LGS, 20.0),
+    Wfs::laser(80, [-0.000_145_444_11, 0.000_251_916_6], MAORY_LGS, 20.0),
+    Wfs::laser(80, [-0.000_290_888_22, 3.562_353e-20], MAORY_LGS, 20.0),
+    Wfs::laser(80, [-0.000_145_444_11, -0.000_251_916_6], MAORY_LGS, 20.0),
+    Wfs::laser(80, [0.000_145_444_11, -0.000_251_916_6], MAORY_LGS, 20.0),
+    Wfs::natural(2, [-0.000_387_850_95, 4.749_804_2e-20], 10.0).with_nodes(40),
+    Wfs::natural(1, [0.000_193_925_47, 0.000_335_888_76], 10.0).with_nodes(80),
+    Wfs::natural(1, [0.000_193_925_47, -0.000_335_888_76], 10.0).with_nodes(80),
+];
+const MAORY_LAYERS: [Layer; 6] = [
+    Layer::new(0.0, 0.242, 128, 0.4875),
+    Layer::new(90.0, 0.12, 128, 0.4875),
+    Layer::new(170.084_34, 0.1558, 128, 0.4875),
+    Layer::new(315.456_24, 0.1419, 128, 0.4875),
+    Layer::new(2_167.872_6, 0.1774, 128, 0.4875),
+    Layer::new(12_659.282, 0.1629, 128, 0.4875),
+];
+const MAORY_DMS: [Dm; 6] = [
+    Dm::new(0.0, 81, 0.4875),
+    Dm::new(90.0, 48, 0.830_901_27),
+    Dm::new(170.084_34, 48, 0.831_892_55),
+    Dm::new(315.456_24, 48, 0.833_692),
+    Dm::new(2_167.872_6, 48, 0.856_621_6),
+    Dm::new(12_659.282, 54, 0.874_808_9),
+];
+
+/// The MAORY benchmark (docs/design.md §5) as a `const`: the ELT, six LGS (80 x 80
+/// subapertures) and three NGS, six 128 x 128 layers and six mirrors, 4 PCG iterations, closed
+/// loop. Exactly the host's `maory` preset (a host test compares them), so that a bare-metal
+/// target can size its static buffers for it and every platform can run [`MAORY_STEPS`] steps
+/// of the same sequence.
+pub const MAORY: Config<'static> = Config {
+    telescope: Telescope::new(39.0, 0.28),
+    wfs: &MAORY_WFS,
+    layers: &MAORY_LAYERS,
+    dms: &MAORY_DMS,
+    mode: Mode::Mcao,
+    basis: Basis::DEFAULT,
+    solver: Solver { iterations: 4, regularization: Regularization::Physical { scale: 32.0 }, r0: 0.157 },
+    control: Control::closed(0.4),
+};
+
+/// Steps of the MAORY sequence (from [`SlopeSequence::new`]`(`[`SEED`]`)`).
+pub const MAORY_STEPS: usize = 20;
 
 /// The seed of the reference sequence.
 pub const SEED: u64 = 0x5EED_F00D_0000_0001;

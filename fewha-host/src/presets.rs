@@ -426,3 +426,14 @@ pub fn maory_sized(layers: usize, iterations: u32, lgs_subapertures: u32) -> Pre
         control: Control::closed(0.4),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    /// The core's `const` MAORY (what a bare-metal target sizes its buffers for) is this
+    /// preset, value for value.
+    #[test]
+    fn the_cores_const_maory_is_the_maory_preset() {
+        let scenario = super::scenario("maory").expect("the maory preset");
+        assert_eq!(scenario.reconstructor.config(), fewha_core::reference::MAORY);
+    }
+}

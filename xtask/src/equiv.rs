@@ -9,7 +9,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use crate::firmware;
+use crate::{firmware, firmware_a53};
 
 /// The workspace's target directory (`CARGO_TARGET_DIR`, else `target/` under the root).
 fn target_dir(root: &Path) -> std::path::PathBuf {
@@ -19,8 +19,8 @@ fn target_dir(root: &Path) -> std::path::PathBuf {
 /// Runs the host executors and returns `(name, lines)` per executor. `fewha-equiv` is taken
 /// from the test suite's own build (`cargo test --workspace --no-run`, a no-op after the test
 /// step), so that no second feature set of the workspace is compiled.
-fn host_blocks(cargo: &str, root: &Path) -> Result<Vec<(String, Vec<String>)>, String> {
-    println!("$ cargo test --workspace --no-run && target/debug/fewha-equiv");
+fn host_blocks(cargo: &str, root: &Path, args: &[&str]) -> Result<Vec<(String, Vec<String>)>, String> {
+    println!("$ cargo test --workspace --no-run && target/debug/fewha-equiv {}", args.join(" "));
     let built = Command::new(cargo)
         .current_dir(root)
         .args(["test", "--workspace", "--no-run", "--quiet"])
@@ -31,6 +31,7 @@ fn host_blocks(cargo: &str, root: &Path) -> Result<Vec<(String, Vec<String>)>, S
     }
     let target = target_dir(root);
     let out = Command::new(target.join("debug/fewha-equiv"))
+        .args(args)
         .current_dir(root)
         .output()
         .map_err(|e| format!("cannot run fewha-equiv: {e}"))?;
@@ -103,18 +104,14 @@ fn field<'a>(line: &'a str, key: &str) -> &'a str {
     words.next().unwrap_or("?")
 }
 
-/// Builds and runs everything, prints the table; `Err` on any difference.
-pub fn run(cargo: &str, root: &Path) -> Result<(), String> {
-    let elf = firmware::build(cargo, root)?;
-    let fw = firmware::run(&elf)?;
-    let mut blocks = host_blocks(cargo, root)?;
-    let (reference_name, reference) = blocks.remove(0);
-    let mut others = vec![("firmware".to_string(), fw.steps)];
-    // The GPU block: bit-identical on lavapipe; elsewhere its hashes differ and its largest
-    // relative command difference must be under the documented bound.
-    let mut notes = Vec::new();
-    others.extend(simd_blocks(cargo, root, &mut notes)?);
-    let mut differences = Vec::new();
+/// Splits the GPU block off `blocks` into `others` (lavapipe: compared bit for bit) or into a
+/// note and a bound check (another adapter).
+fn sort_blocks(
+    blocks: Vec<(String, Vec<String>)>,
+    others: &mut Vec<(String, Vec<String>)>,
+    notes: &mut Vec<String>,
+    differences: &mut Vec<String>,
+) {
     for (name, mut lines) in blocks {
         if name != "gpu" {
             others.push((name, lines));
@@ -146,48 +143,117 @@ pub fn run(cargo: &str, root: &Path) -> Result<(), String> {
             }
         }
     }
+}
 
+/// Prints one table: the reference's fingerprints and `=` per platform where its line is the
+/// same; every difference, missing or extra line goes to `differences`.
+fn table(
+    title: &str,
+    (reference_name, reference): (&str, &[String]),
+    others: &[(String, Vec<String>)],
+    differences: &mut Vec<String>,
+) {
     println!(
-        "\nreference sequence, {} steps: {reference_name} fingerprints, `=` where a platform's line is identical",
+        "\n{title}, {} steps: {reference_name} fingerprints, `=` where a platform's line is identical",
         reference.len()
     );
+    let width = others.iter().map(|(n, _)| n.len()).max().unwrap_or(9).max(9);
     print!("  {:>4}  {:<16}  {:<16}", "step", "commands", "state");
-    for (name, _) in &others {
-        print!("  {name:>9}");
+    for (name, _) in others {
+        print!("  {name:>width$}");
     }
     println!();
     for (k, line) in reference.iter().enumerate() {
         print!("  {k:>4}  {:<16}  {:<16}", field(line, "commands"), field(line, "state"));
-        for (name, lines) in &others {
+        for (name, lines) in others {
             match lines.get(k) {
-                Some(l) if l == line => print!("  {:>9}", "="),
+                Some(l) if l == line => print!("  {:>width$}", "="),
                 Some(l) => {
-                    print!("  {:>9}", "DIFF");
-                    differences.push(format!("step {k}: {name} `{l}` against {reference_name} `{line}`"));
+                    print!("  {:>width$}", "DIFF");
+                    differences.push(format!("{title}: step {k}: {name} `{l}` against {reference_name} `{line}`"));
                 }
                 None => {
-                    print!("  {:>9}", "missing");
-                    differences.push(format!("step {k}: {name} has no line"));
+                    print!("  {:>width$}", "missing");
+                    differences.push(format!("{title}: step {k}: {name} has no line"));
                 }
             }
         }
         println!();
     }
-    for (name, lines) in &others {
+    for (name, lines) in others {
         if lines.len() > reference.len() {
-            differences.push(format!("{name} has {} steps, {reference_name} {}", lines.len(), reference.len()));
+            differences.push(format!(
+                "{title}: {name} has {} steps, {reference_name} {}",
+                lines.len(),
+                reference.len()
+            ));
         }
     }
     if reference.iter().any(|l| !l.contains(" good ")) {
-        differences.push("the reference sequence had a bad frame".to_string());
+        differences.push(format!("{title}: the sequence had a bad frame"));
     }
+}
+
+/// The MAORY sequence on the Cortex-A53 firmware (1 core under `-icount`, for the instruction
+/// counts; 4 cores) and the host's executors: the second table.
+fn maory(cargo: &str, root: &Path, notes: &mut Vec<String>, differences: &mut Vec<String>) -> Result<usize, String> {
+    if let Some(reason) = firmware_a53::qemu_missing() {
+        notes.push(format!("MAORY on the Cortex-A53: SKIP ({reason})"));
+        return Ok(0);
+    }
+    let elf = firmware_a53::build(cargo, root, &[])?;
+    let one = firmware_a53::run(&elf, 1, true)?;
+    let four = firmware_a53::run(&elf, 4, false)?;
+    if four.cores != 4 {
+        differences.push(format!("the Cortex-A53 firmware started {} of 4 cores", four.cores));
+    }
+    let mut blocks = host_blocks(cargo, root, &["--maory"])?;
+    let (reference_name, reference) = blocks.remove(0);
+    let mut others = vec![("a53-1core".to_string(), one.steps.clone()), ("a53-4cores".to_string(), four.steps.clone())];
+    sort_blocks(blocks, &mut others, notes, differences);
+    table("MAORY sequence (L = M = 6, n_s = 80, 4 iterations)", (&reference_name, &reference), &others, differences);
+    let per_step: Vec<u64> = one.costs.iter().map(|t| t * firmware_a53::INSTRUCTIONS_PER_TICK).collect();
+    let (lo, hi) = (per_step.iter().min().copied().unwrap_or(0), per_step.iter().max().copied().unwrap_or(0));
+    notes.push(format!(
+        "Cortex-A53, one core, QEMU -icount shift=0: {:.1} M instructions per step (min {lo}, max {hi}); plan built on the \
+         target in {:.2} G instructions",
+        per_step.iter().sum::<u64>() as f64 / per_step.len().max(1) as f64 / 1e6,
+        (one.plan_ticks * firmware_a53::INSTRUCTIONS_PER_TICK) as f64 / 1e9
+    ));
+    notes.push(format!("Cortex-A53 stacks (painted): one core {:?} B, four cores {:?} B", one.stacks, four.stacks));
+    let fault = firmware_a53::check_fault_handler(cargo, root)?;
+    notes.push(format!(
+        "Cortex-A53 vectors: a deliberate undefined instruction on a secondary gave `{fault}` and a failing exit"
+    ));
+    Ok(others.len() + 1)
+}
+
+/// Builds and runs everything, prints the tables; `Err` on any difference.
+pub fn run(cargo: &str, root: &Path) -> Result<(), String> {
+    let elf = firmware::build(cargo, root)?;
+    let fw = firmware::run(&elf)?;
+    let mut blocks = host_blocks(cargo, root, &[])?;
+    let (reference_name, reference) = blocks.remove(0);
+    let mut others = vec![("firmware".to_string(), fw.steps)];
+    // The GPU block: bit-identical on lavapipe; elsewhere its hashes differ and its largest
+    // relative command difference must be under the documented bound.
+    let mut notes = Vec::new();
+    others.extend(simd_blocks(cargo, root, &mut notes)?);
+    let mut differences = Vec::new();
+    sort_blocks(blocks, &mut others, &mut notes, &mut differences);
+    table("reference sequence", (&reference_name, &reference), &others, &mut differences);
+    let fault = firmware::check_fault_handler(cargo, root)?;
+    notes.push(format!("HardFault handler: a deliberate undefined instruction gave `{fault}` and a failing exit"));
+    let maory_platforms = maory(cargo, root, &mut notes, &mut differences)?;
     for note in &notes {
         println!("{note}");
     }
-    let fault = firmware::check_fault_handler(cargo, root)?;
-    println!("HardFault handler: a deliberate undefined instruction gave `{fault}` and a failing exit");
     if differences.is_empty() {
-        println!("all equal: {} platforms x {} steps", others.len() + 1, reference.len());
+        println!(
+            "all equal: {} platforms x {} steps (reference), {maory_platforms} platforms x 20 steps (MAORY)",
+            others.len() + 1,
+            reference.len()
+        );
         Ok(())
     } else {
         for d in &differences {

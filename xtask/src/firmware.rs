@@ -83,21 +83,26 @@ pub fn run(elf: &Path) -> Result<Output, String> {
     eprintln!("$ timeout {QEMU_TIMEOUT_S} qemu-system-arm -machine mps2-an386 ... -kernel {}", elf.display());
     let out = cmd.output().map_err(|e| format!("cannot run QEMU: {e}"))?;
     let text = String::from_utf8_lossy(&out.stdout).into_owned();
-    if let Some(error) = text.lines().find(|l| l.starts_with("error") || l.starts_with("panicked")) {
+    outcome(&text, &out, QEMU_TIMEOUT_S, &["error", "panicked"])?;
+    parse(&text)
+}
+
+/// A firmware run's verdict from its semihosting `text` and QEMU's exit: the first line that
+/// starts with one of `failures` (what the firmware prints before a failing exit), a timeout,
+/// or any other non-zero exit is an `Err`.
+pub fn outcome(text: &str, out: &std::process::Output, timeout_s: &str, failures: &[&str]) -> Result<(), String> {
+    if let Some(error) = text.lines().find(|l| failures.iter().any(|f| l.starts_with(f))) {
         return Err(format!("the firmware reported: {error}"));
     }
     match out.status.code() {
-        Some(0) => {}
-        Some(124) => return Err(format!("QEMU timed out after {QEMU_TIMEOUT_S} s")),
-        code => {
-            return Err(format!(
-                "QEMU exited with {code:?}: {}{}",
-                text.lines().last().unwrap_or(""),
-                String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("")
-            ))
-        }
+        Some(0) => Ok(()),
+        Some(124) => Err(format!("QEMU timed out after {timeout_s} s")),
+        code => Err(format!(
+            "QEMU exited with {code:?}: {}{}",
+            text.lines().last().unwrap_or(""),
+            String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("")
+        )),
     }
-    parse(&text)
 }
 
 /// Builds the firmware with the `fault-check` feature (an undefined instruction after the first

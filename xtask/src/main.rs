@@ -16,6 +16,7 @@ mod bench;
 mod codegen;
 mod equiv;
 mod firmware;
+mod firmware_a53;
 mod footprint;
 mod gpu;
 mod python;

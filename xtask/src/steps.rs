@@ -320,10 +320,13 @@ fn run_fmt(ctx: &Ctx) -> Result<(), String> {
     let mut cmd = ctx.cargo();
     cmd.args(["fmt", "--all", "--", "--check"]);
     run(cmd)?;
-    // The firmware is its own workspace, outside `--all`.
-    let mut cmd = ctx.cargo();
-    cmd.args(["fmt", "--manifest-path", "tests/firmware/Cargo.toml", "--", "--check"]);
-    run(cmd)
+    // The firmwares are their own workspaces, outside `--all`.
+    for manifest in ["tests/firmware/Cargo.toml", "tests/firmware-a53/Cargo.toml"] {
+        let mut cmd = ctx.cargo();
+        cmd.args(["fmt", "--manifest-path", manifest, "--", "--check"]);
+        run(cmd)?;
+    }
+    Ok(())
 }
 
 fn run_codegen_check(ctx: &Ctx) -> Result<(), String> {

@@ -3,6 +3,8 @@
 //! `executor NAME`. The GPU block ends with `gpu <lavapipe|other> <max relative difference>
 //! <bound> <adapter name>`, or is `executor gpu` then `skip <reason>` without an adapter.
 //! `cargo xtask equiv` runs this beside the firmware under QEMU and compares the lines.
+//! `--maory`: the same for the MAORY sequence (`fewha_core::reference::MAORY`), which the
+//! Cortex-A53 firmware runs.
 
 use std::process::ExitCode;
 
@@ -39,6 +41,14 @@ fn gpu_preset(name: &str, steps: usize) -> ExitCode {
     }
 }
 
+/// The host executors the lines are computed on.
+#[derive(Clone, Copy)]
+enum Exec<'a> {
+    Serial,
+    Rayon(&'a Rayon),
+    Team(&'a Team),
+}
+
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if let [flag, name, rest @ ..] = args.as_slice() {
@@ -47,11 +57,22 @@ fn main() -> ExitCode {
             return gpu_preset(name, steps);
         }
     }
-    let mut blocks = vec![("serial".to_string(), reference::run(&Serial))];
+    let maory = args.iter().any(|a| a == "--maory");
+    let lines_of = |exec: Exec| -> Result<Vec<String>, fewha_core::Error> {
+        match (exec, maory) {
+            (Exec::Serial, false) => reference::run(&Serial),
+            (Exec::Serial, true) => reference::run_maory(&Serial),
+            (Exec::Rayon(pool), false) => reference::run(pool),
+            (Exec::Rayon(pool), true) => reference::run_maory(pool),
+            (Exec::Team(team), false) => reference::run(team),
+            (Exec::Team(team), true) => reference::run_maory(team),
+        }
+    };
+    let mut blocks = vec![("serial".to_string(), lines_of(Exec::Serial))];
     for threads in [1, 2, 7] {
         let runs = [
-            ("rayon", Rayon::new(threads).map(|pool| reference::run(&pool)).map_err(|e| e.to_string())),
-            ("team", Team::new(threads).map(|team| reference::run(&team)).map_err(|e| e.to_string())),
+            ("rayon", Rayon::new(threads).map(|pool| lines_of(Exec::Rayon(&pool))).map_err(|e| e.to_string())),
+            ("team", Team::new(threads).map(|team| lines_of(Exec::Team(&team))).map_err(|e| e.to_string())),
         ];
         for (kind, lines) in runs {
             match lines {
@@ -74,7 +95,7 @@ fn main() -> ExitCode {
         }
     }
     println!("executor gpu");
-    match reference::run_gpu() {
+    match if maory { reference::run_gpu_maory() } else { reference::run_gpu() } {
         Ok(run) => {
             run.lines.iter().for_each(|l| println!("{l}"));
             let kind = if run.lavapipe { "lavapipe" } else { "other" };

@@ -3,7 +3,7 @@
 //! Every buffer is a `static` sized by the core's `const fn`s for `fewha_core::reference::MAORY`
 //! (L = M = 6, n_s = 80, 4 PCG iterations), and the program links without an allocator. Core 0
 //! builds the plan on the target, starts every other core QEMU provides (`-smp N`, through
-//! PSCI) as a team ([`cores::Cores`], the core's `Executor`), runs the MAORY closed-loop
+//! PSCI) as a `fewha_smp` team (the core's `Executor`), runs the MAORY closed-loop
 //! sequence and prints, through semihosting, one line per step with the fingerprint (hash of
 //! the mirror commands and of the whole state) in the format every platform prints; `cargo
 //! xtask equiv` compares them with the host's executors, bit for bit.
@@ -111,8 +111,8 @@ extern "C" fn primary_main() -> ! {
     );
     println!("inputs {}", core::mem::size_of_val(slopes));
     stack::paint_secondaries();
-    let team = cores::Cores::start(cores::MAX_CORES);
-    println!("cores {}", team.count());
+    let team = cores::start();
+    println!("cores {}", team.cores());
 
     let started = ticks();
     let mut reconstructor = arenas.reconstructor(MAORY).unwrap_or_else(|e| fail(&e));
@@ -132,7 +132,7 @@ extern "C" fn primary_main() -> ! {
         println!("cost {k} ticks {spent}");
     }
     println!("stack core 0 {}", deepest + stack::frame_of_core0(stack::paint_below_here()));
-    for core in 1..team.count() {
+    for core in 1..team.cores() {
         println!("stack core {core} {}", stack::used_by_secondary(core));
     }
     println!("done");

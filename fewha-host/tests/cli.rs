@@ -146,6 +146,49 @@ fn short_simulation_prints_json_and_writes_its_files() {
     assert_eq!(data.len(), shape[0] * shape[1]);
 }
 
+/// The bytes of a FITS file after its primary header (the header ends with the 2880-byte
+/// block holding its `END` card).
+fn after_primary_header(path: &Path) -> Vec<u8> {
+    let bytes = std::fs::read(path).expect("read FITS");
+    let end = bytes.chunks(80).position(|card| card.starts_with(b"END ")).expect("an END card");
+    bytes[(end * 80 / 2880 + 1) * 2880..].to_vec()
+}
+
+#[test]
+fn a_run_directory_reproduces_its_run_and_says_where_it_comes_from() {
+    let dir = temp_dir("reproduce");
+    let (first, second) = (dir.join("first"), dir.join("second"));
+    let o = fewha(&["simulate", "--preset", "ltao-small", "--steps", "12", "--out", first.to_str().expect("utf-8")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let saved = first.join("scenario.toml");
+    let o = fewha(&["simulate", "--config", saved.to_str().expect("utf-8"), "--out", second.to_str().expect("utf-8")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let read = |d: &Path| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(d.join("summary.json")).expect("summary.json")).expect("JSON")
+    };
+    let (a, b) = (read(&first), read(&second));
+    for key in ["probes", "field", "alpha", "steps", "settle", "configuration"] {
+        assert_eq!(a[key], b[key], "{key} differs between the run and its reproduction");
+    }
+    for name in ["commands.fits", "residuals.fits", "slopes.fits"] {
+        assert_eq!(after_primary_header(&first.join(name)), after_primary_header(&second.join(name)), "{name}");
+    }
+    // Provenance: in summary.json and in every FITS primary header.
+    let provenance = &a["provenance"];
+    assert_eq!(provenance["scenario"], "ltao-small");
+    assert_eq!(provenance["fewha_version"], env!("CARGO_PKG_VERSION"));
+    assert!(provenance["git_commit"].as_str().is_some_and(|c| !c.is_empty()));
+    assert!(provenance["date_utc"].as_str().is_some_and(|d| d.len() == 20 && d.ends_with('Z')));
+    assert_eq!(provenance["seed"], 1);
+    assert!(provenance["r0_m"].as_f64().is_some_and(|r0| r0 > 0.0));
+    for name in ["commands.fits", "residuals.fits", "slopes.fits"] {
+        let header = String::from_utf8_lossy(&std::fs::read(first.join(name)).expect("FITS")[..2880]).into_owned();
+        for keyword in ["FEWHAVER", "COMMIT  ", "DATE    ", "SCENARIO", "SEED    ", "R0      ", "L0      "] {
+            assert!(header.contains(&format!("{keyword}=")), "{name}: no {keyword}");
+        }
+    }
+}
+
 #[test]
 fn reconstruct_writes_layers_and_commands() {
     let dir = temp_dir("reconstruct");

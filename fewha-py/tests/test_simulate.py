@@ -10,9 +10,10 @@ import fewha
 
 
 def comparable(summary):
-    """The summary without the wall-clock timings and the name (which differ by nature)."""
+    """The summary without the wall-clock timings, the name and the provenance (its date and
+    name differ by nature)."""
     s = dict(summary)
-    for key in ("reconstruction_ms", "simulation_ms", "scenario", "telemetry"):
+    for key in ("reconstruction_ms", "simulation_ms", "scenario", "telemetry", "provenance"):
         s.pop(key, None)
     return s
 
@@ -32,6 +33,10 @@ def test_simulate_gives_the_cli_summary(tmp_path, fewha_cli):
     )
     expected = json.loads(cli.stdout)
     assert comparable(result.summary) == comparable(expected)
+    for side in (result.summary, expected):
+        provenance = side["provenance"]
+        assert provenance["seed"] == 3 and provenance["fewha_version"] and provenance["git_commit"]
+        assert provenance["date_utc"].endswith("Z")
     assert result.complete and result.steps_done == 60
     np.testing.assert_array_equal(result.strehl, [p["strehl"] for p in expected["probes"]])
 

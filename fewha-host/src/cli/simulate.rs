@@ -50,6 +50,9 @@ impl Observer for Watch {
     }
 }
 
+/// The effective scenario in a run directory, loadable by `--config` to reproduce the run.
+pub const SCENARIO_FILE: &str = "scenario.toml";
+
 pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let (name, mut scenario) = load_scenario(&args.scenario)?;
     if let Some(steps) = args.steps {
@@ -140,6 +143,9 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     if let Some(staged) = out {
         let dir = staged.dir();
         dir.write("summary.json", to_json(&summary).as_bytes())?;
+        // The effective scenario (after --steps): `--config` on it reproduces the run.
+        dir.write(SCENARIO_FILE, crate::files::scenario::to_toml(&scenario).as_bytes())?;
+        let provenance = summary.provenance.cards();
         let arcsec: Vec<[f64; 2]> = summary.probes.iter().map(|p| p.direction_arcsec).collect();
         let strehl: Vec<f64> = summary.probes.iter().map(|p| p.strehl).collect();
         let title = format!("{}: Strehl at {:.2} um", summary.scenario, summary.wavelength_um);
@@ -157,11 +163,12 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::failed(format!("RMS plot: {e}")))?;
         dir.write("rms.png", &plot)?;
         if let Some(t) = &watch.telemetry {
-            let run = [
+            let mut run = vec![
                 Card::new("COMPLETE", summary.complete, "the run did all its steps (F: interrupted)"),
                 Card::new("NSTEPS", summary.steps, "steps asked for"),
                 Card::new("STEPSRUN", summary.steps_done, "steps run"),
             ];
+            run.extend(provenance.iter().cloned());
             t.write_fits_with(dir, &run)?;
         }
         if let Some(first) = result.psfs.first() {
@@ -177,7 +184,7 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
                 .card(Card::comment(
                     "long-exposure PSFs per probe (probe order of summary.json), normalised to the diffraction peak",
                 ));
-            write_file(dir, "psf.fits", &[], &[hdu])?;
+            write_file(dir, "psf.fits", &provenance, &[hdu])?;
         }
         written = Some(staged.commit()?);
     }
@@ -188,7 +195,7 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         print!("{}", report::results(&summary, result.bad_frames, result.threads));
         if let Some(path) = &written {
             println!(
-                "wrote summary.json, strehl_map.png, rms.png, slopes.fits, commands.fits, residuals.fits to {}",
+                "wrote summary.json, {SCENARIO_FILE}, strehl_map.png, rms.png, slopes.fits, commands.fits, residuals.fits to {}",
                 path.display()
             );
         }

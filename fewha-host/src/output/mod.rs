@@ -4,6 +4,7 @@
 
 pub mod plots;
 pub mod progress;
+pub mod provenance;
 pub mod summary;
 pub mod telemetry;
 

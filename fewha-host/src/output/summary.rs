@@ -6,6 +6,7 @@
 //! path difference, Strehl ratios as fractions (0 to 1) at the evaluation wavelength, times
 //! in milliseconds, memory in bytes. A non-finite number is written as JSON `null`.
 
+use super::provenance::Provenance;
 use fewha_core::config::GuideStar;
 use fewha_core::footprint::{Class, Footprint};
 use serde::{Deserialize, Serialize};
@@ -50,6 +51,9 @@ pub struct Summary {
     /// but dropped by the memory cap (the oldest go first).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub telemetry: Option<TelemetryRows>,
+    /// Where the numbers come from: version, commit, date, scenario, seed, atmosphere.
+    #[serde(default)]
+    pub provenance: Provenance,
 }
 
 impl Summary {
@@ -81,7 +85,9 @@ impl Summary {
                 psf_strehl: result.psfs.get(i).map(|psf| psf.strehl()),
             })
             .collect();
+        let provenance = Provenance::now(&name, scenario);
         Ok(Summary {
+            provenance,
             scenario: name,
             configuration: ConfigurationSummary::new(&scenario.reconstructor)?,
             alpha: result.alpha as f64,

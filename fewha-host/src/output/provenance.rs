@@ -1,0 +1,97 @@
+//! Where a run's numbers come from: the fewha version and git commit, the date, the
+//! scenario's name and seed, and its atmosphere, written into `summary.json` and into the
+//! primary header of every FITS file `fewha simulate` writes.
+
+use serde::{Deserialize, Serialize};
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use crate::files::fits::Card;
+use crate::presets::Scenario;
+
+/// The provenance of one run.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Provenance {
+    /// The fewha version (the crate's).
+    pub fewha_version: String,
+    /// The git commit of the build (`-dirty`: with uncommitted changes; `unknown` outside git).
+    pub git_commit: String,
+    /// When the run's summary was made (its end), UTC, ISO 8601 (`2026-12-15T10:09:00Z`).
+    pub date_utc: String,
+    /// The scenario's name (a built-in name or the configuration file).
+    pub scenario: String,
+    /// The seed of the atmosphere, noise and jitter.
+    pub seed: u64,
+    /// The true atmosphere's Fried parameter at 500 nm, metres.
+    pub r0_m: f64,
+    /// Its outer scale, metres.
+    pub outer_scale_m: f64,
+    /// Its turbulent layers.
+    pub atmosphere_layers: usize,
+}
+
+impl Provenance {
+    /// The provenance of a run of `scenario` named `name`, dated now.
+    pub fn now(name: &str, scenario: &Scenario) -> Self {
+        let atmosphere = &scenario.simulation.atmosphere;
+        Provenance {
+            fewha_version: env!("CARGO_PKG_VERSION").to_string(),
+            git_commit: env!("FEWHA_GIT_COMMIT").to_string(),
+            date_utc: iso_8601(SystemTime::now()),
+            scenario: name.to_string(),
+            seed: scenario.simulation.seed,
+            r0_m: atmosphere.r0,
+            outer_scale_m: atmosphere.outer_scale,
+            atmosphere_layers: atmosphere.layers.len(),
+        }
+    }
+
+    /// The FITS primary-header cards. `DATE` in the standard's form (UTC, no zone letter);
+    /// the scenario name is cut to the 68 characters of a string card.
+    pub fn cards(&self) -> Vec<Card> {
+        let name: String = self.scenario.chars().filter(|c| c.is_ascii() && !c.is_ascii_control()).take(68).collect();
+        let seed = match i64::try_from(self.seed) {
+            Ok(seed) => Card::new("SEED", seed, "seed of atmosphere, noise and jitter"),
+            Err(_) => Card::new("SEED", self.seed.to_string(), "seed of atmosphere, noise and jitter"),
+        };
+        vec![
+            Card::new("FEWHAVER", self.fewha_version.as_str(), "fewha version"),
+            Card::new("COMMIT", self.git_commit.as_str(), "git commit of the fewha build"),
+            Card::new("DATE", self.date_utc.trim_end_matches('Z'), "UTC start of the run"),
+            Card::new("SCENARIO", name, "scenario name or file"),
+            seed,
+            Card::new("R0", self.r0_m, "[m] Fried parameter at 500 nm"),
+            Card::new("L0", self.outer_scale_m, "[m] outer scale"),
+            Card::new("NATMLAY", self.atmosphere_layers, "turbulent layers of the atmosphere"),
+        ]
+    }
+}
+
+/// `time` as `YYYY-MM-DDTHH:MM:SSZ` (UTC; the proleptic Gregorian calendar from the days since
+/// 1970-01-01, H. Hinnant's `civil_from_days`).
+pub fn iso_8601(time: SystemTime) -> String {
+    let seconds = time.duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs()) as i64;
+    let (days, rest) = (seconds.div_euclid(86_400), seconds.rem_euclid(86_400));
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!("{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z", rest / 3600, rest / 60 % 60, rest % 60)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::iso_8601;
+    use std::time::{Duration, UNIX_EPOCH};
+
+    #[test]
+    fn dates_are_iso_8601_utc() {
+        assert_eq!(iso_8601(UNIX_EPOCH), "1970-01-01T00:00:00Z");
+        assert_eq!(iso_8601(UNIX_EPOCH + Duration::from_secs(951_782_400)), "2000-02-29T00:00:00Z");
+        assert_eq!(iso_8601(UNIX_EPOCH + Duration::from_secs(1_797_152_945)), "2026-12-13T09:09:05Z");
+    }
+}

@@ -101,12 +101,6 @@ pub const MAORY: Config<'static> = Config {
 /// Steps of the MAORY sequence (from [`SlopeSequence::new`]`(`[`SEED`]`)`).
 pub const MAORY_STEPS: usize = 20;
 
-/// The layout of [`CONFIG`], for `arenas!` (static buffers sized at compile time).
-pub const LAYOUT: crate::Layout = match crate::Layout::new(&CONFIG) {
-    Ok(layout) => layout,
-    Err(_) => panic!("the reference configuration exceeds the core's capacities"),
-};
-
 /// The seed of the reference sequence.
 pub const SEED: u64 = 0x5EED_F00D_0000_0001;
 

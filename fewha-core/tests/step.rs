@@ -2,9 +2,13 @@
 //! through a [`Reconstructor`] in static-style [`fewha_core::Arenas`], against the golden
 //! per-step hashes that the firmware and every executor reproduce.
 
-use fewha_core::reference::{SlopeSequence, StepLine, CONFIG, LAYOUT, SEED, STEPS};
+use fewha_core::reference::{SlopeSequence, StepLine, CONFIG, SEED, STEPS};
 use fewha_core::{arenas, BadFrame, Breakdown, Layout, Reconstruct, Serial};
 
+const LAYOUT: Layout = match Layout::new(&CONFIG) {
+    Ok(layout) => layout,
+    Err(_) => panic!("the reference configuration exceeds the core's capacities"),
+};
 type ReferenceArenas = arenas!(LAYOUT);
 
 /// The firmware's golden lines (`step <k> <good|bad> iterations <n> commands <hex> state <hex>`).

@@ -163,7 +163,7 @@ fn sensor_measures_random_bilinear_wavefronts() {
 
 #[test]
 fn psf_strehl_agrees_with_marechal() {
-    use fewha_host::sim::evaluation::{rms, strehl};
+    use fewha_host::sim::evaluation::{residual, strehl};
     use fewha_host::sim::psf::Psf;
     use fewha_host::sim::pupil::PupilGrid;
     let grid = PupilGrid::cell_centres(8.0, 0.14, 48);
@@ -175,7 +175,30 @@ fn psf_strehl_agrees_with_marechal() {
         (0..48 * 48).map(|k| 212.0 * ((k % 48) as f32 * 1.7).sin() * ((k / 48) as f32 * 2.3).cos()).collect();
     let mut psf = Psf::new(&grid);
     psf.add(&grid, &wave, 2.2e-6);
-    let (s_psf, s_marechal) = (psf.strehl(), strehl(rms(&grid, &wave), 2.2e-6));
+    let (s_psf, s_marechal) = (psf.strehl(), strehl(residual(&grid, &wave).piston_removed, 2.2e-6));
     println!("PSF Strehl {s_psf:.4}, Marechal {s_marechal:.4}");
     assert!((s_psf - s_marechal).abs() < 0.03, "{s_psf} vs {s_marechal}");
+}
+
+#[test]
+fn tip_tilt_split_of_a_residual() {
+    use fewha_host::sim::evaluation::residual;
+    use fewha_host::sim::pupil::PupilGrid;
+    let n = 64;
+    let grid = PupilGrid::cell_centres(8.0, 0.14, n);
+    let at = |k: usize| ((k % n) as f64 - 31.5, (k / n) as f64 - 31.5);
+    // A pure plane with a piston: all tip-tilt, nothing left.
+    let plane: Vec<f32> = (0..n * n).map(|k| (40.0 + 3.0 * at(k).0 - 2.0 * at(k).1) as f32).collect();
+    let r = residual(&grid, &plane);
+    assert!(r.tip_tilt_removed < 1e-3 * r.piston_removed, "{r:?}");
+    assert!((r.tip_tilt - r.piston_removed).abs() < 1e-6 * r.piston_removed, "{r:?}");
+    // A plane plus an aberration orthogonal to it over the (symmetric) pupil: the squares add up,
+    // and the tip-tilt-removed part is the aberration's piston-removed RMS.
+    let bump = |k: usize| 50.0 * ((at(k).0 / 9.0).powi(2) + (at(k).1 / 9.0).powi(2)).cos();
+    let mixed: Vec<f32> = (0..n * n).map(|k| (plane[k] as f64 + bump(k)) as f32).collect();
+    let alone: Vec<f32> = (0..n * n).map(|k| bump(k) as f32).collect();
+    let (r, b) = (residual(&grid, &mixed), residual(&grid, &alone));
+    let sum = r.tip_tilt.powi(2) + r.tip_tilt_removed.powi(2);
+    assert!((sum - r.piston_removed.powi(2)).abs() < 1e-9 * sum, "{r:?}");
+    assert!((r.tip_tilt_removed - b.piston_removed).abs() < 1e-3 * b.piston_removed, "{r:?} vs {b:?}");
 }

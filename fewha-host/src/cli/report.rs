@@ -91,18 +91,20 @@ pub(super) fn results(summary: &Summary, bad_frames: usize, threads: usize) -> S
     );
     let _ = writeln!(
         s,
-        "  {:>23}  {:>7} {:>8}   {:>11} {:>8}",
-        "direction (\")", "Strehl", "RMS nm", "uncorrected", "RMS nm"
+        "  {:>23}  {:>7} {:>8} {:>7} {:>8}   {:>11} {:>8}",
+        "direction (\")", "Strehl", "RMS nm", "TT nm", "no-TT nm", "uncorrected", "RMS nm"
     );
     for p in &summary.probes {
         let psf = p.psf_strehl.map_or(String::new(), |v| format!("   PSF Strehl {v:.3}"));
         let _ = writeln!(
             s,
-            "  {:>14.1},{:>8.1}  {:>7.3} {:>8.1}   {:>11.2e} {:>8.1}{psf}",
+            "  {:>14.1},{:>8.1}  {:>7.3} {:>8.1} {:>7.1} {:>8.1}   {:>11.2e} {:>8.1}{psf}",
             p.direction_arcsec[0],
             p.direction_arcsec[1],
             p.strehl,
             p.rms_nm,
+            p.tip_tilt_rms_nm,
+            p.tip_tilt_removed_rms_nm,
             p.uncorrected_strehl,
             p.uncorrected_rms_nm
         );
@@ -113,8 +115,8 @@ pub(super) fn results(summary: &Summary, bad_frames: usize, threads: usize) -> S
         if let Some(m) = means {
             let _ = writeln!(
                 s,
-                "  {:<23}  {:>7.3} {:>8.1}   {:>11.2e} {:>8.1}   ({} probes)",
-                label, m.strehl, m.rms_nm, m.uncorrected_strehl, m.uncorrected_rms_nm, m.probes
+                "  {:<23}  {:>7.3} {:>8.1} {:>7} {:>8}   {:>11.2e} {:>8.1}   ({} probes)",
+                label, m.strehl, m.rms_nm, "", "", m.uncorrected_strehl, m.uncorrected_rms_nm, m.probes
             );
         }
     }

@@ -82,6 +82,10 @@ impl Summary {
                 rms_nm: p.rms(),
                 uncorrected_strehl: p.open_strehl(),
                 uncorrected_rms_nm: p.open_rms(),
+                tip_tilt_rms_nm: p.residual().tip_tilt,
+                tip_tilt_removed_rms_nm: p.residual().tip_tilt_removed,
+                uncorrected_tip_tilt_rms_nm: p.open_residual().tip_tilt,
+                uncorrected_tip_tilt_removed_rms_nm: p.open_residual().tip_tilt_removed,
                 psf_strehl: result.psfs.get(i).map(|psf| psf.strehl()),
             })
             .collect();
@@ -229,6 +233,19 @@ pub struct ProbeRecord {
     pub uncorrected_strehl: f64,
     /// RMS without correction, nm.
     pub uncorrected_rms_nm: f64,
+    /// The corrected residual's tip-tilt (its least-squares plane) RMS, nm.
+    #[serde(default)]
+    pub tip_tilt_rms_nm: f64,
+    /// The corrected residual's RMS with piston and tip-tilt removed, nm
+    /// (`tip_tilt^2 + tip_tilt_removed^2 = rms^2`).
+    #[serde(default)]
+    pub tip_tilt_removed_rms_nm: f64,
+    /// The same two without correction, nm.
+    #[serde(default)]
+    pub uncorrected_tip_tilt_rms_nm: f64,
+    /// Without correction, piston and tip-tilt removed, nm.
+    #[serde(default)]
+    pub uncorrected_tip_tilt_removed_rms_nm: f64,
     /// Strehl ratio of the long-exposure FFT point-spread function, when computed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub psf_strehl: Option<f64>,

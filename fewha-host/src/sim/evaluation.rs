@@ -1,27 +1,75 @@
 //! Evaluation of the correction: the residual wavefront in each probe direction on a pupil
-//! grid finer than the subapertures, piston removed; its RMS in nm; the Strehl ratio by the
-//! extended Marechal approximation `S = exp(-(2 pi sigma / lambda)^2)`; long-exposure means
-//! over the evaluated steps after the settling time. The uncorrected (seeing-limited) values
-//! come from the same samples without the mirrors.
+//! grid finer than the subapertures, piston removed; its RMS in nm, split into the tip-tilt
+//! (the least-squares plane over the pupil) and the rest; the Strehl ratio by the extended
+//! Marechal approximation `S = exp(-(2 pi sigma / lambda)^2)` of the piston-removed RMS;
+//! long-exposure means over the evaluated steps after the settling time. The uncorrected
+//! (seeing-limited) values come from the same samples without the mirrors.
 
 use super::atmosphere::Turbulence;
 use super::mirrors::subtract_mirrors;
 use super::pupil::PupilGrid;
 use fewha_core::config::Dm;
 
-/// The residual RMS (nm, piston removed) of a wavefront sampled on `grid`.
-pub fn rms(grid: &PupilGrid, wavefront: &[f32]) -> f64 {
-    let (mut sum, mut sum2) = (0.0f64, 0.0f64);
-    for (w, m) in wavefront.iter().zip(&grid.mask) {
-        if *m {
-            let v = *w as f64;
-            sum += v;
-            sum2 += v * v;
+/// The RMS of a residual wavefront (nm): piston removed, piston and tip-tilt removed, and of
+/// the tip-tilt alone (`tip_tilt^2 + tip_tilt_removed^2 = piston_removed^2`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Residual {
+    /// Piston removed.
+    pub piston_removed: f64,
+    /// Piston and the least-squares plane (tip and tilt) removed.
+    pub tip_tilt_removed: f64,
+    /// The least-squares plane without its piston.
+    pub tip_tilt: f64,
+}
+
+/// The [`Residual`] of a wavefront sampled on `grid`: the plane `p + a x + b y` fitted by least
+/// squares over the pupil's points (normal equations in f64, `x`, `y` in grid steps from the
+/// centre), its piston and its slopes removed.
+pub fn residual(grid: &PupilGrid, wavefront: &[f32]) -> Residual {
+    let centre = (grid.n as f64 - 1.0) / 2.0;
+    // Sums of 1, x, y, xx, xy, yy and of w, wx, wy, ww over the pupil.
+    let mut g = [0.0f64; 6];
+    let mut m = [0.0f64; 4];
+    for (i, (w, inside)) in wavefront.iter().zip(&grid.mask).enumerate() {
+        if *inside {
+            let (x, y, w) = ((i % grid.n) as f64 - centre, (i / grid.n) as f64 - centre, *w as f64);
+            g = [g[0] + 1.0, g[1] + x, g[2] + y, g[3] + x * x, g[4] + x * y, g[5] + y * y];
+            m = [m[0] + w, m[1] + w * x, m[2] + w * y, m[3] + w * w];
         }
     }
-    let n = grid.inside as f64;
-    let mean = sum / n;
-    (sum2 / n - mean * mean).max(0.0).sqrt()
+    let n = g[0].max(1.0);
+    let mean = m[0] / n;
+    let piston_removed = (m[3] / n - mean * mean).max(0.0);
+    let normal = [[g[0], g[1], g[2]], [g[1], g[3], g[4]], [g[2], g[4], g[5]]];
+    let fitted =
+        solve3(normal, [m[0], m[1], m[2]]).map_or(m[0] * m[0] / n, |c| c[0] * m[0] + c[1] * m[1] + c[2] * m[2]);
+    let tip_tilt_removed = ((m[3] - fitted) / n).max(0.0).min(piston_removed);
+    Residual {
+        piston_removed: piston_removed.sqrt(),
+        tip_tilt_removed: tip_tilt_removed.sqrt(),
+        tip_tilt: (piston_removed - tip_tilt_removed).max(0.0).sqrt(),
+    }
+}
+
+/// `A c = b` for a symmetric positive definite 3 x 3 `A` by Cramer's rule; `None` when `A` is
+/// singular (a pupil of fewer than three non-collinear points).
+fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
+    let det = |m: [[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det(a);
+    if d.is_nan() || d.abs() <= f64::MIN_POSITIVE {
+        return None;
+    }
+    let column = |k: usize| {
+        let mut m = a;
+        for (row, v) in m.iter_mut().zip(b) {
+            row[k] = v;
+        }
+        det(m) / d
+    };
+    Some([column(0), column(1), column(2)])
 }
 
 /// Extended Marechal Strehl of an RMS `sigma` (nm) at `wavelength` (m).
@@ -63,24 +111,37 @@ pub fn wavefront(
 pub struct ProbeStatistics {
     /// Sum of the instantaneous Strehl ratios (corrected).
     pub strehl_sum: f64,
-    /// Sum of the residual variances (corrected), nm^2.
-    pub variance_sum: f64,
+    /// Sums of the residual variances (corrected), nm^2: piston removed, tip-tilt removed,
+    /// tip-tilt.
+    pub variance_sum: [f64; 3],
     /// Sum of the instantaneous Strehl ratios without correction.
     pub open_strehl_sum: f64,
-    /// Sum of the uncorrected variances, nm^2.
-    pub open_variance_sum: f64,
+    /// The same sums of the uncorrected variances, nm^2.
+    pub open_variance_sum: [f64; 3],
     /// Evaluations averaged.
     pub count: usize,
 }
 
+/// The squares of a residual's three RMS values, added to `sum`.
+fn add_variances(sum: &mut [f64; 3], r: Residual) {
+    for (s, v) in sum.iter_mut().zip([r.piston_removed, r.tip_tilt_removed, r.tip_tilt]) {
+        *s += v * v;
+    }
+}
+
 impl ProbeStatistics {
     /// Adds one evaluation.
-    pub fn add(&mut self, corrected_rms: f64, open_rms: f64, wavelength: f64) {
-        self.strehl_sum += strehl(corrected_rms, wavelength);
-        self.variance_sum += corrected_rms * corrected_rms;
-        self.open_strehl_sum += strehl(open_rms, wavelength);
-        self.open_variance_sum += open_rms * open_rms;
+    pub fn add(&mut self, corrected: Residual, open: Residual, wavelength: f64) {
+        self.strehl_sum += strehl(corrected.piston_removed, wavelength);
+        add_variances(&mut self.variance_sum, corrected);
+        self.open_strehl_sum += strehl(open.piston_removed, wavelength);
+        add_variances(&mut self.open_variance_sum, open);
         self.count += 1;
+    }
+
+    fn mean_rms(&self, sums: &[f64; 3]) -> Residual {
+        let rms = |v: f64| (v / self.count.max(1) as f64).sqrt();
+        Residual { piston_removed: rms(sums[0]), tip_tilt_removed: rms(sums[1]), tip_tilt: rms(sums[2]) }
     }
 
     /// Long-exposure Strehl (mean of the instantaneous values).
@@ -88,9 +149,15 @@ impl ProbeStatistics {
         self.strehl_sum / self.count.max(1) as f64
     }
 
-    /// RMS of the residual over the evaluations, nm.
+    /// RMS of the residual over the evaluations, nm: piston removed, tip-tilt removed,
+    /// tip-tilt.
+    pub fn residual(&self) -> Residual {
+        self.mean_rms(&self.variance_sum)
+    }
+
+    /// RMS of the piston-removed residual over the evaluations, nm.
     pub fn rms(&self) -> f64 {
-        (self.variance_sum / self.count.max(1) as f64).sqrt()
+        self.residual().piston_removed
     }
 
     /// Uncorrected Strehl.
@@ -98,8 +165,13 @@ impl ProbeStatistics {
         self.open_strehl_sum / self.count.max(1) as f64
     }
 
-    /// Uncorrected RMS, nm.
+    /// Uncorrected RMS over the evaluations, nm (the three parts).
+    pub fn open_residual(&self) -> Residual {
+        self.mean_rms(&self.open_variance_sum)
+    }
+
+    /// Uncorrected piston-removed RMS, nm.
     pub fn open_rms(&self) -> f64 {
-        (self.open_variance_sum / self.count.max(1) as f64).sqrt()
+        self.open_residual().piston_removed
     }
 }

@@ -249,16 +249,16 @@ pub fn run_within(
             let grid = &grid;
             let current = &current[..];
             let settled = t >= sim.settle;
-            let values: Vec<(f64, f64)> = sim
+            let values: Vec<(evaluation::Residual, evaluation::Residual)> = sim
                 .probes
                 .par_iter()
                 .zip(probe_waves.par_iter_mut())
                 .map(|(theta, wave)| {
                     evaluation::wavefront(grid, turbulence, *theta, None, wave);
-                    let open = evaluation::rms(grid, wave);
+                    let open = evaluation::residual(grid, wave);
                     // The corrected wavefront stays in `wave` for the PSF.
                     evaluation::wavefront(grid, turbulence, *theta, Some((dms, current)), wave);
-                    (evaluation::rms(grid, wave), open)
+                    (evaluation::residual(grid, wave), open)
                 })
                 .collect();
             if settled && !psfs.is_empty() {
@@ -272,7 +272,7 @@ pub fn run_within(
                 }
             }
             result.times.push(t as f64 * dt);
-            result.rms_series.push(values.iter().map(|v| v.0).collect());
+            result.rms_series.push(values.iter().map(|v| v.0.piston_removed).collect());
             rms_now = result.rms_series.last().map(|v| v.as_slice());
         }
 

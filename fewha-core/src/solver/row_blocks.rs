@@ -46,15 +46,16 @@ pub fn splits_wavelet(plan: &Operators, l: usize, work: &LayerWork, blocks: usiz
     blocks > 1 && cfg.levels_of(l) >= 1 && n >= 2 && work.interp.len() >= blocks * pass_scratch(n)
 }
 
-/// Splits `v` into consecutive parts of `rows.len() * width` elements, one per range.
-fn parts(
+/// Splits `v` into consecutive parts of `r.len() * width` elements, one per range `r` of
+/// [`ranges`]`(rows, blocks)`.
+pub(crate) fn parts(
     mut v: &mut [f32],
-    rows: Range<usize>,
+    rows: usize,
     blocks: usize,
     width: usize,
 ) -> heapless::Vec<&mut [f32], MAX_ROW_BLOCKS> {
     let mut out = heapless::Vec::new();
-    for r in ranges(rows.len(), blocks) {
+    for r in ranges(rows, blocks) {
         let len = (r.len() * width).min(v.len());
         let (head, tail) = core::mem::take(&mut v).split_at_mut(len);
         if out.push(head).is_err() {
@@ -134,32 +135,32 @@ fn pass_phase<E: Executor>(
         }
         let n = cfg.layers[l].size as usize;
         let (block, _) = scratch.split_at_mut((n * n).min(scratch.len()));
-        let tmps = parts(interp, 0..blocks, blocks, pass_scratch(n));
+        let tmps = parts(interp, blocks, blocks, pass_scratch(n));
         match which {
             Which::ForwardColumns => {
                 let grid: &[f32] = grid;
                 let (low, high) = block.split_at_mut(n / 2 * n);
-                let lows = parts(low, 0..n / 2, blocks, n);
-                let highs = parts(high, 0..n / 2, blocks, n);
+                let lows = parts(low, n / 2, blocks, n);
+                let highs = parts(high, n / 2, blocks, n);
                 for ((rows, low), high) in ranges(n / 2, blocks).zip(lows).zip(highs) {
                     jobs.push(PassJob { wavelet, n, rows, pass: Pass::ForwardColumns { grid, low, high } });
                 }
             }
             Which::ForwardRows => {
                 let block: &[f32] = block;
-                for ((rows, out), tmp) in ranges(n, blocks).zip(parts(grid, 0..n, blocks, n)).zip(tmps) {
+                for ((rows, out), tmp) in ranges(n, blocks).zip(parts(grid, n, blocks, n)).zip(tmps) {
                     jobs.push(PassJob { wavelet, n, rows, pass: Pass::ForwardRows { block, out, tmp } });
                 }
             }
             Which::InverseRows => {
                 let data: &[f32] = grid;
-                for ((rows, out), tmp) in ranges(n, blocks).zip(parts(block, 0..n, blocks, n)).zip(tmps) {
+                for ((rows, out), tmp) in ranges(n, blocks).zip(parts(block, n, blocks, n)).zip(tmps) {
                     jobs.push(PassJob { wavelet, n, rows, pass: Pass::InverseRows { data, out, tmp } });
                 }
             }
             Which::InverseColumns => {
                 let block: &[f32] = block;
-                for (rows, out) in ranges(n, blocks).zip(parts(grid, 0..n, blocks, n)) {
+                for (rows, out) in ranges(n, blocks).zip(parts(grid, n, blocks, n)) {
                     jobs.push(PassJob { wavelet, n, rows, pass: Pass::InverseColumns { block, out } });
                 }
             }

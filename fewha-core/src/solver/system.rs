@@ -349,11 +349,17 @@ fn inverse_split<E: Executor>(
     only: Option<usize>,
 ) -> (usize, [bool; MAX_LAYERS]) {
     let blocks = row_blocks(exec.threads(), plan.config().layers.len());
+    (blocks, wavelet_split(plan, ws, only, blocks))
+}
+
+/// Which layers (those `only` names) run their transform's finest level in `blocks` row
+/// blocks ([`splits_wavelet`]).
+fn wavelet_split(plan: &Operators, ws: &Workspace, only: Option<usize>, blocks: usize) -> [bool; MAX_LAYERS] {
     let mut split = [false; MAX_LAYERS];
     for ((l, work), split) in ws.layers.iter().enumerate().zip(split.iter_mut()) {
         *split = wanted(only, l) && splits_wavelet(plan, l, work, blocks);
     }
-    (blocks, split)
+    split
 }
 
 /// Phase 1's finest level in row blocks for the layers in `split` (none: nothing to do).
@@ -466,20 +472,17 @@ fn wavefront_rows<'p, 'b>(
     jobs: &mut Phase<WavefrontRowsJob<'p, 'b>, { MAX_WFS * MAX_ROW_BLOCKS }>,
 ) -> bool {
     let nodes = plan.config().wfs[g].nodes();
-    let per = nodes.div_ceil(blocks).max(1);
-    let block_rows = |start: usize| start..(start + per).min(nodes);
     let need = |rows: core::ops::Range<usize>| {
         let source = sensor_layers(plan, only).map(|l| plan.propagation(g, l).source_rows(rows.clone()).len());
         source.max().unwrap_or(0) * nodes
     };
-    let total: usize = (0..nodes).step_by(per).map(|start| need(block_rows(start))).sum();
+    let total: usize = row_blocks::ranges(nodes, blocks).map(need).sum();
     if total > work.interp.len() || nodes * nodes > work.wavefront.len() {
         return false;
     }
     let mut interp = &mut work.interp[..];
     let mut wavefront = &mut work.wavefront[..nodes * nodes];
-    for start in (0..nodes).step_by(per) {
-        let rows = block_rows(start);
+    for rows in row_blocks::ranges(nodes, blocks) {
         let (t_len, w_len) = (need(rows.clone()), rows.len() * nodes);
         let (t, rest_t) = core::mem::take(&mut interp).split_at_mut(t_len);
         let (w, rest_w) = core::mem::take(&mut wavefront).split_at_mut(w_len);
@@ -510,9 +513,7 @@ pub fn layers<E: Executor>(
     let mut split = [false; MAX_LAYERS];
     if blocks > 1 {
         adjoint_rows(plan, exec, ws, only, blocks);
-        for ((l, work), split) in ws.layers.iter().enumerate().zip(split.iter_mut()) {
-            *split = wanted(only, l) && splits_wavelet(plan, l, work, blocks);
-        }
+        split = wavelet_split(plan, ws, only, blocks);
         row_blocks::forward_finest(plan, exec, ws, &split, blocks);
     }
     let outs = per_layer(plan, out);
@@ -562,18 +563,10 @@ fn adjoint_rows<E: Executor>(plan: &Operators, exec: &E, ws: &mut Workspace, onl
         }
         let n = cfg.layers[l].size as usize;
         let nodes = work.interp.len() / n.max(1);
-        let per = n.div_ceil(blocks).max(1);
-        let mut acc = &mut work.accumulator[..];
-        let mut interp = &mut work.interp[..];
-        let mut start = 0;
-        while start < n {
-            let end = (start + per).min(n);
-            let (acc_len, interp_len) = (((end - start) * n).min(acc.len()), ((end - start) * nodes).min(interp.len()));
-            let (a, rest_a) = core::mem::take(&mut acc).split_at_mut(acc_len);
-            let (t, rest_t) = core::mem::take(&mut interp).split_at_mut(interp_len);
-            (acc, interp) = (rest_a, rest_t);
-            jobs.push(AdjointRowsJob { plan, l, sensors, rows: start..end, interp: t, acc: a });
-            start = end;
+        let accs = row_blocks::parts(work.accumulator, n, blocks, n);
+        let interps = row_blocks::parts(work.interp, n, blocks, nodes);
+        for ((rows, acc), interp) in row_blocks::ranges(n, blocks).zip(accs).zip(interps) {
+            jobs.push(AdjointRowsJob { plan, l, sensors, rows, interp, acc });
         }
     }
     jobs.run(exec);

@@ -77,6 +77,18 @@ pub fn forward_levels(w: Wavelet, levels: u32, first: u32, n: usize, data: &mut 
     }
 }
 
+/// The preconditions the finest-level passes share (besides their input's length): `n` a
+/// power of two of at least 2, `rows` within `0 .. end`, every output holding `rows.len()`
+/// rows of `n`, and a row pass's `tmp` at least `2 n + 8` elements.
+fn finest_valid(n: usize, rows: &core::ops::Range<usize>, end: usize, outputs: &[usize], tmp: Option<usize>) -> bool {
+    let need = rows.len() * n;
+    n.is_power_of_two()
+        && n >= 2
+        && rows.end <= end
+        && outputs.iter().all(|&len| len >= need)
+        && tmp.is_none_or(|len| len >= 2 * n + 4 * PAD)
+}
+
 /// The finest level's column pass of [`forward_2d`] for the output rows `rows` of each band
 /// (`rows` within `0 .. n/2`): `data` is the `n x n` grid, `low` and `high` hold rows `rows`
 /// and `n/2 + rows` of the level's `n x n` intermediate (the first `n^2` elements of the
@@ -89,9 +101,7 @@ pub fn forward_finest_columns(
     high: &mut [f32],
     rows: core::ops::Range<usize>,
 ) {
-    let need = rows.len() * n;
-    if !n.is_power_of_two() || n < 2 || data.len() != n * n || rows.end > n / 2 || low.len() < need || high.len() < need
-    {
+    if data.len() != n * n || !finest_valid(n, &rows, n / 2, &[low.len(), high.len()], None) {
         return;
     }
     let (lo, hi) = (w.dec_lo(), w.dec_hi());
@@ -109,13 +119,7 @@ pub fn forward_finest_rows(
     tmp: &mut [f32],
     rows: core::ops::Range<usize>,
 ) {
-    if !n.is_power_of_two()
-        || n < 2
-        || block.len() < n * n
-        || rows.end > n
-        || out.len() < rows.len() * n
-        || tmp.len() < 2 * n + 4 * PAD
-    {
+    if block.len() < n * n || !finest_valid(n, &rows, n, &[out.len()], Some(tmp.len())) {
         return;
     }
     let (lo, hi) = (w.dec_lo(), w.dec_hi());
@@ -159,13 +163,7 @@ pub fn inverse_finest_rows(
     tmp: &mut [f32],
     rows: core::ops::Range<usize>,
 ) {
-    if !n.is_power_of_two()
-        || n < 2
-        || data.len() != n * n
-        || rows.end > n
-        || out.len() < rows.len() * n
-        || tmp.len() < 2 * n + 4 * PAD
-    {
+    if data.len() != n * n || !finest_valid(n, &rows, n, &[out.len()], Some(tmp.len())) {
         return;
     }
     let (lo, hi) = (w.dec_lo(), w.dec_hi());
@@ -175,7 +173,7 @@ pub fn inverse_finest_rows(
 /// The finest level's transposed column pass of [`inverse_2d`] for the grid rows `rows`:
 /// `block` the whole intermediate ([`inverse_finest_rows`]), `out` rows `rows` of the grid.
 pub fn inverse_finest_columns(w: Wavelet, n: usize, block: &[f32], out: &mut [f32], rows: core::ops::Range<usize>) {
-    if !n.is_power_of_two() || n < 2 || block.len() < n * n || rows.end > n || out.len() < rows.len() * n {
+    if block.len() < n * n || !finest_valid(n, &rows, n, &[out.len()], None) {
         return;
     }
     let (lo, hi) = (w.dec_lo(), w.dec_hi());

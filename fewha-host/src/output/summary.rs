@@ -76,17 +76,20 @@ impl Summary {
             .iter()
             .zip(&sim.probes)
             .enumerate()
-            .map(|(i, (p, d))| ProbeRecord {
-                direction_arcsec: [d[0] / ARCSEC, d[1] / ARCSEC],
-                strehl: p.strehl(),
-                rms_nm: p.rms(),
-                uncorrected_strehl: p.open_strehl(),
-                uncorrected_rms_nm: p.open_rms(),
-                tip_tilt_rms_nm: p.residual().tip_tilt,
-                tip_tilt_removed_rms_nm: p.residual().tip_tilt_removed,
-                uncorrected_tip_tilt_rms_nm: p.open_residual().tip_tilt,
-                uncorrected_tip_tilt_removed_rms_nm: p.open_residual().tip_tilt_removed,
-                psf_strehl: result.psfs.get(i).map(|psf| psf.strehl()),
+            .map(|(i, (p, d))| {
+                let (corrected, open) = (p.residual(), p.open_residual());
+                ProbeRecord {
+                    direction_arcsec: [d[0] / ARCSEC, d[1] / ARCSEC],
+                    strehl: p.strehl(),
+                    rms_nm: corrected.piston_removed,
+                    uncorrected_strehl: p.open_strehl(),
+                    uncorrected_rms_nm: open.piston_removed,
+                    tip_tilt_rms_nm: corrected.tip_tilt,
+                    tip_tilt_removed_rms_nm: corrected.tip_tilt_removed,
+                    uncorrected_tip_tilt_rms_nm: open.tip_tilt,
+                    uncorrected_tip_tilt_removed_rms_nm: open.tip_tilt_removed,
+                    psf_strehl: result.psfs.get(i).map(|psf| psf.strehl()),
+                }
             })
             .collect();
         let provenance = Provenance::now(&name, scenario);

@@ -576,6 +576,7 @@ fn summary_json_round_trips() {
         simulation_ms: TimeStats::from_samples(&[]),
         telemetry: Some(output::summary::TelemetryRows { kept: 100, dropped: 20, every: 5 }),
         provenance: output::provenance::Provenance::now("ltao-small", &s),
+        budget: None,
     };
     let json = output::to_json(&summary);
     assert!(json.contains("\"central_arcmin\""));

@@ -4,6 +4,7 @@
 
 use fewha_core::config::{Telescope, Wfs};
 use fewha_host::presets::{scenario, Scenario};
+use fewha_host::sim::budget::{run_with_budget, BUDGET_TOLERANCE};
 use fewha_host::sim::run::{run, Quiet, RunResult};
 use fewha_host::sim::sensors::SensorModel;
 
@@ -44,6 +45,32 @@ fn ltao_small_closed_loop_corrects_and_is_stable() {
     let last: f64 = series[3 * q..].iter().sum::<f64>() / (series.len() - 3 * q) as f64;
     println!("mean RMS second quarter {second:.1} nm, last quarter {last:.1} nm");
     assert!(last < 1.3 * second, "residual grows: {second} -> {last}");
+}
+
+/// The error budget's variant runs account for the full run's residual: the terms in
+/// quadrature agree with it within [`BUDGET_TOLERANCE`] (docs/simulation.md), the run beside
+/// the variants is the plain run bit for bit, and the terms that must be there are.
+#[test]
+fn the_error_budget_adds_up_to_the_full_residual_on_ltao_small() {
+    let s = ltao_small();
+    let (full, budget) = run_with_budget(&s, &mut Quiet, None, &|| false).expect("budget");
+    let budget = budget.expect("a complete budget");
+    let plain = simulate(&s);
+    assert_eq!(full.rms_series, plain.rms_series, "the full run of the budget is the plain run");
+    let f = &budget.field;
+    println!("{f:?}");
+    for (name, v) in f.named() {
+        println!("  {name:>20} {v:8.1} nm");
+    }
+    println!("  sum {:.1} nm, full {:.1} nm, {:.2} % apart", f.quadrature_sum_nm, f.full_nm, 100.0 * f.mismatch());
+    assert!((f.full_nm - plain.probes[0].rms()).abs() < 1e-9);
+    assert!(f.mismatch() <= BUDGET_TOLERANCE, "the budget misses {:.1} % of the residual", 100.0 * f.mismatch());
+    // The fit is the floor: below the full residual, and positive; the closed loop adds
+    // tomography and aliasing on top, and the noise costs something.
+    assert!(f.fitting_nm > 0.0 && f.fitting_nm < f.full_nm);
+    assert!(f.tomography_aliasing_nm > 0.0);
+    assert!(f.noise_nm > 0.0);
+    assert_eq!(budget.variants.len(), 8);
 }
 
 #[test]

@@ -82,6 +82,12 @@ struct SimulateArgs {
     /// Print the summary as JSON on stdout instead of the table.
     #[arg(long)]
     json: bool,
+    /// Also measure the error budget: seven variant runs beside the full one, on the same
+    /// atmosphere and seed, each with one effect removed (fitting, tomography and aliasing,
+    /// noise, NGS and LGS tip-tilt, temporal, iterations); printed as a table and written
+    /// into summary.json. About eight times the work of the run, on the same thread pool.
+    #[arg(long)]
+    budget: bool,
 }
 
 #[derive(Args, Debug)]

@@ -2,6 +2,7 @@
 //! the Strehl table after it. Written to stdout, or to stderr when stdout carries JSON.
 
 use crate::output::summary::{ConfigurationSummary, Summary};
+use crate::sim::budget::{BudgetTerms, ErrorBudget};
 use std::fmt::Write as _;
 
 /// Bytes per MiB (every size the CLI prints is in MiB, as `fewha footprint`'s).
@@ -129,4 +130,54 @@ pub(super) fn results(summary: &Summary, bad_frames: usize, threads: usize) -> S
     let t = &summary.simulation_ms;
     let _ = writeln!(s, "simulation time per step: median {:.1} ms; bad frames: {bad_frames}", t.median);
     s
+}
+
+/// The error budget table: RMS nm per term, per probe and over the field, with the
+/// quadrature check.
+pub(super) fn budget(b: &ErrorBudget) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "\nerror budget, nm RMS (each term a variant run with that effect removed; negative: removing it made the residual larger)");
+    let names = b.field.named();
+    let mut head = format!("  {:>17}", "direction (\")");
+    for (name, _) in &names {
+        let _ = write!(head, " {:>9}", short(name));
+    }
+    let _ = writeln!(s, "{head} {:>9} {:>9} {:>9}", "sum", "full", "unacc.");
+    let row = |label: String, t: &BudgetTerms| {
+        let mut line = format!("  {label:>17}");
+        for (_, v) in t.named() {
+            let _ = write!(line, " {v:>9.1}");
+        }
+        format!("{line} {:>9.1} {:>9.1} {:>9.1}\n", t.quadrature_sum_nm, t.full_nm, t.unaccounted_nm)
+    };
+    for p in &b.probes {
+        s.push_str(&row(format!("{:.1},{:.1}", p.direction_arcsec[0], p.direction_arcsec[1]), &p.terms));
+    }
+    s.push_str(&row("field".to_string(), &b.field));
+    if let Some(c) = &b.central_arcmin {
+        s.push_str(&row("central 1'".to_string(), c));
+    }
+    let _ = writeln!(
+        s,
+        "  quadrature sum against the full run over the field: {:.1} nm vs {:.1} nm ({:.1} % apart)",
+        b.field.quadrature_sum_nm,
+        b.field.full_nm,
+        100.0 * b.field.mismatch()
+    );
+    let _ = writeln!(s, "  variant runs (field means):");
+    for v in &b.variants {
+        let _ = writeln!(s, "    {:<52} {:>8.1} nm  Strehl {:.3}", v.variant, v.rms_nm, v.strehl);
+    }
+    s
+}
+
+/// A term's column heading.
+fn short(name: &str) -> &str {
+    match name {
+        "tomography+aliasing" => "tomo+alias",
+        "NGS tip-tilt" => "NGS TT",
+        "LGS tip-tilt" => "LGS TT",
+        "iterations" => "iter.",
+        other => other,
+    }
 }

@@ -8,6 +8,7 @@ use crate::output::progress::ProgressLog;
 use crate::output::summary::{to_json, ConfigurationSummary, Summary, TelemetryRows};
 use crate::output::telemetry::{Keep, Telemetry, TelemetryLayout};
 use crate::presets::ARCSEC;
+use crate::sim::budget::run_with_budget;
 use crate::sim::psf::PADDING;
 use crate::sim::run::{run_within as simulate, Observer};
 use fewha_core::internals::operators::prior::physical_alpha;
@@ -117,12 +118,18 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let log = (!std::io::stderr().is_terminal()).then(|| ProgressLog::new(LOG_EVERY));
     let mut watch = Watch { bar, telemetry, log };
     let max_bytes = args.max_memory.map(|mib| mib.saturating_mul(1 << 20));
-    let result = simulate(&scenario, &mut watch, max_bytes)?;
+    let (result, budget) = if args.budget {
+        let (result, budget) = run_with_budget(&scenario, &mut watch, max_bytes, &|| STOP.load(Ordering::SeqCst))?;
+        (result, budget)
+    } else {
+        (simulate(&scenario, &mut watch, max_bytes)?, None)
+    };
     watch.bar.finish_and_clear();
 
     let rows =
         watch.telemetry.as_ref().map(|t| TelemetryRows { kept: t.len(), dropped: t.dropped(), every: t.keep().every });
-    let summary = Summary::of_run(name, &scenario, &result, rows)?;
+    let mut summary = Summary::of_run(name, &scenario, &result, rows)?;
+    summary.budget = budget;
     if let Some(rows) = &summary.telemetry {
         if rows.dropped > 0 {
             eprintln!(
@@ -193,6 +200,9 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         println!("{}", to_json(&summary));
     } else {
         print!("{}", report::results(&summary, result.bad_frames, result.threads));
+        if let Some(budget) = &summary.budget {
+            print!("{}", report::budget(budget));
+        }
         if let Some(path) = &written {
             println!(
                 "wrote summary.json, {SCENARIO_FILE}, strehl_map.png, rms.png, slopes.fits, commands.fits, residuals.fits to {}",

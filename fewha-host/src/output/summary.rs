@@ -12,6 +12,7 @@ use fewha_core::footprint::{Class, Footprint};
 use serde::{Deserialize, Serialize};
 
 use crate::presets::{Preset, Scenario, ARCSEC};
+use crate::sim::budget::ErrorBudget;
 use crate::sim::run::RunResult;
 
 /// The summary of one run.
@@ -54,6 +55,9 @@ pub struct Summary {
     /// Where the numbers come from: version, commit, date, scenario, seed, atmosphere.
     #[serde(default)]
     pub provenance: Provenance,
+    /// The error budget (`simulate --budget`; absent without it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub budget: Option<ErrorBudget>,
 }
 
 impl Summary {
@@ -109,6 +113,7 @@ impl Summary {
             reconstruction_ms: TimeStats::from_samples(&result.step_ms),
             simulation_ms: TimeStats::from_samples(&result.simulation_ms),
             telemetry,
+            budget: None,
         })
     }
 }

@@ -6,7 +6,7 @@
 use fewha_core::config::Dm;
 
 /// Per-axis bilinear sampling weights of one mirror at a regular line of points.
-struct AxisWeights {
+pub(crate) struct AxisWeights {
     index: Vec<usize>,
     w0: Vec<f64>,
     w1: Vec<f64>,
@@ -107,5 +107,52 @@ pub fn subtract_mirrors(
         let (x0, y0, step) = grid(dm.height as f64);
         add_surface(dm, &commands[offset..offset + dm.len()], x0, y0, step, n, n, -1.0, out);
         offset += dm.len();
+    }
+}
+
+/// One mirror's surface sampled at an `nx x ny` grid, as a linear map from its commands (f64),
+/// with its exact transpose: the least-squares fit of the error budget
+/// ([`super::fitting`]) works with both. The same bilinear influence as [`add_surface`].
+pub struct SurfaceSampling {
+    actuators: usize,
+    x: AxisWeights,
+    y: AxisWeights,
+}
+
+impl SurfaceSampling {
+    /// `dm` sampled at `(x0 + j step, y0 + i step)`, `j < nx`, `i < ny`.
+    pub fn new(dm: &Dm, x0: f64, y0: f64, step: f64, nx: usize, ny: usize) -> Self {
+        let n = dm.actuators as usize;
+        let pitch = dm.pitch as f64;
+        Self { actuators: n, x: AxisWeights::new(n, pitch, x0, step, nx), y: AxisWeights::new(n, pitch, y0, step, ny) }
+    }
+
+    /// Calls `f(sample, actuator, weight)` for every non-zero influence weight.
+    fn for_each_weight(&self, mut f: impl FnMut(usize, usize, f64)) {
+        let (n, nx) = (self.actuators, self.x.index.len());
+        for i in 0..self.y.index.len() {
+            let (r, a0, a1) = (self.y.index[i], self.y.w0[i], self.y.w1[i]);
+            for j in 0..nx {
+                let (c, b0, b1) = (self.x.index[j], self.x.w0[j], self.x.w1[j]);
+                let sample = i * nx + j;
+                for (row, a) in [(r, a0), (r + 1, a1)] {
+                    for (col, b) in [(c, b0), (c + 1, b1)] {
+                        if a != 0.0 && b != 0.0 {
+                            f(sample, row * n + col, a * b);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// `out[sample] += surface(commands)[sample]`.
+    pub fn apply(&self, commands: &[f64], out: &mut [f64]) {
+        self.for_each_weight(|s, a, w| out[s] += w * commands[a]);
+    }
+
+    /// The transpose: `commands[actuator] += sum over samples of weight * values[sample]`.
+    pub fn adjoint(&self, values: &[f64], commands: &mut [f64]) {
+        self.for_each_weight(|s, a, w| commands[a] += w * values[s]);
     }
 }

@@ -7,8 +7,10 @@
 //! wavefront in probe directions (RMS and Strehl).
 
 pub mod atmosphere;
+pub mod budget;
 pub mod check;
 pub mod evaluation;
+pub mod fitting;
 pub mod mirrors;
 pub mod psf;
 pub mod pupil;

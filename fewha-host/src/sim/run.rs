@@ -8,13 +8,15 @@
 
 use super::atmosphere::{screen_side, wind_velocity, Turbulence, GENERATION_BYTES_PER_SAMPLE};
 use super::evaluation::{self, ProbeStatistics};
+use super::fitting::MirrorFit;
 use super::psf::{Psf, PADDING};
 use super::pupil::PupilGrid;
+use super::sensors::Applied;
 use super::sensors::SensorModel;
 use crate::executor::GlobalPool;
 use crate::presets::Scenario;
 use crate::storage::Storage;
-use fewha_core::{Error, LoopMode};
+use fewha_core::{Error, LoopMode, StepOptions};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -83,6 +85,11 @@ pub enum RunError {
     },
 }
 
+/// The default memory limit of a run: four fifths of the memory available, bytes.
+pub fn memory_limit() -> Option<u64> {
+    available_memory().map(|a| a / 10 * 8)
+}
+
 /// Memory the system reports available (`MemAvailable` in `/proc/meminfo`), bytes; `None`
 /// where it cannot tell.
 fn available_memory() -> Option<u64> {
@@ -109,6 +116,46 @@ pub trait Observer {
 pub struct Quiet;
 impl Observer for Quiet {}
 
+/// What a run simulates: everything (`Effects::ALL`, the run as configured), or the same run
+/// with one or more effects removed, for the error budget's variant runs
+/// ([`super::budget`]). A removed random effect is still drawn, so that every other random
+/// value of the run stays the same.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Effects {
+    /// The laser sensors' measurement noise.
+    pub lgs_noise: bool,
+    /// The natural sensors' measurement noise.
+    pub ngs_noise: bool,
+    /// The lasers' up-link tip-tilt jitter.
+    pub lgs_jitter: bool,
+    /// The loop's two-step delay and its controller. Without them each step's commands are
+    /// reconstructed from what the sensors see of the atmosphere at that step (open loop)
+    /// and evaluated at once, with gain 1.
+    pub delay: bool,
+    /// The configured PCG iterations; without the limit every step runs
+    /// [`CONVERGED_ITERATIONS`] (a converged solve).
+    pub iteration_limit: bool,
+    /// The sensors and the reconstructor; without them the mirrors take the least-squares
+    /// fit of the true atmosphere over the probe directions ([`super::fitting`]).
+    pub sensing: bool,
+}
+
+impl Effects {
+    /// The run as configured.
+    pub const ALL: Effects = Effects {
+        lgs_noise: true,
+        ngs_noise: true,
+        lgs_jitter: true,
+        delay: true,
+        iteration_limit: true,
+        sensing: true,
+    };
+}
+
+/// PCG iterations per step of a converged solve (the error budget's; the warm start makes
+/// each step's solve converge well within them).
+pub const CONVERGED_ITERATIONS: u32 = 40;
+
 /// Runs `scenario` for its configured number of steps, after checking every setting, within
 /// four fifths of the memory the system reports available.
 pub fn run(scenario: &Scenario, observer: &mut dyn Observer) -> Result<RunResult, RunError> {
@@ -123,8 +170,28 @@ pub fn run_within(
     observer: &mut dyn Observer,
     max_bytes: Option<u64>,
 ) -> Result<RunResult, RunError> {
+    run_variant(scenario, observer, max_bytes, Effects::ALL)
+}
+
+/// [`run_within`] with some effects removed ([`Effects`]).
+pub fn run_variant(
+    scenario: &Scenario,
+    observer: &mut dyn Observer,
+    max_bytes: Option<u64>,
+    effects: Effects,
+) -> Result<RunResult, RunError> {
     super::check::check(scenario)?;
-    let preset = &scenario.reconstructor;
+    let mut preset = scenario.reconstructor.clone();
+    if !effects.delay {
+        preset.control.loop_mode = LoopMode::Open;
+    }
+    let options = StepOptions {
+        gain: (!effects.delay).then_some(1.0),
+        iterations: (!effects.iteration_limit).then_some(CONVERGED_ITERATIONS),
+        keep_last_iterate: !effects.iteration_limit,
+        ..StepOptions::default()
+    };
+    let preset = &preset;
     let sim = &scenario.simulation;
     let cfg = preset.config();
     let mut storage = Storage::new(&cfg)?;
@@ -178,7 +245,7 @@ pub fn run_within(
     let psf_bytes = if sim.psf { probes * padded * 24 } else { 0 };
     let needed =
         screen_bytes + largest * threads.min(sim.atmosphere.layers.len()) as u64 + psf_bytes + probes * pupil * 4;
-    if let Some(limit) = max_bytes.or_else(|| available_memory().map(|a| a / 10 * 8)) {
+    if let Some(limit) = max_bytes.or_else(memory_limit) {
         if needed > limit {
             return Err(RunError::Memory {
                 what: if sim.psf { "the phase screens and the PSFs" } else { "the phase screens" },
@@ -216,6 +283,12 @@ pub fn run_within(
     let closed = preset.control.loop_mode == LoopMode::Closed;
     let dms = &preset.dms[..];
 
+    let mut fit = (!effects.sensing).then(|| MirrorFit::new(dms, &grid, &sim.probes));
+    let applied = |s: &SensorModel| Applied {
+        jitter: effects.lgs_jitter,
+        noise: if s.laser_height.is_some() { effects.lgs_noise } else { effects.ngs_noise },
+    };
+
     for t in 0..sim.steps {
         let step_started = Instant::now();
         if t > 0 {
@@ -223,7 +296,7 @@ pub fn run_within(
         }
         // Sensors, in parallel; each has its own random stream, so results do not depend on
         // the thread count.
-        {
+        if effects.sensing {
             let mut chunks = Vec::with_capacity(sensors.len());
             let mut rest = &mut slopes[..];
             for s in &sensors {
@@ -237,55 +310,49 @@ pub fn run_within(
                 |(((sensor, wave), rng), out)| {
                     sensor.wavefront(turbulence, mirrors, wave);
                     sensor.slopes(wave, out);
-                    sensor.perturb(rng, sim.lgs_jitter, sim.noise, out);
+                    sensor.perturb_some(rng, sim.lgs_jitter, sim.noise, applied(sensor), out);
                 },
             );
         }
-
-        // Evaluation of the shape on the mirrors now.
-        let mut rms_now = None;
-        if t % sim.evaluate_every.max(1) == 0 {
-            let turbulence = &turbulence;
-            let grid = &grid;
-            let current = &current[..];
-            let settled = t >= sim.settle;
-            let values: Vec<(evaluation::Residual, evaluation::Residual)> = sim
-                .probes
-                .par_iter()
-                .zip(probe_waves.par_iter_mut())
-                .map(|(theta, wave)| {
-                    evaluation::wavefront(grid, turbulence, *theta, None, wave);
-                    let open = evaluation::residual(grid, wave);
-                    // The corrected wavefront stays in `wave` for the PSF.
-                    evaluation::wavefront(grid, turbulence, *theta, Some((dms, current)), wave);
-                    (evaluation::residual(grid, wave), open)
-                })
-                .collect();
-            if settled && !psfs.is_empty() {
-                psfs.par_iter_mut()
-                    .zip(probe_waves.par_iter())
-                    .for_each(|(psf, wave)| psf.add(grid, wave, sim.wavelength));
+        let evaluated = t % sim.evaluate_every.max(1) == 0;
+        let mut evaluation = Evaluation {
+            grid: &grid,
+            turbulence: &turbulence,
+            probes: &sim.probes,
+            dms,
+            settled: t >= sim.settle,
+            wavelength: sim.wavelength,
+        };
+        let mut simulated = step_started.elapsed().as_secs_f64() * 1e3;
+        // With the delay, the residual at t is that of the shape applied at t (before this
+        // step's reconstruction); the fitting run fits the atmosphere at t.
+        if evaluated && effects.delay {
+            if let Some(fit) = &mut fit {
+                evaluation.open_waves(&mut probe_waves);
+                current = fit.fit(&probe_waves);
             }
-            if t >= sim.settle {
-                for (s, (corrected, open)) in stats.iter_mut().zip(&values) {
-                    s.add(*corrected, *open, sim.wavelength);
-                }
-            }
-            result.times.push(t as f64 * dt);
-            result.rms_series.push(values.iter().map(|v| v.0.piston_removed).collect());
-            rms_now = result.rms_series.last().map(|v| v.as_slice());
+            let started = Instant::now();
+            evaluation.record(&current, &mut probe_waves, &mut stats, &mut psfs, t as f64 * dt, &mut result);
+            simulated += started.elapsed().as_secs_f64() * 1e3;
         }
-
-        let started = Instant::now();
-        let simulated = (started - step_started).as_secs_f64() * 1e3;
-        let status = recon.step(&pool, &slopes)?;
-        result.step_ms.push(started.elapsed().as_secs_f64() * 1e3);
+        if effects.sensing {
+            let started = Instant::now();
+            let status = recon.step_with(&pool, &slopes, &options)?;
+            result.step_ms.push(started.elapsed().as_secs_f64() * 1e3);
+            if status.is_bad() {
+                result.bad_frames += 1;
+            }
+            std::mem::swap(&mut previous, &mut current);
+            current.copy_from_slice(recon.state().commands());
+        }
+        // Without the delay, this step's commands correct this step's atmosphere.
+        if evaluated && !effects.delay {
+            let started = Instant::now();
+            evaluation.record(&current, &mut probe_waves, &mut stats, &mut psfs, t as f64 * dt, &mut result);
+            simulated += started.elapsed().as_secs_f64() * 1e3;
+        }
         result.simulation_ms.push(simulated);
-        if status.is_bad() {
-            result.bad_frames += 1;
-        }
-        std::mem::swap(&mut previous, &mut current);
-        current.copy_from_slice(recon.state().commands());
+        let rms_now = if evaluated { result.rms_series.last().map(|v| v.as_slice()) } else { None };
         observer.frame(t, &slopes, &current, rms_now);
         observer.step(t, sim.steps);
         result.steps_done = t + 1;
@@ -297,4 +364,59 @@ pub fn run_within(
     result.psfs = psfs;
     result.out_of_screen = turbulence.out_of_screen_samples();
     Ok(result)
+}
+
+/// The evaluation of one step: the residual in every probe direction of the shape on the
+/// mirrors, its statistics after the settling time, and the PSFs.
+struct Evaluation<'a> {
+    grid: &'a PupilGrid,
+    turbulence: &'a Turbulence,
+    probes: &'a [[f64; 2]],
+    dms: &'a [fewha_core::config::Dm],
+    settled: bool,
+    wavelength: f64,
+}
+
+impl Evaluation<'_> {
+    /// The atmosphere alone in every probe direction.
+    fn open_waves(&mut self, waves: &mut [Vec<f32>]) {
+        let (grid, turbulence) = (self.grid, self.turbulence);
+        self.probes
+            .par_iter()
+            .zip(waves.par_iter_mut())
+            .for_each(|(theta, wave)| evaluation::wavefront(grid, turbulence, *theta, None, wave));
+    }
+
+    /// Evaluates the shape `commands` at time `time` into `result` and the statistics.
+    fn record(
+        &mut self,
+        commands: &[f32],
+        waves: &mut [Vec<f32>],
+        stats: &mut [ProbeStatistics],
+        psfs: &mut [Psf],
+        time: f64,
+        result: &mut RunResult,
+    ) {
+        let (grid, turbulence, dms) = (self.grid, self.turbulence, self.dms);
+        let values: Vec<(evaluation::Residual, evaluation::Residual)> = self
+            .probes
+            .par_iter()
+            .zip(waves.par_iter_mut())
+            .map(|(theta, wave)| {
+                evaluation::wavefront(grid, turbulence, *theta, None, wave);
+                let open = evaluation::residual(grid, wave);
+                // The corrected wavefront stays in `wave` for the PSF.
+                evaluation::wavefront(grid, turbulence, *theta, Some((dms, commands)), wave);
+                (evaluation::residual(grid, wave), open)
+            })
+            .collect();
+        if self.settled {
+            psfs.par_iter_mut().zip(waves.par_iter()).for_each(|(psf, wave)| psf.add(grid, wave, self.wavelength));
+            for (s, (corrected, open)) in stats.iter_mut().zip(&values) {
+                s.add(*corrected, *open, self.wavelength);
+            }
+        }
+        result.times.push(time);
+        result.rms_series.push(values.iter().map(|v| v.0.piston_removed).collect());
+    }
 }

@@ -20,6 +20,21 @@ use fewha_core::config::{Dm, GuideStar, Telescope, Wfs};
 use rand::Rng;
 use rand_distr::StandardNormal;
 
+/// Which of a sensor's random effects a run adds to its slopes (the values are drawn either
+/// way).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Applied {
+    /// The laser's up-link tip-tilt jitter.
+    pub jitter: bool,
+    /// The measurement noise.
+    pub noise: bool,
+}
+
+impl Applied {
+    /// Both effects, as configured.
+    pub const BOTH: Applied = Applied { jitter: true, noise: true };
+}
+
 /// One simulated sensor.
 #[derive(Clone, Debug)]
 pub struct SensorModel {
@@ -168,11 +183,26 @@ impl SensorModel {
 
     /// Adds the laser jitter (same angle on every subaperture) and the noise.
     pub fn perturb<R: Rng>(&self, rng: &mut R, jitter: f64, noise: bool, slopes: &mut [f32]) {
+        self.perturb_some(rng, jitter, noise, Applied::BOTH, slopes);
+    }
+
+    /// [`Self::perturb`] with some effects drawn but not added (`applied`): the error budget's
+    /// variant runs remove an effect while every other random value stays the same.
+    pub fn perturb_some<R: Rng>(&self, rng: &mut R, jitter: f64, noise: bool, applied: Applied, slopes: &mut [f32]) {
         let d = self.diameter / self.subapertures as f64;
         let n = self.subapertures * self.subapertures;
         if self.laser_height.is_some() && jitter > 0.0 {
-            let tx: f64 = rng.sample::<f64, _>(StandardNormal) * jitter * d * 1e9;
-            let ty: f64 = rng.sample::<f64, _>(StandardNormal) * jitter * d * 1e9;
+            // The same expression as ever when applied; drawn and dropped otherwise.
+            let mut draw = || {
+                let z: f64 = rng.sample(StandardNormal);
+                if applied.jitter {
+                    z * jitter * d * 1e9
+                } else {
+                    0.0
+                }
+            };
+            let tx = draw();
+            let ty = draw();
             for (i, s) in slopes.iter_mut().enumerate() {
                 *s += if i < n { tx } else { ty } as f32;
             }
@@ -180,9 +210,10 @@ impl SensorModel {
         if !noise {
             return;
         }
+        let sigma = if applied.noise { self.sigma } else { 0.0 };
         let (Some(e), Some(height)) = (self.elongation, self.laser_height) else {
             for s in slopes.iter_mut() {
-                *s += (rng.sample::<f64, _>(StandardNormal) * self.sigma) as f32;
+                *s += (rng.sample::<f64, _>(StandardNormal) * sigma) as f32;
             }
             return;
         };
@@ -196,8 +227,8 @@ impl SensorModel {
             let cy = -self.diameter / 2.0 + ((s / ns) as f64 + 0.5) * d - e.launch[1] as f64;
             let r = cx.hypot(cy);
             let (cos, sin) = if r > 0.0 { (cx / r, cy / r) } else { (1.0, 0.0) };
-            let radial = rng.sample::<f64, _>(StandardNormal) * self.sigma * (1.0 + (r * per_metre).powi(2)).sqrt();
-            let tangential = rng.sample::<f64, _>(StandardNormal) * self.sigma;
+            let radial = rng.sample::<f64, _>(StandardNormal) * sigma * (1.0 + (r * per_metre).powi(2)).sqrt();
+            let tangential = rng.sample::<f64, _>(StandardNormal) * sigma;
             *x += (cos * radial - sin * tangential) as f32;
             *y += (sin * radial + cos * tangential) as f32;
         }

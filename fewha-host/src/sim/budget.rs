@@ -1,0 +1,324 @@
+//! The error budget: the residual variance of a run split into the terms AO engineers use,
+//! each measured by a variant run with one effect removed, on the same atmosphere, seed and
+//! random streams (docs/simulation.md, "Error budget").
+//!
+//! | term | variance | variant run |
+//! |---|---|---|
+//! | fitting | `s2(fit)` | no sensors: the true atmosphere fitted onto the mirrors by least squares over the probes ([`super::fitting`]) |
+//! | tomography and aliasing | `s2(ideal) - s2(fit)` | no noise, no jitter, no delay, a converged solve |
+//! | noise | `s2(full) - s2(no LGS noise)` | the laser sensors without noise |
+//! | NGS tip-tilt | `s2(full) - s2(no NGS noise)` | the natural (tip-tilt) sensors without noise |
+//! | LGS tip-tilt | `s2(full) - s2(no jitter)` | the lasers without up-link jitter |
+//! | temporal | `s2(full) - s2(no delay)` | each step corrected by its own measurement, gain 1 |
+//! | iterations | `s2(full) - s2(converged)` | a converged solve every step |
+//!
+//! `s2` is a probe's long-exposure piston-removed residual variance (nm^2). The terms are
+//! added in quadrature and compared with the full run's variance: the effects are not
+//! exactly independent (noise and delay interact through the controller, a converged solve
+//! propagates noise differently), and the difference is reported as unaccounted. A negative
+//! difference (an effect whose removal made the residual larger) is shown as a negative RMS,
+//! `-sqrt(-v)`, and enters the sum as its variance. The variant runs go in parallel on
+//! rayon's pool.
+
+use super::run::{run_variant, Effects, Observer, RunError, RunResult};
+use crate::presets::{Scenario, ARCSEC};
+use serde::{Deserialize, Serialize};
+use std::sync::Mutex;
+
+/// How far apart (relative, in RMS) the terms in quadrature and the full run's residual may
+/// be before the budget is called incomplete (the test on `ltao-small` holds it to this).
+pub const BUDGET_TOLERANCE: f64 = 0.05;
+
+/// The variant runs, in the order of [`VARIANTS`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Variant {
+    Fitting,
+    Ideal,
+    NoLgsNoise,
+    NoNgsNoise,
+    NoJitter,
+    NoDelay,
+    Converged,
+}
+
+const VARIANTS: [Variant; 7] = [
+    Variant::Fitting,
+    Variant::Ideal,
+    Variant::NoLgsNoise,
+    Variant::NoNgsNoise,
+    Variant::NoJitter,
+    Variant::NoDelay,
+    Variant::Converged,
+];
+
+impl Variant {
+    fn effects(self) -> Effects {
+        let all = Effects::ALL;
+        match self {
+            Variant::Fitting => Effects { sensing: false, ..all },
+            Variant::Ideal => Effects {
+                lgs_noise: false,
+                ngs_noise: false,
+                lgs_jitter: false,
+                delay: false,
+                iteration_limit: false,
+                sensing: true,
+            },
+            Variant::NoLgsNoise => Effects { lgs_noise: false, ..all },
+            Variant::NoNgsNoise => Effects { ngs_noise: false, ..all },
+            Variant::NoJitter => Effects { lgs_jitter: false, ..all },
+            Variant::NoDelay => Effects { delay: false, ..all },
+            Variant::Converged => Effects { iteration_limit: false, ..all },
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Variant::Fitting => "fitting (mirrors fitted to the atmosphere)",
+            Variant::Ideal => "ideal (no noise, no jitter, no delay, converged)",
+            Variant::NoLgsNoise => "no LGS noise",
+            Variant::NoNgsNoise => "no NGS noise",
+            Variant::NoJitter => "no LGS jitter",
+            Variant::NoDelay => "no delay (gain 1)",
+            Variant::Converged => "converged solve",
+        }
+    }
+}
+
+/// The terms of one budget (a probe or a field mean), RMS nm (a negative value: a variance
+/// difference below zero, `-sqrt(-v)`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BudgetTerms {
+    /// Fitting: the mirrors' best fit of the true atmosphere.
+    pub fitting_nm: f64,
+    /// Tomography and aliasing: the ideal closed loop's excess over the fit.
+    pub tomography_aliasing_nm: f64,
+    /// The laser sensors' measurement noise.
+    pub noise_nm: f64,
+    /// NGS tip-tilt: the natural sensors' measurement noise.
+    pub ngs_tip_tilt_nm: f64,
+    /// LGS tip-tilt: the lasers' up-link jitter.
+    pub lgs_tip_tilt_nm: f64,
+    /// Temporal: the two-step delay and the controller.
+    pub temporal_nm: f64,
+    /// Iterations: the configured PCG iterations against a converged solve.
+    pub iterations_nm: f64,
+    /// The terms added in quadrature.
+    pub quadrature_sum_nm: f64,
+    /// The full run's residual.
+    pub full_nm: f64,
+    /// `full^2 - sum^2`, signed like the terms.
+    pub unaccounted_nm: f64,
+}
+
+/// `sqrt(v)` keeping the sign of `v`.
+fn signed_rms(v: f64) -> f64 {
+    v.signum() * v.abs().sqrt()
+}
+
+/// The square of a signed RMS (the variance a term adds to the sum).
+pub fn signed_variance(rms: f64) -> f64 {
+    rms.signum() * rms * rms
+}
+
+impl BudgetTerms {
+    /// The terms of one set of variances: full, then the variants in [`VARIANTS`] order.
+    fn of(full: f64, v: &[f64; 7]) -> Self {
+        let [fit, ideal, no_lgs_noise, no_ngs_noise, no_jitter, no_delay, converged] = *v;
+        let terms = [
+            fit,
+            ideal - fit,
+            full - no_lgs_noise,
+            full - no_ngs_noise,
+            full - no_jitter,
+            full - no_delay,
+            full - converged,
+        ];
+        let sum: f64 = terms.iter().sum();
+        let [fitting_nm, tomography_aliasing_nm, noise_nm, ngs_tip_tilt_nm, lgs_tip_tilt_nm, temporal_nm, iterations_nm] =
+            terms.map(signed_rms);
+        BudgetTerms {
+            fitting_nm,
+            tomography_aliasing_nm,
+            noise_nm,
+            ngs_tip_tilt_nm,
+            lgs_tip_tilt_nm,
+            temporal_nm,
+            iterations_nm,
+            quadrature_sum_nm: signed_rms(sum),
+            full_nm: full.sqrt(),
+            unaccounted_nm: signed_rms(full - sum),
+        }
+    }
+
+    /// The terms in table order, with their names.
+    pub fn named(&self) -> [(&'static str, f64); 7] {
+        [
+            ("fitting", self.fitting_nm),
+            ("tomography+aliasing", self.tomography_aliasing_nm),
+            ("noise", self.noise_nm),
+            ("NGS tip-tilt", self.ngs_tip_tilt_nm),
+            ("LGS tip-tilt", self.lgs_tip_tilt_nm),
+            ("temporal", self.temporal_nm),
+            ("iterations", self.iterations_nm),
+        ]
+    }
+
+    /// `|full - sum| / full`, the relative disagreement of the quadrature sum (in RMS).
+    pub fn mismatch(&self) -> f64 {
+        (self.full_nm - self.quadrature_sum_nm).abs() / self.full_nm.max(f64::MIN_POSITIVE)
+    }
+}
+
+/// One probe's budget.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProbeBudget {
+    /// Direction `[x, y]`, arcsec.
+    pub direction_arcsec: [f64; 2],
+    /// Its terms.
+    #[serde(flatten)]
+    pub terms: BudgetTerms,
+}
+
+/// What one variant run gave over the field.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VariantRecord {
+    /// What was removed.
+    pub variant: String,
+    /// Field-mean residual (RMS of the mean variance), nm.
+    pub rms_nm: f64,
+    /// Field-mean long-exposure Strehl at the first wavelength.
+    pub strehl: f64,
+}
+
+/// The error budget of a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ErrorBudget {
+    /// Per probe, in the simulation's order.
+    pub probes: Vec<ProbeBudget>,
+    /// From the mean variances over all probes.
+    pub field: BudgetTerms,
+    /// From the mean variances over the probes of the central 1 arcmin diameter (`None`
+    /// when there are none).
+    pub central_arcmin: Option<BudgetTerms>,
+    /// The variant runs behind the terms.
+    pub variants: Vec<VariantRecord>,
+}
+
+/// Stops the variant runs with the full run.
+struct Follow<'a>(&'a (dyn Fn() -> bool + Sync));
+
+impl Observer for Follow<'_> {
+    fn stop(&self) -> bool {
+        (self.0)()
+    }
+}
+
+/// The full run with `observer`, and its budget (`None` when the full run or a variant was
+/// stopped before its last step). The variants run on rayon's pool beside the full run;
+/// each run gets an eighth of `max_bytes` (or of four fifths of the available
+/// memory), and they stop when `stop` says so.
+///
+/// # Errors
+///
+/// The first variant's or the full run's [`RunError`].
+pub fn run_with_budget(
+    scenario: &Scenario,
+    observer: &mut dyn Observer,
+    max_bytes: Option<u64>,
+    stop: &(dyn Fn() -> bool + Sync),
+) -> Result<(RunResult, Option<ErrorBudget>), RunError> {
+    let runs = VARIANTS.len() as u64 + 1;
+    let share = max_bytes.or_else(super::run::memory_limit).map(|b| b / runs);
+    let variants: Mutex<Vec<Option<Result<RunResult, RunError>>>> = Mutex::new(VARIANTS.iter().map(|_| None).collect());
+    let full = rayon::in_place_scope(|scope| {
+        for (i, v) in VARIANTS.iter().enumerate() {
+            let variants = &variants;
+            scope.spawn(move |_| {
+                let r = run_variant(scenario, &mut Follow(stop), share, v.effects());
+                if let Ok(mut slots) = variants.lock() {
+                    slots[i] = Some(r);
+                }
+            });
+        }
+        run_variant(scenario, observer, share, Effects::ALL)
+    })?;
+    let slots = variants.into_inner().unwrap_or_else(|e| e.into_inner());
+    let mut results = Vec::with_capacity(VARIANTS.len());
+    for slot in slots {
+        match slot {
+            Some(r) => results.push(r?),
+            None => return Ok((full, None)),
+        }
+    }
+    let steps = scenario.simulation.steps;
+    if full.steps_done < steps || results.iter().any(|r| r.steps_done < steps) {
+        return Ok((full, None));
+    }
+    let budget = budget_of(scenario, &full, &results);
+    Ok((full, Some(budget)))
+}
+
+/// The budget from the full run and the variants' results ([`VARIANTS`] order).
+fn budget_of(scenario: &Scenario, full: &RunResult, variants: &[RunResult]) -> ErrorBudget {
+    let variance = |r: &RunResult, p: usize| r.probes.get(p).map_or(f64::NAN, |s| s.rms().powi(2));
+    let probes_dir = &scenario.simulation.probes;
+    let of = |p: usize| -> (f64, [f64; 7]) { (variance(full, p), core::array::from_fn(|i| variance(&variants[i], p))) };
+    let probes: Vec<ProbeBudget> = (0..probes_dir.len())
+        .map(|p| {
+            let (f, v) = of(p);
+            ProbeBudget {
+                direction_arcsec: [probes_dir[p][0] / ARCSEC, probes_dir[p][1] / ARCSEC],
+                terms: BudgetTerms::of(f, &v),
+            }
+        })
+        .collect();
+    let mean_over = |set: &[usize]| -> Option<BudgetTerms> {
+        if set.is_empty() {
+            return None;
+        }
+        let k = set.len() as f64;
+        let f = set.iter().map(|&p| variance(full, p)).sum::<f64>() / k;
+        let v: [f64; 7] = core::array::from_fn(|i| set.iter().map(|&p| variance(&variants[i], p)).sum::<f64>() / k);
+        Some(BudgetTerms::of(f, &v))
+    };
+    let all: Vec<usize> = (0..probes_dir.len()).collect();
+    let central: Vec<usize> = all
+        .iter()
+        .copied()
+        .filter(|&p| {
+            let d = probes_dir[p];
+            d[0].hypot(d[1]) / ARCSEC <= crate::output::summary::CENTRAL_RADIUS_ARCSEC * (1.0 + 1e-9)
+        })
+        .collect();
+    let field = mean_over(&all).unwrap_or(BudgetTerms::of(f64::NAN, &[f64::NAN; 7]));
+    let record = |name: &str, r: &RunResult| {
+        let k = r.probes.len().max(1) as f64;
+        VariantRecord {
+            variant: name.to_string(),
+            rms_nm: (r.probes.iter().map(|s| s.rms().powi(2)).sum::<f64>() / k).sqrt(),
+            strehl: r.probes.iter().map(|s| s.strehl()).sum::<f64>() / k,
+        }
+    };
+    let mut records = vec![record("full", full)];
+    records.extend(VARIANTS.iter().zip(variants).map(|(v, r)| record(v.name(), r)));
+    ErrorBudget { probes, field, central_arcmin: mean_over(&central), variants: records }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn signed_values_round_trip_and_the_terms_add_up() {
+        assert_eq!(signed_rms(-4.0), -2.0);
+        assert_eq!(signed_variance(-2.0), -4.0);
+        let t = BudgetTerms::of(100.0, &[30.0, 50.0, 90.0, 99.0, 95.0, 80.0, 110.0]);
+        // 30 + 20 + 10 + 1 + 5 + 20 - 10 = 76.
+        assert!((t.quadrature_sum_nm - 76f64.sqrt()).abs() < 1e-12);
+        assert!((t.unaccounted_nm - 24f64.sqrt()).abs() < 1e-12);
+        assert!((t.iterations_nm + 10f64.sqrt()).abs() < 1e-12);
+        let sum: f64 = t.named().iter().map(|(_, v)| signed_variance(*v)).sum();
+        assert!((sum - 76.0).abs() < 1e-9);
+    }
+}

@@ -7,7 +7,7 @@
 use fewha_core::config::{default_nodes_per_subaperture, Basis, Control, Dm, Layer, Mode, Solver, Telescope, Wfs};
 use fewha_core::Config;
 
-use crate::sim::settings::{Atmosphere, Simulation, SpotElongation, TurbulentLayer};
+use crate::sim::settings::{Atmosphere, Simulation, SpotElongation, TurbulentLayer, K_H_J};
 
 /// The ESO 35-layer median wind speeds, m/s.
 pub const ESO_WIND: [f64; 35] = [
@@ -24,6 +24,7 @@ fn wind_direction(i: usize) -> f64 {
 pub fn eso35() -> Atmosphere {
     let total: f64 = ESO_FRACTIONS.iter().sum();
     Atmosphere {
+        name: "ESO 35-layer median".to_string(),
         r0: 0.157,
         outer_scale: 25.0,
         layers: (0..35)
@@ -46,6 +47,7 @@ pub fn three_layers() -> Atmosphere {
         wind_direction: wind_direction(i),
     };
     Atmosphere {
+        name: "three layers".to_string(),
         r0: 0.157,
         outer_scale: 25.0,
         layers: vec![layer(0.0, 0.6, 8.0, 0), layer(4000.0, 0.25, 12.0, 1), layer(10_000.0, 0.15, 20.0, 2)],
@@ -139,7 +141,7 @@ fn maory_scenario(iterations: u32) -> Scenario {
             steps: 800,
             settle: 100,
             evaluate_every: 5,
-            wavelength: 2.2e-6,
+            wavelengths: K_H_J.to_vec(),
             probes: Simulation::probe_grid(5, 120.0 * ARCSEC),
             pupil_samples: 160,
             wfs_oversampling: 4,
@@ -188,7 +190,7 @@ pub fn ltao_small() -> Scenario {
             steps: 300,
             settle: 50,
             evaluate_every: 2,
-            wavelength: 2.2e-6,
+            wavelengths: vec![2.2e-6],
             probes: vec![[0.0, 0.0]],
             pupil_samples: 64,
             wfs_oversampling: 4,

@@ -186,6 +186,7 @@ fn structure_function_matches_von_karman() {
 
 fn one_layer(wind_speed: f64, wind_direction: f64) -> Atmosphere {
     Atmosphere {
+        name: String::new(),
         r0: R0,
         outer_scale: L0,
         layers: vec![TurbulentLayer { height: 1000.0, fraction: 1.0, wind_speed, wind_direction }],
@@ -195,6 +196,7 @@ fn one_layer(wind_speed: f64, wind_direction: f64) -> Atmosphere {
 #[test]
 fn screens_are_sized_for_the_run() {
     let atmosphere = Atmosphere {
+        name: String::new(),
         r0: R0,
         outer_scale: L0,
         layers: vec![
@@ -324,6 +326,7 @@ fn sample_grid_matches_sample() {
 #[test]
 fn same_seed_same_screens() {
     let atmosphere = Atmosphere {
+        name: String::new(),
         r0: R0,
         outer_scale: L0,
         layers: (0..4)
@@ -354,6 +357,7 @@ fn same_seed_same_screens() {
 #[ignore = "timing; run in release"]
 fn time_35_screens_of_1024() {
     let atmosphere = Atmosphere {
+        name: String::new(),
         r0: R0,
         outer_scale: L0,
         layers: (0..35)

@@ -180,10 +180,14 @@ fn a_run_directory_reproduces_its_run_and_says_where_it_comes_from() {
     assert!(provenance["git_commit"].as_str().is_some_and(|c| !c.is_empty()));
     assert!(provenance["date_utc"].as_str().is_some_and(|d| d.len() == 20 && d.ends_with('Z')));
     assert_eq!(provenance["seed"], 1);
+    assert_eq!(provenance["atmosphere"], "three layers");
     assert!(provenance["r0_m"].as_f64().is_some_and(|r0| r0 > 0.0));
-    for name in ["commands.fits", "residuals.fits", "slopes.fits"] {
+    for name in ["commands.fits", "residuals.fits", "slopes.fits", "maps.fits", "strehl.fits"] {
         let header = String::from_utf8_lossy(&std::fs::read(first.join(name)).expect("FITS")[..2880]).into_owned();
-        for keyword in ["FEWHAVER", "COMMIT  ", "DATE    ", "SCENARIO", "SEED    ", "R0      ", "L0      "] {
+        for keyword in [
+            "FEWHAVER", "COMMIT  ", "DATE    ", "SCENARIO", "SEED    ", "R0      ", "L0      ", "ATMOS   ", "CHECKSUM",
+            "DATASUM ",
+        ] {
             assert!(header.contains(&format!("{keyword}=")), "{name}: no {keyword}");
         }
     }

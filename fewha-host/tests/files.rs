@@ -51,7 +51,7 @@ fn variants_round_trip() {
     s.reconstructor.control.loop_mode = LoopMode::Open;
     s.simulation.seed = u64::MAX - 7;
     // Values made in the file's units read back exactly.
-    s.simulation.wavelength = 1.65 / 1e6;
+    s.simulation.wavelengths = vec![1.65 / 1e6];
     s.simulation.lgs_jitter = 0.0;
     s.simulation.probes = vec![[2.5 * ARCSEC, -7.0 * ARCSEC]];
     let text = to_toml(&s);
@@ -62,6 +62,15 @@ fn variants_round_trip() {
     assert!(text.contains("wavelength_um = 1.65"), "{text}");
     assert!(text.contains("probes_arcsec = [[2.5, -7.0]]"), "{text}");
     assert!(from_toml(&text).unwrap() == s);
+    // Several wavelengths are a list; the atmosphere's name travels with it.
+    s.simulation.wavelengths = fewha_host::sim::settings::K_H_J.to_vec();
+    s.simulation.atmosphere.name = "a test profile".into();
+    let text = to_toml(&s);
+    assert!(text.contains("wavelengths_um = [2.2, 1.65, 1.25]"), "{text}");
+    assert!(text.contains("name = \"a test profile\""), "{text}");
+    assert!(from_toml(&text).unwrap() == s);
+    let both = text.replacen("wavelengths_um", "wavelength_um = 2.2\nwavelengths_um", 1);
+    assert!(from_toml(&both).is_err_and(|e| e.to_string().contains("exactly one of wavelength_um and wavelengths_um")));
 }
 
 /// The distance in ulps of two finite f64 of the same sign.
@@ -90,14 +99,14 @@ fn any_direction_round_trips() {
         s.reconstructor.mode = fewha_host::presets::PresetMode::Ltao([(r * 0.3) as f32, -(r as f32)]);
         s.simulation.probes = vec![[r, -r * next()]];
         s.simulation.lgs_jitter = r.abs();
-        s.simulation.wavelength = 1e-6 * (0.5 + 2.0 * next());
+        s.simulation.wavelengths = vec![1e-6 * (0.5 + 2.0 * next())];
         s.simulation.atmosphere.layers[0].wind_direction = 6.2 * next();
         let back = from_toml(&to_toml(&s)).unwrap();
         assert!(back.reconstructor == s.reconstructor);
         let (a, b) = (&back.simulation, &s.simulation);
         assert!(ulps(a.probes[0][0], b.probes[0][0]) <= 1 && ulps(a.probes[0][1], b.probes[0][1]) <= 1);
         assert!(ulps(a.lgs_jitter, b.lgs_jitter) <= 1);
-        assert!(ulps(a.wavelength, b.wavelength) <= 1);
+        assert!(ulps(a.wavelength(), b.wavelength()) <= 1);
         let (wa, wb) = (a.atmosphere.layers[0].wind_direction, b.atmosphere.layers[0].wind_direction);
         assert!(ulps(wa, wb) <= 1, "{wa} {wb}");
     }
@@ -537,6 +546,9 @@ fn probe(x: f64, y: f64, strehl: f64) -> ProbeRecord {
         uncorrected_tip_tilt_rms_nm: 600.0,
         uncorrected_tip_tilt_removed_rms_nm: 670.0,
         psf_strehl: None,
+        strehl_by_wavelength: vec![strehl, strehl * 0.8],
+        uncorrected_strehl_by_wavelength: vec![0.01, 0.005],
+        psf: Vec::new(),
     }
 }
 
@@ -553,8 +565,8 @@ fn summary_json_round_trips() {
     assert_eq!(f.total_bytes, f.plan_bytes + f.state_bytes + f.scratch_bytes);
     let probes = vec![probe(0.0, 0.0, 0.6), probe(30.0, 0.0, 0.5), probe(60.0, 60.0, 0.2)];
     let field = FieldMeans::from_probes(&probes);
-    assert_eq!(field.all.unwrap().probes, 3);
-    let central = field.central_arcmin.unwrap();
+    assert_eq!(field.all.as_ref().unwrap().probes, 3);
+    let central = field.central_arcmin.clone().unwrap();
     assert_eq!(central.probes, 2);
     assert!((central.strehl - 0.55).abs() < 1e-12);
     let times: Vec<f64> = (1..=100).map(|i| i as f64).collect();
@@ -570,12 +582,15 @@ fn summary_json_round_trips() {
         settle: 50,
         loop_rate_hz: 500.0,
         wavelength_um: 2.2,
+        wavelengths_um: vec![2.2, 1.65],
+        diffraction_limit: Vec::new(),
         probes,
         field,
         reconstruction_ms: t,
         simulation_ms: TimeStats::from_samples(&[]),
         telemetry: Some(output::summary::TelemetryRows { kept: 100, dropped: 20, every: 5 }),
         provenance: output::provenance::Provenance::now("ltao-small", &s),
+        settling_time_s: Some(0.05),
         budget: None,
     };
     let json = output::to_json(&summary);
@@ -589,17 +604,28 @@ fn plots_are_png() {
     let probes: Vec<[f64; 2]> =
         fewha_host::sim::settings::Simulation::probe_grid(5, 120.0).into_iter().collect::<Vec<_>>();
     let strehl: Vec<f64> = probes.iter().map(|p| 0.6 - 0.002 * p[0].hypot(p[1])).collect();
-    let png = output::strehl_map_png(&probes, &strehl, "K-band Strehl").unwrap();
+    let stars = [
+        output::GuideStarMark { direction_arcsec: [45.0, 0.0], laser: true },
+        output::GuideStarMark { direction_arcsec: [-70.0, 20.0], laser: false },
+    ];
+    let png = output::strehl_map_png(&probes, &strehl, "K-band Strehl", &stars).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
-    assert!(output::strehl_map_png(&probes, &strehl[1..], "x").is_err());
-    let one = output::strehl_map_png(&[[0.0, 0.0]], &[f64::NAN], "one").unwrap();
+    assert!(output::strehl_map_png(&probes, &strehl[1..], "x", &[]).is_err());
+    let one = output::strehl_map_png(&[[0.0, 0.0]], &[f64::NAN], "one", &[]).unwrap();
     assert_eq!(&one[..4], b"\x89PNG");
     let time: Vec<f64> = (0..100).map(|i| i as f64 / 500.0).collect();
     let a: Vec<f64> = time.iter().map(|t| 300.0 * (-t * 20.0).exp() + 120.0).collect();
     let b: Vec<f64> = time.iter().enumerate().map(|(i, _)| if i == 50 { f64::NAN } else { 800.0 }).collect();
-    let png = output::rms_over_time_png(&time, &[("on axis", a), ("uncorrected", b)], "residual RMS").unwrap();
+    let png =
+        output::rms_over_time_png(&time, &[("on axis", a), ("uncorrected", b)], "residual RMS", &[("settled", 0.04)])
+            .unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
-    assert!(output::rms_over_time_png(&time, &[("short", vec![1.0])], "x").is_err());
+    assert!(output::rms_over_time_png(&time, &[("short", vec![1.0])], "x", &[]).is_err());
+    let map: Vec<f32> = (0..64).map(|i| if i == 3 { f32::NAN } else { i as f32 - 30.0 }).collect();
+    let panels = [output::Panel { label: "a".into(), values: &map, side: 8 }];
+    assert_eq!(&output::maps_png(&panels, "maps", "nm").unwrap()[..4], b"\x89PNG");
+    assert!(output::maps_png(&[output::Panel { label: "b".into(), values: &map[1..], side: 8 }], "x", "nm").is_err());
+    assert!(output::maps_png(&[], "x", "nm").is_err());
 }
 
 #[test]
@@ -668,4 +694,35 @@ fn truncated_scenario_files_are_errors_at_every_cut() {
         assert!(!e.to_string().is_empty());
     }
     assert!(cuts > 20, "{cuts}");
+}
+
+/// Every HDU carries `DATASUM` and `CHECKSUM`, and the FITS checksum convention holds: the
+/// ones' complement sum of each whole HDU (header and data) is all ones, and `CHECKSUM` is
+/// 16 characters of the convention's alphabet.
+#[test]
+fn every_hdu_sums_to_all_ones_under_its_checksum() {
+    let a: Vec<f32> = (0..777).map(|i| (i as f32 * 0.37).sin() * 1e3).collect();
+    let b: Vec<i32> = (0..35).map(|i| i * 7 - 100).collect();
+    let images = [ImageHdu::f32("A", &[21, 37], &a), ImageHdu::i32("B", &[5, 7], &b)];
+    let bytes = fits::to_bytes(&[Card::new("RUN", 3, "a card")], &images).unwrap();
+    let sum = |hdu: &[u8]| {
+        let mut s: u64 = 0;
+        for w in hdu.chunks_exact(4) {
+            s += u64::from(u32::from_be_bytes([w[0], w[1], w[2], w[3]]));
+            s = (s & 0xffff_ffff) + (s >> 32);
+        }
+        s as u32
+    };
+    // The primary HDU is one header block; then per image one header block and its data.
+    let blocks = |values: usize| (values * 4).div_ceil(BLOCK) * BLOCK;
+    let hdus = [&bytes[..BLOCK], &bytes[BLOCK..2 * BLOCK + blocks(a.len())], &bytes[2 * BLOCK + blocks(a.len())..]];
+    assert_eq!(bytes.len(), 3 * BLOCK + blocks(a.len()) + blocks(b.len()));
+    for hdu in hdus {
+        let header = String::from_utf8_lossy(&hdu[..BLOCK]).into_owned();
+        let card = header.as_bytes().chunks(CARD).find(|c| c.starts_with(b"CHECKSUM=")).expect("CHECKSUM card");
+        let value = &card[11..27];
+        assert!(value.iter().all(|c| c.is_ascii_alphanumeric()), "{:?}", String::from_utf8_lossy(value));
+        assert!(header.contains("DATASUM ="));
+        assert_eq!(sum(hdu), 0xffff_ffff, "HDU checksum");
+    }
 }

@@ -194,17 +194,59 @@ fn psf_strehl_agrees_with_marechal() {
     use fewha_host::sim::psf::Psf;
     use fewha_host::sim::pupil::PupilGrid;
     let grid = PupilGrid::cell_centres(8.0, 0.14, 48);
-    let mut flat = Psf::new(&grid);
-    flat.add(&grid, &vec![123.0; 48 * 48], 2.2e-6);
+    let mut flat = Psf::new(&grid, 2.2e-6);
+    flat.add(&grid, &vec![123.0; 48 * 48]);
     assert!((flat.strehl() - 1.0).abs() < 1e-9, "flat wavefront: {}", flat.strehl());
     // A high-order aberration of 150 nm RMS: the PSF peak follows exp(-(2 pi sigma/lambda)^2).
     let wave: Vec<f32> =
         (0..48 * 48).map(|k| 212.0 * ((k % 48) as f32 * 1.7).sin() * ((k / 48) as f32 * 2.3).cos()).collect();
-    let mut psf = Psf::new(&grid);
-    psf.add(&grid, &wave, 2.2e-6);
+    let mut psf = Psf::new(&grid, 2.2e-6);
+    psf.add(&grid, &wave);
     let (s_psf, s_marechal) = (psf.strehl(), strehl(residual(&grid, &wave).piston_removed, 2.2e-6));
     println!("PSF Strehl {s_psf:.4}, Marechal {s_marechal:.4}");
     assert!((s_psf - s_marechal).abs() < 0.03, "{s_psf} vs {s_marechal}");
+}
+
+/// The PSFs of a run, at every wavelength: each image sums to 1, its peak over the
+/// diffraction-limited peak is its Strehl, the corrected Strehl follows the Marechal one of
+/// the same run, the correction sharpens the image, and shorter wavelengths have lower
+/// Strehl ratios.
+#[test]
+fn a_runs_psfs_have_unit_integral_and_peak_equal_to_their_strehl() {
+    let mut s = ltao_small();
+    s.set_steps(80);
+    s.simulation.psf = true;
+    s.simulation.wavelengths = vec![2.2e-6, 1.65e-6, 1.25e-6];
+    let r = simulate(&s);
+    assert_eq!(r.psfs.len(), 3);
+    let mut previous = f64::INFINITY;
+    for (k, set) in r.psfs.iter().enumerate() {
+        for psf in set.corrected.iter().chain(&set.open).chain(std::iter::once(&set.diffraction)) {
+            let image = psf.image();
+            let sum: f64 = image.iter().map(|v| *v as f64).sum();
+            let peak = image.iter().copied().fold(0.0f32, f32::max) as f64;
+            assert!((sum - 1.0).abs() < 1e-5, "integral {sum}");
+            assert!((peak / psf.diffraction_peak() - psf.strehl()).abs() < 1e-5 * psf.strehl().max(1e-3));
+        }
+        let (corrected, open) = (&set.corrected[0], &set.open[0]);
+        let marechal = r.probes[0].strehl_at(k);
+        println!(
+            "{:.2} um: PSF Strehl {:.3} (Marechal {marechal:.3}), open {:.2e}; FWHM {:.2} px (open {:.2}), EE50 {:.2} px (open {:.2}), diffraction FWHM {:.2} px",
+            set.wavelength() * 1e6,
+            corrected.strehl(),
+            open.strehl(),
+            corrected.figures().fwhm,
+            open.figures().fwhm,
+            corrected.figures().ee50_radius,
+            open.figures().ee50_radius,
+            set.diffraction.figures().fwhm
+        );
+        assert!((corrected.strehl() - marechal).abs() < 0.1, "{} vs {marechal}", corrected.strehl());
+        assert!(open.strehl() < 0.2 * corrected.strehl());
+        assert!(corrected.figures().ee50_radius < open.figures().ee50_radius);
+        assert!(marechal < previous, "Strehl falls with the wavelength");
+        previous = marechal;
+    }
 }
 
 #[test]

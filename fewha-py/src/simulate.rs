@@ -8,7 +8,6 @@ use fewha_host::output::progress::ProgressLog;
 use fewha_host::output::summary::{to_json, Summary, TelemetryRows};
 use fewha_host::output::telemetry::{Keep, Telemetry, TelemetryLayout};
 use fewha_host::presets::ARCSEC;
-use fewha_host::sim::psf::PADDING;
 use fewha_host::sim::run::{run_within, Observer, RunResult};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyValueError};
@@ -54,8 +53,10 @@ impl Observer for Watch {
 /// - `telemetry_steps`, `slopes`, `commands`, `residuals_nm`: the telemetry rows kept (one
 ///   every `evaluate_every` steps within `telemetry_mib`; slopes NaN on the subapertures the
 ///   reconstructor ignores, residuals NaN at a step without evaluation);
-/// - `psfs`: per probe a dict (`image`, `pixel_arcsec`, `strehl`) when the scenario asks for
-///   PSFs, else empty;
+/// - `psfs`: per probe a dict at the headline wavelength when the scenario asks for PSFs,
+///   else empty: `image` and `open_image` (corrected and uncorrected long exposures, unit
+///   sum), `diffraction_peak` (the diffraction-limited image's peak: Strehl = peak / it),
+///   `pixel_arcsec`, `strehl`, `wavelength_um` (every wavelength's figures are in `summary`);
 /// - `reconstruction_ms`, `simulation_ms`: the time of every step (arrays);
 /// - `complete`, `steps_done`: False and the steps run when Ctrl-C stopped it early.
 #[pyclass(module = "fewha", frozen, get_all)]
@@ -162,15 +163,25 @@ pub fn simulate(
     }
     let layout = t.layout();
     let psfs = PyList::empty(py);
-    // Pixels of lambda / (PADDING D), as the CLI's psf.fits says.
-    let pixel = s.simulation.wavelength / (PADDING as f64 * f64::from(s.reconstructor.telescope.diameter)) / ARCSEC;
-    for psf in &result.psfs {
-        let d = PyDict::new(py);
-        let n = psf.size();
-        d.set_item("image", PyArray1::from_vec(py, psf.image()).reshape([n, n])?)?;
-        d.set_item("pixel_arcsec", pixel)?;
-        d.set_item("strehl", psf.strehl())?;
-        psfs.append(d)?;
+    // The headline wavelength's PSFs: unit-sum images, pixels of lambda / (2 D).
+    if let Some(set) = result.psfs.first() {
+        let grid = fewha_host::sim::pupil::PupilGrid::cell_centres(
+            f64::from(s.reconstructor.telescope.diameter),
+            f64::from(s.reconstructor.telescope.obstruction),
+            s.simulation.pupil_samples,
+        );
+        let pixel = set.diffraction.pixel_radians(&grid) / ARCSEC;
+        for (psf, open) in set.corrected.iter().zip(&set.open) {
+            let d = PyDict::new(py);
+            let n = psf.size();
+            d.set_item("image", PyArray1::from_vec(py, psf.image()).reshape([n, n])?)?;
+            d.set_item("open_image", PyArray1::from_vec(py, open.image()).reshape([n, n])?)?;
+            d.set_item("diffraction_peak", psf.diffraction_peak())?;
+            d.set_item("pixel_arcsec", pixel)?;
+            d.set_item("strehl", psf.strehl())?;
+            d.set_item("wavelength_um", set.wavelength() * 1e6)?;
+            psfs.append(d)?;
+        }
     }
     Ok(SimulationResult {
         summary: summary_dict.unbind(),

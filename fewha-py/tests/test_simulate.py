@@ -65,3 +65,50 @@ def test_simulate_checks_its_arguments():
     scenario = fewha.Scenario.preset("ltao-small")
     with pytest.raises(ValueError, match="steps"):
         fewha.simulate(scenario, steps=0)
+
+
+def test_every_fits_file_of_a_run_verifies_with_astropy(tmp_path, fewha_cli):
+    """A run directory (with PSFs at three wavelengths): astropy's verify and its CHECKSUM /
+    DATASUM check are clean on every HDU, every image axis has WCS that astropy reads without
+    a warning, and the PSFs are unit-sum images whose peak over DLPEAK is their Strehl."""
+    fits = pytest.importorskip("astropy.io.fits")
+    wcs = pytest.importorskip("astropy.wcs")
+    import warnings
+
+    text = fewha.Scenario.preset("ltao-small").to_toml()
+    text = text.replace("psf = false", "psf = true").replace("wavelength_um = 2.2", "wavelengths_um = [2.2, 1.65, 1.25]")
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    out = tmp_path / "run"
+    subprocess.run(
+        [fewha_cli, "simulate", "--config", str(path), "--steps", "40", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    names = sorted(p.name for p in out.glob("*.fits"))
+    assert names == ["commands.fits", "maps.fits", "psf.fits", "residuals.fits", "slopes.fits", "strehl.fits"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for name in names:
+            with fits.open(out / name, checksum=True) as hdus:
+                hdus.verify("exception")
+                assert hdus[0].header["SCENARIO"] and hdus[0].header["ATMOS"] == "three layers"
+                for hdu in hdus:
+                    assert "CHECKSUM" in hdu.header and "DATASUM" in hdu.header
+                    if "CTYPE1" in hdu.header:
+                        assert wcs.WCS(hdu.header).naxis == hdu.header["NAXIS"]
+        with fits.open(out / "psf.fits") as hdus:
+            assert hdus[0].header["NWAVE"] == 3
+            for k in (1, 2, 3):
+                for name in (f"PSF{k}", f"OPENPSF{k}"):
+                    cube = hdus[name].data.astype(np.float64)
+                    for p, image in enumerate(cube):
+                        assert abs(image.sum() - 1) < 1e-5
+                        strehl = image.max() / hdus[name].header["DLPEAK"]
+                        assert abs(strehl - hdus[name].header[f"STREHL{p + 1}"]) < 1e-5
+        with fits.open(out / "maps.fits") as hdus:
+            dm = hdus["DM1"]
+            assert dm.data.shape == (17, 17) and dm.header["PITCH"] > 0 and dm.header["CUNIT1"] == "m"
+            assert hdus["RESIDUAL"].data.shape == (1, 64, 64)
+            assert hdus["WFS5"].header["KIND"] == "natural"

@@ -62,7 +62,8 @@ pub fn run_tests(cargo: &str, root: &Path) -> Result<(), String> {
         cmd.env("CARGO_TARGET_DIR", target.join("python"));
         cmd
     };
-    run(&mut pip(&["numpy", "pytest"]))?;
+    // astropy: the test that reads every FITS file a run writes (verify, checksums, WCS).
+    run(&mut pip(&["numpy", "pytest", "astropy"]))?;
     run(&mut pip(&["./fewha-py"]))?;
     // The CLI the summary comparison runs (built by the test step; a no-op then).
     run(Command::new(cargo).current_dir(root).args(["build", "-p", "fewha-host", "--bin", "fewha"]))?;

@@ -1,15 +1,13 @@
 //! `fewha simulate`: the closed-loop simulation of a scenario, its report, and its files.
 
 use super::{load_scenario, report, CliError, SimulateArgs};
-use crate::files::fits::{write_file, Card, ImageHdu};
+use crate::files::fits::Card;
 use crate::files::Staged;
-use crate::output::plots::{rms_over_time_png, strehl_map_png};
 use crate::output::progress::ProgressLog;
+use crate::output::run_files;
 use crate::output::summary::{to_json, ConfigurationSummary, Summary, TelemetryRows};
 use crate::output::telemetry::{Keep, Telemetry, TelemetryLayout};
-use crate::presets::ARCSEC;
 use crate::sim::budget::run_with_budget;
-use crate::sim::psf::PADDING;
 use crate::sim::run::{run_within as simulate, Observer};
 use fewha_core::internals::operators::prior::physical_alpha;
 use fewha_core::{LoopMode, Regularization};
@@ -147,28 +145,13 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     }
 
     let mut written = None;
+    let mut science = Vec::new();
     if let Some(staged) = out {
         let dir = staged.dir();
         dir.write("summary.json", to_json(&summary).as_bytes())?;
         // The effective scenario (after --steps): `--config` on it reproduces the run.
         dir.write(SCENARIO_FILE, crate::files::scenario::to_toml(&scenario).as_bytes())?;
         let provenance = summary.provenance.cards();
-        let arcsec: Vec<[f64; 2]> = summary.probes.iter().map(|p| p.direction_arcsec).collect();
-        let strehl: Vec<f64> = summary.probes.iter().map(|p| p.strehl).collect();
-        let title = format!("{}: Strehl at {:.2} um", summary.scenario, summary.wavelength_um);
-        let map = strehl_map_png(&arcsec, &strehl, &title).map_err(|e| CliError::failed(format!("Strehl map: {e}")))?;
-        dir.write("strehl_map.png", &map)?;
-        let n = result.rms_series.first().map_or(0, Vec::len);
-        let mean: Vec<f64> = result.rms_series.iter().map(|v| v.iter().sum::<f64>() / n.max(1) as f64).collect();
-        let centre = nearest_to_axis(&sim.probes);
-        let on_axis: Vec<f64> = result.rms_series.iter().map(|v| v[centre]).collect();
-        let plot = rms_over_time_png(
-            &result.times,
-            &[("field mean", mean), ("closest to axis", on_axis)],
-            &format!("{}: residual RMS", summary.scenario),
-        )
-        .map_err(|e| CliError::failed(format!("RMS plot: {e}")))?;
-        dir.write("rms.png", &plot)?;
         if let Some(t) = &watch.telemetry {
             let mut run = vec![
                 Card::new("COMPLETE", summary.complete, "the run did all its steps (F: interrupted)"),
@@ -178,21 +161,8 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
             run.extend(provenance.iter().cloned());
             t.write_fits_with(dir, &run)?;
         }
-        if let Some(first) = result.psfs.first() {
-            let n = first.size();
-            let images: Vec<f32> = result.psfs.iter().flat_map(|p| p.image()).collect();
-            let hdu = ImageHdu::f32("PSF", &[result.psfs.len(), n, n], &images)
-                .card(Card::new("WAVELEN", sim.wavelength, "wavelength [m]"))
-                .card(Card::new(
-                    "PIXSCALE",
-                    sim.wavelength / (PADDING as f64 * scenario.reconstructor.telescope.diameter as f64) / ARCSEC,
-                    "arcsec per pixel",
-                ))
-                .card(Card::comment(
-                    "long-exposure PSFs per probe (probe order of summary.json), normalised to the diffraction peak",
-                ));
-            write_file(dir, "psf.fits", &provenance, &[hdu])?;
-        }
+        science = run_files::write(dir, &scenario, &result, &summary, &provenance)
+            .map_err(|e| CliError::failed(format!("run files: {e}")))?;
         written = Some(staged.commit()?);
     }
 
@@ -205,7 +175,8 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         }
         if let Some(path) = &written {
             println!(
-                "wrote summary.json, {SCENARIO_FILE}, strehl_map.png, rms.png, slopes.fits, commands.fits, residuals.fits to {}",
+                "wrote summary.json, {SCENARIO_FILE}, slopes.fits, commands.fits, residuals.fits, {} to {}",
+                science.join(", "),
                 path.display()
             );
         }
@@ -219,9 +190,4 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         });
     }
     Ok(())
-}
-
-fn nearest_to_axis(probes: &[[f64; 2]]) -> usize {
-    let r = |p: &[f64; 2]| p[0] * p[0] + p[1] * p[1];
-    (0..probes.len()).min_by(|&a, &b| r(&probes[a]).total_cmp(&r(&probes[b]))).unwrap_or(0)
 }

@@ -233,8 +233,9 @@ impl<'a> ImageHdu<'a> {
 }
 
 /// Keywords the writer sets itself; a caller's card may not use them.
-const RESERVED: [&str; 12] = [
-    "SIMPLE", "BITPIX", "NAXIS", "EXTEND", "XTENSION", "PCOUNT", "GCOUNT", "END", "EXTNAME", "BUNIT", "BSCALE", "BZERO",
+const RESERVED: [&str; 14] = [
+    "SIMPLE", "BITPIX", "NAXIS", "EXTEND", "XTENSION", "PCOUNT", "GCOUNT", "END", "EXTNAME", "BUNIT", "BSCALE",
+    "BZERO", "DATASUM", "CHECKSUM",
 ];
 
 /// A checked FITS file ready to be written: every header rendered, the data still borrowed.
@@ -254,7 +255,8 @@ pub fn encode<'a>(primary_cards: &[Card], images: &'a [ImageHdu<'a>]) -> Result<
     primary.push("NAXIS", Value::Integer(0), "")?;
     primary.push("EXTEND", Value::Logical(true), "image extensions follow")?;
     primary.user(primary_cards)?;
-    headers.push(primary.finish());
+    primary.push("DATASUM", Value::Text("0".into()), "data unit checksum (no data)")?;
+    headers.push(primary.seal(0));
     for (index, image) in images.iter().enumerate() {
         let header = extension_header(image).map_err(|problem| {
             FileError::new(Problem::Unwritable(format!("image {} ({}): {problem}", index + 1, image.name)))
@@ -287,9 +289,10 @@ fn extension_header(image: &ImageHdu<'_>) -> Result<Vec<u8>, String> {
     if let Some(unit) = &image.unit {
         h.push("BUNIT", Value::Text(unit.clone()), "").map_err(text)?;
     }
-    h.push("DATASUM", Value::Text(image.pixels.datasum().to_string()), "data unit checksum").map_err(text)?;
+    let datasum = image.pixels.datasum();
+    h.push("DATASUM", Value::Text(datasum.to_string()), "data unit checksum").map_err(text)?;
     h.user(&image.cards).map_err(text)?;
-    Ok(h.finish())
+    Ok(h.seal(datasum))
 }
 
 /// The FITS data checksum (the 32-bit ones' complement sum of the data unit's big-endian
@@ -303,6 +306,34 @@ fn ones_complement_sum(words: impl Iterator<Item = u32>) -> u32 {
         }
     }
     sum as u32
+}
+
+/// The FITS checksum convention's ASCII encoding of a 32-bit value: each byte spread over four
+/// characters from `0` upwards, kept out of the punctuation ranges, and the 16 characters
+/// rotated right by one.
+fn checksum_chars(value: u32) -> [u8; 16] {
+    const EXCLUDE: [u8; 13] = [0x3a, 0x3b, 0x3c, 0x3d, 0x3e, 0x3f, 0x40, 0x5b, 0x5c, 0x5d, 0x5e, 0x5f, 0x60];
+    let mut asc = [0u8; 16];
+    for i in 0..4 {
+        let byte = ((value >> (24 - 8 * i)) & 0xff) as u8;
+        let mut ch = [byte / 4 + 0x30; 4];
+        ch[0] += byte % 4;
+        let mut again = true;
+        while again {
+            again = false;
+            for j in [0, 2] {
+                if EXCLUDE.contains(&ch[j]) || EXCLUDE.contains(&ch[j + 1]) {
+                    ch[j] += 1;
+                    ch[j + 1] -= 1;
+                    again = true;
+                }
+            }
+        }
+        for (j, c) in ch.iter().enumerate() {
+            asc[4 * j + i] = *c;
+        }
+    }
+    core::array::from_fn(|i| asc[(i + 15) % 16])
 }
 
 /// The data checksum of raw big-endian data bytes (the zero padding of the last block and
@@ -410,6 +441,23 @@ impl Header {
         Ok(())
     }
 
+    /// Ends the header with a `CHECKSUM` card whose value makes the ones' complement sum of
+    /// the whole HDU (this header and a data unit of checksum `datasum`) all ones, as the FITS
+    /// checksum convention defines (the 16-character ASCII encoding of its complement).
+    fn seal(mut self, datasum: u32) -> Vec<u8> {
+        let at = self.bytes.len();
+        // Rendered as `CHECKSUM= '0000000000000000' / ...`: the value is at columns 12-27.
+        let placeholder = render("CHECKSUM", Some(&Value::Text("0".repeat(16))), "HDU checksum (FITS convention)");
+        if let Ok(card) = placeholder {
+            self.bytes.extend_from_slice(&card);
+        }
+        let mut bytes = self.finish();
+        let words = bytes.chunks_exact(4).map(|c| u32::from_be_bytes([c[0], c[1], c[2], c[3]]));
+        let sum = ones_complement_sum(words.chain(std::iter::once(datasum)));
+        bytes[at + 11..at + 27].copy_from_slice(&checksum_chars(!sum));
+        bytes
+    }
+
     fn finish(mut self) -> Vec<u8> {
         let mut end = b"END".to_vec();
         end.resize(CARD, b' ');
@@ -501,7 +549,9 @@ fn render(keyword: &str, value: Option<&Value>, comment: &str) -> Result<[u8; CA
             if s.len() > CARD - 10 {
                 return Err(unwritable(format!("string {t:?} is longer than fits on a card")));
             }
-            s
+            // Fixed format: the comment after column 30, as astropy renders the card again
+            // (its CHECKSUM check re-renders the CHECKSUM card, which must come out the same).
+            format!("{s:<20}")
         }
     };
     let mut field = text;

@@ -18,10 +18,11 @@
 //! [solver]                # iterations, alpha_scale or alpha (exactly one), r0 (m at 500 nm),
 //!                         # wavelet = "db1".."db4", levels = "full" | integer
 //! [control]               # loop = "closed" | "open", gain
-//! [simulation]            # loop_rate (Hz), steps, settle, evaluate_every, wavelength_um,
+//! [simulation]            # loop_rate (Hz), steps, settle, evaluate_every, wavelength_um
+//!                         # or wavelengths_um = [..] (the first the headline one),
 //!                         # probes_arcsec = [[x, y], ...], pupil_samples, wfs_oversampling,
 //!                         # lgs_jitter_arcsec, noise, seed, psf
-//! [simulation.atmosphere] # r0 (m at 500 nm), outer_scale (m)
+//! [simulation.atmosphere] # name (optional), r0 (m at 500 nm), outer_scale (m)
 //! [[simulation.atmosphere.layers]]  # height (m), fraction, wind_speed (m/s),
 //!                                   # wind_direction_deg (from +x towards +y)
 //! ```
@@ -295,7 +296,11 @@ struct SimulationDoc {
     steps: usize,
     settle: usize,
     evaluate_every: usize,
-    wavelength_um: f64,
+    /// One evaluation wavelength, or a list (`wavelengths_um`): exactly one of the two.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    wavelength_um: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    wavelengths_um: Option<Vec<f64>>,
     #[serde(deserialize_with = "pair::exact_list")]
     probes_arcsec: Vec<[f64; 2]>,
     pupil_samples: usize,
@@ -324,6 +329,9 @@ struct SpotElongationDoc {
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct AtmosphereDoc {
+    /// The profile's name (optional; empty when omitted).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    name: String,
     r0: f64,
     outer_scale: f64,
     layers: Vec<TurbulentLayerDoc>,
@@ -544,7 +552,9 @@ impl Document {
                 steps: sim.steps,
                 settle: sim.settle,
                 evaluate_every: sim.evaluate_every,
-                wavelength_um: micrometres_from_metres(sim.wavelength),
+                wavelength_um: (sim.wavelengths.len() == 1).then(|| micrometres_from_metres(sim.wavelengths[0])),
+                wavelengths_um: (sim.wavelengths.len() != 1)
+                    .then(|| sim.wavelengths.iter().map(|&w| micrometres_from_metres(w)).collect()),
                 probes_arcsec: sim.probes.iter().map(|&d| pair64(d)).collect(),
                 pupil_samples: sim.pupil_samples,
                 wfs_oversampling: sim.wfs_oversampling,
@@ -558,6 +568,7 @@ impl Document {
                     spot_size_arcsec: arcsec_from_radians(e.spot_size),
                 }),
                 atmosphere: AtmosphereDoc {
+                    name: sim.atmosphere.name.clone(),
                     r0: sim.atmosphere.r0,
                     outer_scale: sim.atmosphere.outer_scale,
                     layers: sim
@@ -666,6 +677,16 @@ impl Document {
             }
         };
         let sim = self.simulation;
+        let wavelengths: Vec<f64> = match (sim.wavelength_um, sim.wavelengths_um) {
+            (Some(w), None) => vec![metres_from_micrometres(w)],
+            (None, Some(ws)) => ws.into_iter().map(metres_from_micrometres).collect(),
+            (Some(_), Some(_)) => {
+                return Err("[simulation]: give exactly one of wavelength_um and wavelengths_um, not both".into())
+            }
+            (None, None) => {
+                return Err("[simulation]: give wavelength_um = W or wavelengths_um = [W, ...] (micrometres)".into())
+            }
+        };
         // The true atmosphere's fractions are fractions of the whole C_n^2: they sum to 1. (This
         // also catches a file cut after one of its last `[[simulation.atmosphere.layers]]`.)
         let total: f64 = sim.atmosphere.layers.iter().map(|l| l.fraction).sum();
@@ -712,6 +733,7 @@ impl Document {
             },
             simulation: Simulation {
                 atmosphere: Atmosphere {
+                    name: sim.atmosphere.name,
                     r0: sim.atmosphere.r0,
                     outer_scale: sim.atmosphere.outer_scale,
                     layers: sim
@@ -730,7 +752,7 @@ impl Document {
                 steps: sim.steps,
                 settle: sim.settle,
                 evaluate_every: sim.evaluate_every,
-                wavelength: metres_from_micrometres(sim.wavelength_um),
+                wavelengths,
                 probes: sim.probes_arcsec.into_iter().map(pair64).collect(),
                 pupil_samples: sim.pupil_samples,
                 wfs_oversampling: sim.wfs_oversampling,

@@ -5,9 +5,10 @@
 pub mod plots;
 pub mod progress;
 pub mod provenance;
+pub mod run_files;
 pub mod summary;
 pub mod telemetry;
 
-pub use plots::{rms_over_time_png, strehl_map_png, PlotError};
+pub use plots::{maps_png, rms_over_time_png, strehl_map_png, GuideStarMark, Panel, PlotError};
 pub use summary::{to_json, Summary};
 pub use telemetry::{Keep, Telemetry, TelemetryLayout};

@@ -1,5 +1,6 @@
-//! PNG plots of a run: the Strehl map over the field ([`strehl_map_png`]) and residual RMS
-//! against time ([`rms_over_time_png`]). Each returns the PNG file's bytes, for the caller
+//! PNG plots of a run: the Strehl map over the field with the guide stars
+//! ([`strehl_map_png`]), residual RMS against time with markers ([`rms_over_time_png`]), and
+//! mosaics of 2-D maps such as residual phases and mirror surfaces ([`maps_png`]). Each returns the PNG file's bytes, for the caller
 //! to write through [`crate::files::OutputDir`].
 //!
 //! Drawn with `plotters` into an RGB buffer and encoded with `png`. Text needs a font, and a
@@ -63,19 +64,39 @@ fn render(
     Ok(out)
 }
 
+/// A guide star to mark on the Strehl map.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GuideStarMark {
+    /// Direction `[x, y]`, arcsec.
+    pub direction_arcsec: [f64; 2],
+    /// A laser guide star (else natural).
+    pub laser: bool,
+}
+
 /// A map of the Strehl ratio over the field: one square per probe direction (arcsec on both
 /// axes), coloured on a viridis scale and labelled with its value in percent, a colour bar,
-/// and the central 1 arcmin diameter drawn as a circle. `strehl` holds fractions (0 to 1);
-/// a non-finite value is drawn grey and labelled "n/a".
-pub fn strehl_map_png(probes_arcsec: &[[f64; 2]], strehl: &[f64], title: &str) -> Result<Vec<u8>, PlotError> {
+/// the central 1 arcmin diameter drawn as a circle, and the guide stars (lasers as orange
+/// stars, natural stars as red diamonds). `strehl` holds fractions (0 to 1); a non-finite
+/// value is drawn grey and labelled "n/a".
+pub fn strehl_map_png(
+    probes_arcsec: &[[f64; 2]],
+    strehl: &[f64],
+    title: &str,
+    guide_stars: &[GuideStarMark],
+) -> Result<Vec<u8>, PlotError> {
     if probes_arcsec.len() != strehl.len() {
         return Err(PlotError(format!("{} probe directions but {} Strehl values", probes_arcsec.len(), strehl.len())));
     }
     if probes_arcsec.is_empty() {
         return Err(PlotError("no probe directions to plot".into()));
     }
-    if probes_arcsec.iter().flatten().any(|v| !v.is_finite()) {
-        return Err(PlotError("a probe direction is not finite".into()));
+    if probes_arcsec
+        .iter()
+        .flatten()
+        .chain(guide_stars.iter().flat_map(|g| &g.direction_arcsec))
+        .any(|v| !v.is_finite())
+    {
+        return Err(PlotError("a probe or guide-star direction is not finite".into()));
     }
     // Half the side of a cell: just under half the closest spacing of two probes.
     let mut spacing = f64::INFINITY;
@@ -94,6 +115,10 @@ pub fn strehl_map_png(probes_arcsec: &[[f64; 2]], strehl: &[f64], title: &str) -
         x1 = x1.max(p[0] + half);
         y0 = y0.min(p[1] - half);
         y1 = y1.max(p[1] + half);
+    }
+    for g in guide_stars {
+        let [x, y] = g.direction_arcsec;
+        (x0, x1, y0, y1) = (x0.min(x - 4.0), x1.max(x + 4.0), y0.min(y - 4.0), y1.max(y + 4.0));
     }
     // Square axes that hold every cell and the central 1 arcmin circle, with a margin.
     let centre = [(x0 + x1) / 2.0, (y0 + y1) / 2.0];
@@ -172,6 +197,31 @@ pub fn strehl_map_png(probes_arcsec: &[[f64; 2]], strehl: &[f64], title: &str) -
                 Text::new(label.clone(), (p[0], p[1]), font(label_size).color(text).pos(text_anchor()))
             }))
             .map_err(fail)?;
+        let lasers: Vec<(f64, f64)> =
+            guide_stars.iter().filter(|g| g.laser).map(|g| (g.direction_arcsec[0], g.direction_arcsec[1])).collect();
+        let naturals: Vec<(f64, f64)> =
+            guide_stars.iter().filter(|g| !g.laser).map(|g| (g.direction_arcsec[0], g.direction_arcsec[1])).collect();
+        let orange = RGBColor(255, 140, 0);
+        if !lasers.is_empty() {
+            chart
+                .draw_series(lasers.iter().map(|&p| {
+                    EmptyElement::at(p) + Polygon::new(star(0.0, 0.0, 11.0), orange.filled()) + star_outline(11.0)
+                }))
+                .map_err(fail)?
+                .label("laser guide star")
+                .legend(move |(x, y)| Polygon::new(star(x as f64, y as f64, 7.0), orange.filled()));
+        }
+        if !naturals.is_empty() {
+            chart
+                .draw_series(naturals.iter().map(|&p| {
+                    EmptyElement::at(p)
+                        + Polygon::new(vec![(0, -10), (9, 0), (0, 10), (-9, 0)], RED.filled())
+                        + PathElement::new(vec![(0, -10), (9, 0), (0, 10), (-9, 0), (0, -10)], BLACK.stroke_width(1))
+                }))
+                .map_err(fail)?
+                .label("natural guide star")
+                .legend(|(x, y)| Polygon::new(vec![(x, y - 6), (x + 6, y), (x, y + 6), (x - 6, y)], RED.filled()));
+        }
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::LowerRight)
@@ -211,6 +261,27 @@ pub fn strehl_map_png(probes_arcsec: &[[f64; 2]], strehl: &[f64], title: &str) -
     })
 }
 
+/// A five-pointed star of outer radius `r` pixels around `(x, y)` (pixel offsets).
+fn star<T: From<i32>>(x: f64, y: f64, r: f64) -> Vec<(T, T)>
+where
+    (T, T): Clone,
+{
+    (0..10)
+        .map(|k| {
+            let radius = if k % 2 == 0 { r } else { 0.42 * r };
+            let a = std::f64::consts::PI * (k as f64 / 5.0 - 0.5);
+            (T::from((x + radius * a.cos()).round() as i32), T::from((y + radius * a.sin()).round() as i32))
+        })
+        .collect()
+}
+
+/// The black outline of [`star`] at the origin.
+fn star_outline(r: f64) -> PathElement<(i32, i32)> {
+    let mut points: Vec<(i32, i32)> = star(0.0, 0.0, r);
+    points.push(points[0]);
+    PathElement::new(points, BLACK.stroke_width(1))
+}
+
 fn text_anchor() -> plotters::style::text_anchor::Pos {
     use plotters::style::text_anchor::{HPos, Pos, VPos};
     Pos::new(HPos::Center, VPos::Center)
@@ -230,10 +301,16 @@ const LINE_COLOURS: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
 ];
 
-/// A line plot of residual RMS (nm) against time (s), one line per named series with a
-/// legend. Each series has one value per entry of `time_s`; non-finite values break the
-/// line.
-pub fn rms_over_time_png(time_s: &[f64], series: &[(&str, Vec<f64>)], title: &str) -> Result<Vec<u8>, PlotError> {
+/// A line plot of residual RMS (nm) against time (s) on a logarithmic RMS axis, one line per
+/// named series with a legend, and a dashed vertical line at each `(label, time)` of
+/// `markers` (the settling time, say). Each series has one value per entry of `time_s`;
+/// non-finite and non-positive values break the line.
+pub fn rms_over_time_png(
+    time_s: &[f64],
+    series: &[(&str, Vec<f64>)],
+    title: &str,
+    markers: &[(&str, f64)],
+) -> Result<Vec<u8>, PlotError> {
     if let Some((name, values)) = series.iter().find(|(_, v)| v.len() != time_s.len()) {
         return Err(PlotError(format!("series {name:?} has {} values for {} times", values.len(), time_s.len())));
     }
@@ -247,21 +324,25 @@ pub fn rms_over_time_png(time_s: &[f64], series: &[(&str, Vec<f64>)], title: &st
         t0 -= 0.5;
         t1 += 0.5;
     }
-    let top = series.iter().flat_map(|(_, v)| v.iter().copied()).filter(|v| v.is_finite()).fold(0.0f64, f64::max);
-    let top = if top > 0.0 { top * 1.08 } else { 1.0 };
+    let usable = |v: &f64| v.is_finite() && *v > 0.0;
+    let values = || series.iter().flat_map(|(_, v)| v.iter().copied()).filter(usable);
+    let top = values().fold(0.0f64, f64::max);
+    let bottom = values().fold(f64::INFINITY, f64::min);
+    let (bottom, top) = if top > 0.0 { (bottom * 0.8, top * 1.25) } else { (0.1, 1.0) };
+    let (bottom, top) = if top / bottom < 2.0 { (bottom / 1.5, top * 1.5) } else { (bottom, top) };
     render(1000, 600, |root| {
         let mut chart = ChartBuilder::on(root)
-            .caption(title, font(24.0))
+            .caption(title, font(22.0))
             .margin(16)
             .x_label_area_size(56)
             .y_label_area_size(80)
-            .build_cartesian_2d(t0..t1, 0.0..top)
+            .build_cartesian_2d(t0..t1, (bottom..top).log_scale())
             .map_err(fail)?;
         chart
             .configure_mesh()
             .x_desc("time [s]")
             .y_desc("RMS [nm]")
-            .y_label_formatter(&|v| if top > 20.0 { format!("{v:.0}") } else { format!("{v:.2}") })
+            .y_label_formatter(&|v| if *v >= 10.0 { format!("{v:.0}") } else { format!("{v:.2}") })
             .label_style(font(16.0))
             .axis_desc_style(font(18.0))
             .light_line_style(RGBColor(235, 235, 235))
@@ -270,10 +351,10 @@ pub fn rms_over_time_png(time_s: &[f64], series: &[(&str, Vec<f64>)], title: &st
         for (index, (name, values)) in series.iter().enumerate() {
             let colour = LINE_COLOURS[index % LINE_COLOURS.len()];
             let style = colour.stroke_width(2);
-            // Contiguous runs of finite points.
+            // Contiguous runs of drawable points.
             let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
             for (&t, &v) in time_s.iter().zip(values) {
-                if t.is_finite() && v.is_finite() {
+                if t.is_finite() && usable(&v) {
                     runs.last_mut().expect("one run at least").push((t, v));
                 } else if !runs.last().expect("one run at least").is_empty() {
                     runs.push(Vec::new());
@@ -290,6 +371,27 @@ pub fn rms_over_time_png(time_s: &[f64], series: &[(&str, Vec<f64>)], title: &st
                 }
             }
         }
+        for (label, t) in markers.iter().filter(|(_, t)| t.is_finite() && *t >= t0 && *t <= t1) {
+            let grey = RGBColor(90, 90, 90);
+            let dashes: Vec<PathElement<(f64, f64)>> = (0..40)
+                .filter(|k| k % 2 == 0)
+                .map(|k| {
+                    let at = |f: f64| bottom * (top / bottom).powf(f);
+                    PathElement::new(
+                        vec![(*t, at(k as f64 / 40.0)), (*t, at((k + 1) as f64 / 40.0))],
+                        grey.stroke_width(2),
+                    )
+                })
+                .collect();
+            chart.draw_series(dashes).map_err(fail)?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!(" {label}"),
+                    (*t, bottom * (top / bottom).powf(0.04)),
+                    font(14.0).color(&grey),
+                )))
+                .map_err(fail)?;
+        }
         if !series.is_empty() {
             chart
                 .configure_series_labels()
@@ -300,6 +402,100 @@ pub fn rms_over_time_png(time_s: &[f64], series: &[(&str, Vec<f64>)], title: &st
                 .draw()
                 .map_err(fail)?;
         }
+        Ok(())
+    })
+}
+
+/// One panel of [`maps_png`]: a square `side x side` map (row-major, row 0 at the bottom:
+/// `y` upwards), NaN where there is nothing (drawn light grey).
+pub struct Panel<'a> {
+    /// The panel's label.
+    pub label: String,
+    /// The values.
+    pub values: &'a [f32],
+    /// Points per side.
+    pub side: usize,
+}
+
+/// A diverging blue-white-red colour for `t` in `[-1, 1]`.
+fn diverging(t: f64) -> RGBColor {
+    let t = t.clamp(-1.0, 1.0);
+    let (blue, red) = ((33.0, 102.0, 172.0), (178.0, 24.0, 43.0));
+    let mix = |a: f64, b: f64, f: f64| (a + (b - a) * f).round() as u8;
+    if t < 0.0 {
+        let f = -t;
+        RGBColor(mix(255.0, blue.0, f), mix(255.0, blue.1, f), mix(255.0, blue.2, f))
+    } else {
+        RGBColor(mix(255.0, red.0, t), mix(255.0, red.1, t), mix(255.0, red.2, t))
+    }
+}
+
+/// A mosaic of 2-D maps on one symmetric diverging colour scale (`-m .. m`, `m` the largest
+/// magnitude over all panels) with a colour bar in `unit`: residual phase maps per probe, or
+/// mirror surfaces per mirror.
+pub fn maps_png(panels: &[Panel<'_>], title: &str, unit: &str) -> Result<Vec<u8>, PlotError> {
+    if panels.is_empty() {
+        return Err(PlotError("no maps to draw".into()));
+    }
+    if let Some(p) = panels.iter().find(|p| p.side == 0 || p.values.len() != p.side * p.side) {
+        return Err(PlotError(format!("map {:?} holds {} values, not {}^2", p.label, p.values.len(), p.side)));
+    }
+    let magnitude = panels
+        .iter()
+        .flat_map(|p| p.values.iter())
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, |m, v| m.max(v.abs() as f64));
+    let magnitude = if magnitude > 0.0 { magnitude } else { 1.0 };
+    let columns = (panels.len() as f64).sqrt().ceil() as usize;
+    let rows = panels.len().div_ceil(columns);
+    let cell = (1000 / columns as u32).clamp(120, 320);
+    // Wide enough for the title even with one panel.
+    let maps_width = (cell * columns as u32).max(860);
+    let (width, height) = (maps_width + 110, cell * rows as u32 + 60);
+    render(width, height, |root| {
+        let (maps, bar) = root.split_horizontally(maps_width);
+        let maps = maps.titled(title, font(20.0)).map_err(fail)?;
+        let areas = maps.split_evenly((rows, columns));
+        for (area, panel) in areas.iter().zip(panels) {
+            let (w, h) = area.dim_in_pixel();
+            let label_height = 18;
+            let size = (w.min(h.saturating_sub(label_height)) as usize).saturating_sub(6).max(1);
+            let offset = ((w as usize - size) / 2, label_height as usize);
+            for py in 0..size {
+                // Row 0 of the map at the bottom of the panel.
+                let row = panel.side - 1 - (py * panel.side / size);
+                for px in 0..size {
+                    let v = panel.values[row * panel.side + px * panel.side / size];
+                    let colour = if v.is_finite() { diverging(v as f64 / magnitude) } else { RGBColor(225, 225, 225) };
+                    area.draw_pixel(((offset.0 + px) as i32, (offset.1 + py) as i32), &colour).map_err(fail)?;
+                }
+            }
+            area.draw(&Text::new(panel.label.clone(), (offset.0 as i32, 2), font(14.0))).map_err(fail)?;
+        }
+        let mut scale = ChartBuilder::on(&bar)
+            .margin_top(48)
+            .margin_bottom(24)
+            .margin_right(8)
+            .y_label_area_size(62)
+            .caption(unit, font(14.0))
+            .build_cartesian_2d(0.0..1.0, -magnitude..magnitude)
+            .map_err(fail)?;
+        scale
+            .configure_mesh()
+            .disable_mesh()
+            .disable_x_axis()
+            .label_style(font(13.0))
+            .y_label_formatter(&|v| format!("{v:.0}"))
+            .draw()
+            .map_err(fail)?;
+        let steps = 200;
+        scale
+            .draw_series((0..steps).map(|k| {
+                let a = -magnitude + 2.0 * magnitude * k as f64 / steps as f64;
+                let b = -magnitude + 2.0 * magnitude * (k + 1) as f64 / steps as f64;
+                Rectangle::new([(0.0, a), (1.0, b)], diverging((a + b) / 2.0 / magnitude).filled())
+            }))
+            .map_err(fail)?;
         Ok(())
     })
 }

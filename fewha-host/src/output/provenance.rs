@@ -27,6 +27,9 @@ pub struct Provenance {
     pub outer_scale_m: f64,
     /// Its turbulent layers.
     pub atmosphere_layers: usize,
+    /// Its name (`[simulation.atmosphere] name`; empty when the scenario gives none).
+    #[serde(default)]
+    pub atmosphere: String,
 }
 
 impl Provenance {
@@ -42,13 +45,17 @@ impl Provenance {
             r0_m: atmosphere.r0,
             outer_scale_m: atmosphere.outer_scale,
             atmosphere_layers: atmosphere.layers.len(),
+            atmosphere: atmosphere.name.clone(),
         }
     }
 
     /// The FITS primary-header cards. `DATE` in the standard's form (UTC, no zone letter);
     /// the scenario name is cut to the 68 characters of a string card.
     pub fn cards(&self) -> Vec<Card> {
-        let name: String = self.scenario.chars().filter(|c| c.is_ascii() && !c.is_ascii_control()).take(68).collect();
+        let printable = |text: &str| -> String {
+            text.chars().filter(|c| c.is_ascii() && !c.is_ascii_control()).take(68).collect()
+        };
+        let name = printable(&self.scenario);
         let seed = match i64::try_from(self.seed) {
             Ok(seed) => Card::new("SEED", seed, "seed of atmosphere, noise and jitter"),
             Err(_) => Card::new("SEED", self.seed.to_string(), "seed of atmosphere, noise and jitter"),
@@ -62,6 +69,7 @@ impl Provenance {
             Card::new("R0", self.r0_m, "[m] Fried parameter at 500 nm"),
             Card::new("L0", self.outer_scale_m, "[m] outer scale"),
             Card::new("NATMLAY", self.atmosphere_layers, "turbulent layers of the atmosphere"),
+            Card::new("ATMOS", printable(&self.atmosphere), "name of the atmosphere profile"),
         ]
     }
 }

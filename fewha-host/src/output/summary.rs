@@ -37,8 +37,14 @@ pub struct Summary {
     pub settle: usize,
     /// Loop rate, Hz.
     pub loop_rate_hz: f64,
-    /// Evaluation wavelength, micrometres.
+    /// Headline evaluation wavelength (the first of `wavelengths_um`), micrometres.
     pub wavelength_um: f64,
+    /// Every evaluation wavelength, micrometres.
+    #[serde(default)]
+    pub wavelengths_um: Vec<f64>,
+    /// The diffraction limit per wavelength (with the PSFs).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub diffraction_limit: Vec<DiffractionLimit>,
     /// One record per probe direction, in the simulation's order.
     pub probes: Vec<ProbeRecord>,
     /// Means over the field.
@@ -55,6 +61,10 @@ pub struct Summary {
     /// Where the numbers come from: version, commit, date, scenario, seed, atmosphere.
     #[serde(default)]
     pub provenance: Provenance,
+    /// The first evaluation time (s) at which the field-mean residual RMS came within 20 %
+    /// of its long-exposure mean (`None` when it never did, or nothing was averaged).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settling_time_s: Option<f64>,
     /// The error budget (`simulate --budget`; absent without it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub budget: Option<ErrorBudget>,
@@ -75,6 +85,11 @@ impl Summary {
         telemetry: Option<TelemetryRows>,
     ) -> Result<Self, fewha_core::Error> {
         let sim = &scenario.simulation;
+        let grid = crate::sim::pupil::PupilGrid::cell_centres(
+            scenario.reconstructor.telescope.diameter as f64,
+            scenario.reconstructor.telescope.obstruction as f64,
+            sim.pupil_samples,
+        );
         let probes: Vec<ProbeRecord> = result
             .probes
             .iter()
@@ -92,7 +107,27 @@ impl Summary {
                     tip_tilt_removed_rms_nm: corrected.tip_tilt_removed,
                     uncorrected_tip_tilt_rms_nm: open.tip_tilt,
                     uncorrected_tip_tilt_removed_rms_nm: open.tip_tilt_removed,
-                    psf_strehl: result.psfs.get(i).map(|psf| psf.strehl()),
+                    psf_strehl: result.psfs.first().and_then(|set| set.corrected.get(i)).map(|psf| psf.strehl()),
+                    strehl_by_wavelength: (0..sim.wavelengths.len()).map(|k| p.strehl_at(k)).collect(),
+                    uncorrected_strehl_by_wavelength: (0..sim.wavelengths.len()).map(|k| p.open_strehl_at(k)).collect(),
+                    psf: result
+                        .psfs
+                        .iter()
+                        .filter_map(|set| {
+                            let (c, o) = (set.corrected.get(i)?, set.open.get(i)?);
+                            let mas = set.diffraction.pixel_radians(&grid) / ARCSEC * 1e3;
+                            let (fc, fo) = (c.figures(), o.figures());
+                            Some(PsfRecord {
+                                wavelength_um: set.wavelength() * 1e6,
+                                strehl: c.strehl(),
+                                fwhm_mas: fc.fwhm * mas,
+                                ee50_radius_mas: fc.ee50_radius * mas,
+                                uncorrected_strehl: o.strehl(),
+                                uncorrected_fwhm_mas: fo.fwhm * mas,
+                                uncorrected_ee50_radius_mas: fo.ee50_radius * mas,
+                            })
+                        })
+                        .collect(),
                 }
             })
             .collect();
@@ -107,15 +142,52 @@ impl Summary {
             complete: result.steps_done == sim.steps,
             settle: sim.settle,
             loop_rate_hz: sim.loop_rate,
-            wavelength_um: sim.wavelength * 1e6,
+            wavelength_um: sim.wavelength() * 1e6,
+            wavelengths_um: sim.wavelengths.iter().map(|w| w * 1e6).collect(),
+            diffraction_limit: result
+                .psfs
+                .iter()
+                .map(|set| {
+                    let mas = set.diffraction.pixel_radians(&grid) / ARCSEC * 1e3;
+                    let f = set.diffraction.figures();
+                    DiffractionLimit {
+                        wavelength_um: set.wavelength() * 1e6,
+                        fwhm_mas: f.fwhm * mas,
+                        ee50_radius_mas: f.ee50_radius * mas,
+                        pixel_mas: mas,
+                    }
+                })
+                .collect(),
             field: FieldMeans::from_probes(&probes),
             probes,
             reconstruction_ms: TimeStats::from_samples(&result.step_ms),
             simulation_ms: TimeStats::from_samples(&result.simulation_ms),
             telemetry,
+            settling_time_s: settling_time(result),
             budget: None,
         })
     }
+}
+
+/// How close to its long-exposure mean the field-mean RMS must come to count as settled.
+pub const SETTLED_WITHIN: f64 = 1.2;
+
+/// The first evaluation time at which the field-mean RMS is within [`SETTLED_WITHIN`] of the
+/// RMS of its long exposure (the mean variance over probes and evaluations after `settle`).
+fn settling_time(result: &RunResult) -> Option<f64> {
+    let probes = result.probes.len();
+    if probes == 0 || result.probes.iter().all(|p| p.count == 0) {
+        return None;
+    }
+    let long = (result.probes.iter().map(|p| p.rms().powi(2)).sum::<f64>() / probes as f64).sqrt();
+    result
+        .times
+        .iter()
+        .zip(&result.rms_series)
+        .find(|(_, rms)| {
+            (rms.iter().map(|r| r * r).sum::<f64>() / rms.len().max(1) as f64).sqrt() <= SETTLED_WITHIN * long
+        })
+        .map(|(t, _)| *t)
 }
 
 /// An f32 value as the f64 of its shortest decimal (`0.6`, not `0.6000000238418579`): what
@@ -229,7 +301,7 @@ pub struct FootprintSummary {
 }
 
 /// The results in one probe direction.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ProbeRecord {
     /// Direction `[x, y]`, arcsec.
     pub direction_arcsec: [f64; 2],
@@ -257,10 +329,52 @@ pub struct ProbeRecord {
     /// Strehl ratio of the long-exposure FFT point-spread function, when computed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub psf_strehl: Option<f64>,
+    /// Long-exposure Strehl (extended Marechal) at each evaluation wavelength
+    /// (`wavelengths_um` order; the first is `strehl`).
+    #[serde(default)]
+    pub strehl_by_wavelength: Vec<f64>,
+    /// The same without correction.
+    #[serde(default)]
+    pub uncorrected_strehl_by_wavelength: Vec<f64>,
+    /// The FFT PSFs' figures per wavelength, when computed.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub psf: Vec<PsfRecord>,
+}
+
+/// A probe's long-exposure PSF at one wavelength, corrected and uncorrected.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PsfRecord {
+    /// Wavelength, micrometres.
+    pub wavelength_um: f64,
+    /// Corrected: peak over the diffraction-limited peak.
+    pub strehl: f64,
+    /// Corrected: full width at half maximum, milliarcseconds.
+    pub fwhm_mas: f64,
+    /// Corrected: radius about the axis enclosing half the light, milliarcseconds.
+    pub ee50_radius_mas: f64,
+    /// Uncorrected (open loop): peak over the diffraction-limited peak.
+    pub uncorrected_strehl: f64,
+    /// Uncorrected: FWHM, milliarcseconds.
+    pub uncorrected_fwhm_mas: f64,
+    /// Uncorrected: half-light radius, milliarcseconds.
+    pub uncorrected_ee50_radius_mas: f64,
+}
+
+/// The diffraction limit at one wavelength.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DiffractionLimit {
+    /// Wavelength, micrometres.
+    pub wavelength_um: f64,
+    /// FWHM of the diffraction-limited PSF, milliarcseconds.
+    pub fwhm_mas: f64,
+    /// Its half-light radius, milliarcseconds.
+    pub ee50_radius_mas: f64,
+    /// PSF pixel size, milliarcseconds (`lambda / (2 D)`).
+    pub pixel_mas: f64,
 }
 
 /// Means of the probe records.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FieldMeans {
     /// Over all probes (`None` when there are none).
     pub all: Option<Means>,
@@ -269,7 +383,7 @@ pub struct FieldMeans {
 }
 
 /// Means over a set of probes.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Means {
     /// Probes averaged.
     pub probes: usize,
@@ -281,6 +395,9 @@ pub struct Means {
     pub uncorrected_strehl: f64,
     /// Mean uncorrected RMS, nm.
     pub uncorrected_rms_nm: f64,
+    /// Mean corrected Strehl at each evaluation wavelength.
+    #[serde(default)]
+    pub strehl_by_wavelength: Vec<f64>,
 }
 
 /// Statistics of per-step times, ms.
@@ -326,9 +443,18 @@ impl TimeStats {
 impl Means {
     /// The means of `records` (`None` when empty).
     pub fn of<'a>(records: impl IntoIterator<Item = &'a ProbeRecord>) -> Option<Self> {
-        let mut m = Means { probes: 0, strehl: 0.0, rms_nm: 0.0, uncorrected_strehl: 0.0, uncorrected_rms_nm: 0.0 };
+        let mut m = Means {
+            probes: 0,
+            strehl: 0.0,
+            rms_nm: 0.0,
+            uncorrected_strehl: 0.0,
+            uncorrected_rms_nm: 0.0,
+            strehl_by_wavelength: Vec::new(),
+        };
         for r in records {
             m.probes += 1;
+            m.strehl_by_wavelength.resize(r.strehl_by_wavelength.len(), 0.0);
+            m.strehl_by_wavelength.iter_mut().zip(&r.strehl_by_wavelength).for_each(|(a, b)| *a += b);
             m.strehl += r.strehl;
             m.rms_nm += r.rms_nm;
             m.uncorrected_strehl += r.uncorrected_strehl;
@@ -342,6 +468,7 @@ impl Means {
         m.rms_nm /= n;
         m.uncorrected_strehl /= n;
         m.uncorrected_rms_nm /= n;
+        m.strehl_by_wavelength.iter_mut().for_each(|s| *s /= n);
         Some(m)
     }
 }

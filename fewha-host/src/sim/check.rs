@@ -148,7 +148,13 @@ fn check_loop(sim: &Simulation) -> Result<(), SettingError> {
 }
 
 fn check_evaluation(sim: &Simulation) -> Result<(), SettingError> {
-    positive(sim.wavelength, "simulation.wavelength_um")?;
+    let key = if sim.wavelengths.len() == 1 { "simulation.wavelength_um" } else { "simulation.wavelengths_um" };
+    if sim.wavelengths.is_empty() || sim.wavelengths.len() > super::settings::MAX_WAVELENGTHS {
+        return Err(error(key, format!("must hold 1 to {} wavelengths", super::settings::MAX_WAVELENGTHS)));
+    }
+    for &w in &sim.wavelengths {
+        positive(w, key)?;
+    }
     if sim.probes.is_empty() {
         return Err(error("simulation.probes_arcsec", "needs at least one probe direction"));
     }
@@ -224,9 +230,9 @@ mod tests {
             ("simulation.probes_arcsec[1]", Box::new(|s| s.simulation.probes[0] = [1e6 * ARCSEC, 0.0])),
             ("simulation.pupil_samples", Box::new(|s| s.simulation.pupil_samples = 0)),
             ("simulation.pupil_samples", Box::new(|s| s.simulation.pupil_samples = 100_000)),
-            ("simulation.wavelength_um", Box::new(|s| s.simulation.wavelength = 0.0)),
-            ("simulation.wavelength_um", Box::new(|s| s.simulation.wavelength = -2.2e-6)),
-            ("simulation.wavelength_um", Box::new(|s| s.simulation.wavelength = f64::NAN)),
+            ("simulation.wavelength_um", Box::new(|s| s.simulation.wavelengths = vec![0.0])),
+            ("simulation.wavelength_um", Box::new(|s| s.simulation.wavelengths = vec![-2.2e-6])),
+            ("simulation.wavelength_um", Box::new(|s| s.simulation.wavelengths = vec![f64::NAN])),
             ("simulation.lgs_jitter_arcsec", Box::new(|s| s.simulation.lgs_jitter = f64::NAN)),
             ("simulation.lgs_jitter_arcsec", Box::new(|s| s.simulation.lgs_jitter = -1e-7)),
             ("simulation.evaluate_every", Box::new(|s| s.simulation.evaluate_every = 0)),

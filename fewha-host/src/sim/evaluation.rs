@@ -101,21 +101,26 @@ pub fn wavefront(
         );
     }
     if let Some((dms, commands)) = mirrors {
-        let plane = |h: f64| (grid.origin + theta[0] * h, grid.origin + theta[1] * h, grid.step);
-        subtract_mirrors(dms, commands, plane, grid.n, out);
+        subtract_mirrors(dms, commands, conjugate_plane(grid, theta), grid.n, out);
     }
+}
+
+/// The evaluation grid seen in direction `theta` in the plane conjugated to height `h`:
+/// `(x0, y0, step)` (a natural source: no cone compression).
+pub fn conjugate_plane(grid: &PupilGrid, theta: [f64; 2]) -> impl Fn(f64) -> (f64, f64, f64) + '_ {
+    move |h: f64| (grid.origin + theta[0] * h, grid.origin + theta[1] * h, grid.step)
 }
 
 /// Long-exposure statistics of one probe direction.
 #[derive(Clone, Debug, Default)]
 pub struct ProbeStatistics {
-    /// Sum of the instantaneous Strehl ratios (corrected).
-    pub strehl_sum: f64,
+    /// Sums of the instantaneous Strehl ratios (corrected), one per evaluation wavelength.
+    pub strehl_sums: Vec<f64>,
     /// Sums of the residual variances (corrected), nm^2: piston removed, tip-tilt removed,
     /// tip-tilt.
     pub variance_sum: [f64; 3],
-    /// Sum of the instantaneous Strehl ratios without correction.
-    pub open_strehl_sum: f64,
+    /// Sums of the instantaneous Strehl ratios without correction, per wavelength.
+    pub open_strehl_sums: Vec<f64>,
     /// The same sums of the uncorrected variances, nm^2.
     pub open_variance_sum: [f64; 3],
     /// Evaluations averaged.
@@ -130,11 +135,16 @@ fn add_variances(sum: &mut [f64; 3], r: Residual) {
 }
 
 impl ProbeStatistics {
-    /// Adds one evaluation.
-    pub fn add(&mut self, corrected: Residual, open: Residual, wavelength: f64) {
-        self.strehl_sum += strehl(corrected.piston_removed, wavelength);
+    /// Adds one evaluation at the evaluation wavelengths `wavelengths` (m; the same list at
+    /// every call).
+    pub fn add(&mut self, corrected: Residual, open: Residual, wavelengths: &[f64]) {
+        self.strehl_sums.resize(wavelengths.len(), 0.0);
+        self.open_strehl_sums.resize(wavelengths.len(), 0.0);
+        for (k, &w) in wavelengths.iter().enumerate() {
+            self.strehl_sums[k] += strehl(corrected.piston_removed, w);
+            self.open_strehl_sums[k] += strehl(open.piston_removed, w);
+        }
         add_variances(&mut self.variance_sum, corrected);
-        self.open_strehl_sum += strehl(open.piston_removed, wavelength);
         add_variances(&mut self.open_variance_sum, open);
         self.count += 1;
     }
@@ -144,9 +154,20 @@ impl ProbeStatistics {
         Residual { piston_removed: rms(sums[0]), tip_tilt_removed: rms(sums[1]), tip_tilt: rms(sums[2]) }
     }
 
-    /// Long-exposure Strehl (mean of the instantaneous values).
+    /// Long-exposure Strehl at the headline (first) wavelength (mean of the instantaneous
+    /// values).
     pub fn strehl(&self) -> f64 {
-        self.strehl_sum / self.count.max(1) as f64
+        self.strehl_at(0)
+    }
+
+    /// Long-exposure Strehl at evaluation wavelength `k` (0 before any evaluation).
+    pub fn strehl_at(&self, k: usize) -> f64 {
+        self.strehl_sums.get(k).map_or(0.0, |s| s / self.count.max(1) as f64)
+    }
+
+    /// Uncorrected long-exposure Strehl at evaluation wavelength `k`.
+    pub fn open_strehl_at(&self, k: usize) -> f64 {
+        self.open_strehl_sums.get(k).map_or(0.0, |s| s / self.count.max(1) as f64)
     }
 
     /// RMS of the residual over the evaluations, nm: piston removed, tip-tilt removed,
@@ -160,9 +181,9 @@ impl ProbeStatistics {
         self.residual().piston_removed
     }
 
-    /// Uncorrected Strehl.
+    /// Uncorrected Strehl at the headline wavelength.
     pub fn open_strehl(&self) -> f64 {
-        self.open_strehl_sum / self.count.max(1) as f64
+        self.open_strehl_at(0)
     }
 
     /// Uncorrected RMS over the evaluations, nm (the three parts).

@@ -1,11 +1,13 @@
-//! Long-exposure point-spread functions by FFT (the optional check of the Marechal
-//! Strehl).
+//! Long-exposure point-spread functions by FFT, and the figures AO people read off them:
+//! Strehl ratio (peak against the diffraction-limited peak), FWHM and encircled energy.
 //!
 //! The complex pupil field `P exp(2 pi i W / lambda)` of a residual wavefront `W` (nm) on the
 //! evaluation grid is zero-padded by [`PADDING`], Fourier transformed, and its intensity
-//! accumulated over the evaluated steps. The Strehl ratio is the peak of the mean image over
-//! the peak of the diffraction-limited image `(sum P)^2` (tip-tilt residuals blur the long
-//! exposure, as they should).
+//! accumulated over the evaluated steps. Pixels are `lambda / (PADDING D)` on the sky. The
+//! image is normalised to unit sum (each pixel the fraction of the light it receives; the
+//! sum is exactly the pupil's energy by Parseval), so the diffraction-limited image's peak is
+//! `inside / N^2` for `inside` pupil points on an `N x N` padded grid, and the Strehl ratio
+//! is the image's peak over that (tip-tilt residuals blur the long exposure, as they should).
 
 use super::pupil::PupilGrid;
 use rustfft::num_complex::Complex;
@@ -15,44 +17,67 @@ use std::sync::Arc;
 /// Zero padding of the pupil grid (2: Nyquist sampling of the PSF).
 pub const PADDING: usize = 2;
 
-/// The long-exposure PSF of one direction.
+/// The long-exposure PSF of one direction at one wavelength.
 #[derive(Clone)]
 pub struct Psf {
     n: usize,
+    wavelength: f64,
     fft: Arc<dyn Fft<f64>>,
     field: Vec<Complex<f64>>,
     column: Vec<Complex<f64>>,
     sum: Vec<f64>,
     count: usize,
-    reference_peak: f64,
+    inside: f64,
 }
 
 impl std::fmt::Debug for Psf {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Psf").field("n", &self.n).field("count", &self.count).finish()
+        f.debug_struct("Psf")
+            .field("n", &self.n)
+            .field("wavelength", &self.wavelength)
+            .field("count", &self.count)
+            .finish()
     }
 }
 
 impl Psf {
-    /// An empty accumulator for wavefronts on `grid`.
-    pub fn new(grid: &PupilGrid) -> Self {
+    /// An empty accumulator for wavefronts on `grid` at `wavelength` (m).
+    pub fn new(grid: &PupilGrid, wavelength: f64) -> Self {
         let n = grid.n * PADDING;
-        let inside = grid.inside as f64;
         Self {
             n,
+            wavelength,
             fft: FftPlanner::new().plan_fft_forward(n),
             field: vec![Complex::new(0.0, 0.0); n * n],
             column: vec![Complex::new(0.0, 0.0); n],
             sum: vec![0.0; n * n],
             count: 0,
-            reference_peak: inside * inside,
+            inside: grid.inside as f64,
         }
     }
 
-    /// Adds the image of one residual wavefront (nm) at `wavelength` (m).
-    pub fn add(&mut self, grid: &PupilGrid, wavefront: &[f32], wavelength: f64) {
+    /// The diffraction-limited PSF of `grid` at `wavelength` (a flat wavefront).
+    pub fn diffraction_limited(grid: &PupilGrid, wavelength: f64) -> Self {
+        let mut psf = Self::new(grid, wavelength);
+        psf.add(grid, &vec![0.0; grid.n * grid.n]);
+        psf
+    }
+
+    /// Bytes one accumulator holds for a pupil grid of `pupil_samples` across.
+    pub fn bytes(pupil_samples: usize) -> u64 {
+        let n = (pupil_samples * PADDING) as u64;
+        n * n * 24 + n * 16
+    }
+
+    /// The wavelength, m.
+    pub fn wavelength(&self) -> f64 {
+        self.wavelength
+    }
+
+    /// Adds the image of one residual wavefront (nm).
+    pub fn add(&mut self, grid: &PupilGrid, wavefront: &[f32]) {
         let n = self.n;
-        let k = 2.0 * std::f64::consts::PI * 1e-9 / wavelength;
+        let k = 2.0 * std::f64::consts::PI * 1e-9 / self.wavelength;
         self.field.fill(Complex::new(0.0, 0.0));
         for i in 0..grid.n {
             for j in 0..grid.n {
@@ -79,21 +104,40 @@ impl Psf {
         self.count += 1;
     }
 
-    /// Strehl ratio of the long-exposure image.
-    pub fn strehl(&self) -> f64 {
-        let peak = self.sum.iter().copied().fold(0.0, f64::max);
-        peak / self.count.max(1) as f64 / self.reference_peak
+    /// Images accumulated.
+    pub fn count(&self) -> usize {
+        self.count
     }
 
-    /// The mean image, centred (zero frequency in the middle), normalised to the
-    /// diffraction-limited peak; `n x n` with `n` = [`Psf::size`].
+    /// The total of the accumulated intensities: `count N^2 inside` (Parseval).
+    fn total(&self) -> f64 {
+        self.count.max(1) as f64 * (self.n * self.n) as f64 * self.inside.max(1.0)
+    }
+
+    /// Strehl ratio of the long-exposure image: its peak over the diffraction-limited peak.
+    pub fn strehl(&self) -> f64 {
+        let peak = self.sum.iter().copied().fold(0.0, f64::max);
+        peak / self.total() / self.diffraction_peak()
+    }
+
+    /// The peak of the diffraction-limited image in this normalisation: `inside / N^2`.
+    pub fn diffraction_peak(&self) -> f64 {
+        self.inside / (self.n * self.n) as f64
+    }
+
+    /// The mean image, centred (zero frequency at pixel `(N/2, N/2)`), normalised to unit
+    /// sum; `N x N` with `N` = [`Psf::size`], row-major.
     pub fn image(&self) -> Vec<f32> {
+        self.centred().into_iter().map(|v| v as f32).collect()
+    }
+
+    fn centred(&self) -> Vec<f64> {
         let n = self.n;
-        let norm = self.count.max(1) as f64 * self.reference_peak;
-        let mut out = vec![0.0f32; n * n];
+        let norm = self.total();
+        let mut out = vec![0.0; n * n];
         for i in 0..n {
             for j in 0..n {
-                out[((i + n / 2) % n) * n + (j + n / 2) % n] = (self.sum[i * n + j] / norm) as f32;
+                out[((i + n / 2) % n) * n + (j + n / 2) % n] = self.sum[i * n + j] / norm;
             }
         }
         out
@@ -102,5 +146,149 @@ impl Psf {
     /// Pixels per side.
     pub fn size(&self) -> usize {
         self.n
+    }
+
+    /// Pixel size on the sky, radians: `lambda / (PADDING D)` for a pupil grid of `grid_step`
+    /// metres and `grid_n` points (`D = grid_n grid_step`).
+    pub fn pixel_radians(&self, grid: &PupilGrid) -> f64 {
+        self.wavelength / (self.n as f64 * grid.step)
+    }
+
+    /// The figures of the image, in pixels: FWHM and encircled energies.
+    pub fn figures(&self) -> PsfFigures {
+        figures(&self.centred(), self.n)
+    }
+}
+
+/// What a PSF image says, lengths in pixels (multiply by the pixel size).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PsfFigures {
+    /// Full width at half maximum: the mean of the widths along x and y through the peak,
+    /// each from the half-maximum crossings interpolated linearly between pixels.
+    pub fwhm: f64,
+    /// Radius about the optical axis (pixel `(N/2, N/2)`) enclosing half the light.
+    pub ee50_radius: f64,
+    /// Encircled energy within `EE_RADII` pixels of the axis.
+    pub encircled: Vec<f64>,
+}
+
+/// Radii (pixels, so `PADDING` pixels per `lambda / D`) of the encircled-energy curve:
+/// 0.5 to 50 `lambda / D`.
+pub const EE_RADII: [f64; 12] = [1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0, 24.0, 32.0, 48.0, 100.0];
+
+/// The [`PsfFigures`] of a centred, unit-sum `n x n` image.
+pub fn figures(image: &[f64], n: usize) -> PsfFigures {
+    let (mut peak_at, mut peak) = (0, f64::MIN);
+    for (k, v) in image.iter().enumerate() {
+        if *v > peak {
+            peak = *v;
+            peak_at = k;
+        }
+    }
+    let (pi, pj) = (peak_at / n, peak_at % n);
+    let half = peak / 2.0;
+    // The distance from the peak along a line to where it first falls below half the peak.
+    let crossing = |value: &dyn Fn(usize) -> f64, limit: usize| -> f64 {
+        let mut previous = peak;
+        for step in 1..=limit {
+            let v = value(step);
+            if v < half {
+                return step as f64 - 1.0 + (previous - half) / (previous - v);
+            }
+            previous = v;
+        }
+        limit as f64
+    };
+    let width_x = crossing(&|s| image[pi * n + pj + s], n - 1 - pj) + crossing(&|s| image[pi * n + pj - s], pj);
+    let width_y = crossing(&|s| image[(pi + s) * n + pj], n - 1 - pi) + crossing(&|s| image[(pi - s) * n + pj], pi);
+    // Encircled energy about the axis: the pixels sorted by distance, the cumulative sum read
+    // at each radius (a pixel counts whole when its centre is inside).
+    let c = (n / 2) as f64;
+    let mut by_radius: Vec<(f64, f64)> =
+        image.iter().enumerate().map(|(k, v)| (((k / n) as f64 - c).hypot((k % n) as f64 - c), *v)).collect();
+    by_radius.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut cumulative = Vec::with_capacity(by_radius.len());
+    let mut total = 0.0;
+    for (r, v) in &by_radius {
+        total += v;
+        cumulative.push((*r, total));
+    }
+    let within = |radius: f64| -> f64 {
+        let k = cumulative.partition_point(|(r, _)| *r <= radius);
+        if k == 0 {
+            0.0
+        } else {
+            cumulative[k - 1].1
+        }
+    };
+    let ee50_radius = match cumulative.iter().position(|(_, e)| *e >= 0.5) {
+        Some(0) | None => cumulative.first().map_or(0.0, |c| c.0),
+        Some(k) => {
+            let (r0, e0) = cumulative[k - 1];
+            let (r1, e1) = cumulative[k];
+            if e1 > e0 {
+                r0 + (0.5 - e0) / (e1 - e0) * (r1 - r0)
+            } else {
+                r1
+            }
+        }
+    };
+    PsfFigures {
+        fwhm: 0.5 * (width_x + width_y),
+        ee50_radius,
+        encircled: EE_RADII.iter().map(|&r| within(r)).collect(),
+    }
+}
+
+/// The PSFs of one wavelength: per probe the corrected and the uncorrected (open-loop) long
+/// exposures, and the diffraction limit.
+#[derive(Clone, Debug)]
+pub struct PsfSet {
+    /// Corrected, per probe.
+    pub corrected: Vec<Psf>,
+    /// Uncorrected (the atmosphere alone), per probe.
+    pub open: Vec<Psf>,
+    /// The diffraction-limited PSF.
+    pub diffraction: Psf,
+}
+
+impl PsfSet {
+    /// Empty accumulators for `probes` directions at `wavelength`.
+    pub fn new(grid: &PupilGrid, wavelength: f64, probes: usize) -> Self {
+        Self {
+            corrected: (0..probes).map(|_| Psf::new(grid, wavelength)).collect(),
+            open: (0..probes).map(|_| Psf::new(grid, wavelength)).collect(),
+            diffraction: Psf::diffraction_limited(grid, wavelength),
+        }
+    }
+
+    /// The wavelength, m.
+    pub fn wavelength(&self) -> f64 {
+        self.diffraction.wavelength()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The diffraction-limited PSF has Strehl 1, unit sum, and a core of the width theory
+    /// gives for an annulus (about lambda / D: 2 pixels at Nyquist sampling).
+    #[test]
+    fn the_diffraction_limit_has_unit_strehl_and_sum_and_a_core_of_lambda_over_d() {
+        let grid = PupilGrid::cell_centres(8.0, 0.14, 64);
+        let psf = Psf::diffraction_limited(&grid, 2.2e-6);
+        assert!((psf.strehl() - 1.0).abs() < 1e-12);
+        let image = psf.centred();
+        assert!((image.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        let peak = image.iter().copied().fold(0.0, f64::max);
+        assert!((peak - psf.diffraction_peak()).abs() < 1e-15);
+        let f = psf.figures();
+        // An unobstructed disc: FWHM 1.029 lambda/D; a 14 % obstruction narrows it slightly.
+        assert!(f.fwhm > 0.95 * 2.0 && f.fwhm < 1.06 * 2.0, "FWHM {} px", f.fwhm);
+        // Half the light within about 0.5 lambda / D (an Airy disc: 0.51 lambda / D).
+        assert!(f.ee50_radius > 0.8 && f.ee50_radius < 1.3, "EE50 {} px", f.ee50_radius);
+        assert!(f.encircled.windows(2).all(|w| w[1] >= w[0]));
+        assert!(*f.encircled.last().unwrap() > 0.97);
     }
 }

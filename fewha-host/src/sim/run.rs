@@ -9,7 +9,8 @@
 use super::atmosphere::{screen_side, wind_velocity, Turbulence, GENERATION_BYTES_PER_SAMPLE};
 use super::evaluation::{self, ProbeStatistics};
 use super::fitting::MirrorFit;
-use super::psf::{Psf, PADDING};
+use super::mirrors::subtract_mirrors;
+use super::psf::{Psf, PsfSet};
 use super::pupil::PupilGrid;
 use super::sensors::Applied;
 use super::sensors::SensorModel;
@@ -43,8 +44,19 @@ pub struct RunResult {
     pub alpha: f32,
     /// Samples that fell outside the phase screens (0 for a correct run).
     pub out_of_screen: u64,
-    /// Long-exposure point-spread functions per probe (when the settings ask for them).
-    pub psfs: Vec<Psf>,
+    /// Long-exposure point-spread functions per evaluation wavelength (when the settings ask
+    /// for them): corrected and uncorrected per probe, and the diffraction limit.
+    pub psfs: Vec<PsfSet>,
+    /// The corrected residual wavefront (nm, on the evaluation grid, piston included) per
+    /// probe at the last evaluation.
+    pub last_residuals: Vec<Vec<f32>>,
+    /// The mean corrected residual wavefront per probe over the evaluations after the
+    /// settling time (nm): what a long exposure keeps (static and slow aberrations).
+    pub mean_residuals: Vec<Vec<f32>>,
+    /// The uncorrected RMS (nm, piston removed) per evaluation, per probe.
+    pub open_rms_series: Vec<Vec<f64>>,
+    /// The last commands applied (nm).
+    pub last_commands: Vec<f32>,
     /// Steps run: the settings' `steps`, or fewer when the observer stopped the run.
     pub steps_done: usize,
 }
@@ -240,11 +252,13 @@ pub fn run_variant(
     }
     let probes = sim.probes.len() as u64;
     let pupil = (grid.n * grid.n) as u64;
-    let padded = pupil * (PADDING * PADDING) as u64;
-    // PSF accumulators: a complex f64 field and an f64 sum per padded sample and probe.
-    let psf_bytes = if sim.psf { probes * padded * 24 } else { 0 };
+    // PSF accumulators: per wavelength a corrected and an uncorrected one per probe and the
+    // diffraction limit, each a complex f64 field and an f64 sum per padded sample.
+    let psf_bytes =
+        if sim.psf { sim.wavelengths.len() as u64 * (2 * probes + 1) * Psf::bytes(sim.pupil_samples) } else { 0 };
+    // Per probe: corrected and uncorrected wavefronts (f32) and the mean residual (f64).
     let needed =
-        screen_bytes + largest * threads.min(sim.atmosphere.layers.len()) as u64 + psf_bytes + probes * pupil * 4;
+        screen_bytes + largest * threads.min(sim.atmosphere.layers.len()) as u64 + psf_bytes + probes * pupil * 16;
     if let Some(limit) = max_bytes.or_else(memory_limit) {
         if needed > limit {
             return Err(RunError::Memory {
@@ -277,9 +291,19 @@ pub fn run_variant(
         alpha: recon.plan().alpha(),
         out_of_screen: 0,
         psfs: Vec::new(),
+        last_residuals: Vec::new(),
+        mean_residuals: Vec::new(),
+        open_rms_series: Vec::new(),
+        last_commands: Vec::new(),
         steps_done: 0,
     };
-    let mut psfs: Vec<Psf> = if sim.psf { sim.probes.iter().map(|_| Psf::new(&grid)).collect() } else { Vec::new() };
+    let mut psfs: Vec<PsfSet> = if sim.psf {
+        sim.wavelengths.iter().map(|&w| PsfSet::new(&grid, w, sim.probes.len())).collect()
+    } else {
+        Vec::new()
+    };
+    let mut mean_sums: Vec<Vec<f64>> = sim.probes.iter().map(|_| vec![0.0; grid.n * grid.n]).collect();
+    let mut open_waves: Vec<Vec<f32>> = sim.probes.iter().map(|_| vec![0.0; grid.n * grid.n]).collect();
     let closed = preset.control.loop_mode == LoopMode::Closed;
     let dms = &preset.dms[..];
 
@@ -321,7 +345,7 @@ pub fn run_variant(
             probes: &sim.probes,
             dms,
             settled: t >= sim.settle,
-            wavelength: sim.wavelength,
+            wavelengths: &sim.wavelengths,
         };
         let mut simulated = step_started.elapsed().as_secs_f64() * 1e3;
         // With the delay, the residual at t is that of the shape applied at t (before this
@@ -332,7 +356,16 @@ pub fn run_variant(
                 current = fit.fit(&probe_waves);
             }
             let started = Instant::now();
-            evaluation.record(&current, &mut probe_waves, &mut stats, &mut psfs, t as f64 * dt, &mut result);
+            evaluation.record(
+                &current,
+                &mut probe_waves,
+                &mut open_waves,
+                &mut stats,
+                &mut psfs,
+                &mut mean_sums,
+                t as f64 * dt,
+                &mut result,
+            );
             simulated += started.elapsed().as_secs_f64() * 1e3;
         }
         if effects.sensing {
@@ -348,7 +381,16 @@ pub fn run_variant(
         // Without the delay, this step's commands correct this step's atmosphere.
         if evaluated && !effects.delay {
             let started = Instant::now();
-            evaluation.record(&current, &mut probe_waves, &mut stats, &mut psfs, t as f64 * dt, &mut result);
+            evaluation.record(
+                &current,
+                &mut probe_waves,
+                &mut open_waves,
+                &mut stats,
+                &mut psfs,
+                &mut mean_sums,
+                t as f64 * dt,
+                &mut result,
+            );
             simulated += started.elapsed().as_secs_f64() * 1e3;
         }
         result.simulation_ms.push(simulated);
@@ -360,6 +402,11 @@ pub fn run_variant(
             break;
         }
     }
+    let evaluations = stats.first().map_or(0, |s| s.count).max(1) as f64;
+    result.mean_residuals =
+        mean_sums.iter().map(|sum| sum.iter().map(|v| (v / evaluations) as f32).collect()).collect();
+    result.last_residuals = probe_waves;
+    result.last_commands = current;
     result.probes = stats;
     result.psfs = psfs;
     result.out_of_screen = turbulence.out_of_screen_samples();
@@ -374,7 +421,7 @@ struct Evaluation<'a> {
     probes: &'a [[f64; 2]],
     dms: &'a [fewha_core::config::Dm],
     settled: bool,
-    wavelength: f64,
+    wavelengths: &'a [f64],
 }
 
 impl Evaluation<'_> {
@@ -387,13 +434,17 @@ impl Evaluation<'_> {
             .for_each(|(theta, wave)| evaluation::wavefront(grid, turbulence, *theta, None, wave));
     }
 
-    /// Evaluates the shape `commands` at time `time` into `result` and the statistics.
+    /// Evaluates the shape `commands` at time `time` into `result` and the statistics: the
+    /// corrected wavefronts stay in `waves`, the uncorrected ones in `open`.
+    #[allow(clippy::too_many_arguments)]
     fn record(
         &mut self,
         commands: &[f32],
         waves: &mut [Vec<f32>],
+        open: &mut [Vec<f32>],
         stats: &mut [ProbeStatistics],
-        psfs: &mut [Psf],
+        psfs: &mut [PsfSet],
+        mean_sums: &mut [Vec<f64>],
         time: f64,
         result: &mut RunResult,
     ) {
@@ -402,21 +453,30 @@ impl Evaluation<'_> {
             .probes
             .par_iter()
             .zip(waves.par_iter_mut())
-            .map(|(theta, wave)| {
-                evaluation::wavefront(grid, turbulence, *theta, None, wave);
-                let open = evaluation::residual(grid, wave);
-                // The corrected wavefront stays in `wave` for the PSF.
-                evaluation::wavefront(grid, turbulence, *theta, Some((dms, commands)), wave);
-                (evaluation::residual(grid, wave), open)
+            .zip(open.par_iter_mut())
+            .map(|((theta, wave), open)| {
+                evaluation::wavefront(grid, turbulence, *theta, None, open);
+                // The same samples with the mirrors subtracted.
+                wave.copy_from_slice(open);
+                subtract_mirrors(dms, commands, evaluation::conjugate_plane(grid, *theta), grid.n, wave);
+                (evaluation::residual(grid, wave), evaluation::residual(grid, open))
             })
             .collect();
         if self.settled {
-            psfs.par_iter_mut().zip(waves.par_iter()).for_each(|(psf, wave)| psf.add(grid, wave, self.wavelength));
+            for set in psfs.iter_mut() {
+                let (corrected, uncorrected) = (&mut set.corrected, &mut set.open);
+                corrected.par_iter_mut().zip(waves.par_iter()).for_each(|(psf, wave)| psf.add(grid, wave));
+                uncorrected.par_iter_mut().zip(open.par_iter()).for_each(|(psf, wave)| psf.add(grid, wave));
+            }
             for (s, (corrected, open)) in stats.iter_mut().zip(&values) {
-                s.add(*corrected, *open, self.wavelength);
+                s.add(*corrected, *open, self.wavelengths);
+            }
+            for (sum, wave) in mean_sums.iter_mut().zip(waves.iter()) {
+                sum.iter_mut().zip(wave).for_each(|(s, w)| *s += *w as f64);
             }
         }
         result.times.push(time);
         result.rms_series.push(values.iter().map(|v| v.0.piston_removed).collect());
+        result.open_rms_series.push(values.iter().map(|v| v.1.piston_removed).collect());
     }
 }

@@ -21,6 +21,8 @@ pub struct TurbulentLayer {
 /// The simulated atmosphere.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Atmosphere {
+    /// A name for the profile (the provenance of every output names it; may be empty).
+    pub name: String,
     /// Fried parameter at 500 nm, metres (the whole profile).
     pub r0: f64,
     /// Von Karman outer scale, metres.
@@ -42,8 +44,10 @@ pub struct Simulation {
     pub settle: usize,
     /// Evaluate the residual every this many steps.
     pub evaluate_every: usize,
-    /// Evaluation wavelength, metres (K band: 2.2e-6).
-    pub wavelength: f64,
+    /// Evaluation wavelengths, metres (K band: 2.2e-6), at least one: Strehl ratios and PSFs
+    /// are given at each; the first is the headline one (the single-valued Strehl figures,
+    /// the Strehl map).
+    pub wavelengths: Vec<f64>,
     /// Probe directions `[theta_x, theta_y]`, radians.
     pub probes: Vec<[f64; 2]>,
     /// Samples across the diameter of the evaluation pupil grid.
@@ -94,7 +98,19 @@ impl SpotElongation {
     }
 }
 
+/// The MAORY presets' evaluation bands: K first (the headline), then H and J, metres (as
+/// the scenario file's micrometres convert, so that they are written back as 2.2, 1.65, 1.25).
+pub const K_H_J: [f64; 3] = [2.2 / 1e6, 1.65 / 1e6, 1.25 / 1e6];
+
+/// Most evaluation wavelengths of a run.
+pub const MAX_WAVELENGTHS: usize = 16;
+
 impl Simulation {
+    /// The headline evaluation wavelength (the first), metres.
+    pub fn wavelength(&self) -> f64 {
+        self.wavelengths.first().copied().unwrap_or(f64::NAN)
+    }
+
     /// Probe directions on an `n x n` grid spanning `field` radians (edge to edge).
     pub fn probe_grid(n: usize, field: f64) -> Vec<[f64; 2]> {
         let mut probes = Vec::with_capacity(n * n);

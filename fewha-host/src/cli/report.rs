@@ -121,6 +121,52 @@ pub(super) fn results(summary: &Summary, bad_frames: usize, threads: usize) -> S
             );
         }
     }
+    if summary.wavelengths_um.len() > 1 {
+        let _ = writeln!(s, "\nlong-exposure Strehl by wavelength (extended Marechal)");
+        for (label, means) in [("field", &summary.field.all), ("central 1 arcmin", &summary.field.central_arcmin)] {
+            if let Some(m) = means {
+                let values: Vec<String> = summary
+                    .wavelengths_um
+                    .iter()
+                    .zip(&m.strehl_by_wavelength)
+                    .map(|(w, v)| format!("{w:.2} um {v:.3}"))
+                    .collect();
+                let _ = writeln!(s, "  {label:<18} {}", values.join("   "));
+            }
+        }
+    }
+    if !summary.diffraction_limit.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nlong-exposure PSFs (FFT): Strehl, FWHM and half-light radius in mas, corrected / uncorrected"
+        );
+        for (d, k) in summary.diffraction_limit.iter().zip(0..) {
+            let _ = writeln!(
+                s,
+                "  {:.2} um (diffraction limit: FWHM {:.1} mas, EE50 {:.1} mas, pixel {:.2} mas)",
+                d.wavelength_um, d.fwhm_mas, d.ee50_radius_mas, d.pixel_mas
+            );
+            for p in &summary.probes {
+                if let Some(r) = p.psf.get(k) {
+                    let _ = writeln!(
+                        s,
+                        "    {:>8.1},{:>6.1}  Strehl {:.3} / {:.2e}  FWHM {:>7.1} / {:>7.1}  EE50 {:>7.1} / {:>7.1}",
+                        p.direction_arcsec[0],
+                        p.direction_arcsec[1],
+                        r.strehl,
+                        r.uncorrected_strehl,
+                        r.fwhm_mas,
+                        r.uncorrected_fwhm_mas,
+                        r.ee50_radius_mas,
+                        r.uncorrected_ee50_radius_mas
+                    );
+                }
+            }
+        }
+    }
+    if let Some(t) = summary.settling_time_s {
+        let _ = writeln!(s, "\nsettled (field-mean RMS within 20 % of its long-exposure value) after {:.3} s", t);
+    }
     let r = &summary.reconstruction_ms;
     let _ = writeln!(
         s,

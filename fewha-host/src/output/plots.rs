@@ -232,21 +232,48 @@ pub fn strehl_map_png(
             .map_err(fail)?;
 
         // The colour bar.
-        let mut scale = ChartBuilder::on(&bar)
-            .margin_top(16 + 40)
-            .margin_bottom(16 + 56)
+        let bar_scale =
+            ColourBar { lo: 100.0 * lo, hi: 100.0 * hi, caption: "Strehl [%]", decimals: 1, top: 56, bottom: 72 };
+        bar_scale.draw(&bar, &|v| colour(v / 100.0))?;
+        Ok(())
+    })
+}
+
+/// A vertical colour bar: the scale `lo .. hi` with its labels, filled by `colour`.
+struct ColourBar<'a> {
+    lo: f64,
+    hi: f64,
+    caption: &'a str,
+    /// Decimals of the labels.
+    decimals: usize,
+    /// Margins above and below, pixels.
+    top: u32,
+    bottom: u32,
+}
+
+impl ColourBar<'_> {
+    fn draw(
+        &self,
+        area: &DrawingArea<BitMapBackend<'_>, Shift>,
+        colour: &dyn Fn(f64) -> RGBColor,
+    ) -> Result<(), PlotError> {
+        let (lo, hi) = (self.lo, self.hi);
+        let mut scale = ChartBuilder::on(area)
+            .margin_top(self.top)
+            .margin_bottom(self.bottom)
             .margin_right(8)
             .y_label_area_size(64)
             .set_label_area_size(LabelAreaPosition::Top, 14)
-            .caption("Strehl [%]", font(16.0))
-            .build_cartesian_2d(0.0..1.0, 100.0 * lo..100.0 * hi)
+            .caption(self.caption, font(15.0))
+            .build_cartesian_2d(0.0..1.0, lo..hi)
             .map_err(fail)?;
+        let decimals = self.decimals;
         scale
             .configure_mesh()
             .disable_mesh()
             .disable_x_axis()
             .label_style(font(14.0))
-            .y_label_formatter(&|v| format!("{v:.1}"))
+            .y_label_formatter(&|v| format!("{v:.decimals$}"))
             .draw()
             .map_err(fail)?;
         let steps = 200;
@@ -254,11 +281,11 @@ pub fn strehl_map_png(
             .draw_series((0..steps).map(|k| {
                 let a = lo + (hi - lo) * k as f64 / steps as f64;
                 let b = lo + (hi - lo) * (k + 1) as f64 / steps as f64;
-                Rectangle::new([(0.0, 100.0 * a), (1.0, 100.0 * b)], colour((a + b) / 2.0).filled())
+                Rectangle::new([(0.0, a), (1.0, b)], colour((a + b) / 2.0).filled())
             }))
             .map_err(fail)?;
         Ok(())
-    })
+    }
 }
 
 /// A five-pointed star of outer radius `r` pixels around `(x, y)` (pixel offsets).
@@ -472,30 +499,8 @@ pub fn maps_png(panels: &[Panel<'_>], title: &str, unit: &str) -> Result<Vec<u8>
             }
             area.draw(&Text::new(panel.label.clone(), (offset.0 as i32, 2), font(14.0))).map_err(fail)?;
         }
-        let mut scale = ChartBuilder::on(&bar)
-            .margin_top(48)
-            .margin_bottom(24)
-            .margin_right(8)
-            .y_label_area_size(62)
-            .caption(unit, font(14.0))
-            .build_cartesian_2d(0.0..1.0, -magnitude..magnitude)
-            .map_err(fail)?;
-        scale
-            .configure_mesh()
-            .disable_mesh()
-            .disable_x_axis()
-            .label_style(font(13.0))
-            .y_label_formatter(&|v| format!("{v:.0}"))
-            .draw()
-            .map_err(fail)?;
-        let steps = 200;
-        scale
-            .draw_series((0..steps).map(|k| {
-                let a = -magnitude + 2.0 * magnitude * k as f64 / steps as f64;
-                let b = -magnitude + 2.0 * magnitude * (k + 1) as f64 / steps as f64;
-                Rectangle::new([(0.0, a), (1.0, b)], diverging((a + b) / 2.0 / magnitude).filled())
-            }))
-            .map_err(fail)?;
+        let bar_scale = ColourBar { lo: -magnitude, hi: magnitude, caption: unit, decimals: 0, top: 48, bottom: 24 };
+        bar_scale.draw(&bar, &|v| diverging(v / magnitude))?;
         Ok(())
     })
 }

@@ -278,8 +278,6 @@ pub fn run_variant(
     let mut waves: Vec<Vec<f32>> = sensors.iter().map(|s| vec![0.0; s.nodes() * s.nodes()]).collect();
     let mut rngs: Vec<ChaCha8Rng> =
         (0..sensors.len()).map(|g| ChaCha8Rng::seed_from_u64(sim.seed ^ (0x5EED_0000 + g as u64))).collect();
-    let mut probe_waves: Vec<Vec<f32>> = sim.probes.iter().map(|_| vec![0.0; grid.n * grid.n]).collect();
-    let mut stats = vec![ProbeStatistics::default(); sim.probes.len()];
     let mut result = RunResult {
         probes: Vec::new(),
         times: Vec::new(),
@@ -297,13 +295,19 @@ pub fn run_variant(
         last_commands: Vec::new(),
         steps_done: 0,
     };
-    let mut psfs: Vec<PsfSet> = if sim.psf {
+    let psfs: Vec<PsfSet> = if sim.psf {
         sim.wavelengths.iter().map(|&w| PsfSet::new(&grid, w, sim.probes.len())).collect()
     } else {
         Vec::new()
     };
-    let mut mean_sums: Vec<Vec<f64>> = sim.probes.iter().map(|_| vec![0.0; grid.n * grid.n]).collect();
-    let mut open_waves: Vec<Vec<f32>> = sim.probes.iter().map(|_| vec![0.0; grid.n * grid.n]).collect();
+    let pupil_points = grid.n * grid.n;
+    let mut sums = Accumulators {
+        waves: sim.probes.iter().map(|_| vec![0.0; pupil_points]).collect(),
+        open: sim.probes.iter().map(|_| vec![0.0; pupil_points]).collect(),
+        stats: vec![ProbeStatistics::default(); sim.probes.len()],
+        psfs,
+        mean_sums: sim.probes.iter().map(|_| vec![0.0; pupil_points]).collect(),
+    };
     let closed = preset.control.loop_mode == LoopMode::Closed;
     let dms = &preset.dms[..];
 
@@ -352,20 +356,11 @@ pub fn run_variant(
         // step's reconstruction); the fitting run fits the atmosphere at t.
         if evaluated && effects.delay {
             if let Some(fit) = &mut fit {
-                evaluation.open_waves(&mut probe_waves);
-                current = fit.fit(&probe_waves);
+                evaluation.open_waves(&mut sums.waves);
+                current = fit.fit(&sums.waves);
             }
             let started = Instant::now();
-            evaluation.record(
-                &current,
-                &mut probe_waves,
-                &mut open_waves,
-                &mut stats,
-                &mut psfs,
-                &mut mean_sums,
-                t as f64 * dt,
-                &mut result,
-            );
+            evaluation.record(&current, &mut sums, t as f64 * dt, &mut result);
             simulated += started.elapsed().as_secs_f64() * 1e3;
         }
         if effects.sensing {
@@ -381,16 +376,7 @@ pub fn run_variant(
         // Without the delay, this step's commands correct this step's atmosphere.
         if evaluated && !effects.delay {
             let started = Instant::now();
-            evaluation.record(
-                &current,
-                &mut probe_waves,
-                &mut open_waves,
-                &mut stats,
-                &mut psfs,
-                &mut mean_sums,
-                t as f64 * dt,
-                &mut result,
-            );
+            evaluation.record(&current, &mut sums, t as f64 * dt, &mut result);
             simulated += started.elapsed().as_secs_f64() * 1e3;
         }
         result.simulation_ms.push(simulated);
@@ -402,15 +388,26 @@ pub fn run_variant(
             break;
         }
     }
-    let evaluations = stats.first().map_or(0, |s| s.count).max(1) as f64;
+    let evaluations = sums.stats.first().map_or(0, |s| s.count).max(1) as f64;
     result.mean_residuals =
-        mean_sums.iter().map(|sum| sum.iter().map(|v| (v / evaluations) as f32).collect()).collect();
-    result.last_residuals = probe_waves;
+        sums.mean_sums.iter().map(|sum| sum.iter().map(|v| (v / evaluations) as f32).collect()).collect();
+    result.last_residuals = sums.waves;
     result.last_commands = current;
-    result.probes = stats;
-    result.psfs = psfs;
+    result.probes = sums.stats;
+    result.psfs = sums.psfs;
     result.out_of_screen = turbulence.out_of_screen_samples();
     Ok(result)
+}
+
+/// What the evaluations accumulate: per probe the corrected and the uncorrected wavefront of
+/// the last evaluation, the long-exposure statistics, the PSFs and the sums of the corrected
+/// wavefronts (for the mean residual).
+struct Accumulators {
+    waves: Vec<Vec<f32>>,
+    open: Vec<Vec<f32>>,
+    stats: Vec<ProbeStatistics>,
+    psfs: Vec<PsfSet>,
+    mean_sums: Vec<Vec<f64>>,
 }
 
 /// The evaluation of one step: the residual in every probe direction of the shape on the
@@ -434,20 +431,9 @@ impl Evaluation<'_> {
             .for_each(|(theta, wave)| evaluation::wavefront(grid, turbulence, *theta, None, wave));
     }
 
-    /// Evaluates the shape `commands` at time `time` into `result` and the statistics: the
-    /// corrected wavefronts stay in `waves`, the uncorrected ones in `open`.
-    #[allow(clippy::too_many_arguments)]
-    fn record(
-        &mut self,
-        commands: &[f32],
-        waves: &mut [Vec<f32>],
-        open: &mut [Vec<f32>],
-        stats: &mut [ProbeStatistics],
-        psfs: &mut [PsfSet],
-        mean_sums: &mut [Vec<f64>],
-        time: f64,
-        result: &mut RunResult,
-    ) {
+    /// Evaluates the shape `commands` at time `time` into `result` and `sums`.
+    fn record(&mut self, commands: &[f32], sums: &mut Accumulators, time: f64, result: &mut RunResult) {
+        let Accumulators { waves, open, stats, psfs, mean_sums } = sums;
         let (grid, turbulence, dms) = (self.grid, self.turbulence, self.dms);
         let values: Vec<(evaluation::Residual, evaluation::Residual)> = self
             .probes

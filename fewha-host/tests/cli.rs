@@ -639,3 +639,20 @@ fn iterations_in(text: &str) -> u32 {
         .and_then(|v| v.parse().ok())
         .expect("iterations")
 }
+
+#[test]
+fn simulate_budget_prints_the_table_and_writes_it_into_the_summary() {
+    let o = fewha(&["simulate", "--preset", "ltao-small", "--steps", "40", "--budget", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    let field = &summary["budget"]["field"];
+    for key in ["fitting_nm", "tomography_aliasing_nm", "noise_nm", "ngs_tip_tilt_nm", "lgs_tip_tilt_nm", "temporal_nm"]
+    {
+        assert!(field[key].as_f64().is_some_and(f64::is_finite), "{key}: {}", field[key]);
+    }
+    assert_eq!(summary["budget"]["variants"].as_array().map(Vec::len), Some(8));
+    let o = fewha(&["simulate", "--preset", "ltao-small", "--steps", "40", "--budget"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(table.contains("error budget, nm RMS") && table.contains("quadrature sum against the full run"), "{table}");
+}

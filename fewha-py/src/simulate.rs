@@ -13,13 +13,17 @@ use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
+use fewha_host::sim::budget::{run_with_budget, ErrorBudget};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Duration;
 
 /// Watches the run: telemetry, a progress line on stderr, Ctrl-C.
 struct Watch {
     telemetry: Telemetry,
     progress: Option<ProgressLog>,
-    interrupted: bool,
+    /// Set on Ctrl-C; the error budget's variant runs stop on it too.
+    interrupted: Arc<AtomicBool>,
 }
 
 impl Observer for Watch {
@@ -28,13 +32,13 @@ impl Observer for Watch {
             log.step(step, steps);
         }
         // A Ctrl-C in Python is seen here (the GIL is taken for a moment every 64 steps).
-        if step % 64 == 63 && !self.interrupted {
-            self.interrupted = Python::attach(|py| py.check_signals().is_err());
+        if step % 64 == 63 && !self.stop() && Python::attach(|py| py.check_signals().is_err()) {
+            self.interrupted.store(true, Ordering::SeqCst);
         }
     }
 
     fn stop(&self) -> bool {
-        self.interrupted
+        self.interrupted.load(Ordering::SeqCst)
     }
 
     fn frame(&mut self, step: usize, slopes: &[f32], commands: &[f32], rms: Option<&[f64]>) {
@@ -102,11 +106,13 @@ fn matrix<'py, T: numpy::Element + Copy>(
 /// Runs the closed loop of `scenario` (its `[simulation]` settings): `steps` and `seed`
 /// override the scenario's (a short run's settling time is shortened to a quarter of it, as
 /// the CLI does, with a note on stderr); `progress` prints a line on stderr every 5 s;
-/// `telemetry_mib` caps the telemetry kept (the latest rows). The GIL is released during the
+/// `telemetry_mib` caps the telemetry kept (the latest rows); `budget` also runs the error
+/// budget's seven variant runs and puts the budget in `summary["budget"]`. The GIL is released during the
 /// run; Ctrl-C stops it at the next step and raises `KeyboardInterrupt`... unless
 /// `keep_partial=True`, which returns what was measured with `complete` False.
 #[pyfunction]
-#[pyo3(signature = (scenario, steps = None, seed = None, progress = true, telemetry_mib = 64, keep_partial = false))]
+#[pyo3(signature = (scenario, steps = None, seed = None, progress = true, telemetry_mib = 64, keep_partial = false, budget = false))]
+#[allow(clippy::too_many_arguments)]
 pub fn simulate(
     py: Python<'_>,
     scenario: &Scenario,
@@ -115,6 +121,7 @@ pub fn simulate(
     progress: bool,
     telemetry_mib: usize,
     keep_partial: bool,
+    budget: bool,
 ) -> PyResult<SimulationResult> {
     let mut s = scenario.inner.clone();
     if let Some(steps) = steps {
@@ -135,9 +142,18 @@ pub fn simulate(
     let layout = TelemetryLayout::from_scenario(&s);
     let keep = Keep::within(telemetry_mib.saturating_mul(1 << 20), s.simulation.evaluate_every.max(1), &layout);
     let progress = progress.then(|| ProgressLog::new(Duration::from_secs(5)));
-    let mut watch = Watch { telemetry: Telemetry::new(layout, keep), progress, interrupted: false };
-    let result: RunResult = py.detach(|| run_within(&s, &mut watch, None)).map_err(errors::run)?;
-    if watch.interrupted && !keep_partial {
+    let interrupted = Arc::new(AtomicBool::new(false));
+    let mut watch = Watch { telemetry: Telemetry::new(layout, keep), progress, interrupted: interrupted.clone() };
+    let (result, error_budget): (RunResult, Option<ErrorBudget>) = py
+        .detach(|| {
+            if budget {
+                run_with_budget(&s, &mut watch, None, &|| interrupted.load(Ordering::SeqCst))
+            } else {
+                run_within(&s, &mut watch, None).map(|r| (r, None))
+            }
+        })
+        .map_err(errors::run)?;
+    if watch.stop() && !keep_partial {
         return Err(PyKeyboardInterrupt::new_err(format!(
             "the simulation was interrupted after {} of {} steps (keep_partial=True returns what was measured)",
             result.steps_done, s.simulation.steps
@@ -145,7 +161,8 @@ pub fn simulate(
     }
     let t = &watch.telemetry;
     let rows = TelemetryRows { kept: t.len(), dropped: t.dropped(), every: t.keep().every };
-    let summary = Summary::of_run(scenario.name.clone(), &s, &result, Some(rows)).map_err(errors::core)?;
+    let mut summary = Summary::of_run(scenario.name.clone(), &s, &result, Some(rows)).map_err(errors::core)?;
+    summary.budget = error_budget;
     let json = py.import("json")?;
     let summary_dict: Bound<'_, PyDict> = json.getattr("loads")?.call1((to_json(&summary),))?.cast_into()?;
 

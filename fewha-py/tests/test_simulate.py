@@ -112,3 +112,15 @@ def test_every_fits_file_of_a_run_verifies_with_astropy(tmp_path, fewha_cli):
             assert dm.data.shape == (17, 17) and dm.header["PITCH"] > 0 and dm.header["CUNIT1"] == "m"
             assert hdus["RESIDUAL"].data.shape == (1, 64, 64)
             assert hdus["WFS5"].header["KIND"] == "natural"
+
+
+def test_the_error_budget_is_in_the_summary_and_adds_up():
+    """``budget=True`` gives the budget of ``fewha simulate --budget``: per probe and over the
+    field, the terms in quadrature within 5 % of the full run's residual."""
+    result = fewha.simulate(fewha.Scenario.preset("ltao-small"), steps=120, progress=False, budget=True)
+    budget = result.summary["budget"]
+    field = budget["field"]
+    assert abs(field["full_nm"] - result.summary["field"]["all"]["rms_nm"]) < 1e-6
+    assert abs(field["quadrature_sum_nm"] - field["full_nm"]) <= 0.05 * field["full_nm"]
+    assert 0 < field["fitting_nm"] < field["full_nm"]
+    assert len(budget["probes"]) == 1 and len(budget["variants"]) == 8

@@ -152,5 +152,7 @@ def simulate(
     progress: bool = True,
     telemetry_mib: int = 64,
     keep_partial: bool = False,
+    budget: bool = False,
 ) -> SimulationResult:
-    """The closed loop of ``fewha simulate``; the GIL is released while it runs."""
+    """The closed loop of ``fewha simulate``; the GIL is released while it runs. ``budget``
+    adds the error budget (``summary["budget"]``, as ``fewha simulate --budget``)."""

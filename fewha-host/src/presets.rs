@@ -78,10 +78,15 @@ impl Scenario {
     }
 }
 
-pub const SCENARIOS: [(&str, &str); 6] = [
+/// The built-in scenarios: name and a line about each.
+pub const SCENARIOS: [(&str, &str); 7] = [
     ("maory", "MAORY MCAO on the ELT: 6 LGS + 3 NGS, L = M = 6, 4 PCG iterations (docs/design.md §5)"),
     ("maory-quality", "MAORY with 8 PCG iterations"),
     ("maory-l9m3", "MAORY with L = 9 layers and M = 3 mirrors (0, 6.5, 17.5 km), least-squares fit over 9 directions"),
+    (
+        "maory-fit",
+        "MAORY's 6 layers and 6 mirrors fitted by least squares over the central arcminute (3 x 3 directions), gain 0.6",
+    ),
     ("maory-elongated", "MAORY with elongated LGS spots (side launch), simulated and modelled in C_eta^-1"),
     ("maory-elongated-unmodelled", "MAORY with elongated LGS spots simulated, round spots modelled"),
     ("ltao-small", "an 8 m LTAO system (4 LGS, 1 NGS, 3 layers) that runs in seconds"),
@@ -98,6 +103,7 @@ pub fn scenario(name: &str) -> Option<Scenario> {
             s.reconstructor.solver.regularization = fewha_core::Regularization::Physical { scale: MAORY_ALPHA_SCALE };
             Some(s)
         }
+        "maory-fit" => Some(maory_central_fit()),
         "maory-elongated" => Some(maory_elongated(true)),
         "maory-elongated-unmodelled" => Some(maory_elongated(false)),
         "ltao-small" => Some(ltao_small()),
@@ -106,11 +112,35 @@ pub fn scenario(name: &str) -> Option<Scenario> {
 }
 
 /// The prior weight of the MAORY scenarios: 32 times the physical default. An alpha sweep
-/// of the 35-layer simulation (x1/8 .. x128, 200 steps each) peaks at x32: reconstructing 6
-/// equivalent layers of a 35-layer atmosphere leaves turbulence the model cannot represent,
-/// which acts as extra measurement noise and calls for a stronger prior. (With the model
-/// matching the atmosphere, as in `ltao-small`, the sweep peaks at x1.)
+/// of the 35-layer simulation (x1/8 .. x128, 200 steps each) peaks at x32 (800 steps: x8
+/// 0.581, x16 0.590, x32 0.597, x64 0.597 central K-band Strehl): reconstructing 6 equivalent
+/// layers of a 35-layer atmosphere leaves turbulence the model cannot represent, which acts
+/// as extra measurement noise and calls for a stronger prior. Measured: without any
+/// simulated noise the sweep still rises from x1 (0.546) over x4 (0.572) to x32 (0.601), so
+/// the factor answers the model error, not the noise; with the true atmosphere replaced by
+/// the reconstructor's own 6 layers (noise-free) x1 gives 0.714 and x32 0.733, the factor
+/// then worth 2.7 % instead of 10 %. (With the model matching the atmosphere, as in
+/// `ltao-small`, the sweep peaks at x1.)
 pub const MAORY_ALPHA_SCALE: f32 = 32.0;
+
+/// The `maory` scenario with its mirrors fitted by least squares over a 3 x 3 grid of
+/// directions spanning the central arcminute (30" apart, equal weights, 4 warm-started CG
+/// steps) instead of each reconstructed layer onto the mirror at its height, and gain 0.6.
+/// The error budget of `maory` (docs/simulation.md) shows why: its direct fitting puts the
+/// turbulence of the layers at 90, 170 and 315 m (42 % of the C_n^2) on 48-actuator mirrors
+/// at those heights, when the 81-actuator ground mirror sees it almost as well. Central
+/// K-band Strehl 0.634 against 0.597 (800 steps, seed 1), for 99.7 Mflop per step against
+/// 71.7 (the fit's propagations).
+fn maory_central_fit() -> Scenario {
+    let mut s = maory_scenario(4);
+    let step = 30.0 * ARCSEC;
+    let directions: Vec<[f32; 2]> =
+        (0..9).map(|k| [((k % 3) as f64 - 1.0) * step, ((k / 3) as f64 - 1.0) * step].map(|v| v as f32)).collect();
+    s.reconstructor.mode =
+        PresetMode::McaoFit(LeastSquaresFit { weights: vec![1.0; directions.len()], directions, iterations: 4 });
+    s.reconstructor.control.gain = 0.6;
+    s
+}
 
 /// The ELT's sodium-spot geometry: side launch 22 m from the axis (just outside the 39 m
 /// pupil, in each guide star's azimuth), a 10 km thick sodium layer, a 1.1 arcsec round spot.

@@ -84,8 +84,8 @@ pub const SCENARIOS: [(&str, &str); 7] = [
     ("maory-quality", "MAORY with 8 PCG iterations"),
     ("maory-l9m3", "MAORY with L = 9 layers and M = 3 mirrors (0, 6.5, 17.5 km), least-squares fit over 9 directions"),
     (
-        "maory-fit",
-        "MAORY's 6 layers and 6 mirrors fitted by least squares over the central arcminute (3 x 3 directions), gain 0.6",
+        "maory-l9m6",
+        "MAORY's mirrors with 9 reconstructed layers fitted by least squares over the central arcminute, gain 0.6",
     ),
     ("maory-elongated", "MAORY with elongated LGS spots (side launch), simulated and modelled in C_eta^-1"),
     ("maory-elongated-unmodelled", "MAORY with elongated LGS spots simulated, round spots modelled"),
@@ -103,7 +103,7 @@ pub fn scenario(name: &str) -> Option<Scenario> {
             s.reconstructor.solver.regularization = fewha_core::Regularization::Physical { scale: MAORY_ALPHA_SCALE };
             Some(s)
         }
-        "maory-fit" => Some(maory_central_fit()),
+        "maory-l9m6" => Some(maory_l9m6()),
         "maory-elongated" => Some(maory_elongated(true)),
         "maory-elongated-unmodelled" => Some(maory_elongated(false)),
         "ltao-small" => Some(ltao_small()),
@@ -123,21 +123,19 @@ pub fn scenario(name: &str) -> Option<Scenario> {
 /// `ltao-small`, the sweep peaks at x1.)
 pub const MAORY_ALPHA_SCALE: f32 = 32.0;
 
-/// The `maory` scenario with its mirrors fitted by least squares over a 3 x 3 grid of
-/// directions spanning the central arcminute (30" apart, equal weights, 4 warm-started CG
-/// steps) instead of each reconstructed layer onto the mirror at its height, and gain 0.6.
-/// The error budget of `maory` (docs/simulation.md) shows why: its direct fitting puts the
-/// turbulence of the layers at 90, 170 and 315 m (42 % of the C_n^2) on 48-actuator mirrors
-/// at those heights, when the 81-actuator ground mirror sees it almost as well. Central
-/// K-band Strehl 0.634 against 0.597 (800 steps, seed 1), for 99.7 Mflop per step against
-/// 71.7 (the fit's propagations).
-fn maory_central_fit() -> Scenario {
+/// The `maory` scenario (its sensors, mirrors, atmosphere, 4 PCG iterations at 500 Hz) with
+/// a better reconstructor, found with the error budget (docs/simulation.md): 9 reconstructed
+/// layers (those of `maory-l9m3`) instead of 6, the mirrors fitted by least squares over a
+/// 3 x 3 grid of directions spanning the central arcminute (30" apart, equal weights, 4
+/// warm-started CG steps) instead of each layer onto the mirror at its height, and gain 0.6.
+/// `maory`'s direct fitting puts the turbulence of its layers at 90, 170 and 315 m (42 % of
+/// the C_n^2) on 48-actuator mirrors, and its 6 layers leave more of the 35-layer
+/// atmosphere unrepresented. Central K-band Strehl 0.656 against 0.597 (800 steps, seed 1).
+fn maory_l9m6() -> Scenario {
     let mut s = maory_scenario(4);
-    let step = 30.0 * ARCSEC;
-    let directions: Vec<[f32; 2]> =
-        (0..9).map(|k| [((k % 3) as f64 - 1.0) * step, ((k / 3) as f64 - 1.0) * step].map(|v| v as f32)).collect();
-    s.reconstructor.mode =
-        PresetMode::McaoFit(LeastSquaresFit { weights: vec![1.0; directions.len()], directions, iterations: 4 });
+    let nine = maory_fit(9, 4, 4);
+    s.reconstructor.layers = nine.layers;
+    s.reconstructor.mode = nine.mode;
     s.reconstructor.control.gain = 0.6;
     s
 }

@@ -457,8 +457,8 @@ fn diverging(t: f64) -> RGBColor {
     }
 }
 
-/// A mosaic of 2-D maps on one symmetric diverging colour scale (`-m .. m`, `m` the largest
-/// magnitude over all panels) with a colour bar in `unit`: residual phase maps per probe, or
+/// A mosaic of 2-D maps, in the order given, on one symmetric diverging colour scale
+/// (`-m .. m`, `m` the 99th percentile of the magnitudes over all panels) with a colour bar in `unit`: residual phase maps per probe, or
 /// mirror surfaces per mirror.
 pub fn maps_png(panels: &[Panel<'_>], title: &str, unit: &str) -> Result<Vec<u8>, PlotError> {
     if panels.is_empty() {
@@ -467,11 +467,12 @@ pub fn maps_png(panels: &[Panel<'_>], title: &str, unit: &str) -> Result<Vec<u8>
     if let Some(p) = panels.iter().find(|p| p.side == 0 || p.values.len() != p.side * p.side) {
         return Err(PlotError(format!("map {:?} holds {} values, not {}^2", p.label, p.values.len(), p.side)));
     }
-    let magnitude = panels
-        .iter()
-        .flat_map(|p| p.values.iter())
-        .filter(|v| v.is_finite())
-        .fold(0.0f64, |m, v| m.max(v.abs() as f64));
+    // The scale: the 99th percentile of the magnitudes (a few extreme points would wash
+    // out the rest); points beyond it take the end colours.
+    let mut magnitudes: Vec<f64> =
+        panels.iter().flat_map(|p| p.values.iter()).filter(|v| v.is_finite()).map(|v| v.abs() as f64).collect();
+    magnitudes.sort_by(f64::total_cmp);
+    let magnitude = magnitudes.get(magnitudes.len() * 99 / 100).copied().unwrap_or(0.0);
     let magnitude = if magnitude > 0.0 { magnitude } else { 1.0 };
     let columns = (panels.len() as f64).sqrt().ceil() as usize;
     let rows = panels.len().div_ceil(columns);

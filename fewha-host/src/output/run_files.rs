@@ -424,8 +424,13 @@ fn write_pictures(
         if set.is_empty() {
             continue;
         }
+        // As on the sky: rows from the top (largest y), x increasing along a row.
+        let mut order: Vec<usize> = (0..set.len()).collect();
+        order.sort_by(|&a, &b| {
+            sim.probes[b][1].total_cmp(&sim.probes[a][1]).then(sim.probes[a][0].total_cmp(&sim.probes[b][0]))
+        });
         let panels: Vec<Panel<'_>> =
-            set.iter().enumerate().map(|(p, v)| Panel { label: label(p), values: v, side: n }).collect();
+            order.iter().map(|&p| Panel { label: label(p), values: &set[p], side: n }).collect();
         dir.write(file, &maps_png(&panels, &format!("{}: {what} ({context})", summary.scenario), "nm")?)?;
         names.push(file);
     }

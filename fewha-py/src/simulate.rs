@@ -5,6 +5,7 @@
 use crate::errors;
 use crate::scenario::Scenario;
 use fewha_host::output::progress::ProgressLog;
+use fewha_host::output::run_files::strehl_series;
 use fewha_host::output::summary::{to_json, Summary, TelemetryRows};
 use fewha_host::output::telemetry::{Keep, Telemetry, TelemetryLayout};
 use fewha_host::presets::ARCSEC;
@@ -52,8 +53,11 @@ impl Observer for Watch {
 ///   Strehl and RMS per probe and over the field, the timings);
 /// - `strehl`, `rms_nm`: per probe (float64 arrays, long exposure at `wavelength_um`);
 ///   `uncorrected_strehl`, `uncorrected_rms_nm` the same without correction;
-/// - `times_s`, `rms_series_nm`: the evaluation times and the corrected RMS per probe at each
-///   (an (evaluations, probes) array);
+/// - `times_s`, `rms_series_nm`, `uncorrected_rms_series_nm`: the evaluation times and the
+///   corrected and uncorrected RMS per probe at each (an (evaluations, probes) array);
+/// - `strehl_series`, `long_exposure_strehl_series`: the instantaneous Strehl and its running
+///   long-exposure mean from the settling time on (NaN before), a (wavelengths, evaluations,
+///   probes) array, `wavelengths_um` their wavelengths;
 /// - `telemetry_steps`, `slopes`, `commands`, `residuals_nm`: the telemetry rows kept (one
 ///   every `evaluate_every` steps within `telemetry_mib`; slopes NaN on the subapertures the
 ///   reconstructor ignores, residuals NaN at a step without evaluation);
@@ -72,6 +76,10 @@ pub struct SimulationResult {
     uncorrected_rms_nm: Py<PyArray1<f64>>,
     times_s: Py<PyArray1<f64>>,
     rms_series_nm: Py<PyAny>,
+    uncorrected_rms_series_nm: Py<PyAny>,
+    strehl_series: Py<PyAny>,
+    long_exposure_strehl_series: Py<PyAny>,
+    wavelengths_um: Py<PyArray1<f64>>,
     telemetry_steps: Py<PyArray1<u64>>,
     slopes: Py<PyAny>,
     commands: Py<PyAny>,
@@ -200,6 +208,8 @@ pub fn simulate(
             psfs.append(d)?;
         }
     }
+    let (short, long) = strehl_series(&s, &result);
+    let (waves, evaluations) = (s.simulation.wavelengths.len(), result.times.len());
     Ok(SimulationResult {
         summary: summary_dict.unbind(),
         strehl: PyArray1::from_vec(py, per_probe(&|p| p.strehl)).unbind(),
@@ -208,6 +218,13 @@ pub fn simulate(
         uncorrected_rms_nm: PyArray1::from_vec(py, per_probe(&|p| p.uncorrected_rms_nm)).unbind(),
         times_s: PyArray1::from_slice(py, &result.times).unbind(),
         rms_series_nm: matrix(py, &result.rms_series, probes)?.unbind(),
+        uncorrected_rms_series_nm: matrix(py, &result.open_rms_series, probes)?.unbind(),
+        strehl_series: PyArray1::from_vec(py, short).reshape([waves, evaluations, probes])?.into_any().unbind(),
+        long_exposure_strehl_series: PyArray1::from_vec(py, long)
+            .reshape([waves, evaluations, probes])?
+            .into_any()
+            .unbind(),
+        wavelengths_um: PyArray1::from_vec(py, summary.wavelengths_um.clone()).unbind(),
         telemetry_steps: PyArray1::from_vec(py, telemetry_steps).unbind(),
         slopes: matrix(py, &slopes, layout.slopes())?.unbind(),
         commands: matrix(py, &commands, layout.commands())?.unbind(),

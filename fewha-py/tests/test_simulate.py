@@ -50,6 +50,16 @@ def test_simulate_returns_series_and_telemetry():
     assert result.residuals_nm.shape[1] == len(scenario.probes_arcsec)
     assert np.all(result.telemetry_steps % every == 0)
     assert result.rms_series_nm.shape == (len(result.times_s), len(scenario.probes_arcsec))
+    assert result.uncorrected_rms_series_nm.shape == result.rms_series_nm.shape
+    assert np.all(result.uncorrected_rms_series_nm > result.rms_series_nm[-1])
+    # Strehl series: the instantaneous values are the Marechal Strehl of the RMS series, and
+    # the long exposure's last value is the summary's Strehl.
+    shape = (len(result.wavelengths_um), len(result.times_s), len(scenario.probes_arcsec))
+    assert result.strehl_series.shape == shape and result.long_exposure_strehl_series.shape == shape
+    marechal = np.exp(-((2 * np.pi * result.rms_series_nm / (result.wavelengths_um[0] * 1e3)) ** 2))
+    np.testing.assert_allclose(result.strehl_series[0], marechal, rtol=1e-5)
+    np.testing.assert_allclose(result.long_exposure_strehl_series[0, -1], result.strehl, rtol=1e-5)
+    assert np.isnan(result.long_exposure_strehl_series[0, 0]).all()
     assert result.reconstruction_ms.shape == (40,)
     assert 0 < result.strehl[0] <= 1 and result.rms_nm[0] > 0
     # Slopes the reconstructor ignores are NaN in the telemetry.

@@ -65,6 +65,17 @@ pub struct Scenario {
 
 /// The names of the built-in scenarios, with a line each.
 impl Scenario {
+    /// The grid the evaluation samples the pupil on: `pupil_samples` cell centres across the
+    /// telescope's annulus.
+    pub fn evaluation_grid(&self) -> crate::sim::pupil::PupilGrid {
+        let t = &self.reconstructor.telescope;
+        crate::sim::pupil::PupilGrid::cell_centres(
+            t.diameter as f64,
+            t.obstruction as f64,
+            self.simulation.pupil_samples,
+        )
+    }
+
     /// Runs `steps` time steps instead of the scenario's: a short run keeps at least three
     /// quarters of its steps for the averages, so the settling time is shortened to a quarter
     /// of the run where it was longer. Returns the settling time it replaced, if it did (the

@@ -190,12 +190,7 @@ pub fn simulate(
     let psfs = PyList::empty(py);
     // The headline wavelength's PSFs: unit-sum images, pixels of lambda / (2 D).
     if let Some(set) = result.psfs.first() {
-        let grid = fewha_host::sim::pupil::PupilGrid::cell_centres(
-            f64::from(s.reconstructor.telescope.diameter),
-            f64::from(s.reconstructor.telescope.obstruction),
-            s.simulation.pupil_samples,
-        );
-        let pixel = set.diffraction.pixel_radians(&grid) / ARCSEC;
+        let pixel = set.diffraction.pixel_radians() / ARCSEC;
         for (psf, open) in set.corrected.iter().zip(&set.open) {
             let d = PyDict::new(py);
             let n = psf.size();

@@ -117,8 +117,7 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let mut watch = Watch { bar, telemetry, log };
     let max_bytes = args.max_memory.map(|mib| mib.saturating_mul(1 << 20));
     let (result, budget) = if args.budget {
-        let (result, budget) = run_with_budget(&scenario, &mut watch, max_bytes, &|| STOP.load(Ordering::SeqCst))?;
-        (result, budget)
+        run_with_budget(&scenario, &mut watch, max_bytes, &|| STOP.load(Ordering::SeqCst))?
     } else {
         (simulate(&scenario, &mut watch, max_bytes)?, None)
     };

@@ -68,12 +68,6 @@ fn probe_cards(probes: &[[f64; 2]]) -> Vec<Card> {
     cards
 }
 
-/// The evaluation's pupil grid.
-fn pupil_grid(scenario: &Scenario) -> PupilGrid {
-    let t = &scenario.reconstructor.telescope;
-    PupilGrid::cell_centres(t.diameter as f64, t.obstruction as f64, scenario.simulation.pupil_samples)
-}
-
 /// Writes the science files of `result` into `dir`; returns their names.
 ///
 /// # Errors
@@ -86,10 +80,10 @@ pub fn write(
     summary: &Summary,
     provenance: &[Card],
 ) -> Result<Vec<&'static str>, RunFilesError> {
-    let grid = pupil_grid(scenario);
+    let grid = scenario.evaluation_grid();
     let mut names = Vec::new();
     if !result.psfs.is_empty() {
-        write_psfs(dir, scenario, result, &grid, provenance)?;
+        write_psfs(dir, scenario, result, provenance)?;
         names.push("psf.fits");
     }
     let maps = Maps::of(scenario, result, &grid);
@@ -108,14 +102,13 @@ fn write_psfs(
     dir: &OutputDir,
     scenario: &Scenario,
     result: &RunResult,
-    grid: &PupilGrid,
     provenance: &[Card],
 ) -> Result<(), RunFilesError> {
     let probes = &scenario.simulation.probes;
     let mut buffers: Vec<OwnedHdu> = Vec::new();
     for (k, set) in result.psfs.iter().enumerate() {
         let n = set.diffraction.size();
-        let pixel = set.diffraction.pixel_radians(grid) / ARCSEC;
+        let pixel = set.diffraction.pixel_radians() / ARCSEC;
         let wcs = |cube: bool| {
             let mut cards = vec![
                 Card::new("WAVELEN", set.wavelength(), "[m] wavelength"),
@@ -188,8 +181,7 @@ struct Maps {
 impl Maps {
     fn of(scenario: &Scenario, result: &RunResult, grid: &PupilGrid) -> Self {
         let piston_removed = |wave: &Vec<f32>| -> Vec<f32> {
-            let inside: Vec<f64> = wave.iter().zip(&grid.mask).filter(|(_, m)| **m).map(|(v, _)| *v as f64).collect();
-            let mean = inside.iter().sum::<f64>() / inside.len().max(1) as f64;
+            let mean = grid.mean_inside(wave);
             wave.iter().zip(&grid.mask).map(|(v, m)| if *m { (*v as f64 - mean) as f32 } else { f32::NAN }).collect()
         };
         let mut offset = 0;
@@ -290,13 +282,12 @@ fn write_maps(
 /// (NaN before).
 pub fn strehl_series(scenario: &Scenario, result: &RunResult) -> (Vec<f32>, Vec<f32>) {
     let sim = &scenario.simulation;
-    let settle_time = sim.settle as f64 / sim.loop_rate;
     let (mut short, mut long) = (Vec::new(), Vec::new());
     for &w in &sim.wavelengths {
         let mut sums = vec![0.0f64; sim.probes.len()];
         let mut count = 0usize;
-        for (t, rms) in result.times.iter().zip(&result.rms_series) {
-            let settled = *t >= settle_time - 1e-12;
+        for (e, rms) in result.rms_series.iter().enumerate() {
+            let settled = result.settled(e);
             if settled {
                 count += 1;
             }

@@ -85,11 +85,6 @@ impl Summary {
         telemetry: Option<TelemetryRows>,
     ) -> Result<Self, fewha_core::Error> {
         let sim = &scenario.simulation;
-        let grid = crate::sim::pupil::PupilGrid::cell_centres(
-            scenario.reconstructor.telescope.diameter as f64,
-            scenario.reconstructor.telescope.obstruction as f64,
-            sim.pupil_samples,
-        );
         let probes: Vec<ProbeRecord> = result
             .probes
             .iter()
@@ -115,7 +110,7 @@ impl Summary {
                         .iter()
                         .filter_map(|set| {
                             let (c, o) = (set.corrected.get(i)?, set.open.get(i)?);
-                            let mas = set.diffraction.pixel_radians(&grid) / ARCSEC * 1e3;
+                            let mas = set.diffraction.pixel_radians() / ARCSEC * 1e3;
                             let (fc, fo) = (c.figures(), o.figures());
                             Some(PsfRecord {
                                 wavelength_um: set.wavelength() * 1e6,
@@ -148,7 +143,7 @@ impl Summary {
                 .psfs
                 .iter()
                 .map(|set| {
-                    let mas = set.diffraction.pixel_radians(&grid) / ARCSEC * 1e3;
+                    let mas = set.diffraction.pixel_radians() / ARCSEC * 1e3;
                     let f = set.diffraction.figures();
                     DiffractionLimit {
                         wavelength_um: set.wavelength() * 1e6,
@@ -179,7 +174,7 @@ fn settling_time(result: &RunResult) -> Option<f64> {
     if probes == 0 || result.probes.iter().all(|p| p.count == 0) {
         return None;
     }
-    let long = (result.probes.iter().map(|p| p.rms().powi(2)).sum::<f64>() / probes as f64).sqrt();
+    let long = result.field_rms();
     result
         .times
         .iter()
@@ -418,6 +413,12 @@ pub struct TimeStats {
 /// Radius of the central field whose means MAORY's requirement is stated for, arcsec.
 pub const CENTRAL_RADIUS_ARCSEC: f64 = 30.0;
 
+/// Whether a direction (arcsec) lies in the central 1 arcmin diameter, with a little slack
+/// so that probes placed at exactly 30" by a computation count.
+pub fn in_central_arcmin(direction_arcsec: [f64; 2]) -> bool {
+    direction_arcsec[0].hypot(direction_arcsec[1]) <= CENTRAL_RADIUS_ARCSEC * (1.0 + 1e-9)
+}
+
 impl TimeStats {
     /// The statistics of `samples_ms` (NaN entries are ignored); all zero when empty.
     pub fn from_samples(samples_ms: &[f64]) -> Self {
@@ -476,11 +477,7 @@ impl Means {
 impl FieldMeans {
     /// Means over all probes and over the central 1 arcmin diameter.
     pub fn from_probes(records: &[ProbeRecord]) -> Self {
-        let central = |r: &&ProbeRecord| {
-            let [x, y] = r.direction_arcsec;
-            // A little slack so probes placed at exactly 30" by a computation count.
-            x.hypot(y) <= CENTRAL_RADIUS_ARCSEC * (1.0 + 1e-9)
-        };
+        let central = |r: &&ProbeRecord| in_central_arcmin(r.direction_arcsec);
         Self { all: Means::of(records), central_arcmin: Means::of(records.iter().filter(central)) }
     }
 }

@@ -21,6 +21,7 @@
 //! rayon's pool.
 
 use super::run::{run_variant, Effects, Observer, RunError, RunResult};
+use crate::output::summary::in_central_arcmin;
 use crate::presets::{Scenario, ARCSEC};
 use serde::{Deserialize, Serialize};
 use std::sync::Mutex;
@@ -263,16 +264,6 @@ pub fn run_with_budget(
 fn budget_of(scenario: &Scenario, full: &RunResult, variants: &[RunResult]) -> ErrorBudget {
     let variance = |r: &RunResult, p: usize| r.probes.get(p).map_or(f64::NAN, |s| s.rms().powi(2));
     let probes_dir = &scenario.simulation.probes;
-    let of = |p: usize| -> (f64, [f64; 7]) { (variance(full, p), core::array::from_fn(|i| variance(&variants[i], p))) };
-    let probes: Vec<ProbeBudget> = (0..probes_dir.len())
-        .map(|p| {
-            let (f, v) = of(p);
-            ProbeBudget {
-                direction_arcsec: [probes_dir[p][0] / ARCSEC, probes_dir[p][1] / ARCSEC],
-                terms: BudgetTerms::of(f, &v),
-            }
-        })
-        .collect();
     let mean_over = |set: &[usize]| -> Option<BudgetTerms> {
         if set.is_empty() {
             return None;
@@ -282,21 +273,19 @@ fn budget_of(scenario: &Scenario, full: &RunResult, variants: &[RunResult]) -> E
         let v: [f64; 7] = core::array::from_fn(|i| set.iter().map(|&p| variance(&variants[i], p)).sum::<f64>() / k);
         Some(BudgetTerms::of(f, &v))
     };
-    let all: Vec<usize> = (0..probes_dir.len()).collect();
-    let central: Vec<usize> = all
-        .iter()
-        .copied()
-        .filter(|&p| {
-            let d = probes_dir[p];
-            d[0].hypot(d[1]) / ARCSEC <= crate::output::summary::CENTRAL_RADIUS_ARCSEC * (1.0 + 1e-9)
-        })
+    let arcsec = |p: usize| [probes_dir[p][0] / ARCSEC, probes_dir[p][1] / ARCSEC];
+    // One probe's terms are its mean over itself (a division by 1, exact).
+    let probes: Vec<ProbeBudget> = (0..probes_dir.len())
+        .filter_map(|p| Some(ProbeBudget { direction_arcsec: arcsec(p), terms: mean_over(&[p])? }))
         .collect();
+    let all: Vec<usize> = (0..probes_dir.len()).collect();
+    let central: Vec<usize> = all.iter().copied().filter(|&p| in_central_arcmin(arcsec(p))).collect();
     let field = mean_over(&all).unwrap_or(BudgetTerms::of(f64::NAN, &[f64::NAN; 7]));
     let record = |name: &str, r: &RunResult| {
         let k = r.probes.len().max(1) as f64;
         VariantRecord {
             variant: name.to_string(),
-            rms_nm: (r.probes.iter().map(|s| s.rms().powi(2)).sum::<f64>() / k).sqrt(),
+            rms_nm: r.field_rms(),
             strehl: r.probes.iter().map(|s| s.strehl()).sum::<f64>() / k,
         }
     };

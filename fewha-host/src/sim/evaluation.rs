@@ -78,15 +78,9 @@ pub fn strehl(sigma_nm: f64, wavelength: f64) -> f64 {
     (-phase * phase).exp()
 }
 
-/// The wavefront in direction `theta` (radians) from a natural (infinitely far) source, on
-/// `grid`: the atmosphere, minus the mirrors when given.
-pub fn wavefront(
-    grid: &PupilGrid,
-    turbulence: &Turbulence,
-    theta: [f64; 2],
-    mirrors: Option<(&[Dm], &[f32])>,
-    out: &mut [f32],
-) {
+/// The atmosphere's wavefront in direction `theta` (radians) from a natural (infinitely far)
+/// source, on `grid` (the mirrors' correction: [`correct`]).
+pub fn wavefront(grid: &PupilGrid, turbulence: &Turbulence, theta: [f64; 2], out: &mut [f32]) {
     for (l, layer) in turbulence.layers().iter().enumerate() {
         let h = layer.height;
         turbulence.sample_grid(
@@ -100,9 +94,12 @@ pub fn wavefront(
             l > 0,
         );
     }
-    if let Some((dms, commands)) = mirrors {
-        subtract_mirrors(dms, commands, conjugate_plane(grid, theta), grid.n, out);
-    }
+}
+
+/// Subtracts from `wave`, sampled on `grid` in direction `theta`, the surfaces of `dms` with
+/// `commands` as that direction sees them.
+pub fn correct(grid: &PupilGrid, theta: [f64; 2], dms: &[Dm], commands: &[f32], wave: &mut [f32]) {
+    subtract_mirrors(dms, commands, conjugate_plane(grid, theta), grid.n, wave);
 }
 
 /// The evaluation grid seen in direction `theta` in the plane conjugated to height `h`:

@@ -10,6 +10,7 @@
 //! Mirror modes that no probe sees (each mirror's piston, actuators outside every
 //! footprint) lie in the null space; CG from a point of the range never leaves it.
 
+use super::evaluation::conjugate_plane;
 use super::mirrors::SurfaceSampling;
 use super::pupil::PupilGrid;
 use fewha_core::config::Dm;
@@ -24,9 +25,8 @@ pub const FIT_TOLERANCE: f64 = 1e-7;
 pub struct MirrorFit {
     /// Per probe, per mirror: the sampling and the mirror's offset in the command vector.
     samplings: Vec<Vec<(SurfaceSampling, usize)>>,
-    mask: Vec<bool>,
-    inside: usize,
-    samples: usize,
+    grid: PupilGrid,
+    /// Commands in all (the length of `commands`, which the fit takes out while it runs).
     actuators: usize,
     commands: Vec<f64>,
 }
@@ -38,11 +38,11 @@ impl MirrorFit {
             .iter()
             .map(|theta| {
                 let mut offset = 0;
+                let plane = conjugate_plane(grid, *theta);
                 dms.iter()
                     .map(|dm| {
-                        let h = dm.height as f64;
-                        let (x0, y0) = (grid.origin + theta[0] * h, grid.origin + theta[1] * h);
-                        let s = (SurfaceSampling::new(dm, x0, y0, grid.step, grid.n, grid.n), offset);
+                        let (x0, y0, step) = plane(dm.height as f64);
+                        let s = (SurfaceSampling::new(dm, x0, y0, step, grid.n, grid.n), offset);
                         offset += dm.len();
                         s
                     })
@@ -50,20 +50,13 @@ impl MirrorFit {
             })
             .collect();
         let len = dms.iter().map(|d| d.len()).sum();
-        Self {
-            samplings,
-            mask: grid.mask.clone(),
-            inside: grid.inside.max(1),
-            samples: grid.n * grid.n,
-            actuators: len,
-            commands: vec![0.0; len],
-        }
+        Self { samplings, grid: grid.clone(), actuators: len, commands: vec![0.0; len] }
     }
 
     /// `Pi v` in place: zero outside the pupil, the mean inside removed.
     fn remove_piston(&self, v: &mut [f64]) {
-        let mean = v.iter().zip(&self.mask).filter(|(_, m)| **m).map(|(x, _)| *x).sum::<f64>() / self.inside as f64;
-        for (x, m) in v.iter_mut().zip(&self.mask) {
+        let mean = self.grid.mean_inside(v);
+        for (x, m) in v.iter_mut().zip(&self.grid.mask) {
             *x = if *m { *x - mean } else { 0.0 };
         }
     }
@@ -75,7 +68,7 @@ impl MirrorFit {
             .par_iter()
             .enumerate()
             .map(|(p, mirrors)| {
-                let mut v = vec![0.0; self.samples];
+                let mut v = vec![0.0; self.grid.n * self.grid.n];
                 field(p, &mut v);
                 self.remove_piston(&mut v);
                 let mut out = vec![0.0; n];

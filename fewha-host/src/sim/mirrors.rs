@@ -6,7 +6,7 @@
 use fewha_core::config::Dm;
 
 /// Per-axis bilinear sampling weights of one mirror at a regular line of points.
-pub(crate) struct AxisWeights {
+struct AxisWeights {
     index: Vec<usize>,
     w0: Vec<f64>,
     w1: Vec<f64>,

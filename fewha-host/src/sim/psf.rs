@@ -28,6 +28,8 @@ pub struct Psf {
     sum: Vec<f64>,
     count: usize,
     inside: f64,
+    /// Pixel size on the sky, radians: `lambda / (PADDING D)`.
+    pixel: f64,
 }
 
 impl std::fmt::Debug for Psf {
@@ -53,6 +55,8 @@ impl Psf {
             sum: vec![0.0; n * n],
             count: 0,
             inside: grid.inside as f64,
+            // The padded grid spans N steps of the pupil grid: PADDING D.
+            pixel: wavelength / (n as f64 * grid.step),
         }
     }
 
@@ -148,10 +152,9 @@ impl Psf {
         self.n
     }
 
-    /// Pixel size on the sky, radians: `lambda / (PADDING D)` for a pupil grid of `grid_step`
-    /// metres and `grid_n` points (`D = grid_n grid_step`).
-    pub fn pixel_radians(&self, grid: &PupilGrid) -> f64 {
-        self.wavelength / (self.n as f64 * grid.step)
+    /// Pixel size on the sky, radians: `lambda / (PADDING D)`.
+    pub fn pixel_radians(&self) -> f64 {
+        self.pixel
     }
 
     /// The figures of the image, in pixels: FWHM and encircled energies.

@@ -40,6 +40,15 @@ impl PupilGrid {
     }
 }
 
+impl PupilGrid {
+    /// The mean of `values` (one per grid point) over the points inside the pupil, in grid
+    /// order (0 for a pupil without points).
+    pub fn mean_inside<T: Copy + Into<f64>>(&self, values: &[T]) -> f64 {
+        let sum: f64 = values.iter().zip(&self.mask).filter(|(_, m)| **m).map(|(v, _)| (*v).into()).sum();
+        sum / self.inside.max(1) as f64
+    }
+}
+
 /// Whether the point (x, y) is inside the annulus.
 pub fn in_annulus(x: f64, y: f64, diameter: f64, obstruction: f64) -> bool {
     let r = (x * x + y * y).sqrt();

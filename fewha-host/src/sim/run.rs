@@ -9,11 +9,9 @@
 use super::atmosphere::{screen_side, wind_velocity, Turbulence, GENERATION_BYTES_PER_SAMPLE};
 use super::evaluation::{self, ProbeStatistics};
 use super::fitting::MirrorFit;
-use super::mirrors::subtract_mirrors;
 use super::psf::{Psf, PsfSet};
 use super::pupil::PupilGrid;
-use super::sensors::Applied;
-use super::sensors::SensorModel;
+use super::sensors::{Applied, SensorModel};
 use crate::executor::GlobalPool;
 use crate::presets::Scenario;
 use crate::storage::Storage;
@@ -59,6 +57,21 @@ pub struct RunResult {
     pub last_commands: Vec<f32>,
     /// Steps run: the settings' `steps`, or fewer when the observer stopped the run.
     pub steps_done: usize,
+}
+
+impl RunResult {
+    /// The field's long-exposure residual, nm: the RMS of the mean piston-removed variance
+    /// over the probes (0 without probes).
+    pub fn field_rms(&self) -> f64 {
+        (self.probes.iter().map(|p| p.rms().powi(2)).sum::<f64>() / self.probes.len().max(1) as f64).sqrt()
+    }
+
+    /// Whether evaluation `e` (an index of `times`) is in the long exposure: the
+    /// evaluations after the settling time are the last `count` of them.
+    pub fn settled(&self, e: usize) -> bool {
+        let averaged = self.probes.first().map_or(0, |p| p.count);
+        e + averaged >= self.times.len()
+    }
 }
 
 /// Why a run could not start.
@@ -228,7 +241,7 @@ pub fn run_variant(
             SensorModel::with_elongation(telescope, w, sim.wfs_oversampling, finest, truth)
         })
         .collect();
-    let grid = PupilGrid::cell_centres(diameter, telescope.obstruction as f64, sim.pupil_samples);
+    let grid = scenario.evaluation_grid();
 
     // Every direction any light comes from: sensors and probes.
     let max_angle = sensors
@@ -343,7 +356,7 @@ pub fn run_variant(
             );
         }
         let evaluated = t % sim.evaluate_every.max(1) == 0;
-        let mut evaluation = Evaluation {
+        let evaluation = Evaluation {
             grid: &grid,
             turbulence: &turbulence,
             probes: &sim.probes,
@@ -351,13 +364,17 @@ pub fn run_variant(
             settled: t >= sim.settle,
             wavelengths: &sim.wavelengths,
         };
+        // The atmosphere at t in the probe directions, for the evaluation whichever shape it
+        // evaluates (and for the fitting run's fit).
+        if evaluated {
+            evaluation.open_waves(&mut sums.open);
+        }
         let mut simulated = step_started.elapsed().as_secs_f64() * 1e3;
         // With the delay, the residual at t is that of the shape applied at t (before this
         // step's reconstruction); the fitting run fits the atmosphere at t.
         if evaluated && effects.delay {
             if let Some(fit) = &mut fit {
-                evaluation.open_waves(&mut sums.waves);
-                current = fit.fit(&sums.waves);
+                current = fit.fit(&sums.open);
             }
             let started = Instant::now();
             evaluation.record(&current, &mut sums, t as f64 * dt, &mut result);
@@ -423,28 +440,27 @@ struct Evaluation<'a> {
 
 impl Evaluation<'_> {
     /// The atmosphere alone in every probe direction.
-    fn open_waves(&mut self, waves: &mut [Vec<f32>]) {
+    fn open_waves(&self, waves: &mut [Vec<f32>]) {
         let (grid, turbulence) = (self.grid, self.turbulence);
         self.probes
             .par_iter()
             .zip(waves.par_iter_mut())
-            .for_each(|(theta, wave)| evaluation::wavefront(grid, turbulence, *theta, None, wave));
+            .for_each(|(theta, wave)| evaluation::wavefront(grid, turbulence, *theta, wave));
     }
 
-    /// Evaluates the shape `commands` at time `time` into `result` and `sums`.
-    fn record(&mut self, commands: &[f32], sums: &mut Accumulators, time: f64, result: &mut RunResult) {
+    /// Evaluates the shape `commands` at time `time` into `result` and `sums`, on the
+    /// atmosphere [`Self::open_waves`] left in `sums.open`.
+    fn record(&self, commands: &[f32], sums: &mut Accumulators, time: f64, result: &mut RunResult) {
         let Accumulators { waves, open, stats, psfs, mean_sums } = sums;
-        let (grid, turbulence, dms) = (self.grid, self.turbulence, self.dms);
+        let (grid, dms) = (self.grid, self.dms);
         let values: Vec<(evaluation::Residual, evaluation::Residual)> = self
             .probes
             .par_iter()
             .zip(waves.par_iter_mut())
-            .zip(open.par_iter_mut())
+            .zip(open.par_iter())
             .map(|((theta, wave), open)| {
-                evaluation::wavefront(grid, turbulence, *theta, None, open);
-                // The same samples with the mirrors subtracted.
                 wave.copy_from_slice(open);
-                subtract_mirrors(dms, commands, evaluation::conjugate_plane(grid, *theta), grid.n, wave);
+                evaluation::correct(grid, *theta, dms, commands, wave);
                 (evaluation::residual(grid, wave), evaluation::residual(grid, open))
             })
             .collect();

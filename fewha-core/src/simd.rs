@@ -33,44 +33,57 @@ pub(crate) fn store(d: &mut [f32], v: F32s) {
     d[..LANES].copy_from_slice(&v.to_array());
 }
 
+/// One element or one vector of [`LANES`] elements: what the column-chunk loops of the
+/// kernels (docs/design.md §3.1) are written over, so a vector chunk and a scalar column run the
+/// same expression.
+pub(crate) trait Lanes: Copy + core::ops::Add<Output = Self> + core::ops::Mul<Output = Self> {
+    /// All zeros.
+    const ZERO: Self;
+    /// Every lane `a`.
+    fn splat(a: f32) -> Self;
+    /// The first elements of `s` (one, or [`LANES`]).
+    fn load(s: &[f32]) -> Self;
+    /// Into the first elements of `d`.
+    fn store(self, d: &mut [f32]);
+}
+
+impl Lanes for f32 {
+    const ZERO: Self = 0.0;
+    #[inline(always)]
+    fn splat(a: f32) -> Self {
+        a
+    }
+    #[inline(always)]
+    fn load(s: &[f32]) -> Self {
+        s[0]
+    }
+    #[inline(always)]
+    fn store(self, d: &mut [f32]) {
+        d[0] = self;
+    }
+}
+
+impl Lanes for F32s {
+    const ZERO: Self = F32s::ZERO;
+    #[inline(always)]
+    fn splat(a: f32) -> Self {
+        F32s::splat(a)
+    }
+    #[inline(always)]
+    fn load(s: &[f32]) -> Self {
+        load(s)
+    }
+    #[inline(always)]
+    fn store(self, d: &mut [f32]) {
+        store(d, self)
+    }
+}
+
 /// All-ones lanes where `mask[i] != 0` (the first `LANES` bytes), for `blend` selects.
 #[inline(always)]
 pub(crate) fn lit_lanes(mask: &[u8]) -> F32s {
     let m: [f32; LANES] = core::array::from_fn(|i| mask[i] as f32);
     F32s::from(m).simd_ne(F32s::ZERO)
-}
-
-/// `out[i] = a * u[i] + b * v[i]`.
-#[inline]
-pub fn blend(out: &mut [f32], u: &[f32], v: &[f32], a: f32, b: f32) {
-    let n = out.len().min(u.len()).min(v.len());
-    let body = n - n % LANES;
-    let (va, vb) = (F32s::splat(a), F32s::splat(b));
-    let mut i = 0;
-    while i < body {
-        store(&mut out[i..], va * load(&u[i..]) + vb * load(&v[i..]));
-        i += LANES;
-    }
-    for ((o, u), v) in out[body..n].iter_mut().zip(&u[body..n]).zip(&v[body..n]) {
-        *o = a * *u + b * *v;
-    }
-}
-
-/// `out[i] = out[i] + (a * u[i] + b * v[i])`.
-#[inline]
-pub fn blend_add(out: &mut [f32], u: &[f32], v: &[f32], a: f32, b: f32) {
-    let n = out.len().min(u.len()).min(v.len());
-    let body = n - n % LANES;
-    let (va, vb) = (F32s::splat(a), F32s::splat(b));
-    let mut i = 0;
-    while i < body {
-        let o = load(&out[i..]);
-        store(&mut out[i..], o + (va * load(&u[i..]) + vb * load(&v[i..])));
-        i += LANES;
-    }
-    for ((o, u), v) in out[body..n].iter_mut().zip(&u[body..n]).zip(&v[body..n]) {
-        *o += a * *u + b * *v;
-    }
 }
 
 /// `out[i] = 0 + a * u[i]` (the first term of a sum that starts from zero: `0 + x` is `x`
@@ -107,22 +120,6 @@ pub fn add_scaled(out: &mut [f32], u: &[f32], a: f32) {
     }
 }
 
-/// `out[i] = a[i] * u[i] + b[i] * v[i]` (per-element weights: the x pass of an interpolation
-/// within a run of consecutive source indices, `v` being `u` one element on).
-#[inline]
-pub fn weighted_pair(out: &mut [f32], a: &[f32], b: &[f32], u: &[f32], v: &[f32]) {
-    let n = out.len().min(a.len()).min(b.len()).min(u.len()).min(v.len());
-    let body = n - n % LANES;
-    let mut i = 0;
-    while i < body {
-        store(&mut out[i..], load(&a[i..]) * load(&u[i..]) + load(&b[i..]) * load(&v[i..]));
-        i += LANES;
-    }
-    for i in body..n {
-        out[i] = a[i] * u[i] + b[i] * v[i];
-    }
-}
-
 /// `out[i] = (out[i] + a[i] * u[i]) + b[i] * v[i]` (the transposed x pass within a run: each
 /// source point receives the `w1` term of the target before it, then the `w0` term of its own).
 #[inline]
@@ -140,74 +137,62 @@ pub fn add_weighted_pair(out: &mut [f32], a: &[f32], u: &[f32], b: &[f32], v: &[
     }
 }
 
-/// `out[j] = w0[j] * src[index[j]] + w1[j] * src[index[j] + 1]` for every `j < out.len()`
-/// (`index` non-decreasing): the x pass of a bilinear interpolation over one source row
-/// (`src` starts at the row; it may run on past it, those values are never selected).
-///
-/// With AVX-512, sixteen targets at a time whose sources lie in a window of 32: two loads of
-/// the window and two lane permutes form `src[index[j]]` and `src[index[j] + 1]`, whatever the
-/// pattern of repeated indices (the cone-compressed footprints of high layers repeat one in
-/// every few). Elsewhere, and for a window that does not fit, run by run of consecutive
-/// indices. Each element is the same two rounded products and one addition either way.
-#[inline]
-pub fn interpolate(out: &mut [f32], index: &[u32], w0: &[f32], w1: &[f32], src: &[f32]) {
-    let n = out.len().min(index.len()).min(w0.len()).min(w1.len());
+/// A chunk of [`LANES`] interpolation targets whose sources lie in a window of `2 * LANES`
+/// source values from the first target's: with AVX-512 each row's pair of operands is two
+/// loads of the window and two lane permutes, whatever the pattern of repeated indices (the
+/// cone-compressed footprints of high layers repeat one in every few).
+#[derive(Clone, Copy)]
+pub(crate) struct Window {
     #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-    let done = interpolate_permuted(&mut out[..n], &index[..n], &w0[..n], &w1[..n], src);
-    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
-    let done = 0;
-    interpolate_runs(&mut out[done..n], &index[done..n], &w0[done..n], &w1[done..n], src);
+    at: safe_arch::m512i,
 }
 
-/// [`interpolate`] run by run of consecutive source indices (contiguous reads per run).
-#[inline]
-fn interpolate_runs(out: &mut [f32], index: &[u32], w0: &[f32], w1: &[f32], src: &[f32]) {
-    let n = out.len();
-    let mut j0 = 0;
-    while j0 < n {
-        let i0 = index[j0] as usize;
-        let mut j1 = j0 + 1;
-        while j1 < n && index[j1] == index[j1 - 1] + 1 {
-            j1 += 1;
+impl Window {
+    /// The window of the targets `index[..LANES]` (non-decreasing), where this build has
+    /// lane permutes and the sources fit.
+    #[inline(always)]
+    pub(crate) fn of(index: &[u32]) -> Option<Self> {
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+        {
+            use safe_arch::{m512i, set_splat_i32_m512i, sub_i32_m512i};
+            let lanes: [u32; LANES] = index.get(..LANES)?.try_into().ok()?;
+            let base = lanes[0];
+            if lanes[LANES - 1] + 1 - base >= 2 * LANES as u32 {
+                return None;
+            }
+            Some(Self { at: sub_i32_m512i(m512i::from(lanes), set_splat_i32_m512i(base as i32)) })
         }
-        let s = &src[i0..i0 + (j1 - j0) + 1];
-        weighted_pair(&mut out[j0..j1], &w0[j0..j1], &w1[j0..j1], &s[..j1 - j0], &s[1..]);
-        j0 = j1;
+        #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+        {
+            let _ = index;
+            None
+        }
     }
-}
 
-/// The AVX-512 chunks of [`interpolate`]: returns how many leading targets it wrote (whole
-/// chunks of 16, up to the first whose window does not fit): each chunk permutes its two
-/// operands out of a window of 32 source values.
-#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
-#[inline]
-fn interpolate_permuted(out: &mut [f32], index: &[u32], w0: &[f32], w1: &[f32], src: &[f32]) -> usize {
-    use safe_arch::{add_i32_m512i, add_m512, cast_to_m512_from_m512i, cast_to_m512i_from_m512};
-    use safe_arch::{m512, m512i, mul_m512, set_splat_i32_m512i, shuffle_abv_i32_all_m512i, sub_i32_m512i};
-    const W: usize = 16;
-    let floats = |v: &[f32]| -> m512 {
-        let a: [f32; W] = v[..W].try_into().unwrap_or([0.0; W]);
-        m512::from(a)
-    };
-    let one = set_splat_i32_m512i(1);
-    let mut j = 0;
-    while j + W <= out.len() {
-        let base = index[j] as usize;
-        let last = index[j + W - 1] as usize;
-        if last + 1 - base >= 2 * W || base + 2 * W > src.len() {
-            break;
+    /// `w0[j] * src[at[j]] + w1[j] * src[at[j] + 1]` per lane (`src` starts at the window and
+    /// holds at least `2 * LANES` values).
+    #[inline(always)]
+    pub(crate) fn interpolate(&self, w0: F32s, w1: F32s, src: &[f32]) -> F32s {
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+        {
+            use safe_arch::{add_i32_m512i, cast_to_m512_from_m512i, cast_to_m512i_from_m512, m512};
+            use safe_arch::{set_splat_i32_m512i, shuffle_abv_i32_all_m512i};
+            let floats =
+                |v: &[f32]| -> m512 { m512::from(<[f32; LANES]>::try_from(&v[..LANES]).unwrap_or([0.0; LANES])) };
+            let lo = cast_to_m512i_from_m512(floats(src));
+            let hi = cast_to_m512i_from_m512(floats(&src[LANES..]));
+            let u = cast_to_m512_from_m512i(shuffle_abv_i32_all_m512i(lo, self.at, hi));
+            let next = add_i32_m512i(self.at, set_splat_i32_m512i(1));
+            let v = cast_to_m512_from_m512i(shuffle_abv_i32_all_m512i(lo, next, hi));
+            let (u, v): ([f32; LANES], [f32; LANES]) = (u.into(), v.into());
+            w0 * F32s::from(u) + w1 * F32s::from(v)
         }
-        let lo = cast_to_m512i_from_m512(floats(&src[base..]));
-        let hi = cast_to_m512i_from_m512(floats(&src[base + W..]));
-        let lanes: [u32; W] = index[j..j + W].try_into().unwrap_or([0; W]);
-        let at = sub_i32_m512i(m512i::from(lanes), set_splat_i32_m512i(base as i32));
-        let u = cast_to_m512_from_m512i(shuffle_abv_i32_all_m512i(lo, at, hi));
-        let v = cast_to_m512_from_m512i(shuffle_abv_i32_all_m512i(lo, add_i32_m512i(at, one), hi));
-        let value: [f32; W] = add_m512(mul_m512(floats(&w0[j..]), u), mul_m512(floats(&w1[j..]), v)).into();
-        out[j..j + W].copy_from_slice(&value);
-        j += W;
+        #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+        {
+            let _ = (w0, w1, src);
+            F32s::ZERO
+        }
     }
-    j
 }
 
 /// Most targets and source points per row of [`interpolate_adjoint_rows`].

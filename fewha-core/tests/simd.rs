@@ -4,9 +4,7 @@
 //! included).
 #![allow(clippy::panic, clippy::unwrap_used)]
 
-use fewha_core::internals::simd::{
-    add_scaled, add_weighted_pair, blend, blend_add, interpolate, scaled_from_zero, weighted_pair,
-};
+use fewha_core::internals::simd::{add_scaled, add_weighted_pair, scaled_from_zero};
 use proptest::prelude::*;
 
 fn bits(v: &[f32]) -> Vec<u32> {
@@ -24,16 +22,6 @@ proptest! {
     #[test]
     fn helpers_equal_the_scalar_definition((u, v, o) in (0usize..70).prop_flat_map(vectors), a in -4.0f32..4.0, b in -4.0f32..4.0) {
         let mut simd = o.clone();
-        blend(&mut simd, &u, &v, a, b);
-        let scalar: Vec<f32> = u.iter().zip(&v).map(|(u, v)| a * *u + b * *v).collect();
-        prop_assert_eq!(bits(&simd), bits(&scalar));
-
-        let mut simd = o.clone();
-        blend_add(&mut simd, &u, &v, a, b);
-        let scalar: Vec<f32> = o.iter().zip(u.iter().zip(&v)).map(|(o, (u, v))| *o + (a * *u + b * *v)).collect();
-        prop_assert_eq!(bits(&simd), bits(&scalar));
-
-        let mut simd = o.clone();
         scaled_from_zero(&mut simd, &u, a);
         let scalar: Vec<f32> = u.iter().map(|u| 0.0 + a * *u).collect();
         prop_assert_eq!(bits(&simd), bits(&scalar));
@@ -43,40 +31,11 @@ proptest! {
         let scalar: Vec<f32> = o.iter().zip(&u).map(|(o, u)| *o + b * *u).collect();
         prop_assert_eq!(bits(&simd), bits(&scalar));
 
-        // Per-element weights (the run-wise x passes): u, v, o as weights too.
-        let mut simd = o.clone();
-        weighted_pair(&mut simd, &v, &o, &u, &v);
-        let scalar: Vec<f32> = (0..u.len()).map(|i| v[i] * u[i] + o[i] * v[i]).collect();
-        prop_assert_eq!(bits(&simd), bits(&scalar));
-
+        // Per-element weights (the run-wise transposed x pass): u, v as weights too.
         let mut simd = o.clone();
         add_weighted_pair(&mut simd, &v, &u, &u, &v);
         let scalar: Vec<f32> = (0..u.len()).map(|i| (o[i] + v[i] * u[i]) + u[i] * v[i]).collect();
         prop_assert_eq!(bits(&simd), bits(&scalar));
-    }
-
-    /// The interpolation gather (AVX-512 permutes, consecutive-index chunks, runs) equals
-    /// `w0 src[i] + w1 src[i + 1]` per element for any non-decreasing index pattern: steps of
-    /// 0 (a cone-compressed footprint), 1 (a run) and 2 or more (a window that does not fit),
-    /// any length and weights, sources shorter or longer than one 32-element window.
-    #[test]
-    fn interpolate_equals_the_scalar_definition(
-        steps in prop::collection::vec(prop_oneof![3 => Just(1u32), 2 => Just(0u32), 1 => 2u32..4], 0..90),
-        start in 0u32..5,
-        seed in any::<u64>(),
-    ) {
-        let index: Vec<u32> = steps.iter().scan(start, |i, s| { let now = *i; *i += s; Some(now) }).collect();
-        let len = index.last().map_or(0, |i| *i as usize + 2) + (seed % 40) as usize;
-        let mut state = seed | 1;
-        let mut next = move || { state ^= state << 13; state ^= state >> 7; state ^= state << 17; state };
-        let mut value = move || (next() % 20001) as f32 * 1e-2 - 100.0;
-        let src: Vec<f32> = (0..len).map(|_| value()).collect();
-        let w0: Vec<f32> = index.iter().map(|_| value()).collect();
-        let w1: Vec<f32> = index.iter().map(|_| value()).collect();
-        let mut out = vec![f32::NAN; index.len()];
-        interpolate(&mut out, &index, &w0, &w1, &src);
-        let scalar: Vec<f32> = index.iter().enumerate().map(|(j, i)| w0[j] * src[*i as usize] + w1[j] * src[*i as usize + 1]).collect();
-        prop_assert_eq!(bits(&out), bits(&scalar));
     }
 }
 
@@ -158,69 +117,5 @@ proptest! {
         let mut scratch = vec![f32::NAN; ShackHartmann::adjoint_scratch_len(nf)];
         sh.apply_adjoint(&slopes, &mut adjoint, &mut scratch);
         prop_assert_eq!(bits(&adjoint), bits(&naive_gamma_adjoint(ns, k, &lit, &scale, &slopes)));
-    }
-
-    /// P^T of a separable interpolation (the AVX-512 gather for short runs, the run-wise
-    /// scatter otherwise) equals the plain scatter in ascending target order, onto any
-    /// accumulator (negative zeros included), for index patterns with steps of 0, 1 and 2 on
-    /// both axes.
-    #[test]
-    fn separable_adjoint_equals_the_scatter_definition(
-        x_tokens in prop::collection::vec(prop_oneof![3 => Just(1u32), 2 => Just(0u32), 1 => Just(2u32)], 1..90),
-        pairs_only in any::<bool>(),
-        y_steps in prop::collection::vec(prop_oneof![3 => Just(1u32), 1 => Just(0u32)], 1..6),
-        seed in any::<u64>(),
-    ) {
-        use fewha_core::internals::operators::propagation::{Axis, Separable};
-        let scan = |steps: &[u32], start: u32| -> Vec<u32> {
-            steps.iter().scan(start, |i, s| { let now = *i; *i += s; Some(now) }).collect()
-        };
-        // At most two targets per source interval (the cone's compression, where the gather
-        // applies: a 0 step is always followed by a 1), or any pattern (the scatter's cases).
-        let x_steps: Vec<u32> = if pairs_only {
-            x_tokens.iter().flat_map(|t| if *t == 0 { vec![0, 1] } else { vec![*t] }).collect()
-        } else {
-            x_tokens
-        };
-        let (xi, yi) = (scan(&x_steps, (seed % 3) as u32), scan(&y_steps, (seed % 5) as u32));
-        let n = (*xi.last().unwrap()).max(*yi.last().unwrap()) as usize + 2 + (seed % 7) as usize;
-        let mut state = seed | 1;
-        let mut next = move || { state ^= state << 13; state ^= state >> 7; state ^= state << 17; state };
-        let mut value = move || if next() % 17 == 0 { -0.0 } else { (next() % 20001) as f32 * 1e-2 - 100.0 };
-        let weights = |len: usize, value: &mut dyn FnMut() -> f32| -> Vec<f32> { (0..len).map(|_| value()).collect() };
-        let (xw0, xw1) = (weights(xi.len(), &mut value), weights(xi.len(), &mut value));
-        let (yw0, yw1) = (weights(yi.len(), &mut value), weights(yi.len(), &mut value));
-        let y: Vec<f32> = weights(xi.len() * yi.len(), &mut value);
-        let acc0: Vec<f32> = weights(n * n, &mut value);
-        let p = Separable {
-            source_n: n,
-            x: Axis { index: &xi, w0: &xw0, w1: &xw1 },
-            y: Axis { index: &yi, w0: &yw0, w1: &yw1 },
-        };
-        let mut acc = acc0.clone();
-        let mut tmp = vec![f32::NAN; Separable::scratch_len(n, xi.len())];
-        p.apply_adjoint(&y, &mut tmp, &mut acc);
-        // The definition: the y pass scattered into a zeroed intermediate, then the x pass
-        // scattered onto the accumulator, both in ascending target order.
-        let nx = xi.len();
-        let mut t = vec![0.0f32; n * nx];
-        for (i, r) in yi.iter().enumerate() {
-            let r = *r as usize;
-            for j in 0..nx {
-                t[r * nx + j] += yw0[i] * y[i * nx + j];
-            }
-            for j in 0..nx {
-                t[(r + 1) * nx + j] += yw1[i] * y[i * nx + j];
-            }
-        }
-        let mut expected = acc0.clone();
-        let rows = yi[0] as usize..*yi.last().unwrap() as usize + 2;
-        for r in rows {
-            for (j, i) in xi.iter().enumerate() {
-                expected[r * n + *i as usize] += xw0[j] * t[r * nx + j];
-                expected[r * n + *i as usize + 1] += xw1[j] * t[r * nx + j];
-            }
-        }
-        prop_assert_eq!(bits(&acc), bits(&expected));
     }
 }

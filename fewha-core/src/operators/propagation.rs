@@ -14,8 +14,12 @@
 //! Adjoint: the transposed passes in reverse order, each a scatter-add in ascending target
 //! index, which adds the contributions to every source point in ascending target order (so
 //! a gather over the same order, as on a GPU, gives the same bits).
+//!
+//! The kernels run these definitions column chunk by column chunk over all the rows, the
+//! chunk's weights and the x-interpolated rows in registers (docs/design.md §3.1); every path
+//! gives every element the definition's bits (`tests/propagation_bits.rs`).
 
-use crate::simd;
+use crate::simd::{self, F32s, Lanes, Window, LANES};
 
 /// One axis of a separable interpolation.
 #[derive(Clone, Copy, Debug)]
@@ -60,6 +64,96 @@ impl Axis<'_> {
         } else {
             steps + 1
         }
+    }
+
+    /// The y pass of one column chunk of an interpolation (column `col` of `out`, row stride
+    /// `stride`): for each target row `i` of `rows` (`out` holds those rows),
+    /// `out[i] = w0[i] t(index[i]) + w1[i] t(index[i] + 1)`, or that added to `out[i]`, where
+    /// `t(r)` is source row `r` of `src` (row stride `n`) x-interpolated by `x_row`. The index
+    /// never decreases, so each source row's `t` is formed once and kept while the rows use it.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn blend_rows<V: Lanes>(
+        &self,
+        (rows, consecutive): (core::ops::Range<usize>, bool),
+        src: &[f32],
+        n: usize,
+        out: &mut [f32],
+        stride: usize,
+        col: usize,
+        accumulate: bool,
+        x_row: impl Fn(&[f32]) -> V,
+    ) {
+        if accumulate {
+            self.blend_rows_into::<V, true>((rows, consecutive), src, n, out, stride, col, x_row);
+        } else {
+            self.blend_rows_into::<V, false>((rows, consecutive), src, n, out, stride, col, x_row);
+        }
+    }
+
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn blend_rows_into<V: Lanes, const ADD: bool>(
+        &self,
+        (rows, consecutive): (core::ops::Range<usize>, bool),
+        src: &[f32],
+        n: usize,
+        out: &mut [f32],
+        stride: usize,
+        col: usize,
+        x_row: impl Fn(&[f32]) -> V,
+    ) {
+        let (index, w0, w1) = (&self.index[rows.clone()], &self.w0[rows.clone()], &self.w1[rows]);
+        let (Some(&first), Some(&last)) = (index.first(), index.last()) else { return };
+        let (first, last) = (first as usize, last as usize);
+        let blend = |o: &mut [f32], a: f32, b: f32, t0: V, t1: V| {
+            let o = &mut o[col..];
+            let value = V::splat(a) * t0 + V::splat(b) * t1;
+            if ADD {
+                (V::load(o) + value).store(o);
+            } else {
+                value.store(o);
+            }
+        };
+        let out_rows = out.chunks_exact_mut(stride);
+        if consecutive {
+            // Consecutive source rows (no cone compression along y): each target row takes
+            // the next source row.
+            let mut sources = src[first * n..(last + 2) * n].chunks_exact(n);
+            let Some(row) = sources.next() else { return };
+            let mut t0 = x_row(row);
+            for ((o, (&a, &b)), row) in out_rows.zip(w0.iter().zip(w1)).zip(sources) {
+                let t1 = x_row(row);
+                blend(o, a, b, t0, t1);
+                t0 = t1;
+            }
+            return;
+        }
+        let row = |r: usize| &src[r * n..(r + 1) * n];
+        let mut held = None;
+        let (mut t0, mut t1) = (V::ZERO, V::ZERO);
+        for ((o, &r), (&a, &b)) in out_rows.zip(index).zip(w0.iter().zip(w1)) {
+            let r = r as usize;
+            match held {
+                Some(h) if h == r => {}
+                Some(h) if h + 1 == r => {
+                    t0 = t1;
+                    t1 = x_row(row(r + 1));
+                }
+                _ => {
+                    t0 = x_row(row(r));
+                    t1 = x_row(row(r + 1));
+                }
+            }
+            held = Some(r);
+            blend(o, a, b, t0, t1);
+        }
+    }
+
+    /// Whether consecutive targets take consecutive source points.
+    #[inline]
+    fn is_consecutive(&self) -> bool {
+        self.index.windows(2).all(|w| w[1] == w[0] + 1)
     }
 
     /// The source rows (or columns) touched, as `first..last + 1` (empty for an empty axis).
@@ -112,51 +206,50 @@ impl Separable<'_> {
     pub fn apply_rows(
         &self,
         src: &[f32],
-        tmp: &mut [f32],
+        _tmp: &mut [f32],
         out: &mut [f32],
         accumulate: bool,
         rows: core::ops::Range<usize>,
     ) {
         let nx = self.x.len();
         let n = self.source_n;
-        let sources = self.source_rows(rows.clone());
-        let s0 = sources.start;
-        // x pass over the source rows in use. Long runs of consecutive source indices (low
-        // layers, mirrors): run by run, each a contiguous, vectorised loop over every row.
-        // Short runs (the cone-compressed footprints of high layers, a repeated index every
-        // few targets): a row at a time through `simd::interpolate`, which gathers across
-        // runs. The same arithmetic per element either way.
-        if self.x.runs() * simd::LANES > nx {
-            for r in sources {
-                let t = &mut tmp[(r - s0) * nx..(r - s0 + 1) * nx];
-                simd::interpolate(t, self.x.index, self.x.w0, self.x.w1, &src[r * n..]);
-            }
-        } else {
-            let mut j0 = 0;
-            while j0 < nx {
-                let j1 = self.x.run_end(j0);
-                let i0 = self.x.index[j0] as usize;
-                let (w0, w1) = (&self.x.w0[j0..j1], &self.x.w1[j0..j1]);
-                for r in sources.clone() {
-                    let s = &src[r * n + i0..r * n + i0 + (j1 - j0) + 1];
-                    let t = &mut tmp[(r - s0) * nx + j0..(r - s0) * nx + j1];
-                    simd::weighted_pair(t, w0, w1, &s[..j1 - j0], &s[1..]);
-                }
-                j0 = j1;
-            }
-        }
-        // y pass, whole rows at a time.
-        for (i, out_row) in rows.zip(out.chunks_exact_mut(nx)) {
-            let r = self.y.index[i] as usize - s0;
-            let (a, b) = (self.y.w0[i], self.y.w1[i]);
-            let t0 = &tmp[r * nx..(r + 1) * nx];
-            let t1 = &tmp[(r + 1) * nx..(r + 2) * nx];
-            if accumulate {
-                simd::blend_add(out_row, t0, t1, a, b);
+        let (index, w0, w1) = (self.x.index, self.x.w0, self.x.w1);
+        // Column chunks of LANES targets, each over all the rows before the next: the chunk's
+        // x weights stay in registers, every source row is x-interpolated once into a pair of
+        // registers and blended straight into `out`. A chunk over consecutive source indices
+        // reads them as they lie; one across the repeated indices of a cone-compressed footprint
+        // permutes them out of a window (AVX-512); any other chunk, and the last columns, run
+        // column by column. Every element is the same expression either way.
+        let consecutive = self.y.index.get(rows.clone()).is_some_and(|i| i.windows(2).all(|w| w[1] == w[0] + 1));
+        let mut c = 0;
+        while c + LANES <= nx {
+            let i = index[c] as usize;
+            let (a, b) = (F32s::load(&w0[c..]), F32s::load(&w1[c..]));
+            if index[c..c + LANES].windows(2).all(|w| w[1] == w[0] + 1) {
+                let x_row = |row: &[f32]| a * F32s::load(&row[i..]) + b * F32s::load(&row[i + 1..]);
+                self.y.blend_rows((rows.clone(), consecutive), src, n, out, nx, c, accumulate, x_row);
+            } else if let Some(window) = Window::of(&index[c..]).filter(|_| i + 2 * LANES <= n) {
+                let x_row = |row: &[f32]| window.interpolate(a, b, &row[i..]);
+                self.y.blend_rows((rows.clone(), consecutive), src, n, out, nx, c, accumulate, x_row);
             } else {
-                simd::blend(out_row, t0, t1, a, b);
+                for j in c..c + LANES {
+                    self.column(src, out, accumulate, (rows.clone(), consecutive), j);
+                }
             }
+            c += LANES;
         }
+        for j in c..nx {
+            self.column(src, out, accumulate, (rows.clone(), consecutive), j);
+        }
+    }
+
+    /// Target column `j` of [`Self::apply_rows`], one element at a time.
+    #[inline(always)]
+    fn column(&self, src: &[f32], out: &mut [f32], accumulate: bool, rows: (core::ops::Range<usize>, bool), j: usize) {
+        let (n, i) = (self.source_n, self.x.index[j] as usize);
+        let (a, b) = (self.x.w0[j], self.x.w1[j]);
+        let x_row = |row: &[f32]| a * row[i] + b * row[i + 1];
+        self.y.blend_rows(rows, src, n, out, self.x.len(), j, accumulate, x_row);
     }
 
     /// `acc += P^T y`. `y` is `y.len() * x.len()`, `acc` is `source_n^2`, `tmp` at least
@@ -176,6 +269,10 @@ impl Separable<'_> {
         let r0 = rows.start;
         let rows = span.start.max(rows.start)..span.end.min(rows.end);
         if rows.is_empty() {
+            return;
+        }
+        if self.y.is_consecutive() && self.x.runs() * LANES <= nx {
+            self.adjoint_consecutive(y, acc, rows, r0);
             return;
         }
         // Transposed y pass as a gather: intermediate row `r` collects, in ascending target
@@ -236,6 +333,131 @@ impl Separable<'_> {
                 tail[0] += w1[len - 1] * t[len - 1];
             }
             j0 = j1;
+        }
+    }
+
+    /// [`Self::apply_adjoint_rows`] when the y axis takes consecutive source rows (no cone
+    /// compression along y) and x has few runs: both passes fused, chunk by chunk of source
+    /// columns over all the rows. Source row `r` is fed by target rows `i = r - iy0 - 1`
+    /// (weight `w1y`) and `i = r - iy0` (weight `w0y`), so its transposed y pass is
+    /// `t = (0 + w1y[i-1] y[i-1]) + w0y[i] y[i]` (a missing term left out), and each target
+    /// row's values are loaded once and carried to the next source row. Within a run of
+    /// consecutive source indices, source point `s = i0 + k` takes
+    /// `acc[s] = (acc[s] + w1x[j-1] t[j-1]) + w0x[j] t[j]` (`j = j0 + k`), the run's first
+    /// point only `w0x[j0] t[j0]` and the point after its last only `w1x[j1-1] t[j1-1]`: the
+    /// additions of the scatter in ascending target column, in the same order.
+    fn adjoint_consecutive(&self, y: &[f32], acc: &mut [f32], rows: core::ops::Range<usize>, r0: usize) {
+        let nx = self.x.len();
+        let (w0, w1) = (self.x.w0, self.x.w1);
+        let mut j0 = 0;
+        while j0 < nx {
+            let j1 = self.x.run_end(j0);
+            let i0 = self.x.index[j0] as usize;
+            let len = j1 - j0;
+            self.adjoint_columns::<f32, false, true>(y, acc, rows.clone(), r0, i0, (0, 0.0), (j0, w0[j0]));
+            let mut k = 1;
+            while k + LANES <= len {
+                let j = j0 + k;
+                let (a, b) = (F32s::load(&w1[j - 1..]), F32s::load(&w0[j..]));
+                self.adjoint_columns::<F32s, true, true>(y, acc, rows.clone(), r0, i0 + k, (j - 1, a), (j, b));
+                k += LANES;
+            }
+            while k < len {
+                let j = j0 + k;
+                self.adjoint_columns::<f32, true, true>(
+                    y,
+                    acc,
+                    rows.clone(),
+                    r0,
+                    i0 + k,
+                    (j - 1, w1[j - 1]),
+                    (j, w0[j]),
+                );
+                k += 1;
+            }
+            self.adjoint_columns::<f32, true, false>(
+                y,
+                acc,
+                rows.clone(),
+                r0,
+                i0 + len,
+                (j1 - 1, w1[j1 - 1]),
+                (0, 0.0),
+            );
+            j0 = j1;
+        }
+    }
+
+    /// One chunk of [`Self::adjoint_consecutive`]: for every source row `r` of `rows` (`acc`
+    /// holds rows from `r0`), column `s` of `acc` becomes `(acc + a t(ja)) + b t(jb)`, the
+    /// `a` term only with `A`, the `b` term only with `B`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn adjoint_columns<V: Lanes, const A: bool, const B: bool>(
+        &self,
+        y: &[f32],
+        acc: &mut [f32],
+        rows: core::ops::Range<usize>,
+        r0: usize,
+        s: usize,
+        (ja, a): (usize, V),
+        (jb, b): (usize, V),
+    ) {
+        let (nx, n, ny) = (self.x.len(), self.source_n, self.y.len());
+        let (w0, w1) = (self.y.w0, self.y.w1);
+        let iy0 = self.y.index.first().map_or(0, |&i| i as usize);
+        // `t` at both columns from the feeding target rows (`lo`: weight w1y, `hi`: w0y).
+        let update = |o: &mut [f32], lo: Option<(&[f32], f32)>, hi: Option<(&[f32], f32)>| {
+            let t = |j: usize| {
+                let mut t = V::ZERO;
+                if let Some((row, w)) = lo {
+                    t = t + V::splat(w) * V::load(&row[j..]);
+                }
+                if let Some((row, w)) = hi {
+                    t = t + V::splat(w) * V::load(&row[j..]);
+                }
+                t
+            };
+            let o = &mut o[s..];
+            let mut v = V::load(o);
+            if A {
+                v = v + a * t(ja);
+            }
+            if B {
+                v = v + b * t(jb);
+            }
+            v.store(o);
+        };
+        let target = |i: usize| &y[i * nx..(i + 1) * nx];
+        // Source rows fed by both a lower and an upper target row.
+        let inner = rows.start.max(iy0 + 1)..rows.end.min(iy0 + ny);
+        for r in rows.start..inner.start.min(rows.end) {
+            let lo = (r > iy0).then(|| (target(r - iy0 - 1), w1[r - iy0 - 1]));
+            let hi = (r >= iy0 && r - iy0 < ny).then(|| (target(r - iy0), w0[r - iy0]));
+            update(&mut acc[(r - r0) * n..(r - r0 + 1) * n], lo, hi);
+        }
+        if !inner.is_empty() {
+            let (first, count) = (inner.start - iy0, inner.len());
+            let acc_rows = acc[(inner.start - r0) * n..].chunks_exact_mut(n);
+            let lower = y[(first - 1) * nx..].chunks_exact(nx).zip(&w1[first - 1..]);
+            let upper = y[first * nx..].chunks_exact(nx).zip(&w0[first..]);
+            for ((o, (lo, &wl)), (hi, &wh)) in acc_rows.zip(lower).zip(upper).take(count) {
+                let (l, h) = (V::splat(wl), V::splat(wh));
+                let o = &mut o[s..];
+                let mut v = V::load(o);
+                if A {
+                    v = v + a * ((V::ZERO + l * V::load(&lo[ja..])) + h * V::load(&hi[ja..]));
+                }
+                if B {
+                    v = v + b * ((V::ZERO + l * V::load(&lo[jb..])) + h * V::load(&hi[jb..]));
+                }
+                v.store(o);
+            }
+        }
+        for r in inner.end.max(rows.start)..rows.end {
+            let lo = (r > iy0 && r - iy0 - 1 < ny).then(|| (target(r - iy0 - 1), w1[r - iy0 - 1]));
+            let hi = (r >= iy0 && r - iy0 < ny).then(|| (target(r - iy0), w0[r - iy0]));
+            update(&mut acc[(r - r0) * n..(r - r0 + 1) * n], lo, hi);
         }
     }
 }

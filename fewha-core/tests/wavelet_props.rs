@@ -3,7 +3,9 @@
 //! docs), scratch independence, the Mallat layout of `classify`, and robustness.
 #![allow(clippy::panic)] // a test reports a failure by panicking
 
-use fewha_core::internals::wavelet::{classify, forward_2d, inverse_2d, max_levels, scratch_len, Orientation, Wavelet};
+use fewha_core::internals::wavelet::{
+    classify, forward_2d, inverse_2d, inverse_2d_into, max_levels, scratch_len, Orientation, Wavelet,
+};
 use proptest::prelude::*;
 
 const ALL: [Wavelet; 4] = [Wavelet::Db1, Wavelet::Db2, Wavelet::Db3, Wavelet::Db4];
@@ -165,6 +167,11 @@ fn kernels_follow_the_documented_sum_order_bit_for_bit() {
                 let mut r = x.clone();
                 reference(w, levels, n, &mut r, true);
                 assert_eq!(bits(&inv(w, levels, n, &x)), bits(&r), "inv {w:?} n={n} J={levels}");
+                // Out of place, onto a grid of NaNs: the same bits.
+                let mut grid = vec![f32::NAN; n * n];
+                let mut scratch = vec![f32::NAN; scratch_len(n)];
+                inverse_2d_into(w, levels, n, &x, &mut grid, &mut scratch);
+                assert_eq!(bits(&grid), bits(&r), "inv into {w:?} n={n} J={levels}");
             }
         }
     }

@@ -64,8 +64,8 @@ impl Job for InverseJob<'_, '_> {
     fn run(&mut self) {
         let cfg = self.plan.config();
         let n = cfg.layers[self.l].size as usize;
-        match &mut self.x {
-            LayerInput::Ready(x) => self.grid.copy_from_slice(x),
+        let x: &[f32] = match &mut self.x {
+            LayerInput::Ready(x) => x,
             LayerInput::Updated { update, remove_piston, .. } => {
                 update.run();
                 let z = update.z();
@@ -73,10 +73,18 @@ impl Job for InverseJob<'_, '_> {
                     let region = layer_region(cfg, self.l);
                     remove_mean(z, Region { base: 0, ..region });
                 }
-                self.grid.copy_from_slice(z);
+                z
             }
+        };
+        let (w, levels) = (cfg.basis.wavelet, cfg.levels_of(self.l));
+        if self.last == 0 {
+            // The whole transform, straight from the coefficients.
+            wavelet::inverse_2d_into(w, levels, n, x, self.grid, self.scratch);
+        } else {
+            // The finest level follows in row blocks, which read the grid in place.
+            self.grid.copy_from_slice(x);
+            wavelet::inverse_levels(w, levels, self.last, n, self.grid, self.scratch);
         }
-        wavelet::inverse_levels(cfg.basis.wavelet, cfg.levels_of(self.l), self.last, n, self.grid, self.scratch);
     }
 }
 

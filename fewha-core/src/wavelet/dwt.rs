@@ -147,8 +147,31 @@ pub fn inverse_levels(w: Wavelet, levels: u32, last: u32, n: usize, data: &mut [
     for l in (last..levels).rev() {
         let s = n >> l;
         let (block, tail) = scratch.split_at_mut(s * s);
-        per_filter_length!(lo.len(), 2, synthesis_rows(lo, hi, n, s, data, block, tail, 0..s));
+        per_filter_length!(lo.len(), 2, synthesis_rows(lo, hi, n, s, data, None, block, tail, 0..s));
         per_filter_length!(lo.len(), 2, synthesis_columns(lo, hi, n, s, block, data, 0..s));
+    }
+}
+
+/// [`inverse_2d`] out of place: `grid` becomes `W^T coefficients` (both `n x n`), the same
+/// bits, without first copying the coefficients into `grid`: each level reads its
+/// approximation (the coarser levels' output) from `grid` and its details from
+/// `coefficients`. Does nothing when a precondition fails.
+pub fn inverse_2d_into(w: Wavelet, levels: u32, n: usize, coefficients: &[f32], grid: &mut [f32], scratch: &mut [f32]) {
+    if !valid(levels, n, coefficients, scratch) || grid.len() != coefficients.len() {
+        return;
+    }
+    if levels == 0 {
+        grid.copy_from_slice(coefficients);
+        return;
+    }
+    let lo = w.dec_lo();
+    let hi = w.dec_hi();
+    for l in (0..levels).rev() {
+        let s = n >> l;
+        let (block, tail) = scratch.split_at_mut(s * s);
+        let approximation = if l + 1 == levels { None } else { Some(&*grid) };
+        per_filter_length!(lo.len(), 2, synthesis_rows(lo, hi, n, s, coefficients, approximation, block, tail, 0..s));
+        per_filter_length!(lo.len(), 2, synthesis_columns(lo, hi, n, s, block, grid, 0..s));
     }
 }
 
@@ -167,7 +190,7 @@ pub fn inverse_finest_rows(
         return;
     }
     let (lo, hi) = (w.dec_lo(), w.dec_hi());
-    per_filter_length!(lo.len(), 2, synthesis_rows(lo, hi, n, n, data, out, tmp, rows));
+    per_filter_length!(lo.len(), 2, synthesis_rows(lo, hi, n, n, data, None, out, tmp, rows));
 }
 
 /// The finest level's transposed column pass of [`inverse_2d`] for the grid rows `rows`:
@@ -365,7 +388,9 @@ fn analysis_rows<const F: usize>(
 
 /// Transposed row pass: `src` is the top-left `s x s` block (row stride `n`) holding, per row,
 /// `s/2` approximations `a` then `s/2` details `d`; `dst` is `s x s` with row stride `s`;
-/// `tmp` at least `2 s + 4 PAD` elements. Output `x[2 u + p]` gathers, `k` ascending over the
+/// `tmp` at least `2 s + 4 PAD` elements. With `approximation`, rows `0 .. s/2` take their
+/// `a` from it instead (same layout: the coarser levels' output of an out-of-place
+/// transform). Output `x[2 u + p]` gathers, `k` ascending over the
 /// taps with `p + k - h = 2 r` even, `lo[k] * a[(u + r) mod s/2]` then
 /// `hi[k] * d[(u + r) mod s/2]`: the documented gather with the odd-`m` taps skipped.
 ///
@@ -379,6 +404,7 @@ fn synthesis_rows<const T: usize>(
     n: usize,
     s: usize,
     src: &[f32],
+    approximation: Option<&[f32]>,
     dst: &mut [f32],
     tmp: &mut [f32],
     rows: core::ops::Range<usize>,
@@ -402,6 +428,10 @@ fn synthesis_rows<const T: usize>(
     let r0 = rows.start;
     for r in rows {
         let (a, d) = src[r * n..r * n + s].split_at(half);
+        let a = match approximation {
+            Some(grid) if r < half => &grid[r * n..r * n + half],
+            _ => a,
+        };
         a_ext[PAD..PAD + half].copy_from_slice(a);
         d_ext[PAD..PAD + half].copy_from_slice(d);
         pad_periodic(a_ext, half);

@@ -98,7 +98,7 @@ mod dwt;
 mod filters;
 
 pub use dwt::{forward_2d, forward_finest_columns, forward_finest_rows, forward_levels};
-pub use dwt::{inverse_2d, inverse_finest_columns, inverse_finest_rows, inverse_levels};
+pub use dwt::{inverse_2d, inverse_2d_into, inverse_finest_columns, inverse_finest_rows, inverse_levels};
 
 /// Daubechies wavelet family member (periodic, orthonormal).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -106,7 +106,7 @@ proptest! {
         let y = vector(seed ^ 1, nt * nt);
         let mut tmp = vec![f32::NAN; ns * nt];
         let mut px = vec![0.0; nt * nt];
-        p.apply(&x, &mut tmp, &mut px, false);
+        p.apply(&x, &mut px, false);
         let mut pty = vec![0.0; ns * ns];
         p.apply_adjoint(&y, &mut tmp, &mut pty);
         assert_adjoint(dot64(&px, &y), dot64(&x, &pty), norm64(&px).max(norm64(&x)) * norm64(&y), 1e-5);
@@ -122,9 +122,8 @@ proptest! {
         let src: Vec<f32> = (0..ns * ns)
             .map(|k| (a + b * coordinate(k % ns, ns, geometry[0].source_spacing) + c * coordinate(k / ns, ns, geometry[0].source_spacing)) as f32)
             .collect();
-        let mut tmp = vec![0.0; ns * nt];
         let mut out = vec![0.0; nt * nt];
-        tables.separable().apply(&src, &mut tmp, &mut out, false);
+        tables.separable().apply(&src, &mut out, false);
         for i in 0..nt {
             for j in 0..nt {
                 let u = geometry[0].scale * coordinate(j, nt, geometry[0].target_spacing) + geometry[0].shift;

@@ -158,8 +158,7 @@ proptest! {
         for rows in [0..ny, start..ny, 0..start] {
             let before = data(seed ^ 0x55, rows.len() * nx);
             let mut fast = before.clone();
-            let mut tmp = vec![f32::NAN; Separable::scratch_len(n, nx)];
-            p.apply_rows(&src, &mut tmp, &mut fast, accumulate, rows.clone());
+            p.apply_rows(&src, &mut fast, accumulate, rows.clone());
             let mut slow = before;
             forward_definition(&p, &src, &mut slow, accumulate, rows.clone());
             prop_assert_eq!(first_difference(&fast, &slow), None, "rows {:?} of {} x {}", rows, ny, nx);

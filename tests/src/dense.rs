@@ -141,10 +141,9 @@ impl DenseSystem {
                 wavelet::inverse_2d(cfg.basis.wavelet, cfg.levels_of(l), n, &mut grid, &mut scratch);
                 for (g, wfs) in cfg.wfs.iter().enumerate() {
                     let nodes = wfs.nodes();
-                    let mut tmp = vec![0.0f32; n * nodes];
                     let mut wave = vec![0.0f32; nodes * nodes];
                     let mut slopes = vec![0.0f32; wfs.slope_len()];
-                    plan.operators().propagation(g, l).apply(&grid, &mut tmp, &mut wave, false);
+                    plan.operators().propagation(g, l).apply(&grid, &mut wave, false);
                     plan.operators().shack_hartmann(g).apply(&wave, &mut slopes);
                     let row0 = cfg.slope_offset(g);
                     for (i, s) in slopes.iter().enumerate() {

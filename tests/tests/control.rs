@@ -141,13 +141,7 @@ fn pseudo_open_loop_slopes_use_the_commands_of_two_steps_before() {
             for (l, layer) in cfg.layers.iter().enumerate() {
                 let n = layer.size as usize;
                 let o = cfg.coefficient_offset(l);
-                let mut tmp = vec![0.0; n * nodes];
-                r.plan().operators().propagation(g, l).apply(
-                    &through_mirrors[o..o + n * n],
-                    &mut tmp,
-                    &mut wave,
-                    l > 0,
-                );
+                r.plan().operators().propagation(g, l).apply(&through_mirrors[o..o + n * n], &mut wave, l > 0);
             }
             let mut slopes = vec![0.0; wfs.slope_len()];
             r.plan().operators().shack_hartmann(g).apply(&wave, &mut slopes);

@@ -42,17 +42,11 @@ fn cg_fit_reaches_the_dense_least_squares_solution() {
     let mut a = DMatrix::<f64>::zeros(rows, cfg.command_len());
     let mut b = DVector::<f64>::zeros(rows);
     let mut image = vec![0.0f32; n_e * n_e];
-    let mut tmp = vec![0.0f32; 64 * n_e];
     for (t, w) in weights.iter().enumerate() {
         let s = (*w as f64).sqrt();
         for (l, layer) in cfg.layers.iter().enumerate() {
             let o = cfg.coefficient_offset(l);
-            plan.operators().direction_layer_propagation(t, l).apply(
-                &phi[o..o + layer.len()],
-                &mut tmp,
-                &mut image,
-                l > 0,
-            );
+            plan.operators().direction_layer_propagation(t, l).apply(&phi[o..o + layer.len()], &mut image, l > 0);
         }
         for (i, k) in inside.iter().enumerate() {
             b[t * inside.len() + i] = s * image[*k] as f64;
@@ -61,7 +55,7 @@ fn cg_fit_reaches_the_dense_least_squares_solution() {
             let mut unit = vec![0.0f32; dm.len()];
             for j in 0..dm.len() {
                 unit[j] = 1.0;
-                plan.operators().direction_mirror_propagation(t, m).apply(&unit, &mut tmp, &mut image, false);
+                plan.operators().direction_mirror_propagation(t, m).apply(&unit, &mut image, false);
                 unit[j] = 0.0;
                 for (i, k) in inside.iter().enumerate() {
                     a[(t * inside.len() + i, cfg.command_offset(m) + j)] = s * image[*k] as f64;

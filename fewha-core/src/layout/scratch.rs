@@ -45,7 +45,7 @@ crate::regions! {
 
 crate::regions! {
     /// Work space of one wavefront sensor.
-    pub struct WfsRegions => WfsWork<f32>, "scratch.wfs", (nodes: usize, subapertures: usize, max_source: usize, fine_cells: usize) {
+    pub struct WfsRegions => WfsWork<f32>, "scratch.wfs", (nodes: usize, subapertures: usize, fine_cells: usize) {
         /// Wavefront on the node grid.
         wavefront = nodes * nodes,
         /// Slopes (x then y).
@@ -53,8 +53,6 @@ crate::regions! {
         /// Gamma^T C^-1 (...) on the node grid: this WFS's output of phase 2, read by the
         /// layer phase.
         adjoint = nodes * nodes,
-        /// Intermediate of the separable interpolation.
-        interp = max_source * nodes,
         /// Block partials of the tip-tilt means.
         partials = 2 * block_count(subapertures),
         /// Two padded rows of cell weights for Gamma^T.
@@ -64,12 +62,10 @@ crate::regions! {
 
 crate::regions! {
     /// Work space of one mirror.
-    pub struct DmRegions => DmWork<f32>, "scratch.dm", (actuators: usize, max_layer: usize, points: usize) {
+    pub struct DmRegions => DmWork<f32>, "scratch.dm", (actuators: usize, points: usize) {
         /// The fitted commands a~ (DM fitting or the least-squares fit), then the new
         /// commands.
         fitted = actuators * actuators,
-        /// Intermediate of the fitting interpolation.
-        interp = max_layer * actuators,
         /// Least-squares fit: intermediate of the transposed interpolation from the pupil
         /// grid (empty unless `Mode::McaoFit`).
         least_squares_interp = actuators * points,
@@ -78,13 +74,11 @@ crate::regions! {
 
 crate::regions! {
     /// Least-squares fit: the buffers of one optimisation direction on the pupil grid.
-    pub struct DirectionRegions => DirectionWork<f32>, "scratch.direction", (points: usize, max_source: usize) {
+    pub struct DirectionRegions => DirectionWork<f32>, "scratch.direction", (points: usize) {
         /// `w_t mask P^L_t phi`.
         target = points * points,
         /// `w_t mask P^DM_t p`.
         wave = points * points,
-        /// Intermediate of the interpolations.
-        interp = max_source * points,
     }
 }
 
@@ -140,10 +134,7 @@ impl ScratchLayout {
     /// The scratch arena of a configuration whose counts are within the core's capacities.
     pub(crate) const fn new(cfg: &Config) -> Result<ScratchLayout, Error> {
         let coefficients = cfg.coefficient_len();
-        let max_layer = largest!(cfg.layers.len(), |l| cfg.layers[l].size as usize);
-        let max_dm = largest!(cfg.dms.len(), |m| cfg.dms[m].actuators as usize);
         let max_nodes = largest!(cfg.wfs.len(), |g| cfg.wfs[g].nodes());
-        let max_source = max(max_layer, max_dm);
         let points = cfg.fit_grid_side();
         let least_squares = cfg.fit_directions().len();
 
@@ -161,19 +152,19 @@ impl ScratchLayout {
         while g < cfg.wfs.len() {
             let sensor = &cfg.wfs[g];
             let ns = sensor.subapertures as usize;
-            wfs[g] = WfsRegions::take(&mut w, sensor.nodes(), ns * ns, max_source, sensor.fine_cells());
+            wfs[g] = WfsRegions::take(&mut w, sensor.nodes(), ns * ns, sensor.fine_cells());
             g += 1;
         }
         let mut dms = [DmRegions::EMPTY; MAX_DMS];
         let mut m = 0;
         while m < cfg.dms.len() {
-            dms[m] = DmRegions::take(&mut w, cfg.dms[m].actuators as usize, max_layer, points);
+            dms[m] = DmRegions::take(&mut w, cfg.dms[m].actuators as usize, points);
             m += 1;
         }
         let mut directions = [DirectionRegions::EMPTY; MAX_FIT_DIRECTIONS];
         let mut t = 0;
         while t < least_squares {
-            directions[t] = DirectionRegions::take(&mut w, points, max_source);
+            directions[t] = DirectionRegions::take(&mut w, points);
             t += 1;
         }
         let fitted = if least_squares > 0 { cfg.command_len() } else { 0 };

@@ -185,9 +185,9 @@ impl Separable<'_> {
     }
 
     /// `out = P src` (or `out += P src` when `accumulate`). `src` is `source_n^2`, `out` is
-    /// `y.len() * x.len()`, `tmp` at least `source_n * x.len()`.
-    pub fn apply(&self, src: &[f32], tmp: &mut [f32], out: &mut [f32], accumulate: bool) {
-        self.apply_rows(src, tmp, out, accumulate, 0..self.y.len());
+    /// `y.len() * x.len()`. No scratch: the x-interpolated rows live in registers.
+    pub fn apply(&self, src: &[f32], out: &mut [f32], accumulate: bool) {
+        self.apply_rows(src, out, accumulate, 0..self.y.len());
     }
 
     /// The source rows that the target rows `rows` interpolate between (empty for none).
@@ -198,19 +198,11 @@ impl Separable<'_> {
         }
     }
 
-    /// The target rows `rows` of `out = P src` (or `+=`): `out` holds those rows, `tmp` at
-    /// least [`Self::source_rows`]`(rows).len() * x.len()`. Every target row is its own
-    /// blend of two x-interpolated source rows, so row blocks are separate units with the
-    /// same bits as the whole (the source rows two blocks share are interpolated by both,
-    /// each into its own `tmp`, by the same expression).
-    pub fn apply_rows(
-        &self,
-        src: &[f32],
-        _tmp: &mut [f32],
-        out: &mut [f32],
-        accumulate: bool,
-        rows: core::ops::Range<usize>,
-    ) {
+    /// The target rows `rows` of `out = P src` (or `+=`): `out` holds those rows. Every
+    /// target row is its own blend of two x-interpolated source rows, so row blocks are
+    /// separate units with the same bits as the whole (the source rows two blocks share are
+    /// interpolated by both, by the same expression).
+    pub fn apply_rows(&self, src: &[f32], out: &mut [f32], accumulate: bool, rows: core::ops::Range<usize>) {
         let nx = self.x.len();
         let n = self.source_n;
         let (index, w0, w1) = (self.x.index, self.x.w0, self.x.w1);

@@ -56,19 +56,14 @@ impl Job for DirectionJob<'_, '_, '_> {
                 for (l, layer) in cfg.layers.iter().enumerate() {
                     let offset = cfg.coefficient_offset(l);
                     let grid = &grids[offset..offset + layer.len()];
-                    plan.direction_layer_propagation(self.t, l).apply(grid, w.interp, w.target, l > 0);
+                    plan.direction_layer_propagation(self.t, l).apply(grid, w.target, l > 0);
                 }
                 w.target
             }
             Source::Mirrors(a) => {
                 for (m, dm) in cfg.dms.iter().enumerate() {
                     let offset = cfg.command_offset(m);
-                    plan.direction_mirror_propagation(self.t, m).apply(
-                        &a[offset..offset + dm.len()],
-                        w.interp,
-                        w.wave,
-                        m > 0,
-                    );
+                    plan.direction_mirror_propagation(self.t, m).apply(&a[offset..offset + dm.len()], w.wave, m > 0);
                 }
                 w.wave
             }

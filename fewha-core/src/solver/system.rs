@@ -105,14 +105,13 @@ struct WavefrontRowsJob<'p, 'b> {
     grids: &'b [f32],
     only: Option<usize>,
     rows: core::ops::Range<usize>,
-    interp: &'b mut [f32],
     wavefront: &'b mut [f32],
 }
 
 impl Job for WavefrontRowsJob<'_, '_> {
     fn run(&mut self) {
         let (plan, g, only) = (self.plan, self.g, self.only);
-        propagate_rows(plan, g, self.grids, only, self.interp, self.wavefront, self.rows.clone());
+        propagate_rows(plan, g, self.grids, only, self.wavefront, self.rows.clone());
     }
 }
 
@@ -125,13 +124,12 @@ fn sensor_layers(plan: &Operators, only: Option<usize>) -> core::ops::Range<usiz
 }
 
 /// `wavefront = sum_l P_{g,l} phi_l` (layers in order) over the node rows `rows`:
-/// `wavefront` holds those rows, `interp` is the block's own scratch.
+/// `wavefront` holds those rows.
 fn propagate_rows(
     plan: &Operators,
     g: usize,
     grids: &[f32],
     only: Option<usize>,
-    interp: &mut [f32],
     wavefront: &mut [f32],
     rows: core::ops::Range<usize>,
 ) {
@@ -139,7 +137,7 @@ fn propagate_rows(
     for (i, l) in sensor_layers(plan, only).enumerate() {
         let offset = cfg.coefficient_offset(l);
         let grid = &grids[offset..offset + cfg.layers[l].len()];
-        plan.propagation(g, l).apply_rows(grid, interp, wavefront, i > 0, rows.clone());
+        plan.propagation(g, l).apply_rows(grid, wavefront, i > 0, rows.clone());
     }
 }
 
@@ -154,7 +152,7 @@ impl Job for SensorJob<'_, '_, '_> {
             SensorInput::Layers { grids, only } => {
                 if !self.propagated {
                     let nodes = cfg.wfs[g].nodes();
-                    propagate_rows(plan, g, grids, only, w.interp, w.wavefront, 0..nodes);
+                    propagate_rows(plan, g, grids, only, w.wavefront, 0..nodes);
                 }
                 sh.apply(w.wavefront, w.slopes);
             }
@@ -166,7 +164,7 @@ impl Job for SensorJob<'_, '_, '_> {
                         for (m, dm) in cfg.dms.iter().enumerate() {
                             let offset = cfg.command_offset(m);
                             let a = &commands[offset..offset + dm.len()];
-                            plan.mirror_propagation(g, m).apply(a, w.interp, w.wavefront, m > 0);
+                            plan.mirror_propagation(g, m).apply(a, w.wavefront, m > 0);
                         }
                         sh.apply(w.wavefront, w.slopes);
                         for (s, m) in w.slopes.iter_mut().zip(measured) {
@@ -306,7 +304,7 @@ impl Job for FittingJob<'_, '_, '_> {
         for (i, l) in cfg.fit_layers(self.m).enumerate() {
             let offset = cfg.coefficient_offset(l);
             let grid = &self.grids[offset..offset + cfg.layers[l].len()];
-            plan.fitting(self.m, l).apply(grid, w.interp, w.fitted, i > 0);
+            plan.fitting(self.m, l).apply(grid, w.fitted, i > 0);
         }
     }
 }
@@ -468,8 +466,8 @@ fn wavefronts<E: Executor>(
     split
 }
 
-/// Pushes the row-block jobs of sensor `g`'s wavefront, each with its own part of the
-/// sensor's interpolation scratch; false (nothing pushed) when the parts do not fit.
+/// Pushes the row-block jobs of sensor `g`'s wavefront, each with its own rows of it;
+/// false (nothing pushed) when the wavefront buffer is too short.
 fn wavefront_rows<'p, 'b>(
     plan: &'b Operators<'p>,
     g: usize,
@@ -480,22 +478,14 @@ fn wavefront_rows<'p, 'b>(
     jobs: &mut Phase<WavefrontRowsJob<'p, 'b>, { MAX_WFS * MAX_ROW_BLOCKS }>,
 ) -> bool {
     let nodes = plan.config().wfs[g].nodes();
-    let need = |rows: core::ops::Range<usize>| {
-        let source = sensor_layers(plan, only).map(|l| plan.propagation(g, l).source_rows(rows.clone()).len());
-        source.max().unwrap_or(0) * nodes
-    };
-    let total: usize = row_blocks::ranges(nodes, blocks).map(need).sum();
-    if total > work.interp.len() || nodes * nodes > work.wavefront.len() {
+    if nodes * nodes > work.wavefront.len() {
         return false;
     }
-    let mut interp = &mut work.interp[..];
     let mut wavefront = &mut work.wavefront[..nodes * nodes];
     for rows in row_blocks::ranges(nodes, blocks) {
-        let (t_len, w_len) = (need(rows.clone()), rows.len() * nodes);
-        let (t, rest_t) = core::mem::take(&mut interp).split_at_mut(t_len);
-        let (w, rest_w) = core::mem::take(&mut wavefront).split_at_mut(w_len);
-        (interp, wavefront) = (rest_t, rest_w);
-        jobs.push(WavefrontRowsJob { plan, g, grids, only, rows, interp: t, wavefront: w });
+        let (w, rest) = core::mem::take(&mut wavefront).split_at_mut(rows.len() * nodes);
+        wavefront = rest;
+        jobs.push(WavefrontRowsJob { plan, g, grids, only, rows, wavefront: w });
     }
     true
 }

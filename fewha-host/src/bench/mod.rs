@@ -240,9 +240,8 @@ pub fn run(
     });
     let nodes = cfg.wfs[0].nodes();
     let mut wave = vec![0.0f32; nodes * nodes];
-    let mut tmp = vec![0.0f32; nl * nodes];
     let p = plan.operators().propagation(0, 0);
-    let propagation_us = median_us(200, || p.apply(&grid, &mut tmp, &mut wave, false));
+    let propagation_us = median_us(200, || p.apply(&grid, &mut wave, false));
     let sh = plan.operators().shack_hartmann(0);
     let mut slopes = vec![0.0f32; cfg.wfs[0].slope_len()];
     let shack_hartmann_us = median_us(200, || sh.apply(&wave, &mut slopes));

@@ -47,11 +47,11 @@ fn unseen_basis(plan: &Plan) -> nalgebra::DMatrix<f64> {
     let (rows, cols) = (cfg.slope_len(), cfg.command_len());
     let mut g = nalgebra::DMatrix::<f64>::zeros(rows, cols);
     let (zero, mut a, mut out) = (vec![0.0f32; rows], vec![0.0f32; cols], vec![0.0f32; rows]);
-    let (mut wave, mut tmp) = (Vec::new(), Vec::new());
+    let mut wave = Vec::new();
     for j in 0..cols {
         a.fill(0.0);
         a[j] = 1.0;
-        measure(plan, &zero, &a, &mut out, &mut wave, &mut tmp);
+        measure(plan, &zero, &a, &mut out, &mut wave);
         for (i, v) in out.iter().enumerate() {
             g[(i, j)] = -f64::from(*v);
         }
@@ -98,23 +98,15 @@ fn unseen(plan: &Plan, state: &State, basis: &nalgebra::DMatrix<f64>) -> [f64; 3
 }
 
 /// `out = turbulence - Gamma sum_m P^DM_m a`, per sensor (the model plant).
-fn measure(
-    plan: &Plan,
-    turbulence: &[f32],
-    commands: &[f32],
-    out: &mut [f32],
-    wave: &mut Vec<f32>,
-    tmp: &mut Vec<f32>,
-) {
+fn measure(plan: &Plan, turbulence: &[f32], commands: &[f32], out: &mut [f32], wave: &mut Vec<f32>) {
     let cfg = plan.config();
     for (g, w) in cfg.wfs.iter().enumerate() {
         let nodes = w.nodes();
         wave.resize(nodes * nodes, 0.0);
         for (m, dm) in cfg.dms.iter().enumerate() {
             let p = plan.operators().mirror_propagation(g, m);
-            tmp.resize(dm.actuators as usize * nodes, 0.0);
             let o = cfg.command_offset(m);
-            p.apply(&commands[o..o + dm.len()], tmp, wave, m > 0);
+            p.apply(&commands[o..o + dm.len()], wave, m > 0);
         }
         let o = cfg.slope_offset(g);
         let s = &mut out[o..o + w.slope_len()];
@@ -165,7 +157,7 @@ fn main() -> ExitCode {
     let mut unseen_early = 0.0f64;
     let mut sequence = SlopeSequence::new(SEED);
     let (mut turbulence, mut frame, mut clean) = (vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n]);
-    let (mut wave, mut tmp) = (Vec::new(), Vec::new());
+    let mut wave = Vec::new();
     let first_active = a.plan().operators().active(0).iter().position(|x| *x != 0).unwrap_or(0);
     let (mut injected, mut reported, mut checks) = (0usize, 0usize, 0usize);
     let (mut max_drift, mut max_residual, mut max_command) = (0.0f32, 0.0f32, 0.0f64);
@@ -180,9 +172,9 @@ fn main() -> ExitCode {
             sequence = SlopeSequence::new(SEED ^ k as u64);
         }
         sequence.fill(&mut turbulence);
-        measure(a.plan(), &turbulence, a.state().previous_commands(), &mut frame, &mut wave, &mut tmp);
-        measure(c.plan(), &turbulence, c.state().previous_commands(), &mut clean, &mut wave, &mut tmp);
-        measure(d.plan(), &turbulence, d.state().previous_commands(), &mut unmoved, &mut wave, &mut tmp);
+        measure(a.plan(), &turbulence, a.state().previous_commands(), &mut frame, &mut wave);
+        measure(c.plan(), &turbulence, c.state().previous_commands(), &mut clean, &mut wave);
+        measure(d.plan(), &turbulence, d.state().previous_commands(), &mut unmoved, &mut wave);
         let fault = k > 0 && k % bad_every == 0;
         if fault {
             injected += 1;

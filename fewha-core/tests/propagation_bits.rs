@@ -146,6 +146,25 @@ fn first_difference(a: &[f32], b: &[f32]) -> Option<(usize, f32, f32)> {
     a.iter().zip(b).enumerate().find(|(_, (a, b))| a.to_bits() != b.to_bits()).map(|(k, (a, b))| (k, *a, *b))
 }
 
+/// Runs `fast` and `slow` on the row blocks `0..len`, `start..len` and `0..start` of an output
+/// of `width` elements per row (the same pseudo-random contents before both) and compares
+/// their bits.
+fn same_on_blocks(
+    (len, width, start): (usize, usize, usize),
+    seed: u64,
+    fast: impl Fn(std::ops::Range<usize>, &mut [f32]),
+    slow: impl Fn(std::ops::Range<usize>, &mut [f32]),
+) -> Result<(), TestCaseError> {
+    for rows in [0..len, start..len, 0..start] {
+        let before = data(seed, rows.len() * width);
+        let (mut a, mut b) = (before.clone(), before);
+        fast(rows.clone(), &mut a);
+        slow(rows.clone(), &mut b);
+        prop_assert_eq!(first_difference(&a, &b), None, "rows {:?} of {}", rows, len);
+    }
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 400, failure_persistence: None, ..ProptestConfig::default() })]
 
@@ -154,15 +173,12 @@ proptest! {
         let p = Separable { source_n: n, x: x.axis(), y: y.axis() };
         let (nx, ny) = (p.x.len(), p.y.len());
         let src = data(seed, n * n);
-        let start = (cut * ny as f64) as usize;
-        for rows in [0..ny, start..ny, 0..start] {
-            let before = data(seed ^ 0x55, rows.len() * nx);
-            let mut fast = before.clone();
-            p.apply_rows(&src, &mut fast, accumulate, rows.clone());
-            let mut slow = before;
-            forward_definition(&p, &src, &mut slow, accumulate, rows.clone());
-            prop_assert_eq!(first_difference(&fast, &slow), None, "rows {:?} of {} x {}", rows, ny, nx);
-        }
+        same_on_blocks(
+            (ny, nx, (cut * ny as f64) as usize),
+            seed ^ 0x55,
+            |rows, out| p.apply_rows(&src, out, accumulate, rows),
+            |rows, out| forward_definition(&p, &src, out, accumulate, rows),
+        )?;
     }
 
     #[test]
@@ -170,15 +186,11 @@ proptest! {
         let p = Separable { source_n: n, x: x.axis(), y: y.axis() };
         let (nx, ny) = (p.x.len(), p.y.len());
         let psi = data(seed, ny * nx);
-        let start = (cut * n as f64) as usize;
-        for rows in [0..n, start..n, 0..start] {
-            let before = data(seed ^ 0xaa, rows.len() * n);
-            let mut fast = before.clone();
-            let mut tmp = vec![f32::NAN; Separable::scratch_len(n, nx)];
-            p.apply_adjoint_rows(&psi, &mut tmp, &mut fast, rows.clone());
-            let mut slow = before;
-            adjoint_definition(&p, &psi, &mut slow, rows.clone());
-            prop_assert_eq!(first_difference(&fast, &slow), None, "rows {:?} of {} x {}", rows, ny, nx);
-        }
+        same_on_blocks(
+            (n, n, (cut * n as f64) as usize),
+            seed ^ 0xaa,
+            |rows, acc| p.apply_adjoint_rows(&psi, &mut vec![f32::NAN; Separable::scratch_len(n, nx)], acc, rows),
+            |rows, acc| adjoint_definition(&p, &psi, acc, rows),
+        )?;
     }
 }

@@ -73,27 +73,7 @@ impl Axis<'_> {
     /// never decreases, so each source row's `t` is formed once and kept while the rows use it.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn blend_rows<V: Lanes>(
-        &self,
-        (rows, consecutive): (core::ops::Range<usize>, bool),
-        src: &[f32],
-        n: usize,
-        out: &mut [f32],
-        stride: usize,
-        col: usize,
-        accumulate: bool,
-        x_row: impl Fn(&[f32]) -> V,
-    ) {
-        if accumulate {
-            self.blend_rows_into::<V, true>((rows, consecutive), src, n, out, stride, col, x_row);
-        } else {
-            self.blend_rows_into::<V, false>((rows, consecutive), src, n, out, stride, col, x_row);
-        }
-    }
-
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn blend_rows_into<V: Lanes, const ADD: bool>(
+    fn blend_rows<V: Lanes, const ADD: bool>(
         &self,
         (rows, consecutive): (core::ops::Range<usize>, bool),
         src: &[f32],
@@ -179,7 +159,8 @@ pub struct Separable<'a> {
 }
 
 impl Separable<'_> {
-    /// Scratch elements the passes need: source rows x target columns.
+    /// Scratch elements the adjoint needs (its transposed y pass where it is not fused):
+    /// source rows x target columns.
     pub const fn scratch_len(source_n: usize, target_columns: usize) -> usize {
         source_n * target_columns
     }
@@ -190,19 +171,21 @@ impl Separable<'_> {
         self.apply_rows(src, out, accumulate, 0..self.y.len());
     }
 
-    /// The source rows that the target rows `rows` interpolate between (empty for none).
-    pub fn source_rows(&self, rows: core::ops::Range<usize>) -> core::ops::Range<usize> {
-        match (self.y.index.get(rows.start), rows.end.checked_sub(1).and_then(|i| self.y.index.get(i))) {
-            (Some(&a), Some(&b)) if rows.start < rows.end => a as usize..b as usize + 2,
-            _ => 0..0,
-        }
-    }
-
     /// The target rows `rows` of `out = P src` (or `+=`): `out` holds those rows. Every
     /// target row is its own blend of two x-interpolated source rows, so row blocks are
     /// separate units with the same bits as the whole (the source rows two blocks share are
     /// interpolated by both, by the same expression).
     pub fn apply_rows(&self, src: &[f32], out: &mut [f32], accumulate: bool, rows: core::ops::Range<usize>) {
+        // One instance per mode, so the row loops carry no branch on it.
+        if accumulate {
+            self.apply_rows_into::<true>(src, out, rows);
+        } else {
+            self.apply_rows_into::<false>(src, out, rows);
+        }
+    }
+
+    /// [`Self::apply_rows`], adding to `out` with `ADD`.
+    fn apply_rows_into<const ADD: bool>(&self, src: &[f32], out: &mut [f32], rows: core::ops::Range<usize>) {
         let nx = self.x.len();
         let n = self.source_n;
         let (index, w0, w1) = (self.x.index, self.x.w0, self.x.w1);
@@ -219,29 +202,29 @@ impl Separable<'_> {
             let (a, b) = (F32s::load(&w0[c..]), F32s::load(&w1[c..]));
             if index[c..c + LANES].windows(2).all(|w| w[1] == w[0] + 1) {
                 let x_row = |row: &[f32]| a * F32s::load(&row[i..]) + b * F32s::load(&row[i + 1..]);
-                self.y.blend_rows((rows.clone(), consecutive), src, n, out, nx, c, accumulate, x_row);
+                self.y.blend_rows::<_, ADD>((rows.clone(), consecutive), src, n, out, nx, c, x_row);
             } else if let Some(window) = Window::of(&index[c..]).filter(|_| i + 2 * LANES <= n) {
                 let x_row = |row: &[f32]| window.interpolate(a, b, &row[i..]);
-                self.y.blend_rows((rows.clone(), consecutive), src, n, out, nx, c, accumulate, x_row);
+                self.y.blend_rows::<_, ADD>((rows.clone(), consecutive), src, n, out, nx, c, x_row);
             } else {
                 for j in c..c + LANES {
-                    self.column(src, out, accumulate, (rows.clone(), consecutive), j);
+                    self.column::<ADD>(src, out, (rows.clone(), consecutive), j);
                 }
             }
             c += LANES;
         }
         for j in c..nx {
-            self.column(src, out, accumulate, (rows.clone(), consecutive), j);
+            self.column::<ADD>(src, out, (rows.clone(), consecutive), j);
         }
     }
 
     /// Target column `j` of [`Self::apply_rows`], one element at a time.
     #[inline(always)]
-    fn column(&self, src: &[f32], out: &mut [f32], accumulate: bool, rows: (core::ops::Range<usize>, bool), j: usize) {
+    fn column<const ADD: bool>(&self, src: &[f32], out: &mut [f32], rows: (core::ops::Range<usize>, bool), j: usize) {
         let (n, i) = (self.source_n, self.x.index[j] as usize);
         let (a, b) = (self.x.w0[j], self.x.w1[j]);
         let x_row = |row: &[f32]| a * row[i] + b * row[i + 1];
-        self.y.blend_rows(rows, src, n, out, self.x.len(), j, accumulate, x_row);
+        self.y.blend_rows::<_, ADD>(rows, src, n, out, self.x.len(), j, x_row);
     }
 
     /// `acc += P^T y`. `y` is `y.len() * x.len()`, `acc` is `source_n^2`, `tmp` at least

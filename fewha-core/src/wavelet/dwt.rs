@@ -139,16 +139,8 @@ pub fn inverse_2d(w: Wavelet, levels: u32, n: usize, data: &mut [f32], scratch: 
 /// Levels `levels - 1` down to `last` of [`inverse_2d`] (the finer ones left, for example for
 /// [`inverse_finest_rows`] and [`inverse_finest_columns`] in row blocks).
 pub fn inverse_levels(w: Wavelet, levels: u32, last: u32, n: usize, data: &mut [f32], scratch: &mut [f32]) {
-    if !valid(levels, n, data, scratch) {
-        return;
-    }
-    let lo = w.dec_lo();
-    let hi = w.dec_hi();
-    for l in (last..levels).rev() {
-        let s = n >> l;
-        let (block, tail) = scratch.split_at_mut(s * s);
-        per_filter_length!(lo.len(), 2, synthesis_rows(lo, hi, n, s, data, None, block, tail, 0..s));
-        per_filter_length!(lo.len(), 2, synthesis_columns(lo, hi, n, s, block, data, 0..s));
+    if valid(levels, n, data, scratch) {
+        synthesis_levels(w, levels, last, n, None, data, scratch);
     }
 }
 
@@ -164,13 +156,32 @@ pub fn inverse_2d_into(w: Wavelet, levels: u32, n: usize, coefficients: &[f32], 
         grid.copy_from_slice(coefficients);
         return;
     }
+    synthesis_levels(w, levels, 0, n, Some(coefficients), grid, scratch);
+}
+
+/// Levels `levels - 1` down to `last` of `W^T` into `grid`: per level the transposed row pass
+/// then the transposed column pass. The row pass reads `grid` in place, or, given
+/// `coefficients`, reads those, with the approximation of every level but the coarsest taken
+/// from `grid` (the coarser levels' output).
+fn synthesis_levels(
+    w: Wavelet,
+    levels: u32,
+    last: u32,
+    n: usize,
+    coefficients: Option<&[f32]>,
+    grid: &mut [f32],
+    scratch: &mut [f32],
+) {
     let lo = w.dec_lo();
     let hi = w.dec_hi();
-    for l in (0..levels).rev() {
+    for l in (last..levels).rev() {
         let s = n >> l;
         let (block, tail) = scratch.split_at_mut(s * s);
-        let approximation = if l + 1 == levels { None } else { Some(&*grid) };
-        per_filter_length!(lo.len(), 2, synthesis_rows(lo, hi, n, s, coefficients, approximation, block, tail, 0..s));
+        let (src, approximation) = match coefficients {
+            Some(c) => (c, (l + 1 < levels).then_some(&*grid)),
+            None => (&*grid, None),
+        };
+        per_filter_length!(lo.len(), 2, synthesis_rows(lo, hi, n, s, src, approximation, block, tail, 0..s));
         per_filter_length!(lo.len(), 2, synthesis_columns(lo, hi, n, s, block, grid, 0..s));
     }
 }

@@ -148,23 +148,26 @@ pub(crate) struct Window {
 }
 
 impl Window {
-    /// The window of the targets `index[..LANES]` (non-decreasing), where this build has
-    /// lane permutes and the sources fit.
+    /// The window of the targets `index[..LANES]` (non-decreasing) in a row of `n` source
+    /// values, and the source value it starts at, where this build has lane permutes and the
+    /// sources fit. The window starts at the first target's source, or earlier where that
+    /// would run past the row's end (a coarse source, such as a mirror's actuator grid).
     #[inline(always)]
-    pub(crate) fn of(index: &[u32]) -> Option<Self> {
+    pub(crate) fn of(index: &[u32], n: usize) -> Option<(Self, usize)> {
         #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
         {
             use safe_arch::{m512i, set_splat_i32_m512i, sub_i32_m512i};
             let lanes: [u32; LANES] = index.get(..LANES)?.try_into().ok()?;
-            let base = lanes[0];
-            if lanes[LANES - 1] + 1 - base >= 2 * LANES as u32 {
+            let base = (lanes[0] as usize).min(n.checked_sub(2 * LANES)?);
+            if lanes[LANES - 1] as usize + 1 - base >= 2 * LANES {
                 return None;
             }
-            Some(Self { at: sub_i32_m512i(m512i::from(lanes), set_splat_i32_m512i(base as i32)) })
+            let at = sub_i32_m512i(m512i::from(lanes), set_splat_i32_m512i(base as i32));
+            Some((Self { at }, base))
         }
         #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
         {
-            let _ = index;
+            let _ = (index, n);
             None
         }
     }

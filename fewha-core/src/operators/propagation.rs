@@ -204,8 +204,8 @@ impl Separable<'_> {
             if consecutive(&index[c..c + LANES]) {
                 let x_row = |row: &[f32]| a * F32s::load(&row[i..]) + b * F32s::load(&row[i + 1..]);
                 self.y.blend_rows::<_, ADD>((rows.clone(), rows_consecutive), src, n, out, nx, c, x_row);
-            } else if let Some(window) = Window::of(&index[c..]).filter(|_| i + 2 * LANES <= n) {
-                let x_row = |row: &[f32]| window.interpolate(a, b, &row[i..]);
+            } else if let Some((window, base)) = Window::of(&index[c..], n) {
+                let x_row = |row: &[f32]| window.interpolate(a, b, &row[base..]);
                 self.y.blend_rows::<_, ADD>((rows.clone(), rows_consecutive), src, n, out, nx, c, x_row);
             } else {
                 for j in c..c + LANES {

@@ -208,11 +208,14 @@ const ADJOINT_CAP: usize = 1024;
 /// the scatter in ascending target, so the same bits). `acc` has row stride `n`, `tmp` row
 /// stride `index.len()`.
 ///
-/// With AVX-512, sixteen source points at a time: the products `w t` of a row are formed
-/// once, and each source's (at most four) terms are permuted out of a window of 32 of them,
-/// each added under a mask only where the term exists. Returns false, having done nothing,
-/// where that does not apply (no AVX-512, a source interval holding more than two targets, or
-/// rows beyond the capacity): the caller then scatters.
+/// With AVX-512, sixteen source points at a time, chunk by chunk over all the rows: a
+/// chunk's (at most four) terms per source come from a window of 32 targets, so its lane
+/// permutes, presence masks and window weights are formed once and held in registers, and
+/// each row forms the window's products `w t` and adds the permuted terms under the masks. A
+/// ragged end is the last sixteen sources with the lanes an earlier chunk did masked off.
+/// Returns false, having done nothing, where that does not apply (no AVX-512, fewer than 32
+/// targets or 16 sources, a source interval holding more than two targets, or rows beyond the
+/// capacity): the caller then scatters.
 #[allow(clippy::too_many_arguments)]
 // The integer compare's operator constant is stable since Rust 1.89, like every AVX-512
 // intrinsic `wide` itself uses in these builds: an AVX-512 build needs 1.89 either way.
@@ -233,21 +236,19 @@ pub fn interpolate_adjoint_rows(
     }
     #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
     {
-        use safe_arch::{
-            add_i32_m512i, add_m512, blend_varying_m512, cast_to_m512_from_m512i, cast_to_m512i_from_m512,
-        };
-        use safe_arch::{cmp_int_op, cmp_op_mask_i32, m512, m512i, set_splat_i32_m512i};
-        use safe_arch::{shuffle_abv_i32_all_m512i, sub_i32_m512i};
+        use safe_arch::{add_i32_m512i, add_m512, blend_varying_m512, cast_to_m512_from_m512i, mul_m512};
+        use safe_arch::{cast_to_m512i_from_m512, cmp_int_op, cmp_op_mask_i32, m512, m512i, mmask16};
+        use safe_arch::{set_splat_i32_m512i, shuffle_abv_i32_all_m512i, sub_i32_m512i};
         const W: usize = 16;
         let nt = index.len().min(w0.len()).min(w1.len());
-        if nt == 0 || nt + 2 * W > ADJOINT_CAP {
+        if nt < 2 * W || nt + 2 * W > ADJOINT_CAP {
             return false;
         }
         // Sources lo..hi; `first[k]` is the first target whose index is at least i = lo + k - 1.
         let lo = index[0] as usize;
         let hi = index[nt - 1] as usize + 2;
         let count = hi - lo + 2 * W + 2;
-        if count > ADJOINT_CAP || hi > n || rows.end * n > acc.len() || rows.end * nt > tmp.len() {
+        if hi - lo < W || count > ADJOINT_CAP || hi > n || rows.end * n > acc.len() || rows.end * nt > tmp.len() {
             return false;
         }
         let mut first = [0u32; ADJOINT_CAP];
@@ -263,54 +264,73 @@ pub fn interpolate_adjoint_rows(
         }
         let word = |v: &[u32]| -> m512i { m512i::from(<[u32; W]>::try_from(&v[..W]).unwrap_or([0; W])) };
         let floats = |v: &[f32]| -> m512 { m512::from(<[f32; W]>::try_from(&v[..W]).unwrap_or([0.0; W])) };
-        let bits = |v: &[f32]| cast_to_m512i_from_m512(floats(v));
         let one = set_splat_i32_m512i(1);
-        // The products of a row, zero past its targets (never selected there).
-        let mut c0 = [0.0f32; ADJOINT_CAP];
-        let mut c1 = [0.0f32; ADJOINT_CAP];
-        for r in rows {
-            let t = &tmp[r * nt..(r + 1) * nt];
-            for (((c0, c1), t), (a, b)) in c0.iter_mut().zip(c1.iter_mut()).zip(t).zip(w0.iter().zip(w1)) {
-                *c0 = *a * *t;
-                *c1 = *b * *t;
-            }
-            let a = &mut acc[r * n..r * n + n];
-            let mut i = lo;
-            while i + W <= hi {
-                let k = i - lo + 1;
-                let base = first[k - 1] as usize;
-                if first[k + W] as usize - base > 2 * W {
-                    break;
+        let lt = |x: m512i, y: m512i| cmp_op_mask_i32::<{ cmp_int_op!(Lt) }>(x, y);
+        // Source i gets the terms of targets first[k-1]..first[k] (w1) then first[k]..first[k+1]
+        // (w0), k = i - lo + 1: the scalar definition, for sources no chunk covers.
+        let source = |acc: &mut [f32], i: usize| {
+            let k = i - lo + 1;
+            let (a, b, c) = (first[k - 1] as usize, first[k] as usize, first[k + 1] as usize);
+            for r in rows.clone() {
+                let t = &tmp[r * nt..(r + 1) * nt];
+                let s = &mut acc[r * n + i];
+                for j in a..b {
+                    *s += w1[j] * t[j];
                 }
-                let (previous, current, next) = (word(&first[k - 1..]), word(&first[k..]), word(&first[k + 1..]));
-                let at = set_splat_i32_m512i(base as i32);
-                let (s1, s3) = (sub_i32_m512i(previous, at), sub_i32_m512i(current, at));
-                let lt = |x: m512i, y: m512i| cmp_op_mask_i32::<{ cmp_int_op!(Lt) }>(x, y);
-                let terms = [
-                    (&c1, s1, lt(previous, current)),
-                    (&c1, add_i32_m512i(s1, one), lt(add_i32_m512i(previous, one), current)),
-                    (&c0, s3, lt(current, next)),
-                    (&c0, add_i32_m512i(s3, one), lt(add_i32_m512i(current, one), next)),
-                ];
-                let mut v = floats(&a[i..]);
-                for (products, slot, present) in terms {
-                    let (low, high) = (bits(&products[base..]), bits(&products[base + W..]));
+                for j in b..c {
+                    *s += w0[j] * t[j];
+                }
+            }
+        };
+        // Chunks of W sources from `lo`, then the ragged end's last W sources with the lanes
+        // below `done` masked off.
+        let chunk = |acc: &mut [f32], i: usize, done: usize| {
+            let k = i - lo + 1;
+            // The window of targets, kept inside the row of `nt`.
+            let base = (first[k - 1] as usize).min(nt - 2 * W);
+            if first[k + W] as usize - base > 2 * W {
+                for i in done.max(i)..i + W {
+                    source(acc, i);
+                }
+                return;
+            }
+            let (previous, current, next) = (word(&first[k - 1..]), word(&first[k..]), word(&first[k + 1..]));
+            let at = set_splat_i32_m512i(base as i32);
+            let (s1, s3) = (sub_i32_m512i(previous, at), sub_i32_m512i(current, at));
+            let keep: mmask16 = if done > i { !0u16 << (done - i) } else { !0 };
+            let terms = [
+                (true, s1, lt(previous, current) & keep),
+                (true, add_i32_m512i(s1, one), lt(add_i32_m512i(previous, one), current) & keep),
+                (false, s3, lt(current, next) & keep),
+                (false, add_i32_m512i(s3, one), lt(add_i32_m512i(current, one), next) & keep),
+            ];
+            let (a_lo, a_hi) = (floats(&w0[base..]), floats(&w0[base + W..]));
+            let (b_lo, b_hi) = (floats(&w1[base..]), floats(&w1[base + W..]));
+            for r in rows.clone() {
+                let t = &tmp[r * nt + base..];
+                let (t_lo, t_hi) = (floats(t), floats(&t[W..]));
+                let (c0_lo, c0_hi) =
+                    (cast_to_m512i_from_m512(mul_m512(a_lo, t_lo)), cast_to_m512i_from_m512(mul_m512(a_hi, t_hi)));
+                let (c1_lo, c1_hi) =
+                    (cast_to_m512i_from_m512(mul_m512(b_lo, t_lo)), cast_to_m512i_from_m512(mul_m512(b_hi, t_hi)));
+                let out = &mut acc[r * n + i..r * n + i + W];
+                let mut v = floats(out);
+                for (of_w1, slot, present) in terms {
+                    let (low, high) = if of_w1 { (c1_lo, c1_hi) } else { (c0_lo, c0_hi) };
                     let term = cast_to_m512_from_m512i(shuffle_abv_i32_all_m512i(low, slot, high));
                     v = blend_varying_m512(v, add_m512(v, term), present);
                 }
                 let v: [f32; W] = v.into();
-                a[i..i + W].copy_from_slice(&v);
-                i += W;
+                out.copy_from_slice(&v);
             }
-            for (i, a) in a.iter_mut().enumerate().take(hi).skip(i) {
-                let k = i - lo + 1;
-                for c in &c1[first[k - 1] as usize..first[k] as usize] {
-                    *a += *c;
-                }
-                for c in &c0[first[k] as usize..first[k + 1] as usize] {
-                    *a += *c;
-                }
-            }
+        };
+        let mut i = lo;
+        while i + W <= hi {
+            chunk(acc, i, i);
+            i += W;
+        }
+        if i < hi {
+            chunk(acc, hi - W, i);
         }
         true
     }

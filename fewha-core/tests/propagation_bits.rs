@@ -38,12 +38,15 @@ enum Steps {
     Pairs,
     /// By 0, 1 or 2 (repeats and skips: any pattern).
     Any,
+    /// By 0 and 1 in turn: every source interval holds two targets (a footprint compressed to
+    /// one half, beyond what the adjoint's permuted window holds).
+    Halving,
 }
 
 /// An axis of `targets` points whose index starts at `start` and steps as `Steps` says.
 fn axis(targets: usize) -> impl Strategy<Value = (AxisTable, usize)> {
     let steps = prop::collection::vec(prop_oneof![6 => Just(1u32), 2 => Just(0u32), 1 => Just(2u32)], targets);
-    let kind = prop_oneof![Just(Steps::Consecutive), Just(Steps::Pairs), Just(Steps::Any)];
+    let kind = prop_oneof![Just(Steps::Consecutive), Just(Steps::Pairs), Just(Steps::Any), Just(Steps::Halving)];
     (0u32..6, steps, kind, prop::collection::vec(value(), targets), prop::collection::vec(value(), targets)).prop_map(
         move |(start, steps, kind, w0, w1)| {
             let mut index: Vec<u32> = Vec::with_capacity(targets);
@@ -56,6 +59,7 @@ fn axis(targets: usize) -> impl Strategy<Value = (AxisTable, usize)> {
                         Steps::Pairs if repeated => 1,
                         Steps::Pairs => (*s).min(1),
                         Steps::Any => *s,
+                        Steps::Halving => (k % 2 == 0).into(),
                     };
                 }
                 index.push(i);

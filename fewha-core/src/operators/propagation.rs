@@ -286,9 +286,9 @@ impl Separable<'_> {
         // source indices) the scatter becomes, per source point inside the run,
         // `s[i] = (s[i] + w1[j-1] t[j-1]) + w0[j] t[j]`: the same additions in the same order
         // as the plain scatter, but contiguous, so the loop vectorises.
-        // Short runs with AVX-512: the same sums as a gather per source point (see
-        // `simd::interpolate_adjoint_rows`).
-        if self.x.runs() * simd::LANES > nx
+        // A compressed x axis (more than one run) with AVX-512: the same sums as a gather per
+        // source point, chunk by chunk over all the rows (`simd::interpolate_adjoint_rows`).
+        if self.x.runs() > 1
             && simd::interpolate_adjoint_rows(acc, n, rows.clone(), tmp, self.x.index, self.x.w0, self.x.w1)
         {
             return;

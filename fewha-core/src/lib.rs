@@ -106,7 +106,7 @@ pub use error::{Error, Field};
 pub use executor::{Executor, Job, Serial};
 pub use footprint::Footprint;
 pub use layout::Layout;
-pub use plan::{Plan, PlanStorage};
+pub use plan::{BlockConstants, Plan, PlanStorage};
 pub use reconstructor::{
     Arenas, BadFrame, Buffers, Frame, OnExecutor, Reconstruct, Reconstructor, State, StepOptions, StepStatus,
 };

@@ -4,7 +4,8 @@
 #![allow(clippy::panic)] // a test reports a failure by panicking
 
 use fewha_core::internals::wavelet::{
-    classify, forward_2d, inverse_2d, inverse_2d_into, max_levels, scratch_len, Orientation, Wavelet,
+    band_count, band_row, block_count, block_of, classify, forward_2d, inverse_2d, inverse_2d_into, max_levels,
+    row_band, scratch_len, Orientation, Wavelet,
 };
 use proptest::prelude::*;
 
@@ -220,6 +221,31 @@ fn constant_field_has_only_an_approximation() {
                     assert!((v - want).abs() <= 1e-5 * approx, "{w:?} n={n} J={levels} {idx}: {v}");
                 }
             }
+        }
+    }
+}
+
+/// Every row of a band crosses the same blocks at the same columns as the band's first row
+/// (what lets the plan keep alpha D and J^-1 as one row per band), and `block_of` numbers the
+/// blocks below `block_count`, each block used.
+#[test]
+fn rows_of_a_band_share_their_blocks() {
+    for m in 0..=9u32 {
+        let n = 1usize << m;
+        for levels in 0..=m {
+            let mut seen = vec![false; block_count(levels)];
+            for row in 0..n {
+                let band = row_band(n, levels, row);
+                assert!(band < band_count(levels), "n={n} J={levels} row {row}: band {band}");
+                let first = band_row(n, levels, band);
+                assert!(first <= row && row_band(n, levels, first) == band, "n={n} J={levels} row {row}");
+                for col in 0..n {
+                    let block = block_of(n, levels, row, col);
+                    assert_eq!(block, block_of(n, levels, first, col), "n={n} J={levels} ({row},{col})");
+                    seen[block] = true;
+                }
+            }
+            assert!(seen.iter().all(|&s| s), "n={n} J={levels}: a block without a coefficient");
         }
     }
 }

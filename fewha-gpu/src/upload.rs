@@ -502,8 +502,15 @@ pub fn pack(plan: &Plan) -> Upload {
         layers: pk.list(&layer_records),
         wfs: pk.list(&wfs_records),
     };
-    let prior = pk.f(plan.operators().prior());
-    let inverse_preconditioner = pk.f(plan.inverse_preconditioner());
+    // The plan keeps alpha D and J^-1 per Mallat block; the shaders read one value per
+    // coefficient, expanded here.
+    let per_coefficient = |table: fewha_core::BlockConstants| {
+        let mut values = vec![0.0f32; cfg.coefficient_len()];
+        table.expand_into(&mut values);
+        values
+    };
+    let prior = pk.f(&per_coefficient(plan.operators().prior()));
+    let inverse_preconditioner = pk.f(&per_coefficient(plan.inverse_preconditioner()));
     let wavelet = cfg.basis.wavelet;
     let (taps, hi) = (wavelet.taps(), abi::FILTER_HI as usize);
     let mut filters = [0.0f32; abi::FILTER_WORDS as usize];

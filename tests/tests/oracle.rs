@@ -149,7 +149,9 @@ fn fused_pcg_equals_textbook_pcg() {
     let dense = DenseSystem::assemble(r.plan());
     let s = slopes_for(&preset, &mut Rng(5));
     let b = dense.rhs(&s);
-    let jinv = DVector::from_vec(widen(r.plan().inverse_preconditioner()));
+    let mut jinv = vec![0.0f32; preset.config().coefficient_len()];
+    r.plan().inverse_preconditioner().expand_into(&mut jinv);
+    let jinv = DVector::from_vec(widen(&jinv));
     // Textbook PCG in f64 from c = 0.
     let n = b.len();
     let mut c = DVector::zeros(n);

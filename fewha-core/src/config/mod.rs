@@ -492,6 +492,23 @@ impl Config<'_> {
         total
     }
 
+    /// Length of the plan's per-block tables (alpha D and J^-1): per layer one row of `n`
+    /// values per row band ([`crate::wavelet::band_count`]), `sum (J_l + 1) n_l`.
+    pub const fn coefficient_band_len(&self) -> usize {
+        self.coefficient_band_offset(self.layers.len())
+    }
+
+    /// Offset of layer l's band rows in the per-block tables.
+    pub const fn coefficient_band_offset(&self, l: usize) -> usize {
+        let mut total = 0;
+        let mut i = 0;
+        while i < l && i < self.layers.len() {
+            total += crate::wavelet::band_count(self.levels_of(i)) * self.layers[i].size as usize;
+            i += 1;
+        }
+        total
+    }
+
     /// Total actuator commands, the sum of n_a^2.
     pub const fn command_len(&self) -> usize {
         let mut total = 0;

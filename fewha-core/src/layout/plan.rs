@@ -1,5 +1,5 @@
 //! The three plan arenas: interpolation tables (f32 weights, u32 indices), per-WFS tables and
-//! masks, the per-coefficient prior and preconditioner, the least-squares pupil mask.
+//! masks, the per-block prior and preconditioner, the least-squares pupil mask.
 //!
 //! An interpolation axis table of `n` entries occupies `n` indices in the u32 arena at its
 //! entry offset `o`, its first weights at `o` and its second weights at `entries + o` in the
@@ -41,12 +41,13 @@ crate::regions! {
 }
 
 crate::regions! {
-    /// The per-coefficient tables (after the WFS tables in the plan f32 arena).
-    pub struct CoefficientTableRegions => CoefficientTables<f32>, "plan", (coefficients: usize) {
-        /// alpha D, one value per coefficient.
-        alpha_prior = coefficients,
-        /// J^-1, one value per coefficient.
-        inverse_preconditioner = coefficients,
+    /// The per-block tables of the coefficient vector (after the WFS tables in the plan f32
+    /// arena): per layer one row of values per row band (`plan::BlockConstants`).
+    pub struct CoefficientTableRegions => CoefficientTables<f32>, "plan", (band_rows: usize) {
+        /// alpha D by row band.
+        alpha_prior = band_rows,
+        /// J^-1 by row band.
+        inverse_preconditioner = band_rows,
     }
 }
 
@@ -188,7 +189,7 @@ impl PlanLayout {
             wfs_masks[g] = WfsMaskRegions::take(&mut b, ns * ns, nf * nf);
             g += 1;
         }
-        let coefficient_tables = CoefficientTableRegions::take(&mut f, cfg.coefficient_len());
+        let coefficient_tables = CoefficientTableRegions::take(&mut f, cfg.coefficient_band_len());
         let points = cfg.fit_grid_side();
         let pupil = PupilMaskRegions::take(&mut b, points * points);
         let (Some(f32_len), Some(u32_len), Some(u8_len)) = (f.len(), u.len(), b.len()) else {

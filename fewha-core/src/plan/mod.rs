@@ -8,12 +8,14 @@
 //! shared by every executor and thread. A `Plan` exists only complete: the probe works on
 //! the operators, never on a plan without J.
 
+pub mod block_constants;
 pub mod elongation;
 pub mod operators;
 pub mod preconditioner;
 pub mod pupil;
 pub mod tables;
 
+pub use block_constants::BlockConstants;
 pub use operators::Operators;
 
 use crate::config::Config;
@@ -91,8 +93,8 @@ impl<'a> Plan<'a> {
         self.operators.active_count(g)
     }
 
-    /// J^-1 per coefficient.
-    pub fn inverse_preconditioner(&self) -> &'a [f32] {
-        self.inverse_preconditioner
+    /// J^-1, constant on every Mallat block ([`BlockConstants`]).
+    pub fn inverse_preconditioner(&self) -> BlockConstants<'_> {
+        BlockConstants::new(self.config(), self.inverse_preconditioner)
     }
 }

@@ -4,6 +4,7 @@
 //! added by [`super::Plan`]; the solver depends only on [`Operators`], so no operator ever
 //! sees a plan without its J.
 
+use super::BlockConstants;
 use super::{elongation, pupil, tables};
 use crate::arena::{region, Carver};
 use crate::config::{Config, MAX_WFS};
@@ -175,22 +176,24 @@ impl<'a> Operators<'a> {
         }
     }
 
-    /// Writes alpha D; false when a value is not a normal positive f32.
+    /// Writes alpha D by row band ([`BlockConstants`]: per layer and band the values of the
+    /// band's first row, each its block's scale `j`, 0 for the approximation and the coarsest
+    /// details); false when a value is not a normal positive f32.
     fn fill_prior(config: &Config, layout: &Layout, alpha: f64, tables: &mut [f32]) -> bool {
         let values = &mut tables[layout.plan.coefficient_tables.alpha_prior.range()];
         let mut normal = true;
         for (l, layer) in config.layers.iter().enumerate() {
-            let n = layer.size as usize;
-            let levels = config.levels_of(l);
+            let (n, levels) = (layer.size as usize, config.levels_of(l));
             let kappa = prior::layer_factor(config, l);
             let gamma = layer.cn2_fraction as f64;
-            let offset = config.coefficient_offset(l);
-            for row in 0..n {
+            let offset = config.coefficient_band_offset(l);
+            for band in 0..wavelet::band_count(levels) {
+                let row = wavelet::band_row(n, levels, band);
                 for col in 0..n {
                     let (j, _) = wavelet::classify(n, levels, row, col);
                     let value = (alpha * prior::prior_weight(kappa, gamma, j)) as f32;
                     normal &= value.is_normal() && value > 0.0;
-                    values[offset + row * n + col] = value;
+                    values[offset + band * n + col] = value;
                 }
             }
         }
@@ -227,9 +230,9 @@ impl<'a> Operators<'a> {
         region(self.masks, self.layout.plan.wfs_masks[g].illuminated)
     }
 
-    /// alpha D per coefficient.
-    pub fn prior(&self) -> &'a [f32] {
-        region(self.tables, self.layout.plan.coefficient_tables.alpha_prior)
+    /// alpha D, constant on every Mallat block ([`BlockConstants`]).
+    pub fn prior(&self) -> BlockConstants<'_> {
+        BlockConstants::new(&self.config, region(self.tables, self.layout.plan.coefficient_tables.alpha_prior))
     }
 
     fn separable(&self, offset: usize, target_n: usize, source_n: usize) -> Separable<'a> {

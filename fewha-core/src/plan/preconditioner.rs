@@ -11,25 +11,17 @@
 use super::Operators;
 use crate::solver::system::{inverse_transform, layers, sensors, SensorInput};
 use crate::solver::workspace::carve;
-use crate::wavelet::{self, Orientation};
+use crate::wavelet;
 use crate::Serial;
 
 /// Distance of the probed wavelets from the axis, as a fraction of the diameter.
 pub const PROBE_RADIUS: f64 = 0.3;
 
-/// Most decomposition levels of any layer (n <= 8192).
-const MAX_LEVELS: usize = 14;
+/// Most blocks of any layer (n <= 8192: at most 13 levels, one spare).
+const MAX_BLOCKS: usize = wavelet::block_count(14);
 
-fn orientation_index(o: Orientation) -> usize {
-    match o {
-        Orientation::Approximation => 0,
-        Orientation::Horizontal => 1,
-        Orientation::Vertical => 2,
-        Orientation::Diagonal => 3,
-    }
-}
-
-/// Writes J^-1 (one value per coefficient) into `out`, probing with `scratch`.
+/// Writes J^-1 (by row band, as [`super::BlockConstants`] holds it) into `out`, probing with
+/// `scratch`.
 pub fn probe(plan: &Operators, scratch: &mut [f32], out: &mut [f32]) {
     let cfg = plan.config();
     let (pcg, mut ws) = carve(cfg, plan.layout(), scratch);
@@ -46,13 +38,13 @@ pub fn probe(plan: &Operators, scratch: &mut [f32], out: &mut [f32]) {
         let levels = cfg.levels_of(l);
         let period = n as f64 * layer.spacing as f64;
         let offset = cfg.coefficient_offset(l);
-        let mut sums = [[0.0f64; 4]; MAX_LEVELS];
-        let mut counts = [[0u32; 4]; MAX_LEVELS];
+        let mut sums = [0.0f64; MAX_BLOCKS];
+        let mut counts = [0u32; MAX_BLOCKS];
 
         // Every block of the Mallat layout: the approximation, then three detail quadrants
         // per level, each of side `side` at (row0, col0).
         let approx_side = n >> levels;
-        let mut blocks = [(0usize, 0usize, approx_side); 1 + 3 * MAX_LEVELS];
+        let mut blocks = [(0usize, 0usize, approx_side); MAX_BLOCKS];
         let mut block_count = 1;
         for level in (1..=levels).rev() {
             let side = n >> level;
@@ -82,23 +74,20 @@ pub fn probe(plan: &Operators, scratch: &mut [f32], out: &mut [f32]) {
                 sensors(plan, &Serial, SensorInput::Layers { grids: ws.grids, only: Some(l) }, &mut ws.wfs);
                 layers(plan, &Serial, &mut ws, None, response, Some(l), None);
                 unit[k] = 0.0;
-                let (j, o) = wavelet::classify(n, levels, r, c);
-                let (j, o) = ((j as usize).min(MAX_LEVELS - 1), orientation_index(o));
-                sums[j][o] += response[k] as f64;
-                counts[j][o] += 1;
+                let block = wavelet::block_of(n, levels, r, c).min(MAX_BLOCKS - 1);
+                sums[block] += response[k] as f64;
+                counts[block] += 1;
             }
         }
 
-        let prior = &plan.prior()[offset..offset + n * n];
-        for r in 0..n {
-            for c in 0..n {
-                let (j, o) = wavelet::classify(n, levels, r, c);
-                let (j, o) = ((j as usize).min(MAX_LEVELS - 1), orientation_index(o));
-                let data = if counts[j][o] > 0 { sums[j][o] / counts[j][o] as f64 } else { 0.0 };
-                let k = r * n + c;
-                let diagonal = prior[k] as f64 + data.max(0.0);
-                out[offset + k] = (1.0 / diagonal) as f32;
-            }
+        // By row band, as alpha D is stored: each value from its block's probes.
+        let first = cfg.coefficient_band_offset(l);
+        for (k, &d) in plan.prior().layer(l).iter().enumerate() {
+            let (band, col) = (k / n, k % n);
+            let block = wavelet::block_of(n, levels, wavelet::band_row(n, levels, band), col).min(MAX_BLOCKS - 1);
+            let data = if counts[block] > 0 { sums[block] / counts[block] as f64 } else { 0.0 };
+            let diagonal = d as f64 + data.max(0.0);
+            out[first + k] = (1.0 / diagonal) as f32;
         }
     }
 }

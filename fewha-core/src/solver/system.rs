@@ -15,7 +15,7 @@ use super::vector::{Iterate, UpdateJob};
 use super::workspace::{DmWork, LayerWork, WfsWork, Workspace};
 use crate::config::{MAX_DMS, MAX_LAYERS, MAX_WFS};
 use crate::executor::{Executor, Job, Phase};
-use crate::plan::Operators;
+use crate::plan::{BlockConstants, Operators};
 use crate::reconstructor::piston::{layer_region, remove_mean};
 use crate::reduce::{block_count, dot_partials, Region, BLOCK};
 use crate::wavelet;
@@ -241,11 +241,17 @@ fn finish_layer(
     wavelet::forward_levels(cfg.basis.wavelet, cfg.levels_of(l), first, n, w.accumulator, w.wavelet);
     match x {
         Some(x) => {
+            // alpha D row by row, from its band's row.
             let offset = cfg.coefficient_offset(l);
-            let prior = &plan.prior()[offset..offset + n * n];
-            for (((o, a), d), x) in out.iter_mut().zip(w.accumulator.iter()).zip(prior).zip(x) {
-                *o = *a + *d * *x;
-            }
+            let len = (n * n).min(out.len()).min(w.accumulator.len()).min(x.len());
+            let (out, acc, x) = (&mut out[..len], &w.accumulator[..len], &x[..len]);
+            plan.prior().for_each_row(offset..offset + len, |run, prior| {
+                let run = run.start - offset..run.end - offset;
+                let row = out[run.clone()].iter_mut().zip(&acc[run.clone()]).zip(prior.iter().zip(&x[run]));
+                for ((o, a), (d, x)) in row {
+                    *o = *a + *d * *x;
+                }
+            });
         }
         None => out.copy_from_slice(w.accumulator),
     }
@@ -401,8 +407,7 @@ pub fn update_and_inverse_transform<E: Executor>(plan: &Operators, exec: &E, pen
     {
         let (offset, len) = (cfg.coefficient_offset(l), cfg.layers[l].len());
         let mz = &mz[offset..offset + len];
-        let inverse = &inverse[offset..offset + len];
-        let update = UpdateJob::new(z, mz, Iterate { p, q, c, r }, step, Some(inverse));
+        let update = UpdateJob::new(z, mz, Iterate { p, q, c, r }, step, Some((inverse, offset)));
         let x = LayerInput::Updated { update, remove_piston };
         jobs.push(InverseJob { plan, l, x, grid, scratch: work.wavelet, last: u32::from(split[l]) });
     }
@@ -421,7 +426,7 @@ pub struct Pending<'b> {
     /// `(alpha, beta, first iteration)`.
     pub step: (f32, f32, bool),
     /// The inverse preconditioner `J^-1`.
-    pub inverse: &'b [f32],
+    pub inverse: BlockConstants<'b>,
     /// Remove each layer's piston from the new z.
     pub remove_piston: bool,
 }

@@ -5,6 +5,7 @@
 //! is the same whatever the chunking, so any executor gives the same bits.
 
 use crate::executor::{Executor, Job, Phase};
+use crate::plan::BlockConstants;
 use crate::reduce::{dot_partials, BLOCK};
 
 /// Most chunks a vector pass is cut into.
@@ -21,18 +22,25 @@ pub const fn chunk_len(len: usize) -> usize {
     }
 }
 
-/// `z = J^-1 r`.
+/// `z = J^-1 r` over the elements from `offset` of the coefficient vector (`z` and `r`
+/// hold them).
 struct PreconditionJob<'b> {
-    inverse: &'b [f32],
+    inverse: BlockConstants<'b>,
+    offset: usize,
     r: &'b [f32],
     z: &'b mut [f32],
 }
 
 impl Job for PreconditionJob<'_> {
     fn run(&mut self) {
-        for ((z, j), r) in self.z.iter_mut().zip(self.inverse).zip(self.r) {
-            *z = *j * *r;
-        }
+        let (offset, len) = (self.offset, self.z.len().min(self.r.len()));
+        let (z, r) = (&mut self.z[..len], &self.r[..len]);
+        self.inverse.for_each_row(offset..offset + len, |run, inverse| {
+            let run = run.start - offset..run.end - offset;
+            for ((z, j), r) in z[run.clone()].iter_mut().zip(inverse).zip(&r[run]) {
+                *z = *j * *r;
+            }
+        });
     }
 }
 
@@ -64,7 +72,8 @@ pub(crate) struct UpdateJob<'b> {
     q: &'b mut [f32],
     c: &'b mut [f32],
     r: &'b mut [f32],
-    inverse: Option<&'b [f32]>,
+    /// J^-1 and the offset of this job's elements in the coefficient vector.
+    inverse: Option<(BlockConstants<'b>, usize)>,
     alpha: f32,
     beta: f32,
     first: bool,
@@ -72,13 +81,14 @@ pub(crate) struct UpdateJob<'b> {
 
 impl<'b> UpdateJob<'b> {
     /// The update of one slice of the vectors (`step` is `(alpha, beta, first iteration)`),
-    /// with `inverse` also the next `z = J^-1 r`.
+    /// with `inverse = (J^-1, the slice's offset in the coefficient vector)` also the next
+    /// `z = J^-1 r`.
     pub(crate) fn new(
         z: &'b mut [f32],
         mz: &'b [f32],
         v: Iterate<'b>,
         step: (f32, f32, bool),
-        inverse: Option<&'b [f32]>,
+        inverse: Option<(BlockConstants<'b>, usize)>,
     ) -> Self {
         let (alpha, beta, first) = step;
         UpdateJob { z, mz, p: v.p, q: v.q, c: v.c, r: v.r, inverse, alpha, beta, first }
@@ -89,16 +99,17 @@ impl<'b> UpdateJob<'b> {
         self.z
     }
 
-    /// The update's loop, one instance per (first iteration, preconditioning), so that no
+    /// The update's loop over the elements `run` of the slice, `inverse` their J^-1 (read
+    /// with `PRECONDITION`), one instance per (first iteration, preconditioning), so that no
     /// element branches.
     #[inline(always)]
-    fn lanes<const FIRST: bool, const PRECONDITION: bool>(&mut self, inverse: &[f32]) {
+    fn lanes<const FIRST: bool, const PRECONDITION: bool>(&mut self, run: core::ops::Range<usize>, inverse: &[f32]) {
         let (alpha, beta) = (self.alpha, self.beta);
-        let n = self.z.len().min(self.mz.len()).min(self.p.len()).min(self.q.len());
-        let n = n.min(self.c.len()).min(self.r.len());
-        let n = if PRECONDITION { n.min(inverse.len()) } else { n };
-        let (z, mz, p, q) = (&mut self.z[..n], &self.mz[..n], &mut self.p[..n], &mut self.q[..n]);
-        let (c, r) = (&mut self.c[..n], &mut self.r[..n]);
+        let n = if PRECONDITION { run.len().min(inverse.len()) } else { run.len() };
+        let run = run.start..run.start + n;
+        let (z, mz, p, q) =
+            (&mut self.z[run.clone()], &self.mz[run.clone()], &mut self.p[run.clone()], &mut self.q[run.clone()]);
+        let (c, r) = (&mut self.c[run.clone()], &mut self.r[run]);
         let inverse = if PRECONDITION { &inverse[..n] } else { &[][..] };
         for i in 0..n {
             if FIRST {
@@ -115,15 +126,29 @@ impl<'b> UpdateJob<'b> {
             }
         }
     }
+
+    /// The elements every vector of the job holds.
+    fn len(&self) -> usize {
+        let n = self.z.len().min(self.mz.len()).min(self.p.len()).min(self.q.len());
+        n.min(self.c.len()).min(self.r.len())
+    }
 }
 
 impl Job for UpdateJob<'_> {
     fn run(&mut self) {
+        let len = self.len();
         match (self.first, self.inverse) {
-            (true, None) => self.lanes::<true, false>(&[]),
-            (false, None) => self.lanes::<false, false>(&[]),
-            (true, Some(inverse)) => self.lanes::<true, true>(inverse),
-            (false, Some(inverse)) => self.lanes::<false, true>(inverse),
+            (true, None) => self.lanes::<true, false>(0..len, &[]),
+            (false, None) => self.lanes::<false, false>(0..len, &[]),
+            // J^-1 row by row, from its band's row.
+            (first, Some((inverse, offset))) => inverse.for_each_row(offset..offset + len, |run, inverse| {
+                let run = run.start - offset..run.end - offset;
+                if first {
+                    self.lanes::<true, true>(run, inverse);
+                } else {
+                    self.lanes::<false, true>(run, inverse);
+                }
+            }),
         }
     }
 }
@@ -145,11 +170,11 @@ impl Job for RestartJob<'_> {
 }
 
 /// `z = J^-1 r`.
-pub fn precondition<E: Executor>(exec: &E, inverse: &[f32], r: &[f32], z: &mut [f32]) {
+pub fn precondition<E: Executor>(exec: &E, inverse: BlockConstants, r: &[f32], z: &mut [f32]) {
     let n = chunk_len(z.len());
     let mut jobs: Phase<PreconditionJob, MAX_CHUNKS> = Phase::new();
-    for ((z, inverse), r) in z.chunks_mut(n).zip(inverse.chunks(n)).zip(r.chunks(n)) {
-        jobs.push(PreconditionJob { inverse, r, z });
+    for (k, (z, r)) in z.chunks_mut(n).zip(r.chunks(n)).enumerate() {
+        jobs.push(PreconditionJob { inverse, offset: k * n, r, z });
     }
     jobs.run(exec);
 }
@@ -192,16 +217,15 @@ pub fn update<E: Executor>(
     mz: &[f32],
     v: Iterate,
     step: (f32, f32, bool),
-    inverse: Option<&[f32]>,
+    inverse: Option<BlockConstants>,
 ) {
     let (alpha, beta, first) = step;
     let n = chunk_len(z.len());
     let mut jobs: Phase<UpdateJob, MAX_CHUNKS> = Phase::new();
     let inputs = z.chunks_mut(n).zip(mz.chunks(n));
     let outputs = v.p.chunks_mut(n).zip(v.q.chunks_mut(n)).zip(v.c.chunks_mut(n).zip(v.r.chunks_mut(n)));
-    let mut inverse = inverse.map(|j| j.chunks(n));
-    for ((z, mz), ((p, q), (c, r))) in inputs.zip(outputs) {
-        let inverse = inverse.as_mut().and_then(|chunks| chunks.next());
+    for (k, ((z, mz), ((p, q), (c, r)))) in inputs.zip(outputs).enumerate() {
+        let inverse = inverse.map(|j| (j, k * n));
         jobs.push(UpdateJob { z, mz, p, q, c, r, inverse, alpha, beta, first });
     }
     jobs.run(exec);

@@ -94,9 +94,11 @@
 //! `scratch.len() >= scratch_len(n)`, all validated by the caller's plan) the kernels return
 //! without touching `data`.
 
+mod blocks;
 mod dwt;
 mod filters;
 
+pub use blocks::{band_count, band_row, block_count, block_of, row_band};
 pub use dwt::{forward_2d, forward_finest_columns, forward_finest_rows, forward_levels};
 pub use dwt::{inverse_2d, inverse_2d_into, inverse_finest_columns, inverse_finest_rows, inverse_levels};
 

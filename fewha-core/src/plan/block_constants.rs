@@ -2,7 +2,7 @@
 //! which the plan keeps alpha D and J^-1 (docs/design.md §3.5, §3.6). Every row of one row
 //! band crosses the same blocks at the same columns ([`crate::wavelet::row_band`]), so the
 //! table holds per layer one row of `n` values per band: `(J + 1) n` values instead of `n^2`
-//! (MAORY: 5 376 instead of 98 304 per table). The kernels read a row's values from its
+//! (MAORY, 128 x 128 layers at 7 levels: 6 144 instead of 98 304 per table). The kernels read a row's values from its
 //! band's row, which stays in L1, instead of streaming one table value per coefficient.
 
 use crate::config::Config;
@@ -37,22 +37,23 @@ impl<'a> BlockConstants<'a> {
     #[inline]
     pub fn for_each_row(&self, range: core::ops::Range<usize>, mut f: impl FnMut(core::ops::Range<usize>, &[f32])) {
         let cfg = self.config;
-        let mut offset = 0;
+        // The layer's first coefficient and first band value, both running over the layers.
+        let (mut offset, mut band_offset) = (0, 0);
         for (l, layer) in cfg.layers.iter().enumerate() {
-            let (n, len) = (layer.size as usize, layer.len());
+            let (n, len, levels) = (layer.size as usize, layer.len(), cfg.levels_of(l));
             let (lo, hi) = (range.start.max(offset), range.end.min(offset + len));
             if lo < hi && n > 0 {
-                let (levels, bands) = (cfg.levels_of(l), self.layer(l));
                 for row in (lo - offset) / n..=(hi - offset - 1) / n {
                     let base = offset + row * n;
                     let (start, end) = (base.max(lo), (base + n).min(hi));
-                    let at = row_band(n, levels, row) * n + (start - base);
-                    if let Some(values) = bands.get(at..at + (end - start)) {
+                    let at = band_offset + row_band(n, levels, row) * n + (start - base);
+                    if let Some(values) = self.values.get(at..at + (end - start)) {
                         f(start..end, values);
                     }
                 }
             }
             offset += len;
+            band_offset += band_count(levels) * n;
         }
     }
 

@@ -146,7 +146,7 @@ pub fn solve<E: Executor>(
             pending = Some((alpha, beta, it == 0));
         } else {
             let v = Iterate { p: &mut *pcg.p, q: &mut *pcg.q, c: &mut *c, r: &mut *r };
-            update(exec, pcg.z, pcg.mz, v, (alpha, beta, it == 0), None);
+            update(exec, pcg.z, pcg.mz, v, (alpha, beta, it == 0));
         }
         rho_old = rho;
         alpha_old = alpha;

@@ -209,24 +209,18 @@ pub struct Iterate<'b> {
     pub r: &'b mut [f32],
 }
 
-/// The fused update of Algorithm 2 (see `UpdateJob`): `step` is `(alpha, beta, first
-/// iteration)`; with `inverse`, also the next iteration's `z = J^-1 r`.
-pub fn update<E: Executor>(
-    exec: &E,
-    z: &mut [f32],
-    mz: &[f32],
-    v: Iterate,
-    step: (f32, f32, bool),
-    inverse: Option<BlockConstants>,
-) {
+/// The fused update of Algorithm 2 (see `UpdateJob`) on its own, for the last iteration:
+/// `step` is `(alpha, beta, first iteration)`. (The earlier iterations' updates, which also
+/// form the next `z = J^-1 r`, run per layer inside the next iteration's first phase:
+/// `system::update_and_inverse_transform`.)
+pub fn update<E: Executor>(exec: &E, z: &mut [f32], mz: &[f32], v: Iterate, step: (f32, f32, bool)) {
     let (alpha, beta, first) = step;
     let n = chunk_len(z.len());
     let mut jobs: Phase<UpdateJob, MAX_CHUNKS> = Phase::new();
     let inputs = z.chunks_mut(n).zip(mz.chunks(n));
     let outputs = v.p.chunks_mut(n).zip(v.q.chunks_mut(n)).zip(v.c.chunks_mut(n).zip(v.r.chunks_mut(n)));
-    for (k, ((z, mz), ((p, q), (c, r)))) in inputs.zip(outputs).enumerate() {
-        let inverse = inverse.map(|j| (j, k * n));
-        jobs.push(UpdateJob { z, mz, p, q, c, r, inverse, alpha, beta, first });
+    for ((z, mz), ((p, q), (c, r))) in inputs.zip(outputs) {
+        jobs.push(UpdateJob { z, mz, p, q, c, r, inverse: None, alpha, beta, first });
     }
     jobs.run(exec);
 }

@@ -656,3 +656,34 @@ fn simulate_budget_prints_the_table_and_writes_it_into_the_summary() {
     let table = String::from_utf8_lossy(&o.stdout);
     assert!(table.contains("error budget, nm RMS") && table.contains("quadrature sum against the full run"), "{table}");
 }
+
+#[test]
+fn bench_memory_reports_both_working_sets_alone_and_together() {
+    let o = fewha(&[
+        "bench",
+        "--preset",
+        "ltao-small",
+        "--steps",
+        "2",
+        "--warmup",
+        "0",
+        "--threads",
+        "2",
+        "--memory",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let json: serde_json::Value = serde_json::from_slice(&o.stdout).expect("stdout is JSON");
+    let memory = json["memory"].as_array().expect("a memory array");
+    assert_eq!(memory.len(), 2, "{memory:?}");
+    // The private-cache set, then a thread's share of the footprint.
+    assert_eq!(memory[0]["bytes_per_thread"], 256 * 1024);
+    assert!(memory[1]["bytes_per_thread"].as_u64().expect("bytes") > 0);
+    for m in memory {
+        assert_eq!(m["threads"], 2);
+        for key in ["alone_gbs", "together_gbs"] {
+            let gbs = m[key].as_f64().expect("a number");
+            assert!(gbs.is_finite() && gbs > 0.0, "{m}");
+        }
+    }
+}

@@ -6,6 +6,7 @@
 //! The slopes are a deterministic pseudo-random sequence (a fixed pattern plus a slow drift
 //! and noise), so warm-started iterations see a changing right-hand side as in a loop.
 
+pub mod bandwidth;
 pub mod flops;
 pub mod mvm;
 pub mod peak;

@@ -1,10 +1,12 @@
 //! `fewha bench`: the reconstruction-step benchmark (see [`crate::bench`]).
 
 use super::{CliError, ScenarioArgs, SizingArgs};
-use crate::bench::{self, mvm, ExecutorKind};
+use crate::bench::{self, bandwidth, mvm, ExecutorKind};
 use crate::presets::{maory_sized, Preset};
 use crate::storage::Storage;
 use clap::{Args, ValueEnum};
+use fewha_core::Footprint;
+use std::time::Duration;
 
 /// Where the benchmark runs the reconstruction.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -44,10 +46,19 @@ pub(super) struct BenchArgs {
     /// of phase (kernels against scheduling; CPU executors).
     #[arg(long)]
     phases: bool,
+    /// Then measure this machine's streaming bandwidth per thread (`y = y + a x`), one thread
+    /// alone and all the threads at once: for a working set that fits a core's private caches
+    /// (256 KiB) and for a thread's share of this configuration's buffers (its footprint
+    /// divided by the threads).
+    #[arg(long)]
+    memory: bool,
     /// Print JSON.
     #[arg(long)]
     json: bool,
 }
+
+/// The `--memory` working set that fits a core's private caches on current CPUs.
+const PRIVATE_CACHE_SET: usize = 256 * 1024;
 
 fn active_slopes(preset: &Preset) -> Result<(usize, usize), CliError> {
     let cfg = preset.config();
@@ -88,9 +99,19 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
         mvm_target = mvm::extrapolate(&mvm_points, rows, columns).map(|ms| (rows, columns, ms));
     }
 
+    let mut memory = Vec::new();
+    if args.memory {
+        // A thread's share of this configuration's buffers, as a team splits the units.
+        let share = Footprint::new(&preset.config())?.total_bytes() / result.threads.max(1);
+        for bytes in [PRIVATE_CACHE_SET, share] {
+            memory.push(bandwidth::measure(bytes, result.threads, Duration::from_millis(200)));
+        }
+    }
+
     if args.json {
-        let json =
-            serde_json::json!({ "case": name, "result": result, "mvm": mvm_points, "mvm_extrapolated": mvm_target });
+        let json = serde_json::json!({
+            "case": name, "result": result, "mvm": mvm_points, "mvm_extrapolated": mvm_target, "memory": memory,
+        });
         println!("{}", serde_json::to_string_pretty(&json).map_err(|e| CliError::failed(e.to_string()))?);
         return Ok(());
     }
@@ -159,6 +180,19 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
             in_jobs,
             wall - in_jobs / r.threads as f64
         );
+    }
+    if !memory.is_empty() {
+        println!("  streaming bandwidth per thread (y = y + a x, each thread its own two vectors):");
+        for m in &memory {
+            println!(
+                "    {:>9.1} KiB: {:.1} GB/s alone, {:.1} GB/s with {} thread(s) at once ({:+.0} %)",
+                m.bytes_per_thread as f64 / 1024.0,
+                m.alone_gbs,
+                m.together_gbs,
+                m.threads,
+                m.change_percent()
+            );
+        }
     }
     if !mvm_points.is_empty() {
         println!("  dense MVM baseline (commands x valid slopes, {} thread(s)):", r.threads);

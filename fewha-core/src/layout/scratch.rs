@@ -34,10 +34,11 @@ crate::regions! {
 crate::regions! {
     /// Work space of one layer.
     pub struct LayerRegions => LayerWork<f32>, "scratch.layer", (n: usize, max_nodes: usize) {
-        /// Accumulated adjoint propagation, then its wavelet transform (n^2).
+        /// Accumulated adjoint propagation, then its wavelet transform (n^2); in phase 1 the
+        /// level block of `W^T` (phase 3's `W` uses the layer's grid, free by then).
         accumulator = n * n,
-        /// Wavelet-transform scratch.
-        wavelet = wavelet::scratch_len(n),
+        /// The wavelet row passes' padded polyphase rows.
+        wavelet_rows = wavelet::row_scratch_len(n),
         /// Intermediate of the separable transposed interpolation.
         interp = n * max_nodes,
     }

@@ -7,7 +7,7 @@
 //! runs). The coarser levels stay one job per layer. The kernels and the order of every sum
 //! are those of the whole transform, so the results are the same bits.
 
-use super::workspace::{LayerWork, Workspace};
+use super::workspace::LayerWork;
 use crate::config::MAX_LAYERS;
 use crate::executor::{Executor, Job, Phase};
 use crate::plan::Operators;
@@ -106,35 +106,31 @@ enum Which {
     InverseColumns,
 }
 
-/// One phase: pass `which` of every layer in `split`, in row blocks, on the layer grids
-/// `grids` (`W^T`) or, when `None`, on the layers' accumulators (`W`).
+/// One phase: pass `which` of every layer in `split`, in row blocks: `W` on the layers'
+/// accumulators with their grids (free in phase 3) as the level block, or `W^T` on the layer
+/// grids with the accumulators (free in phase 1) as the level block.
 fn pass_phase<E: Executor>(
     plan: &Operators,
     exec: &E,
     which: Which,
     layers: &mut [LayerWork],
-    grids: Option<&mut [&mut [f32]]>,
+    grids: &mut [&mut [f32]],
     split: &[bool; MAX_LAYERS],
     blocks: usize,
 ) {
     let cfg = plan.config();
     let wavelet = cfg.basis.wavelet;
     let mut jobs: Phase<PassJob, { MAX_LAYERS * MAX_ROW_BLOCKS }> = Phase::new();
-    let mut grids = grids.map(|g| g.iter_mut());
-    for (l, work) in layers.iter_mut().enumerate() {
-        let LayerWork { accumulator, wavelet: scratch, interp } = work;
-        let grid: &mut [f32] = match grids.as_mut() {
-            Some(grids) => match grids.next() {
-                Some(grid) => grid,
-                None => break,
-            },
-            None => accumulator,
-        };
+    let forward = matches!(which, Which::ForwardColumns | Which::ForwardRows);
+    for ((l, work), layer_grid) in layers.iter_mut().enumerate().zip(grids.iter_mut()) {
+        let LayerWork { accumulator, interp, .. } = work;
+        let (grid, block): (&mut [f32], &mut [f32]) =
+            if forward { (accumulator, layer_grid) } else { (layer_grid, accumulator) };
         if !split[l] {
             continue;
         }
         let n = cfg.layers[l].size as usize;
-        let (block, _) = scratch.split_at_mut((n * n).min(scratch.len()));
+        let (block, _) = block.split_at_mut((n * n).min(block.len()));
         let tmps = parts(interp, blocks, blocks, pass_scratch(n));
         match which {
             Which::ForwardColumns => {
@@ -177,12 +173,13 @@ fn pass_phase<E: Executor>(
 pub fn forward_finest<E: Executor>(
     plan: &Operators,
     exec: &E,
-    ws: &mut Workspace,
+    layers: &mut [LayerWork],
+    grids: &mut [&mut [f32]],
     split: &[bool; MAX_LAYERS],
     blocks: usize,
 ) {
-    pass_phase(plan, exec, Which::ForwardColumns, &mut ws.layers, None, split, blocks);
-    pass_phase(plan, exec, Which::ForwardRows, &mut ws.layers, None, split, blocks);
+    pass_phase(plan, exec, Which::ForwardColumns, layers, grids, split, blocks);
+    pass_phase(plan, exec, Which::ForwardRows, layers, grids, split, blocks);
 }
 
 /// `W^T`'s finest level of every layer in `split` (after [`wavelet::inverse_levels`] down
@@ -197,6 +194,6 @@ pub fn inverse_finest<E: Executor>(
     split: &[bool; MAX_LAYERS],
     blocks: usize,
 ) {
-    pass_phase(plan, exec, Which::InverseRows, layers, Some(&mut *grids), split, blocks);
-    pass_phase(plan, exec, Which::InverseColumns, layers, Some(grids), split, blocks);
+    pass_phase(plan, exec, Which::InverseRows, layers, grids, split, blocks);
+    pass_phase(plan, exec, Which::InverseColumns, layers, grids, split, blocks);
 }

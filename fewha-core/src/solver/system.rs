@@ -45,7 +45,9 @@ struct InverseJob<'p, 'b> {
     l: usize,
     x: LayerInput<'b>,
     grid: &'b mut [f32],
-    scratch: &'b mut [f32],
+    /// The level block: the layer's accumulator, unused until phase 3.
+    block: &'b mut [f32],
+    rows: &'b mut [f32],
     /// The finest level this job transforms: 1 when row blocks do level 0 after it.
     last: u32,
 }
@@ -79,11 +81,11 @@ impl Job for InverseJob<'_, '_> {
         let (w, levels) = (cfg.basis.wavelet, cfg.levels_of(self.l));
         if self.last == 0 {
             // The whole transform, straight from the coefficients.
-            wavelet::inverse_2d_into(w, levels, n, x, self.grid, self.scratch);
+            wavelet::inverse_2d_into_split(w, levels, n, x, self.grid, self.block, self.rows);
         } else {
             // The finest level follows in row blocks, which read the grid in place.
             self.grid.copy_from_slice(x);
-            wavelet::inverse_levels(w, levels, self.last, n, self.grid, self.scratch);
+            wavelet::inverse_levels_split(w, levels, self.last, n, self.grid, self.block, self.rows);
         }
     }
 }
@@ -185,6 +187,8 @@ struct LayerJob<'p, 'w, 'b> {
     l: usize,
     sensors: &'b [WfsWork<'w>],
     work: &'b mut LayerWork<'w>,
+    /// The layer's grid, read by phase 2 and free now: `W`'s level block.
+    grid: &'b mut [f32],
     x: Option<&'b [f32]>,
     out: &'b mut [f32],
     dots: Option<LayerDots<'b>>,
@@ -204,7 +208,7 @@ impl Job for LayerJob<'_, '_, '_> {
         let n = self.plan.config().layers[self.l].size as usize;
         let w = &mut *self.work;
         accumulate_adjoint(self.plan, self.l, self.sensors, w.interp, w.accumulator, 0..n);
-        finish_layer(self.plan, self.l, w, self.x, self.out, self.dots.as_mut(), 0);
+        finish_layer(self.plan, self.l, w, self.grid, self.x, self.out, self.dots.as_mut(), 0);
     }
 }
 
@@ -225,12 +229,14 @@ fn accumulate_adjoint(
 }
 
 /// The rest of a layer job once its accumulator holds `sum_g P^T psi_g`: `W` from level
-/// `first` (1 when row blocks did level 0), then `out = acc + alpha D x` (or `acc`), then
-/// the dot partials.
+/// `first` (1 when row blocks did level 0) with the layer's `grid` as its level block, then
+/// `out = acc + alpha D x` (or `acc`), then the dot partials.
+#[allow(clippy::too_many_arguments)]
 fn finish_layer(
     plan: &Operators,
     l: usize,
     w: &mut LayerWork,
+    grid: &mut [f32],
     x: Option<&[f32]>,
     out: &mut [f32],
     dots: Option<&mut LayerDots>,
@@ -238,7 +244,8 @@ fn finish_layer(
 ) {
     let cfg = plan.config();
     let n = cfg.layers[l].size as usize;
-    wavelet::forward_levels(cfg.basis.wavelet, cfg.levels_of(l), first, n, w.accumulator, w.wavelet);
+    let (wavelet, levels) = (cfg.basis.wavelet, cfg.levels_of(l));
+    wavelet::forward_levels_split(wavelet, levels, first, n, w.accumulator, grid, w.wavelet_rows);
     match x {
         Some(x) => {
             // alpha D row by row, from its band's row.
@@ -283,6 +290,7 @@ struct FinishJob<'p, 'w, 'b> {
     plan: &'b Operators<'p>,
     l: usize,
     work: &'b mut LayerWork<'w>,
+    grid: &'b mut [f32],
     x: Option<&'b [f32]>,
     out: &'b mut [f32],
     dots: Option<LayerDots<'b>>,
@@ -291,7 +299,7 @@ struct FinishJob<'p, 'w, 'b> {
 
 impl Job for FinishJob<'_, '_, '_> {
     fn run(&mut self) {
-        finish_layer(self.plan, self.l, self.work, self.x, self.out, self.dots.as_mut(), self.first);
+        finish_layer(self.plan, self.l, self.work, self.grid, self.x, self.out, self.dots.as_mut(), self.first);
     }
 }
 
@@ -346,7 +354,8 @@ pub fn inverse_transform<E: Executor>(plan: &Operators, exec: &E, x: &[f32], ws:
             let offset = cfg.coefficient_offset(l);
             let x = &x[offset..offset + cfg.layers[l].len()];
             let last = u32::from(split[l]);
-            jobs.push(InverseJob { plan, l, x: LayerInput::Ready(x), grid, scratch: work.wavelet, last });
+            let (block, rows) = (&mut *work.accumulator, &mut *work.wavelet_rows);
+            jobs.push(InverseJob { plan, l, x: LayerInput::Ready(x), grid, block, rows, last });
         }
     }
     jobs.run(exec);
@@ -409,7 +418,8 @@ pub fn update_and_inverse_transform<E: Executor>(plan: &Operators, exec: &E, pen
         let mz = &mz[offset..offset + len];
         let update = UpdateJob::new(z, mz, Iterate { p, q, c, r }, step, Some((inverse, offset)));
         let x = LayerInput::Updated { update, remove_piston };
-        jobs.push(InverseJob { plan, l, x, grid, scratch: work.wavelet, last: u32::from(split[l]) });
+        let (block, rows) = (&mut *work.accumulator, &mut *work.wavelet_rows);
+        jobs.push(InverseJob { plan, l, x, grid, block, rows, last: u32::from(split[l]) });
     }
     jobs.run(exec);
     inverse_finest(plan, exec, ws, &split, blocks);
@@ -517,9 +527,10 @@ pub fn layers<E: Executor>(
     if blocks > 1 {
         adjoint_rows(plan, exec, ws, only, blocks);
         split = wavelet_split(plan, ws, only, blocks);
-        row_blocks::forward_finest(plan, exec, ws, &split, blocks);
+        let mut grids = per_layer(plan, &mut *ws.grids);
+        row_blocks::forward_finest(plan, exec, &mut ws.layers, &mut grids, &split, blocks);
     }
-    let outs = per_layer(plan, out);
+    let outs = per_layer(plan, out).into_iter().zip(per_layer(plan, &mut *ws.grids));
     let sensors = &ws.wfs[..];
     let (r, mut rho, mut mu) = match dots {
         Some((r, rho, mu)) => (Some(r), rho, mu),
@@ -527,7 +538,7 @@ pub fn layers<E: Executor>(
     };
     let mut fused: Phase<LayerJob, MAX_LAYERS> = Phase::new();
     let mut finish: Phase<FinishJob, MAX_LAYERS> = Phase::new();
-    for ((l, out), work) in outs.into_iter().enumerate().zip(ws.layers.iter_mut()) {
+    for ((l, (out, grid)), work) in outs.enumerate().zip(ws.layers.iter_mut()) {
         let len = cfg.layers[l].len();
         let offset = cfg.coefficient_offset(l);
         // This layer's blocks of the partials (the layers are whole blocks, `dots_fuse`).
@@ -539,9 +550,9 @@ pub fn layers<E: Executor>(
             let x = x.map(|x| &x[offset..offset + len]);
             let dots = r.map(|r| LayerDots { r: &r[offset..offset + len], rho: layer_rho, mu: layer_mu });
             if blocks > 1 {
-                finish.push(FinishJob { plan, l, work, x, out, dots, first: u32::from(split[l]) });
+                finish.push(FinishJob { plan, l, work, grid, x, out, dots, first: u32::from(split[l]) });
             } else {
-                fused.push(LayerJob { plan, l, sensors, work, x, out, dots });
+                fused.push(LayerJob { plan, l, sensors, work, grid, x, out, dots });
             }
         }
     }

@@ -6,15 +6,21 @@
 //! passes) or come from periodically padded polyphase buffers (row passes), which stays exact
 //! when the filter is longer than the signal (the padding then repeats the signal).
 
-use super::{max_levels, scratch_len, Wavelet, PAD};
+use super::{max_levels, row_scratch_len, scratch_len, Wavelet, PAD};
 use crate::simd::{load, store, F32s, LANES};
 
 /// The kernels' preconditions; when false they do nothing.
 fn valid(levels: u32, n: usize, data: &[f32], scratch: &[f32]) -> bool {
+    scratch.len() >= scratch_len(n) && valid_split(levels, n, data, n * n, scratch.len() - n * n)
+}
+
+/// [`valid`] for a level block of `block` and row buffers of `rows` elements held apart.
+fn valid_split(levels: u32, n: usize, data: &[f32], block: usize, rows: usize) -> bool {
     n.is_power_of_two()
         && levels <= max_levels(n)
         && n.checked_mul(n) == Some(data.len())
-        && scratch.len() >= scratch_len(n)
+        && block >= data.len()
+        && rows >= row_scratch_len(n)
 }
 
 /// Calls `$pass::<N>` with `N` = the filter length divided by `$per` (1: taps, 2: taps per
@@ -64,16 +70,35 @@ pub fn forward_2d(w: Wavelet, levels: u32, n: usize, data: &mut [f32], scratch: 
 /// Levels `first .. levels` of [`forward_2d`] (the finer ones already done, for example by
 /// [`forward_finest_columns`] and [`forward_finest_rows`] in row blocks).
 pub fn forward_levels(w: Wavelet, levels: u32, first: u32, n: usize, data: &mut [f32], scratch: &mut [f32]) {
-    if !valid(levels, n, data, scratch) {
+    if valid(levels, n, data, scratch) {
+        let (block, rows) = scratch.split_at_mut(n * n);
+        forward_levels_split(w, levels, first, n, data, block, rows);
+    }
+}
+
+/// [`forward_levels`] with its scratch in two buffers: `block` (at least `n^2`: each
+/// level's intermediate) and `rows` (at least [`row_scratch_len`]`(n)`: the row pass's padded
+/// polyphase rows). The same bits. Does nothing when a precondition fails.
+#[allow(clippy::too_many_arguments)]
+pub fn forward_levels_split(
+    w: Wavelet,
+    levels: u32,
+    first: u32,
+    n: usize,
+    data: &mut [f32],
+    block: &mut [f32],
+    rows: &mut [f32],
+) {
+    if !valid_split(levels, n, data, block.len(), rows.len()) {
         return;
     }
     let lo = w.dec_lo();
     let hi = w.dec_hi();
     for l in first..levels {
         let s = n >> l;
-        let (block, tail) = scratch.split_at_mut(s * s);
+        let block = &mut block[..s * s];
         per_filter_length!(lo.len(), 1, analysis_columns(lo, hi, n, s, data, block, 0..s / 2));
-        per_filter_length!(lo.len(), 1, analysis_rows(lo, hi, n, s, block, data, tail, 0..s));
+        per_filter_length!(lo.len(), 1, analysis_rows(lo, hi, n, s, block, data, rows, 0..s));
     }
 }
 
@@ -140,7 +165,24 @@ pub fn inverse_2d(w: Wavelet, levels: u32, n: usize, data: &mut [f32], scratch: 
 /// [`inverse_finest_rows`] and [`inverse_finest_columns`] in row blocks).
 pub fn inverse_levels(w: Wavelet, levels: u32, last: u32, n: usize, data: &mut [f32], scratch: &mut [f32]) {
     if valid(levels, n, data, scratch) {
-        synthesis_levels(w, levels, last, n, None, data, scratch);
+        let (block, rows) = scratch.split_at_mut(n * n);
+        synthesis_levels(w, levels, last, n, None, data, block, rows);
+    }
+}
+
+/// [`inverse_levels`] with its scratch in two buffers, as [`forward_levels_split`].
+#[allow(clippy::too_many_arguments)]
+pub fn inverse_levels_split(
+    w: Wavelet,
+    levels: u32,
+    last: u32,
+    n: usize,
+    data: &mut [f32],
+    block: &mut [f32],
+    rows: &mut [f32],
+) {
+    if valid_split(levels, n, data, block.len(), rows.len()) {
+        synthesis_levels(w, levels, last, n, None, data, block, rows);
     }
 }
 
@@ -149,20 +191,38 @@ pub fn inverse_levels(w: Wavelet, levels: u32, last: u32, n: usize, data: &mut [
 /// approximation (the coarser levels' output) from `grid` and its details from
 /// `coefficients`. Does nothing when a precondition fails.
 pub fn inverse_2d_into(w: Wavelet, levels: u32, n: usize, coefficients: &[f32], grid: &mut [f32], scratch: &mut [f32]) {
-    if !valid(levels, n, coefficients, scratch) || grid.len() != coefficients.len() {
+    if valid(levels, n, coefficients, scratch) {
+        let (block, rows) = scratch.split_at_mut(n * n);
+        inverse_2d_into_split(w, levels, n, coefficients, grid, block, rows);
+    }
+}
+
+/// [`inverse_2d_into`] with its scratch in two buffers, as [`forward_levels_split`].
+pub fn inverse_2d_into_split(
+    w: Wavelet,
+    levels: u32,
+    n: usize,
+    coefficients: &[f32],
+    grid: &mut [f32],
+    block: &mut [f32],
+    rows: &mut [f32],
+) {
+    if !valid_split(levels, n, coefficients, block.len(), rows.len()) || grid.len() != coefficients.len() {
         return;
     }
     if levels == 0 {
         grid.copy_from_slice(coefficients);
         return;
     }
-    synthesis_levels(w, levels, 0, n, Some(coefficients), grid, scratch);
+    synthesis_levels(w, levels, 0, n, Some(coefficients), grid, block, rows);
 }
 
 /// Levels `levels - 1` down to `last` of `W^T` into `grid`: per level the transposed row pass
 /// then the transposed column pass. The row pass reads `grid` in place, or, given
 /// `coefficients`, reads those, with the approximation of every level but the coarsest taken
-/// from `grid` (the coarser levels' output).
+/// from `grid` (the coarser levels' output). `block` holds each level's intermediate, `rows`
+/// the row pass's padded rows.
+#[allow(clippy::too_many_arguments)]
 fn synthesis_levels(
     w: Wavelet,
     levels: u32,
@@ -170,18 +230,19 @@ fn synthesis_levels(
     n: usize,
     coefficients: Option<&[f32]>,
     grid: &mut [f32],
-    scratch: &mut [f32],
+    block: &mut [f32],
+    rows: &mut [f32],
 ) {
     let lo = w.dec_lo();
     let hi = w.dec_hi();
     for l in (last..levels).rev() {
         let s = n >> l;
-        let (block, tail) = scratch.split_at_mut(s * s);
+        let block = &mut block[..s * s];
         let (src, approximation) = match coefficients {
             Some(c) => (c, (l + 1 < levels).then_some(&*grid)),
             None => (&*grid, None),
         };
-        per_filter_length!(lo.len(), 2, synthesis_rows(lo, hi, n, s, src, approximation, block, tail, 0..s));
+        per_filter_length!(lo.len(), 2, synthesis_rows(lo, hi, n, s, src, approximation, block, rows, 0..s));
         per_filter_length!(lo.len(), 2, synthesis_columns(lo, hi, n, s, block, grid, 0..s));
     }
 }

@@ -93,14 +93,21 @@
 //! precondition does not hold (`n` a power of two, `levels <= log2 n`, `data.len() == n * n`,
 //! `scratch.len() >= scratch_len(n)`, all validated by the caller's plan) the kernels return
 //! without touching `data`.
+//!
+//! The `*_split` variants take the two parts of that scratch as separate buffers, a level
+//! block of at least `n * n` values and [`row_scratch_len`]`(n) = 2 n + 8` values of rows, so
+//! that a caller can lend the block from a buffer that is idle at the time: the solver runs
+//! `W^T` (phase 1) with the layer's adjoint accumulator as its block, and `W` (phase 3) with
+//! the layer's grid, which phase 2 has finished reading (docs/design.md §3.7). The same bits.
 
 mod blocks;
 mod dwt;
 mod filters;
 
 pub use blocks::{band_count, band_row, block_count, block_of, row_band};
-pub use dwt::{forward_2d, forward_finest_columns, forward_finest_rows, forward_levels};
-pub use dwt::{inverse_2d, inverse_2d_into, inverse_finest_columns, inverse_finest_rows, inverse_levels};
+pub use dwt::{forward_2d, forward_finest_columns, forward_finest_rows, forward_levels, forward_levels_split};
+pub use dwt::{inverse_2d, inverse_2d_into, inverse_2d_into_split, inverse_finest_columns, inverse_finest_rows};
+pub use dwt::{inverse_levels, inverse_levels_split};
 
 /// Daubechies wavelet family member (periodic, orthonormal).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -171,7 +178,13 @@ const _: () = assert!(4 * PAD >= Wavelet::Db4.taps(), "PAD too small for the lon
 /// Scratch length (f32 elements) needed by [`forward_2d`] / [`inverse_2d`] on an `n x n`
 /// grid: `n * n + 2 n + 8` (saturating).
 pub const fn scratch_len(n: usize) -> usize {
-    n.saturating_mul(n).saturating_add(n.saturating_mul(2)).saturating_add(4 * PAD)
+    n.saturating_mul(n).saturating_add(row_scratch_len(n))
+}
+
+/// The part of [`scratch_len`] past the level block: the row passes' two padded polyphase
+/// rows, `2 n + 8` (saturating). The `*_split` kernels take it apart from the block.
+pub const fn row_scratch_len(n: usize) -> usize {
+    n.saturating_mul(2).saturating_add(4 * PAD)
 }
 
 /// Largest valid number of levels for `n = 2^m`: `m` (`floor(log2 n)` in general, 0 for

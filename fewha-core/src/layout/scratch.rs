@@ -47,12 +47,11 @@ crate::regions! {
 crate::regions! {
     /// Work space of one wavefront sensor.
     pub struct WfsRegions => WfsWork<f32>, "scratch.wfs", (nodes: usize, subapertures: usize, fine_cells: usize) {
-        /// Wavefront on the node grid.
-        wavefront = nodes * nodes,
         /// Slopes (x then y).
         slopes = 2 * subapertures,
-        /// Gamma^T C^-1 (...) on the node grid: this WFS's output of phase 2, read by the
-        /// layer phase.
+        /// The node grid of phase 2: first the propagated wavefront `sum_l P phi_l`, which
+        /// Gamma reads into the slopes, then `Gamma^T C^-1 (...)`, which Gamma^T assigns over
+        /// it: this WFS's output of phase 2, read by the layer phase.
         adjoint = nodes * nodes,
         /// Block partials of the tip-tilt means.
         partials = 2 * block_count(subapertures),

@@ -154,9 +154,9 @@ impl Job for SensorJob<'_, '_, '_> {
             SensorInput::Layers { grids, only } => {
                 if !self.propagated {
                     let nodes = cfg.wfs[g].nodes();
-                    propagate_rows(plan, g, grids, only, w.wavefront, 0..nodes);
+                    propagate_rows(plan, g, grids, only, w.adjoint, 0..nodes);
                 }
-                sh.apply(w.wavefront, w.slopes);
+                sh.apply(w.adjoint, w.slopes);
             }
             SensorInput::Measurements { slopes, commands } => {
                 let offset = cfg.slope_offset(g);
@@ -166,9 +166,9 @@ impl Job for SensorJob<'_, '_, '_> {
                         for (m, dm) in cfg.dms.iter().enumerate() {
                             let offset = cfg.command_offset(m);
                             let a = &commands[offset..offset + dm.len()];
-                            plan.mirror_propagation(g, m).apply(a, w.wavefront, m > 0);
+                            plan.mirror_propagation(g, m).apply(a, w.adjoint, m > 0);
                         }
-                        sh.apply(w.wavefront, w.slopes);
+                        sh.apply(w.adjoint, w.slopes);
                         for (s, m) in w.slopes.iter_mut().zip(measured) {
                             *s += *m;
                         }
@@ -178,6 +178,7 @@ impl Job for SensorJob<'_, '_, '_> {
             }
         }
         plan.noise(g).apply(w.slopes, w.partials);
+        // Over the wavefront, which Gamma has consumed.
         sh.apply_adjoint(w.slopes, w.adjoint, w.cells);
     }
 }
@@ -493,10 +494,10 @@ fn wavefront_rows<'p, 'b>(
     jobs: &mut Phase<WavefrontRowsJob<'p, 'b>, { MAX_WFS * MAX_ROW_BLOCKS }>,
 ) -> bool {
     let nodes = plan.config().wfs[g].nodes();
-    if nodes * nodes > work.wavefront.len() {
+    if nodes * nodes > work.adjoint.len() {
         return false;
     }
-    let mut wavefront = &mut work.wavefront[..nodes * nodes];
+    let mut wavefront = &mut work.adjoint[..nodes * nodes];
     for rows in row_blocks::ranges(nodes, blocks) {
         let (w, rest) = core::mem::take(&mut wavefront).split_at_mut(rows.len() * nodes);
         wavefront = rest;

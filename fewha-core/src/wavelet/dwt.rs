@@ -319,18 +319,16 @@ fn analysis_columns_into<const F: usize>(
             *row = r * n;
             r = dec_wrap(r, s);
         }
-        // Eight columns at a time in registers, taps ascending: the same sums as the
-        // scalar loop below, lane by lane.
+        // Vectors of columns in registers, taps ascending: the same sums as the scalar loop
+        // below, lane by lane; two vectors at a time while they fit (four independent sums
+        // in flight instead of two), then one.
         let mut c = 0;
+        while c + 2 * LANES <= body {
+            analysis_column_vectors::<F, 2>(&lo, &hi, src, &rows, c, out_a, out_d);
+            c += 2 * LANES;
+        }
         while c < body {
-            let (mut a, mut d) = (F32s::ZERO, F32s::ZERO);
-            for k in 0..F {
-                let x = load(&src[rows[k] + c..]);
-                a += F32s::splat(lo[k]) * x;
-                d += F32s::splat(hi[k]) * x;
-            }
-            store(&mut out_a[c..], a);
-            store(&mut out_d[c..], d);
+            analysis_column_vectors::<F, 1>(&lo, &hi, src, &rows, c, out_a, out_d);
             c += LANES;
         }
         for c in body..s {
@@ -343,6 +341,33 @@ fn analysis_columns_into<const F: usize>(
             out_a[c] = a;
             out_d[c] = d;
         }
+    }
+}
+
+/// `U` vectors of columns from `c` of one output row pair of [`analysis_columns_into`]: the
+/// sums over the taps `k` ascending of the input rows `rows[k]`, into `out_a` and `out_d`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn analysis_column_vectors<const F: usize, const U: usize>(
+    lo: &[f32; F],
+    hi: &[f32; F],
+    src: &[f32],
+    rows: &[usize; F],
+    c: usize,
+    out_a: &mut [f32],
+    out_d: &mut [f32],
+) {
+    let (mut a, mut d) = ([F32s::ZERO; U], [F32s::ZERO; U]);
+    for k in 0..F {
+        for u in 0..U {
+            let x = load(&src[rows[k] + c + u * LANES..]);
+            a[u] += F32s::splat(lo[k]) * x;
+            d[u] += F32s::splat(hi[k]) * x;
+        }
+    }
+    for u in 0..U {
+        store(&mut out_a[c + u * LANES..], a[u]);
+        store(&mut out_d[c + u * LANES..], d[u]);
     }
 }
 

@@ -25,6 +25,9 @@ pub struct PhaseFigures {
     pub wall_us: f64,
     /// Time inside their jobs per step, summed over threads, microseconds.
     pub in_jobs_us: f64,
+    /// Mean time of each job (by its index in the phase) per phase, microseconds: the
+    /// units' own costs, which tell how evenly a phase can be split between threads.
+    pub per_job_us: Vec<f64>,
 }
 
 /// Times the phases run through it on `inner`.
@@ -33,12 +36,14 @@ pub struct PhaseTimer<'e, E> {
     figures: RefCell<Vec<(&'static str, Totals)>>,
 }
 
-#[derive(Clone, Copy, Default)]
+#[derive(Clone, Default)]
 struct Totals {
     phases: u64,
     jobs: u64,
     wall_s: f64,
     in_jobs_s: f64,
+    /// Summed over phases, by job index.
+    per_job_s: Vec<f64>,
 }
 
 /// One job with its measured run time.
@@ -78,6 +83,7 @@ impl<'e, E: Executor> PhaseTimer<'e, E> {
                 jobs_per_phase: t.jobs as f64 / t.phases.max(1) as f64,
                 wall_us: t.wall_s * 1e6 / per_step,
                 in_jobs_us: t.in_jobs_s * 1e6 / per_step,
+                per_job_us: t.per_job_s.iter().map(|s| s * 1e6 / t.phases.max(1) as f64).collect(),
             })
             .collect()
     }
@@ -108,6 +114,12 @@ impl<E: Executor> Executor for PhaseTimer<'_, E> {
         totals.jobs += timed.len() as u64;
         totals.wall_s += wall_s;
         totals.in_jobs_s += in_jobs_s;
+        if totals.per_job_s.len() < timed.len() {
+            totals.per_job_s.resize(timed.len(), 0.0);
+        }
+        for (sum, job) in totals.per_job_s.iter_mut().zip(&timed) {
+            *sum += job.seconds;
+        }
     }
 }
 
@@ -121,6 +133,27 @@ fn short_name(full: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    struct Sleep(u64);
+
+    impl Job for Sleep {
+        fn run(&mut self) {
+            std::thread::sleep(std::time::Duration::from_millis(self.0));
+        }
+    }
+
+    #[test]
+    fn each_job_index_keeps_its_own_time() {
+        let timer = PhaseTimer::new(&fewha_core::Serial);
+        for _ in 0..2 {
+            timer.run(&mut [Sleep(1), Sleep(6)]);
+        }
+        let figures = timer.figures(2);
+        assert_eq!(figures.len(), 1);
+        let per_job = &figures[0].per_job_us;
+        assert_eq!(per_job.len(), 2);
+        assert!(per_job[0] >= 1000.0 && per_job[1] >= 6000.0 && per_job[1] > per_job[0], "{per_job:?}");
+    }
 
     #[test]
     fn job_types_print_short() {

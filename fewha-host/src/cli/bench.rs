@@ -57,6 +57,9 @@ pub(super) struct BenchArgs {
     json: bool,
 }
 
+/// `--phases` lists the jobs of the phases with at most this many, one by one.
+const MAX_JOBS_LISTED: usize = 16;
+
 /// The `--memory` working set that fits a core's private caches on current CPUs.
 const PRIVATE_CACHE_SET: usize = 256 * 1024;
 
@@ -180,6 +183,11 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
             in_jobs,
             wall - in_jobs / r.threads as f64
         );
+        println!("  mean time of each job per phase, us (by the job's index in its phase):");
+        for f in r.phases.iter().filter(|f| f.per_job_us.len() <= MAX_JOBS_LISTED) {
+            let jobs: Vec<String> = f.per_job_us.iter().map(|us| format!("{us:.1}")).collect();
+            println!("    {:<28} {}", f.kind, jobs.join(" "));
+        }
     }
     if !memory.is_empty() {
         println!("  streaming bandwidth per thread (y = y + a x, each thread its own two vectors):");

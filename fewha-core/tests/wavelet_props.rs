@@ -4,8 +4,9 @@
 #![allow(clippy::panic)] // a test reports a failure by panicking
 
 use fewha_core::internals::wavelet::{
-    band_count, band_row, block_count, block_of, classify, forward_2d, inverse_2d, inverse_2d_into, max_levels,
-    row_band, scratch_len, Orientation, Wavelet,
+    band_count, band_row, block_count, block_of, classify, forward_2d, forward_levels_split, inverse_2d,
+    inverse_2d_into, inverse_2d_into_split, inverse_levels_split, max_levels, row_band, row_scratch_len, scratch_len,
+    Orientation, Wavelet,
 };
 use proptest::prelude::*;
 
@@ -293,6 +294,39 @@ fn classify_counts_and_blocks() {
     assert_eq!(classify(12, 2, 11, 11).1, Orientation::Diagonal);
     assert_eq!(max_levels(0), 0);
     assert_eq!(max_levels(1), 0);
+}
+
+/// The `*_split` forms (the level block and the rows in separate buffers, as the solver lends
+/// them) give the bits of the one-buffer forms, whatever the buffers held; a block or rows too
+/// short leave the data untouched.
+#[test]
+fn split_scratch_gives_identical_bits() {
+    for &w in &ALL {
+        for m in 0..=6u32 {
+            let n = 1usize << m;
+            for levels in 0..=m {
+                let x = random_vec(11 + u64::from(m), n * n);
+                let (want_fwd, want_inv) = (fwd(w, levels, n, &x), inv(w, levels, n, &x));
+                let case = format!("{w:?} n={n} J={levels}");
+                let (mut block, mut rows) = (vec![f32::NAN; n * n + 5], vec![f32::NAN; row_scratch_len(n)]);
+                let mut d = x.clone();
+                forward_levels_split(w, levels, 0, n, &mut d, &mut block, &mut rows);
+                assert_eq!(bits(&d), bits(&want_fwd), "forward {case}");
+                let mut d = x.clone();
+                inverse_levels_split(w, levels, 0, n, &mut d, &mut block, &mut rows);
+                assert_eq!(bits(&d), bits(&want_inv), "inverse {case}");
+                let mut grid = vec![f32::NAN; n * n];
+                inverse_2d_into_split(w, levels, n, &x, &mut grid, &mut block, &mut rows);
+                assert_eq!(bits(&grid), bits(&want_inv), "inverse into {case}");
+                if n > 1 {
+                    let mut d = x.clone();
+                    forward_levels_split(w, levels, 0, n, &mut d, &mut block[..n * n - 1], &mut rows);
+                    inverse_levels_split(w, levels, 0, n, &mut d, &mut block, &mut rows[..row_scratch_len(n) - 1]);
+                    assert_eq!(bits(&d), bits(&x), "short buffers {case}");
+                }
+            }
+        }
+    }
 }
 
 #[test]

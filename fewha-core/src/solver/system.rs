@@ -47,6 +47,7 @@ struct InverseJob<'p, 'b> {
     grid: &'b mut [f32],
     /// The level block: the layer's accumulator, unused until phase 3.
     block: &'b mut [f32],
+    /// The row passes' padded rows.
     rows: &'b mut [f32],
     /// The finest level this job transforms: 1 when row blocks do level 0 after it.
     last: u32,
@@ -291,6 +292,7 @@ struct FinishJob<'p, 'w, 'b> {
     plan: &'b Operators<'p>,
     l: usize,
     work: &'b mut LayerWork<'w>,
+    /// The layer's grid, free in phase 3: `W`'s level block.
     grid: &'b mut [f32],
     x: Option<&'b [f32]>,
     out: &'b mut [f32],

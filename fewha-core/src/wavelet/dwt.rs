@@ -79,7 +79,6 @@ pub fn forward_levels(w: Wavelet, levels: u32, first: u32, n: usize, data: &mut 
 /// [`forward_levels`] with its scratch in two buffers: `block` (at least `n^2`: each
 /// level's intermediate) and `rows` (at least [`row_scratch_len`]`(n)`: the row pass's padded
 /// polyphase rows). The same bits. Does nothing when a precondition fails.
-#[allow(clippy::too_many_arguments)]
 pub fn forward_levels_split(
     w: Wavelet,
     levels: u32,
@@ -166,12 +165,11 @@ pub fn inverse_2d(w: Wavelet, levels: u32, n: usize, data: &mut [f32], scratch: 
 pub fn inverse_levels(w: Wavelet, levels: u32, last: u32, n: usize, data: &mut [f32], scratch: &mut [f32]) {
     if valid(levels, n, data, scratch) {
         let (block, rows) = scratch.split_at_mut(n * n);
-        synthesis_levels(w, levels, last, n, None, data, block, rows);
+        inverse_levels_split(w, levels, last, n, data, block, rows);
     }
 }
 
 /// [`inverse_levels`] with its scratch in two buffers, as [`forward_levels_split`].
-#[allow(clippy::too_many_arguments)]
 pub fn inverse_levels_split(
     w: Wavelet,
     levels: u32,
@@ -347,7 +345,6 @@ fn analysis_columns_into<const F: usize>(
 /// `U` vectors of columns from `c` of one output row pair of [`analysis_columns_into`]: the
 /// sums over the taps `k` ascending of the input rows `rows[k]`, into `out_a` and `out_d`.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn analysis_column_vectors<const F: usize, const U: usize>(
     lo: &[f32; F],
     hi: &[f32; F],

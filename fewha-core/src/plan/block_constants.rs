@@ -26,14 +26,13 @@ impl<'a> BlockConstants<'a> {
     /// Layer l's band rows, band by band (empty for a layer the table does not hold).
     pub fn layer(&self, l: usize) -> &'a [f32] {
         let cfg = self.config;
-        let start = cfg.coefficient_band_offset(l);
-        let len = cfg.layers.get(l).map_or(0, |layer| band_count(cfg.levels_of(l)) * layer.size as usize);
-        self.values.get(start..start + len).unwrap_or(&[])
+        self.values.get(cfg.coefficient_band_offset(l)..cfg.coefficient_band_offset(l + 1)).unwrap_or(&[])
     }
 
     /// Calls `f(run, values)` for the pieces of `range` of the coefficient vector that lie in
-    /// one row of a layer, in ascending order: `values[k]` is the value of element
-    /// `run.start + k`. Indices outside the layers get no call.
+    /// one row of a layer, in ascending order, with `run` counted from `range.start` (the
+    /// indices into a slice that starts there): `values[k]` is the value of element
+    /// `range.start + run.start + k`. Indices outside the layers get no call.
     #[inline]
     pub fn for_each_row(&self, range: core::ops::Range<usize>, mut f: impl FnMut(core::ops::Range<usize>, &[f32])) {
         let cfg = self.config;
@@ -48,7 +47,7 @@ impl<'a> BlockConstants<'a> {
                     let (start, end) = (base.max(lo), (base + n).min(hi));
                     let at = band_offset + row_band(n, levels, row) * n + (start - base);
                     if let Some(values) = self.values.get(at..at + (end - start)) {
-                        f(start..end, values);
+                        f(start - range.start..end - range.start, values);
                     }
                 }
             }

@@ -255,7 +255,6 @@ fn finish_layer(
             let len = (n * n).min(out.len()).min(w.accumulator.len()).min(x.len());
             let (out, acc, x) = (&mut out[..len], &w.accumulator[..len], &x[..len]);
             plan.prior().for_each_row(offset..offset + len, |run, prior| {
-                let run = run.start - offset..run.end - offset;
                 let row = out[run.clone()].iter_mut().zip(&acc[run.clone()]).zip(prior.iter().zip(&x[run]));
                 for ((o, a), (d, x)) in row {
                     *o = *a + *d * *x;

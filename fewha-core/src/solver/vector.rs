@@ -36,7 +36,6 @@ impl Job for PreconditionJob<'_> {
         let (offset, len) = (self.offset, self.z.len().min(self.r.len()));
         let (z, r) = (&mut self.z[..len], &self.r[..len]);
         self.inverse.for_each_row(offset..offset + len, |run, inverse| {
-            let run = run.start - offset..run.end - offset;
             for ((z, j), r) in z[run.clone()].iter_mut().zip(inverse).zip(&r[run]) {
                 *z = *j * *r;
             }
@@ -142,7 +141,6 @@ impl Job for UpdateJob<'_> {
             (false, None) => self.lanes::<false, false>(0..len, &[]),
             // J^-1 row by row, from its band's row.
             (first, Some((inverse, offset))) => inverse.for_each_row(offset..offset + len, |run, inverse| {
-                let run = run.start - offset..run.end - offset;
                 if first {
                     self.lanes::<true, true>(run, inverse);
                 } else {

@@ -6,15 +6,18 @@
 //! passes) or come from periodically padded polyphase buffers (row passes), which stays exact
 //! when the filter is longer than the signal (the padding then repeats the signal).
 
-use super::{max_levels, row_scratch_len, scratch_len, Wavelet, PAD};
+use super::{max_levels, row_scratch_len, Wavelet, PAD};
 use crate::simd::{load, store, F32s, LANES};
 
-/// The kernels' preconditions; when false they do nothing.
-fn valid(levels: u32, n: usize, data: &[f32], scratch: &[f32]) -> bool {
-    scratch.len() >= scratch_len(n) && valid_split(levels, n, data, n * n, scratch.len() - n * n)
+/// A one-buffer scratch of [`super::scratch_len`]`(n)` as the `*_split` kernels take it:
+/// the level block (its first `n^2` values) and the rows after it. A scratch too short for
+/// that leaves a block or rows too short, which the kernels' preconditions refuse.
+fn split_scratch(n: usize, scratch: &mut [f32]) -> (&mut [f32], &mut [f32]) {
+    scratch.split_at_mut(n.saturating_mul(n).min(scratch.len()))
 }
 
-/// [`valid`] for a level block of `block` and row buffers of `rows` elements held apart.
+/// The kernels' preconditions, for a level block of `block` and row buffers of `rows`
+/// elements; when false they do nothing.
 fn valid_split(levels: u32, n: usize, data: &[f32], block: usize, rows: usize) -> bool {
     n.is_power_of_two()
         && levels <= max_levels(n)
@@ -61,7 +64,7 @@ fn inc_wrap(i: usize, s: usize) -> usize {
 ///
 /// `levels` levels of the periodized 2-D DWT with wavelet `w` (see the `wavelet` module): per
 /// level the column pass then the row pass on the top-left `s x s` block, `s = n >> l`.
-/// `scratch` needs [`scratch_len`]`(n)` elements; its contents on entry are irrelevant.
+/// `scratch` needs [`super::scratch_len`]`(n)` elements; its contents on entry are irrelevant.
 /// Does nothing when a precondition fails (see the module docs).
 pub fn forward_2d(w: Wavelet, levels: u32, n: usize, data: &mut [f32], scratch: &mut [f32]) {
     forward_levels(w, levels, 0, n, data, scratch);
@@ -70,10 +73,8 @@ pub fn forward_2d(w: Wavelet, levels: u32, n: usize, data: &mut [f32], scratch: 
 /// Levels `first .. levels` of [`forward_2d`] (the finer ones already done, for example by
 /// [`forward_finest_columns`] and [`forward_finest_rows`] in row blocks).
 pub fn forward_levels(w: Wavelet, levels: u32, first: u32, n: usize, data: &mut [f32], scratch: &mut [f32]) {
-    if valid(levels, n, data, scratch) {
-        let (block, rows) = scratch.split_at_mut(n * n);
-        forward_levels_split(w, levels, first, n, data, block, rows);
-    }
+    let (block, rows) = split_scratch(n, scratch);
+    forward_levels_split(w, levels, first, n, data, block, rows);
 }
 
 /// [`forward_levels`] with its scratch in two buffers: `block` (at least `n^2`: each
@@ -154,7 +155,7 @@ pub fn forward_finest_rows(
 ///
 /// Levels from the coarsest to the finest, per level the transposed row pass then the
 /// transposed column pass, each output sample a gather in the documented order.
-/// `scratch` needs [`scratch_len`]`(n)` elements; its contents on entry are irrelevant.
+/// `scratch` needs [`super::scratch_len`]`(n)` elements; its contents on entry are irrelevant.
 /// Does nothing when a precondition fails (see the module docs).
 pub fn inverse_2d(w: Wavelet, levels: u32, n: usize, data: &mut [f32], scratch: &mut [f32]) {
     inverse_levels(w, levels, 0, n, data, scratch);
@@ -163,10 +164,8 @@ pub fn inverse_2d(w: Wavelet, levels: u32, n: usize, data: &mut [f32], scratch: 
 /// Levels `levels - 1` down to `last` of [`inverse_2d`] (the finer ones left, for example for
 /// [`inverse_finest_rows`] and [`inverse_finest_columns`] in row blocks).
 pub fn inverse_levels(w: Wavelet, levels: u32, last: u32, n: usize, data: &mut [f32], scratch: &mut [f32]) {
-    if valid(levels, n, data, scratch) {
-        let (block, rows) = scratch.split_at_mut(n * n);
-        inverse_levels_split(w, levels, last, n, data, block, rows);
-    }
+    let (block, rows) = split_scratch(n, scratch);
+    inverse_levels_split(w, levels, last, n, data, block, rows);
 }
 
 /// [`inverse_levels`] with its scratch in two buffers, as [`forward_levels_split`].
@@ -189,10 +188,8 @@ pub fn inverse_levels_split(
 /// approximation (the coarser levels' output) from `grid` and its details from
 /// `coefficients`. Does nothing when a precondition fails.
 pub fn inverse_2d_into(w: Wavelet, levels: u32, n: usize, coefficients: &[f32], grid: &mut [f32], scratch: &mut [f32]) {
-    if valid(levels, n, coefficients, scratch) {
-        let (block, rows) = scratch.split_at_mut(n * n);
-        inverse_2d_into_split(w, levels, n, coefficients, grid, block, rows);
-    }
+    let (block, rows) = split_scratch(n, scratch);
+    inverse_2d_into_split(w, levels, n, coefficients, grid, block, rows);
 }
 
 /// [`inverse_2d_into`] with its scratch in two buffers, as [`forward_levels_split`].

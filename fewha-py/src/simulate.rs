@@ -28,6 +28,12 @@ struct Watch {
 }
 
 impl Observer for Watch {
+    fn setup(&mut self, what: &str) {
+        if self.progress.is_some() {
+            fewha_host::note!("fewha: {what}");
+        }
+    }
+
     fn step(&mut self, step: usize, steps: usize) {
         if let Some(log) = &mut self.progress {
             log.step(step, steps);
@@ -137,7 +143,7 @@ pub fn simulate(
             return Err(PyValueError::new_err(format!("steps: {steps}: must be in 1..=100000000")));
         }
         if let Some(before) = s.set_steps(steps) {
-            eprintln!(
+            fewha_host::note!(
                 "fewha: note: steps={steps}: settling time shortened from {before} to {} steps (a quarter of the run)",
                 s.simulation.settle
             );

@@ -115,54 +115,63 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
         let json = serde_json::json!({
             "case": name, "result": result, "mvm": mvm_points, "mvm_extrapolated": mvm_target, "memory": memory,
         });
-        println!("{}", serde_json::to_string_pretty(&json).map_err(|e| CliError::failed(e.to_string()))?);
+        crate::outln!("{}", serde_json::to_string_pretty(&json).map_err(|e| CliError::failed(e.to_string()))?)?;
         return Ok(());
     }
     let r = &result;
-    println!(
+    crate::outln!(
         "fewha bench: {name} (L = {}, M = {}, n_s = {}, {} PCG iterations), {:?} executor, {} thread(s), {} steps after {} warm-up",
         r.layers, r.mirrors, r.subapertures, r.iterations, r.executor, r.threads, r.steps, args.warmup
-    );
-    println!(
+    )?;
+    crate::outln!(
         "  step time: min {:.3} ms, median {:.3} ms, p99 {:.3} ms, p99.9 {:.3} ms, max {:.3} ms",
-        r.min_ms, r.median_ms, r.p99_ms, r.p999_ms, r.max_ms
-    );
+        r.min_ms,
+        r.median_ms,
+        r.p99_ms,
+        r.p999_ms,
+        r.max_ms
+    )?;
     let [w, p, g, v] = r.flops_by_operator;
-    println!(
+    crate::outln!(
         "  flops per step: {:.2} M (W {:.2} M, P {:.2} M, Gamma {:.2} M, vectors {:.2} M)",
         r.flops as f64 / 1e6,
         w as f64 / 1e6,
         p as f64 / 1e6,
         g as f64 / 1e6,
         v as f64 / 1e6
-    );
+    )?;
     if let Some(adapter) = &r.adapter {
-        println!("  adapter: {adapter}; achieved {:.2} GFLOP/s", r.gflops);
+        crate::outln!("  adapter: {adapter}; achieved {:.2} GFLOP/s", r.gflops)?;
     } else {
-        println!(
+        crate::outln!(
         "  achieved {:.2} GFLOP/s; measured peak {:.1} GFLOP/s on {} thread(s) (unfused mul + add, {} lanes): {:.1} % of peak",
         r.gflops,
         r.peak_gflops,
         r.threads,
         fewha_core::internals::simd::LANES,
         100.0 * r.gflops / r.peak_gflops
-    );
+    )?;
     }
-    println!(
+    crate::outln!(
         "  operators (CPU kernels): W^T + W on one layer {:.1} us, P (one sensor, one layer) {:.1} us, Gamma (one sensor) {:.1} us",
         r.wavelet_us, r.propagation_us, r.shack_hartmann_us
-    );
+    )?;
     if !r.phases.is_empty() {
-        println!(
+        crate::outln!(
             "  phases, per step (300 more steps; `in jobs` is summed over threads, `beyond` is wall - in jobs / threads):"
-        );
-        println!(
+        )?;
+        crate::outln!(
             "    {:<28} {:>7} {:>6} {:>10} {:>12} {:>10}",
-            "kind", "phases", "jobs", "wall us", "in jobs us", "beyond us"
-        );
+            "kind",
+            "phases",
+            "jobs",
+            "wall us",
+            "in jobs us",
+            "beyond us"
+        )?;
         let (mut wall, mut in_jobs) = (0.0, 0.0);
         for f in &r.phases {
-            println!(
+            crate::outln!(
                 "    {:<28} {:>7.1} {:>6.1} {:>10.1} {:>12.1} {:>10.1}",
                 f.kind,
                 f.phases_per_step,
@@ -170,11 +179,11 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
                 f.wall_us,
                 f.in_jobs_us,
                 f.wall_us - f.in_jobs_us / r.threads as f64
-            );
+            )?;
             wall += f.wall_us;
             in_jobs += f.in_jobs_us;
         }
-        println!(
+        crate::outln!(
             "    {:<28} {:>7} {:>6} {:>10.1} {:>12.1} {:>10.1}",
             "all phases",
             "",
@@ -182,33 +191,36 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
             wall,
             in_jobs,
             wall - in_jobs / r.threads as f64
-        );
-        println!("  mean time of each job per phase, us (by the job's index in its phase):");
+        )?;
+        crate::outln!("  mean time of each job per phase, us (by the job's index in its phase):")?;
         for f in r.phases.iter().filter(|f| f.per_job_us.len() <= MAX_JOBS_LISTED) {
             let jobs: Vec<String> = f.per_job_us.iter().map(|us| format!("{us:.1}")).collect();
-            println!("    {:<28} {}", f.kind, jobs.join(" "));
+            crate::outln!("    {:<28} {}", f.kind, jobs.join(" "))?;
         }
     }
     if !memory.is_empty() {
-        println!("  streaming bandwidth per thread (y = y + a x, each thread its own two vectors):");
+        crate::outln!("  streaming bandwidth per thread (y = y + a x, each thread its own two vectors):")?;
         for m in &memory {
-            println!(
+            crate::outln!(
                 "    {:>9.1} KiB: {:.1} GB/s alone, {:.1} GB/s with {} thread(s) at once ({:+.0} %)",
                 m.bytes_per_thread as f64 / 1024.0,
                 m.alone_gbs,
                 m.together_gbs,
                 m.threads,
                 m.change_percent()
-            );
+            )?;
         }
     }
     if !mvm_points.is_empty() {
-        println!("  dense MVM baseline (commands x valid slopes, {} thread(s)):", r.threads);
+        crate::outln!("  dense MVM baseline (commands x valid slopes, {} thread(s)):", r.threads)?;
         for m in &mvm_points {
-            println!("    {:>6} x {:>6}: {:.3} ms", m.rows, m.columns, m.median_ms);
+            crate::outln!("    {:>6} x {:>6}: {:.3} ms", m.rows, m.columns, m.median_ms)?;
         }
         if let Some((rows, columns, ms)) = mvm_target {
-            println!("    {rows:>6} x {columns:>6}: {ms:.1} ms extrapolated (FEWHA: {:.3} ms median)", r.median_ms);
+            crate::outln!(
+                "    {rows:>6} x {columns:>6}: {ms:.1} ms extrapolated (FEWHA: {:.3} ms median)",
+                r.median_ms
+            )?;
         }
     }
     Ok(())

@@ -35,6 +35,9 @@ fn report(name: &str, cfg: &Config, json: bool) -> Result<(), CliError> {
     cfg.validate()?;
     let footprint = Footprint::new(cfg)?;
     let totals = [Class::Plan, Class::State, Class::Scratch].map(|c| footprint.total(c));
+    // The table's own row (a `Reconstructor`: the plan's tables and its views), one figure in
+    // the table, the footer and the JSON.
+    let descriptor = footprint.buffers.iter().find(|b| b.name == "plan.descriptor").map_or(0, |b| b.bytes);
     if json {
         let buffers: Vec<_> = footprint
             .buffers
@@ -57,32 +60,32 @@ fn report(name: &str, cfg: &Config, json: bool) -> Result<(), CliError> {
             "state_bytes": totals[1],
             "scratch_bytes": totals[2],
             "total_bytes": footprint.total_bytes(),
-            "plan_descriptor_bytes": core::mem::size_of::<fewha_core::Plan>(),
+            "plan_descriptor_bytes": descriptor,
         });
-        println!("{}", serde_json::to_string_pretty(&out).map_err(|e| CliError::failed(e.to_string()))?);
+        crate::outln!("{}", serde_json::to_string_pretty(&out).map_err(|e| CliError::failed(e.to_string()))?)?;
         return Ok(());
     }
-    println!(
+    crate::outln!(
         "fewha footprint: {name} ({} WFS, L = {}, M = {}, {} PCG iterations)\n",
         cfg.wfs.len(),
         cfg.layers.len(),
         cfg.dms.len(),
         cfg.solver.iterations
-    );
-    println!("{footprint}");
+    )?;
+    crate::outln!("{footprint}")?;
     let mib = |b: usize| b as f64 / (1024.0 * 1024.0);
-    println!(
-        "\nplan {} B ({:.2} MiB, of which the Plan descriptor {} B on this target), state {} B ({:.2} MiB), scratch {} B ({:.2} MiB), total {} B ({:.2} MiB)",
+    crate::outln!(
+        "\nplan {} B ({:.2} MiB, of which the descriptor {} B on this target, the table's plan.descriptor), state {} B ({:.2} MiB), scratch {} B ({:.2} MiB), total {} B ({:.2} MiB)",
         totals[0],
         mib(totals[0]),
-        core::mem::size_of::<fewha_core::Plan>(),
+        descriptor,
         totals[1],
         mib(totals[1]),
         totals[2],
         mib(totals[2]),
         footprint.total_bytes(),
         mib(footprint.total_bytes())
-    );
+    )?;
     Ok(())
 }
 

@@ -65,11 +65,17 @@ struct SimulateArgs {
     /// Number of time steps (overrides the scenario's; 1 to 10^8).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
     steps: Option<u64>,
+    /// The seed of the atmosphere, the noise and the jitter (overrides the scenario's; 0 to
+    /// 2^63 - 1, the range a scenario file holds).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(0..=i64::MAX as u64))]
+    seed: Option<u64>,
     /// Write summary.json, the Strehl map and RMS plots (PNG) and telemetry (FITS) here: a
-    /// new or empty directory (built beside it and moved into place at the end).
+    /// new or empty directory, or a previous run's with --force (built beside it and moved
+    /// into place at the end; a symbolic link is followed).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Replace a non-empty `--out` directory (as a whole, at the end of the run).
+    /// Replace a previous run's `--out` directory (as a whole, at the end of the run; a
+    /// directory holding anything a run does not write is never replaced).
     #[arg(long, requires = "out")]
     force: bool,
     /// Memory the telemetry of `--out` may hold, MiB (the latest rows are kept).
@@ -102,8 +108,9 @@ struct ReconstructArgs {
     /// The row of a 2-D slopes file to reconstruct (from 1; needed when it has several).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     row: Option<u64>,
-    /// PCG iterations in all (default: the configuration's; 1 to 100000). Warm-started runs
-    /// use whole steps of the configuration's iterations (rounded up, and said so).
+    /// PCG iterations in all (default: the configuration's; 1 to 100000, with --cold 1 to
+    /// 10000). Warm-started runs use whole steps of the configuration's iterations (rounded
+    /// up, and said so).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     iterations: Option<u32>,
     /// One solve of all iterations from c = 0 (default: warm-started steps of the
@@ -115,9 +122,13 @@ struct ReconstructArgs {
     /// `--iterations` stays the upper bound.
     #[arg(long)]
     tolerance: Option<f64>,
-    /// The output FITS file (layers and commands).
+    /// The output FITS file (layers and commands): a new file, or a character device or
+    /// FIFO (written in place); an existing file only with --force.
     #[arg(long)]
     out: PathBuf,
+    /// Replace an existing `--out` file.
+    #[arg(long)]
+    force: bool,
 }
 
 /// The MAORY-family overrides of `bench` and `footprint`: with `--layers` or
@@ -154,7 +165,7 @@ impl SizingArgs {
             let layers = self.layers.map_or(preset.layers.len(), |l| l as usize);
             let ns = self.subapertures.unwrap_or(80);
             // Not silently: the sizing flags replace whatever reconstructor the scenario had.
-            eprintln!(
+            crate::note!(
                 "fewha: note: --layers/--subapertures: the reconstructor is the MAORY family's with L = M = {layers}, n_s = {ns}"
             );
             preset = presets::maory_sized(layers, iterations, ns);
@@ -187,12 +198,19 @@ impl CliError {
     }
 }
 
+impl From<crate::output::console::StdoutError> for CliError {
+    /// Standard output could not be written (a full disk): the run failed (1).
+    fn from(e: crate::output::console::StdoutError) -> Self {
+        CliError::failed(e.to_string())
+    }
+}
+
 impl From<FileError> for CliError {
     /// A file the system could not read or write is a failed run (1); a file whose content
     /// is refused is bad input (2).
     fn from(e: FileError) -> Self {
         match e.problem() {
-            crate::files::Problem::Io { .. } => CliError::failed(e.to_string()),
+            crate::files::Problem::Io { .. } | crate::files::Problem::Kept { .. } => CliError::failed(e.to_string()),
             _ => CliError::usage(e.to_string()),
         }
     }
@@ -243,11 +261,16 @@ fn load_scenario(args: &ScenarioArgs) -> Result<(String, Scenario), CliError> {
 
 /// Runs the command line.
 pub fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        // `--help` and `--version` (to standard output) and usage errors (to standard
+        // error), written without clap's panic on a full or closed stream.
+        Err(e) => return clap_exit(&e),
+    };
     let result = match cli.command {
         None => {
             // Not silently: the bare command starts a run of minutes.
-            eprintln!(
+            crate::note!(
                 "fewha: no command given: running `fewha simulate --preset maory` (about two minutes on two cores; `fewha --help` lists the commands)"
             );
             simulate::run(&SimulateArgs::default())
@@ -261,8 +284,25 @@ pub fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(CliError { message, code }) => {
-            eprintln!("fewha: {message}");
+            crate::note!("fewha: {message}");
             ExitCode::from(code)
+        }
+    }
+}
+
+/// What clap's `e.exit()` does, with the write checked: help and the version go to standard
+/// output (exit 0, or 1 with a message when it cannot be written; a closed pipe is quiet),
+/// usage errors to standard error (exit 2).
+fn clap_exit(e: &clap::Error) -> ExitCode {
+    if e.use_stderr() {
+        crate::note!("{}", e.render().to_string().trim_end());
+        return ExitCode::from(2);
+    }
+    match crate::out!("{}", e.render()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            crate::note!("fewha: {e}");
+            ExitCode::from(1)
         }
     }
 }

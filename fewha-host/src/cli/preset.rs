@@ -7,15 +7,15 @@ use crate::presets::SCENARIOS;
 pub(super) fn run(name: Option<&str>) -> Result<(), CliError> {
     match name {
         None => {
-            println!("built-in scenarios (print one with `fewha preset NAME`):");
+            crate::outln!("built-in scenarios (print one with `fewha preset NAME`):")?;
             for (name, about) in SCENARIOS {
-                println!("  {name:<14} {about}");
+                crate::outln!("  {name:<14} {about}")?;
             }
             Ok(())
         }
         Some(name) => {
             let (_, scenario) = super::load_scenario(&super::ScenarioArgs { preset: Some(name.into()), config: None })?;
-            print!("{}", to_toml(&scenario));
+            crate::out!("{}", to_toml(&scenario))?;
             Ok(())
         }
     }

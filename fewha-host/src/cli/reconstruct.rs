@@ -7,13 +7,16 @@
 //! step in open loop with gain 1, so the commands are the fitted a~ = F W^T c.
 
 use super::{CliError, ReconstructArgs};
-use crate::files::fits::{write_file, Card, ImageHdu};
-use crate::files::{read_array, scenario, OutputDir};
+use crate::files::fits::write_output;
+use crate::files::fits::{Card, ImageHdu};
+use crate::files::{read_array, scenario, OutputFile};
 use crate::layers::layer_phases;
+use crate::output::provenance::Provenance;
 use crate::storage::Storage;
+use fewha_core::config::MAX_ITERATIONS;
 use fewha_core::internals::solver::system::right_hand_side;
 use fewha_core::internals::solver::workspace::carve;
-use fewha_core::{BadFrame, Breakdown, Control, Frame, Serial, StepOptions};
+use fewha_core::{BadFrame, Breakdown, Config, Control, Frame, Serial, StepOptions};
 
 pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     let scenario = scenario::read_file(&args.config)?;
@@ -21,26 +24,216 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     // (a zero iteration count would divide by 0), although only its reconstructor is used.
     scenario.reconstructor.config().validate()?;
     crate::sim::check::check(&scenario)?;
-    let mut preset = scenario.reconstructor;
+    if let Some(t) = args.tolerance {
+        if !(t > 0.0 && t < 1.0) {
+            return Err(CliError::usage(format!("--tolerance {t}: must be between 0 and 1 (a relative residual)")));
+        }
+    }
+    let mut preset = scenario.reconstructor.clone();
     let per_step = preset.solver.iterations;
     // At least 1: clap's range for the flag, validation for the configuration's.
     let total = args.iterations.unwrap_or(per_step);
+    if args.cold && total > MAX_ITERATIONS {
+        return Err(CliError::usage(format!(
+            "--iterations {total}: a --cold solve runs 1 to {MAX_ITERATIONS} iterations (warm-started steps, without --cold, up to 100000)"
+        )));
+    }
     let steps = if args.cold {
         preset.solver.iterations = total;
         1
     } else {
         total.div_ceil(per_step)
     };
-    if !args.cold && total % per_step != 0 {
-        eprintln!(
-            "fewha: note: --iterations {total}: {steps} warm-started steps of the configuration's {per_step} iterations run {} iterations (--cold runs exactly {total})",
-            steps * per_step
-        );
-    }
     preset.control = Control::open(1.0);
     let cfg = preset.config();
     cfg.validate()?;
 
+    let slopes = read_slopes(args, &cfg)?;
+    // Where the result goes, checked before the solve (a directory, an existing file without
+    // --force, a dangling link are refused now, not after the work).
+    let out = OutputFile::prepare(&args.out, args.force)?;
+    // Said once every input is accepted (an error comes first, alone).
+    if !args.cold && total % per_step != 0 {
+        crate::note!(
+            "fewha: note: --iterations {total}: {steps} warm-started steps of the configuration's {per_step} iterations run {} iterations (--cold runs exactly {total})",
+            steps * per_step
+        );
+    }
+
+    let mut storage = Storage::new(&cfg)?;
+    let mut r = storage.build(cfg)?;
+    // ||b|| for the relative residual (open loop: b = W A^T C^-1 s).
+    let rhs_norm = {
+        let plan = r.plan();
+        let mut scratch = vec![0.0f32; plan.layout().scratch_len()];
+        let (_, mut ws) = carve(plan.config(), plan.layout(), &mut scratch);
+        let mut b = vec![0.0f32; cfg.coefficient_len()];
+        right_hand_side(plan.operators(), &Serial, &slopes, None, &mut b, &mut ws);
+        b.iter().map(|v| (*v as f64) * (*v as f64)).sum::<f64>().sqrt()
+    };
+    if !rhs_norm.is_finite() {
+        // Finite slopes whose right-hand side overflows single precision: no iterate of the
+        // solve can be finite (the real-time step reports such a frame as bad).
+        let largest = slopes.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+        return Err(CliError::usage(format!(
+            "{}: the slopes (largest magnitude {largest:e} nm) overflow single precision in the right-hand side b = W A^T C^-1 s: there is nothing to solve; slopes are nm of optical path difference across a subaperture (a few hundred nm for real turbulence)",
+            args.slopes.display()
+        )));
+    }
+    // ||r|| / ||b||; b = 0 (all-zero slopes) has the solution c = 0 and nothing left: 0.
+    let relative_of = |residual: f32| if rhs_norm > 0.0 { f64::from(residual) / rhs_norm } else { 0.0 };
+    let mut iterations = 0;
+    let mut residual = f32::NAN;
+    let mut steps_run = 0;
+    let mut stop = String::from("the iterations asked for");
+    // A breakdown (rounding far past convergence) ends the solve with the last good iterate
+    // and a stated reason instead of throwing the converged result away.
+    let tolerance = args.tolerance.filter(|_| args.cold).map(|t| t as f32);
+    let options = StepOptions { keep_last_iterate: true, tolerance, ..StepOptions::default() };
+    // Warm-started steps keep the step of the smallest residual: far past convergence at a
+    // tiny alpha the f32 iteration loses orthogonality and its residual grows again.
+    let (mut best_residual, mut best_step) = (f32::INFINITY, 0);
+    let (mut best_coefficients, mut best_commands) = (Vec::new(), Vec::new());
+    let started = std::time::Instant::now();
+    let mut last_report = started;
+    for step in 0..steps {
+        let status = r.step_with(&Serial, &slopes, &options)?;
+        if let Frame::Bad(reason) = status.frame {
+            return Err(CliError::usage(format!("{}: the frame was rejected: {reason}", args.slopes.display())));
+        }
+        iterations += status.iterations;
+        residual = status.residual_norm;
+        steps_run = step + 1;
+        if !args.cold && residual < best_residual {
+            (best_residual, best_step) = (residual, steps_run);
+            best_coefficients.clear();
+            best_coefficients.extend_from_slice(r.state().coefficients());
+            best_commands.clear();
+            best_commands.extend_from_slice(r.state().commands());
+        }
+        if args.cold && status.stopped.is_none() && status.iterations < total {
+            stop = format!("the tolerance {:e} (preconditioned)", args.tolerance.unwrap_or(0.0));
+        }
+        if let Some(breakdown) = status.stopped {
+            let kind = match breakdown {
+                Breakdown::NonPositive { .. } => "curvature",
+                _ => "not finite",
+            };
+            crate::note!(
+                "fewha: note: {} in step {steps_run}; the last good iterate (after {iterations} iterations) is written{}",
+                BadFrame::Breakdown(breakdown),
+                if args.cold {
+                    " (a cold f32 solve run far past convergence loses orthogonality: --tolerance stops it at convergence)"
+                } else {
+                    ""
+                }
+            );
+            // Short enough for the STOP card (68 characters).
+            stop = format!("breakdown at iteration {} ({kind})", iterations + 1);
+            break;
+        }
+        if let Some(t) = args.tolerance {
+            if f64::from(residual) <= t * rhs_norm {
+                stop = format!("the tolerance {t:e} (relative residual {:.3e})", relative_of(residual));
+                break;
+            }
+        }
+        // A long solve says where it is (every 5 s, on stderr).
+        if last_report.elapsed().as_secs() >= 5 {
+            last_report = std::time::Instant::now();
+            let elapsed = started.elapsed().as_secs_f64();
+            crate::note!(
+                "fewha: step {} of {steps}, {iterations} iterations, residual norm {residual:.4e}, {elapsed:.0} s elapsed, about {:.0} s left",
+                step + 1,
+                elapsed / (step + 1) as f64 * (steps - step - 1) as f64
+            );
+        }
+    }
+
+    // No usable iterate at all (the first iteration broke down): nothing is written.
+    let unusable = if args.cold { !residual.is_finite() } else { best_step == 0 };
+    if unusable {
+        return Err(CliError::usage(format!(
+            "{}: the solve broke down in its first iteration ({stop}), before any usable iterate; nothing is written",
+            args.slopes.display()
+        )));
+    }
+    // phi = W^T c, layer by layer (every step run was good: a bad frame returned), of the
+    // best step when a later one was worse.
+    let (coefficients, commands) = if !args.cold && best_step < steps_run {
+        crate::note!(
+            "fewha: note: the residual was smallest after step {best_step} ({best_residual:.4e}, against {residual:.4e} at the end); that step's result is written"
+        );
+        stop = format!("{stop}; best step {best_step}");
+        (iterations, residual) = (best_step * per_step, best_residual);
+        steps_run = best_step;
+        (best_coefficients, best_commands.as_slice())
+    } else {
+        (r.state().coefficients().to_vec(), r.state().commands())
+    };
+    let phi = layer_phases(&cfg, &coefficients);
+    let mut images = Vec::new();
+    for (l, layer) in cfg.layers.iter().enumerate() {
+        let n = layer.size as usize;
+        let o = cfg.coefficient_offset(l);
+        images.push(
+            ImageHdu::f32(&format!("PHI{}", l + 1), &[n, n], &phi[o..o + n * n])
+                .unit("nm")
+                .card(Card::new("HEIGHT", layer.height as f64, "layer height [m]"))
+                .card(Card::new("SPACING", layer.spacing as f64, "grid spacing [m]")),
+        );
+    }
+    for (m, dm) in cfg.dms.iter().enumerate() {
+        let n = dm.actuators as usize;
+        let o = cfg.command_offset(m);
+        images.push(
+            ImageHdu::f32(&format!("DM{}", m + 1), &[n, n], &commands[o..o + n * n])
+                .unit("nm")
+                .card(Card::new("HEIGHT", dm.height as f64, "conjugation height [m]"))
+                .card(Card::new("PITCH", dm.pitch as f64, "actuator pitch [m]")),
+        );
+    }
+    let relative = relative_of(residual);
+    // Where the result comes from: fewha's version and commit, the date, the scenario file (as
+    // SCENARIO), the slopes file and row.
+    let mut cards = Provenance::now(&args.config.display().to_string(), &scenario).cards();
+    cards.extend([
+        Card::new("SLOPES", printable(&args.slopes.display().to_string()), "the slopes file"),
+        Card::new("SLOPEROW", args.row.unwrap_or(1) as i64, "its row (from 1)"),
+        Card::new("ITERS", iterations as i64, "PCG iterations run"),
+        Card::new("STEPS", steps_run as i64, "warm-started steps run"),
+        Card::new("RELRES", relative, "||r|| / ||b|| at the end"),
+        Card::new("STOP", stop.as_str(), "what ended the solve"),
+        Card::new("COLD", args.cold, "one solve from c = 0"),
+        Card::new("RESIDUAL", residual as f64, "norm of the carried PCG residual"),
+        Card::new("ALPHA", r.plan().alpha() as f64, "prior weight"),
+    ]);
+    let path = write_output(out, &cards, &images)?;
+    crate::outln!(
+        "wrote {}: {} layers and {} mirrors after {iterations} PCG iterations in {steps_run} step(s), residual norm {residual:.4e} (relative {relative:.3e}); stopped by {stop}",
+        path.display(),
+        cfg.layers.len(),
+        cfg.dms.len()
+    )?;
+    if args.tolerance.is_none() && relative > NOT_CONVERGED {
+        crate::note!(
+            "fewha: note: the relative residual is {relative:.2} after {iterations} iterations: the solve has not converged (the real-time loop's iteration count, warm-started over time); for a converged solve give --tolerance 1e-4 (and --iterations up to 100000)"
+        );
+    }
+    Ok(())
+}
+
+/// A relative residual above this is said not to be converged.
+const NOT_CONVERGED: f64 = 1e-2;
+
+/// `text` as a FITS string value: printable ASCII, at most the 68 characters of a card.
+fn printable(text: &str) -> String {
+    text.chars().filter(|c| c.is_ascii() && !c.is_ascii_control()).take(68).collect()
+}
+
+/// The slope vector of `args.slopes` (the row `--row` of a 2-D file), checked against the
+/// configuration: its unit, its length, every value finite in single precision.
+fn read_slopes(args: &ReconstructArgs, cfg: &Config<'_>) -> Result<Vec<f32>, CliError> {
     let array = read_array(&args.slopes)?;
     if let Some(unit) = array.unit.as_deref().filter(|u| !u.is_empty() && *u != "nm") {
         return Err(CliError::usage(format!(
@@ -86,151 +279,14 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
         )));
     }
     let slopes: Vec<f32> = values.iter().map(|v| *v as f32).collect();
-    let parent = args.out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
-    let file_name = args
-        .out
-        .file_name()
-        .and_then(|n| n.to_str())
-        .ok_or_else(|| CliError::failed(format!("{}: not a file name", args.out.display())))?;
-    let dir = OutputDir::create(parent)?;
-
-    if let Some(t) = args.tolerance {
-        if !(t > 0.0 && t < 1.0) {
-            return Err(CliError::usage(format!("--tolerance {t}: must be between 0 and 1 (a relative residual)")));
-        }
+    if let Some(i) = slopes.iter().position(|v| !v.is_finite()) {
+        return Err(CliError::usage(format!(
+            "{}: slope {} is {}, which is not a finite single-precision number (at most {:e} nm)",
+            args.slopes.display(),
+            i + 1,
+            values[i],
+            f32::MAX
+        )));
     }
-    let mut storage = Storage::new(&cfg)?;
-    let mut r = storage.build(cfg)?;
-    // ||b|| for the relative residual (open loop: b = W A^T C^-1 s).
-    let rhs_norm = {
-        let plan = r.plan();
-        let mut scratch = vec![0.0f32; plan.layout().scratch_len()];
-        let (_, mut ws) = carve(plan.config(), plan.layout(), &mut scratch);
-        let mut b = vec![0.0f32; cfg.coefficient_len()];
-        right_hand_side(plan.operators(), &Serial, &slopes, None, &mut b, &mut ws);
-        b.iter().map(|v| (*v as f64) * (*v as f64)).sum::<f64>().sqrt()
-    };
-    // ||r|| / ||b||; b = 0 (all-zero slopes) has the solution c = 0 and nothing left: 0.
-    let relative_of = |residual: f32| if rhs_norm > 0.0 { f64::from(residual) / rhs_norm } else { 0.0 };
-    let mut iterations = 0;
-    let mut residual = f32::NAN;
-    let mut steps_run = 0;
-    let mut stop = String::from("the iterations asked for");
-    // A breakdown (rounding far past convergence) ends the solve with the last good iterate
-    // and a stated reason instead of throwing the converged result away.
-    let tolerance = args.tolerance.filter(|_| args.cold).map(|t| t as f32);
-    let options = StepOptions { keep_last_iterate: true, tolerance, ..StepOptions::default() };
-    // Warm-started steps keep the step of the smallest residual: far past convergence at a
-    // tiny alpha the f32 iteration loses orthogonality and its residual grows again.
-    let (mut best_residual, mut best_step) = (f32::INFINITY, 0);
-    let (mut best_coefficients, mut best_commands) = (Vec::new(), Vec::new());
-    let started = std::time::Instant::now();
-    let mut last_report = started;
-    for step in 0..steps {
-        let status = r.step_with(&Serial, &slopes, &options)?;
-        if let Frame::Bad(reason) = status.frame {
-            return Err(CliError::usage(format!("{}: the frame was rejected: {reason}", args.slopes.display())));
-        }
-        iterations += status.iterations;
-        residual = status.residual_norm;
-        steps_run = step + 1;
-        if !args.cold && residual < best_residual {
-            (best_residual, best_step) = (residual, steps_run);
-            best_coefficients.clear();
-            best_coefficients.extend_from_slice(r.state().coefficients());
-            best_commands.clear();
-            best_commands.extend_from_slice(r.state().commands());
-        }
-        if args.cold && status.stopped.is_none() && status.iterations < total {
-            stop = format!("the tolerance {:e} (preconditioned)", args.tolerance.unwrap_or(0.0));
-        }
-        if let Some(breakdown) = status.stopped {
-            let kind = match breakdown {
-                Breakdown::NonPositive { .. } => "curvature",
-                _ => "not finite",
-            };
-            eprintln!(
-                "fewha: note: {} in step {steps_run}; the last good iterate (after {iterations} iterations) is written{}",
-                BadFrame::Breakdown(breakdown),
-                if args.cold {
-                    " (a cold f32 solve run far past convergence loses orthogonality: --tolerance stops it at convergence)"
-                } else {
-                    ""
-                }
-            );
-            // Short enough for the STOP card (68 characters).
-            stop = format!("breakdown at iteration {} ({kind})", iterations + 1);
-            break;
-        }
-        if let Some(t) = args.tolerance {
-            if f64::from(residual) <= t * rhs_norm {
-                stop = format!("the tolerance {t:e} (relative residual {:.3e})", relative_of(residual));
-                break;
-            }
-        }
-        // A long solve says where it is (every 5 s, on stderr).
-        if last_report.elapsed().as_secs() >= 5 {
-            last_report = std::time::Instant::now();
-            let elapsed = started.elapsed().as_secs_f64();
-            eprintln!(
-                "fewha: step {} of {steps}, {iterations} iterations, residual norm {residual:.4e}, {elapsed:.0} s elapsed, about {:.0} s left",
-                step + 1,
-                elapsed / (step + 1) as f64 * (steps - step - 1) as f64
-            );
-        }
-    }
-
-    // phi = W^T c, layer by layer (every step run was good: a bad frame returned), of the
-    // best step when a later one was worse.
-    let (coefficients, commands) = if !args.cold && best_step < steps_run {
-        eprintln!(
-            "fewha: note: the residual was smallest after step {best_step} ({best_residual:.4e}, against {residual:.4e} at the end); that step's result is written"
-        );
-        stop = format!("{stop}; best step {best_step}");
-        (iterations, residual) = (best_step * per_step, best_residual);
-        steps_run = best_step;
-        (best_coefficients, best_commands.as_slice())
-    } else {
-        (r.state().coefficients().to_vec(), r.state().commands())
-    };
-    let phi = layer_phases(&cfg, &coefficients);
-    let mut images = Vec::new();
-    for (l, layer) in cfg.layers.iter().enumerate() {
-        let n = layer.size as usize;
-        let o = cfg.coefficient_offset(l);
-        images.push(
-            ImageHdu::f32(&format!("PHI{}", l + 1), &[n, n], &phi[o..o + n * n])
-                .unit("nm")
-                .card(Card::new("HEIGHT", layer.height as f64, "layer height [m]"))
-                .card(Card::new("SPACING", layer.spacing as f64, "grid spacing [m]")),
-        );
-    }
-    for (m, dm) in cfg.dms.iter().enumerate() {
-        let n = dm.actuators as usize;
-        let o = cfg.command_offset(m);
-        images.push(
-            ImageHdu::f32(&format!("DM{}", m + 1), &[n, n], &commands[o..o + n * n])
-                .unit("nm")
-                .card(Card::new("HEIGHT", dm.height as f64, "conjugation height [m]"))
-                .card(Card::new("PITCH", dm.pitch as f64, "actuator pitch [m]")),
-        );
-    }
-    let relative = relative_of(residual);
-    let cards = [
-        Card::new("ITERS", iterations as i64, "PCG iterations run"),
-        Card::new("STEPS", steps_run as i64, "warm-started steps run"),
-        Card::new("RELRES", relative, "||r|| / ||b|| at the end"),
-        Card::new("STOP", stop.as_str(), "what ended the solve"),
-        Card::new("COLD", args.cold, "one solve from c = 0"),
-        Card::new("RESIDUAL", residual as f64, "norm of the carried PCG residual"),
-        Card::new("ALPHA", r.plan().alpha() as f64, "prior weight"),
-    ];
-    let path = write_file(&dir, file_name, &cards, &images)?;
-    println!(
-        "wrote {}: {} layers and {} mirrors after {iterations} PCG iterations in {steps_run} step(s), residual norm {residual:.4e} (relative {relative:.3e}); stopped by {stop}",
-        path.display(),
-        cfg.layers.len(),
-        cfg.dms.len()
-    );
-    Ok(())
+    Ok(slopes)
 }

@@ -85,10 +85,20 @@ pub(super) fn configuration(name: &str, c: &ConfigurationSummary, alpha: f64, lo
 /// The Strehl table, field means and timings.
 pub(super) fn results(summary: &Summary, bad_frames: usize, threads: usize) -> String {
     let mut s = String::new();
+    let partial = if summary.complete {
+        String::new()
+    } else {
+        format!("; interrupted after {} of {} steps", summary.steps_done, summary.steps)
+    };
+    if let Some(why) = &summary.not_measured {
+        let _ = writeln!(s, "\nStrehl and residuals: not measured: {why}{partial}");
+        timings(&mut s, summary, bad_frames, threads);
+        return s;
+    }
     let _ = writeln!(
         s,
-        "\nStrehl at {:.2} um (extended Marechal, long exposure over steps {}..{})",
-        summary.wavelength_um, summary.settle, summary.steps
+        "\nStrehl at {:.2} um (extended Marechal, long exposure over steps {}..{}{partial})",
+        summary.wavelength_um, summary.settle, summary.steps_done
     );
     let _ = writeln!(
         s,
@@ -167,6 +177,12 @@ pub(super) fn results(summary: &Summary, bad_frames: usize, threads: usize) -> S
     if let Some(t) = summary.settling_time_s {
         let _ = writeln!(s, "\nsettled (field-mean RMS within 20 % of its long-exposure value) after {:.3} s", t);
     }
+    timings(&mut s, summary, bad_frames, threads);
+    s
+}
+
+/// The time per step and the bad frames.
+fn timings(s: &mut String, summary: &Summary, bad_frames: usize, threads: usize) {
     let r = &summary.reconstruction_ms;
     let _ = writeln!(
         s,
@@ -174,8 +190,12 @@ pub(super) fn results(summary: &Summary, bad_frames: usize, threads: usize) -> S
         r.median, r.p99, r.max, r.count
     );
     let t = &summary.simulation_ms;
-    let _ = writeln!(s, "simulation time per step: median {:.1} ms; bad frames: {bad_frames}", t.median);
-    s
+    let held = if bad_frames > 0 { " (the reconstructor rejected them and held the mirrors)" } else { "" };
+    let _ = writeln!(
+        s,
+        "simulation time per step: median {:.1} ms; bad frames: {bad_frames} of {}{held}",
+        t.median, summary.steps_done
+    );
 }
 
 /// The error budget table: RMS nm per term, per probe and over the field, with the

@@ -2,8 +2,9 @@
 
 use super::{load_scenario, report, CliError, SimulateArgs};
 use crate::files::fits::Card;
-use crate::files::Staged;
+use crate::files::{Replaceable, Staged};
 use crate::output::progress::ProgressLog;
+use crate::output::run_dir::previous_run;
 use crate::output::run_files;
 use crate::output::summary::{to_json, ConfigurationSummary, Summary, TelemetryRows};
 use crate::output::telemetry::{Keep, Telemetry, TelemetryLayout};
@@ -31,6 +32,10 @@ struct Watch {
 const LOG_EVERY: Duration = Duration::from_secs(10);
 
 impl Observer for Watch {
+    fn setup(&mut self, what: &str) {
+        crate::note!("fewha: {what}");
+    }
+
     fn step(&mut self, step: usize, steps: usize) {
         self.bar.inc(1);
         if let Some(log) = &mut self.log {
@@ -49,6 +54,9 @@ impl Observer for Watch {
     }
 }
 
+/// The run's summary in a run directory.
+pub const SUMMARY_FILE: &str = "summary.json";
+
 /// The effective scenario in a run directory, loadable by `--config` to reproduce the run.
 pub const SCENARIO_FILE: &str = "scenario.toml";
 
@@ -56,17 +64,23 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let (name, mut scenario) = load_scenario(&args.scenario)?;
     if let Some(steps) = args.steps {
         let steps = steps as usize;
-        if let Some(before) = scenario.set_steps(steps) {
-            eprintln!(
+        let shortened = scenario.set_steps(steps);
+        // The error, if any, comes first; the adjustment is said once the run is accepted.
+        crate::sim::check::check(&scenario).map_err(|e| CliError::usage(format!("--steps {steps}: {e}")))?;
+        if let Some(before) = shortened {
+            crate::note!(
                 "fewha: note: --steps {steps}: settling time shortened from {before} to {} steps (a quarter of the run)",
                 scenario.simulation.settle
             );
         }
-        crate::sim::check::check(&scenario).map_err(|e| CliError::usage(format!("--steps {steps}: {e}")))?;
+    }
+    if let Some(seed) = args.seed {
+        scenario.simulation.seed = seed;
     }
     let sim = &scenario.simulation;
     // Fail on an unusable output directory before the run, not after it.
-    let out = args.out.as_ref().map(|path| Staged::begin(path, args.force)).transpose()?;
+    let replace = args.force.then_some(&previous_run as Replaceable<'_>);
+    let out = args.out.as_ref().map(|path| Staged::begin(path, replace)).transpose()?;
     // The first signal stops the loop at the next step; the results so far are kept. (A
     // handler may already be installed when several runs share a process: keep it.)
     let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst));
@@ -85,9 +99,9 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     };
     let header = report::configuration(&name, &configuration, alpha, &loop_desc);
     if args.json {
-        eprint!("{header}");
+        crate::note!("{}", header.trim_end());
     } else {
-        print!("{header}");
+        crate::out!("{header}")?;
     }
 
     let bar = ProgressBar::new(sim.steps as u64);
@@ -102,11 +116,16 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
             let budget = (args.telemetry_mib as usize).saturating_mul(1 << 20);
             let keep = Keep::within(budget, sim.evaluate_every.max(1), &layout);
             let recorded = sim.steps.div_ceil(keep.every);
-            eprintln!(
-                "fewha: telemetry: every {} steps, the last {} of {recorded} recorded rows ({:.1} MiB; --telemetry-mib {})",
+            let kept = keep.last.min(recorded);
+            let which = if kept == recorded {
+                format!("all {recorded} rows the run records")
+            } else {
+                format!("the last {kept} of the {recorded} rows the run records")
+            };
+            crate::note!(
+                "fewha: telemetry: one row every {} steps, keeping {which} (at most {:.1} MiB; --telemetry-mib {})",
                 keep.every,
-                keep.last.min(recorded),
-                (keep.last.min(recorded) * layout.row_bytes()) as f64 / (1u64 << 20) as f64,
+                (kept * layout.row_bytes()) as f64 / (1u64 << 20) as f64,
                 args.telemetry_mib
             );
             Some(Telemetry::new(layout, keep))
@@ -129,7 +148,7 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     summary.budget = budget;
     if let Some(rows) = &summary.telemetry {
         if rows.dropped > 0 {
-            eprintln!(
+            crate::note!(
                 "fewha: note: telemetry keeps the last {} of {} recorded steps (one every {}; {} MiB cap, --telemetry-mib), the first {} were dropped",
                 rows.kept,
                 rows.kept + rows.dropped,
@@ -140,14 +159,23 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         }
     }
     if result.out_of_screen > 0 {
-        eprintln!("fewha: warning: {} samples fell outside the phase screens", result.out_of_screen);
+        crate::note!("fewha: warning: {} samples fell outside the phase screens", result.out_of_screen);
     }
 
+    // The report first: a run directory that cannot be moved into place (its files are then
+    // kept where they were staged) must not cost the table.
+    if args.json {
+        crate::outln!("{}", to_json(&summary))?;
+    } else {
+        crate::out!("{}", report::results(&summary, result.bad_frames, result.threads))?;
+        if let (Some(budget), None) = (&summary.budget, &summary.not_measured) {
+            crate::out!("{}", report::budget(budget))?;
+        }
+    }
     let mut written = None;
-    let mut science = Vec::new();
     if let Some(staged) = out {
         let dir = staged.dir();
-        dir.write("summary.json", to_json(&summary).as_bytes())?;
+        dir.write(SUMMARY_FILE, to_json(&summary).as_bytes())?;
         // The effective scenario (after --steps): `--config` on it reproduces the run.
         dir.write(SCENARIO_FILE, crate::files::scenario::to_toml(&scenario).as_bytes())?;
         let provenance = summary.provenance.cards();
@@ -160,33 +188,43 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
             run.extend(provenance.iter().cloned());
             t.write_fits_with(dir, &run)?;
         }
-        science = run_files::write(dir, &scenario, &result, &summary, &provenance)
+        let science = run_files::write(dir, &scenario, &result, &summary, &provenance)
             .map_err(|e| CliError::failed(format!("run files: {e}")))?;
-        written = Some(staged.commit()?);
-    }
-
-    if args.json {
-        println!("{}", to_json(&summary));
-    } else {
-        print!("{}", report::results(&summary, result.bad_frames, result.threads));
-        if let Some(budget) = &summary.budget {
-            print!("{}", report::budget(budget));
-        }
-        if let Some(path) = &written {
-            println!(
+        let path = staged.commit(args.force.then_some(&previous_run as Replaceable<'_>))?;
+        if !args.json {
+            crate::outln!(
                 "wrote summary.json, {SCENARIO_FILE}, slopes.fits, commands.fits, residuals.fits, {} to {}",
                 science.join(", "),
                 path.display()
-            );
+            )?;
         }
+        written = Some(path);
     }
+    let place = |what: &str| {
+        written.as_ref().map_or(String::new(), |p| format!("; {what} is in {} ({})", p.display(), SUMMARY_FILE))
+    };
     if !summary.complete {
-        let place = written
-            .map_or(String::new(), |p| format!("; what it measured is in {} (\"complete\": false)", p.display()));
+        let measured = summary.not_measured.as_ref().map_or(String::new(), |why| format!(": nothing measured: {why}"));
         return Err(CliError {
-            message: format!("interrupted after {} of {} steps{place}", summary.steps_done, summary.steps),
+            message: format!(
+                "interrupted after {} of {} steps{measured}{}",
+                summary.steps_done,
+                summary.steps,
+                place("what it did (\"complete\": false)")
+            ),
             code: 130,
         });
+    }
+    if let Some(why) = &summary.not_measured {
+        return Err(CliError::failed(format!("nothing was measured: {why}{}", place("the run"))));
+    }
+    if summary.bad_frames == summary.steps_done && summary.bad_frames > 0 {
+        return Err(CliError::failed(format!(
+            "every frame ({} of {}) was rejected by the reconstructor: the mirrors never moved, and the figures are those of the uncorrected atmosphere{}",
+            summary.bad_frames,
+            summary.steps_done,
+            place("the run")
+        )));
     }
     Ok(())
 }

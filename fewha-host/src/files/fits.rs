@@ -21,7 +21,7 @@
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
-use super::{FileError, OutputDir, Problem};
+use super::{FileError, OutputDir, OutputFile, Problem};
 
 /// The FITS block: headers and data are padded to multiples of it.
 pub const BLOCK: usize = 2880;
@@ -399,6 +399,12 @@ pub fn write_file(
 ) -> Result<PathBuf, FileError> {
     let encoded = encode(primary_cards, images).map_err(|e| e.with_path(dir.file(name)))?;
     dir.write_with(name, |w| encoded.write_to(w))
+}
+
+/// Writes the output file `out` (a new or replaced file atomically, a device in place).
+pub fn write_output(out: OutputFile, primary_cards: &[Card], images: &[ImageHdu<'_>]) -> Result<PathBuf, FileError> {
+    let encoded = encode(primary_cards, images).map_err(|e| e.with_path(out.path()))?;
+    out.write_with(|w| encoded.write_to(w))
 }
 
 fn padding(n: usize) -> usize {

@@ -1,7 +1,9 @@
 //! Files the `fewha` tools read and write: scenario files (TOML, [`scenario`]), FITS images
 //! ([`fits`]), NumPy `.npy` arrays ([`npy`]), an output directory whose files are written
-//! atomically ([`OutputDir`]), and a run's output directory built whole beside its final
-//! place and moved there at the end ([`Staged`]).
+//! atomically ([`OutputDir`]), one output file checked before the work and written without
+//! replacing anything that is not a regular file ([`OutputFile`]), and a run's output
+//! directory built whole beside its final place, locked against a second writer and moved
+//! there at the end ([`Staged`]).
 //!
 //! Every failure is a [`FileError`]: the file it concerns (when there is one) and a
 //! [`Problem`] that says what is wrong in words a user can act on.
@@ -13,15 +15,18 @@
 //! is small (single-precision images with a few keywords; flat float arrays) and fully
 //! specified, so each is a few hundred lines with tests against the byte layout.
 
+mod created;
 pub mod fits;
 pub mod npy;
+mod output_dir;
+mod output_file;
 pub mod scenario;
+mod staged;
 
 use std::fmt;
 use std::fs;
-use std::io::{self, BufWriter, Write};
+use std::io;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
 /// What went wrong with a file.
 #[derive(Debug, thiserror::Error)]
@@ -61,6 +66,20 @@ pub enum Problem {
     /// A directory cannot be used for output.
     #[error("not a writable directory: {0}")]
     NotWritable(String),
+    /// A path cannot be used for the output it is given as (a directory for a file, a
+    /// device, a directory that is not a previous run, a target another process writes).
+    #[error("{0}")]
+    Unusable(String),
+    /// The work is done but could not be moved into place: its files are kept in `kept`.
+    #[error("cannot {what}: {source}; the run's files are kept in {}", kept.display())]
+    Kept {
+        /// The operation.
+        what: String,
+        /// The underlying error.
+        source: io::Error,
+        /// Where the files are.
+        kept: PathBuf,
+    },
     /// A value cannot be written in the requested format.
     #[error("cannot write: {0}")]
     Unwritable(String),
@@ -182,194 +201,6 @@ enum Kind {
     Npy,
 }
 
-/// An output directory: created on demand, checked writable, and written only through
-/// atomic replacements (a temporary file in the same directory, then a rename), so a reader
-/// never sees a half-written file and a crash leaves none behind under the final name.
-#[derive(Clone, Debug)]
-pub struct OutputDir {
-    path: PathBuf,
-}
-
-/// Distinguishes temporary files of concurrent writes within one process.
-static TEMPORARY: AtomicU64 = AtomicU64::new(0);
-
-/// The prefix of every temporary file an [`OutputDir`] makes (they start with a dot).
-pub const TEMPORARY_PREFIX: &str = ".fewha-tmp-";
-
-impl OutputDir {
-    /// Creates the directory (and its parents) if needed and checks that it is writable by
-    /// creating and removing a probe file in it.
-    pub fn create(path: impl AsRef<Path>) -> Result<Self, FileError> {
-        let path = path.as_ref().to_path_buf();
-        if path.exists() && !path.is_dir() {
-            return Err(FileError::at(&path, Problem::NotWritable("it exists and is not a directory".into())));
-        }
-        if let Err(e) = fs::create_dir_all(&path) {
-            return Err(FileError::at(&path, Problem::NotWritable(format!("cannot create it: {e}"))));
-        }
-        if !path.is_dir() {
-            return Err(FileError::at(&path, Problem::NotWritable("it exists and is not a directory".into())));
-        }
-        let probe = path.join(format!("{TEMPORARY_PREFIX}probe-{}-{}", std::process::id(), next_temporary()));
-        let written = fs::OpenOptions::new().write(true).create_new(true).open(&probe).and_then(|mut f| {
-            f.write_all(b"probe")?;
-            f.flush()
-        });
-        match written {
-            Ok(()) => {
-                fs::remove_file(&probe).map_err(|e| {
-                    FileError::at(&path, Problem::NotWritable(format!("cannot remove a probe file: {e}")))
-                })?;
-                Ok(Self { path })
-            }
-            Err(e) => {
-                let _ = fs::remove_file(&probe);
-                Err(FileError::at(&path, Problem::NotWritable(format!("cannot create a file in it: {e}"))))
-            }
-        }
-    }
-
-    /// The directory.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
-    /// The path a file `name` of this directory has (nothing is checked or created).
-    pub fn file(&self, name: &str) -> PathBuf {
-        self.path.join(name)
-    }
-
-    /// Writes `bytes` to the file `name` (a plain file name, no directories) atomically,
-    /// replacing any file of that name. Returns the file's path.
-    pub fn write(&self, name: &str, bytes: &[u8]) -> Result<PathBuf, FileError> {
-        self.write_with(name, |w| w.write_all(bytes))
-    }
-
-    /// Writes the file `name` atomically with what `fill` writes to the (buffered) writer it
-    /// is given; for large files that should not be assembled in memory first. When `fill`
-    /// fails, the temporary file is removed and no file of that name is touched.
-    pub fn write_with(
-        &self,
-        name: &str,
-        fill: impl FnOnce(&mut dyn Write) -> io::Result<()>,
-    ) -> Result<PathBuf, FileError> {
-        check_name(name).map_err(|p| FileError::at(self.path.join(name), p))?;
-        let target = self.path.join(name);
-        let temporary = self.path.join(format!("{TEMPORARY_PREFIX}{}-{}-{name}", std::process::id(), next_temporary()));
-        let file = fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&temporary)
-            .map_err(|e| FileError::io(&target, "create a temporary file", e))?;
-        let mut writer = BufWriter::with_capacity(1 << 20, file);
-        let mut written = fill(&mut writer).and_then(|()| writer.flush());
-        let file = writer.into_inner().map_err(|e| e.into_error());
-        written = written.and(file.and_then(|file| file.sync_all()));
-        let result = match written {
-            Ok(()) => {
-                fs::rename(&temporary, &target).map_err(|e| FileError::io(&target, "rename the temporary file", e))
-            }
-            Err(e) => Err(FileError::io(&target, "write the file", e)),
-        };
-        if result.is_err() {
-            let _ = fs::remove_file(&temporary);
-        }
-        result.map(|()| target)
-    }
-}
-
-/// A run's output directory, built whole beside its final place and moved there at the end:
-/// the files go into a hidden staging directory next to the final one (same file system), and
-/// [`Staged::commit`] renames it into place. Until then the final path is untouched; a staged
-/// directory dropped without a commit (a failed write, an error) is removed, so a failure
-/// leaves no half set.
-#[derive(Debug)]
-pub struct Staged {
-    target: PathBuf,
-    staging: OutputDir,
-    replace: bool,
-    committed: bool,
-}
-
-impl Staged {
-    /// Starts the output directory `target`. An existing `target` must be an empty
-    /// directory, unless `replace` (then it is replaced as a whole at the commit). Fails before
-    /// any work when `target` is not usable or its parent is not writable.
-    pub fn begin(target: impl AsRef<Path>, replace: bool) -> Result<Self, FileError> {
-        let target = target.as_ref().to_path_buf();
-        if target.exists() {
-            if !target.is_dir() {
-                return Err(FileError::at(&target, Problem::NotWritable("it exists and is not a directory".into())));
-            }
-            let empty =
-                fs::read_dir(&target).map_err(|e| FileError::io(&target, "list the directory", e))?.next().is_none();
-            if !empty && !replace {
-                return Err(FileError::at(
-                    &target,
-                    Problem::NotWritable("it exists and is not empty (give --force to replace it)".into()),
-                ));
-            }
-        }
-        let name = target
-            .file_name()
-            .ok_or_else(|| FileError::at(&target, Problem::NotWritable("it has no directory name".into())))?;
-        let parent = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        let staging_path = parent.join(format!(
-            ".{}.fewha-staging-{}-{}",
-            name.to_string_lossy(),
-            std::process::id(),
-            next_temporary()
-        ));
-        let staging = OutputDir::create(&staging_path).map_err(|e| e.with_path(&target))?;
-        Ok(Self { target, staging, replace, committed: false })
-    }
-
-    /// Where the files go until the commit.
-    pub fn dir(&self) -> &OutputDir {
-        &self.staging
-    }
-
-    /// The final directory.
-    pub fn target(&self) -> &Path {
-        &self.target
-    }
-
-    /// Moves the staged directory into place (replacing the old one when allowed).
-    pub fn commit(mut self) -> Result<PathBuf, FileError> {
-        if self.target.exists() {
-            let removed = if self.replace { fs::remove_dir_all(&self.target) } else { fs::remove_dir(&self.target) };
-            removed.map_err(|e| FileError::io(&self.target, "remove the previous directory", e))?;
-        }
-        fs::rename(self.staging.path(), &self.target)
-            .map_err(|e| FileError::io(&self.target, "move the finished directory into place", e))?;
-        self.committed = true;
-        Ok(self.target.clone())
-    }
-}
-
-impl Drop for Staged {
-    fn drop(&mut self) {
-        if !self.committed {
-            let _ = fs::remove_dir_all(self.staging.path());
-        }
-    }
-}
-
-fn next_temporary() -> u64 {
-    TEMPORARY.fetch_add(1, Ordering::Relaxed)
-}
-
-fn check_name(name: &str) -> Result<(), Problem> {
-    let bad = name.is_empty()
-        || name == "."
-        || name == ".."
-        || name.contains('/')
-        || name.contains('\\')
-        || name.contains('\0')
-        || name.starts_with(TEMPORARY_PREFIX);
-    if bad {
-        Err(Problem::Unwritable(format!("{name:?} is not a plain file name")))
-    } else {
-        Ok(())
-    }
-}
+pub use output_dir::{OutputDir, TEMPORARY_PREFIX};
+pub use output_file::OutputFile;
+pub use staged::{Replaceable, Staged};

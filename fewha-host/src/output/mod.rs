@@ -2,9 +2,11 @@
 //! the [`progress`] line it prints on the way.
 //! Everything is written through [`crate::files::OutputDir`], atomically.
 
+pub mod console;
 pub mod plots;
 pub mod progress;
 pub mod provenance;
+pub mod run_dir;
 pub mod run_files;
 pub mod summary;
 pub mod telemetry;

@@ -33,8 +33,18 @@ pub struct Summary {
     /// steps done).
     #[serde(default = "complete_by_default")]
     pub complete: bool,
-    /// Steps discarded before the long-exposure averages.
+    /// Steps discarded before the long-exposure averages (`settle_steps`; `settle` in
+    /// summaries before it said its unit).
+    #[serde(rename = "settle_steps", alias = "settle")]
     pub settle: usize,
+    /// Frames the reconstructor rejected (a bad frame holds the mirrors: docs/reliability.md).
+    #[serde(default)]
+    pub bad_frames: usize,
+    /// Why the figures are absent (`null` in the JSON, NaN in memory), when the run measured
+    /// nothing: interrupted before the long exposure began, or a wavefront that was not
+    /// finite. Absent when the figures were measured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub not_measured: Option<String>,
     /// Loop rate, Hz.
     pub loop_rate_hz: f64,
     /// Headline evaluation wavelength (the first of `wavelengths_um`), micrometres.
@@ -136,6 +146,8 @@ impl Summary {
             steps_done: result.steps_done,
             complete: result.steps_done == sim.steps,
             settle: sim.settle,
+            bad_frames: result.bad_frames,
+            not_measured: not_measured(sim, result, &probes),
             loop_rate_hz: sim.loop_rate,
             wavelength_um: sim.wavelength() * 1e6,
             wavelengths_um: sim.wavelengths.iter().map(|w| w * 1e6).collect(),
@@ -551,4 +563,29 @@ pub fn to_json(summary: &Summary) -> String {
     let mut text = serde_json::to_string_pretty(summary).expect("a summary always serialises");
     text.push('\n');
     text
+}
+
+/// Why a run's figures are not measurements (see [`Summary::not_measured`]), or `None`.
+fn not_measured(sim: &crate::sim::settings::Simulation, result: &RunResult, probes: &[ProbeRecord]) -> Option<String> {
+    let averaged = result.probes.first().map_or(0, |p| p.count);
+    if averaged == 0 {
+        return Some(if result.steps_done < sim.steps {
+            format!(
+                "the run was interrupted after {} of {} steps, before the long exposure began (after the {} settling steps)",
+                result.steps_done, sim.steps, sim.settle
+            )
+        } else {
+            format!(
+                "no evaluation fell after the {} settling steps (one every {} steps, {} steps)",
+                sim.settle, sim.evaluate_every, sim.steps
+            )
+        });
+    }
+    let finite = probes.iter().all(|p| p.rms_nm.is_finite() && p.uncorrected_rms_nm.is_finite());
+    (!finite).then(|| {
+        format!(
+            "the residual wavefront was not finite ({} of {} frames bad): the atmosphere or the mirrors overflowed",
+            result.bad_frames, result.steps_done
+        )
+    })
 }

@@ -39,15 +39,27 @@ pub fn residual(grid: &PupilGrid, wavefront: &[f32]) -> Residual {
     }
     let n = g[0].max(1.0);
     let mean = m[0] / n;
-    let piston_removed = (m[3] / n - mean * mean).max(0.0);
+    let piston_removed = at_least_zero(m[3] / n - mean * mean);
     let normal = [[g[0], g[1], g[2]], [g[1], g[3], g[4]], [g[2], g[4], g[5]]];
     let fitted =
         solve3(normal, [m[0], m[1], m[2]]).map_or(m[0] * m[0] / n, |c| c[0] * m[0] + c[1] * m[1] + c[2] * m[2]);
-    let tip_tilt_removed = ((m[3] - fitted) / n).max(0.0).min(piston_removed);
+    // Between 0 and the piston-removed variance (NaN when that is: f64::min drops NaN).
+    let tip_tilt_removed =
+        if piston_removed.is_nan() { f64::NAN } else { at_least_zero(((m[3] - fitted) / n).min(piston_removed)) };
     Residual {
         piston_removed: piston_removed.sqrt(),
         tip_tilt_removed: tip_tilt_removed.sqrt(),
-        tip_tilt: (piston_removed - tip_tilt_removed).max(0.0).sqrt(),
+        tip_tilt: at_least_zero(piston_removed - tip_tilt_removed).sqrt(),
+    }
+}
+
+/// `x` clamped below at 0 (rounding can make a variance slightly negative), NaN kept: a
+/// wavefront that is not finite has no RMS, not an RMS of 0 (`f64::max` would drop the NaN).
+fn at_least_zero(x: f64) -> f64 {
+    if x.is_nan() {
+        x
+    } else {
+        x.max(0.0)
     }
 }
 
@@ -147,7 +159,7 @@ impl ProbeStatistics {
     }
 
     fn mean_rms(&self, sums: &[f64; 3]) -> Residual {
-        let rms = |v: f64| (v / self.count.max(1) as f64).sqrt();
+        let rms = |v: f64| (v / self.averaged()).sqrt();
         Residual { piston_removed: rms(sums[0]), tip_tilt_removed: rms(sums[1]), tip_tilt: rms(sums[2]) }
     }
 
@@ -157,14 +169,25 @@ impl ProbeStatistics {
         self.strehl_at(0)
     }
 
-    /// Long-exposure Strehl at evaluation wavelength `k` (0 before any evaluation).
+    /// Long-exposure Strehl at evaluation wavelength `k` (NaN before any evaluation: not
+    /// measured).
     pub fn strehl_at(&self, k: usize) -> f64 {
-        self.strehl_sums.get(k).map_or(0.0, |s| s / self.count.max(1) as f64)
+        self.strehl_sums.get(k).map_or(f64::NAN, |s| s / self.averaged())
     }
 
     /// Uncorrected long-exposure Strehl at evaluation wavelength `k`.
     pub fn open_strehl_at(&self, k: usize) -> f64 {
-        self.open_strehl_sums.get(k).map_or(0.0, |s| s / self.count.max(1) as f64)
+        self.open_strehl_sums.get(k).map_or(f64::NAN, |s| s / self.averaged())
+    }
+
+    /// The evaluations averaged, as the divisor of a mean: NaN for none, so that every
+    /// figure of a probe that was never evaluated is NaN (not measured), never 0 or 1.
+    fn averaged(&self) -> f64 {
+        if self.count == 0 {
+            f64::NAN
+        } else {
+            self.count as f64
+        }
     }
 
     /// RMS of the residual over the evaluations, nm: piston removed, tip-tilt removed,

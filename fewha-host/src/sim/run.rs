@@ -126,6 +126,9 @@ fn available_memory() -> Option<u64> {
 
 /// Something that watches a run: called after every step with (step, steps).
 pub trait Observer {
+    /// The run is setting something up that takes long enough to be said (the phase
+    /// screens), before the first step: `what` says what and how much memory it takes.
+    fn setup(&mut self, _what: &str) {}
     /// A step finished.
     fn step(&mut self, _step: usize, _steps: usize) {}
     /// Whether the run should stop now (asked after every step; an interrupted run returns
@@ -256,11 +259,13 @@ pub fn run_variant(
     // fit, instead of aborting in the allocator.
     let mut screen_bytes = 0u64;
     let mut largest = 0u64;
+    let mut widest = 0u64;
     for (l, layer) in sim.atmosphere.layers.iter().enumerate() {
         let side = screen_side(radius(layer.height), wind_velocity(layer), duration, finest).ok_or(
             RunError::ScreenTooWide { layer: l + 1, seconds: duration, max: super::atmosphere::MAX_SCREEN_SIDE },
         )? as u64;
         screen_bytes += side * side * 4;
+        widest = widest.max(side);
         largest = largest.max(side * side * GENERATION_BYTES_PER_SAMPLE as u64);
     }
     let probes = sim.probes.len() as u64;
@@ -272,7 +277,14 @@ pub fn run_variant(
     // Per probe: corrected and uncorrected wavefronts (f32) and the mean residual (f64).
     let needed =
         screen_bytes + largest * threads.min(sim.atmosphere.layers.len()) as u64 + psf_bytes + probes * pupil * 16;
-    if let Some(limit) = max_bytes.or_else(memory_limit) {
+    let limit = max_bytes.or_else(memory_limit);
+    observer.setup(&format!(
+        "setting up: {} phase screens (the widest {widest} x {widest} samples) and the evaluation, about {} MiB{}",
+        sim.atmosphere.layers.len(),
+        needed.div_ceil(1 << 20),
+        limit.map_or(String::new(), |l| format!(" (limit {} MiB)", l >> 20))
+    ));
+    if let Some(limit) = limit {
         if needed > limit {
             return Err(RunError::Memory {
                 what: if sim.psf { "the phase screens and the PSFs" } else { "the phase screens" },

@@ -167,7 +167,7 @@ fn a_run_directory_reproduces_its_run_and_says_where_it_comes_from() {
         serde_json::from_slice(&std::fs::read(d.join("summary.json")).expect("summary.json")).expect("JSON")
     };
     let (a, b) = (read(&first), read(&second));
-    for key in ["probes", "field", "alpha", "steps", "settle", "configuration"] {
+    for key in ["probes", "field", "alpha", "steps", "settle_steps", "bad_frames", "configuration"] {
         assert_eq!(a[key], b[key], "{key} differs between the run and its reproduction");
     }
     for name in ["commands.fits", "residuals.fits", "slopes.fits"] {
@@ -362,21 +362,24 @@ fn an_interrupted_run_writes_a_whole_directory_marked_partial() {
     assert!(leftovers.is_empty(), "left behind: {leftovers:?}");
 }
 
-/// A non-empty output directory is refused before the run unless `--force`, which replaces
-/// it as a whole (no file of the previous run stays beside the new ones).
+/// A previous run's output directory is refused before the run unless `--force`, which
+/// replaces it as a whole (no file of the previous run stays beside the new ones).
 #[test]
 fn a_non_empty_output_directory_needs_force() {
     let out = temp_dir("reuse");
-    std::fs::write(out.join("old-result.fits"), b"previous run").expect("write");
     let path = out.to_str().expect("utf-8");
+    let o = fewha(&["simulate", "--preset", "ltao-small", "--steps", "8", "--out", path]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // A previous run with PSFs off leaves no psf.fits; plant one as if an older run had.
+    std::fs::write(out.join("psf.fits"), b"previous run").expect("write");
     let o = fewha(&["simulate", "--preset", "ltao-small", "--steps", "8", "--out", path]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
-    assert!(out.join("old-result.fits").exists(), "the refused run touched the directory");
+    assert!(out.join("psf.fits").exists(), "the refused run touched the directory");
     let o = fewha(&["simulate", "--preset", "ltao-small", "--steps", "8", "--out", path, "--force"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(out.join("summary.json").is_file());
-    assert!(!out.join("old-result.fits").exists(), "the previous run's file is still there");
+    assert!(!out.join("psf.fits").exists(), "the previous run's file is still there");
 }
 
 /// Values the configuration gives in single precision are written as the configuration

@@ -216,3 +216,27 @@ impl ProbeStatistics {
         self.open_residual().piston_removed
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A wavefront that is not finite has no RMS: NaN, never the 0 that `f64::max` would
+    /// make of it (which reported Strehl 1 for an overflowing atmosphere); and a probe never
+    /// evaluated has NaN figures, not 0 or 1.
+    #[test]
+    fn a_wavefront_that_is_not_finite_has_no_rms() {
+        let grid = PupilGrid::cell_centres(8.0, 0.0, 16);
+        let finite: Vec<f32> = (0..256).map(|i| (i % 7) as f32).collect();
+        let r = residual(&grid, &finite);
+        assert!(r.piston_removed > 0.0 && r.piston_removed.is_finite());
+        for bad in [f32::NAN, f32::INFINITY] {
+            let mut w = finite.clone();
+            w.iter_mut().for_each(|v| *v = bad);
+            let r = residual(&grid, &w);
+            assert!(r.piston_removed.is_nan() && r.tip_tilt.is_nan() && r.tip_tilt_removed.is_nan(), "{bad}: {r:?}");
+        }
+        let never = ProbeStatistics::default();
+        assert!(never.strehl().is_nan() && never.rms().is_nan() && never.open_strehl().is_nan());
+    }
+}

@@ -17,6 +17,10 @@
 //! -64, 16 or 32, with `BSCALE`/`BZERO` applied and integer `BLANK` pixels read as NaN. Any
 //! other BITPIX, a header without `END`, mandatory keywords missing or out of order, or data
 //! cut short are errors.
+//!
+//! Every size a header states (`NAXISn`, `BITPIX`, `PCOUNT`, `GCOUNT`) is combined with
+//! checked arithmetic and compared with the bytes the file really has before any of it is
+//! read or allocated; a header holds at most [`MAX_HEADER_CARDS`] cards.
 
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
@@ -27,6 +31,9 @@ use super::{FileError, OutputDir, Problem};
 pub const BLOCK: usize = 2880;
 /// The length of one header card.
 pub const CARD: usize = 80;
+/// The most cards one header may have (5 MiB of header; fewha writes a few dozen, and
+/// real instrument headers a few thousand).
+pub const MAX_HEADER_CARDS: usize = 1 << 16;
 
 /// The value of a header card.
 #[derive(Clone, Debug, PartialEq)]
@@ -594,8 +601,30 @@ impl FitsImage {
 /// Reads the first image HDU of the FITS file at `path`.
 pub fn read(path: impl AsRef<Path>) -> Result<FitsImage, FileError> {
     let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|e| FileError::io(path, "read the file", e))?;
+    let bytes = super::read_bounded_checked(path, super::ARRAY_FILE, CARD, check_start)?;
     read_first_image(&bytes).map_err(|e| e.with_path(path))
+}
+
+/// Refuses a first card (the first 80 bytes of a file) that cannot start a FITS file, with
+/// the error [`read_first_image`] gives; a shorter start passes (the whole file is then too
+/// short, and [`read_first_image`] says so).
+pub fn check_start(start: &[u8]) -> Result<(), FileError> {
+    let Some(card) = start.get(..CARD) else { return Ok(()) };
+    check_printable(card, 0, 0)?;
+    let keyword = std::str::from_utf8(&card[..8]).expect("ASCII").trim_end();
+    if keyword != "SIMPLE" {
+        return Err(format(format!("bad header of HDU 0: card 1 must be SIMPLE, found {keyword:?}")));
+    }
+    Ok(())
+}
+
+/// Refuses card `index` (from 0) of HDU `hdu` unless it is printable ASCII.
+fn check_printable(card: &[u8], hdu: usize, index: usize) -> Result<(), FileError> {
+    if card.iter().all(|b| (32..=126).contains(b)) {
+        Ok(())
+    } else {
+        Err(format(format!("header of HDU {hdu}, card {}: not printable ASCII (is this a FITS file?)", index + 1)))
+    }
 }
 
 fn format(message: String) -> FileError {
@@ -628,45 +657,54 @@ pub fn read_first_image(bytes: &[u8]) -> Result<FitsImage, FileError> {
         if !(0..=999).contains(&naxis) {
             return Err(h.bad(format!("NAXIS = {naxis} is not in 0..=999")));
         }
+        // NAXIS <= 999, and each axis is a card of the header: not a size from the file.
         let mut axes = Vec::with_capacity(naxis as usize);
         for axis in 1..=naxis as usize {
             let key = format!("NAXIS{axis}");
             h.expect_at(2 + axis, &key)?;
             let n = h.integer(&key)?;
-            if n < 0 {
-                return Err(h.bad(format!("{key} = {n} is negative")));
-            }
-            axes.push(n as usize);
+            let n = u64::try_from(n).map_err(|_| h.bad(format!("{key} = {n} is negative")))?;
+            axes.push(n);
         }
         if ![8, 16, 32, 64, -32, -64].contains(&bitpix) {
             return Err(h.bad(format!("BITPIX = {bitpix} is not a FITS data type")));
         }
-        let (pcount, gcount) = if hdu == 0 {
-            (0, 1)
-        } else {
-            (h.optional_integer("PCOUNT")?.unwrap_or(0), h.optional_integer("GCOUNT")?.unwrap_or(1))
+        let count = |keyword: &str, default: u64| -> Result<u64, FileError> {
+            match h.optional_integer(keyword)? {
+                None => Ok(default),
+                Some(v) => u64::try_from(v).map_err(|_| h.bad(format!("{keyword} = {v} is negative"))),
+            }
         };
-        let elements = if naxis == 0 {
-            0
-        } else {
-            axes.iter()
-                .try_fold(1u64, |a, &n| a.checked_mul(n as u64))
-                .ok_or_else(|| h.bad("the data size overflows".into()))?
-        };
-        let width = bitpix.unsigned_abs() / 8;
-        let data_bytes = width
-            .checked_mul(gcount.max(0) as u64)
-            .and_then(|g| g.checked_mul(pcount.max(0) as u64 + elements))
-            .ok_or_else(|| h.bad("the data size overflows".into()))?;
-        let available = bytes.len().saturating_sub(data_start) as u64;
+        let (pcount, gcount) = if hdu == 0 { (0, 1) } else { (count("PCOUNT", 0)?, count("GCOUNT", 1)?) };
         let is_image = hdu == 0 || h.text("XTENSION").map(|x| x.trim_end() == "IMAGE").unwrap_or(false);
+        // An image extension has exactly one group and no parameters (FITS 4.0, 7.1.1): any
+        // other count would make its data size disagree with the image read from it.
+        if hdu > 0 && is_image && (pcount, gcount) != (0, 1) {
+            return Err(h.bad(format!("an IMAGE extension needs PCOUNT = 0 and GCOUNT = 1, not {pcount} and {gcount}")));
+        }
+        let overflows = || {
+            h.bad(format!(
+                "the data size of NAXISn = {axes:?}, BITPIX = {bitpix}, PCOUNT = {pcount}, GCOUNT = {gcount} overflows"
+            ))
+        };
+        let elements =
+            if naxis == 0 { 0 } else { axes.iter().try_fold(1u64, |a, &n| a.checked_mul(n)).ok_or_else(overflows)? };
+        let width = bitpix.unsigned_abs() / 8;
+        // FITS 4.0, 4.4.1.1: |BITPIX| / 8 * GCOUNT * (PCOUNT + NAXIS1 * ... * NAXISm).
+        let data_bytes = pcount
+            .checked_add(elements)
+            .and_then(|n| n.checked_mul(width))
+            .and_then(|n| n.checked_mul(gcount))
+            .ok_or_else(overflows)?;
+        let available = bytes.len().saturating_sub(data_start) as u64;
         if is_image && elements > 0 {
             if ![16, 32, -32, -64].contains(&bitpix) {
                 return Err(FileError::new(Problem::Unsupported(format!(
                     "HDU {hdu}: BITPIX = {bitpix} is not read (only -32, -64, 16 and 32)"
                 ))));
             }
-            let needed = elements * width;
+            // An image's data size is `data_bytes` (one group, no parameters), checked above.
+            let needed = data_bytes;
             if needed > available {
                 return Err(FileError::new(Problem::Truncated {
                     what: format!("the data of HDU {hdu} ({} values)", elements),
@@ -698,10 +736,11 @@ pub fn read_first_image(bytes: &[u8]) -> Result<FitsImage, FileError> {
                 16 => raw.chunks_exact(2).map(|c| integer(i16::from_be_bytes(c.try_into().unwrap()) as i64)).collect(),
                 _ => raw.chunks_exact(4).map(|c| integer(i32::from_be_bytes(c.try_into().unwrap()) as i64)).collect(),
             };
-            axes.reverse();
+            // Each axis is at most `elements`, which fits in memory: the data were there.
+            let shape = axes.iter().rev().map(|&n| n as usize).collect();
             return Ok(FitsImage {
                 data,
-                shape: axes,
+                shape,
                 hdu,
                 bitpix: bitpix as i32,
                 header: cards.into_iter().map(|c| (c.keyword, c.value)).collect(),
@@ -730,6 +769,11 @@ fn parse_header(bytes: &[u8], offset: usize, hdu: usize) -> Result<(Vec<ParsedCa
     let mut cards = Vec::new();
     let mut at = offset;
     loop {
+        if cards.len() == MAX_HEADER_CARDS {
+            return Err(format(format!(
+                "the header of HDU {hdu} has more than {MAX_HEADER_CARDS} cards without an END card"
+            )));
+        }
         if at + CARD > bytes.len() {
             return Err(FileError::new(Problem::Truncated {
                 what: format!("the header of HDU {hdu} (no END card)"),
@@ -739,12 +783,7 @@ fn parse_header(bytes: &[u8], offset: usize, hdu: usize) -> Result<(Vec<ParsedCa
         }
         let card = &bytes[at..at + CARD];
         at += CARD;
-        if !card.iter().all(|b| (32..=126).contains(b)) {
-            return Err(format(format!(
-                "header of HDU {hdu}, card {}: not printable ASCII (is this a FITS file?)",
-                cards.len() + 1
-            )));
-        }
+        check_printable(card, hdu, cards.len())?;
         let card = std::str::from_utf8(card).expect("ASCII");
         let keyword = card[..8].trim_end().to_string();
         if keyword == "END" {

@@ -6,6 +6,13 @@
 //! Every failure is a [`FileError`]: the file it concerns (when there is one) and a
 //! [`Problem`] that says what is wrong in words a user can act on.
 //!
+//! Every file is read through [`read_bounded`] with the [`Limit`] of its kind
+//! ([`SCENARIO_FILE`], [`ARRAY_FILE`]): a regular file larger than the limit is refused
+//! before it is read, and anything else (a device such as `/dev/zero`, a pipe or FIFO) is
+//! read up to the limit and refused beyond it, so no input grows the process without bound.
+//! The parsers then check every size a header states against the bytes really there, with
+//! checked arithmetic, before anything is allocated from it.
+//!
 //! Why FITS and `.npy` are read and written by hand here rather than through a crate: the
 //! FITS crates of the ecosystem either bind CFITSIO (a C library and a C toolchain on every
 //! fresh machine) or are unmaintained, and the `.npy` crate pulls a Python-literal parser
@@ -19,7 +26,7 @@ pub mod scenario;
 
 use std::fmt;
 use std::fs;
-use std::io::{self, BufWriter, Write};
+use std::io::{self, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -48,6 +55,17 @@ pub enum Problem {
     /// The file is well formed but holds something this reader does not read.
     #[error("{0}")]
     Unsupported(String),
+    /// The file is larger than any file of its kind can be (a regular file by its size; a
+    /// device or pipe once that much was read from it).
+    #[error("{}", too_large(*.size, *.limit, .what))]
+    TooLarge {
+        /// The file's size, when it is a regular file (a stream has none).
+        size: Option<u64>,
+        /// The bound, bytes.
+        limit: u64,
+        /// What the file was to be, e.g. "a scenario file".
+        what: &'static str,
+    },
     /// The file ends before the data its header announces.
     #[error("truncated: {what} needs {needed} bytes but only {available} are left")]
     Truncated {
@@ -64,6 +82,24 @@ pub enum Problem {
     /// A value cannot be written in the requested format.
     #[error("cannot write: {0}")]
     Unwritable(String),
+}
+
+fn too_large(size: Option<u64>, limit: u64, what: &str) -> String {
+    match size {
+        Some(size) => format!("{size} bytes, more than {}: not {what}", binary_size(limit)),
+        None => format!("more than {}: not {what}", binary_size(limit)),
+    }
+}
+
+/// `bytes` as the largest binary unit that divides it (`4 MiB`, `4 GiB`, `1000 bytes`).
+fn binary_size(bytes: u64) -> String {
+    match bytes {
+        0 => "0 bytes".into(),
+        b if b % (1 << 30) == 0 => format!("{} GiB", b >> 30),
+        b if b % (1 << 20) == 0 => format!("{} MiB", b >> 20),
+        b if b % (1 << 10) == 0 => format!("{} KiB", b >> 10),
+        b => format!("{b} bytes"),
+    }
 }
 
 /// An error about one file: its path (when the error concerns a file rather than a string)
@@ -166,7 +202,11 @@ pub fn read_array(path: impl AsRef<Path>) -> Result<Array, FileError> {
             ))
         }
     };
-    let bytes = fs::read(path).map_err(|e| FileError::io(path, "read the file", e))?;
+    let check_start = match kind {
+        Kind::Fits => fits::check_start,
+        Kind::Npy => npy::check_start,
+    };
+    let bytes = read_bounded_checked(path, ARRAY_FILE, START, check_start)?;
     let result = match kind {
         Kind::Fits => fits::read_first_image(&bytes).map(|image| {
             let unit = image.keyword("BUNIT").map(|u| u.trim().to_string());
@@ -180,6 +220,77 @@ pub fn read_array(path: impl AsRef<Path>) -> Result<Array, FileError> {
 enum Kind {
     Fits,
     Npy,
+}
+
+/// The most bytes a reader takes from a file of some kind, and what that kind is called in
+/// the error beyond it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Limit {
+    /// The bound, bytes.
+    pub bytes: u64,
+    /// The kind, as the message says it: "more than 4 MiB: not *a scenario file*".
+    pub what: &'static str,
+}
+
+/// Scenario files: TOML of a few KiB (the presets print 2 to 3 KiB; a scenario with a
+/// hundred sensors and layers stays under 100 KiB). A file of more than 4 MiB is not one.
+pub const SCENARIO_FILE: Limit = Limit { bytes: 4 << 20, what: "a scenario file" };
+
+/// Slope and telemetry arrays (FITS or `.npy`): one slope vector is below 1 MiB even for
+/// MAORY (about 80 000 values), and the simulator's telemetry is 64 MiB by default. 4 GiB
+/// leaves room for long telemetry while bounding what one read may hold: the bytes, and the
+/// values as f64 (twice the bytes for f32 data), 12 GiB at the very most.
+pub const ARRAY_FILE: Limit = Limit { bytes: 4 << 30, what: "a slope or telemetry file fewha reads" };
+
+/// How much of an array file is read before its format is checked ([`fits::check_start`],
+/// [`npy::check_start`]): the first FITS card, which also covers the `.npy` magic.
+const START: usize = fits::CARD;
+
+/// Reads the whole file at `path`, at most `limit.bytes` of it.
+///
+/// A regular file larger than the limit is refused by its size, unread. Anything else that
+/// opens (a character device like `/dev/zero` or `/dev/urandom`, a FIFO, a pipe such as
+/// `<(command)`) is read up to one byte beyond the limit and refused if it got there: its
+/// size says nothing. A FIFO blocks until a writer opens it, as for every reader. A
+/// directory fails with the system's error.
+pub fn read_bounded(path: impl AsRef<Path>, limit: Limit) -> Result<Vec<u8>, FileError> {
+    read_bounded_checked(path.as_ref(), limit, 0, |_| Ok(()))
+}
+
+/// [`read_bounded`], checking the first `start` bytes (fewer when the file is shorter) with
+/// `check_start` before the rest is read, so that a stream of other data (`/dev/zero` named
+/// `slopes.fits`) is refused after `start` bytes instead of at the limit.
+pub(crate) fn read_bounded_checked(
+    path: &Path,
+    limit: Limit,
+    start: usize,
+    check_start: impl FnOnce(&[u8]) -> Result<(), FileError>,
+) -> Result<Vec<u8>, FileError> {
+    let read_error = |e| FileError::io(path, "read the file", e);
+    let too_large = |size| FileError::at(path, Problem::TooLarge { size, limit: limit.bytes, what: limit.what });
+    let file = fs::File::open(path).map_err(read_error)?;
+    let metadata = file.metadata().map_err(read_error)?;
+    // A regular file's size is known (its growth meanwhile is caught by the bound below).
+    let size = if metadata.is_file() {
+        if metadata.len() > limit.bytes {
+            return Err(too_large(Some(metadata.len())));
+        }
+        metadata.len()
+    } else {
+        0
+    };
+    let mut bounded = file.take(limit.bytes.saturating_add(1));
+    let mut bytes = Vec::new();
+    (&mut bounded).take(start as u64).read_to_end(&mut bytes).map_err(read_error)?;
+    check_start(&bytes).map_err(|e| e.with_path(path))?;
+    // `size` is at most `limit.bytes`: the exact room for a regular file, nothing to guess
+    // for a stream.
+    bytes.reserve_exact(usize::try_from(size).unwrap_or(0).saturating_sub(bytes.len()));
+    bounded.read_to_end(&mut bytes).map_err(read_error)?;
+    if bytes.len() as u64 > limit.bytes {
+        return Err(too_large(None));
+    }
+    Ok(bytes)
 }
 
 /// An output directory: created on demand, checked writable, and written only through

@@ -9,6 +9,11 @@
 //!
 //! The values come back as f64 in row-major (C) order whatever the file's order, with the
 //! shape slowest axis first as NumPy reports it; an empty shape `()` is a scalar (one value).
+//!
+//! Bounds, so that a crafted header cannot exhaust the reader: the header is at most
+//! [`MAX_HEADER`] bytes, tuples nest at most [`MAX_NESTING`] deep (the parser is recursive),
+//! a shape has at most [`MAX_RANK`] axes, and the data size the shape gives is computed with
+//! checked arithmetic and compared with the bytes really there before anything is allocated.
 
 use std::path::Path;
 
@@ -16,6 +21,16 @@ use super::{FileError, Problem};
 
 /// The magic string every `.npy` file starts with.
 pub const MAGIC: &[u8; 6] = b"\x93NUMPY";
+
+/// The longest header read. NumPy itself refuses headers over 10 000 bytes unless told
+/// otherwise; a float array's header is under 2 KiB even with [`MAX_RANK`] axes.
+pub const MAX_HEADER: usize = 64 << 10;
+
+/// The deepest nesting of tuples read (NumPy writes one level, the shape).
+pub const MAX_NESTING: usize = 16;
+
+/// The most axes a shape may have: NumPy's own limit (`NPY_MAXDIMS`).
+pub const MAX_RANK: usize = 64;
 
 /// An array read from a `.npy` file.
 #[derive(Clone, Debug, PartialEq)]
@@ -31,8 +46,23 @@ pub struct NpyArray {
 /// Reads the `.npy` file at `path`.
 pub fn read_file(path: impl AsRef<Path>) -> Result<NpyArray, FileError> {
     let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|e| FileError::io(path, "read the file", e))?;
+    let bytes = super::read_bounded_checked(path, super::ARRAY_FILE, MAGIC.len(), check_start)?;
     read(&bytes).map_err(|e| e.with_path(path))
+}
+
+/// Refuses the first bytes of a file (at least the magic's 6 when the file has them) that
+/// cannot start a `.npy` file, with the error [`read`] gives; a shorter start passes (the
+/// whole file is then too short, and [`read`] says so).
+pub fn check_start(start: &[u8]) -> Result<(), FileError> {
+    let n = start.len().min(MAGIC.len());
+    if start[..n] != MAGIC[..n] {
+        return Err(not_npy());
+    }
+    Ok(())
+}
+
+fn not_npy() -> FileError {
+    format("not a .npy file: it does not start with \\x93NUMPY".into())
 }
 
 fn format(message: String) -> FileError {
@@ -45,14 +75,9 @@ fn truncated(what: &str, needed: usize, available: usize) -> FileError {
 
 /// Reads an f32 or f64 array from the bytes of a `.npy` file.
 pub fn read(bytes: &[u8]) -> Result<NpyArray, FileError> {
+    check_start(bytes)?;
     if bytes.len() < 8 {
-        if !MAGIC.starts_with(&bytes[..bytes.len().min(6)]) {
-            return Err(format("not a .npy file: it does not start with \\x93NUMPY".into()));
-        }
         return Err(truncated("the .npy preamble", 8, bytes.len()));
-    }
-    if &bytes[..6] != MAGIC {
-        return Err(format("not a .npy file: it does not start with \\x93NUMPY".into()));
     }
     let (major, minor) = (bytes[6], bytes[7]);
     let (header_len, header_start) = match major {
@@ -74,10 +99,16 @@ pub fn read(bytes: &[u8]) -> Result<NpyArray, FileError> {
             ))))
         }
     };
-    let data_start = header_start + header_len;
-    if bytes.len() < data_start {
-        return Err(truncated("the .npy header", header_len, bytes.len() - header_start));
+    if header_len > MAX_HEADER {
+        return Err(format(format!(
+            "a .npy header of {header_len} bytes, more than {MAX_HEADER} (a float array's header is under 2 KiB): not a .npy file fewha reads"
+        )));
     }
+    let available = bytes.len() - header_start;
+    if available < header_len {
+        return Err(truncated("the .npy header", header_len, available));
+    }
+    let data_start = header_start + header_len;
     let header = std::str::from_utf8(&bytes[header_start..data_start])
         .map_err(|_| format("the .npy header is not text".into()))?;
     let header = parse_header(header)?;
@@ -90,7 +121,8 @@ pub fn read(bytes: &[u8]) -> Result<NpyArray, FileError> {
         "=f8" => (cfg!(target_endian = "big"), 8),
         other => {
             return Err(FileError::new(Problem::Unsupported(format!(
-                "dtype {other:?} ({}) is not read: only float32 and float64 ('<f4', '>f4', '<f8', '>f8')",
+                "dtype {} ({}) is not read: only float32 and float64 ('<f4', '>f4', '<f8', '>f8')",
+                quoted_start(other),
                 describe(other)
             ))))
         }
@@ -113,6 +145,7 @@ pub fn read(bytes: &[u8]) -> Result<NpyArray, FileError> {
             header.descr
         )));
     }
+    // `raw` holds exactly `needed` bytes: the values are sized by the file, not the header.
     let raw = &bytes[data_start..];
     let mut data: Vec<f64> = match (width, big_endian) {
         (4, false) => raw.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap()) as f64).collect(),
@@ -140,8 +173,12 @@ fn describe(descr: &str) -> &'static str {
     }
 }
 
-/// Reorders column-major values of `shape` to row-major.
+/// Reorders column-major values of `shape` to row-major. The product of `shape` is
+/// `data.len()` (checked by [`read`]), so no stride below overflows.
 fn fortran_to_c(data: &[f64], shape: &[usize]) -> Vec<f64> {
+    if data.is_empty() {
+        return Vec::new();
+    }
     let rank = shape.len();
     // Strides of the Fortran layout: the first axis is fastest.
     let mut strides = vec![1usize; rank];
@@ -180,8 +217,8 @@ enum Literal {
 }
 
 fn parse_header(text: &str) -> Result<Header, FileError> {
-    let bad = |m: &str| format(format!("bad .npy header {:?}: {m}", text.trim_end()));
-    let mut p = Parser { s: text.as_bytes(), at: 0 };
+    let bad = |m: &str| format(format!("bad .npy header {}: {m}", quoted_start(text.trim_end())));
+    let mut p = Parser { s: text.as_bytes(), at: 0, depth: 0 };
     p.space();
     if !p.eat(b'{') {
         return Err(bad("expected a dictionary"));
@@ -210,6 +247,9 @@ fn parse_header(text: &str) -> Result<Header, FileError> {
                 )))
             }
             ("fortran_order", Literal::Bool(b)) => fortran = Some(b),
+            ("shape", Literal::Tuple(items)) if items.len() > MAX_RANK => {
+                return Err(bad(&format!("a shape of {} axes, more than NumPy's {MAX_RANK}", items.len())))
+            }
             ("shape", Literal::Tuple(items)) => {
                 let mut dims = Vec::with_capacity(items.len());
                 for item in items {
@@ -220,7 +260,9 @@ fn parse_header(text: &str) -> Result<Header, FileError> {
                 }
                 shape = Some(dims);
             }
-            (k @ ("descr" | "fortran_order" | "shape"), v) => return Err(bad(&format!("unexpected {k}: {v:?}"))),
+            (k @ ("descr" | "fortran_order" | "shape"), v) => {
+                return Err(bad(&format!("unexpected {k}: {}", quoted_start(&format!("{v:?}")))))
+            }
             _ => {}
         }
         p.space();
@@ -239,9 +281,20 @@ fn parse_header(text: &str) -> Result<Header, FileError> {
     })
 }
 
+/// `text` quoted for a message, cut after 200 characters (a header may be 64 KiB).
+fn quoted_start(text: &str) -> String {
+    const SHOWN: usize = 200;
+    match text.char_indices().nth(SHOWN) {
+        Some((cut, _)) => format!("{:?}... ({} bytes)", &text[..cut], text.len()),
+        None => format!("{text:?}"),
+    }
+}
+
 struct Parser<'a> {
     s: &'a [u8],
     at: usize,
+    /// How many tuples the literal being read is inside.
+    depth: usize,
 }
 
 impl Parser<'_> {
@@ -257,6 +310,26 @@ impl Parser<'_> {
             true
         } else {
             false
+        }
+    }
+
+    /// The items of a tuple whose `(` was read, through its `)`.
+    fn tuple_items(&mut self) -> Result<Vec<Literal>, String> {
+        let mut items = Vec::new();
+        loop {
+            self.space();
+            if self.eat(b')') {
+                return Ok(items);
+            }
+            items.push(self.literal()?);
+            self.space();
+            if !self.eat(b',') {
+                self.space();
+                if self.eat(b')') {
+                    return Ok(items);
+                }
+                return Err("expected ',' or ')' in a tuple".into());
+            }
         }
     }
 
@@ -279,23 +352,14 @@ impl Parser<'_> {
                 Ok(Literal::Text(text))
             }
             Some(b'(') => {
-                self.at += 1;
-                let mut items = Vec::new();
-                loop {
-                    self.space();
-                    if self.eat(b')') {
-                        return Ok(Literal::Tuple(items));
-                    }
-                    items.push(self.literal()?);
-                    self.space();
-                    if !self.eat(b',') {
-                        self.space();
-                        if self.eat(b')') {
-                            return Ok(Literal::Tuple(items));
-                        }
-                        return Err("expected ',' or ')' in a tuple".into());
-                    }
+                if self.depth == MAX_NESTING {
+                    return Err(format!("tuples nested more than {MAX_NESTING} deep at byte {}", self.at));
                 }
+                self.at += 1;
+                self.depth += 1;
+                let tuple = self.tuple_items();
+                self.depth -= 1;
+                tuple.map(Literal::Tuple)
             }
             Some(b'[') => Ok(Literal::List),
             Some(c) if c.is_ascii_digit() => {

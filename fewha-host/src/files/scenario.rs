@@ -80,10 +80,15 @@ pub fn from_toml(text: &str) -> Result<Scenario, FileError> {
     document.into_scenario().map_err(|m| FileError::new(Problem::Structure(m)))
 }
 
-/// Reads the scenario file at `path`.
+/// Reads the scenario file at `path`: at most [`SCENARIO_FILE`](super::SCENARIO_FILE)
+/// (4 MiB) of UTF-8 text, a device or pipe included ([`read_bounded`](super::read_bounded)).
 pub fn read_file(path: impl AsRef<Path>) -> Result<Scenario, FileError> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|e| FileError::io(path, "read the file", e))?;
+    let bytes = super::read_bounded(path, super::SCENARIO_FILE)?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        FileError::at(path, Problem::Format(format!("not UTF-8 text (byte {at}): not a scenario file")))
+    })?;
     from_toml(&text).map_err(|e| e.with_path(path))
 }
 

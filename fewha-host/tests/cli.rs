@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::npy;
+use common::{fits_empty_primary, fits_header, fits_integer, mkfifo, npy, npy_dict, npy_nested, npy_v2, Feeder};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -686,4 +686,176 @@ fn bench_memory_reports_both_working_sets_alone_and_together() {
             assert!(gbs.is_finite() && gbs > 0.0, "{m}");
         }
     }
+}
+
+/// The one line `fewha: PATH: MESSAGE` that ends a refused run, checked with its exit code.
+fn assert_refused(o: &Output, code: i32, path: &Path, message_end: &str) {
+    let text = stderr(o);
+    assert_eq!(o.status.code(), Some(code), "{}: {text}", path.display());
+    assert!(text.starts_with(&format!("fewha: {}: ", path.display())), "the file is not named first: {text}");
+    assert!(text.ends_with(&format!("{message_end}\n")), "{}: expected ...{message_end:?}, got {text}", path.display());
+    assert_eq!(text.lines().count(), 1, "{text}");
+}
+
+/// No output file and no temporary left in `dir`.
+fn assert_nothing_written(dir: &Path, out: &Path) {
+    assert!(!out.exists(), "{} was written", out.display());
+    for entry in std::fs::read_dir(dir).expect("list") {
+        let name = entry.expect("entry").file_name().to_string_lossy().into_owned();
+        assert!(!name.starts_with(".fewha"), "a temporary was left: {name}");
+    }
+}
+
+/// Issue 30, class 4: inputs that are not regular files or never end. A scenario from
+/// `/dev/zero`, `/dev/urandom` or a FIFO fed forever is read up to its 4 MiB bound and
+/// refused naming it; a regular file over the bound is refused by its size, one of exactly
+/// 4 MiB is read; a FIFO that ends is read like a file. Slope files: a device or an endless
+/// FIFO behind a `.fits` or `.npy` name is refused by its first bytes, a regular file over
+/// 4 GiB by its size. Exit code 2 and nothing written every time.
+#[test]
+fn inputs_that_never_end_or_exceed_their_bound_are_refused_naming_it() {
+    let dir = temp_dir("unbounded");
+    let config = ltao_config(&dir);
+    let scenario_bound = "more than 4 MiB: not a scenario file";
+    for device in ["/dev/zero", "/dev/urandom"] {
+        let o = fewha(&["footprint", "--config", device]);
+        assert_refused(&o, 2, Path::new(device), scenario_bound);
+        assert_eq!(stderr(&o), format!("fewha: {device}: {scenario_bound}\n"));
+    }
+    let endless = dir.join("endless.toml");
+    mkfifo(&endless);
+    let feeder = Feeder::start(&endless, "yes '# an endless comment'");
+    assert_refused(&fewha(&["footprint", "--config", endless.to_str().expect("utf-8")]), 2, &endless, scenario_bound);
+    drop(feeder);
+    let piped = dir.join("piped.toml");
+    mkfifo(&piped);
+    let _feeder = Feeder::start(&piped, &format!("cat '{}'", config.display()));
+    let o = fewha(&["footprint", "--config", piped.to_str().expect("utf-8")]);
+    assert!(o.status.success(), "a FIFO that ends is read as a file: {}", stderr(&o));
+
+    let over = dir.join("over.toml");
+    std::fs::File::create(&over).and_then(|f| f.set_len((4 << 20) + 1)).expect("sparse file");
+    assert_refused(
+        &fewha(&["footprint", "--config", over.to_str().expect("utf-8")]),
+        2,
+        &over,
+        "4194305 bytes, more than 4 MiB: not a scenario file",
+    );
+    let mut at_bound = std::fs::read_to_string(&config).expect("read");
+    let pad = (4 << 20) - at_bound.len() - 2;
+    at_bound.push('#');
+    at_bound.push_str(&"x".repeat(pad));
+    at_bound.push('\n');
+    assert_eq!(at_bound.len(), 4 << 20);
+    let exact = dir.join("exact.toml");
+    std::fs::write(&exact, &at_bound).expect("write");
+    let o = fewha(&["footprint", "--config", exact.to_str().expect("utf-8")]);
+    assert!(o.status.success(), "a scenario of exactly 4 MiB is read: {}", stderr(&o));
+
+    let out = dir.join("out.fits");
+    let zero = dir.join("zero.fits");
+    std::os::unix::fs::symlink("/dev/zero", &zero).expect("symlink");
+    assert_refused(
+        &reconstruct(&config, &zero, &out, &[]),
+        2,
+        &zero,
+        "header of HDU 0, card 1: not printable ASCII (is this a FITS file?)",
+    );
+    let random = dir.join("random.npy");
+    std::os::unix::fs::symlink("/dev/urandom", &random).expect("symlink");
+    assert_refused(
+        &reconstruct(&config, &random, &out, &[]),
+        2,
+        &random,
+        r"not a .npy file: it does not start with \x93NUMPY",
+    );
+    let stream = dir.join("stream.npy");
+    mkfifo(&stream);
+    let feeder = Feeder::start(&stream, "cat /dev/zero");
+    assert_refused(
+        &reconstruct(&config, &stream, &out, &[]),
+        2,
+        &stream,
+        r"not a .npy file: it does not start with \x93NUMPY",
+    );
+    drop(feeder);
+    let huge = dir.join("huge.npy");
+    std::fs::File::create(&huge).and_then(|f| f.set_len((4 << 30) + 1)).expect("sparse file");
+    assert_refused(
+        &reconstruct(&config, &huge, &out, &[]),
+        2,
+        &huge,
+        "4294967297 bytes, more than 4 GiB: not a slope or telemetry file fewha reads",
+    );
+    assert_nothing_written(&dir, &out);
+    // A slope file through a FIFO that ends is read.
+    let slopes = sine_slopes(&dir);
+    let piped_slopes = dir.join("piped.npy");
+    mkfifo(&piped_slopes);
+    let _feeder = Feeder::start(&piped_slopes, &format!("cat '{}'", slopes.display()));
+    let o = reconstruct(&config, &piped_slopes, &out, &["--iterations", "4"]);
+    assert!(o.status.success(), "a slope FIFO that ends is read: {}", stderr(&o));
+}
+
+/// Issue 30, class 5: headers built to exhaust the parser. Every size a `.npy` or FITS
+/// header states is checked, with checked arithmetic, against the bytes really there before
+/// it is used; nesting and header lengths are bounded. Each is refused with exit code 2 and
+/// one line naming the file and the bound or the size; nothing is written.
+#[test]
+fn headers_built_to_exhaust_the_parser_are_refused_naming_the_bound() {
+    let dir = temp_dir("headers");
+    let config = ltao_config(&dir);
+    let image = |bitpix: i128, axes: &[i128]| {
+        let mut cards = vec!["SIMPLE  =                    T".to_string(), fits_integer("BITPIX", bitpix)];
+        cards.push(fits_integer("NAXIS", axes.len() as i128));
+        for (i, &n) in axes.iter().enumerate() {
+            cards.push(fits_integer(&format!("NAXIS{}", i + 1), n));
+        }
+        fits_header(&cards.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    let extension = |xtension: &str, bitpix: i128, axes: &[i128], pcount: i128, gcount: i128| {
+        let mut cards = vec![format!("XTENSION= '{xtension:<8}'"), fits_integer("BITPIX", bitpix)];
+        cards.push(fits_integer("NAXIS", axes.len() as i128));
+        for (i, &n) in axes.iter().enumerate() {
+            cards.push(fits_integer(&format!("NAXIS{}", i + 1), n));
+        }
+        cards.push(fits_integer("PCOUNT", pcount));
+        cards.push(fits_integer("GCOUNT", gcount));
+        let mut file = fits_empty_primary();
+        file.extend(fits_header(&cards.iter().map(String::as_str).collect::<Vec<_>>()));
+        file
+    };
+    let mut claims_2_62 = image(16, &[1 << 62]);
+    claims_2_62.truncate(2048);
+    let mut endless_header = Vec::new();
+    for _ in 0..=(1 << 16) {
+        endless_header.extend_from_slice(format!("{:<80}", "COMMENT no END card follows").as_bytes());
+    }
+    endless_header[..80].copy_from_slice(format!("{:<80}", "SIMPLE  =                    T").as_bytes());
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        ("nested.npy", npy_nested(10_000), "tuples nested more than 16 deep at byte 66"),
+        ("nested-long.npy", npy_nested(100_000), "a .npy header of 200054 bytes, more than 65536 (a float array's header is under 2 KiB): not a .npy file fewha reads"),
+        ("claims-4-gib-header.npy", npy_v2(u32::MAX, b"{'descr': '<f4', "), "a .npy header of 4294967295 bytes, more than 65536 (a float array's header is under 2 KiB): not a .npy file fewha reads"),
+        ("claims-long-header.npy", npy_v2(60_000, b"{'descr': '<f4', "), "truncated: the .npy header needs 60000 bytes but only 17 are left"),
+        ("shape-overflow.npy", npy_dict("{'descr': '<f4', 'fortran_order': True, 'shape': (4294967296, 4294967296), }"), "shape [4294967296, 4294967296] is too large"),
+        ("bytes-overflow.npy", npy_dict("{'descr': '<f8', 'fortran_order': False, 'shape': (2305843009213693952,), }"), "shape [2305843009213693952] is too large"),
+        ("claims-2-40.npy", npy_dict("{'descr': '<f4', 'fortran_order': False, 'shape': (1099511627776,), }"), "truncated: the data (1099511627776 values of <f4) needs 4398046511104 bytes but only 0 are left"),
+        ("gcount0.fits", extension("IMAGE", -32, &[2, 1 << 61], 0, 0), "bad header of HDU 1: an IMAGE extension needs PCOUNT = 0 and GCOUNT = 1, not 0 and 0"),
+        ("claims-2-62.fits", claims_2_62, "truncated: the data of HDU 0 (4611686018427387904 values) needs 9223372036854775808 bytes but only 0 are left"),
+        ("product-overflow.fits", image(-32, &[1 << 32, 1 << 32]), "bad header of HDU 0: the data size of NAXISn = [4294967296, 4294967296], BITPIX = -32, PCOUNT = 0, GCOUNT = 1 overflows"),
+        ("bytes-overflow.fits", image(-64, &[1 << 61]), "bad header of HDU 0: the data size of NAXISn = [2305843009213693952], BITPIX = -64, PCOUNT = 0, GCOUNT = 1 overflows"),
+        ("pcount-overflow.fits", extension("BINTABLE", 8, &[1, 1], i64::MAX as i128, 2), "bad header of HDU 1: the data size of NAXISn = [1, 1], BITPIX = 8, PCOUNT = 9223372036854775807, GCOUNT = 2 overflows"),
+        ("gcount-negative.fits", extension("BINTABLE", 8, &[4, 4], 0, -1), "bad header of HDU 1: GCOUNT = -1 is negative"),
+        ("naxis-negative.fits", image(-32, &[-4]), "bad header of HDU 0: NAXIS1 = -4 is negative"),
+        ("naxis-not-i64.fits", image(-32, &[1 << 64]), "bad header of HDU 0: NAXIS1 = \"18446744073709551616\" is not an integer"),
+        ("bitpix.fits", image(-17, &[4]), "bad header of HDU 0: BITPIX = -17 is not a FITS data type"),
+        ("endless-header.fits", endless_header, "the header of HDU 0 has more than 65536 cards without an END card"),
+    ];
+    let out = dir.join("out.fits");
+    for (name, bytes, message_end) in cases {
+        let path = dir.join(name);
+        std::fs::write(&path, bytes).expect("write");
+        assert_refused(&reconstruct(&config, &path, &out, &[]), 2, &path, message_end);
+    }
+    assert_nothing_written(&dir, &out);
 }

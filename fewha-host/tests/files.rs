@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use fewha_core::config::{Levels, LoopMode, Regularization, Wavelet};
 use fewha_host::files::fits::{self, Card, ImageHdu, BLOCK, CARD};
 use fewha_host::files::scenario::{from_toml, to_toml};
-use fewha_host::files::{npy, read_vector, OutputDir, Problem, TEMPORARY_PREFIX};
+use fewha_host::files::{npy, read_bounded, read_vector, Limit, OutputDir, Problem, TEMPORARY_PREFIX};
 use fewha_host::output::summary::{ConfigurationSummary, FieldMeans, ProbeRecord, TimeStats};
 use fewha_host::output::{self, Keep, Summary, Telemetry, TelemetryLayout};
 use fewha_host::presets::{scenario, ARCSEC, SCENARIOS};
@@ -465,6 +465,102 @@ fn npy_errors() {
     assert!(npy::read(b"NOTNUMPY").is_err());
     let e = npy::read(&npy_file("<f8", false, "[3]", &[0; 24])).unwrap_err();
     assert!(matches!(e.problem(), Problem::Format(_)), "{e}");
+}
+
+#[test]
+fn npy_nesting_rank_and_header_length_are_bounded() {
+    let nested = |depth: usize| {
+        let shape = format!("{}1{}", "(".repeat(depth), ",)".repeat(depth));
+        npy::read(&npy_file("<f4", false, &shape, &[0; 4])).unwrap_err().to_string()
+    };
+    // 16 levels parse (and are refused as a shape of tuples); 17 hit the bound.
+    assert!(nested(16).ends_with("shape entries must be integers"), "{}", nested(16));
+    assert!(nested(17).contains("tuples nested more than 16 deep"), "{}", nested(17));
+    assert!(nested(5000).contains("tuples nested more than 16 deep"), "a deep header is refused, not a stack overflow");
+    let shape = |rank: usize| format!("({})", "1, ".repeat(rank));
+    assert_eq!(npy::read(&npy_file("<f4", false, &shape(64), &[0; 4])).unwrap().shape, vec![1; 64]);
+    let e = npy::read(&npy_file("<f4", false, &shape(65), &[0; 4])).unwrap_err();
+    assert!(e.to_string().ends_with("a shape of 65 axes, more than NumPy's 64"), "{e}");
+    // A header past the bound, and the quoted header of a message cut to 200 characters.
+    let mut file = b"\x93NUMPY\x02\x00".to_vec();
+    file.extend_from_slice(&(npy::MAX_HEADER as u32 + 1).to_le_bytes());
+    file.resize(file.len() + npy::MAX_HEADER + 1, b' ');
+    let e = npy::read(&file).unwrap_err();
+    assert!(e.to_string().contains("a .npy header of 65537 bytes, more than 65536"), "{e}");
+    let long = "y".repeat(10_000);
+    for e in [
+        npy::read(&npy_file("<f4", false, &format!("(1,) '{long}'"), &[0; 4])).unwrap_err(),
+        npy::read(&npy_file(&long, false, "(1,)", &[0; 4])).unwrap_err(),
+    ] {
+        assert!(e.to_string().len() < 400, "the message quotes the whole header: {} bytes", e.to_string().len());
+    }
+}
+
+#[test]
+fn fits_header_sizes_are_checked_before_use() {
+    let primary = |bitpix: &str, axes: &[&str]| {
+        let mut cards = vec!["SIMPLE  =                    T".to_string(), format!("BITPIX  = {bitpix:>20}")];
+        cards.push(format!("NAXIS   = {:>20}", axes.len()));
+        for (i, n) in axes.iter().enumerate() {
+            cards.push(format!("{:<8}= {n:>20}", format!("NAXIS{}", i + 1)));
+        }
+        hand_header(&cards.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    for (bitpix, axes) in
+        [("-32", &["4611686018427387904"][..]), ("-64", &["2305843009213693952"]), ("8", &["4294967296", "4294967296"])]
+    {
+        let e = fits::read_first_image(&primary(bitpix, axes)).unwrap_err();
+        assert!(e.to_string().ends_with("overflows"), "{bitpix} {axes:?}: {e}");
+    }
+    let e = fits::read_first_image(&primary("16", &["4611686018427387904"])).unwrap_err();
+    assert!(matches!(e.problem(), Problem::Truncated { needed: 9223372036854775808, available: 0, .. }), "{e}");
+    // An image extension must have GCOUNT = 1 and PCOUNT = 0.
+    let mut file = fits::to_bytes(&[], &[]).unwrap();
+    file.extend(hand_header(&[
+        "XTENSION= 'IMAGE   '",
+        "BITPIX  =                  -32",
+        "NAXIS   =                    2",
+        "NAXIS1  =                    2",
+        "NAXIS2  =  2305843009213693952",
+        "PCOUNT  =                    0",
+        "GCOUNT  =                    0",
+    ]));
+    let e = fits::read_first_image(&file).unwrap_err();
+    assert!(e.to_string().ends_with("an IMAGE extension needs PCOUNT = 0 and GCOUNT = 1, not 0 and 0"), "{e}");
+    // A header of more cards than the bound, without END.
+    let mut endless = hand_header(&["SIMPLE  =                    T"]);
+    endless.truncate(CARD);
+    for _ in 0..fits::MAX_HEADER_CARDS {
+        endless.extend_from_slice(format!("{:<80}", "COMMENT").as_bytes());
+    }
+    let e = fits::read_first_image(&endless).unwrap_err();
+    assert!(e.to_string().contains("more than 65536 cards"), "{e}");
+    // The first card decides whether a stream is read on.
+    assert!(fits::check_start(&[0; 80]).is_err());
+    assert!(fits::check_start(&hand_header(&["SIMPLE  =                    T"])[..80]).is_ok());
+    assert!(fits::check_start(b"SIMP").is_ok(), "a start too short to judge passes");
+    assert!(npy::check_start(b"\x93NUM").is_ok() && npy::check_start(b"\x93NUMPX").is_err());
+}
+
+#[test]
+fn read_bounded_refuses_beyond_the_limit_by_size_or_by_reading() {
+    let dir = scratch("read-bounded");
+    let limit = Limit { bytes: 1000, what: "a test file" };
+    let at_limit = dir.join("at-limit");
+    std::fs::write(&at_limit, [7u8; 1000]).unwrap();
+    assert_eq!(read_bounded(&at_limit, limit).unwrap(), vec![7u8; 1000]);
+    let over = dir.join("over");
+    std::fs::write(&over, [7u8; 1001]).unwrap();
+    let e = read_bounded(&over, limit).unwrap_err();
+    assert!(matches!(e.problem(), Problem::TooLarge { size: Some(1001), limit: 1000, .. }), "{e}");
+    assert_eq!(e.to_string(), format!("{}: 1001 bytes, more than 1000 bytes: not a test file", over.display()));
+    let e = read_bounded("/dev/zero", limit).unwrap_err();
+    assert_eq!(e.to_string(), "/dev/zero: more than 1000 bytes: not a test file");
+    assert!(read_bounded("/dev/null", limit).unwrap().is_empty(), "a device that ends is read");
+    let e = read_bounded(&dir, limit).unwrap_err();
+    assert!(matches!(e.problem(), Problem::Io { .. }), "a directory: {e}");
+    let e = read_bounded("/dev/zero", fewha_host::files::SCENARIO_FILE).unwrap_err();
+    assert_eq!(e.to_string(), "/dev/zero: more than 4 MiB: not a scenario file");
 }
 
 #[test]

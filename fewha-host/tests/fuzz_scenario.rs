@@ -3,11 +3,20 @@
 //! included) goes through `simulate --steps 3`, `footprint`, `bench --steps 2` and
 //! `reconstruct`; each ends in a successful run or a named error (exit code 0, 1 or 2),
 //! never a panic (101) or an abort (a signal).
+//!
+//! Then hostile files (issue 30, classes 4 and 5): scenarios that are devices, endless
+//! FIFOs or sparse files over the bound, and slope files that are devices, FIFOs, or FITS and
+//! `.npy` headers stating sizes the file does not have (huge or overflowing `NAXISn`
+//! products, `GCOUNT = 0`, huge `PCOUNT`, bad `BITPIX`, nested tuples, header lengths past
+//! the end), cut at a random length and sometimes streamed through a FIFO. None holds a valid
+//! slope vector, so each must be a named error naming the file (exit 1 or 2): never a run
+//! (exit 0), a panic or an abort.
 
 mod common;
 
+use common::{fits_empty_primary, fits_header, fits_integer, mkfifo, npy_v2, Feeder};
 use proptest::prelude::*;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 use toml::Value;
 
@@ -137,5 +146,184 @@ proptest! {
         let _ = std::fs::remove_file(&config);
         let _ = std::fs::remove_file(&slopes);
         let _ = std::fs::remove_file(&out);
+    }
+}
+
+/// Header values that attack a size computation.
+const ATTACKS: [i128; 12] = [
+    -1,
+    (1 << 31) - 1,
+    1 << 32,
+    1 << 61,
+    1 << 62,
+    (1 << 63) - 1,
+    1 << 63,
+    1 << 64,
+    -(1 << 63),
+    4611686018427387905,
+    1 << 33,
+    1 << 40,
+];
+const BITPIX: [i128; 9] = [8, 16, 32, 64, -32, -64, 0, -17, 1 << 40];
+
+/// A header size: small (0 to 3: products of at most 3^4, never the slope count, so no
+/// generated file is a valid slope vector) or an attack, half and half.
+fn size(p: &mut Picks) -> i128 {
+    if p.below(2) == 0 {
+        p.below(4) as i128
+    } else {
+        p.of(&ATTACKS)
+    }
+}
+
+/// Picks from `choices` in turn (wrapping), so one generated vector drives a whole case.
+struct Picks<'a>(&'a [u64], usize);
+
+impl Picks<'_> {
+    fn next(&mut self) -> u64 {
+        self.1 += 1;
+        self.0[(self.1 - 1) % self.0.len()]
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+    fn of<T: Copy>(&mut self, items: &[T]) -> T {
+        items[self.below(items.len())]
+    }
+}
+
+/// A FITS file whose header states attacking sizes, with up to 3 KiB of data and cut at a
+/// random length.
+fn hostile_fits(p: &mut Picks) -> Vec<u8> {
+    let axes: Vec<i128> = (0..1 + p.below(4)).map(|_| size(p)).collect();
+    let mut cards = Vec::new();
+    let in_extension = p.below(2) == 0;
+    if in_extension {
+        cards.push(format!("XTENSION= '{:<8}'", p.of(&["IMAGE", "BINTABLE", "TABLE", "OTHER"])));
+    } else {
+        cards.push("SIMPLE  =                    T".into());
+    }
+    cards.push(fits_integer("BITPIX", p.of(&BITPIX)));
+    cards.push(fits_integer("NAXIS", if p.below(8) == 0 { size(p) } else { axes.len() as i128 }));
+    for (i, &n) in axes.iter().enumerate() {
+        cards.push(fits_integer(&format!("NAXIS{}", i + 1), n));
+    }
+    if in_extension {
+        for keyword in ["PCOUNT", "GCOUNT"] {
+            if p.below(4) != 0 {
+                cards.push(fits_integer(keyword, size(p)));
+            }
+        }
+    }
+    let mut file = if in_extension { fits_empty_primary() } else { Vec::new() };
+    file.extend(fits_header(&cards.iter().map(String::as_str).collect::<Vec<_>>()));
+    file.extend((0..p.below(3 * 1024)).map(|i| i as u8));
+    let keep = file.len() - p.below(file.len().min(4000));
+    file.truncate(keep);
+    file
+}
+
+/// A `.npy` file whose header attacks the parser: nested tuples, huge shapes, a header
+/// length past the end or beyond the bound, another dtype; up to 3 KiB of data.
+fn hostile_npy(p: &mut Picks) -> Vec<u8> {
+    let shape = match p.below(3) {
+        0 => format!("{}{}", "(".repeat(p.below(40_000)), ")".repeat(p.below(40_000))),
+        1 => {
+            format!("({})", (0..p.below(70)).map(|_| size(p).unsigned_abs().to_string() + ",").collect::<String>())
+        }
+        _ => format!("({},)", p.next()),
+    };
+    let descr = p.of(&["<f4", ">f8", "<i4", "|b1", "O", "<c16"]);
+    let fortran = p.of(&["True", "False", "1"]);
+    let header = format!("{{'descr': '{descr}', 'fortran_order': {fortran}, 'shape': {shape}, }}\n");
+    let claimed = match p.below(4) {
+        0 => header.len() as u32,
+        1 => header.len() as u32 + p.below(100) as u32,
+        2 => p.of(&[0, 1, 65_536, 65_537, u32::MAX]),
+        _ => (header.len() as u32).saturating_sub(p.below(100) as u32),
+    };
+    let mut file = npy_v2(claimed, header.as_bytes());
+    file[6] = p.of(&[2, 2, 2, 1, 3, 4]);
+    file.extend((0..p.below(3 * 1024)).map(|i| i as u8));
+    file
+}
+
+/// What a hostile case gives the command: a path, and a writer to keep alive for a FIFO.
+fn hostile_input(p: &mut Picks, dir: &Path, case: u32, scenario: bool) -> (PathBuf, Option<Feeder>) {
+    let extension = if scenario { "toml" } else { p.of(&["fits", "npy"]) };
+    let path = dir.join(format!("hostile-{case}.{extension}"));
+    let _ = std::fs::remove_file(&path);
+    let device = p.of(&["/dev/zero", "/dev/urandom"]);
+    // Crafted headers five times in eight, devices, FIFOs fed forever and sparse files once each.
+    match p.below(8) {
+        // A device under the name.
+        0 => {
+            std::os::unix::fs::symlink(device, &path).expect("symlink");
+            (path, None)
+        }
+        // A FIFO fed forever.
+        1 => {
+            mkfifo(&path);
+            let command = p.of(&["cat /dev/zero", "cat /dev/urandom", "yes 'x = 1'", "yes SIMPLE"]);
+            let feeder = Feeder::start(&path, command);
+            (path, Some(feeder))
+        }
+        // A sparse regular file beyond the bound.
+        2 => {
+            let bound: u64 = if scenario { 4 << 20 } else { 4 << 30 };
+            let size = bound + 1 + p.next() % (1 << 36);
+            std::fs::File::create(&path).and_then(|f| f.set_len(size)).expect("sparse file");
+            (path, None)
+        }
+        // A crafted header, as a file or through a FIFO that ends.
+        _ => {
+            let bytes = match (scenario, extension) {
+                (true, _) => (0..p.below(1 << 16)).map(|_| p.next() as u8).collect(),
+                (false, "fits") => hostile_fits(p),
+                _ => hostile_npy(p),
+            };
+            if p.below(3) == 0 {
+                let source = dir.join(format!("hostile-{case}.bytes"));
+                std::fs::write(&source, bytes).expect("write");
+                mkfifo(&path);
+                let feeder = Feeder::start(&path, &format!("cat '{}'", source.display()));
+                (path, Some(feeder))
+            } else {
+                std::fs::write(&path, bytes).expect("write");
+                (path, None)
+            }
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, failure_persistence: None, ..ProptestConfig::default() })]
+
+    #[test]
+    fn a_hostile_file_gives_a_named_error(choices in prop::collection::vec(any::<u64>(), 24), scenario in any::<bool>(), case in any::<u32>()) {
+        let (text, _, dir) = fixture();
+        let config = dir.join(format!("hostile-config-{case}.toml"));
+        std::fs::write(&config, &text).expect("write");
+        let out = dir.join(format!("hostile-out-{case}.fits"));
+        let mut picks = Picks(&choices, 0);
+        let (input, feeder) = hostile_input(&mut picks, &dir, case, scenario);
+        let (c, i, o) = (config.to_str().expect("utf-8"), input.to_str().expect("utf-8"), out.to_str().expect("utf-8"));
+        let args: Vec<&str> = if scenario {
+            vec!["footprint", "--config", i]
+        } else {
+            vec!["reconstruct", "--config", c, "--slopes", i, "--out", o]
+        };
+        let result = run(&args);
+        drop(feeder);
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        if std::env::var_os("FEWHA_FUZZ_VERBOSE").is_some() { eprintln!("{args:?} -> {:?}: {}", result.status.code(), stderr.trim_end()); }
+        prop_assert!(matches!(result.status.code(), Some(1 | 2)), "{args:?}: exit {:?}\n{stderr}", result.status.code());
+        prop_assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+        prop_assert!(stderr.starts_with(&format!("fewha: {i}: ")), "{args:?}: the file is not named: {stderr}");
+        prop_assert_eq!(stderr.lines().count(), 1, "{:?}: {}", args, stderr);
+        prop_assert!(!out.exists(), "{args:?}: an output was written");
+        for path in [&config, &input, &dir.join(format!("hostile-{case}.bytes"))] {
+            let _ = std::fs::remove_file(path);
+        }
     }
 }

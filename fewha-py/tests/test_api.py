@@ -176,3 +176,65 @@ def test_the_gil_is_released_during_a_step():
     # Without the GIL released, the counting thread would get only the interpreter's switch
     # interval between steps; with it, it runs throughout the steps.
     assert len(during) > 1000, f"{len(during)} ticks during {end - start:.3f} s of steps"
+
+
+def test_scenario_files_that_never_end_or_exceed_the_bound_are_refused(tmp_path, ltao):
+    """Issue 30, class 4: `Scenario.from_file` and `Scenario(path)` read at most 4 MiB.
+
+    A device or a FIFO fed forever is read to the bound and refused naming it, a regular file
+    over it by its size (unread); a FIFO that ends is read like a file, a directory is an
+    OSError. The refusals are ConfigurationError (a ValueError), as for other bad content.
+    """
+    import os
+
+    bound = "more than 4 MiB: not a scenario file"
+    for device in ["/dev/zero", "/dev/urandom"]:
+        with pytest.raises(fewha.ConfigurationError) as e:
+            fewha.Scenario.from_file(device)
+        assert str(e.value) == f"{device}: {bound}"
+        with pytest.raises(fewha.ConfigurationError) as e:
+            fewha.Scenario(device)
+        assert str(e.value) == f"{device}: {bound}"
+
+    over = tmp_path / "over.toml"
+    with open(over, "wb") as f:
+        f.truncate((4 << 20) + 1)
+    with pytest.raises(fewha.ConfigurationError) as e:
+        fewha.Scenario.from_file(over)
+    assert str(e.value) == f"{over}: 4194305 bytes, {bound}"
+
+    def fed(name, write):
+        """A FIFO whose writer thread runs `write(file)` until the reader closes it."""
+        fifo = tmp_path / name
+        os.mkfifo(fifo)
+
+        def writer():
+            try:
+                with open(fifo, "wb") as f:
+                    write(f)
+            except BrokenPipeError:
+                pass
+
+        thread = threading.Thread(target=writer, daemon=True)
+        thread.start()
+        return fifo, thread
+
+    def endless(f):
+        while True:
+            f.write(b"# an endless comment\n" * 4096)
+
+    fifo, thread = fed("endless.toml", endless)
+    with pytest.raises(fewha.ConfigurationError) as e:
+        fewha.Scenario.from_file(fifo)
+    assert str(e.value) == f"{fifo}: {bound}"
+    thread.join(timeout=10)
+    assert not thread.is_alive()
+
+    text = ltao.to_toml().encode()
+    fifo, thread = fed("piped.toml", lambda f: f.write(text))
+    assert fewha.Scenario.from_file(fifo).slope_count == ltao.slope_count
+    thread.join(timeout=10)
+
+    with pytest.raises(OSError):
+        fewha.Scenario.from_file(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["endless.toml", "over.toml", "piped.toml"]

@@ -1,5 +1,7 @@
 """The Python API: scenario geometry, step results, state and layers, bad input."""
 
+import os
+import subprocess
 import threading
 import time
 import warnings
@@ -185,8 +187,6 @@ def test_scenario_files_that_never_end_or_exceed_the_bound_are_refused(tmp_path,
     over it by its size (unread); a FIFO that ends is read like a file, a directory is an
     OSError. The refusals are ConfigurationError (a ValueError), as for other bad content.
     """
-    import os
-
     bound = "more than 4 MiB: not a scenario file"
     for device in ["/dev/zero", "/dev/urandom"]:
         with pytest.raises(fewha.ConfigurationError) as e:
@@ -203,38 +203,32 @@ def test_scenario_files_that_never_end_or_exceed_the_bound_are_refused(tmp_path,
         fewha.Scenario.from_file(over)
     assert str(e.value) == f"{over}: 4194305 bytes, {bound}"
 
-    def fed(name, write):
-        """A FIFO whose writer thread runs `write(file)` until the reader closes it."""
+    def fed(name, command):
+        """A FIFO with `command` writing into it: a process of its own, since the reader holds
+        the GIL while it waits in open() for a writer."""
         fifo = tmp_path / name
         os.mkfifo(fifo)
+        writer = subprocess.Popen(["sh", "-c", f'exec {command} > "$0"', str(fifo)], stderr=subprocess.DEVNULL)
+        return fifo, writer
 
-        def writer():
-            try:
-                with open(fifo, "wb") as f:
-                    write(f)
-            except BrokenPipeError:
-                pass
+    fifo, writer = fed("endless.toml", "yes '# an endless comment'")
+    try:
+        with pytest.raises(fewha.ConfigurationError) as e:
+            fewha.Scenario.from_file(fifo)
+        assert str(e.value) == f"{fifo}: {bound}"
+    finally:
+        writer.kill()
+        writer.wait()
 
-        thread = threading.Thread(target=writer, daemon=True)
-        thread.start()
-        return fifo, thread
-
-    def endless(f):
-        while True:
-            f.write(b"# an endless comment\n" * 4096)
-
-    fifo, thread = fed("endless.toml", endless)
-    with pytest.raises(fewha.ConfigurationError) as e:
-        fewha.Scenario.from_file(fifo)
-    assert str(e.value) == f"{fifo}: {bound}"
-    thread.join(timeout=10)
-    assert not thread.is_alive()
-
-    text = ltao.to_toml().encode()
-    fifo, thread = fed("piped.toml", lambda f: f.write(text))
-    assert fewha.Scenario.from_file(fifo).slope_count == ltao.slope_count
-    thread.join(timeout=10)
+    source = tmp_path / "source.toml"
+    source.write_text(ltao.to_toml())
+    fifo, writer = fed("piped.toml", f"cat '{source}'")
+    try:
+        assert fewha.Scenario.from_file(fifo).slope_count == ltao.slope_count
+    finally:
+        writer.kill()
+        writer.wait()
 
     with pytest.raises(OSError):
         fewha.Scenario.from_file(tmp_path)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["endless.toml", "over.toml", "piped.toml"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["endless.toml", "over.toml", "piped.toml", "source.toml"]

@@ -177,6 +177,11 @@ pub fn simulate(
     let rows = TelemetryRows { kept: t.len(), dropped: t.dropped(), every: t.keep().every };
     let mut summary = Summary::of_run(scenario.name.clone(), &s, &result, Some(rows)).map_err(errors::core)?;
     summary.budget = error_budget;
+    // A figure that was not measured is None in the summary; the run says so.
+    if let Some(why) = &summary.not_measured {
+        let message = format!("fewha.simulate: the figures are not measured: {why}");
+        py.import("warnings")?.call_method1("warn", (message, py.get_type::<pyo3::exceptions::PyRuntimeWarning>()))?;
+    }
     let json = py.import("json")?;
     let summary_dict: Bound<'_, PyDict> = json.getattr("loads")?.call1((to_json(&summary),))?.cast_into()?;
 

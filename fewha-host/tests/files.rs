@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use fewha_core::config::{Levels, LoopMode, Regularization, Wavelet};
 use fewha_host::files::fits::{self, Card, ImageHdu, BLOCK, CARD};
-use fewha_host::files::scenario::{from_toml, to_toml};
+use fewha_host::files::scenario::{from_toml, parse, to_toml};
 use fewha_host::files::{npy, read_vector, OutputDir, Problem, TEMPORARY_PREFIX};
 use fewha_host::output::summary::{ConfigurationSummary, FieldMeans, ProbeRecord, TimeStats};
 use fewha_host::output::{self, Keep, Summary, Telemetry, TelemetryLayout};
@@ -40,6 +40,8 @@ fn every_builtin_scenario_round_trips_exactly() {
     }
 }
 
+/// The variants round-trip through `parse` (the schema, without the range checks: the MOAO
+/// directions here do not match the mirrors, which `from_toml` refuses).
 #[test]
 fn variants_round_trip() {
     let mut s = scenario("maory").unwrap();
@@ -49,7 +51,7 @@ fn variants_round_trip() {
     s.reconstructor.basis.levels = Levels::Fixed(3);
     s.reconstructor.basis.wavelet = Wavelet::Db1;
     s.reconstructor.control.loop_mode = LoopMode::Open;
-    s.simulation.seed = u64::MAX - 7;
+    s.simulation.seed = i64::MAX as u64;
     // Values made in the file's units read back exactly.
     s.simulation.wavelengths = vec![1.65 / 1e6];
     s.simulation.lgs_jitter = 0.0;
@@ -61,16 +63,17 @@ fn variants_round_trip() {
     assert!(text.contains("loop = \"open\""), "{text}");
     assert!(text.contains("wavelength_um = 1.65"), "{text}");
     assert!(text.contains("probes_arcsec = [[2.5, -7.0]]"), "{text}");
-    assert!(from_toml(&text).unwrap() == s);
+    assert!(text.contains("seed = 9223372036854775807"), "{text}");
+    assert!(parse(&text).unwrap() == s);
     // Several wavelengths are a list; the atmosphere's name travels with it.
     s.simulation.wavelengths = fewha_host::sim::settings::K_H_J.to_vec();
     s.simulation.atmosphere.name = "a test profile".into();
     let text = to_toml(&s);
     assert!(text.contains("wavelengths_um = [2.2, 1.65, 1.25]"), "{text}");
     assert!(text.contains("name = \"a test profile\""), "{text}");
-    assert!(from_toml(&text).unwrap() == s);
+    assert!(parse(&text).unwrap() == s);
     let both = text.replacen("wavelengths_um", "wavelength_um = 2.2\nwavelengths_um", 1);
-    assert!(from_toml(&both).is_err_and(|e| e.to_string().contains("exactly one of wavelength_um and wavelengths_um")));
+    assert!(parse(&both).is_err_and(|e| e.to_string().contains("exactly one of wavelength_um and wavelengths_um")));
 }
 
 /// The distance in ulps of two finite f64 of the same sign.
@@ -101,7 +104,8 @@ fn any_direction_round_trips() {
         s.simulation.lgs_jitter = r.abs();
         s.simulation.wavelengths = vec![1e-6 * (0.5 + 2.0 * next())];
         s.simulation.atmosphere.layers[0].wind_direction = 6.2 * next();
-        let back = from_toml(&to_toml(&s)).unwrap();
+        // `parse`: the jitter here reaches 200 arcsec, beyond the checked range.
+        let back = parse(&to_toml(&s)).unwrap();
         assert!(back.reconstructor == s.reconstructor);
         let (a, b) = (&back.simulation, &s.simulation);
         assert!(ulps(a.probes[0][0], b.probes[0][0]) <= 1 && ulps(a.probes[0][1], b.probes[0][1]) <= 1);
@@ -725,4 +729,48 @@ fn every_hdu_sums_to_all_ones_under_its_checksum() {
         assert!(header.contains("DATASUM ="));
         assert_eq!(sum(hdu), 0xffff_ffff, "HDU checksum");
     }
+}
+
+// ---- scenario values: the key as written, the value in its unit, the range (issue 30) ----
+
+/// The message of the scenario `text` (from `from_toml`), which must be a value error.
+fn value_error(text: &str) -> String {
+    match from_toml(text) {
+        Err(e) => match e.problem() {
+            Problem::Structure(m) => m.clone(),
+            other => panic!("not a value error: {other}"),
+        },
+        Ok(_) => panic!("should be refused"),
+    }
+}
+
+/// Class 10: a negative seed is refused with the key and the range, where it used to be read
+/// as 2^64 - 1; the largest accepted one reads back exactly.
+#[test]
+fn negative_seeds_are_refused_with_the_range() {
+    let text = ltao_text();
+    assert_eq!(
+        value_error(&text.replacen("seed = 1", "seed = -1", 1)),
+        "simulation.seed: is -1; accepted: [0, 9223372036854775807]"
+    );
+    let top = from_toml(&text.replacen("seed = 1", "seed = 9223372036854775807", 1)).unwrap();
+    assert_eq!(top.simulation.seed, i64::MAX as u64);
+}
+
+/// `from_toml` checks what `parse` only reads: a value out of its physical range.
+#[test]
+fn from_toml_checks_what_parse_reads() {
+    let text = ltao_text().replacen("lgs_jitter_arcsec = 0.1", "lgs_jitter_arcsec = -1.0", 1);
+    assert!(parse(&text).is_ok());
+    assert_eq!(value_error(&text), "simulation.lgs_jitter_arcsec: is -1 arcsec; accepted: [0, 10] arcsec");
+}
+
+/// The structural messages name the key first, as the value messages do, counting the tables
+/// from 1.
+#[test]
+fn structural_messages_name_the_key_first() {
+    let m = value_error(&ltao_text().replacen("height = 90000.0\n", "", 1));
+    assert_eq!(m, "wfs[1].height: missing; a laser guide star needs it (m)");
+    let m = value_error(&ltao_text().replacen("alpha_scale = 1.0", "alpha_scale = 1.0\nalpha = 2.0", 1));
+    assert_eq!(m, "solver: give exactly one of alpha_scale and alpha, not both");
 }

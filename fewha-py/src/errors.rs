@@ -1,8 +1,9 @@
 //! The Python exceptions of fewha and the conversions of every Rust error into one of them.
 //!
 //! - `fewha.ConfigurationError` (a `ValueError`): a configuration or scenario value the core or
-//!   the simulation checks refuse; its `field` attribute is the path the Rust error names
-//!   (`control.gain`, `simulation.atmosphere.r0`, `wfs[2].noise_sigma`);
+//!   the simulation checks refuse; its `field` attribute is the scenario file's key as the
+//!   file writes it (`control.gain`, `simulation.atmosphere.r0`, `wfs[2].noise_sigma`, tables
+//!   counted from 1);
 //! - `OSError`: a scenario file the system could not read;
 //! - `fewha.DeviceError` (a `RuntimeError`): the GPU could not be opened or failed;
 //! - `ValueError`: a wrong argument of a call (length, dtype, shape), with the argument named.
@@ -45,11 +46,22 @@ pub fn core(e: fewha_core::Error) -> PyErr {
     configuration(core_field(&e), e.to_string())
 }
 
+/// A core error of `preset`'s configuration (its validation or its plan's build), in the
+/// scenario file's keys.
+pub fn core_of(e: &fewha_core::Error, preset: &fewha_host::presets::Preset) -> PyErr {
+    setting(fewha_host::sim::check::core_error(e, preset))
+}
+
 /// A scenario file or text that cannot be used: `OSError` when it could not be read, else a
 /// `ConfigurationError`.
 pub fn file(e: FileError) -> PyErr {
     match e.problem() {
         Problem::Io { .. } => PyOSError::new_err(e.to_string()),
+        // A scenario's value and structure errors are `KEY: reason`.
+        Problem::Structure(m) => {
+            let key = m.split_once(": ").map(|(k, _)| k).filter(|k| !k.contains(' ')).map(str::to_string);
+            configuration(key, e.to_string())
+        }
         _ => configuration(None, e.to_string()),
     }
 }

@@ -77,15 +77,20 @@ impl Reconstructor {
     #[new]
     #[pyo3(signature = (scenario, executor = "serial", threads = None))]
     fn new(py: Python<'_>, scenario: &Scenario, executor: &str, threads: Option<usize>) -> PyResult<Self> {
+        // The thread count first, before anything is allocated or started; the same bound
+        // as the CLI's `bench --threads`.
+        let most = fewha_host::executor::MAX_THREADS;
+        if let Some(t) = threads.filter(|t| !(1..=most).contains(t)) {
+            return Err(PyValueError::new_err(format!("threads: is {t}; accepted: [1, {most}]")));
+        }
         let preset = scenario.inner.reconstructor.clone();
+        fewha_host::sim::check::check_reconstructor(&preset).map_err(errors::setting)?;
         let cfg = preset.config();
-        cfg.validate().map_err(errors::core)?;
-        let storage = Storage::new(&cfg).map_err(errors::core)?;
+        let storage = Storage::new(&cfg).map_err(|e| errors::core_of(&e, &preset))?;
         let mirror_sides = preset.dms.iter().map(|d| d.actuators as usize).collect();
         let slope_count = cfg.slope_len();
-        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get()).min(most);
         let threads = match (executor, threads) {
-            (_, Some(0)) => return Err(PyValueError::new_err("threads: must be at least 1")),
             ("threads", t) => t.unwrap_or(cores),
             (_, _) => 1,
         };
@@ -99,7 +104,7 @@ impl Reconstructor {
                 }
                 .try_build()
             })
-            .map_err(errors::core)?;
+            .map_err(|e| errors::core_of(&e, &scenario.inner.reconstructor))?;
         let regions = engine.with_reconstructor(|r| r.plan().layout().state);
         let (backend, name) = match executor {
             "serial" => (Backend::Serial, "serial"),

@@ -22,7 +22,8 @@ pub fn centred(n: usize, spacing: f64) -> Vec<f64> {
 /// Make one with `Scenario.preset("maory")`, `Scenario.from_file(path)` or
 /// `Scenario.from_toml(text)`; `Scenario(x)` takes a preset name or a path. Every value is
 /// checked when it is made: a value out of range raises `fewha.ConfigurationError` naming its
-/// field (`control.gain`, `simulation.atmosphere.r0`).
+/// key as the file writes it (`control.gain`, `simulation.atmosphere.r0`, `dms[3].height`,
+/// tables counted from 1), the value in the key's unit and the accepted range.
 ///
 /// Units: heights and lengths in metres, directions in arcseconds, noise in nm of optical
 /// path difference across a subaperture; slopes and commands in nm.
@@ -33,9 +34,9 @@ pub struct Scenario {
 }
 
 impl Scenario {
-    /// Checks the whole scenario as every command of the CLI does.
+    /// Checks the whole scenario as every command of the CLI does (the reconstructor's ranges,
+    /// the core's validation and the simulation's settings, in the file's keys).
     fn checked(name: String, inner: HostScenario) -> PyResult<Self> {
-        inner.reconstructor.config().validate().map_err(errors::core)?;
         fewha_host::sim::check::check(&inner).map_err(errors::setting)?;
         Ok(Self { name, inner })
     }
@@ -76,7 +77,8 @@ impl Scenario {
     /// A scenario from TOML text.
     #[staticmethod]
     fn from_toml(text: &str) -> PyResult<Self> {
-        let s = toml_file::from_toml(text).map_err(errors::file)?;
+        // `parse`, then the checks: a value error keeps its key in `field`.
+        let s = toml_file::parse(text).map_err(errors::file)?;
         Self::checked("<string>".to_string(), s)
     }
 

@@ -160,7 +160,10 @@ pub fn simulate(
                 run_within(&s, &mut watch, None).map(|r| (r, None))
             }
         })
-        .map_err(errors::run)?;
+        .map_err(|e| match e {
+            fewha_host::sim::run::RunError::Core(c) => errors::core_of(&c, &s.reconstructor),
+            other => errors::run(other),
+        })?;
     if watch.stop() && !keep_partial {
         return Err(PyKeyboardInterrupt::new_err(format!(
             "the simulation was interrupted after {} of {} steps (keep_partial=True returns what was measured)",

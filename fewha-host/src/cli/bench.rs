@@ -28,7 +28,7 @@ pub(super) struct BenchArgs {
     #[command(flatten)]
     sizing: SizingArgs,
     /// Threads of the thread pool or team (default: all cores).
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=crate::executor::MAX_THREADS as u64))]
     threads: Option<u64>,
     /// serial, rayon, team or gpu (the GPU executor needs the `gpu` feature, on by default).
     #[arg(long, value_enum, default_value = "rayon")]

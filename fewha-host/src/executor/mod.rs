@@ -16,3 +16,8 @@ mod team;
 
 pub use pool::{GlobalPool, InPool, Rayon};
 pub use team::{Team, TeamError};
+
+/// Most threads a [`Team`] is asked for, by the CLI (`bench --threads`) and by Python
+/// (`Reconstructor(..., threads=)`), checked before any thread starts: far beyond the cores
+/// of any machine this runs on, far below a process's thread limit.
+pub const MAX_THREADS: usize = 1024;

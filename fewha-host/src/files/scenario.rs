@@ -30,8 +30,11 @@
 //! Every key is required (the printed presets are the templates), except `height` of a
 //! natural guide star (forbidden) and the mode's direction keys of the modes that do not use
 //! them (forbidden). Unknown keys are errors that name the key; syntax errors carry the TOML
-//! parser's line and column. Physics (positive sizes, footprints inside grids, ...) is not
-//! checked here: the core's `Config::validate` does that.
+//! parser's line and column. [`from_toml`] then checks every value
+//! ([`crate::sim::check::check`]: physical ranges, the core's validation, the simulation's
+//! settings), so that each error names the key as this file writes it, with the tables of
+//! an array counted from 1 (`wfs[1].height` is the first `[[wfs]]`'s), the value in the
+//! key's unit and the accepted range; [`parse`] reads without those checks.
 //!
 //! # Exact round trip
 //!
@@ -41,8 +44,9 @@
 //! stored value exactly, so `30.0` arcsec reads back as the very f32 radians the preset
 //! holds. For an f64 quantity a few values have no such decimal (the user unit's f64 grid is
 //! coarser than the SI one in some binades); then the nearest is written and that field reads
-//! back within 1 ulp. The seed is a TOML integer (i64): seeds of 2^63 and above are written as
-//! their two's-complement negative and read back exactly.
+//! back within 1 ulp. The seed is a TOML integer, 0 to 2^63 - 1 (a negative one is refused; a
+//! stored seed of 2^63 or above, which the checks refuse, would be written as its
+//! two's-complement negative).
 
 use std::fmt;
 use std::path::Path;
@@ -72,10 +76,20 @@ const HEADER: &str = "\
 # noise_sigma in nm of optical path difference per subaperture; r0 at 500 nm.
 ";
 
-/// Parses a scenario from TOML text. Errors name the key (unknown or missing) or carry the
-/// parser's line and column; structural problems (e.g. both `alpha` and `alpha_scale`) name
-/// the section. No physics is checked.
+/// Reads a scenario from TOML text and checks every value ([`crate::sim::check::check`]).
+/// Errors name the key (unknown or missing) or carry the parser's line and column; the
+/// structural problems (e.g. both `alpha` and `alpha_scale`) and the values out of range are
+/// [`Problem::Structure`], `KEY: reason`, with the key as the file writes it.
 pub fn from_toml(text: &str) -> Result<Scenario, FileError> {
+    let scenario = parse(text)?;
+    crate::sim::check::check(&scenario).map_err(|e| FileError::new(Problem::Structure(e.to_string())))?;
+    Ok(scenario)
+}
+
+/// Parses a scenario from TOML text without checking its values' ranges (the schema, the
+/// structure and the seed's sign only): for round trips of any value, and for callers that
+/// check with [`crate::sim::check::check`] themselves.
+pub fn parse(text: &str) -> Result<Scenario, FileError> {
     let document: Document = toml::from_str(text).map_err(|e| FileError::new(Problem::Toml(e.to_string())))?;
     document.into_scenario().map_err(|m| FileError::new(Problem::Structure(m)))
 }
@@ -426,7 +440,8 @@ fn same_f64(a: f64, b: f64) -> bool {
     a.to_bits() == b.to_bits() || a == b
 }
 
-fn arcsec_from_f32_radians(r: f32) -> f64 {
+/// The file's value of a stored quantity (the shortest decimal that reads back to it).
+pub(crate) fn arcsec_from_f32_radians(r: f32) -> f64 {
     shortest(r as f64 / ARCSEC, r, f32_radians_from_arcsec, same_f32)
 }
 
@@ -434,7 +449,8 @@ fn f32_radians_from_arcsec(a: f64) -> f32 {
     (a * ARCSEC) as f32
 }
 
-fn arcsec_from_radians(r: f64) -> f64 {
+/// The file's value of a stored quantity (the shortest decimal that reads back to it).
+pub(crate) fn arcsec_from_radians(r: f64) -> f64 {
     shortest(r / ARCSEC, r, radians_from_arcsec, same_f64)
 }
 
@@ -442,7 +458,8 @@ fn radians_from_arcsec(a: f64) -> f64 {
     a * ARCSEC
 }
 
-fn micrometres_from_metres(m: f64) -> f64 {
+/// The file's value of a stored quantity (the shortest decimal that reads back to it).
+pub(crate) fn micrometres_from_metres(m: f64) -> f64 {
     shortest(m * 1e6, m, metres_from_micrometres, same_f64)
 }
 
@@ -450,7 +467,8 @@ fn metres_from_micrometres(um: f64) -> f64 {
     um / 1e6
 }
 
-fn degrees_from_radians(r: f64) -> f64 {
+/// The file's value of a stored quantity (the shortest decimal that reads back to it).
+pub(crate) fn degrees_from_radians(r: f64) -> f64 {
     shortest(r.to_degrees(), r, f64::to_radians, same_f64)
 }
 
@@ -595,11 +613,14 @@ impl Document {
             let guide_star = match (w.guide_star, w.height) {
                 (GuideStarKind::Laser, Some(height)) => GuideStar::Laser { height },
                 (GuideStarKind::Laser, None) => {
-                    return Err(format!("[[wfs]] number {}: a laser guide star needs `height` (metres)", i + 1))
+                    return Err(format!("wfs[{}].height: missing; a laser guide star needs it (m)", i + 1))
                 }
                 (GuideStarKind::Natural, None) => GuideStar::Natural,
                 (GuideStarKind::Natural, Some(_)) => {
-                    return Err(format!("[[wfs]] number {}: `height` is only for guide_star = \"laser\"", i + 1))
+                    return Err(format!(
+                        "wfs[{}].height: is given for a natural guide star; accepted: only with guide_star = \"laser\"",
+                        i + 1
+                    ))
                 }
             };
             wfs.push(Wfs {
@@ -631,60 +652,61 @@ impl Document {
                 })
             }
             (ModeKind::McaoFit, ..) => {
-                return Err("[mode]: kind = \"mcao-fit\" needs directions_arcsec, weights and fit_iterations".into())
+                return Err("mode: kind = \"mcao-fit\" needs directions_arcsec, weights and fit_iterations".into())
             }
             (_, _, None, None) => None,
-            _ => return Err("[mode]: weights and fit_iterations are only for kind = \"mcao-fit\"".into()),
+            _ => return Err("mode: weights and fit_iterations are only for kind = \"mcao-fit\"".into()),
         };
         let mode = match (m.kind, m.direction_arcsec, m.directions_arcsec) {
             (ModeKind::McaoFit, _, _) => match fitting {
                 Some(fit) => PresetMode::McaoFit(fit),
                 None => {
-                    return Err("[mode]: kind = \"mcao-fit\" needs directions_arcsec, weights and fit_iterations".into())
+                    return Err("mode: kind = \"mcao-fit\" needs directions_arcsec, weights and fit_iterations".into())
                 }
             },
             (ModeKind::Mcao, None, None) => PresetMode::Mcao,
             (ModeKind::Mcao, _, _) => {
-                return Err("[mode]: kind = \"mcao\" takes no direction_arcsec or directions_arcsec".into())
+                return Err("mode: kind = \"mcao\" takes no direction_arcsec or directions_arcsec".into())
             }
             (ModeKind::Ltao, Some(d), None) => PresetMode::Ltao(pair32(d)),
             (ModeKind::Ltao, None, _) => {
-                return Err("[mode]: kind = \"ltao\" needs direction_arcsec = [x, y] (arcsec)".into())
+                return Err("mode: kind = \"ltao\" needs direction_arcsec = [x, y] (arcsec)".into())
             }
             (ModeKind::Ltao, Some(_), Some(_)) => {
-                return Err("[mode]: kind = \"ltao\" takes direction_arcsec, not directions_arcsec".into())
+                return Err("mode: kind = \"ltao\" takes direction_arcsec, not directions_arcsec".into())
             }
             (ModeKind::Moao, None, Some(ds)) if !ds.is_empty() => {
                 PresetMode::Moao(ds.into_iter().map(pair32).collect())
             }
             (ModeKind::Moao, None, _) => {
                 return Err(
-                    "[mode]: kind = \"moao\" needs directions_arcsec = [[x, y], ...] with one direction per mirror"
+                    "mode: kind = \"moao\" needs directions_arcsec = [[x, y], ...] with one direction per mirror"
                         .into(),
                 )
             }
             (ModeKind::Moao, Some(_), _) => {
-                return Err("[mode]: kind = \"moao\" takes directions_arcsec, not direction_arcsec".into())
+                return Err("mode: kind = \"moao\" takes directions_arcsec, not direction_arcsec".into())
             }
         };
         let s = self.solver;
         let regularization = match (s.alpha_scale, s.alpha) {
             (Some(scale), None) => Regularization::Physical { scale },
             (None, Some(alpha)) => Regularization::Fixed(alpha),
-            (Some(_), Some(_)) => return Err("[solver]: give exactly one of alpha_scale and alpha, not both".into()),
-            (None, None) => {
-                return Err("[solver]: give one of alpha_scale (times the physical default) or alpha".into())
-            }
+            (Some(_), Some(_)) => return Err("solver: give exactly one of alpha_scale and alpha, not both".into()),
+            (None, None) => return Err("solver: give one of alpha_scale (times the physical default) or alpha".into()),
         };
         let sim = self.simulation;
+        if sim.seed < 0 {
+            return Err(format!("simulation.seed: is {}; accepted: [0, {}]", sim.seed, i64::MAX));
+        }
         let wavelengths: Vec<f64> = match (sim.wavelength_um, sim.wavelengths_um) {
             (Some(w), None) => vec![metres_from_micrometres(w)],
             (None, Some(ws)) => ws.into_iter().map(metres_from_micrometres).collect(),
             (Some(_), Some(_)) => {
-                return Err("[simulation]: give exactly one of wavelength_um and wavelengths_um, not both".into())
+                return Err("simulation: give exactly one of wavelength_um and wavelengths_um, not both".into())
             }
             (None, None) => {
-                return Err("[simulation]: give wavelength_um = W or wavelengths_um = [W, ...] (micrometres)".into())
+                return Err("simulation: give wavelength_um = W or wavelengths_um = [W, ...] (micrometres)".into())
             }
         };
         // The true atmosphere's fractions are fractions of the whole C_n^2: they sum to 1. (This
@@ -692,7 +714,7 @@ impl Document {
         let total: f64 = sim.atmosphere.layers.iter().map(|l| l.fraction).sum();
         if sim.atmosphere.layers.is_empty() || !total.is_finite() || (total - 1.0).abs() > 1e-6 {
             return Err(format!(
-                "[[simulation.atmosphere.layers]]: the fractions must sum to 1 (they sum to {total}, over {} layers)",
+                "simulation.atmosphere.layers: the fraction values sum to {total} over {} tables; accepted: 1 within 1e-6",
                 sim.atmosphere.layers.len()
             ));
         }

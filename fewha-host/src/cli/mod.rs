@@ -254,9 +254,21 @@ fn load_scenario(args: &ScenarioArgs) -> Result<(String, Scenario), CliError> {
             (name.to_string(), scenario)
         }
     };
-    scenario.reconstructor.config().validate()?;
+    // Every value, the core's configuration included, named by its key in the file.
     crate::sim::check::check(&scenario)?;
     Ok((name, scenario))
+}
+
+/// A run's error, with a configuration error the plan found (a footprint outside its grid)
+/// named by the scenario file's keys.
+fn run_error(e: crate::sim::run::RunError, scenario: &Scenario) -> CliError {
+    match e {
+        crate::sim::run::RunError::Core(core) => CliError::usage(format!(
+            "invalid scenario: {}",
+            crate::sim::check::core_error(&core, &scenario.reconstructor)
+        )),
+        other => other.into(),
+    }
 }
 
 /// Runs the command line.

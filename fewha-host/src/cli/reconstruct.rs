@@ -22,7 +22,6 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     let scenario = scenario::read_file(&args.config)?;
     // The whole file is checked (as every command does) before anything is derived from it
     // (a zero iteration count would divide by 0), although only its reconstructor is used.
-    scenario.reconstructor.config().validate()?;
     crate::sim::check::check(&scenario)?;
     if let Some(t) = args.tolerance {
         if !(t > 0.0 && t < 1.0) {
@@ -61,7 +60,9 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     }
 
     let mut storage = Storage::new(&cfg)?;
-    let mut r = storage.build(cfg)?;
+    let mut r = storage.build(cfg).map_err(|e| {
+        CliError::usage(format!("invalid scenario: {}", crate::sim::check::core_error(&e, &scenario.reconstructor)))
+    })?;
     // ||b|| for the relative residual (open loop: b = W A^T C^-1 s).
     let rhs_norm = {
         let plan = r.plan();

@@ -136,9 +136,10 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let mut watch = Watch { bar, telemetry, log };
     let max_bytes = args.max_memory.map(|mib| mib.saturating_mul(1 << 20));
     let (result, budget) = if args.budget {
-        run_with_budget(&scenario, &mut watch, max_bytes, &|| STOP.load(Ordering::SeqCst))?
+        run_with_budget(&scenario, &mut watch, max_bytes, &|| STOP.load(Ordering::SeqCst))
+            .map_err(|e| super::run_error(e, &scenario))?
     } else {
-        (simulate(&scenario, &mut watch, max_bytes)?, None)
+        (simulate(&scenario, &mut watch, max_bytes).map_err(|e| super::run_error(e, &scenario))?, None)
     };
     watch.bar.finish_and_clear();
 

@@ -680,6 +680,8 @@ fn summary_json_round_trips() {
         steps_done: 300,
         complete: true,
         settle: 50,
+        bad_frames: 0,
+        not_measured: None,
         loop_rate_hz: 500.0,
         wavelength_um: 2.2,
         wavelengths_um: vec![2.2, 1.65],

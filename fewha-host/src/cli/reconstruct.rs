@@ -52,7 +52,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     // --force, a dangling link are refused now, not after the work).
     let out = OutputFile::prepare(&args.out, args.force)?;
     // Said once every input is accepted (an error comes first, alone).
-    if !args.cold && total % per_step != 0 {
+    if !args.cold && !total.is_multiple_of(per_step) {
         crate::note!(
             "fewha: note: --iterations {total}: {steps} warm-started steps of the configuration's {per_step} iterations run {} iterations (--cold runs exactly {total})",
             steps * per_step

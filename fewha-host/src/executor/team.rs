@@ -153,7 +153,7 @@ impl Shared {
                 return Some(epoch);
             }
             spins = spins.wrapping_add(1);
-            if spins % 256 == 0 && idle_since.elapsed() >= self.spin {
+            if spins.is_multiple_of(256) && idle_since.elapsed() >= self.spin {
                 spins = 0;
                 let mut guard = self.sleep.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
                 self.parked.fetch_add(1, Ordering::SeqCst);

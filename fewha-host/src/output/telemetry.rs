@@ -183,7 +183,7 @@ impl Telemetry {
         if let Some(r) = residual_rms_nm {
             assert_eq!(r.len(), self.layout.probes(), "telemetry: residuals per probe");
         }
-        if step % self.keep.every != 0 {
+        if !step.is_multiple_of(self.keep.every) {
             return false;
         }
         let mut row = if self.rows.len() >= self.keep.last {

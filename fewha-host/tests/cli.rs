@@ -40,10 +40,12 @@ fn sine_slopes(dir: &Path) -> PathBuf {
     slopes
 }
 
-/// `fewha reconstruct --config CONFIG --slopes SLOPES --out OUT` and `flags`.
+/// `fewha reconstruct --config CONFIG --slopes SLOPES --out OUT --force` and `flags` (tests
+/// here solve into the same file again; refusing an existing file is outputs.rs's test).
 fn reconstruct(config: &Path, slopes: &Path, out: &Path, flags: &[&str]) -> Output {
     let mut args = vec![
         "reconstruct",
+        "--force",
         "--config",
         config.to_str().expect("utf-8"),
         "--slopes",
@@ -551,7 +553,7 @@ fn memory_limits_are_the_users_choice_and_said() {
         "1",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("telemetry: every"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("telemetry: one row every 2 steps, keeping all 20 rows"), "{}", stderr(&o));
 }
 
 /// `reconstruct --tolerance` stops the warm-started steps at the relative residual asked

@@ -327,3 +327,184 @@ proptest! {
         }
     }
 }
+
+/// The slope vectors of the output fuzz: valid, overflowing, extreme but finite.
+fn extreme_slopes(kind: usize, n: usize) -> Vec<f32> {
+    (0..n)
+        .map(|i| {
+            let sine = ((i as f32) * 0.37).sin() * 50.0;
+            match kind {
+                0 => sine,
+                1 => 3e38,
+                2 => {
+                    if i % 2 == 0 {
+                        f32::MAX
+                    } else {
+                        -f32::MAX
+                    }
+                }
+                3 => {
+                    if i == n / 2 {
+                        1e38
+                    } else {
+                        sine
+                    }
+                }
+                4 => 1e-38,
+                5 => f32::from_bits(1),
+                _ => 0.0,
+            }
+        })
+        .collect()
+}
+
+/// What `--out` names in the output fuzz.
+const OUTPUT_KINDS: usize = 10;
+
+/// Makes output kind `kind` at `base` (a fresh name); returns the `--out` argument and, for a
+/// FIFO, the thread that reads it.
+fn output_target(kind: usize, base: &Path) -> (String, Option<std::thread::JoinHandle<Vec<u8>>>) {
+    use std::io::Read;
+    let s = |p: &Path| p.to_str().expect("utf-8").to_string();
+    match kind {
+        0 => (s(base), None),
+        1 => (s(&base.join("nested/deeper.fits")), None),
+        2 => {
+            std::fs::write(base, b"an existing file").expect("write");
+            (s(base), None)
+        }
+        3 => {
+            std::fs::create_dir(base).expect("mkdir");
+            (s(base), None)
+        }
+        4 => (format!("{}/", s(base)), None),
+        5 => {
+            std::os::unix::fs::symlink(base.with_file_name("missing").join("x.fits"), base).expect("symlink");
+            (s(base), None)
+        }
+        6 => {
+            std::fs::write(base.with_extension("target"), b"linked").expect("write");
+            std::os::unix::fs::symlink(base.with_extension("target"), base).expect("symlink");
+            (s(base), None)
+        }
+        7 => {
+            mkfifo(base);
+            let fifo = base.to_path_buf();
+            let reader = std::thread::spawn(move || {
+                let mut bytes = Vec::new();
+                // Opening blocks until fewha opens it for writing; a refused run never does, and
+                // the test opens it itself afterwards to release this thread.
+                if let Ok(mut f) = std::fs::File::open(&fifo) {
+                    let _ = f.read_to_end(&mut bytes);
+                }
+                bytes
+            });
+            (s(base), Some(reader))
+        }
+        8 => {
+            // A character device of its own (/dev/null's numbers), where mknod is allowed.
+            let made =
+                Command::new("mknod").args([&s(base), "c", "1", "3"]).status().map(|s| s.success()).unwrap_or(false);
+            if !made {
+                std::fs::write(base, b"an existing file").expect("write");
+            }
+            (s(base), None)
+        }
+        _ => {
+            std::fs::create_dir(base.with_extension("dir")).expect("mkdir");
+            std::os::unix::fs::symlink(base.with_extension("dir"), base).expect("symlink");
+            (s(base), None)
+        }
+    }
+}
+
+/// The kind of file `path` is (not following a link).
+fn file_kind(path: &Path) -> &'static str {
+    use std::os::unix::fs::FileTypeExt;
+    match std::fs::symlink_metadata(path) {
+        Err(_) => "missing",
+        Ok(m) if m.file_type().is_symlink() => "link",
+        Ok(m) if m.file_type().is_dir() => "directory",
+        Ok(m) if m.file_type().is_fifo() => "fifo",
+        Ok(m) if m.file_type().is_char_device() => "device",
+        Ok(_) => "file",
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 48, failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// `reconstruct` with every kind of output target, extreme finite slopes, and a standard
+    /// output that is normal, full or closed: a result (exit 0, a FITS file with finite data
+    /// where the target says) or a named error (exit 1 or 2); never a panic or a signal; a
+    /// FIFO, a device, a directory or a link stays what it was.
+    #[test]
+    fn any_output_target_slopes_and_stdout_give_a_result_or_a_named_error(target in 0..OUTPUT_KINDS, slopes in 0usize..7, stdout in 0usize..3, force in any::<bool>(), case in any::<u32>()) {
+        let (text, _, dir) = fixture();
+        let work = dir.join(format!("output-{case}"));
+        let _ = std::fs::remove_dir_all(&work);
+        std::fs::create_dir_all(&work).expect("mkdir");
+        let config = work.join("ltao.toml");
+        std::fs::write(&config, &text).expect("write");
+        let n = fewha_host::presets::scenario("ltao-small").expect("preset").reconstructor.config().slope_len();
+        let data: Vec<u8> = extreme_slopes(slopes, n).iter().flat_map(|v| v.to_le_bytes()).collect();
+        let input = work.join("s.npy");
+        std::fs::write(&input, common::npy("<f4", n, &data)).expect("write");
+        let base = work.join("out.fits");
+        let (out, reader) = output_target(target, &base);
+        let before = file_kind(&base);
+        let mut command = Command::new(env!("CARGO_BIN_EXE_fewha"));
+        command.args(["reconstruct", "--config", config.to_str().expect("utf-8"), "--slopes", input.to_str().expect("utf-8"), "--out", &out]);
+        if force {
+            command.arg("--force");
+        }
+        match stdout {
+            0 => command.stdout(std::process::Stdio::piped()),
+            1 => command.stdout(std::fs::OpenOptions::new().write(true).open("/dev/full").expect("/dev/full")),
+            _ => {
+                let (reader, writer) = std::io::pipe().expect("pipe");
+                drop(reader);
+                command.stdout(writer)
+            }
+        };
+        let o = command.stderr(std::process::Stdio::piped()).output().expect("run fewha");
+        if let Some(r) = reader {
+            // Release the reader of a FIFO fewha never opened: a non-blocking open for writing
+            // meets a reader still waiting in open(), and fails at once (ENXIO) when the reader
+            // has gone (O_NONBLOCK is 0o4000 on Linux).
+            use std::os::unix::fs::OpenOptionsExt;
+            let _ = std::fs::OpenOptions::new().write(true).custom_flags(0o4000).open(&base);
+            let bytes = r.join().expect("reader");
+            prop_assert!(o.status.code() != Some(0) || bytes.starts_with(b"SIMPLE  ="), "exit 0 but the FIFO got no FITS file");
+        }
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        let what = format!("target {target} ({before}), slopes {slopes}, stdout {stdout}, force {force}");
+        prop_assert!(matches!(o.status.code(), Some(0..=2)), "{what}: exit {:?}\n{stderr}", o.status.code());
+        prop_assert!(!stderr.contains("panicked"), "{what}: {stderr}");
+        let after = file_kind(&base);
+        let allowed: &[&str] = match (before, target) {
+            ("missing", 0) => &["missing", "file"],
+            ("missing", 1) => &["missing", "directory"],
+            _ => &[before],
+        };
+        prop_assert!(allowed.contains(&after), "{what}: the target was {before} and is {after}");
+        match o.status.code() {
+            Some(0) => {
+                // Only a normal or closed standard output ends well, and then with a real result.
+                prop_assert!(stdout != 1, "{what}: exit 0 with a full standard output");
+                let written = match target { 0 => Some(base.clone()), 1 => Some(base.join("nested/deeper.fits")), 2 => Some(base.clone()), 6 => Some(base.with_extension("target")), _ => None };
+                if let Some(path) = written {
+                    let image = fewha_host::files::fits::read(&path);
+                    prop_assert!(image.as_ref().is_ok_and(|i| i.data.iter().all(|v| v.is_finite())), "{what}: exit 0 without a finite result in {}", path.display());
+                }
+            }
+            _ => {
+                prop_assert!(stderr.starts_with("fewha: "), "{what}: no named error: {stderr}");
+                if stdout == 0 && target == 1 {
+                    prop_assert!(!base.exists(), "{what}: a refused run left its directories");
+                }
+            }
+        }
+        let _ = std::fs::remove_dir_all(&work);
+    }
+}

@@ -22,12 +22,16 @@ def test_a_run_interrupted_before_its_long_exposure_measured_nothing():
     def interrupt(*_):
         raise KeyboardInterrupt
 
+    # A settling time longer than the 64 steps after which Python's signals are looked at.
+    text = fewha.Scenario.preset("ltao-small").to_toml().replace("settle = 50\n", "settle = 10000\n")
+    assert "settle = 10000" in text
+    scenario = fewha.Scenario.from_toml(text)
     previous = signal.signal(signal.SIGALRM, interrupt)
     signal.setitimer(signal.ITIMER_REAL, 1.0)
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            r = fewha.simulate(fewha.Scenario.preset("ltao-small"), steps=20000, progress=False, keep_partial=True)
+            r = fewha.simulate(scenario, steps=20000, progress=False, keep_partial=True)
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
@@ -43,4 +47,4 @@ def test_overflowing_finite_slopes_are_a_bad_frame():
     rec = fewha.Reconstructor(s)
     result = rec.step(np.full(s.slope_count, 3e38, dtype=np.float32))
     assert not result.good
-    assert np.all(np.isfinite(rec.commands()))
+    assert np.all(np.isfinite(rec.commands))

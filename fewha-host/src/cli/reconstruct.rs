@@ -233,7 +233,7 @@ fn printable(text: &str) -> String {
 }
 
 /// The slope vector of `args.slopes` (the row `--row` of a 2-D file), checked against the
-/// configuration: its unit, its length, every value finite in single precision.
+/// configuration: its unit, its length, every finite value within single precision.
 fn read_slopes(args: &ReconstructArgs, cfg: &Config<'_>) -> Result<Vec<f32>, CliError> {
     let array = read_array(&args.slopes)?;
     if let Some(unit) = array.unit.as_deref().filter(|u| !u.is_empty() && *u != "nm") {
@@ -280,9 +280,11 @@ fn read_slopes(args: &ReconstructArgs, cfg: &Config<'_>) -> Result<Vec<f32>, Cli
         )));
     }
     let slopes: Vec<f32> = values.iter().map(|v| *v as f32).collect();
-    if let Some(i) = slopes.iter().position(|v| !v.is_finite()) {
+    // NaN or infinite values are the step's to judge (ignored on an inactive subaperture, a
+    // bad frame naming the slope on an active one); a finite value beyond f32 is refused here.
+    if let Some(i) = slopes.iter().zip(&values).position(|(s, v)| v.is_finite() && !s.is_finite()) {
         return Err(CliError::usage(format!(
-            "{}: slope {} is {}, which is not a finite single-precision number (at most {:e} nm)",
+            "{}: slope {} is {}, beyond single precision (at most {:e} nm)",
             args.slopes.display(),
             i + 1,
             values[i],

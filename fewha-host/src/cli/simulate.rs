@@ -164,15 +164,18 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     }
 
     // The report first: a run directory that cannot be moved into place (its files are then
-    // kept where they were staged) must not cost the table.
-    if args.json {
-        crate::outln!("{}", to_json(&summary))?;
+    // kept where they were staged) must not cost the table. A standard output that cannot be
+    // written (a full disk) must not cost the run directory: its error comes after the move.
+    let printed = if args.json {
+        crate::outln!("{}", to_json(&summary))
     } else {
-        crate::out!("{}", report::results(&summary, result.bad_frames, result.threads))?;
-        if let (Some(budget), None) = (&summary.budget, &summary.not_measured) {
-            crate::out!("{}", report::budget(budget))?;
-        }
-    }
+        crate::out!("{}", report::results(&summary, result.bad_frames, result.threads)).and_then(|()| {
+            match (&summary.budget, &summary.not_measured) {
+                (Some(budget), None) => crate::out!("{}", report::budget(budget)),
+                _ => Ok(()),
+            }
+        })
+    };
     let mut written = None;
     if let Some(staged) = out {
         let dir = staged.dir();
@@ -192,7 +195,7 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         let science = run_files::write(dir, &scenario, &result, &summary, &provenance)
             .map_err(|e| CliError::failed(format!("run files: {e}")))?;
         let path = staged.commit(args.force.then_some(&previous_run as Replaceable<'_>))?;
-        if !args.json {
+        if !args.json && printed.is_ok() {
             crate::outln!(
                 "wrote summary.json, {SCENARIO_FILE}, slopes.fits, commands.fits, residuals.fits, {} to {}",
                 science.join(", "),
@@ -204,6 +207,7 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let place = |what: &str| {
         written.as_ref().map_or(String::new(), |p| format!("; {what} is in {} ({})", p.display(), SUMMARY_FILE))
     };
+    printed.map_err(|e| CliError::failed(format!("{e}{}", place("the run"))))?;
     if !summary.complete {
         let measured = summary.not_measured.as_ref().map_or(String::new(), |why| format!(": nothing measured: {why}"));
         return Err(CliError {

@@ -191,13 +191,10 @@ struct Lock {
 impl Lock {
     fn acquire(path: PathBuf, target: &Path) -> Result<Self, FileError> {
         loop {
-            let file = fs::OpenOptions::new()
-                .read(true)
-                .write(true)
-                .create(true)
-                .truncate(false)
-                .open(&path)
-                .map_err(|e| FileError::io(&path, "create the output's lock file", e))?;
+            let file =
+                fs::OpenOptions::new().read(true).write(true).create(true).truncate(false).open(&path).map_err(
+                    |e| FileError::io(target, "create its lock file beside it (is the directory writable?)", e),
+                )?;
             match file.try_lock() {
                 Ok(()) => {}
                 Err(fs::TryLockError::WouldBlock) => {

@@ -185,9 +185,16 @@ fn bounded(field: &str, value: f64, shown: impl fmt::Display, bounds: &Bounds) -
     }
 }
 
-/// An f32 of the file (shown as the f32 it is, so `0.157` reads `0.157`).
+/// An f32 of the file (shown as the f32 it is, so `0.157` reads `0.157`), against the
+/// bounds as f32 too: the file's `1e-12` is the f32 nearest it, which lies below the f64
+/// `1e-12` and must still be accepted at the bound.
 fn bounded32(field: &str, value: f32, bounds: &Bounds) -> Result<(), SettingError> {
-    bounded(field, value as f64, value, bounds)
+    let in_f32 = Bounds { min: bounds.min as f32 as f64, max: bounds.max as f32 as f64, ..*bounds };
+    if in_f32.contains(value as f64) {
+        Ok(())
+    } else {
+        bounded(field, value as f64, value, bounds)
+    }
 }
 
 fn bounded64(field: &str, value: f64, bounds: &Bounds) -> Result<(), SettingError> {

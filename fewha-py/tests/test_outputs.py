@@ -23,15 +23,16 @@ def test_a_run_interrupted_before_its_long_exposure_measured_nothing():
         raise KeyboardInterrupt
 
     # A settling time longer than the 64 steps after which Python's signals are looked at.
-    text = fewha.Scenario.preset("ltao-small").to_toml().replace("settle = 50\n", "settle = 10000\n")
-    assert "settle = 10000" in text
+    text = fewha.Scenario.preset("ltao-small").to_toml()
+    text = text.replace("settle = 50\n", "settle = 10000\n").replace("steps = 300\n", "steps = 20000\n")
+    assert "settle = 10000" in text and "steps = 20000" in text
     scenario = fewha.Scenario.from_toml(text)
     previous = signal.signal(signal.SIGALRM, interrupt)
     signal.setitimer(signal.ITIMER_REAL, 1.0)
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            r = fewha.simulate(scenario, steps=20000, progress=False, keep_partial=True)
+            r = fewha.simulate(scenario, progress=False, keep_partial=True)
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)

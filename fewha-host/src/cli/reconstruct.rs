@@ -11,7 +11,7 @@ use crate::files::fits::write_output;
 use crate::files::fits::{Card, ImageHdu};
 use crate::files::{read_array, scenario, OutputFile};
 use crate::layers::layer_phases;
-use crate::output::provenance::Provenance;
+use crate::output::provenance::{fits_text, Provenance};
 use crate::storage::Storage;
 use fewha_core::config::MAX_ITERATIONS;
 use fewha_core::internals::solver::system::right_hand_side;
@@ -199,7 +199,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     // SCENARIO), the slopes file and row.
     let mut cards = Provenance::now(&args.config.display().to_string(), &scenario).cards();
     cards.extend([
-        Card::new("SLOPES", printable(&args.slopes.display().to_string()), "the slopes file"),
+        Card::new("SLOPES", fits_text(&args.slopes.display().to_string()), "the slopes file"),
         Card::new("SLOPEROW", args.row.unwrap_or(1) as i64, "its row (from 1)"),
         Card::new("ITERS", iterations as i64, "PCG iterations run"),
         Card::new("STEPS", steps_run as i64, "warm-started steps run"),
@@ -226,11 +226,6 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
 
 /// A relative residual above this is said not to be converged.
 const NOT_CONVERGED: f64 = 1e-2;
-
-/// `text` as a FITS string value: printable ASCII, at most the 68 characters of a card.
-fn printable(text: &str) -> String {
-    text.chars().filter(|c| c.is_ascii() && !c.is_ascii_control()).take(68).collect()
-}
 
 /// The slope vector of `args.slopes` (the row `--row` of a 2-D file), checked against the
 /// configuration: its unit, its length, every finite value within single precision.

@@ -159,6 +159,11 @@ impl FileError {
     pub(crate) fn io(path: impl Into<PathBuf>, what: &'static str, source: io::Error) -> Self {
         Self::at(path, Problem::Io { what, source })
     }
+
+    /// `path` cannot be used for the output it was given as, and why.
+    pub(crate) fn unusable(path: impl Into<PathBuf>, why: impl Into<String>) -> Self {
+        Self::at(path, Problem::Unusable(why.into()))
+    }
 }
 
 impl fmt::Display for FileError {

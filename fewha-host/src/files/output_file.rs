@@ -13,7 +13,7 @@
 //! | a block device, a socket, anything else | refused |
 
 use super::created::CreatedDirs;
-use super::{FileError, OutputDir, Problem};
+use super::{FileError, OutputDir};
 use std::fs::{self, FileType};
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -35,8 +35,18 @@ enum Target {
     InPlace(PathBuf),
 }
 
-fn refuse(path: &Path, why: impl Into<String>) -> FileError {
-    FileError::at(path, Problem::Unusable(why.into()))
+/// What `path` names: itself, or what a symbolic link points to (the link stays); a dangling
+/// link is refused, `remedy` saying what to do instead.
+pub(super) fn resolve_link(path: &Path, remedy: &str) -> Result<PathBuf, FileError> {
+    match fs::symlink_metadata(path) {
+        Ok(meta) if meta.file_type().is_symlink() => fs::canonicalize(path).map_err(|_| {
+            FileError::unusable(
+                path,
+                format!("it is a symbolic link to a path that does not exist; remove the link or {remedy}"),
+            )
+        }),
+        _ => Ok(path.to_path_buf()),
+    }
 }
 
 impl OutputFile {
@@ -46,19 +56,9 @@ impl OutputFile {
         let path = path.as_ref().to_path_buf();
         let text = path.as_os_str().to_string_lossy();
         if text.ends_with('/') || text.ends_with("/.") || text.ends_with("/..") || text == "." || text == ".." {
-            return Err(refuse(&path, "it names a directory; give the output file's name"));
+            return Err(FileError::unusable(&path, "it names a directory; give the output file's name"));
         }
-        // Through a symbolic link: the file it points to (the link stays as it is).
-        let resolved = match fs::symlink_metadata(&path) {
-            Ok(meta) if meta.file_type().is_symlink() => match fs::canonicalize(&path) {
-                Ok(real) => real,
-                Err(_) => return Err(refuse(
-                    &path,
-                    "it is a symbolic link to a path that does not exist; remove the link or give another output file",
-                )),
-            },
-            _ => path.clone(),
-        };
+        let resolved = resolve_link(&path, "give another output file")?;
         let (target, created) = match fs::metadata(&resolved) {
             Ok(meta) => (Self::existing(&path, &resolved, meta.file_type(), force)?, CreatedDirs::default()),
             Err(e) if e.kind() == io::ErrorKind::NotFound => {
@@ -74,10 +74,10 @@ impl OutputFile {
     fn existing(path: &Path, resolved: &Path, kind: FileType, force: bool) -> Result<Target, FileError> {
         use std::os::unix::fs::FileTypeExt;
         if kind.is_dir() {
-            Err(refuse(path, "it is a directory; give the output file's name"))
+            Err(FileError::unusable(path, "it is a directory; give the output file's name"))
         } else if kind.is_file() {
             if !force {
-                return Err(refuse(path, "it exists (give --force to replace it)"));
+                return Err(FileError::unusable(path, "it exists (give --force to replace it)"));
             }
             let (parent, name) = split(path, resolved)?;
             Ok(Target::Replace { dir: OutputDir::create(&parent).map_err(|e| e.with_path(path))?, name })
@@ -91,7 +91,10 @@ impl OutputFile {
             } else {
                 "not a regular file"
             };
-            Err(refuse(path, format!("it is {what}; fewha writes regular files, character devices and FIFOs")))
+            Err(FileError::unusable(
+                path,
+                format!("it is {what}; fewha writes regular files, character devices and FIFOs"),
+            ))
         }
     }
 
@@ -129,7 +132,7 @@ fn split(path: &Path, resolved: &Path) -> Result<(PathBuf, String), FileError> {
     let name = resolved
         .file_name()
         .and_then(|n| n.to_str())
-        .ok_or_else(|| refuse(path, "it has no file name (or one that is not UTF-8)"))?
+        .ok_or_else(|| FileError::unusable(path, "it has no file name (or one that is not UTF-8)"))?
         .to_string();
     let parent = resolved.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_path_buf();
     Ok((parent, name))

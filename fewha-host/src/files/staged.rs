@@ -18,6 +18,7 @@
 
 use super::created::CreatedDirs;
 use super::output_dir::next_temporary;
+use super::output_file::resolve_link;
 use super::{FileError, OutputDir, Problem};
 use std::fs::{self, File};
 use std::io::{self, Write};
@@ -33,15 +34,10 @@ pub struct Staged {
     target: PathBuf,
     staging: OutputDir,
     replace: bool,
-    replaces_previous: bool,
     _lock: Lock,
     created: CreatedDirs,
     /// Committed, or kept after a failed move: not removed on drop.
     finished: bool,
-}
-
-fn refuse(path: &Path, why: impl Into<String>) -> FileError {
-    FileError::at(path, Problem::Unusable(why.into()))
 }
 
 impl Staged {
@@ -51,42 +47,36 @@ impl Staged {
     /// or another process is writing it.
     pub fn begin(target: impl AsRef<Path>, replace: Option<Replaceable<'_>>) -> Result<Self, FileError> {
         let given = target.as_ref();
-        let target = resolve(given)?;
-        let mut replaces_previous = false;
+        let target = resolve_link(given, "point it at a directory")?;
         if let Ok(meta) = fs::metadata(&target) {
             if !meta.is_dir() {
-                return Err(refuse(given, "it exists and is not a directory"));
+                return Err(FileError::unusable(given, "it exists and is not a directory"));
             }
             let empty =
                 fs::read_dir(&target).map_err(|e| FileError::io(given, "list the directory", e))?.next().is_none();
             if !empty {
                 let Some(replaceable) = replace else {
-                    return Err(refuse(given, "it exists and is not empty (give --force to replace a previous run)"));
+                    return Err(FileError::unusable(
+                        given,
+                        "it exists and is not empty (give --force to replace a previous run)",
+                    ));
                 };
                 if let Err(why) = replaceable(&target) {
-                    return Err(refuse(
+                    return Err(FileError::unusable(
                         given,
                         format!("--force replaces only a previous fewha run's directory, and this is not one: {why}"),
                     ));
                 }
-                replaces_previous = true;
             }
         }
-        let name = target.file_name().ok_or_else(|| refuse(given, "it has no directory name"))?.to_string_lossy();
+        let name =
+            target.file_name().ok_or_else(|| FileError::unusable(given, "it has no directory name"))?.to_string_lossy();
         let parent = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_path_buf();
         let created = CreatedDirs::create_all(&parent).map_err(|e| e.with_path(given))?;
         let lock = Lock::acquire(parent.join(format!(".{name}.fewha-lock")), given)?;
         let staging_path = parent.join(format!(".{name}.fewha-staging-{}-{}", std::process::id(), next_temporary()));
         let staging = OutputDir::create(&staging_path).map_err(|e| e.with_path(given))?;
-        Ok(Self {
-            target,
-            staging,
-            replace: replace.is_some(),
-            replaces_previous,
-            _lock: lock,
-            created,
-            finished: false,
-        })
+        Ok(Self { target, staging, replace: replace.is_some(), _lock: lock, created, finished: false })
     }
 
     /// Where the files go until the commit.
@@ -97,11 +87,6 @@ impl Staged {
     /// The final directory (through any symbolic link the path given was).
     pub fn target(&self) -> &Path {
         &self.target
-    }
-
-    /// Whether the commit replaces a previous run's directory.
-    pub fn replaces(&self) -> bool {
-        self.replaces_previous
     }
 
     /// Moves the staged directory into place, replacing the old one when allowed (checked
@@ -168,19 +153,6 @@ impl Drop for Staged {
     }
 }
 
-/// The directory `path` names: itself, or what a symbolic link points to.
-fn resolve(path: &Path) -> Result<PathBuf, FileError> {
-    match fs::symlink_metadata(path) {
-        Ok(meta) if meta.file_type().is_symlink() => fs::canonicalize(path).map_err(|_| {
-            refuse(
-                path,
-                "it is a symbolic link to a path that does not exist; remove the link or point it at a directory",
-            )
-        }),
-        _ => Ok(path.to_path_buf()),
-    }
-}
-
 /// An exclusive advisory lock on a file beside the target, removed with the lock.
 #[derive(Debug)]
 struct Lock {
@@ -201,7 +173,7 @@ impl Lock {
                     let holder = fs::read_to_string(&path).unwrap_or_default();
                     let holder = holder.trim();
                     let by = if holder.is_empty() { String::new() } else { format!(" (process {holder})") };
-                    return Err(refuse(
+                    return Err(FileError::unusable(
                         target,
                         format!(
                             "another fewha run{by} is writing it (it holds {}); wait for it to end or choose another --out",

@@ -52,10 +52,7 @@ impl Provenance {
     /// The FITS primary-header cards. `DATE` in the standard's form (UTC, no zone letter);
     /// the scenario name is cut to the 68 characters of a string card.
     pub fn cards(&self) -> Vec<Card> {
-        let printable = |text: &str| -> String {
-            text.chars().filter(|c| c.is_ascii() && !c.is_ascii_control()).take(68).collect()
-        };
-        let name = printable(&self.scenario);
+        let name = fits_text(&self.scenario);
         let seed = match i64::try_from(self.seed) {
             Ok(seed) => Card::new("SEED", seed, "seed of atmosphere, noise and jitter"),
             Err(_) => Card::new("SEED", self.seed.to_string(), "seed of atmosphere, noise and jitter"),
@@ -69,9 +66,14 @@ impl Provenance {
             Card::new("R0", self.r0_m, "[m] Fried parameter at 500 nm"),
             Card::new("L0", self.outer_scale_m, "[m] outer scale"),
             Card::new("NATMLAY", self.atmosphere_layers, "turbulent layers of the atmosphere"),
-            Card::new("ATMOS", printable(&self.atmosphere), "name of the atmosphere profile"),
+            Card::new("ATMOS", fits_text(&self.atmosphere), "name of the atmosphere profile"),
         ]
     }
+}
+
+/// `text` as a FITS string value: printable ASCII, at most the 68 characters of a card.
+pub fn fits_text(text: &str) -> String {
+    text.chars().filter(|c| c.is_ascii() && !c.is_ascii_control()).take(68).collect()
 }
 
 /// `time` as `YYYY-MM-DDTHH:MM:SSZ` (UTC; the proleptic Gregorian calendar from the days since

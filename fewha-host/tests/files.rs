@@ -702,35 +702,6 @@ fn summary_json_round_trips() {
 }
 
 #[test]
-fn plots_are_png() {
-    let probes: Vec<[f64; 2]> =
-        fewha_host::sim::settings::Simulation::probe_grid(5, 120.0).into_iter().collect::<Vec<_>>();
-    let strehl: Vec<f64> = probes.iter().map(|p| 0.6 - 0.002 * p[0].hypot(p[1])).collect();
-    let stars = [
-        output::GuideStarMark { direction_arcsec: [45.0, 0.0], laser: true },
-        output::GuideStarMark { direction_arcsec: [-70.0, 20.0], laser: false },
-    ];
-    let png = output::strehl_map_png(&probes, &strehl, "K-band Strehl", &stars).unwrap();
-    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
-    assert!(output::strehl_map_png(&probes, &strehl[1..], "x", &[]).is_err());
-    let one = output::strehl_map_png(&[[0.0, 0.0]], &[f64::NAN], "one", &[]).unwrap();
-    assert_eq!(&one[..4], b"\x89PNG");
-    let time: Vec<f64> = (0..100).map(|i| i as f64 / 500.0).collect();
-    let a: Vec<f64> = time.iter().map(|t| 300.0 * (-t * 20.0).exp() + 120.0).collect();
-    let b: Vec<f64> = time.iter().enumerate().map(|(i, _)| if i == 50 { f64::NAN } else { 800.0 }).collect();
-    let png =
-        output::rms_over_time_png(&time, &[("on axis", a), ("uncorrected", b)], "residual RMS", &[("settled", 0.04)])
-            .unwrap();
-    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
-    assert!(output::rms_over_time_png(&time, &[("short", vec![1.0])], "x", &[]).is_err());
-    let map: Vec<f32> = (0..64).map(|i| if i == 3 { f32::NAN } else { i as f32 - 30.0 }).collect();
-    let panels = [output::Panel { label: "a".into(), values: &map, side: 8 }];
-    assert_eq!(&output::maps_png(&panels, "maps", "nm").unwrap()[..4], b"\x89PNG");
-    assert!(output::maps_png(&[output::Panel { label: "b".into(), values: &map[1..], side: 8 }], "x", "nm").is_err());
-    assert!(output::maps_png(&[], "x", "nm").is_err());
-}
-
-#[test]
 fn telemetry_is_bounded_and_written_as_fits() {
     let layout = TelemetryLayout {
         subapertures: vec![2, 1],

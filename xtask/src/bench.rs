@@ -77,7 +77,7 @@ pub fn run(root: &Path, args: &[String]) -> ExitCode {
         }
     }
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let built = Command::new(cargo).current_dir(root).args(["build", "--release", "-p", "fewha-host"]).status();
+    let built = Command::new(cargo).current_dir(root).args(["build", "--release", "-p", "fewha-cli"]).status();
     if !matches!(built, Ok(s) if s.success()) {
         return fail("the release build of fewha failed");
     }

@@ -135,7 +135,7 @@ pub fn run(root: &Path, args: &[String]) -> ExitCode {
     let as_json = args.iter().any(|a| a == "--json");
     let passed: Vec<&str> = args.iter().map(String::as_str).filter(|a| *a != "--json").collect();
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let built = Command::new(&cargo).current_dir(root).args(["build", "--release", "-p", "fewha-host"]).status();
+    let built = Command::new(&cargo).current_dir(root).args(["build", "--release", "-p", "fewha-cli"]).status();
     if !matches!(built, Ok(s) if s.success()) {
         eprintln!("error: the release build of fewha failed");
         return ExitCode::FAILURE;

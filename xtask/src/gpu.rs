@@ -39,7 +39,7 @@ pub fn run_all(root: &Path, args: &[String]) -> ExitCode {
     };
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let mut build = Command::new(&cargo);
-    build.current_dir(root).args(["build", "--release", "-p", "fewha-host", "-p", "fewha-tests", "--bins"]);
+    build.current_dir(root).args(["build", "--release", "-p", "fewha-cli", "-p", "fewha-tests", "--bins"]);
     if !run("release build", build) {
         return ExitCode::FAILURE;
     }

@@ -66,7 +66,7 @@ pub fn run_tests(cargo: &str, root: &Path) -> Result<(), String> {
     run(&mut pip(&["numpy", "pytest", "astropy"]))?;
     run(&mut pip(&["./fewha-py"]))?;
     // The CLI the summary comparison runs (built by the test step; a no-op then).
-    run(Command::new(cargo).current_dir(root).args(["build", "-p", "fewha-host", "--bin", "fewha"]))?;
+    run(Command::new(cargo).current_dir(root).args(["build", "-p", "fewha-cli", "--bin", "fewha"]))?;
     let cli = target.join("debug").join("fewha");
     let mut pytest = Command::new(bin.join("python"));
     pytest.current_dir(root).args(["-m", "pytest", "-q", "-rs", "fewha-py/tests"]).env("FEWHA_CLI", &cli);

@@ -358,7 +358,7 @@ fn run_test(ctx: &Ctx) -> Result<(), String> {
 /// The CLI without its default `gpu` feature (no wgpu): it must build and lint clean.
 fn run_clippy_without_gpu(ctx: &Ctx) -> Result<(), String> {
     let mut cmd = ctx.cargo();
-    cmd.args(["clippy", "-p", "fewha-host", "--no-default-features", "--all-targets", "--", "-D", "warnings"]);
+    cmd.args(["clippy", "-p", "fewha-cli", "--no-default-features", "--all-targets", "--", "-D", "warnings"]);
     run(cmd)
 }
 

@@ -26,7 +26,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 /// Directories (relative to the root) whose `.rs` files need a `//!` module doc.
-const DOC_DIRS: &[&str] = &["fewha-core/src", "fewha-host/src", "fewha-gpu/src", "xtask/src"];
+const DOC_DIRS: &[&str] = &["fewha-core/src", "fewha-host/src", "fewha-cli/src", "fewha-gpu/src", "xtask/src"];
 
 /// The no_std, panic-free core.
 const CORE_DIR: &str = "fewha-core/src";

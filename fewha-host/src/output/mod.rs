@@ -3,7 +3,6 @@
 //! Everything is written through [`crate::files::OutputDir`], atomically.
 
 pub mod console;
-pub mod plots;
 pub mod progress;
 pub mod provenance;
 pub mod run_dir;
@@ -11,6 +10,5 @@ pub mod run_files;
 pub mod summary;
 pub mod telemetry;
 
-pub use plots::{maps_png, rms_over_time_png, strehl_map_png, GuideStarMark, Panel, PlotError};
 pub use summary::{to_json, Summary};
 pub use telemetry::{Keep, Telemetry, TelemetryLayout};

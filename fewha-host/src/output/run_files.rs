@@ -9,17 +9,15 @@
 //!   at its conjugate height), each sensor's active-subaperture mask `WFSn` with its geometry;
 //! - `strehl.fits`: per wavelength the instantaneous and the long-exposure Strehl series per
 //!   probe, and the corrected and uncorrected RMS series;
-//! - PNG pictures: `strehl_map.png` (with the guide stars), `rms.png` (with the open-loop
-//!   curve, the start of the averages and the settling time), `residual_maps.png`,
-//!   `mean_residual_maps.png`, `dm_surfaces.png`.
+//!
+//! The PNG pictures drawn from the same [`Maps`] are the `fewha` CLI's (fewha-cli's
+//! `pictures` module): this library writes data, not pictures.
 //!
 //! Every FITS file starts with the run's provenance cards, and every HDU carries `DATASUM`
 //! and `CHECKSUM`.
 
 use crate::files::fits::{write_file, Card, ImageHdu};
 use crate::files::{FileError, OutputDir};
-use crate::output::plots::{maps_png, rms_over_time_png, strehl_map_png, GuideStarMark, Panel, PlotError};
-use crate::output::summary::Summary;
 use crate::presets::{Scenario, ARCSEC};
 use crate::sim::evaluation::strehl;
 use crate::sim::psf::{Psf, EE_RADII};
@@ -33,9 +31,6 @@ pub enum RunFilesError {
     /// A FITS file.
     #[error(transparent)]
     File(#[from] FileError),
-    /// A picture.
-    #[error(transparent)]
-    Plot(#[from] PlotError),
 }
 
 /// The five cards of one linear WCS axis (FITS axis `axis`, from 1).
@@ -68,7 +63,8 @@ fn probe_cards(probes: &[[f64; 2]]) -> Vec<Card> {
     cards
 }
 
-/// Writes the science files of `result` into `dir`; returns their names.
+/// Writes the science files of `result` into `dir`; returns their names and the maps they
+/// hold (for pictures of them).
 ///
 /// # Errors
 ///
@@ -77,9 +73,8 @@ pub fn write(
     dir: &OutputDir,
     scenario: &Scenario,
     result: &RunResult,
-    summary: &Summary,
     provenance: &[Card],
-) -> Result<Vec<&'static str>, RunFilesError> {
+) -> Result<(Vec<&'static str>, Maps), RunFilesError> {
     let grid = scenario.evaluation_grid();
     let mut names = Vec::new();
     if !result.psfs.is_empty() {
@@ -91,8 +86,7 @@ pub fn write(
     names.push("maps.fits");
     write_series(dir, scenario, result, provenance)?;
     names.push("strehl.fits");
-    names.extend(write_pictures(dir, scenario, result, summary, &maps)?);
-    Ok(names)
+    Ok((names, maps))
 }
 
 /// An image extension's name, pixels, shape and cards, held until the file is written.
@@ -169,13 +163,13 @@ fn write_psfs(
 }
 
 /// The 2-D maps of a run: residual phases and mirror surfaces.
-struct Maps {
+pub struct Maps {
     /// Last residual per probe, piston removed, NaN outside the pupil.
-    last: Vec<Vec<f32>>,
+    pub last: Vec<Vec<f32>>,
     /// Long-exposure mean residual per probe, the same way.
-    mean: Vec<Vec<f32>>,
+    pub mean: Vec<Vec<f32>>,
     /// Per mirror the last commands as an `na x na` image.
-    mirrors: Vec<(usize, Vec<f32>)>,
+    pub mirrors: Vec<(usize, Vec<f32>)>,
 }
 
 impl Maps {
@@ -351,94 +345,6 @@ fn write_series(
     );
     write_file(dir, "strehl.fits", provenance, &hdus)?;
     Ok(())
-}
-
-fn write_pictures(
-    dir: &OutputDir,
-    scenario: &Scenario,
-    result: &RunResult,
-    summary: &Summary,
-    maps: &Maps,
-) -> Result<Vec<&'static str>, RunFilesError> {
-    let sim = &scenario.simulation;
-    let context = format!(
-        "{} steps, r0 {} m, seed {}, {:.2} um",
-        summary.steps_done, sim.atmosphere.r0, sim.seed, summary.wavelength_um
-    );
-    let arcsec: Vec<[f64; 2]> = summary.probes.iter().map(|p| p.direction_arcsec).collect();
-    let strehl: Vec<f64> = summary.probes.iter().map(|p| p.strehl).collect();
-    let stars: Vec<GuideStarMark> = scenario
-        .reconstructor
-        .wfs
-        .iter()
-        .map(|w| GuideStarMark {
-            direction_arcsec: [w.direction[0] as f64 / ARCSEC, w.direction[1] as f64 / ARCSEC],
-            laser: matches!(w.guide_star, GuideStar::Laser { .. }),
-        })
-        .collect();
-    let title = format!("{}: Strehl ({context})", summary.scenario);
-    dir.write("strehl_map.png", &strehl_map_png(&arcsec, &strehl, &title, &stars)?)?;
-
-    let probes = result.rms_series.first().map_or(0, Vec::len).max(1) as f64;
-    let mean = |series: &[Vec<f64>]| -> Vec<f64> { series.iter().map(|v| v.iter().sum::<f64>() / probes).collect() };
-    let centre = nearest_to_axis(&sim.probes);
-    let on_axis: Vec<f64> = result.rms_series.iter().map(|v| v.get(centre).copied().unwrap_or(f64::NAN)).collect();
-    let mut markers = vec![("averages start", sim.settle as f64 / sim.loop_rate)];
-    if let Some(t) = summary.settling_time_s {
-        markers.push(("settled", t));
-    }
-    let plot = rms_over_time_png(
-        &result.times,
-        &[
-            ("field mean", mean(&result.rms_series)),
-            ("closest to axis", on_axis),
-            ("uncorrected, field mean", mean(&result.open_rms_series)),
-        ],
-        &format!(
-            "{}: residual RMS ({} steps, r0 {} m, seed {})",
-            summary.scenario, summary.steps_done, sim.atmosphere.r0, sim.seed
-        ),
-        &markers,
-    )?;
-    dir.write("rms.png", &plot)?;
-
-    let mut names = vec!["strehl_map.png", "rms.png"];
-    let n = sim.pupil_samples;
-    let label = |p: usize| {
-        let d = sim.probes[p];
-        format!("({:.0}\", {:.0}\")", d[0] / ARCSEC, d[1] / ARCSEC)
-    };
-    for (file, set, what) in [
-        ("residual_maps.png", &maps.last, "residual phase at the last evaluation"),
-        ("mean_residual_maps.png", &maps.mean, "long-exposure mean residual"),
-    ] {
-        if set.is_empty() {
-            continue;
-        }
-        // As on the sky: rows from the top (largest y), x increasing along a row.
-        let mut order: Vec<usize> = (0..set.len()).collect();
-        order.sort_by(|&a, &b| {
-            sim.probes[b][1].total_cmp(&sim.probes[a][1]).then(sim.probes[a][0].total_cmp(&sim.probes[b][0]))
-        });
-        let panels: Vec<Panel<'_>> =
-            order.iter().map(|&p| Panel { label: label(p), values: &set[p], side: n }).collect();
-        dir.write(file, &maps_png(&panels, &format!("{}: {what} ({context})", summary.scenario), "nm")?)?;
-        names.push(file);
-    }
-    let panels: Vec<Panel<'_>> = scenario
-        .reconstructor
-        .dms
-        .iter()
-        .zip(&maps.mirrors)
-        .enumerate()
-        .map(|(m, (dm, (na, v)))| Panel { label: format!("DM{} at {:.0} m", m + 1, dm.height), values: v, side: *na })
-        .collect();
-    if !panels.is_empty() {
-        let title = format!("{}: mirror commands at the end ({} steps)", summary.scenario, summary.steps_done);
-        dir.write("dm_surfaces.png", &maps_png(&panels, &title, "nm")?)?;
-        names.push("dm_surfaces.png");
-    }
-    Ok(names)
 }
 
 /// The probe closest to the axis.

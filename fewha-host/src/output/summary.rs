@@ -13,6 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::presets::{Preset, Scenario, ARCSEC};
 use crate::sim::budget::ErrorBudget;
+use crate::sim::evaluation::in_central_arcmin;
 use crate::sim::run::RunResult;
 
 /// The summary of one run.
@@ -420,15 +421,6 @@ pub struct TimeStats {
     pub max: f64,
     /// Mean.
     pub mean: f64,
-}
-
-/// Radius of the central field whose means MAORY's requirement is stated for, arcsec.
-pub const CENTRAL_RADIUS_ARCSEC: f64 = 30.0;
-
-/// Whether a direction (arcsec) lies in the central 1 arcmin diameter, with a little slack
-/// so that probes placed at exactly 30" by a computation count.
-pub fn in_central_arcmin(direction_arcsec: [f64; 2]) -> bool {
-    direction_arcsec[0].hypot(direction_arcsec[1]) <= CENTRAL_RADIUS_ARCSEC * (1.0 + 1e-9)
 }
 
 impl TimeStats {

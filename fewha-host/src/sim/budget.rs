@@ -21,8 +21,8 @@
 //! rayon's pool.
 
 use super::run::{run_variant, Effects, Observer, RunError, RunResult};
-use crate::output::summary::in_central_arcmin;
 use crate::presets::{Scenario, ARCSEC};
+use crate::sim::evaluation::in_central_arcmin;
 use serde::{Deserialize, Serialize};
 use std::sync::Mutex;
 

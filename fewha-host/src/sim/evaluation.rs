@@ -217,6 +217,15 @@ impl ProbeStatistics {
     }
 }
 
+/// Radius of the central field whose means MAORY's requirement is stated for, arcsec.
+pub const CENTRAL_RADIUS_ARCSEC: f64 = 30.0;
+
+/// Whether a direction (arcsec) lies in the central 1 arcmin diameter, with a little slack
+/// so that probes placed at exactly 30" by a computation count.
+pub fn in_central_arcmin(direction_arcsec: [f64; 2]) -> bool {
+    direction_arcsec[0].hypot(direction_arcsec[1]) <= CENTRAL_RADIUS_ARCSEC * (1.0 + 1e-9)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,7 +1,7 @@
 //! PNG plots of a run: the Strehl map over the field with the guide stars
 //! ([`strehl_map_png`]), residual RMS against time with markers ([`rms_over_time_png`]), and
 //! mosaics of 2-D maps such as residual phases and mirror surfaces ([`maps_png`]). Each returns the PNG file's bytes, for the caller
-//! to write through [`crate::files::OutputDir`].
+//! to write through [`fewha_host::files::OutputDir`].
 //!
 //! Drawn with `plotters` into an RGB buffer and encoded with `png`. Text needs a font, and a
 //! fresh machine may have none installed: the DejaVu Sans font is compiled in (the `dejavu`
@@ -504,4 +504,37 @@ pub fn maps_png(panels: &[Panel<'_>], title: &str, unit: &str) -> Result<Vec<u8>
         bar_scale.draw(&bar, &|v| diverging(v / magnitude))?;
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fewha_host::sim::settings::Simulation;
+
+    #[test]
+    fn plots_are_png() {
+        let probes: Vec<[f64; 2]> = Simulation::probe_grid(5, 120.0).into_iter().collect::<Vec<_>>();
+        let strehl: Vec<f64> = probes.iter().map(|p| 0.6 - 0.002 * p[0].hypot(p[1])).collect();
+        let stars = [
+            GuideStarMark { direction_arcsec: [45.0, 0.0], laser: true },
+            GuideStarMark { direction_arcsec: [-70.0, 20.0], laser: false },
+        ];
+        let png = strehl_map_png(&probes, &strehl, "K-band Strehl", &stars).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+        assert!(strehl_map_png(&probes, &strehl[1..], "x", &[]).is_err());
+        let one = strehl_map_png(&[[0.0, 0.0]], &[f64::NAN], "one", &[]).unwrap();
+        assert_eq!(&one[..4], b"\x89PNG");
+        let time: Vec<f64> = (0..100).map(|i| i as f64 / 500.0).collect();
+        let a: Vec<f64> = time.iter().map(|t| 300.0 * (-t * 20.0).exp() + 120.0).collect();
+        let b: Vec<f64> = time.iter().enumerate().map(|(i, _)| if i == 50 { f64::NAN } else { 800.0 }).collect();
+        let png = rms_over_time_png(&time, &[("on axis", a), ("uncorrected", b)], "residual RMS", &[("settled", 0.04)])
+            .unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+        assert!(rms_over_time_png(&time, &[("short", vec![1.0])], "x", &[]).is_err());
+        let map: Vec<f32> = (0..64).map(|i| if i == 3 { f32::NAN } else { i as f32 - 30.0 }).collect();
+        let panels = [Panel { label: "a".into(), values: &map, side: 8 }];
+        assert_eq!(&maps_png(&panels, "maps", "nm").unwrap()[..4], b"\x89PNG");
+        assert!(maps_png(&[Panel { label: "b".into(), values: &map[1..], side: 8 }], "x", "nm").is_err());
+        assert!(maps_png(&[], "x", "nm").is_err());
+    }
 }

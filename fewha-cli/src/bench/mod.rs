@@ -12,11 +12,11 @@ pub mod mvm;
 pub mod peak;
 pub mod phases;
 
-use crate::executor::{Rayon, Team};
-use crate::presets::Preset;
-use crate::storage::Storage;
 use fewha_core::internals::wavelet;
 use fewha_core::{Error, Plan, Reconstruct, Serial};
+use fewha_host::executor::{Rayon, Team};
+use fewha_host::presets::Preset;
+use fewha_host::storage::Storage;
 use std::time::Instant;
 
 /// Where the reconstruction runs.
@@ -42,8 +42,9 @@ pub enum BenchError {
     #[cfg(feature = "gpu")]
     #[error("{0}")]
     Gpu(#[from] fewha_gpu::GpuError),
-    /// The GPU executor was asked for, but this build of fewha-host has no GPU support.
-    #[error("the GPU executor is not in this build: build fewha-host with the `gpu` feature (on by default)")]
+    /// The GPU executor was asked for, but this build of the CLI has no GPU support.
+    #[cfg(not(feature = "gpu"))]
+    #[error("the GPU executor is not in this build: build fewha-cli with the `gpu` feature (on by default)")]
     NoGpuSupport,
     /// The thread pool.
     #[error("cannot start the thread pool: {0}")]

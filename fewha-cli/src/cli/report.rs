@@ -1,8 +1,8 @@
 //! The human-readable report of a simulation: the configuration summary before the run and
 //! the Strehl table after it. Written to stdout, or to stderr when stdout carries JSON.
 
-use crate::output::summary::{ConfigurationSummary, Summary};
-use crate::sim::budget::{BudgetTerms, ErrorBudget};
+use fewha_host::output::summary::{ConfigurationSummary, Summary};
+use fewha_host::sim::budget::{BudgetTerms, ErrorBudget};
 use std::fmt::Write as _;
 
 /// Bytes per MiB (every size the CLI prints is in MiB, as `fewha footprint`'s).

@@ -2,10 +2,10 @@
 
 use super::{CliError, ScenarioArgs, SizingArgs};
 use crate::bench::{self, bandwidth, mvm, ExecutorKind};
-use crate::presets::{maory_sized, Preset};
-use crate::storage::Storage;
 use clap::{Args, ValueEnum};
 use fewha_core::Footprint;
+use fewha_host::presets::{maory_sized, Preset};
+use fewha_host::storage::Storage;
 use std::time::Duration;
 
 /// Where the benchmark runs the reconstruction.
@@ -28,7 +28,7 @@ pub(super) struct BenchArgs {
     #[command(flatten)]
     sizing: SizingArgs,
     /// Threads of the thread pool or team (default: all cores).
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=crate::executor::MAX_THREADS as u64))]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=fewha_host::executor::MAX_THREADS as u64))]
     threads: Option<u64>,
     /// serial, rayon, team or gpu (the GPU executor needs the `gpu` feature, on by default).
     #[arg(long, value_enum, default_value = "rayon")]
@@ -115,15 +115,15 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
         let json = serde_json::json!({
             "case": name, "result": result, "mvm": mvm_points, "mvm_extrapolated": mvm_target, "memory": memory,
         });
-        crate::outln!("{}", serde_json::to_string_pretty(&json).map_err(|e| CliError::failed(e.to_string()))?)?;
+        fewha_host::outln!("{}", serde_json::to_string_pretty(&json).map_err(|e| CliError::failed(e.to_string()))?)?;
         return Ok(());
     }
     let r = &result;
-    crate::outln!(
+    fewha_host::outln!(
         "fewha bench: {name} (L = {}, M = {}, n_s = {}, {} PCG iterations), {:?} executor, {} thread(s), {} steps after {} warm-up",
         r.layers, r.mirrors, r.subapertures, r.iterations, r.executor, r.threads, r.steps, args.warmup
     )?;
-    crate::outln!(
+    fewha_host::outln!(
         "  step time: min {:.3} ms, median {:.3} ms, p99 {:.3} ms, p99.9 {:.3} ms, max {:.3} ms",
         r.min_ms,
         r.median_ms,
@@ -132,7 +132,7 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
         r.max_ms
     )?;
     let [w, p, g, v] = r.flops_by_operator;
-    crate::outln!(
+    fewha_host::outln!(
         "  flops per step: {:.2} M (W {:.2} M, P {:.2} M, Gamma {:.2} M, vectors {:.2} M)",
         r.flops as f64 / 1e6,
         w as f64 / 1e6,
@@ -141,9 +141,9 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
         v as f64 / 1e6
     )?;
     if let Some(adapter) = &r.adapter {
-        crate::outln!("  adapter: {adapter}; achieved {:.2} GFLOP/s", r.gflops)?;
+        fewha_host::outln!("  adapter: {adapter}; achieved {:.2} GFLOP/s", r.gflops)?;
     } else {
-        crate::outln!(
+        fewha_host::outln!(
         "  achieved {:.2} GFLOP/s; measured peak {:.1} GFLOP/s on {} thread(s) (unfused mul + add, {} lanes): {:.1} % of peak",
         r.gflops,
         r.peak_gflops,
@@ -152,15 +152,15 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
         100.0 * r.gflops / r.peak_gflops
     )?;
     }
-    crate::outln!(
+    fewha_host::outln!(
         "  operators (CPU kernels): W^T + W on one layer {:.1} us, P (one sensor, one layer) {:.1} us, Gamma (one sensor) {:.1} us",
         r.wavelet_us, r.propagation_us, r.shack_hartmann_us
     )?;
     if !r.phases.is_empty() {
-        crate::outln!(
+        fewha_host::outln!(
             "  phases, per step (300 more steps; `in jobs` is summed over threads, `beyond` is wall - in jobs / threads):"
         )?;
-        crate::outln!(
+        fewha_host::outln!(
             "    {:<28} {:>7} {:>6} {:>10} {:>12} {:>10}",
             "kind",
             "phases",
@@ -171,7 +171,7 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
         )?;
         let (mut wall, mut in_jobs) = (0.0, 0.0);
         for f in &r.phases {
-            crate::outln!(
+            fewha_host::outln!(
                 "    {:<28} {:>7.1} {:>6.1} {:>10.1} {:>12.1} {:>10.1}",
                 f.kind,
                 f.phases_per_step,
@@ -183,7 +183,7 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
             wall += f.wall_us;
             in_jobs += f.in_jobs_us;
         }
-        crate::outln!(
+        fewha_host::outln!(
             "    {:<28} {:>7} {:>6} {:>10.1} {:>12.1} {:>10.1}",
             "all phases",
             "",
@@ -192,16 +192,16 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
             in_jobs,
             wall - in_jobs / r.threads as f64
         )?;
-        crate::outln!("  mean time of each job per phase, us (by the job's index in its phase):")?;
+        fewha_host::outln!("  mean time of each job per phase, us (by the job's index in its phase):")?;
         for f in r.phases.iter().filter(|f| f.per_job_us.len() <= MAX_JOBS_LISTED) {
             let jobs: Vec<String> = f.per_job_us.iter().map(|us| format!("{us:.1}")).collect();
-            crate::outln!("    {:<28} {}", f.kind, jobs.join(" "))?;
+            fewha_host::outln!("    {:<28} {}", f.kind, jobs.join(" "))?;
         }
     }
     if !memory.is_empty() {
-        crate::outln!("  streaming bandwidth per thread (y = y + a x, each thread its own two vectors):")?;
+        fewha_host::outln!("  streaming bandwidth per thread (y = y + a x, each thread its own two vectors):")?;
         for m in &memory {
-            crate::outln!(
+            fewha_host::outln!(
                 "    {:>9.1} KiB: {:.1} GB/s alone, {:.1} GB/s with {} thread(s) at once ({:+.0} %)",
                 m.bytes_per_thread as f64 / 1024.0,
                 m.alone_gbs,
@@ -212,12 +212,12 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
         }
     }
     if !mvm_points.is_empty() {
-        crate::outln!("  dense MVM baseline (commands x valid slopes, {} thread(s)):", r.threads)?;
+        fewha_host::outln!("  dense MVM baseline (commands x valid slopes, {} thread(s)):", r.threads)?;
         for m in &mvm_points {
-            crate::outln!("    {:>6} x {:>6}: {:.3} ms", m.rows, m.columns, m.median_ms)?;
+            fewha_host::outln!("    {:>6} x {:>6}: {:.3} ms", m.rows, m.columns, m.median_ms)?;
         }
         if let Some((rows, columns, ms)) = mvm_target {
-            crate::outln!(
+            fewha_host::outln!(
                 "    {rows:>6} x {columns:>6}: {ms:.1} ms extrapolated (FEWHA: {:.3} ms median)",
                 r.median_ms
             )?;

@@ -1,17 +1,18 @@
 //! `fewha simulate`: the closed-loop simulation of a scenario, its report, and its files.
 
 use super::{load_scenario, report, CliError, SimulateArgs};
-use crate::files::fits::Card;
-use crate::files::{Replaceable, Staged};
-use crate::output::progress::ProgressLog;
-use crate::output::run_dir::previous_run;
-use crate::output::run_files;
-use crate::output::summary::{to_json, ConfigurationSummary, Summary, TelemetryRows};
-use crate::output::telemetry::{Keep, Telemetry, TelemetryLayout};
-use crate::sim::budget::run_with_budget;
-use crate::sim::run::{run_within as simulate, Observer};
+use crate::pictures::write_pictures;
 use fewha_core::internals::operators::prior::physical_alpha;
 use fewha_core::{LoopMode, Regularization};
+use fewha_host::files::fits::Card;
+use fewha_host::files::{Replaceable, Staged};
+use fewha_host::output::progress::ProgressLog;
+use fewha_host::output::run_dir::previous_run;
+use fewha_host::output::run_files;
+use fewha_host::output::summary::{to_json, ConfigurationSummary, Summary, TelemetryRows};
+use fewha_host::output::telemetry::{Keep, Telemetry, TelemetryLayout};
+use fewha_host::sim::budget::run_with_budget;
+use fewha_host::sim::run::{run_within as simulate, Observer};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -33,7 +34,7 @@ const LOG_EVERY: Duration = Duration::from_secs(10);
 
 impl Observer for Watch {
     fn setup(&mut self, what: &str) {
-        crate::note!("fewha: {what}");
+        fewha_host::note!("fewha: {what}");
     }
 
     fn step(&mut self, step: usize, steps: usize) {
@@ -66,9 +67,9 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         let steps = steps as usize;
         let shortened = scenario.set_steps(steps);
         // The error, if any, comes first; the adjustment is said once the run is accepted.
-        crate::sim::check::check(&scenario).map_err(|e| CliError::usage(format!("--steps {steps}: {e}")))?;
+        fewha_host::sim::check::check(&scenario).map_err(|e| CliError::usage(format!("--steps {steps}: {e}")))?;
         if let Some(before) = shortened {
-            crate::note!(
+            fewha_host::note!(
                 "fewha: note: --steps {steps}: settling time shortened from {before} to {} steps (a quarter of the run)",
                 scenario.simulation.settle
             );
@@ -99,9 +100,9 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     };
     let header = report::configuration(&name, &configuration, alpha, &loop_desc);
     if args.json {
-        crate::note!("{}", header.trim_end());
+        fewha_host::note!("{}", header.trim_end());
     } else {
-        crate::out!("{header}")?;
+        fewha_host::out!("{header}")?;
     }
 
     let bar = ProgressBar::new(sim.steps as u64);
@@ -122,7 +123,7 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
             } else {
                 format!("the last {kept} of the {recorded} rows the run records")
             };
-            crate::note!(
+            fewha_host::note!(
                 "fewha: telemetry: one row every {} steps, keeping {which} (at most {:.1} MiB; --telemetry-mib {})",
                 keep.every,
                 (kept * layout.row_bytes()) as f64 / (1u64 << 20) as f64,
@@ -149,7 +150,7 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     summary.budget = budget;
     if let Some(rows) = &summary.telemetry {
         if rows.dropped > 0 {
-            crate::note!(
+            fewha_host::note!(
                 "fewha: note: telemetry keeps the last {} of {} recorded steps (one every {}; {} MiB cap, --telemetry-mib), the first {} were dropped",
                 rows.kept,
                 rows.kept + rows.dropped,
@@ -160,18 +161,18 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         }
     }
     if result.out_of_screen > 0 {
-        crate::note!("fewha: warning: {} samples fell outside the phase screens", result.out_of_screen);
+        fewha_host::note!("fewha: warning: {} samples fell outside the phase screens", result.out_of_screen);
     }
 
     // The report first: a run directory that cannot be moved into place (its files are then
     // kept where they were staged) must not cost the table. A standard output that cannot be
     // written (a full disk) must not cost the run directory: its error comes after the move.
     let printed = if args.json {
-        crate::outln!("{}", to_json(&summary))
+        fewha_host::outln!("{}", to_json(&summary))
     } else {
-        crate::out!("{}", report::results(&summary, result.bad_frames, result.threads)).and_then(|()| {
+        fewha_host::out!("{}", report::results(&summary, result.bad_frames, result.threads)).and_then(|()| {
             match (&summary.budget, &summary.not_measured) {
-                (Some(budget), None) => crate::out!("{}", report::budget(budget)),
+                (Some(budget), None) => fewha_host::out!("{}", report::budget(budget)),
                 _ => Ok(()),
             }
         })
@@ -181,7 +182,7 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         let dir = staged.dir();
         dir.write(SUMMARY_FILE, to_json(&summary).as_bytes())?;
         // The effective scenario (after --steps): `--config` on it reproduces the run.
-        dir.write(SCENARIO_FILE, crate::files::scenario::to_toml(&scenario).as_bytes())?;
+        dir.write(SCENARIO_FILE, fewha_host::files::scenario::to_toml(&scenario).as_bytes())?;
         let provenance = summary.provenance.cards();
         if let Some(t) = &watch.telemetry {
             let mut run = vec![
@@ -192,11 +193,15 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
             run.extend(provenance.iter().cloned());
             t.write_fits_with(dir, &run)?;
         }
-        let science = run_files::write(dir, &scenario, &result, &summary, &provenance)
+        let (mut science, maps) = run_files::write(dir, &scenario, &result, &provenance)
             .map_err(|e| CliError::failed(format!("run files: {e}")))?;
+        science.extend(
+            write_pictures(dir, &scenario, &result, &summary, &maps)
+                .map_err(|e| CliError::failed(format!("run files: {e}")))?,
+        );
         let path = staged.commit(args.force.then_some(&previous_run as Replaceable<'_>))?;
         if !args.json && printed.is_ok() {
-            crate::outln!(
+            fewha_host::outln!(
                 "wrote summary.json, {SCENARIO_FILE}, slopes.fits, commands.fits, residuals.fits, {} to {}",
                 science.join(", "),
                 path.display()

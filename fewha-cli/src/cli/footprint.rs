@@ -62,19 +62,19 @@ fn report(name: &str, cfg: &Config, json: bool) -> Result<(), CliError> {
             "total_bytes": footprint.total_bytes(),
             "plan_descriptor_bytes": descriptor,
         });
-        crate::outln!("{}", serde_json::to_string_pretty(&out).map_err(|e| CliError::failed(e.to_string()))?)?;
+        fewha_host::outln!("{}", serde_json::to_string_pretty(&out).map_err(|e| CliError::failed(e.to_string()))?)?;
         return Ok(());
     }
-    crate::outln!(
+    fewha_host::outln!(
         "fewha footprint: {name} ({} WFS, L = {}, M = {}, {} PCG iterations)\n",
         cfg.wfs.len(),
         cfg.layers.len(),
         cfg.dms.len(),
         cfg.solver.iterations
     )?;
-    crate::outln!("{footprint}")?;
+    fewha_host::outln!("{footprint}")?;
     let mib = |b: usize| b as f64 / (1024.0 * 1024.0);
-    crate::outln!(
+    fewha_host::outln!(
         "\nplan {} B ({:.2} MiB, of which the descriptor {} B on this target, the table's plan.descriptor), state {} B ({:.2} MiB), scratch {} B ({:.2} MiB), total {} B ({:.2} MiB)",
         totals[0],
         mib(totals[0]),

@@ -7,22 +7,22 @@
 //! step in open loop with gain 1, so the commands are the fitted a~ = F W^T c.
 
 use super::{CliError, ReconstructArgs};
-use crate::files::fits::write_output;
-use crate::files::fits::{Card, ImageHdu};
-use crate::files::{read_array, scenario, OutputFile};
-use crate::layers::layer_phases;
-use crate::output::provenance::{fits_text, Provenance};
-use crate::storage::Storage;
 use fewha_core::config::MAX_ITERATIONS;
 use fewha_core::internals::solver::system::right_hand_side;
 use fewha_core::internals::solver::workspace::carve;
 use fewha_core::{BadFrame, Breakdown, Config, Control, Frame, Serial, StepOptions};
+use fewha_host::files::fits::write_output;
+use fewha_host::files::fits::{Card, ImageHdu};
+use fewha_host::files::{read_array, scenario, OutputFile};
+use fewha_host::layers::layer_phases;
+use fewha_host::output::provenance::{fits_text, Provenance};
+use fewha_host::storage::Storage;
 
 pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     let scenario = scenario::read_file(&args.config)?;
     // The whole file is checked (as every command does) before anything is derived from it
     // (a zero iteration count would divide by 0), although only its reconstructor is used.
-    crate::sim::check::check(&scenario)?;
+    fewha_host::sim::check::check(&scenario)?;
     if let Some(t) = args.tolerance {
         if !(t > 0.0 && t < 1.0) {
             return Err(CliError::usage(format!("--tolerance {t}: must be between 0 and 1 (a relative residual)")));
@@ -53,7 +53,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     let out = OutputFile::prepare(&args.out, args.force)?;
     // Said once every input is accepted (an error comes first, alone).
     if !args.cold && !total.is_multiple_of(per_step) {
-        crate::note!(
+        fewha_host::note!(
             "fewha: note: --iterations {total}: {steps} warm-started steps of the configuration's {per_step} iterations run {} iterations (--cold runs exactly {total})",
             steps * per_step
         );
@@ -61,7 +61,10 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
 
     let mut storage = Storage::new(&cfg)?;
     let mut r = storage.build(cfg).map_err(|e| {
-        CliError::usage(format!("invalid scenario: {}", crate::sim::check::core_error(&e, &scenario.reconstructor)))
+        CliError::usage(format!(
+            "invalid scenario: {}",
+            fewha_host::sim::check::core_error(&e, &scenario.reconstructor)
+        ))
     })?;
     // ||b|| for the relative residual (open loop: b = W A^T C^-1 s).
     let rhs_norm = {
@@ -120,7 +123,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
                 Breakdown::NonPositive { .. } => "curvature",
                 _ => "not finite",
             };
-            crate::note!(
+            fewha_host::note!(
                 "fewha: note: {} in step {steps_run}; the last good iterate (after {iterations} iterations) is written{}",
                 BadFrame::Breakdown(breakdown),
                 if args.cold {
@@ -143,7 +146,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
         if last_report.elapsed().as_secs() >= 5 {
             last_report = std::time::Instant::now();
             let elapsed = started.elapsed().as_secs_f64();
-            crate::note!(
+            fewha_host::note!(
                 "fewha: step {} of {steps}, {iterations} iterations, residual norm {residual:.4e}, {elapsed:.0} s elapsed, about {:.0} s left",
                 step + 1,
                 elapsed / (step + 1) as f64 * (steps - step - 1) as f64
@@ -162,7 +165,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     // phi = W^T c, layer by layer (every step run was good: a bad frame returned), of the
     // best step when a later one was worse.
     let (coefficients, commands) = if !args.cold && best_step < steps_run {
-        crate::note!(
+        fewha_host::note!(
             "fewha: note: the residual was smallest after step {best_step} ({best_residual:.4e}, against {residual:.4e} at the end); that step's result is written"
         );
         stop = format!("{stop}; best step {best_step}");
@@ -210,14 +213,14 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
         Card::new("ALPHA", r.plan().alpha() as f64, "prior weight"),
     ]);
     let path = write_output(out, &cards, &images)?;
-    crate::outln!(
+    fewha_host::outln!(
         "wrote {}: {} layers and {} mirrors after {iterations} PCG iterations in {steps_run} step(s), residual norm {residual:.4e} (relative {relative:.3e}); stopped by {stop}",
         path.display(),
         cfg.layers.len(),
         cfg.dms.len()
     )?;
     if args.tolerance.is_none() && relative > NOT_CONVERGED {
-        crate::note!(
+        fewha_host::note!(
             "fewha: note: the relative residual is {relative:.2} after {iterations} iterations: the solve has not converged (the real-time loop's iteration count, warm-started over time); for a converged solve give --tolerance 1e-4 (and --iterations up to 100000)"
         );
     }

@@ -15,9 +15,9 @@ mod reconstruct;
 mod report;
 mod simulate;
 
-use crate::files::{scenario as scenario_file, FileError};
-use crate::presets::{self, Scenario};
 use clap::{Args, Parser, Subcommand};
+use fewha_host::files::{scenario as scenario_file, FileError};
+use fewha_host::presets::{self, Scenario};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -165,7 +165,7 @@ impl SizingArgs {
             let layers = self.layers.map_or(preset.layers.len(), |l| l as usize);
             let ns = self.subapertures.unwrap_or(80);
             // Not silently: the sizing flags replace whatever reconstructor the scenario had.
-            crate::note!(
+            fewha_host::note!(
                 "fewha: note: --layers/--subapertures: the reconstructor is the MAORY family's with L = M = {layers}, n_s = {ns}"
             );
             preset = presets::maory_sized(layers, iterations, ns);
@@ -198,9 +198,9 @@ impl CliError {
     }
 }
 
-impl From<crate::output::console::StdoutError> for CliError {
+impl From<fewha_host::output::console::StdoutError> for CliError {
     /// Standard output could not be written (a full disk): the run failed (1).
-    fn from(e: crate::output::console::StdoutError) -> Self {
+    fn from(e: fewha_host::output::console::StdoutError) -> Self {
         CliError::failed(e.to_string())
     }
 }
@@ -210,7 +210,9 @@ impl From<FileError> for CliError {
     /// is refused is bad input (2).
     fn from(e: FileError) -> Self {
         match e.problem() {
-            crate::files::Problem::Io { .. } | crate::files::Problem::Kept { .. } => CliError::failed(e.to_string()),
+            fewha_host::files::Problem::Io { .. } | fewha_host::files::Problem::Kept { .. } => {
+                CliError::failed(e.to_string())
+            }
             _ => CliError::usage(e.to_string()),
         }
     }
@@ -222,11 +224,11 @@ impl From<fewha_core::Error> for CliError {
     }
 }
 
-impl From<crate::sim::run::RunError> for CliError {
+impl From<fewha_host::sim::run::RunError> for CliError {
     /// A setting, a configuration the plan refuses (a footprint outside its grid) or a
     /// screen the run cannot make is refused input (2); a run beyond the memory failed (1).
-    fn from(e: crate::sim::run::RunError) -> Self {
-        use crate::sim::run::RunError;
+    fn from(e: fewha_host::sim::run::RunError) -> Self {
+        use fewha_host::sim::run::RunError;
         match e {
             RunError::Setting(_) | RunError::ScreenTooWide { .. } | RunError::Core(_) => CliError::usage(e.to_string()),
             RunError::Memory { .. } => CliError::failed(e.to_string()),
@@ -234,8 +236,8 @@ impl From<crate::sim::run::RunError> for CliError {
     }
 }
 
-impl From<crate::sim::check::SettingError> for CliError {
-    fn from(e: crate::sim::check::SettingError) -> Self {
+impl From<fewha_host::sim::check::SettingError> for CliError {
+    fn from(e: fewha_host::sim::check::SettingError) -> Self {
         CliError::usage(format!("invalid scenario: {e}"))
     }
 }
@@ -255,17 +257,17 @@ fn load_scenario(args: &ScenarioArgs) -> Result<(String, Scenario), CliError> {
         }
     };
     // Every value, the core's configuration included, named by its key in the file.
-    crate::sim::check::check(&scenario)?;
+    fewha_host::sim::check::check(&scenario)?;
     Ok((name, scenario))
 }
 
 /// A run's error, with a configuration error the plan found (a footprint outside its grid)
 /// named by the scenario file's keys.
-fn run_error(e: crate::sim::run::RunError, scenario: &Scenario) -> CliError {
+fn run_error(e: fewha_host::sim::run::RunError, scenario: &Scenario) -> CliError {
     match e {
-        crate::sim::run::RunError::Core(core) => CliError::usage(format!(
+        fewha_host::sim::run::RunError::Core(core) => CliError::usage(format!(
             "invalid scenario: {}",
-            crate::sim::check::core_error(&core, &scenario.reconstructor)
+            fewha_host::sim::check::core_error(&core, &scenario.reconstructor)
         )),
         other => other.into(),
     }
@@ -282,7 +284,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         None => {
             // Not silently: the bare command starts a run of minutes.
-            crate::note!(
+            fewha_host::note!(
                 "fewha: no command given: running `fewha simulate --preset maory` (about two minutes on two cores; `fewha --help` lists the commands)"
             );
             simulate::run(&SimulateArgs::default())
@@ -296,7 +298,7 @@ pub fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(CliError { message, code }) => {
-            crate::note!("fewha: {message}");
+            fewha_host::note!("fewha: {message}");
             ExitCode::from(code)
         }
     }
@@ -307,13 +309,13 @@ pub fn main() -> ExitCode {
 /// usage errors to standard error (exit 2).
 fn clap_exit(e: &clap::Error) -> ExitCode {
     if e.use_stderr() {
-        crate::note!("{}", e.render().to_string().trim_end());
+        fewha_host::note!("{}", e.render().to_string().trim_end());
         return ExitCode::from(2);
     }
-    match crate::out!("{}", e.render()) {
+    match fewha_host::out!("{}", e.render()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            crate::note!("fewha: {e}");
+            fewha_host::note!("fewha: {e}");
             ExitCode::from(1)
         }
     }

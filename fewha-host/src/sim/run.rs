@@ -12,10 +12,12 @@ use super::fitting::MirrorFit;
 use super::psf::{Psf, PsfSet};
 use super::pupil::PupilGrid;
 use super::sensors::{Applied, SensorModel};
+use super::settings::Simulation;
 use crate::executor::GlobalPool;
-use crate::presets::Scenario;
+use crate::presets::{Preset, Scenario};
 use crate::storage::Storage;
-use fewha_core::{Error, LoopMode, StepOptions};
+use fewha_core::{Error, LoopMode, Reconstructor, StepOptions};
+use ouroboros::self_referencing;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -60,6 +62,28 @@ pub struct RunResult {
 }
 
 impl RunResult {
+    /// Nothing measured yet, for a run of `steps` steps on `threads` threads with prior
+    /// weight `alpha`.
+    fn empty(steps: usize, threads: usize, alpha: f32) -> Self {
+        Self {
+            probes: Vec::new(),
+            times: Vec::new(),
+            rms_series: Vec::new(),
+            step_ms: Vec::with_capacity(steps),
+            threads,
+            simulation_ms: Vec::with_capacity(steps),
+            bad_frames: 0,
+            alpha,
+            out_of_screen: 0,
+            psfs: Vec::new(),
+            last_residuals: Vec::new(),
+            mean_residuals: Vec::new(),
+            open_rms_series: Vec::new(),
+            last_commands: Vec::new(),
+            steps_done: 0,
+        }
+    }
+
     /// The field's long-exposure residual, nm: the RMS of the mean piston-removed variance
     /// over the probes (0 without probes).
     pub fn field_rms(&self) -> f64 {
@@ -208,27 +232,262 @@ pub fn run_variant(
     max_bytes: Option<u64>,
     effects: Effects,
 ) -> Result<RunResult, RunError> {
-    super::check::check(scenario)?;
-    let mut preset = scenario.reconstructor.clone();
-    if !effects.delay {
-        preset.control.loop_mode = LoopMode::Open;
-    }
-    let options = StepOptions {
-        gain: (!effects.delay).then_some(1.0),
-        iterations: (!effects.iteration_limit).then_some(CONVERGED_ITERATIONS),
-        keep_last_iterate: !effects.iteration_limit,
-        ..StepOptions::default()
-    };
-    let preset = &preset;
-    let sim = &scenario.simulation;
-    let cfg = preset.config();
-    let mut storage = Storage::new(&cfg)?;
-    let mut recon = storage.build(cfg)?;
-    // The reconstruction runs on rayon's global pool, like the sensors and the evaluation
-    // (bit-identical to the serial executor).
-    let threads = rayon::current_num_threads();
-    let pool = GlobalPool;
+    let mut run = Run::new(scenario, observer, max_bytes, effects)?;
+    while run.step(observer)? {}
+    Ok(run.finish())
+}
 
+/// The reconstructor of a run: its configuration, the arenas and the core reconstructor
+/// built in them (which borrows both).
+#[self_referencing]
+struct Engine {
+    preset: Preset,
+    storage: Storage,
+    #[borrows(preset, mut storage)]
+    #[not_covariant]
+    reconstructor: Reconstructor<'this>,
+}
+
+/// A simulation run in progress, stepped by its caller: [`Run::new`] checks the scenario,
+/// estimates the memory and allocates, [`Run::step`] runs one time step (atmosphere,
+/// sensors, reconstruction, evaluation), [`Run::finish`] hands over what it measured. This
+/// is what [`run_variant`] loops over, and what a host simulator calling fewha step by step
+/// holds.
+pub struct Run<'s> {
+    scenario: &'s Scenario,
+    effects: Effects,
+    options: StepOptions,
+    engine: Engine,
+    pool: GlobalPool,
+    sensors: Vec<SensorModel>,
+    grid: PupilGrid,
+    turbulence: Turbulence,
+    /// The commands applied at this step, and those of the step before (the two-step delay).
+    current: Vec<f32>,
+    previous: Vec<f32>,
+    slopes: Vec<f32>,
+    /// Each sensor's wavefront on its own grid, and its own random stream.
+    waves: Vec<Vec<f32>>,
+    rngs: Vec<ChaCha8Rng>,
+    /// The fitting run's least-squares fit of the atmosphere (without sensing).
+    fit: Option<MirrorFit>,
+    sums: Accumulators,
+    result: RunResult,
+    /// The next step.
+    t: usize,
+}
+
+impl<'s> Run<'s> {
+    /// Checks every setting of `scenario`, estimates the memory the run needs (said through
+    /// `observer.setup`) and refuses a run beyond `max_bytes` (`None`: four fifths of the
+    /// memory available) before anything large is allocated, then builds the reconstructor,
+    /// the sensors, the phase screens and the evaluation.
+    ///
+    /// # Errors
+    ///
+    /// A setting out of range, the core's configuration errors, a screen too wide, too
+    /// little memory.
+    pub fn new(
+        scenario: &'s Scenario,
+        observer: &mut dyn Observer,
+        max_bytes: Option<u64>,
+        effects: Effects,
+    ) -> Result<Self, RunError> {
+        super::check::check(scenario)?;
+        let mut preset = scenario.reconstructor.clone();
+        if !effects.delay {
+            preset.control.loop_mode = LoopMode::Open;
+        }
+        let options = StepOptions {
+            gain: (!effects.delay).then_some(1.0),
+            iterations: (!effects.iteration_limit).then_some(CONVERGED_ITERATIONS),
+            keep_last_iterate: !effects.iteration_limit,
+            ..StepOptions::default()
+        };
+        let sim = &scenario.simulation;
+        let (sensors, finest) = sensor_models(scenario);
+        let grid = scenario.evaluation_grid();
+        // The reconstruction runs on rayon's global pool, like the sensors and the evaluation
+        // (bit-identical to the serial executor).
+        let threads = rayon::current_num_threads();
+        let geometry = ScreenGeometry::of(scenario, &sensors, finest);
+        geometry.check_memory(scenario, &grid, threads, max_bytes, observer)?;
+        let storage = Storage::new(&preset.config())?;
+        let engine = EngineTryBuilder {
+            preset,
+            storage,
+            reconstructor_builder: |preset: &Preset, storage: &mut Storage| storage.build(preset.config()),
+        }
+        .try_build()?;
+        let turbulence = Turbulence::new(&sim.atmosphere, finest, &geometry.radius(), geometry.duration, sim.seed);
+        let (n_act, n_slopes) = engine.with_preset(|p| (p.config().command_len(), p.config().slope_len()));
+        let alpha = engine.with_reconstructor(|r| r.plan().alpha());
+        Ok(Self {
+            scenario,
+            effects,
+            options,
+            engine,
+            pool: GlobalPool,
+            waves: sensors.iter().map(|s| vec![0.0; s.nodes() * s.nodes()]).collect(),
+            rngs: (0..sensors.len()).map(|g| ChaCha8Rng::seed_from_u64(sim.seed ^ (0x5EED_0000 + g as u64))).collect(),
+            sensors,
+            fit: (!effects.sensing).then(|| MirrorFit::new(&scenario.reconstructor.dms, &grid, &sim.probes)),
+            sums: Accumulators::new(sim, &grid),
+            grid,
+            turbulence,
+            current: vec![0.0; n_act],
+            previous: vec![0.0; n_act],
+            slopes: vec![0.0; n_slopes],
+            result: RunResult::empty(sim.steps, threads, alpha),
+            t: 0,
+        })
+    }
+
+    /// The steps run so far.
+    pub fn steps_done(&self) -> usize {
+        self.t
+    }
+
+    /// The commands on the mirrors now (nm, the core's command order).
+    pub fn commands(&self) -> &[f32] {
+        &self.current
+    }
+
+    /// The slopes the sensors measured at the last step (nm, the core's slope order).
+    pub fn slopes(&self) -> &[f32] {
+        &self.slopes
+    }
+
+    /// Runs the next time step and tells `observer` (its slopes and commands, then the step);
+    /// returns whether another step follows (false after the scenario's last step, or when
+    /// `observer` asks to stop).
+    ///
+    /// # Errors
+    ///
+    /// The reconstructor's (a bad frame is not an error: it is counted).
+    pub fn step(&mut self, observer: &mut dyn Observer) -> Result<bool, RunError> {
+        let sim = &self.scenario.simulation;
+        if self.t >= sim.steps {
+            return Ok(false);
+        }
+        let t = self.t;
+        let dt = 1.0 / sim.loop_rate;
+        let step_started = Instant::now();
+        if t > 0 {
+            self.turbulence.advance(dt);
+        }
+        if self.effects.sensing {
+            self.sense();
+        }
+        let evaluated = t % sim.evaluate_every.max(1) == 0;
+        // The atmosphere at t in the probe directions, for the evaluation whichever shape it
+        // evaluates (and for the fitting run's fit).
+        if evaluated {
+            Evaluation::at(self.scenario, &self.grid, &self.turbulence, t).open_waves(&mut self.sums.open);
+        }
+        let mut simulated = step_started.elapsed().as_secs_f64() * 1e3;
+        // With the delay, the residual at t is that of the shape applied at t (before this
+        // step's reconstruction); the fitting run fits the atmosphere at t.
+        if evaluated && self.effects.delay {
+            if let Some(fit) = &mut self.fit {
+                self.current = fit.fit(&self.sums.open);
+            }
+            simulated += self.record(t, dt);
+        }
+        if self.effects.sensing {
+            self.reconstruct()?;
+        }
+        // Without the delay, this step's commands correct this step's atmosphere.
+        if evaluated && !self.effects.delay {
+            simulated += self.record(t, dt);
+        }
+        self.result.simulation_ms.push(simulated);
+        let rms_now = if evaluated { self.result.rms_series.last().map(|v| v.as_slice()) } else { None };
+        observer.frame(t, &self.slopes, &self.current, rms_now);
+        observer.step(t, sim.steps);
+        self.t = t + 1;
+        self.result.steps_done = self.t;
+        Ok(self.t < sim.steps && !observer.stop())
+    }
+
+    /// The sensors, in parallel; each has its own random stream, so the slopes do not
+    /// depend on the thread count.
+    fn sense(&mut self) {
+        let sim = &self.scenario.simulation;
+        let effects = self.effects;
+        let applied = |s: &SensorModel| Applied {
+            jitter: effects.lgs_jitter,
+            noise: if s.laser_height.is_some() { effects.lgs_noise } else { effects.ngs_noise },
+        };
+        let mut chunks = Vec::with_capacity(self.sensors.len());
+        let mut rest = &mut self.slopes[..];
+        for s in &self.sensors {
+            let (head, tail) = rest.split_at_mut(s.slope_len());
+            chunks.push(head);
+            rest = tail;
+        }
+        let closed = self.scenario.reconstructor.control.loop_mode == LoopMode::Closed && effects.delay;
+        let mirrors = closed.then_some((&self.scenario.reconstructor.dms[..], &self.previous[..]));
+        let turbulence = &self.turbulence;
+        self.sensors
+            .par_iter()
+            .zip(self.waves.par_iter_mut())
+            .zip(self.rngs.par_iter_mut())
+            .zip(chunks.into_par_iter())
+            .for_each(|(((sensor, wave), rng), out)| {
+                sensor.wavefront(turbulence, mirrors, wave);
+                sensor.slopes(wave, out);
+                sensor.perturb_some(rng, sim.lgs_jitter, sim.noise, applied(sensor), out);
+            });
+    }
+
+    /// The reconstruction of this step's slopes: the commands of the step before move to
+    /// `previous`, the new ones to `current`.
+    fn reconstruct(&mut self) -> Result<(), RunError> {
+        let (pool, slopes, options) = (&self.pool, &self.slopes, &self.options);
+        let started = Instant::now();
+        let status = self.engine.with_reconstructor_mut(|r| r.step_with(pool, slopes, options))?;
+        self.result.step_ms.push(started.elapsed().as_secs_f64() * 1e3);
+        if status.is_bad() {
+            self.result.bad_frames += 1;
+        }
+        std::mem::swap(&mut self.previous, &mut self.current);
+        let current = &mut self.current;
+        self.engine.with_reconstructor(|r| current.copy_from_slice(r.state().commands()));
+        Ok(())
+    }
+
+    /// Evaluates the shape on the mirrors at step `t`; returns the time it took, ms.
+    fn record(&mut self, t: usize, dt: f64) -> f64 {
+        let started = Instant::now();
+        Evaluation::at(self.scenario, &self.grid, &self.turbulence, t).record(
+            &self.current,
+            &mut self.sums,
+            t as f64 * dt,
+            &mut self.result,
+        );
+        started.elapsed().as_secs_f64() * 1e3
+    }
+
+    /// What the run measured, over the steps it ran.
+    pub fn finish(self) -> RunResult {
+        let Self { mut result, sums, current, turbulence, .. } = self;
+        let evaluations = sums.stats.first().map_or(0, |s| s.count).max(1) as f64;
+        result.mean_residuals =
+            sums.mean_sums.iter().map(|sum| sum.iter().map(|v| (v / evaluations) as f32).collect()).collect();
+        result.last_residuals = sums.waves;
+        result.last_commands = current;
+        result.probes = sums.stats;
+        result.psfs = sums.psfs;
+        result.out_of_screen = turbulence.out_of_screen_samples();
+        result
+    }
+}
+
+/// The simulated sensors of `scenario` and the finest sampling among them (m): every
+/// sensor and the phase screens sample the atmosphere at least that finely.
+fn sensor_models(scenario: &Scenario) -> (Vec<SensorModel>, f64) {
+    let (preset, sim) = (&scenario.reconstructor, &scenario.simulation);
     let telescope = &preset.telescope;
     let diameter = telescope.diameter as f64;
     let finest = preset
@@ -236,7 +495,7 @@ pub fn run_variant(
         .iter()
         .map(|w| diameter / (w.subapertures as f64 * sim.wfs_oversampling as f64))
         .fold(f64::INFINITY, f64::min);
-    let sensors: Vec<SensorModel> = preset
+    let sensors = preset
         .wfs
         .iter()
         .map(|w| {
@@ -244,188 +503,94 @@ pub fn run_variant(
             SensorModel::with_elongation(telescope, w, sim.wfs_oversampling, finest, truth)
         })
         .collect();
-    let grid = scenario.evaluation_grid();
+    (sensors, finest)
+}
 
-    // Every direction any light comes from: sensors and probes.
-    let max_angle = sensors
-        .iter()
-        .map(|s| s.direction)
-        .chain(sim.probes.iter().copied())
-        .map(|d| (d[0] * d[0] + d[1] * d[1]).sqrt())
-        .fold(0.0, f64::max);
-    let duration = sim.steps as f64 / sim.loop_rate;
-    let radius = move |h: f64| diameter / 2.0 + max_angle * h + 2.0 * finest;
-    // The screens are the run's big allocation: size them first and refuse a run that cannot
-    // fit, instead of aborting in the allocator.
-    let mut screen_bytes = 0u64;
-    let mut largest = 0u64;
-    let mut widest = 0u64;
-    for (l, layer) in sim.atmosphere.layers.iter().enumerate() {
-        let side = screen_side(radius(layer.height), wind_velocity(layer), duration, finest).ok_or(
-            RunError::ScreenTooWide { layer: l + 1, seconds: duration, max: super::atmosphere::MAX_SCREEN_SIDE },
-        )? as u64;
-        screen_bytes += side * side * 4;
-        widest = widest.max(side);
-        largest = largest.max(side * side * GENERATION_BYTES_PER_SAMPLE as u64);
+/// How far the light of a run reaches at each height, and for how long: the phase screens'
+/// size.
+struct ScreenGeometry {
+    diameter: f64,
+    /// The largest angle any light comes from (sensors and probes), radians.
+    max_angle: f64,
+    finest: f64,
+    /// The run, seconds.
+    duration: f64,
+}
+
+impl ScreenGeometry {
+    fn of(scenario: &Scenario, sensors: &[SensorModel], finest: f64) -> Self {
+        let sim = &scenario.simulation;
+        let max_angle = sensors
+            .iter()
+            .map(|s| s.direction)
+            .chain(sim.probes.iter().copied())
+            .map(|d| (d[0] * d[0] + d[1] * d[1]).sqrt())
+            .fold(0.0, f64::max);
+        Self {
+            diameter: scenario.reconstructor.telescope.diameter as f64,
+            max_angle,
+            finest,
+            duration: sim.steps as f64 / sim.loop_rate,
+        }
     }
-    let probes = sim.probes.len() as u64;
-    let pupil = (grid.n * grid.n) as u64;
-    // PSF accumulators: per wavelength a corrected and an uncorrected one per probe and the
-    // diffraction limit, each a complex f64 field and an f64 sum per padded sample.
-    let psf_bytes =
-        if sim.psf { sim.wavelengths.len() as u64 * (2 * probes + 1) * Psf::bytes(sim.pupil_samples) } else { 0 };
-    // Per probe: corrected and uncorrected wavefronts (f32) and the mean residual (f64).
-    let needed =
-        screen_bytes + largest * threads.min(sim.atmosphere.layers.len()) as u64 + psf_bytes + probes * pupil * 16;
-    let limit = max_bytes.or_else(memory_limit);
-    observer.setup(&format!(
-        "setting up: {} phase screens (the widest {widest} x {widest} samples) and the evaluation, about {} MiB{}",
-        sim.atmosphere.layers.len(),
-        needed.div_ceil(1 << 20),
-        limit.map_or(String::new(), |l| format!(" (limit {} MiB)", l >> 20))
-    ));
-    if let Some(limit) = limit {
-        if needed > limit {
-            return Err(RunError::Memory {
+
+    /// The radius a screen at height `h` must cover, m.
+    fn radius(&self) -> impl Fn(f64) -> f64 {
+        let (diameter, max_angle, finest) = (self.diameter, self.max_angle, self.finest);
+        move |h: f64| diameter / 2.0 + max_angle * h + 2.0 * finest
+    }
+
+    /// Sizes the screens, the PSF accumulators and the probe wavefronts, says so through
+    /// `observer.setup`, and refuses a run beyond `max_bytes` (`None`: four fifths of the
+    /// memory available) before they are allocated, instead of aborting in the allocator.
+    fn check_memory(
+        &self,
+        scenario: &Scenario,
+        grid: &PupilGrid,
+        threads: usize,
+        max_bytes: Option<u64>,
+        observer: &mut dyn Observer,
+    ) -> Result<(), RunError> {
+        let sim = &scenario.simulation;
+        let radius = self.radius();
+        let (mut screen_bytes, mut largest, mut widest) = (0u64, 0u64, 0u64);
+        for (l, layer) in sim.atmosphere.layers.iter().enumerate() {
+            let side = screen_side(radius(layer.height), wind_velocity(layer), self.duration, self.finest).ok_or(
+                RunError::ScreenTooWide {
+                    layer: l + 1,
+                    seconds: self.duration,
+                    max: super::atmosphere::MAX_SCREEN_SIDE,
+                },
+            )? as u64;
+            screen_bytes += side * side * 4;
+            widest = widest.max(side);
+            largest = largest.max(side * side * GENERATION_BYTES_PER_SAMPLE as u64);
+        }
+        let probes = sim.probes.len() as u64;
+        let pupil = (grid.n * grid.n) as u64;
+        // PSF accumulators: per wavelength a corrected and an uncorrected one per probe and
+        // the diffraction limit, each a complex f64 field and an f64 sum per padded sample.
+        let psf_bytes =
+            if sim.psf { sim.wavelengths.len() as u64 * (2 * probes + 1) * Psf::bytes(sim.pupil_samples) } else { 0 };
+        // Per probe: corrected and uncorrected wavefronts (f32) and the mean residual (f64).
+        let needed =
+            screen_bytes + largest * threads.min(sim.atmosphere.layers.len()) as u64 + psf_bytes + probes * pupil * 16;
+        let limit = max_bytes.or_else(memory_limit);
+        observer.setup(&format!(
+            "setting up: {} phase screens (the widest {widest} x {widest} samples) and the evaluation, about {} MiB{}",
+            sim.atmosphere.layers.len(),
+            needed.div_ceil(1 << 20),
+            limit.map_or(String::new(), |l| format!(" (limit {} MiB)", l >> 20))
+        ));
+        match limit {
+            Some(limit) if needed > limit => Err(RunError::Memory {
                 what: if sim.psf { "the phase screens and the PSFs" } else { "the phase screens" },
                 needed_mib: needed >> 20,
                 available_mib: limit >> 20,
-            });
+            }),
+            _ => Ok(()),
         }
     }
-    let mut turbulence = Turbulence::new(&sim.atmosphere, finest, &radius, duration, sim.seed);
-
-    let dt = 1.0 / sim.loop_rate;
-    let n_act = cfg.command_len();
-    let mut current = vec![0.0f32; n_act];
-    let mut previous = vec![0.0f32; n_act];
-    let mut slopes = vec![0.0f32; cfg.slope_len()];
-    let mut waves: Vec<Vec<f32>> = sensors.iter().map(|s| vec![0.0; s.nodes() * s.nodes()]).collect();
-    let mut rngs: Vec<ChaCha8Rng> =
-        (0..sensors.len()).map(|g| ChaCha8Rng::seed_from_u64(sim.seed ^ (0x5EED_0000 + g as u64))).collect();
-    let mut result = RunResult {
-        probes: Vec::new(),
-        times: Vec::new(),
-        rms_series: Vec::new(),
-        step_ms: Vec::with_capacity(sim.steps),
-        threads,
-        simulation_ms: Vec::with_capacity(sim.steps),
-        bad_frames: 0,
-        alpha: recon.plan().alpha(),
-        out_of_screen: 0,
-        psfs: Vec::new(),
-        last_residuals: Vec::new(),
-        mean_residuals: Vec::new(),
-        open_rms_series: Vec::new(),
-        last_commands: Vec::new(),
-        steps_done: 0,
-    };
-    let psfs: Vec<PsfSet> = if sim.psf {
-        sim.wavelengths.iter().map(|&w| PsfSet::new(&grid, w, sim.probes.len())).collect()
-    } else {
-        Vec::new()
-    };
-    let pupil_points = grid.n * grid.n;
-    let mut sums = Accumulators {
-        waves: sim.probes.iter().map(|_| vec![0.0; pupil_points]).collect(),
-        open: sim.probes.iter().map(|_| vec![0.0; pupil_points]).collect(),
-        stats: vec![ProbeStatistics::default(); sim.probes.len()],
-        psfs,
-        mean_sums: sim.probes.iter().map(|_| vec![0.0; pupil_points]).collect(),
-    };
-    let closed = preset.control.loop_mode == LoopMode::Closed;
-    let dms = &preset.dms[..];
-
-    let mut fit = (!effects.sensing).then(|| MirrorFit::new(dms, &grid, &sim.probes));
-    let applied = |s: &SensorModel| Applied {
-        jitter: effects.lgs_jitter,
-        noise: if s.laser_height.is_some() { effects.lgs_noise } else { effects.ngs_noise },
-    };
-
-    for t in 0..sim.steps {
-        let step_started = Instant::now();
-        if t > 0 {
-            turbulence.advance(dt);
-        }
-        // Sensors, in parallel; each has its own random stream, so results do not depend on
-        // the thread count.
-        if effects.sensing {
-            let mut chunks = Vec::with_capacity(sensors.len());
-            let mut rest = &mut slopes[..];
-            for s in &sensors {
-                let (head, tail) = rest.split_at_mut(s.slope_len());
-                chunks.push(head);
-                rest = tail;
-            }
-            let mirrors = if closed { Some((dms, &previous[..])) } else { None };
-            let turbulence = &turbulence;
-            sensors.par_iter().zip(waves.par_iter_mut()).zip(rngs.par_iter_mut()).zip(chunks.into_par_iter()).for_each(
-                |(((sensor, wave), rng), out)| {
-                    sensor.wavefront(turbulence, mirrors, wave);
-                    sensor.slopes(wave, out);
-                    sensor.perturb_some(rng, sim.lgs_jitter, sim.noise, applied(sensor), out);
-                },
-            );
-        }
-        let evaluated = t % sim.evaluate_every.max(1) == 0;
-        let evaluation = Evaluation {
-            grid: &grid,
-            turbulence: &turbulence,
-            probes: &sim.probes,
-            dms,
-            settled: t >= sim.settle,
-            wavelengths: &sim.wavelengths,
-        };
-        // The atmosphere at t in the probe directions, for the evaluation whichever shape it
-        // evaluates (and for the fitting run's fit).
-        if evaluated {
-            evaluation.open_waves(&mut sums.open);
-        }
-        let mut simulated = step_started.elapsed().as_secs_f64() * 1e3;
-        // With the delay, the residual at t is that of the shape applied at t (before this
-        // step's reconstruction); the fitting run fits the atmosphere at t.
-        if evaluated && effects.delay {
-            if let Some(fit) = &mut fit {
-                current = fit.fit(&sums.open);
-            }
-            let started = Instant::now();
-            evaluation.record(&current, &mut sums, t as f64 * dt, &mut result);
-            simulated += started.elapsed().as_secs_f64() * 1e3;
-        }
-        if effects.sensing {
-            let started = Instant::now();
-            let status = recon.step_with(&pool, &slopes, &options)?;
-            result.step_ms.push(started.elapsed().as_secs_f64() * 1e3);
-            if status.is_bad() {
-                result.bad_frames += 1;
-            }
-            std::mem::swap(&mut previous, &mut current);
-            current.copy_from_slice(recon.state().commands());
-        }
-        // Without the delay, this step's commands correct this step's atmosphere.
-        if evaluated && !effects.delay {
-            let started = Instant::now();
-            evaluation.record(&current, &mut sums, t as f64 * dt, &mut result);
-            simulated += started.elapsed().as_secs_f64() * 1e3;
-        }
-        result.simulation_ms.push(simulated);
-        let rms_now = if evaluated { result.rms_series.last().map(|v| v.as_slice()) } else { None };
-        observer.frame(t, &slopes, &current, rms_now);
-        observer.step(t, sim.steps);
-        result.steps_done = t + 1;
-        if observer.stop() {
-            break;
-        }
-    }
-    let evaluations = sums.stats.first().map_or(0, |s| s.count).max(1) as f64;
-    result.mean_residuals =
-        sums.mean_sums.iter().map(|sum| sum.iter().map(|v| (v / evaluations) as f32).collect()).collect();
-    result.last_residuals = sums.waves;
-    result.last_commands = current;
-    result.probes = sums.stats;
-    result.psfs = sums.psfs;
-    result.out_of_screen = turbulence.out_of_screen_samples();
-    Ok(result)
 }
 
 /// What the evaluations accumulate: per probe the corrected and the uncorrected wavefront of
@@ -439,6 +604,25 @@ struct Accumulators {
     mean_sums: Vec<Vec<f64>>,
 }
 
+impl Accumulators {
+    /// Empty accumulators for the probes and wavelengths of `sim` on `grid`.
+    fn new(sim: &Simulation, grid: &PupilGrid) -> Self {
+        let pupil_points = grid.n * grid.n;
+        let zeros = || sim.probes.iter().map(|_| vec![0.0; pupil_points]).collect::<Vec<_>>();
+        Self {
+            waves: zeros(),
+            open: zeros(),
+            stats: vec![ProbeStatistics::default(); sim.probes.len()],
+            psfs: if sim.psf {
+                sim.wavelengths.iter().map(|&w| PsfSet::new(grid, w, sim.probes.len())).collect()
+            } else {
+                Vec::new()
+            },
+            mean_sums: sim.probes.iter().map(|_| vec![0.0; pupil_points]).collect(),
+        }
+    }
+}
+
 /// The evaluation of one step: the residual in every probe direction of the shape on the
 /// mirrors, its statistics after the settling time, and the PSFs.
 struct Evaluation<'a> {
@@ -450,7 +634,20 @@ struct Evaluation<'a> {
     wavelengths: &'a [f64],
 }
 
-impl Evaluation<'_> {
+impl<'a> Evaluation<'a> {
+    /// The evaluation of step `t` of `scenario`.
+    fn at(scenario: &'a Scenario, grid: &'a PupilGrid, turbulence: &'a Turbulence, t: usize) -> Self {
+        let sim = &scenario.simulation;
+        Self {
+            grid,
+            turbulence,
+            probes: &sim.probes,
+            dms: &scenario.reconstructor.dms,
+            settled: t >= sim.settle,
+            wavelengths: &sim.wavelengths,
+        }
+    }
+
     /// The atmosphere alone in every probe direction.
     fn open_waves(&self, waves: &mut [Vec<f32>]) {
         let (grid, turbulence) = (self.grid, self.turbulence);

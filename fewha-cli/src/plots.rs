@@ -10,6 +10,7 @@
 
 use std::sync::Once;
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::colors::colormaps::ViridisRGB;
@@ -84,62 +85,14 @@ pub fn strehl_map_png(
     title: &str,
     guide_stars: &[GuideStarMark],
 ) -> Result<Vec<u8>, PlotError> {
-    if probes_arcsec.len() != strehl.len() {
-        return Err(PlotError(format!("{} probe directions but {} Strehl values", probes_arcsec.len(), strehl.len())));
-    }
-    if probes_arcsec.is_empty() {
-        return Err(PlotError("no probe directions to plot".into()));
-    }
-    if probes_arcsec
-        .iter()
-        .flatten()
-        .chain(guide_stars.iter().flat_map(|g| &g.direction_arcsec))
-        .any(|v| !v.is_finite())
-    {
-        return Err(PlotError("a probe or guide-star direction is not finite".into()));
-    }
-    // Half the side of a cell: just under half the closest spacing of two probes.
-    let mut spacing = f64::INFINITY;
-    for (i, a) in probes_arcsec.iter().enumerate() {
-        for b in &probes_arcsec[i + 1..] {
-            let d = (a[0] - b[0]).abs().max((a[1] - b[1]).abs());
-            if d > 1e-9 {
-                spacing = spacing.min(d);
-            }
-        }
-    }
-    let half = if spacing.is_finite() { 0.46 * spacing } else { 10.0 };
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    for p in probes_arcsec {
-        x0 = x0.min(p[0] - half);
-        x1 = x1.max(p[0] + half);
-        y0 = y0.min(p[1] - half);
-        y1 = y1.max(p[1] + half);
-    }
-    for g in guide_stars {
-        let [x, y] = g.direction_arcsec;
-        (x0, x1, y0, y1) = (x0.min(x - 4.0), x1.max(x + 4.0), y0.min(y - 4.0), y1.max(y + 4.0));
-    }
-    // Square axes that hold every cell and the central 1 arcmin circle, with a margin.
-    let centre = [(x0 + x1) / 2.0, (y0 + y1) / 2.0];
-    let extent = (x1 - x0).max(y1 - y0).max(2.0 * 30.0 + 2.0 * half.min(10.0)) * 1.12 / 2.0;
-    let (ax0, ax1, ay0, ay1) = (centre[0] - extent, centre[0] + extent, centre[1] - extent, centre[1] + extent);
-
-    let finite: Vec<f64> = strehl.iter().copied().filter(|v| v.is_finite()).collect();
-    let (mut lo, mut hi) = if finite.is_empty() {
-        (0.0, 1.0)
-    } else {
-        (finite.iter().copied().fold(f64::INFINITY, f64::min), finite.iter().copied().fold(f64::NEG_INFINITY, f64::max))
-    };
-    if hi - lo < 0.01 {
-        let mid = (hi + lo) / 2.0;
-        lo = mid - 0.005;
-        hi = mid + 0.005;
-    }
+    check_map_input(probes_arcsec, strehl, guide_stars)?;
+    let field = MapField::of(probes_arcsec, guide_stars);
+    let (lo, hi) = strehl_range(strehl);
     let colour = |v: f64| ViridisRGB.get_color_normalized(v as f32, lo as f32, hi as f32);
 
     render(960, 800, |root| {
         let (map, bar) = root.split_horizontally(800);
+        let [ax0, ax1, ay0, ay1] = field.axes;
         let mut chart = ChartBuilder::on(&map)
             .caption(title, font(24.0))
             .margin(16)
@@ -158,70 +111,9 @@ pub fn strehl_map_png(
             .axis_desc_style(font(18.0))
             .draw()
             .map_err(fail)?;
-        let pixels_per_arcsec = {
-            let (w, _) = chart.plotting_area().dim_in_pixel();
-            w as f64 / (ax1 - ax0)
-        };
-        let label_size = (2.0 * half * pixels_per_arcsec * 0.24).clamp(11.0, 22.0);
-        let cells: Vec<(RGBColor, RGBColor, String)> = strehl
-            .iter()
-            .map(|&v| {
-                if v.is_finite() {
-                    let c = colour(v);
-                    let luminance = 0.299 * c.0 as f64 + 0.587 * c.1 as f64 + 0.114 * c.2 as f64;
-                    (c, if luminance > 140.0 { BLACK } else { WHITE }, format!("{:.1}%", 100.0 * v))
-                } else {
-                    (RGBColor(170, 170, 170), BLACK, "n/a".to_string())
-                }
-            })
-            .collect();
-        chart
-            .draw_series(probes_arcsec.iter().zip(&cells).map(|(p, (fill, _, _))| {
-                Rectangle::new([(p[0] - half, p[1] + half), (p[0] + half, p[1] - half)], fill.filled())
-            }))
-            .map_err(fail)?;
-        // The central 1 arcmin diameter (the MAORY requirement's field), under the labels.
-        let circle: Vec<(f64, f64)> = (0..=180)
-            .map(|k| {
-                let t = k as f64 / 180.0 * std::f64::consts::TAU;
-                (30.0 * t.cos(), 30.0 * t.sin())
-            })
-            .collect();
-        chart
-            .draw_series(std::iter::once(PathElement::new(circle, RED.stroke_width(2))))
-            .map_err(fail)?
-            .label("central 1 arcmin")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
-        chart
-            .draw_series(probes_arcsec.iter().zip(&cells).map(|(p, (_, text, label))| {
-                Text::new(label.clone(), (p[0], p[1]), font(label_size).color(text).pos(text_anchor()))
-            }))
-            .map_err(fail)?;
-        let lasers: Vec<(f64, f64)> =
-            guide_stars.iter().filter(|g| g.laser).map(|g| (g.direction_arcsec[0], g.direction_arcsec[1])).collect();
-        let naturals: Vec<(f64, f64)> =
-            guide_stars.iter().filter(|g| !g.laser).map(|g| (g.direction_arcsec[0], g.direction_arcsec[1])).collect();
-        let orange = RGBColor(255, 140, 0);
-        if !lasers.is_empty() {
-            chart
-                .draw_series(lasers.iter().map(|&p| {
-                    EmptyElement::at(p) + Polygon::new(star(0.0, 0.0, 11.0), orange.filled()) + star_outline(11.0)
-                }))
-                .map_err(fail)?
-                .label("laser guide star")
-                .legend(move |(x, y)| Polygon::new(star(x as f64, y as f64, 7.0), orange.filled()));
-        }
-        if !naturals.is_empty() {
-            chart
-                .draw_series(naturals.iter().map(|&p| {
-                    EmptyElement::at(p)
-                        + Polygon::new(vec![(0, -10), (9, 0), (0, 10), (-9, 0)], RED.filled())
-                        + PathElement::new(vec![(0, -10), (9, 0), (0, 10), (-9, 0), (0, -10)], BLACK.stroke_width(1))
-                }))
-                .map_err(fail)?
-                .label("natural guide star")
-                .legend(|(x, y)| Polygon::new(vec![(x, y - 6), (x + 6, y), (x, y + 6), (x - 6, y)], RED.filled()));
-        }
+        let cells: Vec<(RGBColor, RGBColor, String)> = strehl.iter().map(|&v| cell_style(v, &colour)).collect();
+        draw_cells(&mut chart, &field, probes_arcsec, &cells)?;
+        draw_guide_stars(&mut chart, guide_stars)?;
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::LowerRight)
@@ -237,6 +129,160 @@ pub fn strehl_map_png(
         bar_scale.draw(&bar, &|v| colour(v / 100.0))?;
         Ok(())
     })
+}
+
+/// The chart of a map: arcsec on both axes.
+type MapChart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+fn check_map_input(probes_arcsec: &[[f64; 2]], strehl: &[f64], guide_stars: &[GuideStarMark]) -> Result<(), PlotError> {
+    if probes_arcsec.len() != strehl.len() {
+        return Err(PlotError(format!("{} probe directions but {} Strehl values", probes_arcsec.len(), strehl.len())));
+    }
+    if probes_arcsec.is_empty() {
+        return Err(PlotError("no probe directions to plot".into()));
+    }
+    if probes_arcsec
+        .iter()
+        .flatten()
+        .chain(guide_stars.iter().flat_map(|g| &g.direction_arcsec))
+        .any(|v| !v.is_finite())
+    {
+        return Err(PlotError("a probe or guide-star direction is not finite".into()));
+    }
+    Ok(())
+}
+
+/// The geometry of a Strehl map: each probe's cell and the square axes around them.
+struct MapField {
+    /// Half the side of a cell, arcsec: just under half the closest spacing of two probes.
+    half: f64,
+    /// `[x0, x1, y0, y1]`, arcsec: square axes that hold every cell, every guide star and the
+    /// central 1 arcmin circle, with a margin.
+    axes: [f64; 4],
+}
+
+impl MapField {
+    fn of(probes_arcsec: &[[f64; 2]], guide_stars: &[GuideStarMark]) -> Self {
+        let mut spacing = f64::INFINITY;
+        for (i, a) in probes_arcsec.iter().enumerate() {
+            for b in &probes_arcsec[i + 1..] {
+                let d = (a[0] - b[0]).abs().max((a[1] - b[1]).abs());
+                if d > 1e-9 {
+                    spacing = spacing.min(d);
+                }
+            }
+        }
+        let half = if spacing.is_finite() { 0.46 * spacing } else { 10.0 };
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        for p in probes_arcsec {
+            x0 = x0.min(p[0] - half);
+            x1 = x1.max(p[0] + half);
+            y0 = y0.min(p[1] - half);
+            y1 = y1.max(p[1] + half);
+        }
+        for g in guide_stars {
+            let [x, y] = g.direction_arcsec;
+            (x0, x1, y0, y1) = (x0.min(x - 4.0), x1.max(x + 4.0), y0.min(y - 4.0), y1.max(y + 4.0));
+        }
+        let centre = [(x0 + x1) / 2.0, (y0 + y1) / 2.0];
+        let extent = (x1 - x0).max(y1 - y0).max(2.0 * 30.0 + 2.0 * half.min(10.0)) * 1.12 / 2.0;
+        Self { half, axes: [centre[0] - extent, centre[0] + extent, centre[1] - extent, centre[1] + extent] }
+    }
+}
+
+/// The colour scale of the finite Strehl values, at least 0.01 wide (0 to 1 when none is).
+fn strehl_range(strehl: &[f64]) -> (f64, f64) {
+    let finite: Vec<f64> = strehl.iter().copied().filter(|v| v.is_finite()).collect();
+    let (mut lo, mut hi) = if finite.is_empty() {
+        (0.0, 1.0)
+    } else {
+        (finite.iter().copied().fold(f64::INFINITY, f64::min), finite.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+    };
+    if hi - lo < 0.01 {
+        let mid = (hi + lo) / 2.0;
+        lo = mid - 0.005;
+        hi = mid + 0.005;
+    }
+    (lo, hi)
+}
+
+/// A cell's fill, its label's colour (black on light fills) and its label.
+fn cell_style(v: f64, colour: &dyn Fn(f64) -> RGBColor) -> (RGBColor, RGBColor, String) {
+    if v.is_finite() {
+        let c = colour(v);
+        let luminance = 0.299 * c.0 as f64 + 0.587 * c.1 as f64 + 0.114 * c.2 as f64;
+        (c, if luminance > 140.0 { BLACK } else { WHITE }, format!("{:.1}%", 100.0 * v))
+    } else {
+        (RGBColor(170, 170, 170), BLACK, "n/a".to_string())
+    }
+}
+
+/// The probes' cells, the central 1 arcmin diameter (the MAORY requirement's field) over
+/// them, and the cells' labels on top.
+fn draw_cells(
+    chart: &mut MapChart<'_, '_>,
+    field: &MapField,
+    probes_arcsec: &[[f64; 2]],
+    cells: &[(RGBColor, RGBColor, String)],
+) -> Result<(), PlotError> {
+    let half = field.half;
+    let pixels_per_arcsec = {
+        let (w, _) = chart.plotting_area().dim_in_pixel();
+        w as f64 / (field.axes[1] - field.axes[0])
+    };
+    let label_size = (2.0 * half * pixels_per_arcsec * 0.24).clamp(11.0, 22.0);
+    chart
+        .draw_series(probes_arcsec.iter().zip(cells).map(|(p, (fill, _, _))| {
+            Rectangle::new([(p[0] - half, p[1] + half), (p[0] + half, p[1] - half)], fill.filled())
+        }))
+        .map_err(fail)?;
+    let circle: Vec<(f64, f64)> = (0..=180)
+        .map(|k| {
+            let t = k as f64 / 180.0 * std::f64::consts::TAU;
+            (30.0 * t.cos(), 30.0 * t.sin())
+        })
+        .collect();
+    chart
+        .draw_series(std::iter::once(PathElement::new(circle, RED.stroke_width(2))))
+        .map_err(fail)?
+        .label("central 1 arcmin")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+    chart
+        .draw_series(probes_arcsec.iter().zip(cells).map(|(p, (_, text, label))| {
+            Text::new(label.clone(), (p[0], p[1]), font(label_size).color(text).pos(text_anchor()))
+        }))
+        .map_err(fail)?;
+    Ok(())
+}
+
+/// The guide stars: lasers as orange stars, natural stars as red diamonds.
+fn draw_guide_stars(chart: &mut MapChart<'_, '_>, guide_stars: &[GuideStarMark]) -> Result<(), PlotError> {
+    let lasers: Vec<(f64, f64)> =
+        guide_stars.iter().filter(|g| g.laser).map(|g| (g.direction_arcsec[0], g.direction_arcsec[1])).collect();
+    let naturals: Vec<(f64, f64)> =
+        guide_stars.iter().filter(|g| !g.laser).map(|g| (g.direction_arcsec[0], g.direction_arcsec[1])).collect();
+    let orange = RGBColor(255, 140, 0);
+    if !lasers.is_empty() {
+        chart
+            .draw_series(lasers.iter().map(|&p| {
+                EmptyElement::at(p) + Polygon::new(star(0.0, 0.0, 11.0), orange.filled()) + star_outline(11.0)
+            }))
+            .map_err(fail)?
+            .label("laser guide star")
+            .legend(move |(x, y)| Polygon::new(star(x as f64, y as f64, 7.0), orange.filled()));
+    }
+    if !naturals.is_empty() {
+        chart
+            .draw_series(naturals.iter().map(|&p| {
+                EmptyElement::at(p)
+                    + Polygon::new(vec![(0, -10), (9, 0), (0, 10), (-9, 0)], RED.filled())
+                    + PathElement::new(vec![(0, -10), (9, 0), (0, 10), (-9, 0), (0, -10)], BLACK.stroke_width(1))
+            }))
+            .map_err(fail)?
+            .label("natural guide star")
+            .legend(|(x, y)| Polygon::new(vec![(x, y - 6), (x + 6, y), (x, y + 6), (x - 6, y)], RED.filled()));
+    }
+    Ok(())
 }
 
 /// A vertical colour bar: the scale `lo .. hi` with its labels, filled by `colour`.

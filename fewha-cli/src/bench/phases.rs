@@ -146,13 +146,14 @@ mod tests {
     fn each_job_index_keeps_its_own_time() {
         let timer = PhaseTimer::new(&fewha_core::Serial);
         for _ in 0..2 {
-            timer.run(&mut [Sleep(1), Sleep(6)]);
+            // Far apart, so that a loaded machine's scheduling delay cannot swap them.
+            timer.run(&mut [Sleep(0), Sleep(50)]);
         }
         let figures = timer.figures(2);
         assert_eq!(figures.len(), 1);
         let per_job = &figures[0].per_job_us;
         assert_eq!(per_job.len(), 2);
-        assert!(per_job[0] >= 1000.0 && per_job[1] >= 6000.0 && per_job[1] > per_job[0], "{per_job:?}");
+        assert!(per_job[1] >= 50_000.0 && per_job[1] > per_job[0], "{per_job:?}");
     }
 
     #[test]

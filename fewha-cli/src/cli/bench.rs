@@ -1,7 +1,7 @@
 //! `fewha bench`: the reconstruction-step benchmark (see [`crate::bench`]).
 
 use super::{CliError, ScenarioArgs, SizingArgs};
-use crate::bench::{self, bandwidth, mvm, ExecutorKind};
+use crate::bench::{self, bandwidth, mvm, BenchResult, ExecutorKind};
 use clap::{Args, ValueEnum};
 use fewha_core::Footprint;
 use fewha_host::presets::{maory_sized, Preset};
@@ -91,26 +91,9 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
             other => CliError::failed(other.to_string()),
         })?;
 
-    let mut mvm_points = Vec::new();
-    let mut mvm_target = None;
-    if args.mvm {
-        for ns in [16, 24, 32, 40, 48] {
-            let (rows, columns) = active_slopes(&maory_sized(preset.layers.len(), iterations, ns))?;
-            mvm_points.push(mvm::measure(rows, columns, result.threads, 20));
-        }
-        let (rows, columns) = active_slopes(&preset)?;
-        mvm_target = mvm::extrapolate(&mvm_points, rows, columns).map(|ms| (rows, columns, ms));
-    }
-
-    let mut memory = Vec::new();
-    if args.memory {
-        // A thread's share of this configuration's buffers, as a team splits the units.
-        let share = Footprint::new(&preset.config())?.total_bytes() / result.threads.max(1);
-        for bytes in [PRIVATE_CACHE_SET, share] {
-            memory.push(bandwidth::measure(bytes, result.threads, Duration::from_millis(200)));
-        }
-    }
-
+    let mvm = if args.mvm { Some(mvm_baseline(&preset, iterations, result.threads)?) } else { None };
+    let memory = if args.memory { memory_bandwidth(&preset, result.threads)? } else { Vec::new() };
+    let (mvm_points, mvm_target) = mvm.unwrap_or_default();
     if args.json {
         let json = serde_json::json!({
             "case": name, "result": result, "mvm": mvm_points, "mvm_extrapolated": mvm_target, "memory": memory,
@@ -118,7 +101,41 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
         fewha_host::outln!("{}", serde_json::to_string_pretty(&json).map_err(|e| CliError::failed(e.to_string()))?)?;
         return Ok(());
     }
-    let r = &result;
+    print_step(args, &name, &result)?;
+    print_phases(&result)?;
+    print_memory(&memory)?;
+    print_mvm(&result, &mvm_points, mvm_target)
+}
+
+/// The dense MVM baseline: measured on MAORY-sized systems of n_s = 16 .. 48, and
+/// extrapolated to `preset`'s commands x valid slopes.
+fn mvm_baseline(
+    preset: &Preset,
+    iterations: u32,
+    threads: usize,
+) -> Result<(Vec<mvm::MvmPoint>, Option<(usize, usize, f64)>), CliError> {
+    let mut points = Vec::new();
+    for ns in [16, 24, 32, 40, 48] {
+        let (rows, columns) = active_slopes(&maory_sized(preset.layers.len(), iterations, ns))?;
+        points.push(mvm::measure(rows, columns, threads, 20));
+    }
+    let (rows, columns) = active_slopes(preset)?;
+    let target = mvm::extrapolate(&points, rows, columns).map(|ms| (rows, columns, ms));
+    Ok((points, target))
+}
+
+/// The streaming bandwidth per thread for a working set in a core's private caches and for
+/// a thread's share of this configuration's buffers (as a team splits the units).
+fn memory_bandwidth(preset: &Preset, threads: usize) -> Result<Vec<bandwidth::Bandwidth>, CliError> {
+    let share = Footprint::new(&preset.config())?.total_bytes() / threads.max(1);
+    Ok([PRIVATE_CACHE_SET, share]
+        .into_iter()
+        .map(|bytes| bandwidth::measure(bytes, threads, Duration::from_millis(200)))
+        .collect())
+}
+
+/// The step time, flops and achieved rate, and the operators' times.
+fn print_step(args: &BenchArgs, name: &str, r: &BenchResult) -> Result<(), CliError> {
     fewha_host::outln!(
         "fewha bench: {name} (L = {}, M = {}, n_s = {}, {} PCG iterations), {:?} executor, {} thread(s), {} steps after {} warm-up",
         r.layers, r.mirrors, r.subapertures, r.iterations, r.executor, r.threads, r.steps, args.warmup
@@ -156,72 +173,88 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
         "  operators (CPU kernels): W^T + W on one layer {:.1} us, P (one sensor, one layer) {:.1} us, Gamma (one sensor) {:.1} us",
         r.wavelet_us, r.propagation_us, r.shack_hartmann_us
     )?;
-    if !r.phases.is_empty() {
-        fewha_host::outln!(
-            "  phases, per step (300 more steps; `in jobs` is summed over threads, `beyond` is wall - in jobs / threads):"
-        )?;
-        fewha_host::outln!(
-            "    {:<28} {:>7} {:>6} {:>10} {:>12} {:>10}",
-            "kind",
-            "phases",
-            "jobs",
-            "wall us",
-            "in jobs us",
-            "beyond us"
-        )?;
-        let (mut wall, mut in_jobs) = (0.0, 0.0);
-        for f in &r.phases {
-            fewha_host::outln!(
-                "    {:<28} {:>7.1} {:>6.1} {:>10.1} {:>12.1} {:>10.1}",
-                f.kind,
-                f.phases_per_step,
-                f.jobs_per_phase,
-                f.wall_us,
-                f.in_jobs_us,
-                f.wall_us - f.in_jobs_us / r.threads as f64
-            )?;
-            wall += f.wall_us;
-            in_jobs += f.in_jobs_us;
-        }
-        fewha_host::outln!(
-            "    {:<28} {:>7} {:>6} {:>10.1} {:>12.1} {:>10.1}",
-            "all phases",
-            "",
-            "",
-            wall,
-            in_jobs,
-            wall - in_jobs / r.threads as f64
-        )?;
-        fewha_host::outln!("  mean time of each job per phase, us (by the job's index in its phase):")?;
-        for f in r.phases.iter().filter(|f| f.per_job_us.len() <= MAX_JOBS_LISTED) {
-            let jobs: Vec<String> = f.per_job_us.iter().map(|us| format!("{us:.1}")).collect();
-            fewha_host::outln!("    {:<28} {}", f.kind, jobs.join(" "))?;
-        }
+    Ok(())
+}
+
+/// The phases of a step (`--phases`): wall time, time in jobs, and each job's time.
+fn print_phases(r: &BenchResult) -> Result<(), CliError> {
+    if r.phases.is_empty() {
+        return Ok(());
     }
-    if !memory.is_empty() {
-        fewha_host::outln!("  streaming bandwidth per thread (y = y + a x, each thread its own two vectors):")?;
-        for m in &memory {
-            fewha_host::outln!(
-                "    {:>9.1} KiB: {:.1} GB/s alone, {:.1} GB/s with {} thread(s) at once ({:+.0} %)",
-                m.bytes_per_thread as f64 / 1024.0,
-                m.alone_gbs,
-                m.together_gbs,
-                m.threads,
-                m.change_percent()
-            )?;
-        }
+    fewha_host::outln!(
+        "  phases, per step (300 more steps; `in jobs` is summed over threads, `beyond` is wall - in jobs / threads):"
+    )?;
+    fewha_host::outln!(
+        "    {:<28} {:>7} {:>6} {:>10} {:>12} {:>10}",
+        "kind",
+        "phases",
+        "jobs",
+        "wall us",
+        "in jobs us",
+        "beyond us"
+    )?;
+    let (mut wall, mut in_jobs) = (0.0, 0.0);
+    for f in &r.phases {
+        fewha_host::outln!(
+            "    {:<28} {:>7.1} {:>6.1} {:>10.1} {:>12.1} {:>10.1}",
+            f.kind,
+            f.phases_per_step,
+            f.jobs_per_phase,
+            f.wall_us,
+            f.in_jobs_us,
+            f.wall_us - f.in_jobs_us / r.threads as f64
+        )?;
+        wall += f.wall_us;
+        in_jobs += f.in_jobs_us;
     }
-    if !mvm_points.is_empty() {
-        fewha_host::outln!("  dense MVM baseline (commands x valid slopes, {} thread(s)):", r.threads)?;
-        for m in &mvm_points {
-            fewha_host::outln!("    {:>6} x {:>6}: {:.3} ms", m.rows, m.columns, m.median_ms)?;
-        }
-        if let Some((rows, columns, ms)) = mvm_target {
-            fewha_host::outln!(
-                "    {rows:>6} x {columns:>6}: {ms:.1} ms extrapolated (FEWHA: {:.3} ms median)",
-                r.median_ms
-            )?;
-        }
+    fewha_host::outln!(
+        "    {:<28} {:>7} {:>6} {:>10.1} {:>12.1} {:>10.1}",
+        "all phases",
+        "",
+        "",
+        wall,
+        in_jobs,
+        wall - in_jobs / r.threads as f64
+    )?;
+    fewha_host::outln!("  mean time of each job per phase, us (by the job's index in its phase):")?;
+    for f in r.phases.iter().filter(|f| f.per_job_us.len() <= MAX_JOBS_LISTED) {
+        let jobs: Vec<String> = f.per_job_us.iter().map(|us| format!("{us:.1}")).collect();
+        fewha_host::outln!("    {:<28} {}", f.kind, jobs.join(" "))?;
+    }
+    Ok(())
+}
+
+fn print_memory(memory: &[bandwidth::Bandwidth]) -> Result<(), CliError> {
+    if memory.is_empty() {
+        return Ok(());
+    }
+    fewha_host::outln!("  streaming bandwidth per thread (y = y + a x, each thread its own two vectors):")?;
+    for m in memory {
+        fewha_host::outln!(
+            "    {:>9.1} KiB: {:.1} GB/s alone, {:.1} GB/s with {} thread(s) at once ({:+.0} %)",
+            m.bytes_per_thread as f64 / 1024.0,
+            m.alone_gbs,
+            m.together_gbs,
+            m.threads,
+            m.change_percent()
+        )?;
+    }
+    Ok(())
+}
+
+fn print_mvm(r: &BenchResult, points: &[mvm::MvmPoint], target: Option<(usize, usize, f64)>) -> Result<(), CliError> {
+    if points.is_empty() {
+        return Ok(());
+    }
+    fewha_host::outln!("  dense MVM baseline (commands x valid slopes, {} thread(s)):", r.threads)?;
+    for m in points {
+        fewha_host::outln!("    {:>6} x {:>6}: {:.3} ms", m.rows, m.columns, m.median_ms)?;
+    }
+    if let Some((rows, columns, ms)) = target {
+        fewha_host::outln!(
+            "    {rows:>6} x {columns:>6}: {ms:.1} ms extrapolated (FEWHA: {:.3} ms median)",
+            r.median_ms
+        )?;
     }
     Ok(())
 }

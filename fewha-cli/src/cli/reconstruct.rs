@@ -10,13 +10,15 @@ use super::{CliError, ReconstructArgs};
 use fewha_core::config::MAX_ITERATIONS;
 use fewha_core::internals::solver::system::right_hand_side;
 use fewha_core::internals::solver::workspace::carve;
-use fewha_core::{BadFrame, Breakdown, Config, Control, Frame, Serial, StepOptions};
+use fewha_core::{BadFrame, Breakdown, Config, Control, Frame, Reconstructor, Serial, StepOptions};
 use fewha_host::files::fits::write_output;
 use fewha_host::files::fits::{Card, ImageHdu};
 use fewha_host::files::{read_array, scenario, OutputFile};
 use fewha_host::layers::layer_phases;
 use fewha_host::output::provenance::{fits_text, Provenance};
+use fewha_host::presets::{Preset, Scenario};
 use fewha_host::storage::Storage;
+use std::time::Instant;
 
 pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     let scenario = scenario::read_file(&args.config)?;
@@ -28,23 +30,8 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
             return Err(CliError::usage(format!("--tolerance {t}: must be between 0 and 1 (a relative residual)")));
         }
     }
-    let mut preset = scenario.reconstructor.clone();
-    let per_step = preset.solver.iterations;
-    // At least 1: clap's range for the flag, validation for the configuration's.
-    let total = args.iterations.unwrap_or(per_step);
-    if args.cold && total > MAX_ITERATIONS {
-        return Err(CliError::usage(format!(
-            "--iterations {total}: a --cold solve runs 1 to {MAX_ITERATIONS} iterations (warm-started steps, without --cold, up to 100000)"
-        )));
-    }
-    let steps = if args.cold {
-        preset.solver.iterations = total;
-        1
-    } else {
-        total.div_ceil(per_step)
-    };
-    preset.control = Control::open(1.0);
-    let cfg = preset.config();
+    let schedule = Schedule::of(args, &scenario.reconstructor)?;
+    let cfg = schedule.preset.config();
     cfg.validate()?;
 
     let slopes = read_slopes(args, &cfg)?;
@@ -52,12 +39,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     // --force, a dangling link are refused now, not after the work).
     let out = OutputFile::prepare(&args.out, args.force)?;
     // Said once every input is accepted (an error comes first, alone).
-    if !args.cold && !total.is_multiple_of(per_step) {
-        fewha_host::note!(
-            "fewha: note: --iterations {total}: {steps} warm-started steps of the configuration's {per_step} iterations run {} iterations (--cold runs exactly {total})",
-            steps * per_step
-        );
-    }
+    schedule.say_rounding(args);
 
     let mut storage = Storage::new(&cfg)?;
     let mut r = storage.build(cfg).map_err(|e| {
@@ -66,15 +48,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
             fewha_host::sim::check::core_error(&e, &scenario.reconstructor)
         ))
     })?;
-    // ||b|| for the relative residual (open loop: b = W A^T C^-1 s).
-    let rhs_norm = {
-        let plan = r.plan();
-        let mut scratch = vec![0.0f32; plan.layout().scratch_len()];
-        let (_, mut ws) = carve(plan.config(), plan.layout(), &mut scratch);
-        let mut b = vec![0.0f32; cfg.coefficient_len()];
-        right_hand_side(plan.operators(), &Serial, &slopes, None, &mut b, &mut ws);
-        b.iter().map(|v| (*v as f64) * (*v as f64)).sum::<f64>().sqrt()
-    };
+    let rhs_norm = rhs_norm(&r, &slopes);
     if !rhs_norm.is_finite() {
         // Finite slopes whose right-hand side overflows single precision: no iterate of the
         // solve can be finite (the real-time step reports such a frame as bad).
@@ -84,98 +58,282 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
             args.slopes.display()
         )));
     }
-    // ||r|| / ||b||; b = 0 (all-zero slopes) has the solution c = 0 and nothing left: 0.
-    let relative_of = |residual: f32| if rhs_norm > 0.0 { f64::from(residual) / rhs_norm } else { 0.0 };
-    let mut iterations = 0;
-    let mut residual = f32::NAN;
-    let mut steps_run = 0;
-    let mut stop = String::from("the iterations asked for");
+    let solve = iterate(args, &schedule, &mut r, &slopes, rhs_norm)?;
+    let written = Written { alpha: r.plan().alpha(), rhs_norm };
+    write_result(args, &scenario, &r.plan().config(), out, solve, &written)
+}
+
+/// How the solve runs: the configuration (open loop, gain 1; a `--cold` solve's iteration
+/// count), the steps and the iterations per step.
+struct Schedule {
+    preset: Preset,
+    /// The configuration's iterations per step.
+    per_step: u32,
+    /// The iterations asked for.
+    total: u32,
+    /// The steps run: 1 for `--cold`, else enough steps of `per_step` for `total`.
+    steps: u32,
+}
+
+impl Schedule {
+    fn of(args: &ReconstructArgs, reconstructor: &Preset) -> Result<Self, CliError> {
+        let mut preset = reconstructor.clone();
+        let per_step = preset.solver.iterations;
+        // At least 1: clap's range for the flag, validation for the configuration's.
+        let total = args.iterations.unwrap_or(per_step);
+        if args.cold && total > MAX_ITERATIONS {
+            return Err(CliError::usage(format!(
+                "--iterations {total}: a --cold solve runs 1 to {MAX_ITERATIONS} iterations (warm-started steps, without --cold, up to 100000)"
+            )));
+        }
+        let steps = if args.cold {
+            preset.solver.iterations = total;
+            1
+        } else {
+            total.div_ceil(per_step)
+        };
+        preset.control = Control::open(1.0);
+        Ok(Self { preset, per_step, total, steps })
+    }
+
+    /// Says when warm-started steps run more iterations than asked for.
+    fn say_rounding(&self, args: &ReconstructArgs) {
+        let Self { per_step, total, steps, .. } = *self;
+        if !args.cold && !total.is_multiple_of(per_step) {
+            fewha_host::note!(
+                "fewha: note: --iterations {total}: {steps} warm-started steps of the configuration's {per_step} iterations run {} iterations (--cold runs exactly {total})",
+                steps * per_step
+            );
+        }
+    }
+}
+
+/// ||b|| for the relative residual (open loop: b = W A^T C^-1 s).
+fn rhs_norm(r: &Reconstructor<'_>, slopes: &[f32]) -> f64 {
+    let plan = r.plan();
+    let mut scratch = vec![0.0f32; plan.layout().scratch_len()];
+    let (_, mut ws) = carve(plan.config(), plan.layout(), &mut scratch);
+    let mut b = vec![0.0f32; plan.config().coefficient_len()];
+    right_hand_side(plan.operators(), &Serial, slopes, None, &mut b, &mut ws);
+    b.iter().map(|v| (*v as f64) * (*v as f64)).sum::<f64>().sqrt()
+}
+
+/// What the solve ended with: the iterate written and how it was reached.
+struct Solve {
+    coefficients: Vec<f32>,
+    commands: Vec<f32>,
+    iterations: u32,
+    residual: f32,
+    steps_run: u32,
+    /// What ended the solve (short enough for the STOP card, 68 characters).
+    stop: String,
+}
+
+/// Runs the steps of `schedule` on `slopes` until the iterations, the tolerance or a
+/// breakdown end the solve; returns the iterate to write (warm-started steps: the step of
+/// the smallest residual, as far past convergence at a tiny alpha the f32 iteration loses
+/// orthogonality and its residual grows again).
+fn iterate(
+    args: &ReconstructArgs,
+    schedule: &Schedule,
+    r: &mut Reconstructor<'_>,
+    slopes: &[f32],
+    rhs_norm: f64,
+) -> Result<Solve, CliError> {
+    let (steps, total) = (schedule.steps, schedule.total);
     // A breakdown (rounding far past convergence) ends the solve with the last good iterate
     // and a stated reason instead of throwing the converged result away.
     let tolerance = args.tolerance.filter(|_| args.cold).map(|t| t as f32);
     let options = StepOptions { keep_last_iterate: true, tolerance, ..StepOptions::default() };
-    // Warm-started steps keep the step of the smallest residual: far past convergence at a
-    // tiny alpha the f32 iteration loses orthogonality and its residual grows again.
-    let (mut best_residual, mut best_step) = (f32::INFINITY, 0);
-    let (mut best_coefficients, mut best_commands) = (Vec::new(), Vec::new());
-    let started = std::time::Instant::now();
-    let mut last_report = started;
+    let mut last = Solve::empty();
+    let mut best: Option<Solve> = None;
+    let mut progress = Progress::new(steps);
     for step in 0..steps {
-        let status = r.step_with(&Serial, &slopes, &options)?;
+        let status = r.step_with(&Serial, slopes, &options)?;
         if let Frame::Bad(reason) = status.frame {
             return Err(CliError::usage(format!("{}: the frame was rejected: {reason}", args.slopes.display())));
         }
-        iterations += status.iterations;
-        residual = status.residual_norm;
-        steps_run = step + 1;
-        if !args.cold && residual < best_residual {
-            (best_residual, best_step) = (residual, steps_run);
-            best_coefficients.clear();
-            best_coefficients.extend_from_slice(r.state().coefficients());
-            best_commands.clear();
-            best_commands.extend_from_slice(r.state().commands());
+        last.iterations += status.iterations;
+        last.residual = status.residual_norm;
+        last.steps_run = step + 1;
+        // (A NaN residual is never the best: no usable iterate.)
+        if !args.cold && last.residual < best.as_ref().map_or(f32::INFINITY, |b| b.residual) {
+            let state = r.state();
+            let (coefficients, commands) = (state.coefficients().to_vec(), state.commands().to_vec());
+            best = Some(Solve { coefficients, commands, stop: String::new(), ..last });
         }
         if args.cold && status.stopped.is_none() && status.iterations < total {
-            stop = format!("the tolerance {:e} (preconditioned)", args.tolerance.unwrap_or(0.0));
+            last.stop = format!("the tolerance {:e} (preconditioned)", args.tolerance.unwrap_or(0.0));
         }
         if let Some(breakdown) = status.stopped {
-            let kind = match breakdown {
-                Breakdown::NonPositive { .. } => "curvature",
-                _ => "not finite",
-            };
-            fewha_host::note!(
-                "fewha: note: {} in step {steps_run}; the last good iterate (after {iterations} iterations) is written{}",
-                BadFrame::Breakdown(breakdown),
-                if args.cold {
-                    " (a cold f32 solve run far past convergence loses orthogonality: --tolerance stops it at convergence)"
-                } else {
-                    ""
-                }
-            );
-            // Short enough for the STOP card (68 characters).
-            stop = format!("breakdown at iteration {} ({kind})", iterations + 1);
+            say_breakdown(args, breakdown, &mut last);
             break;
         }
         if let Some(t) = args.tolerance {
-            if f64::from(residual) <= t * rhs_norm {
-                stop = format!("the tolerance {t:e} (relative residual {:.3e})", relative_of(residual));
+            if f64::from(last.residual) <= t * rhs_norm {
+                let relative = relative_residual(last.residual, rhs_norm);
+                last.stop = format!("the tolerance {t:e} (relative residual {relative:.3e})");
                 break;
             }
         }
-        // A long solve says where it is (every 5 s, on stderr).
-        if last_report.elapsed().as_secs() >= 5 {
-            last_report = std::time::Instant::now();
-            let elapsed = started.elapsed().as_secs_f64();
-            fewha_host::note!(
-                "fewha: step {} of {steps}, {iterations} iterations, residual norm {residual:.4e}, {elapsed:.0} s elapsed, about {:.0} s left",
-                step + 1,
-                elapsed / (step + 1) as f64 * (steps - step - 1) as f64
-            );
+        progress.say(step, &last);
+    }
+    if args.cold {
+        // No usable iterate at all (the first iteration broke down): nothing is written.
+        if !last.residual.is_finite() {
+            return Err(first_iteration_broke_down(args, &last));
+        }
+        last.coefficients = r.state().coefficients().to_vec();
+        last.commands = r.state().commands().to_vec();
+        return Ok(last);
+    }
+    let Some(best) = best else { return Err(first_iteration_broke_down(args, &last)) };
+    if best.steps_run < last.steps_run {
+        fewha_host::note!(
+            "fewha: note: the residual was smallest after step {} ({:.4e}, against {:.4e} at the end); that step's result is written",
+            best.steps_run,
+            best.residual,
+            last.residual
+        );
+        let stop = format!("{}; best step {}", last.stop, best.steps_run);
+        return Ok(Solve { iterations: best.steps_run * schedule.per_step, stop, ..best });
+    }
+    last.coefficients = best.coefficients;
+    last.commands = best.commands;
+    Ok(last)
+}
+
+impl Solve {
+    fn empty() -> Self {
+        Self {
+            coefficients: Vec::new(),
+            commands: Vec::new(),
+            iterations: 0,
+            residual: f32::NAN,
+            steps_run: 0,
+            stop: String::from("the iterations asked for"),
         }
     }
+}
 
-    // No usable iterate at all (the first iteration broke down): nothing is written.
-    let unusable = if args.cold { !residual.is_finite() } else { best_step == 0 };
-    if unusable {
-        return Err(CliError::usage(format!(
-            "{}: the solve broke down in its first iteration ({stop}), before any usable iterate; nothing is written",
-            args.slopes.display()
-        )));
-    }
-    // phi = W^T c, layer by layer (every step run was good: a bad frame returned), of the
-    // best step when a later one was worse.
-    let (coefficients, commands) = if !args.cold && best_step < steps_run {
-        fewha_host::note!(
-            "fewha: note: the residual was smallest after step {best_step} ({best_residual:.4e}, against {residual:.4e} at the end); that step's result is written"
-        );
-        stop = format!("{stop}; best step {best_step}");
-        (iterations, residual) = (best_step * per_step, best_residual);
-        steps_run = best_step;
-        (best_coefficients, best_commands.as_slice())
+/// ||r|| / ||b||; b = 0 (all-zero slopes) has the solution c = 0 and nothing left: 0.
+fn relative_residual(residual: f32, rhs_norm: f64) -> f64 {
+    if rhs_norm > 0.0 {
+        f64::from(residual) / rhs_norm
     } else {
-        (r.state().coefficients().to_vec(), r.state().commands())
+        0.0
+    }
+}
+
+fn first_iteration_broke_down(args: &ReconstructArgs, last: &Solve) -> CliError {
+    CliError::usage(format!(
+        "{}: the solve broke down in its first iteration ({}), before any usable iterate; nothing is written",
+        args.slopes.display(),
+        last.stop
+    ))
+}
+
+/// Says a breakdown and records it as what ended the solve.
+fn say_breakdown(args: &ReconstructArgs, breakdown: Breakdown, last: &mut Solve) {
+    let kind = match breakdown {
+        Breakdown::NonPositive { .. } => "curvature",
+        _ => "not finite",
     };
-    let phi = layer_phases(&cfg, &coefficients);
+    fewha_host::note!(
+        "fewha: note: {} in step {}; the last good iterate (after {} iterations) is written{}",
+        BadFrame::Breakdown(breakdown),
+        last.steps_run,
+        last.iterations,
+        if args.cold {
+            " (a cold f32 solve run far past convergence loses orthogonality: --tolerance stops it at convergence)"
+        } else {
+            ""
+        }
+    );
+    last.stop = format!("breakdown at iteration {} ({kind})", last.iterations + 1);
+}
+
+/// A long solve says where it is (every 5 s, on stderr).
+struct Progress {
+    steps: u32,
+    started: Instant,
+    last_report: Instant,
+}
+
+impl Progress {
+    fn new(steps: u32) -> Self {
+        let now = Instant::now();
+        Self { steps, started: now, last_report: now }
+    }
+
+    fn say(&mut self, step: u32, last: &Solve) {
+        if self.last_report.elapsed().as_secs() < 5 {
+            return;
+        }
+        self.last_report = Instant::now();
+        let elapsed = self.started.elapsed().as_secs_f64();
+        fewha_host::note!(
+            "fewha: step {} of {}, {} iterations, residual norm {:.4e}, {elapsed:.0} s elapsed, about {:.0} s left",
+            step + 1,
+            self.steps,
+            last.iterations,
+            last.residual,
+            elapsed / (step + 1) as f64 * (self.steps - step - 1) as f64
+        );
+    }
+}
+
+/// The plan's figures the output states.
+struct Written {
+    alpha: f32,
+    rhs_norm: f64,
+}
+
+/// Writes phi = W^T c layer by layer and the commands, with the provenance and the solve's
+/// cards, and says what was written.
+fn write_result(
+    args: &ReconstructArgs,
+    scenario: &Scenario,
+    cfg: &Config<'_>,
+    out: OutputFile,
+    solve: Solve,
+    written: &Written,
+) -> Result<(), CliError> {
+    let phi = layer_phases(cfg, &solve.coefficients);
+    let images = result_images(cfg, &phi, &solve.commands);
+    let Solve { iterations, residual, steps_run, ref stop, .. } = solve;
+    let relative = relative_residual(residual, written.rhs_norm);
+    // Where the result comes from: fewha's version and commit, the date, the scenario file (as
+    // SCENARIO), the slopes file and row.
+    let mut cards = Provenance::now(&args.config.display().to_string(), scenario).cards();
+    cards.extend([
+        Card::new("SLOPES", fits_text(&args.slopes.display().to_string()), "the slopes file"),
+        Card::new("SLOPEROW", args.row.unwrap_or(1) as i64, "its row (from 1)"),
+        Card::new("ITERS", iterations as i64, "PCG iterations run"),
+        Card::new("STEPS", steps_run as i64, "warm-started steps run"),
+        Card::new("RELRES", relative, "||r|| / ||b|| at the end"),
+        Card::new("STOP", stop.as_str(), "what ended the solve"),
+        Card::new("COLD", args.cold, "one solve from c = 0"),
+        Card::new("RESIDUAL", residual as f64, "norm of the carried PCG residual"),
+        Card::new("ALPHA", written.alpha as f64, "prior weight"),
+    ]);
+    let path = write_output(out, &cards, &images)?;
+    fewha_host::outln!(
+        "wrote {}: {} layers and {} mirrors after {iterations} PCG iterations in {steps_run} step(s), residual norm {residual:.4e} (relative {relative:.3e}); stopped by {stop}",
+        path.display(),
+        cfg.layers.len(),
+        cfg.dms.len()
+    )?;
+    if args.tolerance.is_none() && relative > NOT_CONVERGED {
+        fewha_host::note!(
+            "fewha: note: the relative residual is {relative:.2} after {iterations} iterations: the solve has not converged (the real-time loop's iteration count, warm-started over time); for a converged solve give --tolerance 1e-4 (and --iterations up to 100000)"
+        );
+    }
+    Ok(())
+}
+
+/// The images of the result: `PHIn` per layer (`phi`, W^T c), `DMn` per mirror.
+fn result_images<'a>(cfg: &Config<'_>, phi: &'a [f32], commands: &'a [f32]) -> Vec<ImageHdu<'a>> {
     let mut images = Vec::new();
     for (l, layer) in cfg.layers.iter().enumerate() {
         let n = layer.size as usize;
@@ -197,34 +355,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
                 .card(Card::new("PITCH", dm.pitch as f64, "actuator pitch [m]")),
         );
     }
-    let relative = relative_of(residual);
-    // Where the result comes from: fewha's version and commit, the date, the scenario file (as
-    // SCENARIO), the slopes file and row.
-    let mut cards = Provenance::now(&args.config.display().to_string(), &scenario).cards();
-    cards.extend([
-        Card::new("SLOPES", fits_text(&args.slopes.display().to_string()), "the slopes file"),
-        Card::new("SLOPEROW", args.row.unwrap_or(1) as i64, "its row (from 1)"),
-        Card::new("ITERS", iterations as i64, "PCG iterations run"),
-        Card::new("STEPS", steps_run as i64, "warm-started steps run"),
-        Card::new("RELRES", relative, "||r|| / ||b|| at the end"),
-        Card::new("STOP", stop.as_str(), "what ended the solve"),
-        Card::new("COLD", args.cold, "one solve from c = 0"),
-        Card::new("RESIDUAL", residual as f64, "norm of the carried PCG residual"),
-        Card::new("ALPHA", r.plan().alpha() as f64, "prior weight"),
-    ]);
-    let path = write_output(out, &cards, &images)?;
-    fewha_host::outln!(
-        "wrote {}: {} layers and {} mirrors after {iterations} PCG iterations in {steps_run} step(s), residual norm {residual:.4e} (relative {relative:.3e}); stopped by {stop}",
-        path.display(),
-        cfg.layers.len(),
-        cfg.dms.len()
-    )?;
-    if args.tolerance.is_none() && relative > NOT_CONVERGED {
-        fewha_host::note!(
-            "fewha: note: the relative residual is {relative:.2} after {iterations} iterations: the solve has not converged (the real-time loop's iteration count, warm-started over time); for a converged solve give --tolerance 1e-4 (and --iterations up to 100000)"
-        );
-    }
-    Ok(())
+    images
 }
 
 /// A relative residual above this is said not to be converged.

@@ -6,15 +6,18 @@ use fewha_core::internals::operators::prior::physical_alpha;
 use fewha_core::{LoopMode, Regularization};
 use fewha_host::files::fits::Card;
 use fewha_host::files::{Replaceable, Staged};
+use fewha_host::output::console::StdoutError;
 use fewha_host::output::progress::ProgressLog;
 use fewha_host::output::run_dir::previous_run;
 use fewha_host::output::run_files;
 use fewha_host::output::summary::{to_json, ConfigurationSummary, Summary, TelemetryRows};
 use fewha_host::output::telemetry::{Keep, Telemetry, TelemetryLayout};
+use fewha_host::presets::Scenario;
 use fewha_host::sim::budget::run_with_budget;
-use fewha_host::sim::run::{run_within as simulate, Observer};
+use fewha_host::sim::run::{run_within as simulate, Observer, RunResult};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
@@ -62,6 +65,58 @@ pub const SUMMARY_FILE: &str = "summary.json";
 pub const SCENARIO_FILE: &str = "scenario.toml";
 
 pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
+    let (name, scenario) = effective_scenario(args)?;
+    let sim = &scenario.simulation;
+    // Fail on an unusable output directory before the run, not after it.
+    let replace = args.force.then_some(&previous_run as Replaceable<'_>);
+    let out = args.out.as_ref().map(|path| Staged::begin(path, replace)).transpose()?;
+    // The first signal stops the loop at the next step; the results so far are kept. (A
+    // handler may already be installed when several runs share a process: keep it.)
+    let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst));
+    print_header(args, &name, &scenario)?;
+
+    let telemetry = out.as_ref().map(|_| telemetry_for(args, &scenario));
+    let log = (!std::io::stderr().is_terminal()).then(|| ProgressLog::new(LOG_EVERY));
+    let mut watch = Watch { bar: progress_bar(sim.steps)?, telemetry, log };
+    let max_bytes = args.max_memory.map(|mib| mib.saturating_mul(1 << 20));
+    let (result, budget) = if args.budget {
+        run_with_budget(&scenario, &mut watch, max_bytes, &|| STOP.load(Ordering::SeqCst))
+            .map_err(|e| super::run_error(e, &scenario))?
+    } else {
+        (simulate(&scenario, &mut watch, max_bytes).map_err(|e| super::run_error(e, &scenario))?, None)
+    };
+    watch.bar.finish_and_clear();
+
+    let rows =
+        watch.telemetry.as_ref().map(|t| TelemetryRows { kept: t.len(), dropped: t.dropped(), every: t.keep().every });
+    let mut summary = Summary::of_run(name, &scenario, &result, rows)?;
+    summary.budget = budget;
+    say_dropped_rows(args, &summary);
+    if result.out_of_screen > 0 {
+        fewha_host::note!("fewha: warning: {} samples fell outside the phase screens", result.out_of_screen);
+    }
+
+    // The report first: a run directory that cannot be moved into place (its files are then
+    // kept where they were staged) must not cost the table. A standard output that cannot be
+    // written (a full disk) must not cost the run directory: its error comes after the move.
+    let printed = print_results(args, &summary, &result);
+    let written = match out {
+        Some(staged) => {
+            let run = Finished { scenario: &scenario, result: &result, summary: &summary };
+            Some(write_run_directory(args, staged, &run, watch.telemetry.as_ref(), printed.is_ok())?)
+        }
+        None => None,
+    };
+    let place = |what: &str| {
+        written.as_ref().map_or(String::new(), |p| format!("; {what} is in {} ({})", p.display(), SUMMARY_FILE))
+    };
+    printed.map_err(|e| CliError::failed(format!("{e}{}", place("the run"))))?;
+    outcome(&summary, &place)
+}
+
+/// The scenario of `args` with `--steps` and `--seed` applied (and checked again), and its
+/// name.
+fn effective_scenario(args: &SimulateArgs) -> Result<(String, Scenario), CliError> {
     let (name, mut scenario) = load_scenario(&args.scenario)?;
     if let Some(steps) = args.steps {
         let steps = steps as usize;
@@ -78,16 +133,13 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     if let Some(seed) = args.seed {
         scenario.simulation.seed = seed;
     }
-    let sim = &scenario.simulation;
-    // Fail on an unusable output directory before the run, not after it.
-    let replace = args.force.then_some(&previous_run as Replaceable<'_>);
-    let out = args.out.as_ref().map(|path| Staged::begin(path, replace)).transpose()?;
-    // The first signal stops the loop at the next step; the results so far are kept. (A
-    // handler may already be installed when several runs share a process: keep it.)
-    let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst));
+    Ok((name, scenario))
+}
+
+/// The configuration table (on stderr with `--json`, where stdout is the JSON alone).
+fn print_header(args: &SimulateArgs, name: &str, scenario: &Scenario) -> Result<(), CliError> {
     // `load_scenario` has validated the configuration.
     let cfg = scenario.reconstructor.config();
-
     let configuration = ConfigurationSummary::new(&scenario.reconstructor)?;
     let alpha = match cfg.solver.regularization {
         Regularization::Physical { scale } => physical_alpha(&cfg) * scale as f64,
@@ -98,121 +150,123 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
         LoopMode::Closed => format!("closed loop, gain {}", control.gain),
         LoopMode::Open => format!("open loop, gain {}", control.gain),
     };
-    let header = report::configuration(&name, &configuration, alpha, &loop_desc);
+    let header = report::configuration(name, &configuration, alpha, &loop_desc);
     if args.json {
         fewha_host::note!("{}", header.trim_end());
     } else {
         fewha_host::out!("{header}")?;
     }
+    Ok(())
+}
 
-    let bar = ProgressBar::new(sim.steps as u64);
+fn progress_bar(steps: usize) -> Result<ProgressBar, CliError> {
+    let bar = ProgressBar::new(steps as u64);
     bar.set_style(
         ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} steps ({eta} left)")
             .map_err(|e| CliError::failed(format!("progress bar: {e}")))?
             .progress_chars("=> "),
     );
-    let telemetry = match &out {
-        Some(_) => {
-            let layout = TelemetryLayout::from_scenario(&scenario);
-            let budget = (args.telemetry_mib as usize).saturating_mul(1 << 20);
-            let keep = Keep::within(budget, sim.evaluate_every.max(1), &layout);
-            let recorded = sim.steps.div_ceil(keep.every);
-            let kept = keep.last.min(recorded);
-            let which = if kept == recorded {
-                format!("all {recorded} rows the run records")
-            } else {
-                format!("the last {kept} of the {recorded} rows the run records")
-            };
-            fewha_host::note!(
-                "fewha: telemetry: one row every {} steps, keeping {which} (at most {:.1} MiB; --telemetry-mib {})",
-                keep.every,
-                (kept * layout.row_bytes()) as f64 / (1u64 << 20) as f64,
-                args.telemetry_mib
-            );
-            Some(Telemetry::new(layout, keep))
-        }
-        None => None,
-    };
-    let log = (!std::io::stderr().is_terminal()).then(|| ProgressLog::new(LOG_EVERY));
-    let mut watch = Watch { bar, telemetry, log };
-    let max_bytes = args.max_memory.map(|mib| mib.saturating_mul(1 << 20));
-    let (result, budget) = if args.budget {
-        run_with_budget(&scenario, &mut watch, max_bytes, &|| STOP.load(Ordering::SeqCst))
-            .map_err(|e| super::run_error(e, &scenario))?
-    } else {
-        (simulate(&scenario, &mut watch, max_bytes).map_err(|e| super::run_error(e, &scenario))?, None)
-    };
-    watch.bar.finish_and_clear();
+    Ok(bar)
+}
 
-    let rows =
-        watch.telemetry.as_ref().map(|t| TelemetryRows { kept: t.len(), dropped: t.dropped(), every: t.keep().every });
-    let mut summary = Summary::of_run(name, &scenario, &result, rows)?;
-    summary.budget = budget;
-    if let Some(rows) = &summary.telemetry {
-        if rows.dropped > 0 {
-            fewha_host::note!(
-                "fewha: note: telemetry keeps the last {} of {} recorded steps (one every {}; {} MiB cap, --telemetry-mib), the first {} were dropped",
-                rows.kept,
-                rows.kept + rows.dropped,
-                rows.every,
-                args.telemetry_mib,
-                rows.dropped
-            );
-        }
-    }
-    if result.out_of_screen > 0 {
-        fewha_host::note!("fewha: warning: {} samples fell outside the phase screens", result.out_of_screen);
-    }
-
-    // The report first: a run directory that cannot be moved into place (its files are then
-    // kept where they were staged) must not cost the table. A standard output that cannot be
-    // written (a full disk) must not cost the run directory: its error comes after the move.
-    let printed = if args.json {
-        fewha_host::outln!("{}", to_json(&summary))
+/// The telemetry of a run directory within `--telemetry-mib`, said before the run.
+fn telemetry_for(args: &SimulateArgs, scenario: &Scenario) -> Telemetry {
+    let sim = &scenario.simulation;
+    let layout = TelemetryLayout::from_scenario(scenario);
+    let budget = (args.telemetry_mib as usize).saturating_mul(1 << 20);
+    let keep = Keep::within(budget, sim.evaluate_every.max(1), &layout);
+    let recorded = sim.steps.div_ceil(keep.every);
+    let kept = keep.last.min(recorded);
+    let which = if kept == recorded {
+        format!("all {recorded} rows the run records")
     } else {
-        fewha_host::out!("{}", report::results(&summary, result.bad_frames, result.threads)).and_then(|()| {
-            match (&summary.budget, &summary.not_measured) {
-                (Some(budget), None) => fewha_host::out!("{}", report::budget(budget)),
-                _ => Ok(()),
-            }
-        })
+        format!("the last {kept} of the {recorded} rows the run records")
     };
-    let mut written = None;
-    if let Some(staged) = out {
-        let dir = staged.dir();
-        dir.write(SUMMARY_FILE, to_json(&summary).as_bytes())?;
-        // The effective scenario (after --steps): `--config` on it reproduces the run.
-        dir.write(SCENARIO_FILE, fewha_host::files::scenario::to_toml(&scenario).as_bytes())?;
-        let provenance = summary.provenance.cards();
-        if let Some(t) = &watch.telemetry {
-            let mut run = vec![
-                Card::new("COMPLETE", summary.complete, "the run did all its steps (F: interrupted)"),
-                Card::new("NSTEPS", summary.steps, "steps asked for"),
-                Card::new("STEPSRUN", summary.steps_done, "steps run"),
-            ];
-            run.extend(provenance.iter().cloned());
-            t.write_fits_with(dir, &run)?;
-        }
-        let (mut science, maps) = run_files::write(dir, &scenario, &result, &provenance)
-            .map_err(|e| CliError::failed(format!("run files: {e}")))?;
-        science.extend(
-            write_pictures(dir, &scenario, &result, &summary, &maps)
-                .map_err(|e| CliError::failed(format!("run files: {e}")))?,
+    fewha_host::note!(
+        "fewha: telemetry: one row every {} steps, keeping {which} (at most {:.1} MiB; --telemetry-mib {})",
+        keep.every,
+        (kept * layout.row_bytes()) as f64 / (1u64 << 20) as f64,
+        args.telemetry_mib
+    );
+    Telemetry::new(layout, keep)
+}
+
+fn say_dropped_rows(args: &SimulateArgs, summary: &Summary) {
+    if let Some(rows) = summary.telemetry.as_ref().filter(|rows| rows.dropped > 0) {
+        fewha_host::note!(
+            "fewha: note: telemetry keeps the last {} of {} recorded steps (one every {}; {} MiB cap, --telemetry-mib), the first {} were dropped",
+            rows.kept,
+            rows.kept + rows.dropped,
+            rows.every,
+            args.telemetry_mib,
+            rows.dropped
         );
-        let path = staged.commit(args.force.then_some(&previous_run as Replaceable<'_>))?;
-        if !args.json && printed.is_ok() {
-            fewha_host::outln!(
-                "wrote summary.json, {SCENARIO_FILE}, slopes.fits, commands.fits, residuals.fits, {} to {}",
-                science.join(", "),
-                path.display()
-            )?;
-        }
-        written = Some(path);
     }
-    let place = |what: &str| {
-        written.as_ref().map_or(String::new(), |p| format!("; {what} is in {} ({})", p.display(), SUMMARY_FILE))
-    };
-    printed.map_err(|e| CliError::failed(format!("{e}{}", place("the run"))))?;
+}
+
+/// The results table (and the error budget's) or the JSON summary, on stdout.
+fn print_results(args: &SimulateArgs, summary: &Summary, result: &RunResult) -> Result<(), StdoutError> {
+    if args.json {
+        return fewha_host::outln!("{}", to_json(summary));
+    }
+    fewha_host::out!("{}", report::results(summary, result.bad_frames, result.threads))?;
+    match (&summary.budget, &summary.not_measured) {
+        (Some(budget), None) => fewha_host::out!("{}", report::budget(budget)),
+        _ => Ok(()),
+    }
+}
+
+/// A finished run: what it ran and what it measured.
+struct Finished<'a> {
+    scenario: &'a Scenario,
+    result: &'a RunResult,
+    summary: &'a Summary,
+}
+
+/// Writes the run directory (summary, effective scenario, telemetry, science files and
+/// pictures) into its staging directory and moves it into place; returns where it is.
+fn write_run_directory(
+    args: &SimulateArgs,
+    staged: Staged,
+    run: &Finished<'_>,
+    telemetry: Option<&Telemetry>,
+    say_written: bool,
+) -> Result<PathBuf, CliError> {
+    let Finished { scenario, result, summary } = *run;
+    let dir = staged.dir();
+    dir.write(SUMMARY_FILE, to_json(summary).as_bytes())?;
+    // The effective scenario (after --steps): `--config` on it reproduces the run.
+    dir.write(SCENARIO_FILE, fewha_host::files::scenario::to_toml(scenario).as_bytes())?;
+    let provenance = summary.provenance.cards();
+    if let Some(t) = telemetry {
+        let mut cards = vec![
+            Card::new("COMPLETE", summary.complete, "the run did all its steps (F: interrupted)"),
+            Card::new("NSTEPS", summary.steps, "steps asked for"),
+            Card::new("STEPSRUN", summary.steps_done, "steps run"),
+        ];
+        cards.extend(provenance.iter().cloned());
+        t.write_fits_with(dir, &cards)?;
+    }
+    let (mut science, maps) = run_files::write(dir, scenario, result, &provenance)
+        .map_err(|e| CliError::failed(format!("run files: {e}")))?;
+    science.extend(
+        write_pictures(dir, scenario, result, summary, &maps)
+            .map_err(|e| CliError::failed(format!("run files: {e}")))?,
+    );
+    let path = staged.commit(args.force.then_some(&previous_run as Replaceable<'_>))?;
+    if !args.json && say_written {
+        fewha_host::outln!(
+            "wrote summary.json, {SCENARIO_FILE}, slopes.fits, commands.fits, residuals.fits, {} to {}",
+            science.join(", "),
+            path.display()
+        )?;
+    }
+    Ok(path)
+}
+
+/// The exit status of a finished run: an interrupted run (130), nothing measured, or every
+/// frame rejected are errors; `place` says where the run's files are.
+fn outcome(summary: &Summary, place: &dyn Fn(&str) -> String) -> Result<(), CliError> {
     if !summary.complete {
         let measured = summary.not_measured.as_ref().map_or(String::new(), |why| format!(": nothing measured: {why}"));
         return Err(CliError {

@@ -77,10 +77,14 @@
 
 #![no_std]
 // The core's own rules on top of the workspace's lints: no unsafe code, every public item
-// documented, and no panicking shortcuts (the real-time step never panics).
+// documented, no panicking shortcuts (the real-time step never panics), and `core::` paths
+// where the item is in core (the tests' `std` included). No fused or reordered arithmetic:
+// fewha-core/clippy.toml's `disallowed-methods` (docs/design.md §3.9).
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 #![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+#![deny(clippy::std_instead_of_core, clippy::std_instead_of_alloc, clippy::alloc_instead_of_core)]
+#![deny(clippy::disallowed_methods)]
 
 mod arena;
 pub mod config;

@@ -19,6 +19,8 @@
 // The hand-over erases the lifetime and type of the caller's jobs: the one thing safe Rust
 // cannot say is "this pointer is valid until every secondary has finished the phase".
 #![allow(unsafe_code)]
+// `core::` paths where the item is in core (clippy: the crate is no_std and allocation-free).
+#![deny(clippy::std_instead_of_core, clippy::std_instead_of_alloc, clippy::alloc_instead_of_core)]
 
 use core::sync::atomic::{AtomicBool, AtomicPtr, AtomicUsize, Ordering};
 use fewha_core::{Executor, Job};

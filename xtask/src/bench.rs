@@ -62,24 +62,13 @@ fn header(title: &str) {
 }
 
 /// Runs the studies.
-pub fn run(root: &Path, args: &[String]) -> ExitCode {
-    let mut steps = "2000".to_string();
-    let mut quick = false;
-    let mut iter = args.iter();
-    while let Some(arg) = iter.next() {
-        match arg.as_str() {
-            "--steps" => match iter.next() {
-                Some(n) => steps = n.clone(),
-                None => return fail("--steps needs a number"),
-            },
-            "--quick" => quick = true,
-            other => return fail(&format!("unknown option to `bench`: {other}")),
-        }
-    }
+pub fn run(root: &Path, steps: usize, quick: bool) -> ExitCode {
+    let (timed, steps) = (steps, steps.to_string());
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let built = Command::new(cargo).current_dir(root).args(["build", "--release", "-p", "fewha-host"]).status();
     if !matches!(built, Ok(s) if s.success()) {
-        return fail("the release build of fewha failed");
+        eprintln!("error: the release build of fewha failed");
+        return ExitCode::from(2);
     }
     let binary = root.join("target/release/fewha");
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -132,7 +121,7 @@ pub fn run(root: &Path, args: &[String]) -> ExitCode {
     header(&format!("LGS subapertures n_s ({threads} threads, L = M = 6, 4 iterations)"));
     let sizes: &[u32] = if quick { &[80, 300] } else { &[80, 120, 160, 200, 240, 300] };
     for ns in sizes {
-        let few = (steps.parse::<usize>().unwrap_or(2000) / (*ns as usize / 80).pow(2).max(1)).max(50).to_string();
+        let few = (timed / (*ns as usize / 80).pow(2).max(1)).max(50).to_string();
         let mut args = base(&["--executor", "team", "--threads", &threads, "--subapertures", &ns.to_string()]);
         let at = args.iter().position(|a| a == "--steps").map_or(0, |i| i + 1);
         args[at] = few;
@@ -169,11 +158,6 @@ pub fn run(root: &Path, args: &[String]) -> ExitCode {
     } else {
         ExitCode::FAILURE
     }
-}
-
-fn fail(message: &str) -> ExitCode {
-    eprintln!("error: {message}");
-    ExitCode::from(2)
 }
 
 #[cfg(test)]

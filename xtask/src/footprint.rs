@@ -15,6 +15,7 @@
 use std::path::Path;
 use std::process::{Command, ExitCode};
 
+use crate::flags::FootprintArgs;
 use crate::{firmware, firmware_a53};
 
 /// Bytes the firmware may hold beyond the core's footprint and its slope buffer: the
@@ -131,9 +132,10 @@ fn print_statics(a: &serde_json::Value) {
 }
 
 /// Runs the audit.
-pub fn run(root: &Path, args: &[String]) -> ExitCode {
-    let as_json = args.iter().any(|a| a == "--json");
-    let passed: Vec<&str> = args.iter().map(String::as_str).filter(|a| *a != "--json").collect();
+pub fn run(root: &Path, args: &FootprintArgs) -> ExitCode {
+    let as_json = args.json;
+    let flags = args.selection();
+    let passed: Vec<&str> = flags.iter().map(String::as_str).collect();
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let built = Command::new(&cargo).current_dir(root).args(["build", "--release", "-p", "fewha-host"]).status();
     if !matches!(built, Ok(s) if s.success()) {

@@ -28,15 +28,8 @@ fn run(label: &str, mut cmd: Command) -> bool {
 }
 
 /// Runs the script.
-pub fn run_all(root: &Path, args: &[String]) -> ExitCode {
-    let steps = match args {
-        [] => "2000".to_string(),
-        [flag, n] if flag == "--steps" && n.parse::<usize>().is_ok() => n.clone(),
-        _ => {
-            eprintln!("usage: cargo xtask gpu [--steps N]");
-            return ExitCode::from(2);
-        }
-    };
+pub fn run_all(root: &Path, steps: usize) -> ExitCode {
+    let steps = steps.to_string();
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let mut build = Command::new(&cargo);
     build.current_dir(root).args(["build", "--release", "-p", "fewha-host", "-p", "fewha-tests", "--bins"]);

@@ -1,25 +1,29 @@
-//! Source-hygiene checks ("tidy", as in rust-analyzer): run by `cargo test` through the
-//! `#[test]` at the bottom, and by `cargo xtask tidy`.
+//! Source-hygiene checks ("tidy", as in rust-analyzer) for what the compiler and clippy cannot
+//! see: run by `cargo test` through the `#[test]` at the bottom, and by `cargo xtask tidy`.
 //!
 //! - Every `.rs` file under the crates' `src/` has a `//!` module doc before its first item
 //!   (inner attributes and plain comments may come first).
-//! - `fewha-core/src`, outside `#[cfg(test)]` items: no `std::`, no `extern crate std` or
-//!   `extern crate alloc`; no `mul_add` or `reduce_add` (not bit-stable across targets); no
-//!   `.unwrap()`, `.expect(`, `panic!(`, `todo!(`, `unimplemented!(`.
+//! - The no_std crates (`fewha-core`, `fewha-smp`): `extern crate std` or `extern crate alloc`
+//!   only directly under `#[cfg(test)]`.
 //! - Every `.rs` file of the workspace (outside `target/` and hidden directories): no trailing
 //!   whitespace, no tabs.
 //! - Every text file (`.rs`, `.wgsl`, `.md`, `.toml`, and `.ci/run`): each reference to a
 //!   section of the design document (`docs/design.md`, a space, the section sign and a number
 //!   such as 3 or 3.7) names a heading of `docs/design.md` that starts with that number
 //!   (`## 3. ...`, `### 3.7 ...`); the capitalised name of the design file that used to live
-//!   outside the repository is not cited at all.
+//!   outside the repository is not cited at all; every `cargo xtask COMMAND --flag` names a
+//!   declared command and flag ([`crate::docs::check_command_lines`]).
 //! - Every test named in `docs/reliability.md` (a code span `FILE.rs::test_name`, the file
 //!   relative to the root) exists: the file is there and defines `fn test_name`.
+//! - The generated blocks of the docs (the xtask command table, the arena table) are up to
+//!   date ([`crate::docs::check`]).
 //!
-//! The core checks look at code only: comments (doc comments included, so doc tests may unwrap)
-//! and the contents of string and char literals are blanked first. An item marked
-//! `#[cfg(test)]` (a test module, an `extern crate std;`, a helper) is blanked up to its `;` or
-//! its closing brace; `#![cfg(test)]` blanks the whole file.
+//! What clippy checks is clippy's, with warnings denied in `cargo xtask test`: no `std::` where
+//! `core::` has the item in the no_std crates (`clippy::std_instead_of_core` and its kin, crate
+//! attributes); no `unwrap`, `expect` or `panic!` in the core (crate attributes; `todo!` and
+//! `unimplemented!` workspace-wide); no `mul_add` (f32, f64, libm, `wide`) or `wide`'s
+//! `reduce_add` in the core (`disallowed-methods` in `fewha-core/clippy.toml`). A `std::` path
+//! outside the core's tests does not compile at all.
 
 use std::fmt;
 use std::fs;
@@ -28,8 +32,8 @@ use std::path::{Path, PathBuf};
 /// Directories (relative to the root) whose `.rs` files need a `//!` module doc.
 const DOC_DIRS: &[&str] = &["fewha-core/src", "fewha-host/src", "fewha-gpu/src", "xtask/src"];
 
-/// The no_std, panic-free core.
-const CORE_DIR: &str = "fewha-core/src";
+/// The no_std crates' sources: no `std` or `alloc` outside tests.
+const NO_STD_DIRS: &[&str] = &["fewha-core/src", "fewha-smp/src"];
 
 /// The design document, relative to the root.
 const DESIGN_DOC: &str = "docs/design.md";
@@ -88,10 +92,11 @@ pub fn check_all(root: &Path) -> Vec<Problem> {
         if DOC_DIRS.iter().any(|dir| rel.starts_with(dir)) {
             problems.extend(check_module_doc(&rel, &text));
         }
-        if rel.starts_with(CORE_DIR) {
-            problems.extend(check_core(&rel, &text));
+        if NO_STD_DIRS.iter().any(|dir| rel.starts_with(dir)) {
+            problems.extend(check_no_std(&rel, &text));
         }
     }
+    problems.extend(crate::docs::check(root));
     problems
 }
 
@@ -113,7 +118,10 @@ fn check_docs(root: &Path) -> Vec<Problem> {
     for file in files {
         let rel = file.strip_prefix(root).unwrap_or(&file).to_path_buf();
         match fs::read_to_string(&file) {
-            Ok(text) => problems.extend(check_design_references(&rel, &text, &sections)),
+            Ok(text) => {
+                problems.extend(check_design_references(&rel, &text, &sections));
+                problems.extend(crate::docs::check_command_lines(&rel, &text));
+            }
             Err(err) => problems.push(Problem { path: rel, line: 0, message: format!("cannot read: {err}") }),
         }
     }
@@ -248,7 +256,7 @@ fn defines_fn(source: &str, name: &str) -> bool {
 
 /// Collects the files under `dir` whose name passes `keep`, skipping `target` and hidden
 /// directories.
-fn walk(dir: &Path, out: &mut Vec<PathBuf>, keep: &dyn Fn(&str) -> bool) {
+pub fn walk(dir: &Path, out: &mut Vec<PathBuf>, keep: &dyn Fn(&str) -> bool) {
     let Ok(entries) = fs::read_dir(dir) else {
         return;
     };
@@ -330,270 +338,31 @@ fn bracket_balance(line: &str) -> i64 {
     })
 }
 
-/// The core's rules, on code outside `#[cfg(test)]` items.
-pub fn check_core(path: &Path, text: &str) -> Vec<Problem> {
-    let code = blank_test_items(&strip_comments_and_literals(text));
+/// `extern crate std` and `extern crate alloc` only on the line after `#[cfg(test)]`.
+pub fn check_no_std(path: &Path, text: &str) -> Vec<Problem> {
     let mut problems = Vec::new();
-    for (i, line) in code.split('\n').enumerate() {
-        let n = i + 1;
-        if find_word(line, "std::") {
-            problems.push(problem(path, n, "`std::` in the no_std core (use `core::`)"));
-        }
-        let words: Vec<&str> =
-            line.split(|c: char| !(c.is_alphanumeric() || c == '_')).filter(|w| !w.is_empty()).collect();
-        for pair in words.windows(3) {
-            if pair[0] == "extern" && pair[1] == "crate" && (pair[2] == "std" || pair[2] == "alloc") {
+    let mut previous = "";
+    for (i, line) in text.split('\n').enumerate() {
+        let t = line.trim();
+        for krate in ["std", "alloc"] {
+            let declared = t.strip_prefix("extern crate ").and_then(|rest| rest.strip_prefix(krate));
+            if declared.is_some_and(|rest| rest.starts_with([';', ' '])) && previous != "#[cfg(test)]" {
                 problems.push(problem(
                     path,
-                    n,
-                    &format!("`extern crate {}` in the core (no std, no alloc outside tests)", pair[2]),
+                    i + 1,
+                    &format!("`extern crate {krate}` in a no_std crate, not under `#[cfg(test)]`"),
                 ));
             }
         }
-        for pattern in [".mul_add(", "::mul_add("] {
-            if line.contains(pattern) {
-                problems.push(problem(path, n, "`mul_add` in the core (fused on some targets only: not bit-stable)"));
-            }
-        }
-        if find_word(line, "reduce_add(") {
-            problems.push(problem(
-                path,
-                n,
-                "`reduce_add` in the core (summation order differs by target; sum in the core's fixed order)",
-            ));
-        }
-        for pattern in [".unwrap()", ".expect("] {
-            if line.contains(pattern) {
-                problems.push(problem(path, n, &format!("`{pattern}` in the core outside tests (return a Result)")));
-            }
-        }
-        for pattern in ["panic!(", "todo!(", "unimplemented!("] {
-            if find_word(line, pattern) {
-                problems.push(problem(
-                    path,
-                    n,
-                    &format!("`{pattern}` in the core outside tests (the step never panics)"),
-                ));
-            }
+        if !t.is_empty() {
+            previous = t;
         }
     }
     problems
 }
 
-/// Whether `pattern` occurs in `line` not preceded by an identifier character.
-fn find_word(line: &str, pattern: &str) -> bool {
-    line.match_indices(pattern)
-        .any(|(at, _)| !line[..at].chars().next_back().is_some_and(|c| c.is_alphanumeric() || c == '_'))
-}
-
 fn problem(path: &Path, line: usize, message: &str) -> Problem {
     Problem { path: path.to_path_buf(), line, message: message.to_string() }
-}
-
-/// Replaces comments and the contents of string and char literals with spaces, keeping the
-/// newlines (so line numbers stay) and the quotes.
-pub fn strip_comments_and_literals(text: &str) -> String {
-    let chars: Vec<char> = text.chars().collect();
-    let mut out = String::with_capacity(text.len());
-    let blank = |c: char| if c == '\n' { '\n' } else { ' ' };
-    let is_ident = |c: char| c.is_alphanumeric() || c == '_';
-    let mut i = 0;
-    while i < chars.len() {
-        let c = chars[i];
-        let next = chars.get(i + 1).copied();
-        if c == '/' && next == Some('/') {
-            while i < chars.len() && chars[i] != '\n' {
-                out.push(' ');
-                i += 1;
-            }
-        } else if c == '/' && next == Some('*') {
-            let mut depth = 0usize;
-            while i < chars.len() {
-                if chars[i] == '/' && chars.get(i + 1) == Some(&'*') {
-                    depth += 1;
-                    out.push_str("  ");
-                    i += 2;
-                } else if chars[i] == '*' && chars.get(i + 1) == Some(&'/') {
-                    depth -= 1;
-                    out.push_str("  ");
-                    i += 2;
-                    if depth == 0 {
-                        break;
-                    }
-                } else {
-                    out.push(blank(chars[i]));
-                    i += 1;
-                }
-            }
-        } else if c == 'r'
-            && matches!(next, Some('"') | Some('#'))
-            && raw_prefix_ok(&chars, i, is_ident)
-            && raw_string_hashes(&chars, i + 1).is_some()
-        {
-            // r"..." or r#"..."#
-            let hashes = raw_string_hashes(&chars, i + 1).unwrap_or(0);
-            for _ in 0..(1 + hashes) {
-                out.push(chars[i]);
-                i += 1;
-            }
-            out.push('"');
-            i += 1;
-            while i < chars.len() {
-                if chars[i] == '"' && (1..=hashes).all(|k| chars.get(i + k) == Some(&'#')) {
-                    out.push('"');
-                    i += 1;
-                    for _ in 0..hashes {
-                        out.push('#');
-                        i += 1;
-                    }
-                    break;
-                }
-                out.push(blank(chars[i]));
-                i += 1;
-            }
-        } else if c == '"' {
-            out.push('"');
-            i += 1;
-            while i < chars.len() {
-                if chars[i] == '\\' {
-                    out.push(' ');
-                    i += 1;
-                    if i < chars.len() {
-                        out.push(blank(chars[i]));
-                        i += 1;
-                    }
-                } else if chars[i] == '"' {
-                    out.push('"');
-                    i += 1;
-                    break;
-                } else {
-                    out.push(blank(chars[i]));
-                    i += 1;
-                }
-            }
-        } else if c == '\'' {
-            // A char literal ('x', '\n', '\u{..}', '\'') or a lifetime / label ('a).
-            let end = if next == Some('\\') {
-                (i + 3..chars.len()).find(|&k| chars[k] == '\'')
-            } else if chars.get(i + 2) == Some(&'\'') {
-                Some(i + 2)
-            } else {
-                None
-            };
-            match end {
-                Some(end) => {
-                    out.push('\'');
-                    for _ in i + 1..end {
-                        out.push(' ');
-                    }
-                    out.push('\'');
-                    i = end + 1;
-                }
-                None => {
-                    out.push('\'');
-                    i += 1;
-                }
-            }
-        } else {
-            out.push(c);
-            i += 1;
-        }
-    }
-    out
-}
-
-/// `r` at `i` starts a raw string if it is not the end of an identifier (`br` is fine).
-fn raw_prefix_ok(chars: &[char], i: usize, is_ident: impl Fn(char) -> bool) -> bool {
-    match i.checked_sub(1).map(|k| chars[k]) {
-        None => true,
-        Some('b') | Some('c') => !i.checked_sub(2).map(|k| chars[k]).is_some_and(&is_ident),
-        Some(p) => !is_ident(p),
-    }
-}
-
-/// The number of `#` between `r` and the opening quote starting at `i`, if a quote follows.
-fn raw_string_hashes(chars: &[char], i: usize) -> Option<usize> {
-    let mut k = i;
-    while chars.get(k) == Some(&'#') {
-        k += 1;
-    }
-    (chars.get(k) == Some(&'"')).then_some(k - i)
-}
-
-/// Blanks every item marked `#[cfg(test)]` (up to its `;` or its closing brace); blanks the
-/// whole text when it has `#![cfg(test)]`. Works on stripped code.
-pub fn blank_test_items(code: &str) -> String {
-    let mut chars: Vec<char> = code.chars().collect();
-    let blank = |c: &mut char| {
-        if *c != '\n' {
-            *c = ' ';
-        }
-    };
-    if code.contains("#![cfg(test)]") {
-        chars.iter_mut().for_each(blank);
-        return chars.into_iter().collect();
-    }
-    let marker: Vec<char> = "#[cfg(test)]".chars().collect();
-    let mut i = 0;
-    while i + marker.len() <= chars.len() {
-        if chars[i..i + marker.len()] != marker[..] {
-            i += 1;
-            continue;
-        }
-        // Skip the marker, whitespace and further outer attributes.
-        let mut k = i + marker.len();
-        loop {
-            while k < chars.len() && chars[k].is_whitespace() {
-                k += 1;
-            }
-            if chars.get(k) == Some(&'#') && chars.get(k + 1) == Some(&'[') {
-                let mut depth = 0i64;
-                while k < chars.len() {
-                    match chars[k] {
-                        '[' => depth += 1,
-                        ']' => depth -= 1,
-                        _ => {}
-                    }
-                    k += 1;
-                    if depth == 0 {
-                        break;
-                    }
-                }
-            } else {
-                break;
-            }
-        }
-        // The item: to a `;` outside braces, or to the brace that closes its first `{`.
-        let mut depth = 0i64;
-        let mut end = chars.len();
-        while k < chars.len() {
-            match chars[k] {
-                '{' => depth += 1,
-                '}' => {
-                    depth -= 1;
-                    if depth == 0 {
-                        end = k + 1;
-                        break;
-                    }
-                    if depth < 0 {
-                        // The attribute was on something inside a block (a field, a
-                        // statement); stop at the enclosing block's end.
-                        end = k;
-                        break;
-                    }
-                }
-                ';' if depth == 0 => {
-                    end = k + 1;
-                    break;
-                }
-                _ => {}
-            }
-            k += 1;
-        }
-        chars[i..end].iter_mut().for_each(blank);
-        i = end;
-    }
-    chars.into_iter().collect()
 }
 
 #[cfg(test)]
@@ -644,65 +413,22 @@ mod tests {
     }
 
     #[test]
-    fn stripping_keeps_lines_and_blanks_literals() {
-        let text = "let s = \"a.unwrap() // b\"; // c.unwrap()\n/* std::x\n*/ let c = '\"'; let l: &'a u8;\nlet r = r#\"std::\"#;\n";
-        let code = strip_comments_and_literals(text);
-        assert_eq!(code.lines().count(), text.lines().count());
-        assert!(!code.contains("unwrap"));
-        assert!(!code.contains("std"));
-        assert!(code.contains("&'a u8"));
-        assert!(code.contains("let r = r#\""));
-    }
-
-    #[test]
-    fn core_rules() {
-        let text = "\
-use std::vec::Vec;
-use core::f32;
-extern crate alloc;
-let y = a.mul_add(b, c);
-let z = f32::mul_add(a, b, c);
-let s = v.reduce_add();
-let q = x.unwrap();
-let r = x.expect(\"msg\");
-panic!(\"no\");
-todo!();
-unimplemented!();
-let ok = x.unwrap_or(0) + y.unwrap_or_default();
-/// x.unwrap() in a doc test is fine
-";
-        assert_eq!(lines_of(&check_core(p(), text)), vec![1, 3, 4, 5, 6, 7, 8, 9, 10, 11]);
-    }
-
-    #[test]
-    fn core_rules_skip_cfg_test_items() {
+    fn no_std_crates_declare_std_only_for_tests() {
         let text = "\
 #![no_std]
 #[cfg(test)]
 extern crate std;
-
-pub fn f(x: Option<u8>) -> u8 {
-    x.unwrap_or(0)
-}
-
-#[cfg(test)]
-#[allow(clippy::unwrap_used)]
+extern crate alloc;
 mod tests {
-    use std::vec::Vec;
-    #[test]
-    fn t() {
-        let v: Vec<u8> = Vec::new();
-        assert!(v.first().is_none());
-        Some(1).unwrap();
-    }
-}
+    #[cfg(test)]
 
-pub fn g(x: Option<u8>) -> u8 {
-    x.unwrap()
+    extern crate alloc;
 }
+extern crate std as s;
+// extern crate std; in a comment
+extern crate stdx;
 ";
-        assert_eq!(lines_of(&check_core(p(), text)), vec![22]);
-        assert!(check_core(p(), "#![cfg(test)]\nuse std::x;\n").is_empty());
+        assert_eq!(lines_of(&check_no_std(p(), text)), vec![4, 10]);
     }
 
     #[test]

@@ -1,14 +1,15 @@
 //! Where every buffer lives: the arenas a reconstructor works in and the regions inside them,
 //! all computed by `const fn`s of the configuration.
 //!
-//! There are five arenas, each one caller-supplied slice:
+//! There are five arenas, each one caller-supplied slice (docs/design.md copies this table:
+//! `cargo xtask docs` writes it there, `cargo xtask tidy` checks it):
 //!
 //! | arena | element | holds | lifetime |
 //! |---|---|---|---|
-//! | plan f32 | `f32` | interpolation weights, subaperture scales, noise blocks, alpha D, J^-1 | built once |
+//! | plan f32 | `f32` | interpolation weights, subaperture scales, elongated spots' noise blocks, alpha D and J^-1 by row band | built once |
 //! | plan u32 | `u32` | interpolation indices | built once |
-//! | plan u8 | `u8` | active-subaperture, illuminated-cell and pupil masks | built once |
-//! | state | `f32` | c, r, b, the mirror commands a^(0) and a^(-1), the least-squares warm start | carried between steps |
+//! | plan u8 | `u8` | active-subaperture, illuminated-cell and least-squares pupil masks | built once |
+//! | state | `f32` | c, r, b_old, a^(0), a^(-1), the least-squares fit's previous commands | carried between steps |
 //! | scratch | `f32` | PCG vectors, layer grids, per-layer, per-WFS, per-DM and per-direction work space | one step |
 //!
 //! Each unit (the PCG, one layer, one WFS, one DM, one optimisation direction, the state ...)

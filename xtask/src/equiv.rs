@@ -2,9 +2,10 @@
 //! step by step. The firmware runs under QEMU on the emulated Cortex-M4F; the host runs the
 //! core's serial executor, the thread pool with 1, 2 and 7 threads and the GPU executor
 //! (`fewha-equiv`, from the test suite's build), and the core alone built for the x86-64
-//! baseline, AVX2 and AVX-512 (the `reference_lines` example). The table shows the serial
-//! executor's fingerprints (hash of the mirror commands and of the whole state) and, for every
-//! other platform, `=` where its line is identical; any difference fails.
+//! baseline, AVX2 and AVX-512 (`reference_lines`, the package `tests/reference-lines`). The
+//! table shows the serial executor's fingerprints (hash of the mirror commands and of the
+//! whole state) and, for every other platform, `=` where its line is identical; any
+//! difference fails.
 
 use std::path::Path;
 use std::process::Command;
@@ -65,7 +66,8 @@ fn cpu_has(flag: &str) -> bool {
         .unwrap_or(false)
 }
 
-/// The core's reference lines (the `reference_lines` example, serial executor) built for each
+/// The core's reference lines (`reference_lines` of `tests/reference-lines`, serial executor,
+/// nothing but the core) built for each
 /// SIMD width of [`X86_WIDTHS`] that this CPU can run, each in its own target directory. A
 /// width the CPU lacks is a note, not a failure (it cannot be run here).
 fn simd_blocks(cargo: &str, root: &Path, notes: &mut Vec<String>) -> Result<Vec<(String, Vec<String>)>, String> {
@@ -80,12 +82,12 @@ fn simd_blocks(cargo: &str, root: &Path, notes: &mut Vec<String>) -> Result<Vec<
             notes.push(format!("SIMD width {name}: this CPU has no {flag}; not run"));
             continue;
         }
-        println!("$ RUSTFLAGS='-C target-cpu={cpu}' cargo run --release -p fewha-core --example reference_lines");
+        println!("$ RUSTFLAGS='-C target-cpu={cpu}' cargo run --release -p fewha-reference-lines");
         let out = Command::new(cargo)
             .current_dir(root)
             .env("RUSTFLAGS", format!("-C target-cpu={cpu}"))
             .env("CARGO_TARGET_DIR", target.join("simd").join(name))
-            .args(["run", "--quiet", "--release", "-p", "fewha-core", "--example", "reference_lines"])
+            .args(["run", "--quiet", "--release", "-p", "fewha-reference-lines"])
             .output()
             .map_err(|e| format!("cannot run cargo: {e}"))?;
         if !out.status.success() {

@@ -108,7 +108,12 @@ pub fn outcome(text: &str, out: &std::process::Output, timeout_s: &str, failures
 /// Builds the firmware with the `fault-check` feature (an undefined instruction after the first
 /// line) and checks that the HardFault handler reports it and QEMU exits with a failure.
 pub fn check_fault_handler(cargo: &str, root: &Path) -> Result<String, String> {
-    let elf = build_with(cargo, root, "target/fault-check", &["--features", "fault-check"])?;
+    // The firmware's own target directory: only the firmware crate differs with the feature,
+    // so its dependencies (the core above all) are the normal build's. Cargo links the normal
+    // ELF back in place at the next plain build; the faulting one is run from its copy.
+    let built = build_with(cargo, root, "target", &["--features", "fault-check"])?;
+    let elf = built.with_file_name("fewha-firmware-fault-check");
+    std::fs::copy(&built, &elf).map_err(|e| format!("copying {} to {}: {e}", built.display(), elf.display()))?;
     match run(&elf) {
         Err(reason) if reason.contains("HardFault") => Ok(reason),
         Err(reason) => Err(format!("the faulting firmware failed, but not through the HardFault handler: {reason}")),

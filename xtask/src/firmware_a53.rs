@@ -53,10 +53,15 @@ pub fn dir(root: &Path) -> PathBuf {
 }
 
 /// Builds the firmware in release (with `features`) and returns the ELF's path.
+///
+/// Every feature set builds in the firmware's one target directory: the features are the
+/// firmware crate's own, so its dependencies (the core above all) are built once. The ELF of
+/// a build with features is a copy named after them (`fewha-firmware-a53-fault-check`), since
+/// cargo links each build's ELF to the same place.
 pub fn build(cargo: &str, root: &Path, features: &[&str]) -> Result<PathBuf, String> {
-    let target_dir = if features.is_empty() { "target".to_string() } else { format!("target/{}", features.join("-")) };
+    let target_dir = "target";
     let mut cmd = Command::new(cargo);
-    cmd.current_dir(dir(root)).args(["build", "--release", "--target", TARGET, "--target-dir", &target_dir]);
+    cmd.current_dir(dir(root)).args(["build", "--release", "--target", TARGET, "--target-dir", target_dir]);
     if !features.is_empty() {
         cmd.args(["--features", &features.join(",")]);
     }
@@ -66,7 +71,13 @@ pub fn build(cargo: &str, root: &Path, features: &[&str]) -> Result<PathBuf, Str
     if !status.success() {
         return Err("the Cortex-A53 firmware did not build".to_string());
     }
-    Ok(dir(root).join(target_dir).join(TARGET).join("release/fewha-firmware-a53"))
+    let elf = dir(root).join(target_dir).join(TARGET).join("release/fewha-firmware-a53");
+    if features.is_empty() {
+        return Ok(elf);
+    }
+    let copy = elf.with_file_name(format!("fewha-firmware-a53-{}", features.join("-")));
+    std::fs::copy(&elf, &copy).map_err(|e| format!("copying {} to {}: {e}", elf.display(), copy.display()))?;
+    Ok(copy)
 }
 
 /// Runs the ELF on `cores` emulated cores (with `icount`: one instruction per nanosecond of

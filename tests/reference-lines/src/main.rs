@@ -1,8 +1,9 @@
 //! The reference closed-loop sequence on the core's serial executor, one line per step
 //! (`step <k> <good|bad> iterations <n> commands <hex16> state <hex16>`), the format of the
-//! firmware and of `fewha-equiv`. It needs nothing but the core, so `cargo xtask equiv` builds
-//! it for several instruction sets (x86-64 baseline, AVX2, AVX-512) and compares the lines:
-//! every SIMD width must give the same bits.
+//! firmware and of `fewha-equiv`. It needs nothing but the core (not even the core's
+//! dev-dependencies: it is a package of its own, not an example), so `cargo xtask equiv`
+//! builds it for several instruction sets (x86-64 baseline, AVX2, AVX-512) and compares the
+//! lines: every SIMD width must give the same bits.
 
 use fewha_core::reference::{SlopeSequence, StepLine, CONFIG, SEED, STEPS};
 use fewha_core::{Buffers, Layout, Reconstructor, Serial};

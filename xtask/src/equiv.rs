@@ -21,10 +21,10 @@ fn target_dir(root: &Path) -> std::path::PathBuf {
 /// from the test suite's own build (`cargo test --workspace --no-run`, a no-op after the test
 /// step), so that no second feature set of the workspace is compiled.
 fn host_blocks(cargo: &str, root: &Path, args: &[&str]) -> Result<Vec<(String, Vec<String>)>, String> {
-    println!("$ cargo test --workspace --no-run && target/debug/fewha-equiv {}", args.join(" "));
+    println!("$ cargo test --workspace --exclude fewha-py --no-run && target/debug/fewha-equiv {}", args.join(" "));
     let built = Command::new(cargo)
         .current_dir(root)
-        .args(["test", "--workspace", "--no-run", "--quiet"])
+        .args(["test", "--workspace", "--exclude", "fewha-py", "--no-run", "--quiet"])
         .status()
         .map_err(|e| format!("cannot run cargo: {e}"))?;
     if !built.success() {

@@ -36,19 +36,10 @@ fn run(cmd: &mut Command) -> Result<(), String> {
     }
 }
 
-/// Checks the extension's sources (rustfmt, clippy: it is its own workspace, outside the
-/// root's fmt and clippy steps), builds the package into a fresh environment and runs the
-/// tests.
+/// Builds the package into a fresh environment and runs the tests. (The extension's sources
+/// are a member of the workspace: the fmt and clippy steps check them.)
 pub fn run_tests(cargo: &str, root: &Path) -> Result<(), String> {
     let target = target_dir(root);
-    let manifest = root.join("fewha-py").join("Cargo.toml");
-    run(Command::new(cargo).current_dir(root).arg("fmt").arg("--manifest-path").arg(&manifest).arg("--check"))?;
-    run(Command::new(cargo)
-        .current_dir(root)
-        .env("CARGO_TARGET_DIR", target.join("python"))
-        .args(["clippy", "--release", "--manifest-path"])
-        .arg(&manifest)
-        .args(["--", "-D", "warnings"]))?;
     let venv = target.join("python-venv");
     if venv.exists() {
         std::fs::remove_dir_all(&venv).map_err(|e| format!("removing {}: {e}", venv.display()))?;
@@ -58,8 +49,8 @@ pub fn run_tests(cargo: &str, root: &Path) -> Result<(), String> {
     let pip = |args: &[&str]| {
         let mut cmd = Command::new(bin.join("python"));
         cmd.current_dir(root).args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check"]).args(args);
-        // The extension's release build has its own target directory beside the workspace's.
-        cmd.env("CARGO_TARGET_DIR", target.join("python"));
+        // The extension's release build goes into the workspace's target directory.
+        cmd.env("CARGO_TARGET_DIR", &target);
         cmd
     };
     // astropy: the test that reads every FITS file a run writes (verify, checksums, WCS).

@@ -350,7 +350,8 @@ fn run_clippy_rest(ctx: &Ctx) -> Result<(), String> {
 
 fn run_test(ctx: &Ctx) -> Result<(), String> {
     let mut cmd = ctx.cargo();
-    cmd.args(["test", "--workspace"]);
+    // fewha-py's tests are the Python ones (the python step); its cdylib has no Rust tests.
+    cmd.args(["test", "--workspace", "--exclude", "fewha-py"]);
     cmd.args(&ctx.test_args);
     run(cmd)
 }

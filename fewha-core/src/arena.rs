@@ -1,6 +1,40 @@
-//! Carving a caller-supplied arena into the disjoint regions of a [`crate::layout::Layout`].
+//! A [`Region`] of a caller-supplied arena, and carving an arena into the disjoint regions
+//! of a [`crate::layout::Layout`]. The layout computes the regions ([`crate::layout`] names
+//! them with `regions!`); this module knows nothing of it.
 
-use crate::layout::Region;
+/// A contiguous range of one arena, in elements.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Region {
+    /// First element.
+    pub offset: u32,
+    /// Number of elements.
+    pub len: u32,
+}
+
+impl Region {
+    /// The empty region at offset 0.
+    pub const EMPTY: Region = Region { offset: 0, len: 0 };
+
+    /// First element, as an index.
+    pub const fn start(&self) -> usize {
+        self.offset as usize
+    }
+
+    /// Number of elements, as a length.
+    pub const fn count(&self) -> usize {
+        self.len as usize
+    }
+
+    /// One past the last element.
+    pub const fn end(&self) -> usize {
+        self.offset as usize + self.len as usize
+    }
+
+    /// The region as a range.
+    pub const fn range(&self) -> core::ops::Range<usize> {
+        self.start()..self.end()
+    }
+}
 
 /// Splits an arena into regions taken in ascending offset order.
 pub struct Carver<'a, T> {

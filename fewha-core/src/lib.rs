@@ -96,6 +96,7 @@ mod reduce;
 pub mod reference;
 mod simd;
 mod solver;
+mod tables;
 mod wavelet;
 
 pub use config::{
@@ -106,43 +107,100 @@ pub use error::{Error, Field};
 pub use executor::{Executor, Job, Serial};
 pub use footprint::Footprint;
 pub use layout::Layout;
-pub use plan::{BlockConstants, Plan, PlanStorage};
+pub use plan::{Plan, PlanStorage};
 pub use reconstructor::{
     Arenas, BadFrame, Buffers, Frame, OnExecutor, Reconstruct, Reconstructor, State, StepOptions, StepStatus,
 };
 pub use solver::pcg::Breakdown;
+pub use tables::BlockConstants;
 
 /// Not part of the supported API: the kernels, phases and tables that the GPU executor, the
-/// host's benchmarks and the test suites reach into (operators, wavelets, the solver's
-/// phases, the plan's tables, the fixed-order sums). They change without notice.
+/// host's benchmarks and the test suites reach into. They change without notice. Every item
+/// is named, with who uses it; what a host's production code needs has a supported form
+/// ([`Config::layer_phases`], [`Reconstructor::right_hand_side`],
+/// [`Wfs::active_subapertures`], [`Config::alpha`]).
 #[doc(hidden)]
 pub mod internals {
     /// The matrix-free kernels.
     pub mod operators {
-        pub use crate::operators::*;
+        /// The separable interpolation: fewha-gpu (upload), the host's benchmarks (flops),
+        /// the core's operator and propagation tests.
+        pub mod propagation {
+            pub use crate::operators::propagation::{Axis, Separable};
+        }
+        /// The noise weighting: the core's operator tests.
+        pub mod noise {
+            pub use crate::operators::noise::NoiseWeighting;
+        }
+        /// Gamma: the core's operator and SIMD tests.
+        pub mod shack_hartmann {
+            pub use crate::operators::shack_hartmann::ShackHartmann;
+        }
+        /// The physical alpha: fewha-host's `simulate` until it uses [`crate::Config::alpha`].
+        pub mod prior {
+            pub use crate::operators::prior::physical_alpha;
+        }
     }
-    /// The plan's building blocks and its operator tables.
+    /// The operator tables' construction: the core's operator tests.
+    pub mod tables {
+        /// The pupil illumination.
+        pub mod pupil {
+            pub use crate::tables::pupil::illuminate;
+        }
+        /// The interpolation tables' geometry.
+        pub mod interpolation {
+            pub use crate::tables::interpolation::{AxisGeometry, Edge};
+        }
+    }
+    /// The pupil illumination at its former path: fewha-host's presets until they use
+    /// [`crate::Wfs::active_subapertures`].
     pub mod plan {
-        pub use crate::plan::*;
+        /// The pupil illumination.
+        pub mod pupil {
+            pub use crate::tables::pupil::illuminate;
+        }
     }
-    /// The removal of the pistons no sensor sees.
+    /// The removal of the pistons no sensor sees: fewha-gpu (upload, program), the
+    /// cross-crate control tests.
     pub mod piston {
-        pub use crate::reconstructor::piston::*;
+        pub use crate::solver::piston::{layer_region, mirror_region, reciprocal};
     }
-    /// The fixed-order sums.
+    /// The fixed-order sums: fewha-gpu (the block size, partial counts and piston regions),
+    /// the host's benchmarks (flops), the core's operator and the cross-crate elongation tests.
     pub mod reduce {
-        pub use crate::reduce::*;
+        pub use crate::reduce::{block_count, Region, BLOCK};
     }
-    /// The lane-wise SIMD helpers.
+    /// The lane-wise SIMD helpers: the host's benchmarks (the lane type and count), the
+    /// core's SIMD tests (the helpers).
     pub mod simd {
-        pub use crate::simd::*;
+        pub use crate::simd::{add_scaled, add_weighted_pair, scaled_from_zero, F32s, LANES};
     }
-    /// The system operator's phases, the PCG, the least-squares fit, the workspace.
+    /// The solver's phases.
     pub mod solver {
-        pub use crate::solver::*;
+        /// The system operator's phases: the dense oracles and the cross-crate control and
+        /// fitting tests, the core's operator tests; `right_hand_side` also fewha-host's
+        /// `reconstruct` until it uses [`crate::Reconstructor::right_hand_side`].
+        pub mod system {
+            pub use crate::solver::system::{apply_system, fitting, inverse_transform, right_hand_side};
+        }
+        /// The scratch workspace: the users of [`system`]'s phases.
+        pub mod workspace {
+            pub use crate::solver::workspace::carve;
+        }
+        /// The least-squares fit: fewha-gpu (its convergence flag), the cross-crate fitting
+        /// tests.
+        pub mod least_squares {
+            pub use crate::solver::least_squares::{fit, CONVERGED};
+        }
     }
-    /// The periodic wavelet transforms.
+    /// The periodic wavelet transforms: the host's benchmarks, the dense oracles and the
+    /// cross-crate control tests, the core's wavelet tests; `inverse_2d` and `scratch_len`
+    /// also fewha-host's layers until they use [`crate::Config::layer_phases`].
     pub mod wavelet {
-        pub use crate::wavelet::*;
+        pub use crate::wavelet::{
+            band_count, band_row, block_count, block_of, classify, forward_2d, forward_levels_split, inverse_2d,
+            inverse_2d_into, inverse_2d_into_split, inverse_levels_split, max_levels, row_band, row_scratch_len,
+            scratch_len, Orientation, Wavelet,
+        };
     }
 }

@@ -117,15 +117,6 @@ pub fn dot(x: &[f32], y: &[f32]) -> f32 {
     total
 }
 
-/// The sum of a vector by the core's definition.
-pub fn sum(x: &[f32]) -> f32 {
-    let mut total = 0.0f32;
-    for xb in x.chunks(BLOCK) {
-        total += block_sum(xb);
-    }
-    total
-}
-
 /// A `side x side` block of a row-major grid: element `(i, j)` at `base + i * stride + j`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Region {
@@ -173,6 +164,15 @@ pub fn region_sum(v: &[f32], region: Region) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The sum of a vector by the core's definition: block sums, added in block order.
+    fn sum(x: &[f32]) -> f32 {
+        let mut total = 0.0f32;
+        for xb in x.chunks(BLOCK) {
+            total += block_sum(xb);
+        }
+        total
+    }
 
     #[test]
     fn partials_then_combine_equals_dot() {

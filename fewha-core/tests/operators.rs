@@ -8,10 +8,10 @@ use fewha_core::config::{Control, Dm, Layer, Levels, Mode, Solver, Telescope, Wf
 use fewha_core::internals::operators::noise::NoiseWeighting;
 use fewha_core::internals::operators::propagation::{Axis, Separable};
 use fewha_core::internals::operators::shack_hartmann::ShackHartmann;
-use fewha_core::internals::plan::pupil::illuminate;
-use fewha_core::internals::plan::tables::{AxisGeometry, Edge};
 use fewha_core::internals::solver::system::apply_system;
 use fewha_core::internals::solver::workspace::carve;
+use fewha_core::internals::tables::interpolation::{AxisGeometry, Edge};
+use fewha_core::internals::tables::pupil::illuminate;
 use fewha_core::{Config, Layout, Plan, PlanStorage, Regularization, Serial, Wavelet};
 use proptest::prelude::*;
 

@@ -13,6 +13,7 @@
 //! Nothing here is validated on construction; [`Config::validate`] and the plan constructor
 //! report the first problem as an [`crate::Error`] naming the field.
 
+mod phases;
 mod validate;
 
 pub use crate::wavelet::Wavelet;

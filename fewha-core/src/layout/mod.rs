@@ -34,42 +34,9 @@ pub use plan::{AxisTables, PlanLayout};
 #[doc(hidden)]
 pub use scratch::ScratchLayout;
 
+pub use crate::arena::Region;
 use crate::config::Config;
 use crate::error::{Error, Field};
-
-/// A contiguous range of one arena, in elements.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub struct Region {
-    /// First element.
-    pub offset: u32,
-    /// Number of elements.
-    pub len: u32,
-}
-
-impl Region {
-    /// The empty region at offset 0.
-    pub const EMPTY: Region = Region { offset: 0, len: 0 };
-
-    /// First element, as an index.
-    pub const fn start(&self) -> usize {
-        self.offset as usize
-    }
-
-    /// Number of elements, as a length.
-    pub const fn count(&self) -> usize {
-        self.len as usize
-    }
-
-    /// One past the last element.
-    pub const fn end(&self) -> usize {
-        self.offset as usize + self.len as usize
-    }
-
-    /// The region as a range.
-    pub const fn range(&self) -> core::ops::Range<usize> {
-        self.start()..self.end()
-    }
-}
 
 /// Appends regions to one arena; remembers whether an offset left the `u32` range.
 #[doc(hidden)]

@@ -35,7 +35,7 @@
 //! make this an estimate within a small factor; the user tunes `scale` around it in closed-loop
 //! simulation.
 
-use crate::config::{Config, Layer};
+use crate::config::{Config, Layer, Regularization};
 
 /// c0 of the derivation above, in nm^2 (phase at 500 nm converted to optical path).
 pub fn variance_constant() -> f64 {
@@ -59,6 +59,26 @@ pub fn physical_alpha(cfg: &Config) -> f64 {
     match cfg.layers.first() {
         Some(layer) => layer_precision(layer, cfg.levels_of(0), cfg.solver.r0 as f64) / variance_constant(),
         None => 1.0,
+    }
+}
+
+impl Config<'_> {
+    /// The physical default of the prior weight alpha for this configuration's first layer
+    /// and `solver.r0`, for slopes and phase in nm of optical path (the derivation is in
+    /// docs/design.md §3.5); 1 without layers. `Regularization::Physical { scale }` uses
+    /// `scale` times this.
+    pub fn physical_alpha(&self) -> f64 {
+        physical_alpha(self)
+    }
+
+    /// The prior weight alpha that `solver.regularization` gives: `scale` times
+    /// [`Config::physical_alpha`], or the fixed value, in f64. A plan keeps it rounded to
+    /// f32 ([`crate::Plan::alpha`]), and refuses one that is not a normal positive f32.
+    pub fn alpha(&self) -> f64 {
+        match self.solver.regularization {
+            Regularization::Physical { scale } => physical_alpha(self) * scale as f64,
+            Regularization::Fixed(alpha) => alpha as f64,
+        }
     }
 }
 

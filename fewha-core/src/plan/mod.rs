@@ -1,26 +1,22 @@
 //! The plan: everything precomputed from a validated configuration, immutable afterwards.
 //!
-//! [`Plan::new`] validates the configuration, builds its [`Operators`] (the pupil
-//! illumination of every sensor, the separable interpolation tables for every (WFS, layer),
-//! (WFS, DM) and fitted (DM, layer) pair, alpha and alpha D), then probes the data term of
-//! those operators for the preconditioner J. It writes only into the caller's
-//! [`PlanStorage`] and scratch; the resulting [`Plan`] borrows the storage immutably and is
-//! shared by every executor and thread. A `Plan` exists only complete: the probe works on
-//! the operators, never on a plan without J.
+//! [`Plan::new`] validates the configuration, builds its [`Operators`] (the operator tables
+//! of [`crate::tables`]: the pupil illumination of every sensor, the separable interpolation
+//! tables for every (WFS, layer), (WFS, DM) and fitted (DM, layer) pair, alpha and alpha D),
+//! then probes the solver's data term on those tables for the preconditioner J. It writes
+//! only into the caller's [`PlanStorage`] and scratch; the resulting [`Plan`] borrows the
+//! storage immutably and is shared by every executor and thread. A `Plan` exists only
+//! complete: the probe works on the tables, never on a plan without J.
+//!
+//! The plan sits above the solver (its probe applies the solver's phases) and below the
+//! reconstructor (whose step runs the solver with the plan's tables and J).
 
-pub mod block_constants;
-pub mod elongation;
-pub mod operators;
 pub mod preconditioner;
-pub mod pupil;
-pub mod tables;
-
-pub use block_constants::BlockConstants;
-pub use operators::Operators;
 
 use crate::config::Config;
 use crate::error::Error;
 use crate::layout::Layout;
+use crate::tables::{BlockConstants, Operators};
 
 /// The caller's storage for a plan: three arenas of [`Layout::plan_f32_len`],
 /// [`Layout::plan_u32_len`] and [`Layout::plan_u8_len`] elements.

@@ -8,11 +8,11 @@
 //! their diagonal entries are averaged in f64. High scales end up dominated by alpha D, low
 //! scales by the data term: the paper's low/high-frequency weighting. The plan stores J^-1.
 
-use super::Operators;
+use crate::executor::Serial;
 use crate::solver::system::{inverse_transform, layers, sensors, SensorInput};
 use crate::solver::workspace::carve;
+use crate::tables::Operators;
 use crate::wavelet;
-use crate::Serial;
 
 /// Distance of the probed wavelets from the axis, as a fraction of the diameter.
 pub const PROBE_RADIUS: f64 = 0.3;
@@ -20,7 +20,7 @@ pub const PROBE_RADIUS: f64 = 0.3;
 /// Most blocks of any layer (n <= 8192: at most 13 levels, one spare).
 const MAX_BLOCKS: usize = wavelet::block_count(14);
 
-/// Writes J^-1 (by row band, as [`super::BlockConstants`] holds it) into `out`, probing with
+/// Writes J^-1 (by row band, as [`crate::tables::BlockConstants`] holds it) into `out`, probing with
 /// `scratch`.
 pub fn probe(plan: &Operators, scratch: &mut [f32], out: &mut [f32]) {
     let cfg = plan.config();

@@ -8,9 +8,11 @@
 //! - [`Reconstruct`] is what every executor's reconstructor (this one, the host's thread pool,
 //!   the GPU's) offers a loop that only steps and reads commands.
 //!
-//! The step itself is [`Plan::step`] (in `step.rs`); the state is [`State`].
+//! The step itself is [`Plan::step`] (in `step.rs`), what a caller measures besides it
+//! [`Plan::residual_drift`] and [`Plan::right_hand_side`] (in `monitor.rs`); the state is
+//! [`State`].
 
-pub mod piston;
+mod monitor;
 mod state;
 mod status;
 mod step;
@@ -133,6 +135,16 @@ impl<'a> Reconstructor<'a> {
     /// None in practice: the state and scratch were checked when the reconstructor was made.
     pub fn residual_drift<E: Executor>(&mut self, exec: &E) -> Result<f32, Error> {
         self.plan.residual_drift(exec, &self.state, self.scratch)
+    }
+
+    /// The right-hand side b that the next step forms from `slopes`, into `b`
+    /// ([`Plan::right_hand_side`] with this reconstructor's state and scratch).
+    ///
+    /// # Errors
+    ///
+    /// [`Error::BufferLength`] for slopes or `b` of the wrong length (nothing is written).
+    pub fn right_hand_side<E: Executor>(&mut self, exec: &E, slopes: &[f32], b: &mut [f32]) -> Result<(), Error> {
+        self.plan.right_hand_side(exec, &self.state, slopes, b, self.scratch)
     }
 
     /// This reconstructor with its steps run on `exec`, as a [`Reconstruct`].

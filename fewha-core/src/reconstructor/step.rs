@@ -16,7 +16,7 @@
 //!    `a^(1) = (1 - gain)(1 - leak) a^(0) + gain a~`; then `a^(-1) = a^(0)`, `a^(0) = a^(1)`.
 //!
 //! With [`crate::Control::remove_piston`] (the default) the PCG's search directions carry no
-//! layer piston and each mirror's mean leaves a^(1) after step 6 ([`super::piston`]): no sensor
+//! layer piston and each mirror's mean leaves a^(1) after step 6 ([`crate::solver::piston`]): no sensor
 //! sees either, so nothing else would stop them drifting.
 //!
 //! A bad frame leaves the commands untouched and is reported in the [`StepStatus`]
@@ -26,7 +26,6 @@
 //! command resets the warm start (c = r = b_old = 0, a consistent state: r = b - M c for
 //! b = 0) so that the next good frame starts cold; the commands hold.
 
-use super::piston;
 use super::state::State;
 use super::status::{BadFrame, Frame, StepOptions, StepStatus};
 use crate::config::{LoopMode, Mode};
@@ -36,38 +35,12 @@ use crate::plan::Plan;
 use crate::reduce::combine;
 use crate::solver::least_squares;
 use crate::solver::pcg;
-use crate::solver::system::{apply_system, fitting, right_hand_side};
+use crate::solver::piston;
+use crate::solver::system::{fitting, right_hand_side};
 use crate::solver::vector::{dot_pair, restart};
 use crate::solver::workspace::carve;
 
 impl Plan<'_> {
-    /// The drift of the carried PCG residual: `||(b - M c) - r|| / ||b||` for the state's c, r
-    /// and b (0 when b = 0), computed with one application of M in `scratch`. The step carries
-    /// r recursively and never recomputes it; this periodic check (between steps, at any rate
-    /// the loop can afford) shows how far rounding has moved it from the true residual. It
-    /// only reads the state, and a step rewrites every scratch element before reading it, so
-    /// monitoring never changes the loop's results.
-    pub fn residual_drift<E: Executor>(&self, exec: &E, state: &State, scratch: &mut [f32]) -> Result<f32, Error> {
-        let cfg = self.config();
-        let layout = self.layout();
-        Error::check_len("scratch", layout.scratch_len(), scratch.len())?;
-        if !state.matches(&layout.state, layout.state_len()) {
-            return Err(Error::PlanMismatch { buffer: "state" });
-        }
-        let (pcg, mut ws) = carve(cfg, layout, scratch);
-        let (c, r, b) = (state.coefficients(), state.residual(), state.rhs());
-        apply_system(self.operators(), exec, c, pcg.mz, &mut ws);
-        // z = (b - M c) - r, then ||z|| / ||b|| with the core's sums.
-        for (((z, b), mc), r) in pcg.z.iter_mut().zip(b).zip(pcg.mz.iter()).zip(r) {
-            *z = (*b - *mc) - *r;
-        }
-        let blocks = pcg.dot_partials.len() / 2;
-        let (first, second) = pcg.dot_partials.split_at_mut(blocks);
-        dot_pair(exec, (&*pcg.z, &*pcg.z), (b, b), first, second);
-        let (drift, norm) = (combine(first), combine(second));
-        Ok(if norm == 0.0 { 0.0 } else { libm::sqrtf(drift) / libm::sqrtf(norm) })
-    }
-
     /// Finds the first non-finite slope of an active subaperture, in configuration order.
     /// A vector shorter than the configuration's is checked as far as it goes ([`Self::step`]
     /// rejects it first).
@@ -170,7 +143,9 @@ impl Plan<'_> {
         restart(exec, pcg.z, s.rhs, s.residual);
 
         let tolerance = options.tolerance.unwrap_or(0.0);
-        let info = pcg::solve(self, exec, s.coefficients, s.residual, &mut pcg, &mut ws, iterations, tolerance);
+        let inverse = self.inverse_preconditioner();
+        let (c, r) = (&mut *s.coefficients, &mut *s.residual);
+        let info = pcg::solve(operators, inverse, exec, c, r, &mut pcg, &mut ws, iterations, tolerance);
         let mut stopped = None;
         if let Some(breakdown) = info.breakdown {
             if !options.keep_last_iterate {

@@ -22,8 +22,8 @@ use super::system::inverse_transform;
 use super::workspace::{DirectionWork, DmWork, Workspace};
 use crate::config::{Mode, MAX_DMS, MAX_FIT_DIRECTIONS};
 use crate::executor::{Executor, Job, Phase};
-use crate::plan::Operators;
 use crate::reduce::dot;
+use crate::tables::Operators;
 
 /// The CG stops once `(r, r)` has fallen below this fraction of its initial value (a residual
 /// reduced a million-fold, the limit of f32): iterating on rounding noise would diverge.

@@ -23,13 +23,13 @@
 //! iteration before it touches c or r and is reported; `rho = 0` means r = 0 exactly, a
 //! converged solve, and stops without error.
 
+use super::piston::remove_layer_pistons;
 use super::system::{dots_fuse, inverse_transform, system_after_inverse, update_and_inverse_transform, Pending};
 use super::vector::{dot_pair, precondition, update, Iterate};
 use super::workspace::{PcgWork, Workspace};
 use crate::executor::Executor;
-use crate::plan::Plan;
-use crate::reconstructor::piston::remove_layer_pistons;
 use crate::reduce::combine;
+use crate::tables::{BlockConstants, Operators};
 
 /// Why the PCG stopped early.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -57,12 +57,14 @@ pub struct PcgInfo {
     pub breakdown: Option<Breakdown>,
 }
 
-/// Runs `iterations` PCG iterations on `M c = b`, from `c` with carried residual `r`; with a
-/// `tolerance` above 0 it stops early, converged, at the first iteration whose preconditioned
-/// residual `sqrt((r, z))` is at most `tolerance` times the first iteration's.
+/// Runs `iterations` PCG iterations on `M c = b`, M the system operator of `operators` and
+/// `inverse` the preconditioner J^-1, from `c` with carried residual `r`; with a `tolerance`
+/// above 0 it stops early, converged, at the first iteration whose preconditioned residual
+/// `sqrt((r, z))` is at most `tolerance` times the first iteration's.
 #[allow(clippy::too_many_arguments)]
 pub fn solve<E: Executor>(
-    plan: &Plan,
+    operators: &Operators,
+    inverse: BlockConstants,
     exec: &E,
     c: &mut [f32],
     r: &mut [f32],
@@ -76,30 +78,29 @@ pub fn solve<E: Executor>(
     let mut rho_old = 0.0f32;
     let mut alpha_old = 0.0f32;
     // z = J^-1 r of the first iteration; every later one comes out of the previous update.
-    let remove_piston = plan.config().control.remove_piston;
-    let fused_dots = dots_fuse(plan.operators());
-    precondition(exec, plan.inverse_preconditioner(), r, pcg.z);
+    let remove_piston = operators.config().control.remove_piston;
+    let fused_dots = dots_fuse(operators);
+    precondition(exec, inverse, r, pcg.z);
     if remove_piston {
-        remove_layer_pistons(plan.config(), pcg.z);
+        remove_layer_pistons(operators.config(), pcg.z);
     }
     // The update of iteration k runs inside iteration k + 1's first phase (with the next z, its
     // pistons removed, and W^T z per layer while in cache); the last one runs on its own.
     let mut pending: Option<(f32, f32, bool)> = None;
     for it in 0..iterations {
         match pending.take() {
-            None => inverse_transform(plan.operators(), exec, pcg.z, ws, None),
+            None => inverse_transform(operators, exec, pcg.z, ws, None),
             Some(step) => {
                 let iterate = Iterate { p: &mut *pcg.p, q: &mut *pcg.q, c: &mut *c, r: &mut *r };
-                let inverse = plan.inverse_preconditioner();
                 let update = Pending { z: &mut *pcg.z, mz: pcg.mz, iterate, step, inverse, remove_piston };
-                update_and_inverse_transform(plan.operators(), exec, update, ws);
+                update_and_inverse_transform(operators, exec, update, ws);
             }
         }
         let (rho_partials, mu_partials) = pcg.dot_partials.split_at_mut(blocks);
         if fused_dots {
-            system_after_inverse(plan.operators(), exec, pcg.z, pcg.mz, ws, Some((r, rho_partials, mu_partials)));
+            system_after_inverse(operators, exec, pcg.z, pcg.mz, ws, Some((r, rho_partials, mu_partials)));
         } else {
-            system_after_inverse(plan.operators(), exec, pcg.z, pcg.mz, ws, None);
+            system_after_inverse(operators, exec, pcg.z, pcg.mz, ws, None);
             dot_pair(exec, (r, pcg.z), (pcg.mz, pcg.z), rho_partials, mu_partials);
         }
         let rho = combine(rho_partials);

@@ -10,7 +10,7 @@
 use super::workspace::LayerWork;
 use crate::config::MAX_LAYERS;
 use crate::executor::{Executor, Job, Phase};
-use crate::plan::Operators;
+use crate::tables::Operators;
 use crate::wavelet;
 use core::ops::Range;
 
@@ -167,7 +167,7 @@ fn pass_phase<E: Executor>(
 
 /// `W`'s finest level of every layer in `split`, as two phases of row blocks (the column
 /// pass, then the row pass) on the layers' accumulators; the coarser levels are left to
-/// [`wavelet::forward_levels`] from level 1. Not inlined: its phases of up to `MAX_LAYERS *
+/// [`wavelet::forward_levels_split`] from level 1. Not inlined: its phases of up to `MAX_LAYERS *
 /// MAX_ROW_BLOCKS` jobs are on the stack only when it runs.
 #[inline(never)]
 pub fn forward_finest<E: Executor>(
@@ -182,7 +182,7 @@ pub fn forward_finest<E: Executor>(
     pass_phase(plan, exec, Which::ForwardRows, layers, grids, split, blocks);
 }
 
-/// `W^T`'s finest level of every layer in `split` (after [`wavelet::inverse_levels`] down
+/// `W^T`'s finest level of every layer in `split` (after [`wavelet::inverse_levels_split`] down
 /// to level 1), as two phases of row blocks (the row pass, then the column pass) on the layer
 /// grids. Not inlined, like [`forward_finest`].
 #[inline(never)]

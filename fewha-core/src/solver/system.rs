@@ -10,14 +10,14 @@
 //! Fitting (docs/design.md §3.8) is one more per-mirror phase after phase 1. Each phase's jobs write
 //! only their own unit's buffers.
 
+use super::piston::{layer_region, remove_mean};
 use super::row_blocks::{self, row_blocks, splits_wavelet, MAX_ROW_BLOCKS};
 use super::vector::{Iterate, UpdateJob};
 use super::workspace::{DmWork, LayerWork, WfsWork, Workspace};
 use crate::config::{MAX_DMS, MAX_LAYERS, MAX_WFS};
 use crate::executor::{Executor, Job, Phase};
-use crate::plan::{BlockConstants, Operators};
-use crate::reconstructor::piston::{layer_region, remove_mean};
 use crate::reduce::{block_count, dot_partials, Region, BLOCK};
+use crate::tables::{BlockConstants, Operators};
 use crate::wavelet;
 use heapless::Vec;
 

@@ -5,8 +5,8 @@
 //! is the same whatever the chunking, so any executor gives the same bits.
 
 use crate::executor::{Executor, Job, Phase};
-use crate::plan::BlockConstants;
 use crate::reduce::{dot_partials, BLOCK};
+use crate::tables::BlockConstants;
 
 /// Most chunks a vector pass is cut into.
 pub const MAX_CHUNKS: usize = 64;

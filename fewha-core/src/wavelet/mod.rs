@@ -105,9 +105,9 @@ mod dwt;
 mod filters;
 
 pub use blocks::{band_count, band_row, block_count, block_of, row_band};
-pub use dwt::{forward_2d, forward_finest_columns, forward_finest_rows, forward_levels, forward_levels_split};
+pub use dwt::inverse_levels_split;
+pub use dwt::{forward_2d, forward_finest_columns, forward_finest_rows, forward_levels_split};
 pub use dwt::{inverse_2d, inverse_2d_into, inverse_2d_into_split, inverse_finest_columns, inverse_finest_rows};
-pub use dwt::{inverse_levels, inverse_levels_split};
 
 /// Daubechies wavelet family member (periodic, orthonormal).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -1,11 +1,11 @@
-//! The operator tables of a plan: the validated configuration, its layout, the masks, the
-//! interpolation tables and the prior, everything the system operator M and the right-hand
-//! side need. The preconditioner J is measured on these ([`super::preconditioner`]) and
-//! added by [`super::Plan`]; the solver depends only on [`Operators`], so no operator ever
-//! sees a plan without its J.
+//! [`Operators`]: the validated configuration, its layout, the masks, the interpolation
+//! tables and the prior, everything the system operator M and the right-hand side need. The
+//! preconditioner J is measured on these by [`crate::plan`] and kept next to them in the
+//! [`crate::Plan`]; the solver takes the tables and J as two arguments.
 
+use super::interpolation::{self, AxisGeometry, Edge};
 use super::BlockConstants;
-use super::{elongation, pupil, tables};
+use super::{elongation, pupil};
 use crate::arena::{region, Carver};
 use crate::config::{Config, MAX_WFS};
 use crate::error::{Error, Field, Grid, Target};
@@ -15,10 +15,9 @@ use crate::operators::prior;
 use crate::operators::propagation::Separable;
 use crate::operators::shack_hartmann::ShackHartmann;
 use crate::wavelet;
-use tables::{AxisGeometry, Edge};
 
 /// The error for a footprint of `target` that leaves `source`.
-fn outside(source: Grid, target: Target) -> impl Fn(tables::OutsideGrid) -> Error {
+fn outside(source: Grid, target: Target) -> impl Fn(interpolation::OutsideGrid) -> Error {
     move |e| Error::FootprintOutsideGrid { source, target, extent: e.extent as f32, limit: e.limit as f32 }
 }
 
@@ -55,10 +54,7 @@ impl<'a> Operators<'a> {
         Self::build_tables(&config, &layout, tables, indices)?;
         Self::fill_pupil_mask(&config, &layout, masks);
 
-        let alpha = match config.solver.regularization {
-            crate::config::Regularization::Physical { scale } => prior::physical_alpha(&config) * scale as f64,
-            crate::config::Regularization::Fixed(alpha) => alpha as f64,
-        };
+        let alpha = config.alpha();
         // alpha and every alpha D must be normal positive f32 values.
         let normal = |v: f64| v.is_finite() && v >= f32::MIN_POSITIVE as f64 && v < f32::MAX as f64;
         if !normal(alpha) {
@@ -111,7 +107,13 @@ impl<'a> Operators<'a> {
             let spacing = diameter / wfs.fine_cells() as f64;
             let sensor_axes = |height: f64, source_n: usize, source_spacing: f64| {
                 let shift = wfs.direction.map(|d| d as f64 * height);
-                tables::axes(nodes, spacing, wfs.guide_star.cone_factor(height), shift, (source_n, source_spacing))
+                interpolation::axes(
+                    nodes,
+                    spacing,
+                    wfs.guide_star.cone_factor(height),
+                    shift,
+                    (source_n, source_spacing),
+                )
             };
             for (l, layer) in config.layers.iter().enumerate() {
                 let geometry = sensor_axes(layer.height as f64, layer.size as usize, layer.spacing as f64);
@@ -131,7 +133,7 @@ impl<'a> Operators<'a> {
                 let lever = layer.height as f64 - dm.height as f64;
                 let shift = direction.map(|d| d as f64 * lever);
                 let source = (layer.size as usize, layer.spacing as f64);
-                let geometry = tables::axes(dm.actuators as usize, dm.pitch as f64, 1.0, shift, source);
+                let geometry = interpolation::axes(dm.actuators as usize, dm.pitch as f64, 1.0, shift, source);
                 build(axes.fitting(config, m, l), geometry, Edge::Inside)
                     .map_err(outside(Grid::Layer(l), Target::Dm(m)))?;
             }
@@ -142,7 +144,13 @@ impl<'a> Operators<'a> {
         for (t, direction) in config.fit_directions().iter().enumerate() {
             let spacing = diameter / (points.max(2) - 1) as f64;
             let pupil_axes = |height: f64, source_n: usize, source_spacing: f64| {
-                tables::axes(points, spacing, 1.0, direction.map(|d| d as f64 * height), (source_n, source_spacing))
+                interpolation::axes(
+                    points,
+                    spacing,
+                    1.0,
+                    direction.map(|d| d as f64 * height),
+                    (source_n, source_spacing),
+                )
             };
             for (l, layer) in config.layers.iter().enumerate() {
                 let geometry = pupil_axes(layer.height as f64, layer.size as usize, layer.spacing as f64);
@@ -239,8 +247,8 @@ impl<'a> Operators<'a> {
         let e = self.layout.plan.axes.entries as usize;
         Separable {
             source_n,
-            x: tables::axis(self.indices, self.tables, e, offset, target_n),
-            y: tables::axis(self.indices, self.tables, e, offset + target_n, target_n),
+            x: interpolation::axis(self.indices, self.tables, e, offset, target_n),
+            y: interpolation::axis(self.indices, self.tables, e, offset + target_n, target_n),
         }
     }
 

@@ -115,16 +115,16 @@ pub use solver::pcg::Breakdown;
 pub use tables::BlockConstants;
 
 /// Not part of the supported API: the kernels, phases and tables that the GPU executor, the
-/// host's benchmarks and the test suites reach into. They change without notice. Every item
-/// is named, with who uses it; what a host's production code needs has a supported form
-/// ([`Config::layer_phases`], [`Reconstructor::right_hand_side`],
+/// benchmarks (fewha-cli's `bench/`) and the test suites reach into. They change without
+/// notice. Every item is named, with who uses it; what a host's production code needs has a
+/// supported form ([`Config::layer_phases`], [`Reconstructor::right_hand_side`],
 /// [`Wfs::active_subapertures`], [`Config::alpha`]).
 #[doc(hidden)]
 pub mod internals {
     /// The matrix-free kernels.
     pub mod operators {
-        /// The separable interpolation: fewha-gpu (upload), the host's benchmarks (flops),
-        /// the core's operator and propagation tests.
+        /// The separable interpolation: fewha-gpu (upload), the benchmarks (flops), the
+        /// core's operator and propagation tests.
         pub mod propagation {
             pub use crate::operators::propagation::{Axis, Separable};
         }
@@ -135,10 +135,6 @@ pub mod internals {
         /// Gamma: the core's operator and SIMD tests.
         pub mod shack_hartmann {
             pub use crate::operators::shack_hartmann::ShackHartmann;
-        }
-        /// The physical alpha: fewha-host's `simulate` until it uses [`crate::Config::alpha`].
-        pub mod prior {
-            pub use crate::operators::prior::physical_alpha;
         }
     }
     /// The operator tables' construction: the core's operator tests.
@@ -152,34 +148,26 @@ pub mod internals {
             pub use crate::tables::interpolation::{AxisGeometry, Edge};
         }
     }
-    /// The pupil illumination at its former path: fewha-host's presets until they use
-    /// [`crate::Wfs::active_subapertures`].
-    pub mod plan {
-        /// The pupil illumination.
-        pub mod pupil {
-            pub use crate::tables::pupil::illuminate;
-        }
-    }
     /// The removal of the pistons no sensor sees: fewha-gpu (upload, program), the
     /// cross-crate control tests.
     pub mod piston {
         pub use crate::solver::piston::{layer_region, mirror_region, reciprocal};
     }
     /// The fixed-order sums: fewha-gpu (the block size, partial counts and piston regions),
-    /// the host's benchmarks (flops), the core's operator and the cross-crate elongation tests.
+    /// the benchmarks (flops), the core's operator and the cross-crate elongation tests.
     pub mod reduce {
         pub use crate::reduce::{block_count, Region, BLOCK};
     }
-    /// The lane-wise SIMD helpers: the host's benchmarks (the lane type and count), the
-    /// core's SIMD tests (the helpers).
+    /// The lane-wise SIMD helpers: the benchmarks (the lane type and count: peak, bandwidth),
+    /// the core's SIMD tests (the helpers).
     pub mod simd {
         pub use crate::simd::{add_scaled, add_weighted_pair, scaled_from_zero, F32s, LANES};
     }
     /// The solver's phases.
     pub mod solver {
-        /// The system operator's phases: the dense oracles and the cross-crate control and
-        /// fitting tests, the core's operator tests; `right_hand_side` also fewha-host's
-        /// `reconstruct` until it uses [`crate::Reconstructor::right_hand_side`].
+        /// The system operator's phases: the dense oracles (`apply_system`,
+        /// `right_hand_side`), the cross-crate control (`fitting`) and fitting
+        /// (`inverse_transform`) tests, the core's operator tests (`apply_system`).
         pub mod system {
             pub use crate::solver::system::{apply_system, fitting, inverse_transform, right_hand_side};
         }
@@ -193,9 +181,9 @@ pub mod internals {
             pub use crate::solver::least_squares::{fit, CONVERGED};
         }
     }
-    /// The periodic wavelet transforms: the host's benchmarks, the dense oracles and the
-    /// cross-crate control tests, the core's wavelet tests; `inverse_2d` and `scratch_len`
-    /// also fewha-host's layers until they use [`crate::Config::layer_phases`].
+    /// The periodic wavelet transforms: the benchmarks (`forward_2d`, `inverse_2d`,
+    /// `scratch_len`), the dense oracles and the cross-crate control tests, the core's
+    /// wavelet and public-API tests (all of them).
     pub mod wavelet {
         pub use crate::wavelet::{
             band_count, band_row, block_count, block_of, classify, forward_2d, forward_levels_split, inverse_2d,

@@ -306,15 +306,16 @@ pub struct LeastSquaresFit {
 impl Preset {
     /// The reconstructor's active-subaperture masks, `n_s^2` per sensor (1: its slopes are
     /// used), from the same illumination measurement the plan makes
-    /// (`internals::plan::pupil::illuminate`), without building a plan.
+    /// ([`fewha_core::Wfs::active_subapertures`]), without building a plan.
     pub fn active_masks(&self) -> Vec<Vec<u8>> {
         self.wfs
             .iter()
             .map(|w| {
                 let ns = w.subapertures as usize * w.subapertures as usize;
-                let (mut cells, mut active, mut scale) =
-                    (vec![0u8; w.fine_cells() * w.fine_cells()], vec![0u8; ns], vec![0.0f32; ns]);
-                fewha_core::internals::plan::pupil::illuminate(&self.telescope, w, &mut cells, &mut active, &mut scale);
+                let (mut active, mut cells) = (vec![0u8; ns], vec![0u8; w.illumination_scratch_len()]);
+                // Both buffers have the lengths the sensor asks for: the only errors (buffer
+                // lengths) cannot occur, and the count is the mask's own.
+                let _count = w.active_subapertures(&self.telescope, &mut active, &mut cells);
                 active
             })
             .collect()

@@ -209,7 +209,7 @@ impl Reconstructor {
         let list = PyList::empty(py);
         self.engine.with_preset(|preset| -> PyResult<()> {
             let cfg = preset.config();
-            let phi = layer_phases(&cfg, coefficients);
+            let phi = layer_phases(&cfg, coefficients).map_err(errors::core)?;
             for (l, layer) in preset.layers.iter().enumerate() {
                 let (n, o) = (layer.size as usize, cfg.coefficient_offset(l));
                 let phase: Vec<f64> =

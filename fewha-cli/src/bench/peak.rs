@@ -2,7 +2,9 @@
 //! multiply and add on the kernels' own vector type (`wide::f32x16` in an AVX-512 build,
 //! `wide::F32s` otherwise; no FMA, as docs/design.md §3.9 requires), on every thread at once.
 
-use fewha_core::internals::simd::{F32s, LANES};
+use fewha_core::internals::simd::F32s;
+/// The f32 lanes of the kernels' vector type (what the peak's FLOP count multiplies by).
+pub use fewha_core::internals::simd::LANES;
 use rayon::prelude::*;
 use std::time::Instant;
 

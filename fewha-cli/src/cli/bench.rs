@@ -148,7 +148,7 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
         r.gflops,
         r.peak_gflops,
         r.threads,
-        fewha_core::internals::simd::LANES,
+        crate::bench::peak::LANES,
         100.0 * r.gflops / r.peak_gflops
     )?;
     }

@@ -8,8 +8,6 @@
 
 use super::{CliError, ReconstructArgs};
 use fewha_core::config::MAX_ITERATIONS;
-use fewha_core::internals::solver::system::right_hand_side;
-use fewha_core::internals::solver::workspace::carve;
 use fewha_core::{BadFrame, Breakdown, Config, Control, Frame, Serial, StepOptions};
 use fewha_host::files::fits::write_output;
 use fewha_host::files::fits::{Card, ImageHdu};
@@ -68,11 +66,8 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     })?;
     // ||b|| for the relative residual (open loop: b = W A^T C^-1 s).
     let rhs_norm = {
-        let plan = r.plan();
-        let mut scratch = vec![0.0f32; plan.layout().scratch_len()];
-        let (_, mut ws) = carve(plan.config(), plan.layout(), &mut scratch);
         let mut b = vec![0.0f32; cfg.coefficient_len()];
-        right_hand_side(plan.operators(), &Serial, &slopes, None, &mut b, &mut ws);
+        r.right_hand_side(&Serial, &slopes, &mut b)?;
         b.iter().map(|v| (*v as f64) * (*v as f64)).sum::<f64>().sqrt()
     };
     if !rhs_norm.is_finite() {
@@ -175,7 +170,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     } else {
         (r.state().coefficients().to_vec(), r.state().commands())
     };
-    let phi = layer_phases(&cfg, &coefficients);
+    let phi = layer_phases(&cfg, &coefficients)?;
     let mut images = Vec::new();
     for (l, layer) in cfg.layers.iter().enumerate() {
         let n = layer.size as usize;

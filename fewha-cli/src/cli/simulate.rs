@@ -2,8 +2,7 @@
 
 use super::{load_scenario, report, CliError, SimulateArgs};
 use crate::pictures::write_pictures;
-use fewha_core::internals::operators::prior::physical_alpha;
-use fewha_core::{LoopMode, Regularization};
+use fewha_core::LoopMode;
 use fewha_host::files::fits::Card;
 use fewha_host::files::{Replaceable, Staged};
 use fewha_host::output::progress::ProgressLog;
@@ -89,10 +88,7 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     let cfg = scenario.reconstructor.config();
 
     let configuration = ConfigurationSummary::new(&scenario.reconstructor)?;
-    let alpha = match cfg.solver.regularization {
-        Regularization::Physical { scale } => physical_alpha(&cfg) * scale as f64,
-        Regularization::Fixed(alpha) => alpha as f64,
-    };
+    let alpha = cfg.alpha();
     let control = &scenario.reconstructor.control;
     let loop_desc = match control.loop_mode {
         LoopMode::Closed => format!("closed loop, gain {}", control.gain),

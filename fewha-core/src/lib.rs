@@ -14,6 +14,10 @@
 //!   per frame, reporting a [`StepStatus`]; [`Arenas`] owns the arenas in static memory;
 //! - [`Serial`], the core's [`Executor`] (thread pools and GPUs live in other crates);
 //! - [`Error`] with the offending [`Field`] for everything that can be wrong.
+//! - besides the step: the layer phases `phi = W^T c` of a coefficient vector
+//!   ([`Config::layer_phases`]), the right-hand side b a step forms, for a relative residual
+//!   ([`Reconstructor::right_hand_side`]), a sensor's active subapertures without a plan
+//!   ([`Wfs::active_subapertures`]) and the prior weight alpha ([`Config::alpha`]).
 //!
 //! [`Plan`], [`PlanStorage`] and [`State`] are the pieces a [`Reconstructor`] binds, for
 //! callers that share one plan between several states. [`reference`](mod@reference) is the small

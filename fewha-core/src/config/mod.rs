@@ -8,7 +8,7 @@
 //!
 //! Units: lengths and heights in metres, angles in radians, phase and slopes in any one unit
 //! (the host uses nanometres of optical path difference, which the physical default of the
-//! regularisation weight assumes; see [`crate::operators::prior`]).
+//! regularisation weight assumes; see [`Config::physical_alpha`]).
 //!
 //! Nothing here is validated on construction; [`Config::validate`] and the plan constructor
 //! report the first problem as an [`crate::Error`] naming the field.
@@ -323,7 +323,7 @@ pub enum Levels {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Regularization {
     /// `scale` times the physical default derived from r0, the layer domain and the noise
-    /// unit ([`crate::operators::prior::physical_alpha`]); `scale = 1` is the default.
+    /// unit ([`Config::physical_alpha`]); `scale = 1` is the default.
     Physical {
         /// Multiplier of the physical default (a tuning knob; must be finite and > 0).
         scale: f32,

@@ -77,7 +77,7 @@ pub fn forward_levels(w: Wavelet, levels: u32, first: u32, n: usize, data: &mut 
     forward_levels_split(w, levels, first, n, data, block, rows);
 }
 
-/// [`forward_levels`] with its scratch in two buffers: `block` (at least `n^2`: each
+/// `forward_levels` with its scratch in two buffers: `block` (at least `n^2`: each
 /// level's intermediate) and `rows` (at least [`row_scratch_len`]`(n)`: the row pass's padded
 /// polyphase rows). The same bits. Does nothing when a precondition fails.
 pub fn forward_levels_split(
@@ -168,7 +168,7 @@ pub fn inverse_levels(w: Wavelet, levels: u32, last: u32, n: usize, data: &mut [
     inverse_levels_split(w, levels, last, n, data, block, rows);
 }
 
-/// [`inverse_levels`] with its scratch in two buffers, as [`forward_levels_split`].
+/// `inverse_levels` with its scratch in two buffers, as [`forward_levels_split`].
 pub fn inverse_levels_split(
     w: Wavelet,
     levels: u32,

@@ -165,7 +165,7 @@ fn print_step(args: &BenchArgs, name: &str, r: &BenchResult) -> Result<(), CliEr
         r.gflops,
         r.peak_gflops,
         r.threads,
-        fewha_core::internals::simd::LANES,
+        crate::bench::peak::LANES,
         100.0 * r.gflops / r.peak_gflops
     )?;
     }

@@ -8,8 +8,6 @@
 
 use super::{CliError, ReconstructArgs};
 use fewha_core::config::MAX_ITERATIONS;
-use fewha_core::internals::solver::system::right_hand_side;
-use fewha_core::internals::solver::workspace::carve;
 use fewha_core::{BadFrame, Breakdown, Config, Control, Frame, Reconstructor, Serial, StepOptions};
 use fewha_host::files::fits::write_output;
 use fewha_host::files::fits::{Card, ImageHdu};
@@ -48,7 +46,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
             fewha_host::sim::check::core_error(&e, &scenario.reconstructor)
         ))
     })?;
-    let rhs_norm = rhs_norm(&r, &slopes);
+    let rhs_norm = rhs_norm(&mut r, &slopes)?;
     if !rhs_norm.is_finite() {
         // Finite slopes whose right-hand side overflows single precision: no iterate of the
         // solve can be finite (the real-time step reports such a frame as bad).
@@ -109,13 +107,10 @@ impl Schedule {
 }
 
 /// ||b|| for the relative residual (open loop: b = W A^T C^-1 s).
-fn rhs_norm(r: &Reconstructor<'_>, slopes: &[f32]) -> f64 {
-    let plan = r.plan();
-    let mut scratch = vec![0.0f32; plan.layout().scratch_len()];
-    let (_, mut ws) = carve(plan.config(), plan.layout(), &mut scratch);
-    let mut b = vec![0.0f32; plan.config().coefficient_len()];
-    right_hand_side(plan.operators(), &Serial, slopes, None, &mut b, &mut ws);
-    b.iter().map(|v| (*v as f64) * (*v as f64)).sum::<f64>().sqrt()
+fn rhs_norm(r: &mut Reconstructor<'_>, slopes: &[f32]) -> Result<f64, CliError> {
+    let mut b = vec![0.0f32; r.plan().config().coefficient_len()];
+    r.right_hand_side(&Serial, slopes, &mut b)?;
+    Ok(b.iter().map(|v| (*v as f64) * (*v as f64)).sum::<f64>().sqrt())
 }
 
 /// What the solve ended with: the iterate written and how it was reached.
@@ -299,7 +294,7 @@ fn write_result(
     solve: Solve,
     written: &Written,
 ) -> Result<(), CliError> {
-    let phi = layer_phases(cfg, &solve.coefficients);
+    let phi = layer_phases(cfg, &solve.coefficients)?;
     let images = result_images(cfg, &phi, &solve.commands);
     let Solve { iterations, residual, steps_run, ref stop, .. } = solve;
     let relative = relative_residual(residual, written.rhs_norm);

@@ -250,7 +250,7 @@ fn config_strategy() -> impl Strategy<Value = (Vec<Wfs>, Vec<Layer>, Vec<Dm>, u8
             w.with_nodes(k)
         },
     );
-    let wavelet = prop_oneof![Just(Wavelet::Db1), Just(Wavelet::Db2), Just(Wavelet::Db3), Just(Wavelet::Db4)];
+    let wavelet = prop::sample::select(Wavelet::ALL.to_vec());
     (prop::collection::vec(wfs, 1..4), 1usize..3, any::<bool>(), 0u8..3, wavelet).prop_map(
         |(wfs, layers, big, mode, wavelet)| {
             let n = if big { 16 } else { 8 };

@@ -21,12 +21,9 @@ fn read(name: &str) -> String {
 }
 
 fn wavelet(name: &str) -> Wavelet {
-    match name {
-        "db1" => Wavelet::Db1,
-        "db2" => Wavelet::Db2,
-        "db3" => Wavelet::Db3,
-        "db4" => Wavelet::Db4,
-        _ => panic!("unknown wavelet {name}"),
+    match Wavelet::from_name(name) {
+        Some(w) => w,
+        None => panic!("unknown wavelet {name}"),
     }
 }
 
@@ -83,7 +80,7 @@ fn filters_match_pywavelets() {
         }
         seen += 1;
     }
-    assert_eq!(seen, 8);
+    assert_eq!(seen, 2 * Wavelet::ALL.len(), "a lo and a hi line per wavelet");
 }
 
 #[test]
@@ -101,7 +98,7 @@ fn forward_and_inverse_match_pywavelets() {
 
     let mut worst_fwd = (0.0f64, String::new());
     let mut worst_inv = (0.0f64, String::new());
-    let mut covered = [[false; 8]; 4]; // [wavelet][log2 n + 1]
+    let mut covered = [[false; 8]; Wavelet::ALL.len()]; // [wavelet][log2 n + 1]
     for name in &files {
         let (header, expected) = parse_values::<f64>(&read(name));
         let w = wavelet(field(&header, "wavelet"));

@@ -10,7 +10,7 @@ use fewha_core::internals::wavelet::{
 };
 use proptest::prelude::*;
 
-const ALL: [Wavelet; 4] = [Wavelet::Db1, Wavelet::Db2, Wavelet::Db3, Wavelet::Db4];
+const ALL: [Wavelet; Wavelet::ALL.len()] = Wavelet::ALL;
 
 /// Deterministic values in [-1, 1) (splitmix64).
 fn random_vec(seed: u64, len: usize) -> Vec<f32> {
@@ -404,4 +404,17 @@ proptest! {
         let (j, _) = classify(n, levels, idx / n, idx % n);
         prop_assert!(j < levels.max(1));
     }
+}
+
+#[test]
+fn the_name_table_covers_the_family() {
+    for (i, w) in Wavelet::ALL.into_iter().enumerate() {
+        assert_eq!(w as usize, i, "{w:?}: ALL is in declaration order");
+        assert_eq!(Wavelet::NAMES[i], w.name(), "{w:?}");
+        assert_eq!(Wavelet::from_name(w.name()), Some(w), "{w:?}");
+        assert_eq!(w.name(), format!("db{}", w.taps() / 2), "{w:?}: Daubechies dbK has 2 K taps");
+    }
+    assert_eq!(Wavelet::from_name("db7"), None);
+    assert_eq!(Wavelet::from_name("DB3"), None);
+    assert_eq!(Some(Wavelet::MAX_TAPS), Wavelet::ALL.iter().map(|w| w.taps()).max());
 }

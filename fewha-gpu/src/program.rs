@@ -151,7 +151,7 @@ impl Builder<'_> {
 
     /// `grids = W^T x` for every layer.
     fn inverse_transform(&mut self, x: usize) {
-        let grids = self.up.work.grids;
+        let grids = self.up.grids.at(|r| r.layer_grids);
         self.vector(self.up.extents.coefficients, |n| call::copy(CopyArgs { n, src: u(x), dst: u(grids) }));
         self.wavelet(grids, true);
     }
@@ -234,7 +234,11 @@ pub fn step(cfg: &Config, up: &Upload) -> Vec<Dispatch> {
     let (l, ext, state, work) = (up.lists, up.extents, up.state, &up.work);
     let n = ext.coefficients;
     let blocks = block_count(n as usize) as u32;
-    let (rho, mu) = (u(work.rho_partials), u(work.mu_partials));
+    let (rho, mu) = up.pcg.dot_halves();
+    let (rho, mu) = (u(rho), u(mu));
+    // The core's PCG vectors: z = J^-1 r, M z, the direction p and q = M p.
+    let pcg = &up.pcg;
+    let (z, mz, p, q) = (pcg.at(|r| r.z), pcg.at(|r| r.mz), pcg.at(|r| r.p), pcg.at(|r| r.q));
 
     // Right-hand side into z, then the warm restart.
     match cfg.control.loop_mode {
@@ -248,27 +252,27 @@ pub fn step(cfg: &Config, up: &Upload) -> Vec<Dispatch> {
         LoopMode::Open => b.records(call::copy_measured, l.wfs, 2 * ext.subapertures),
     }
     b.noise_and_adjoint();
-    b.layers(None, work.z);
-    b.vector(n, |n| call::restart(RestartArgs { n, b_new: u(work.z), b_old: u(state.b), r: u(state.r) }));
+    b.layers(None, z);
+    b.vector(n, |n| call::restart(RestartArgs { n, b_new: u(z), b_old: u(state.b), r: u(state.r) }));
 
     // PCG (z = J^-1 r without the layers' pistons when they are removed).
     let remove_piston = cfg.control.remove_piston;
     let scalars = u(work.scalars);
     for iteration in 0..cfg.solver.iterations {
         let inverse = up.inverse_preconditioner;
-        b.vector(n, |n| call::precondition(PreconditionArgs { n, r: u(state.r), z: u(work.z), inverse }));
+        b.vector(n, |n| call::precondition(PreconditionArgs { n, r: u(state.r), z: u(z), inverse }));
         if remove_piston {
             for l in 0..cfg.layers.len() {
                 let region = piston::layer_region(cfg, l);
-                b.remove_piston(work.z + region.base, region);
+                b.remove_piston(z + region.base, region);
             }
         }
-        b.system(work.z, work.mz);
-        let (r, z, mz) = (u(state.r), u(work.z), u(work.mz));
+        b.system(z, mz);
+        let (r, z, mz) = (u(state.r), u(z), u(mz));
         b.dot_pair(DotPairArgs { n, a: r, b: z, c: mz, d: z, partials_ab: rho, partials_cd: mu });
         b.single(call::pcg_scalars(PcgScalarsArgs { blocks, rho, mu, iteration, scalars }));
         let first = u32::from(iteration == 0);
-        let (p, q, c) = (u(work.p), u(work.q), u(state.c));
+        let (p, q, c) = (u(p), u(q), u(state.c));
         b.vector(n, |n| call::pcg_update(PcgUpdateArgs { n, z, mz, p, q, c, r, scalars, first }));
     }
 

@@ -8,7 +8,7 @@ use std::time::Duration;
 use crate::abi::{self, binding, status, Kernel, ARG_WORDS};
 use crate::device::Gpu;
 use crate::program::{self, Dispatch};
-use crate::upload::{self, CoreState, Upload, WorkLayout};
+use crate::upload::{self, CoreState, StepVectors, Upload};
 use crate::GpuError;
 use fewha_core::{BadFrame, Breakdown, Frame, Layout, Plan, Reconstruct, StepStatus};
 use wgpu::util::DeviceExt;
@@ -32,7 +32,7 @@ pub struct GpuReconstructor {
     gpu: Gpu,
     layout: Layout,
     state: CoreState,
-    work: WorkLayout,
+    work: StepVectors,
     commands: (usize, usize),
     dispatches: Vec<Dispatch>,
     pipelines: Vec<wgpu::ComputePipeline>,

@@ -15,7 +15,7 @@
 
 mod validate;
 
-pub use crate::wavelet::Wavelet;
+pub use crate::wavelet::{Wavelet, WaveletTable};
 
 /// Most wavefront sensors a configuration may have (sizes fixed-capacity tables in the plan).
 pub const MAX_WFS: usize = 16;

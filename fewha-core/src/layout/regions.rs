@@ -22,7 +22,7 @@
 /// ```
 ///
 /// generates `LayerRegions` (a `Region` per field, `NAMES`, `COUNT`, `take`, `lens`,
-/// `carve`) and `LayerWork<'a>` (a `&'a mut [f32]` per field).
+/// `regions`, `carve`) and `LayerWork<'a>` (a `&'a mut [f32]` per field).
 #[doc(hidden)]
 #[macro_export]
 macro_rules! regions {
@@ -65,6 +65,12 @@ macro_rules! regions {
             /// The lengths of the regions, in declaration order.
             pub const fn lens(&self) -> [usize; Self::COUNT] {
                 [$(self.$field.len as usize),+]
+            }
+
+            /// The regions, in declaration order (an executor that places the unit in its
+            /// own buffer reserves them from this list).
+            pub const fn regions(&self) -> [$crate::layout::Region; Self::COUNT] {
+                [$(self.$field),+]
             }
 
             /// Carves the regions out of `carver` (which must not have passed them).

@@ -26,16 +26,16 @@ fn valid_split(levels: u32, n: usize, data: &[f32], block: usize, rows: usize) -
         && rows >= row_scratch_len(n)
 }
 
-/// Calls `$pass::<N>` with `N` = the filter length divided by `$per` (1: taps, 2: taps per
-/// parity), for the filter lengths of the wavelets (2, 4, 6, 8 taps).
-macro_rules! per_filter_length {
-    ($taps:expr, $per:literal, $pass:ident($($arg:expr),* $(,)?)) => {
-        match $taps {
-            2 => $pass::<{ 2 / $per }>($($arg),*),
-            4 => $pass::<{ 4 / $per }>($($arg),*),
-            6 => $pass::<{ 6 / $per }>($($arg),*),
-            8 => $pass::<{ 8 / $per }>($($arg),*),
-            _ => {}
+/// Calls `$pass::<N>` with `N` = the taps of wavelet `$w` divided by `$per` (1: taps, 2: taps
+/// per parity), one instance per wavelet. The match is exhaustive: a new [`Wavelet`] is a
+/// compile error here until it has its arm.
+macro_rules! per_wavelet {
+    ($w:expr, $per:literal, $pass:ident($($arg:expr),* $(,)?)) => {
+        match $w {
+            Wavelet::Db1 => $pass::<{ Wavelet::Db1.taps() / $per }>($($arg),*),
+            Wavelet::Db2 => $pass::<{ Wavelet::Db2.taps() / $per }>($($arg),*),
+            Wavelet::Db3 => $pass::<{ Wavelet::Db3.taps() / $per }>($($arg),*),
+            Wavelet::Db4 => $pass::<{ Wavelet::Db4.taps() / $per }>($($arg),*),
         }
     };
 }
@@ -97,8 +97,8 @@ pub fn forward_levels_split(
     for l in first..levels {
         let s = n >> l;
         let block = &mut block[..s * s];
-        per_filter_length!(lo.len(), 1, analysis_columns(lo, hi, n, s, data, block, 0..s / 2));
-        per_filter_length!(lo.len(), 1, analysis_rows(lo, hi, n, s, block, data, rows, 0..s));
+        per_wavelet!(w, 1, analysis_columns(lo, hi, n, s, data, block, 0..s / 2));
+        per_wavelet!(w, 1, analysis_rows(lo, hi, n, s, block, data, rows, 0..s));
     }
 }
 
@@ -130,7 +130,7 @@ pub fn forward_finest_columns(
         return;
     }
     let (lo, hi) = (w.dec_lo(), w.dec_hi());
-    per_filter_length!(lo.len(), 1, analysis_columns_into(lo, hi, n, n, data, low, high, rows));
+    per_wavelet!(w, 1, analysis_columns_into(lo, hi, n, n, data, low, high, rows));
 }
 
 /// The finest level's row pass of [`forward_2d`] for the rows `rows`: `block` is the whole
@@ -148,7 +148,7 @@ pub fn forward_finest_rows(
         return;
     }
     let (lo, hi) = (w.dec_lo(), w.dec_hi());
-    per_filter_length!(lo.len(), 1, analysis_rows(lo, hi, n, n, block, out, tmp, rows));
+    per_wavelet!(w, 1, analysis_rows(lo, hi, n, n, block, out, tmp, rows));
 }
 
 /// In place: the exact transpose of [`forward_2d`] (= its inverse up to rounding). `W^T = W^-1`.
@@ -237,8 +237,8 @@ fn synthesis_levels(
             Some(c) => (c, (l + 1 < levels).then_some(&*grid)),
             None => (&*grid, None),
         };
-        per_filter_length!(lo.len(), 2, synthesis_rows(lo, hi, n, s, src, approximation, block, rows, 0..s));
-        per_filter_length!(lo.len(), 2, synthesis_columns(lo, hi, n, s, block, grid, 0..s));
+        per_wavelet!(w, 2, synthesis_rows(lo, hi, n, s, src, approximation, block, rows, 0..s));
+        per_wavelet!(w, 2, synthesis_columns(lo, hi, n, s, block, grid, 0..s));
     }
 }
 
@@ -257,7 +257,7 @@ pub fn inverse_finest_rows(
         return;
     }
     let (lo, hi) = (w.dec_lo(), w.dec_hi());
-    per_filter_length!(lo.len(), 2, synthesis_rows(lo, hi, n, n, data, None, out, tmp, rows));
+    per_wavelet!(w, 2, synthesis_rows(lo, hi, n, n, data, None, out, tmp, rows));
 }
 
 /// The finest level's transposed column pass of [`inverse_2d`] for the grid rows `rows`:
@@ -267,7 +267,7 @@ pub fn inverse_finest_columns(w: Wavelet, n: usize, block: &[f32], out: &mut [f3
         return;
     }
     let (lo, hi) = (w.dec_lo(), w.dec_hi());
-    per_filter_length!(lo.len(), 2, synthesis_columns(lo, hi, n, n, block, out, rows));
+    per_wavelet!(w, 2, synthesis_columns(lo, hi, n, n, block, out, rows));
 }
 
 /// Column pass (along y): `src` is the top-left `s x s` block of an array of row stride `n`,

@@ -1,6 +1,6 @@
 //! The wavelet transform `W` (docs/design.md §3.4): a 2-D separable orthonormal discrete wavelet
 //! transform with periodic boundaries ("periodization") on an `n x n` grid, `n = 2^m`,
-//! Daubechies filters db1..db4, `J` levels (`0 <= J <= m`). It reproduces PyWavelets
+//! Daubechies filters ([`Wavelet::ALL`]: db1..db4), `J` levels (`0 <= J <= m`). It reproduces PyWavelets
 //! `coeffs_to_array(wavedec2(x, 'dbK', mode='periodization', level=J))` coefficient for
 //! coefficient (checked by `tests/wavelet_golden.rs` against files made by PyWavelets).
 //!
@@ -109,50 +109,111 @@ pub use dwt::{forward_2d, forward_finest_columns, forward_finest_rows, forward_l
 pub use dwt::{inverse_2d, inverse_2d_into, inverse_2d_into_split, inverse_finest_columns, inverse_finest_rows};
 pub use dwt::{inverse_levels, inverse_levels_split};
 
-/// Daubechies wavelet family member (periodic, orthonormal).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Wavelet {
+/// One wavelet's analysis filters (in `wavelet/filters.rs`): PyWavelets' `Wavelet(..).dec_lo` and
+/// `.dec_hi`, rounded to f32, of the same even length (the taps F; checked at compile time for
+/// every wavelet).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WaveletTable {
+    /// Low-pass analysis filter.
+    pub dec_lo: &'static [f32],
+    /// High-pass analysis filter.
+    pub dec_hi: &'static [f32],
+}
+
+/// Declares the wavelet family from one list, one line per wavelet (variant, scenario-file
+/// name, table): the [`Wavelet`] enum, [`Wavelet::ALL`], [`Wavelet::NAMES`] and the
+/// exhaustive [`Wavelet::table`] and [`Wavelet::name`].
+macro_rules! wavelets {
+    ($( $(#[doc = $doc:literal])* $variant:ident = $name:literal, $table:path; )+) => {
+        /// Daubechies wavelet family member (periodic, orthonormal).
+        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+        pub enum Wavelet {
+            $( $(#[doc = $doc])* $variant, )+
+        }
+
+        impl Wavelet {
+            /// Every wavelet, in declaration order.
+            pub const ALL: [Wavelet; [$($name),+].len()] = [$(Wavelet::$variant),+];
+
+            /// The names of [`Wavelet::ALL`], in the same order.
+            pub const NAMES: [&'static str; Self::ALL.len()] = [$($name),+];
+
+            /// Its filters.
+            pub const fn table(self) -> &'static WaveletTable {
+                match self {
+                    $( Wavelet::$variant => &$table, )+
+                }
+            }
+
+            /// Its name (PyWavelets' and the scenario file's: `"db3"`).
+            pub const fn name(self) -> &'static str {
+                match self {
+                    $( Wavelet::$variant => $name, )+
+                }
+            }
+        }
+    };
+}
+
+wavelets! {
     /// Haar: 2 taps, one vanishing moment.
-    Db1,
+    Db1 = "db1", filters::DB1;
     /// 4 taps, two vanishing moments.
-    Db2,
+    Db2 = "db2", filters::DB2;
     /// 6 taps, three vanishing moments (the default of docs/design.md §3.4).
-    Db3,
+    Db3 = "db3", filters::DB3;
     /// 8 taps, four vanishing moments.
-    Db4,
+    Db4 = "db4", filters::DB4;
 }
 
 impl Wavelet {
-    /// Filter length F: 2, 4, 6, 8.
-    pub const fn taps(self) -> usize {
-        match self {
-            Wavelet::Db1 => 2,
-            Wavelet::Db2 => 4,
-            Wavelet::Db3 => 6,
-            Wavelet::Db4 => 8,
+    /// The longest filter of the family, in taps.
+    pub const MAX_TAPS: usize = {
+        let mut longest = 0;
+        let mut i = 0;
+        while i < Self::ALL.len() {
+            if Self::ALL[i].taps() > longest {
+                longest = Self::ALL[i].taps();
+            }
+            i += 1;
         }
+        longest
+    };
+
+    /// The wavelet named `name` ([`Wavelet::name`]), if any.
+    pub fn from_name(name: &str) -> Option<Wavelet> {
+        Self::ALL.into_iter().find(|w| w.name() == name)
+    }
+
+    /// Filter length F (2 for db1, 8 for db4).
+    pub const fn taps(self) -> usize {
+        self.table().dec_lo.len()
     }
 
     /// Low-pass analysis filter: PyWavelets `Wavelet(..).dec_lo`, rounded to f32.
     pub const fn dec_lo(self) -> &'static [f32] {
-        match self {
-            Wavelet::Db1 => &filters::DB1_LO,
-            Wavelet::Db2 => &filters::DB2_LO,
-            Wavelet::Db3 => &filters::DB3_LO,
-            Wavelet::Db4 => &filters::DB4_LO,
-        }
+        self.table().dec_lo
     }
 
     /// High-pass analysis filter: PyWavelets `Wavelet(..).dec_hi`, rounded to f32.
     pub const fn dec_hi(self) -> &'static [f32] {
-        match self {
-            Wavelet::Db1 => &filters::DB1_HI,
-            Wavelet::Db2 => &filters::DB2_HI,
-            Wavelet::Db3 => &filters::DB3_HI,
-            Wavelet::Db4 => &filters::DB4_HI,
-        }
+        self.table().dec_hi
     }
 }
+
+/// Every table's two filters have the same even, non-zero length.
+const fn tables_are_well_formed() -> bool {
+    let mut i = 0;
+    while i < Wavelet::ALL.len() {
+        let t = Wavelet::ALL[i].table();
+        if t.dec_lo.len() != t.dec_hi.len() || t.dec_lo.is_empty() || t.dec_lo.len() % 2 != 0 {
+            return false;
+        }
+        i += 1;
+    }
+    true
+}
+const _: () = assert!(tables_are_well_formed(), "a wavelet's filters differ in length or have odd length");
 
 /// Orientation of a coefficient in the Mallat layout.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -169,11 +230,36 @@ pub enum Orientation {
     Diagonal,
 }
 
-/// Periodic padding, in elements, on each side of the row passes' polyphase buffers: the
-/// tap offsets `floor((h - k) / 2)` and `(p + k - h) / 2` lie in `-2 ..= 2` for filters of up
-/// to 8 taps.
-const PAD: usize = 2;
-const _: () = assert!(4 * PAD >= Wavelet::Db4.taps(), "PAD too small for the longest filter");
+/// Periodic padding, in elements, on each side of the row passes' polyphase buffers, derived
+/// from the longest filter: with `h = F / 2`, the tap offsets `floor((h - k) / 2)` (analysis)
+/// and `(p + k - h) / 2` (synthesis, `p + k - h` even) lie in `-floor(h / 2) ..= floor(h / 2)`,
+/// so `floor(F_max / 4)` (2 for db4) covers every wavelet ([`offsets_fit`] checks each tap of
+/// each wavelet at compile time).
+const PAD: usize = Wavelet::MAX_TAPS / 4;
+const _: () = assert!(offsets_fit(PAD), "PAD too small for a wavelet's tap offsets");
+
+/// Whether every tap offset of every wavelet, analysis and synthesis (see [`PAD`]), lies
+/// within `-pad ..= pad`.
+const fn offsets_fit(pad: usize) -> bool {
+    let pad = pad as isize;
+    let mut i = 0;
+    while i < Wavelet::ALL.len() {
+        let taps = Wavelet::ALL[i].taps() as isize;
+        let h = taps / 2;
+        let mut k = 0;
+        while k < taps {
+            let analysis = (h - k).div_euclid(2);
+            let (even, odd) = ((k - h).div_euclid(2), (1 + k - h).div_euclid(2));
+            let synthesis = if (k - h) % 2 == 0 { even } else { odd };
+            if analysis < -pad || analysis > pad || synthesis < -pad || synthesis > pad {
+                return false;
+            }
+            k += 1;
+        }
+        i += 1;
+    }
+    true
+}
 
 /// Scratch length (f32 elements) needed by [`forward_2d`] / [`inverse_2d`] on an `n x n`
 /// grid: `n * n + 2 n + 8` (saturating).

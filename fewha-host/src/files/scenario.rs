@@ -218,13 +218,31 @@ struct ModeDoc {
     fit_iterations: Option<u32>,
 }
 
-#[derive(Serialize, Deserialize, Clone, Copy)]
-#[serde(rename_all = "lowercase")]
-enum WaveletDoc {
-    Db1,
-    Db2,
-    Db3,
-    Db4,
+/// A wavelet by its name (`"db3"`): the core's name table ([`Wavelet::NAMES`]), so that an
+/// unknown name is refused with the list of the known ones.
+#[derive(Clone, Copy)]
+struct WaveletDoc(Wavelet);
+
+impl Serialize for WaveletDoc {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.0.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for WaveletDoc {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct NameVisitor;
+        impl Visitor<'_> for NameVisitor {
+            type Value = WaveletDoc;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a wavelet name")
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<WaveletDoc, E> {
+                Wavelet::from_name(v).map(WaveletDoc).ok_or_else(|| E::unknown_variant(v, &Wavelet::NAMES))
+            }
+        }
+        d.deserialize_str(NameVisitor)
+    }
 }
 
 /// `"full"` or a number of levels.
@@ -553,12 +571,7 @@ impl Document {
                 alpha_scale,
                 alpha,
                 r0: p.solver.r0,
-                wavelet: match p.basis.wavelet {
-                    Wavelet::Db1 => WaveletDoc::Db1,
-                    Wavelet::Db2 => WaveletDoc::Db2,
-                    Wavelet::Db3 => WaveletDoc::Db3,
-                    Wavelet::Db4 => WaveletDoc::Db4,
-                },
+                wavelet: WaveletDoc(p.basis.wavelet),
                 levels: LevelsDoc(p.basis.levels),
             },
             control: ControlDoc {
@@ -738,15 +751,7 @@ impl Document {
                     .map(|d| Dm { height: d.height, actuators: d.actuators, pitch: d.pitch })
                     .collect(),
                 mode,
-                basis: Basis {
-                    wavelet: match s.wavelet {
-                        WaveletDoc::Db1 => Wavelet::Db1,
-                        WaveletDoc::Db2 => Wavelet::Db2,
-                        WaveletDoc::Db3 => Wavelet::Db3,
-                        WaveletDoc::Db4 => Wavelet::Db4,
-                    },
-                    levels: s.levels.0,
-                },
+                basis: Basis { wavelet: s.wavelet.0, levels: s.levels.0 },
                 solver: Solver { iterations: s.iterations, regularization, r0: s.r0 },
                 control: Control {
                     loop_mode: match self.control.loop_mode {

@@ -1,8 +1,9 @@
 //! The wavelet transform `W` (docs/design.md §3.4): a 2-D separable orthonormal discrete wavelet
 //! transform with periodic boundaries ("periodization") on an `n x n` grid, `n = 2^m`,
-//! Daubechies filters ([`Wavelet::ALL`]: db1..db4), `J` levels (`0 <= J <= m`). It reproduces PyWavelets
-//! `coeffs_to_array(wavedec2(x, 'dbK', mode='periodization', level=J))` coefficient for
-//! coefficient (checked by `tests/wavelet_golden.rs` against files made by PyWavelets).
+//! Daubechies filters ([`Wavelet::ALL`]: db1..db4), `J` levels (`0 <= J <= m`). It reproduces
+//! PyWavelets `coeffs_to_array(wavedec2(x, 'dbK', mode='periodization', level=J))`
+//! coefficient for coefficient (checked by `tests/wavelet_golden.rs` against files made by
+//! PyWavelets).
 //!
 //! # 1-D analysis step (the definition of every sum)
 //!
@@ -109,9 +110,9 @@ pub use dwt::{forward_2d, forward_finest_columns, forward_finest_rows, forward_l
 pub use dwt::{inverse_2d, inverse_2d_into, inverse_2d_into_split, inverse_finest_columns, inverse_finest_rows};
 pub use dwt::{inverse_levels, inverse_levels_split};
 
-/// One wavelet's analysis filters (in `wavelet/filters.rs`): PyWavelets' `Wavelet(..).dec_lo` and
-/// `.dec_hi`, rounded to f32, of the same even length (the taps F; checked at compile time for
-/// every wavelet).
+/// One wavelet's analysis filters (in `wavelet/filters.rs`): PyWavelets' `Wavelet(..).dec_lo`
+/// and `.dec_hi`, rounded to f32, of the same even length (the taps F; checked at compile time
+/// for every wavelet).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WaveletTable {
     /// Low-pass analysis filter.

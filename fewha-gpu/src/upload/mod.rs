@@ -320,3 +320,34 @@ impl Packing<'_> {
         self.tables.f(&values)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::expect_used)] // a test reports a failure by panicking
+
+    use fewha_core::internals::reduce::block_count;
+    use fewha_core::{reference, Layout, Plan, PlanStorage};
+
+    #[test]
+    fn the_pcg_vectors_keep_the_cores_layout_between_the_state_and_the_own_vectors() {
+        let cfg = reference::CONFIG;
+        let layout = Layout::new(&cfg).expect("layout");
+        let (mut f, mut u, mut b) =
+            (vec![0.0; layout.plan_f32_len()], vec![0; layout.plan_u32_len()], vec![0; layout.plan_u8_len()]);
+        let mut scratch = vec![0.0; layout.scratch_len()];
+        let storage = PlanStorage { f32s: &mut f, u32s: &mut u, u8s: &mut b };
+        let plan = Plan::new(cfg, storage, &mut scratch).expect("plan");
+        let up = super::pack(&plan);
+        let (pcg, grids) = (layout.scratch.pcg, layout.scratch.grids);
+        let z = up.pcg.at(|r| r.z);
+        let placed = pcg.regions().into_iter().map(|r| (r, up.pcg.at(|_| r)));
+        let placed = placed.chain(grids.regions().into_iter().map(|r| (r, up.grids.at(|_| r))));
+        for (region, at) in placed {
+            assert_eq!(at - z, region.start() - pcg.z.start(), "{region:?}: the core's relative offset");
+            assert!(at >= up.state.len && at + region.count() <= up.work.acc, "{region:?} at {at}");
+        }
+        let (rho, mu) = up.pcg.dot_halves();
+        assert_eq!((rho, mu - rho), (up.pcg.at(|r| r.dot_partials), block_count(cfg.coefficient_len())));
+        assert!(up.work.scalars < up.work_len);
+    }
+}

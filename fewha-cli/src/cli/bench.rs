@@ -107,13 +107,16 @@ pub(super) fn run(args: &BenchArgs) -> Result<(), CliError> {
     print_mvm(&result, &mvm_points, mvm_target)
 }
 
+/// The dense MVM's time extrapolated to a system: `(rows, columns, ms)`.
+type Extrapolated = (usize, usize, f64);
+
 /// The dense MVM baseline: measured on MAORY-sized systems of n_s = 16 .. 48, and
 /// extrapolated to `preset`'s commands x valid slopes.
 fn mvm_baseline(
     preset: &Preset,
     iterations: u32,
     threads: usize,
-) -> Result<(Vec<mvm::MvmPoint>, Option<(usize, usize, f64)>), CliError> {
+) -> Result<(Vec<mvm::MvmPoint>, Option<Extrapolated>), CliError> {
     let mut points = Vec::new();
     for ns in [16, 24, 32, 40, 48] {
         let (rows, columns) = active_slopes(&maory_sized(preset.layers.len(), iterations, ns))?;
@@ -242,7 +245,7 @@ fn print_memory(memory: &[bandwidth::Bandwidth]) -> Result<(), CliError> {
     Ok(())
 }
 
-fn print_mvm(r: &BenchResult, points: &[mvm::MvmPoint], target: Option<(usize, usize, f64)>) -> Result<(), CliError> {
+fn print_mvm(r: &BenchResult, points: &[mvm::MvmPoint], target: Option<Extrapolated>) -> Result<(), CliError> {
     if points.is_empty() {
         return Ok(());
     }

@@ -58,7 +58,7 @@ pub(super) fn run(args: &ReconstructArgs) -> Result<(), CliError> {
     }
     let solve = iterate(args, &schedule, &mut r, &slopes, rhs_norm)?;
     let written = Written { alpha: r.plan().alpha(), rhs_norm };
-    write_result(args, &scenario, &r.plan().config(), out, solve, &written)
+    write_result(args, &scenario, r.plan().config(), out, solve, &written)
 }
 
 /// How the solve runs: the configuration (open loop, gain 1; a `--cold` solve's iteration

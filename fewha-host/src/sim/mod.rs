@@ -9,6 +9,7 @@
 pub mod atmosphere;
 pub mod budget;
 pub mod check;
+mod engine;
 pub mod evaluation;
 pub mod fitting;
 pub mod mirrors;

@@ -7,6 +7,7 @@
 //! applied at t. In open loop the sensors see the atmosphere alone.
 
 use super::atmosphere::{screen_side, wind_velocity, Turbulence, GENERATION_BYTES_PER_SAMPLE};
+use super::engine::{Engine, EngineTryBuilder};
 use super::evaluation::{self, ProbeStatistics};
 use super::fitting::MirrorFit;
 use super::psf::{Psf, PsfSet};
@@ -16,8 +17,7 @@ use super::settings::Simulation;
 use crate::executor::GlobalPool;
 use crate::presets::{Preset, Scenario};
 use crate::storage::Storage;
-use fewha_core::{Error, LoopMode, Reconstructor, StepOptions};
-use ouroboros::self_referencing;
+use fewha_core::{Error, LoopMode, StepOptions};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -237,17 +237,6 @@ pub fn run_variant(
     Ok(run.finish())
 }
 
-/// The reconstructor of a run: its configuration, the arenas and the core reconstructor
-/// built in them (which borrows both).
-#[self_referencing]
-struct Engine {
-    preset: Preset,
-    storage: Storage,
-    #[borrows(preset, mut storage)]
-    #[not_covariant]
-    reconstructor: Reconstructor<'this>,
-}
-
 /// A simulation run in progress, stepped by its caller: [`Run::new`] checks the scenario,
 /// estimates the memory and allocates, [`Run::step`] runs one time step (atmosphere,
 /// sensors, reconstruction, evaluation), [`Run::finish`] hands over what it measured. This
@@ -379,7 +368,7 @@ impl<'s> Run<'s> {
         if self.effects.sensing {
             self.sense();
         }
-        let evaluated = t % sim.evaluate_every.max(1) == 0;
+        let evaluated = t.is_multiple_of(sim.evaluate_every.max(1));
         // The atmosphere at t in the probe directions, for the evaluation whichever shape it
         // evaluates (and for the fitting run's fit).
         if evaluated {

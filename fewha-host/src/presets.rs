@@ -1,24 +1,21 @@
 //! Built-in configurations: the MAORY benchmark of docs/design.md §5 and a small LTAO
 //! system, each as a [`Scenario`] (the reconstructor's configuration plus the simulation's
-//! settings).
+//! settings, from the base [`Simulation::default`] with what the scenario changes).
 //!
-//! A [`Preset`] owns the reconstructor's lists and lends them to a [`fewha_core::Config`].
+//! The scenario types themselves are `crate::sim::scenario`'s (re-exported here, where the
+//! built-in ones are made), the arcsecond `crate::sim::units::ARCSEC`.
 
-use fewha_core::config::{default_nodes_per_subaperture, Basis, Control, Dm, Layer, Mode, Solver, Telescope, Wfs};
-use fewha_core::Config;
+use fewha_core::config::{default_nodes_per_subaperture, Basis, Control, Dm, Layer, Solver, Telescope, Wfs};
 
+pub use crate::sim::scenario::{LeastSquaresFit, Preset, PresetMode, Scenario};
 use crate::sim::settings::{Atmosphere, Simulation, SpotElongation, TurbulentLayer, K_H_J};
+pub use crate::sim::units::ARCSEC;
 
 /// The ESO 35-layer median wind speeds, m/s.
 pub const ESO_WIND: [f64; 35] = [
     5.5, 5.5, 5.1, 5.5, 5.6, 5.7, 5.8, 6.0, 6.5, 7.0, 7.5, 8.5, 9.5, 11.5, 17.5, 23.0, 26.0, 29.0, 32.0, 27.0, 22.0,
     14.5, 9.5, 6.3, 5.5, 6.0, 6.5, 7.0, 7.5, 8.0, 8.5, 9.0, 9.5, 10.0, 10.0,
 ];
-
-/// Wind direction of layer i: the golden angle apart, a deterministic spread of directions.
-fn wind_direction(i: usize) -> f64 {
-    (i as f64 * 137.507_764f64).rem_euclid(360.0).to_radians()
-}
 
 /// The ESO 35-layer median atmosphere (r0 = 0.157 m at 500 nm, L0 = 25 m).
 pub fn eso35() -> Atmosphere {
@@ -32,60 +29,9 @@ pub fn eso35() -> Atmosphere {
                 height: ESO_HEIGHTS[i],
                 fraction: ESO_FRACTIONS[i] / total,
                 wind_speed: ESO_WIND[i],
-                wind_direction: wind_direction(i),
+                wind_direction: TurbulentLayer::spread_direction(i),
             })
             .collect(),
-    }
-}
-
-/// A short three-layer atmosphere for tests (r0 = 0.157 m, L0 = 25 m).
-pub fn three_layers() -> Atmosphere {
-    let layer = |height, fraction, wind_speed, i| TurbulentLayer {
-        height,
-        fraction,
-        wind_speed,
-        wind_direction: wind_direction(i),
-    };
-    Atmosphere {
-        name: "three layers".to_string(),
-        r0: 0.157,
-        outer_scale: 25.0,
-        layers: vec![layer(0.0, 0.6, 8.0, 0), layer(4000.0, 0.25, 12.0, 1), layer(10_000.0, 0.15, 20.0, 2)],
-    }
-}
-
-/// A reconstructor configuration with the simulation around it.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Scenario {
-    /// The reconstructor.
-    pub reconstructor: Preset,
-    /// The simulation.
-    pub simulation: Simulation,
-}
-
-/// The names of the built-in scenarios, with a line each.
-impl Scenario {
-    /// The grid the evaluation samples the pupil on: `pupil_samples` cell centres across the
-    /// telescope's annulus.
-    pub fn evaluation_grid(&self) -> crate::sim::pupil::PupilGrid {
-        let t = &self.reconstructor.telescope;
-        crate::sim::pupil::PupilGrid::cell_centres(
-            t.diameter as f64,
-            t.obstruction as f64,
-            self.simulation.pupil_samples,
-        )
-    }
-
-    /// Runs `steps` time steps instead of the scenario's: a short run keeps at least three
-    /// quarters of its steps for the averages, so the settling time is shortened to a quarter
-    /// of the run where it was longer. Returns the settling time it replaced, if it did (the
-    /// caller says so); check the scenario again afterwards.
-    pub fn set_steps(&mut self, steps: usize) -> Option<usize> {
-        self.simulation.steps = steps;
-        let settle = self.simulation.settle.min(steps / 4);
-        let before = self.simulation.settle;
-        self.simulation.settle = settle;
-        (settle != before).then_some(before)
     }
 }
 
@@ -176,19 +122,13 @@ fn maory_scenario(iterations: u32) -> Scenario {
         reconstructor,
         simulation: Simulation {
             atmosphere: eso35(),
-            loop_rate: 500.0,
             steps: 800,
             settle: 100,
             evaluate_every: 5,
             wavelengths: K_H_J.to_vec(),
             probes: Simulation::probe_grid(5, 120.0 * ARCSEC),
             pupil_samples: 160,
-            wfs_oversampling: 4,
-            lgs_jitter: 0.1 * ARCSEC,
-            noise: true,
-            seed: 1,
-            psf: false,
-            elongated_spots: None,
+            ..Simulation::default()
         },
     }
 }
@@ -223,27 +163,10 @@ pub fn ltao_small() -> Scenario {
             solver: Solver::new(4),
             control: Control::closed(0.5),
         },
-        simulation: Simulation {
-            atmosphere: three_layers(),
-            loop_rate: 500.0,
-            steps: 300,
-            settle: 50,
-            evaluate_every: 2,
-            wavelengths: vec![2.2e-6],
-            probes: vec![[0.0, 0.0]],
-            pupil_samples: 64,
-            wfs_oversampling: 4,
-            lgs_jitter: 0.1 * ARCSEC,
-            noise: true,
-            seed: 1,
-            psf: false,
-            elongated_spots: None,
-        },
+        // The base settings: 300 steps on the three-layer atmosphere, on axis in K.
+        simulation: Simulation::default(),
     }
 }
-
-/// Arcseconds in radians.
-pub const ARCSEC: f64 = core::f64::consts::PI / (180.0 * 3600.0);
 
 /// The ESO 35-layer median profile: heights (m), C_n^2 fractions (%), wind speeds (m/s).
 pub const ESO_HEIGHTS: [f64; 35] = [
@@ -256,92 +179,6 @@ pub const ESO_FRACTIONS: [f64; 35] = [
     24.2, 12.0, 9.68, 5.9, 4.73, 4.73, 4.73, 4.73, 3.99, 3.24, 1.62, 2.6, 1.56, 1.04, 1.0, 1.2, 0.4, 1.4, 1.3, 0.7,
     1.6, 2.59, 1.9, 0.99, 0.62, 0.4, 0.25, 0.22, 0.19, 0.14, 0.11, 0.06, 0.09, 0.05, 0.04,
 ];
-
-/// A configuration that owns its lists.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Preset {
-    /// Telescope.
-    pub telescope: Telescope,
-    /// Sensors.
-    pub wfs: Vec<Wfs>,
-    /// Layers.
-    pub layers: Vec<Layer>,
-    /// Mirrors.
-    pub dms: Vec<Dm>,
-    /// The AO mode and its directions.
-    pub mode: PresetMode,
-    /// Solver.
-    /// The layers' wavelet basis.
-    pub basis: Basis,
-    /// Solver.
-    pub solver: Solver,
-    /// Control.
-    pub control: Control,
-}
-
-/// The AO mode of a preset, owning its direction lists (lent to [`fewha_core::Mode`]).
-#[derive(Clone, Debug, PartialEq)]
-pub enum PresetMode {
-    /// MCAO with as many layers as mirrors (direct fitting).
-    Mcao,
-    /// MCAO with the least-squares fit over optimisation directions (L > M).
-    McaoFit(LeastSquaresFit),
-    /// LTAO: one mirror correcting one science direction (radians).
-    Ltao([f32; 2]),
-    /// MOAO: one science direction per mirror (radians).
-    Moao(Vec<[f32; 2]>),
-}
-
-/// The least-squares fit's settings (`fewha_core::Mode::McaoFit`).
-#[derive(Clone, Debug, PartialEq)]
-pub struct LeastSquaresFit {
-    /// Optimisation directions, radians.
-    pub directions: Vec<[f32; 2]>,
-    /// Their weights.
-    pub weights: Vec<f32>,
-    /// CG iterations per step.
-    pub iterations: u32,
-}
-
-impl Preset {
-    /// The reconstructor's active-subaperture masks, `n_s^2` per sensor (1: its slopes are
-    /// used), from the same illumination measurement the plan makes
-    /// (`internals::plan::pupil::illuminate`), without building a plan.
-    pub fn active_masks(&self) -> Vec<Vec<u8>> {
-        self.wfs
-            .iter()
-            .map(|w| {
-                let ns = w.subapertures as usize * w.subapertures as usize;
-                let (mut cells, mut active, mut scale) =
-                    (vec![0u8; w.fine_cells() * w.fine_cells()], vec![0u8; ns], vec![0.0f32; ns]);
-                fewha_core::internals::plan::pupil::illuminate(&self.telescope, w, &mut cells, &mut active, &mut scale);
-                active
-            })
-            .collect()
-    }
-
-    /// The core configuration borrowing this preset's lists.
-    pub fn config(&self) -> Config<'_> {
-        let mode = match &self.mode {
-            PresetMode::McaoFit(f) => {
-                Mode::McaoFit { directions: &f.directions, weights: &f.weights, iterations: f.iterations }
-            }
-            PresetMode::Ltao(direction) => Mode::Ltao { direction: *direction },
-            PresetMode::Moao(directions) => Mode::Moao { directions },
-            PresetMode::Mcao => Mode::Mcao,
-        };
-        Config {
-            telescope: self.telescope,
-            wfs: &self.wfs,
-            layers: &self.layers,
-            dms: &self.dms,
-            mode,
-            basis: self.basis,
-            solver: self.solver,
-            control: self.control,
-        }
-    }
-}
 
 /// Groups the ESO profile into `count` equivalent layers: contiguous groups of roughly equal
 /// C_n^2, each at the 5/3-moment height `(sum c h^(5/3) / sum c)^(3/5)` with the summed

@@ -255,7 +255,7 @@ fn bad_simulation_values_are_named_errors_with_exit_code_2() {
         (format!("{}r0 = -0.157{}", &text[..second_r0], &text[second_r0 + 10..]), "simulation.atmosphere.r0"),
         (text.replacen("outer_scale = 25.0", "outer_scale = 0.0", 1), "simulation.atmosphere.outer_scale"),
         (text.replacen("loop_rate = 500.0", "loop_rate = 0.0", 1), "simulation.loop_rate"),
-        (text.replacen("wavelength_um = 2.2", "wavelength_um = -2.2", 1), "simulation.wavelength_um"),
+        (text.replacen("wavelengths_um = [2.2]", "wavelengths_um = [-2.2]", 1), "simulation.wavelengths_um[1]"),
         (text.replacen("pupil_samples = 64", "pupil_samples = 0", 1), "simulation.pupil_samples"),
         (text.replacen("pupil_samples = 64", "pupil_samples = 100000", 1), "simulation.pupil_samples"),
         (text.replacen("direction_arcsec = [20.0, 0.0]", "direction_arcsec = [20.0, 0.0, 3.0]", 1), "two values"),

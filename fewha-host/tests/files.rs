@@ -61,7 +61,7 @@ fn variants_round_trip() {
     assert!(text.contains("alpha = 0.0035"), "{text}");
     assert!(text.contains("levels = 3"), "{text}");
     assert!(text.contains("loop = \"open\""), "{text}");
-    assert!(text.contains("wavelength_um = 1.65"), "{text}");
+    assert!(text.contains("wavelengths_um = [1.65]"), "{text}");
     assert!(text.contains("probes_arcsec = [[2.5, -7.0]]"), "{text}");
     assert!(text.contains("seed = 9223372036854775807"), "{text}");
     assert!(parse(&text).unwrap() == s);
@@ -72,8 +72,12 @@ fn variants_round_trip() {
     assert!(text.contains("wavelengths_um = [2.2, 1.65, 1.25]"), "{text}");
     assert!(text.contains("name = \"a test profile\""), "{text}");
     assert!(parse(&text).unwrap() == s);
+    // Older files give one wavelength as `wavelength_um = W`: read as `wavelengths_um = [W]`,
+    // and not beside a `wavelengths_um`.
+    let one = text.replacen("wavelengths_um = [2.2, 1.65, 1.25]", "wavelength_um = 1.25", 1);
+    assert_eq!(parse(&one).unwrap().simulation.wavelengths, vec![1.25 / 1e6]);
     let both = text.replacen("wavelengths_um", "wavelength_um = 2.2\nwavelengths_um", 1);
-    assert!(parse(&both).is_err_and(|e| e.to_string().contains("exactly one of wavelength_um and wavelengths_um")));
+    assert!(parse(&both).is_err_and(|e| e.to_string().contains("duplicate field `wavelengths_um`")));
 }
 
 /// The distance in ulps of two finite f64 of the same sign.

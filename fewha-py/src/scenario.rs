@@ -189,6 +189,16 @@ impl Scenario {
         Ok(list)
     }
 
+    /// The `[simulation]` table as a dict: its keys, units and values exactly as the scenario
+    /// file writes them (docs/simulation.md's key table), straight from the settings'
+    /// declaration, so a new key needs no code here.
+    #[getter]
+    fn simulation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let text = serde_json::to_string(&self.inner.simulation)
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(format!("simulation settings: {e}")))?;
+        py.import("json")?.call_method1("loads", (text,))
+    }
+
     /// The simulation's probe directions, arcsec, as an (n, 2) array.
     #[getter]
     fn probes_arcsec<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {

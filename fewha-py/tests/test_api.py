@@ -45,6 +45,23 @@ def test_geometry(ltao):
     assert ltao.probes_arcsec.shape[1] == 2
 
 
+def test_the_simulation_settings_are_the_files_table(ltao):
+    sim = ltao.simulation
+    assert sim["steps"] == ltao.steps and sim["loop_rate"] == ltao.loop_rate_hz
+    assert sim["probes_arcsec"] == ltao.probes_arcsec.tolist()
+    # In the file's units, as the file writes them.
+    assert sim["wavelengths_um"] == [2.2] and sim["lgs_jitter_arcsec"] == 0.1
+    assert [l["wind_direction_deg"] for l in sim["atmosphere"]["layers"]] == [0.0, 137.507764, 275.015528]
+    assert "elongated_spots" not in sim
+    spots = fewha.Scenario.preset("maory-elongated").simulation["elongated_spots"]
+    assert spots == {"launch_radius": 22.0, "sodium_thickness": 10000.0, "spot_size_arcsec": 1.1}
+    try:
+        import tomllib
+    except ImportError:  # Python < 3.11
+        return
+    assert sim == tomllib.loads(ltao.to_toml())["simulation"]
+
+
 def test_step_result_and_state(ltao):
     r = fewha.Reconstructor(ltao)
     frame = fewha.reference_sequence(ltao.slope_count, 1)[0]

@@ -86,7 +86,7 @@ def test_every_fits_file_of_a_run_verifies_with_astropy(tmp_path, fewha_cli):
     import warnings
 
     text = fewha.Scenario.preset("ltao-small").to_toml()
-    text = text.replace("psf = false", "psf = true").replace("wavelength_um = 2.2", "wavelengths_um = [2.2, 1.65, 1.25]")
+    text = text.replace("psf = false", "psf = true").replace("wavelengths_um = [2.2]", "wavelengths_um = [2.2, 1.65, 1.25]")
     path = tmp_path / "s.toml"
     path.write_text(text)
     out = tmp_path / "run"

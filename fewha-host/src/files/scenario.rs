@@ -18,40 +18,32 @@
 //! [solver]                # iterations, alpha_scale or alpha (exactly one), r0 (m at 500 nm),
 //!                         # wavelet = "db1".."db4", levels = "full" | integer
 //! [control]               # loop = "closed" | "open", gain
-//! [simulation]            # loop_rate (Hz), steps, settle, evaluate_every, wavelength_um
-//!                         # or wavelengths_um = [..] (the first the headline one),
-//!                         # probes_arcsec = [[x, y], ...], pupil_samples, wfs_oversampling,
-//!                         # lgs_jitter_arcsec, noise, seed, psf
-//! [simulation.atmosphere] # name (optional), r0 (m at 500 nm), outer_scale (m)
-//! [[simulation.atmosphere.layers]]  # height (m), fraction, wind_speed (m/s),
-//!                                   # wind_direction_deg (from +x towards +y)
+//! [simulation]            # the simulation's settings: the key table of docs/simulation.md
+//! [simulation.atmosphere] #   (made from their declaration, crate::sim::settings)
+//! [[simulation.atmosphere.layers]]
+//! [simulation.elongated_spots]      # (optional)
 //! ```
 //!
 //! Every key is required (the printed presets are the templates), except `height` of a
-//! natural guide star (forbidden) and the mode's direction keys of the modes that do not use
-//! them (forbidden). Unknown keys are errors that name the key; syntax errors carry the TOML
-//! parser's line and column. [`from_toml`] then checks every value
-//! ([`crate::sim::check::check`]: physical ranges, the core's validation, the simulation's
-//! settings), so that each error names the key as this file writes it, with the tables of
-//! an array counted from 1 (`wfs[1].height` is the first `[[wfs]]`'s), the value in the
-//! key's unit and the accepted range; [`parse`] reads without those checks.
+//! natural guide star (forbidden), the mode's direction keys of the modes that do not use
+//! them (forbidden), and the keys the tables mark as optional or give a default. Unknown keys
+//! are errors that name the key; syntax errors carry the TOML parser's line and column.
+//! [`from_toml`] then checks every value ([`crate::sim::check::check`]: physical ranges, the
+//! core's validation, the simulation's settings), so that each error names the key as this
+//! file writes it, with the tables of an array counted from 1 (`wfs[1].height` is the first
+//! `[[wfs]]`'s), the value in the key's unit and the accepted range; [`parse`] reads without
+//! those checks.
 //!
 //! # Exact round trip
 //!
 //! `from_toml(&to_toml(&s)) == s` bit for bit for every built-in scenario. The converted
-//! values (directions in arcsec, wavelength in micrometres, wind direction in degrees,
-//! jitter in arcsec) are written as the *shortest* decimal whose conversion back gives the
-//! stored value exactly, so `30.0` arcsec reads back as the very f32 radians the preset
-//! holds. For an f64 quantity a few values have no such decimal (the user unit's f64 grid is
-//! coarser than the SI one in some binades); then the nearest is written and that field reads
-//! back within 1 ulp. The seed is a TOML integer, 0 to 2^63 - 1 (a negative one is refused; a
-//! stored seed of 2^63 or above, which the checks refuse, would be written as its
-//! two's-complement negative).
+//! values (directions and spot sizes in arcsec, wavelengths in micrometres, wind directions in
+//! degrees) are written as the *shortest* decimal whose conversion back gives the stored value
+//! exactly ([`crate::sim::units`]). The seed is a TOML integer, 0 to 2^63 - 1 (a stored seed
+//! of 2^63 or above, which the checks refuse, is written as its two's-complement negative).
 
 use std::fmt;
 use std::path::Path;
-
-use crate::presets::PresetMode;
 
 use fewha_core::config::{
     Basis, Control, Dm, ElongatedWeight, Elongation, GuideStar, Layer, Levels, LoopMode, Regularization, Solver,
@@ -61,8 +53,9 @@ use serde::de::{self, Visitor};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use super::{FileError, Problem};
-use crate::presets::{LeastSquaresFit, Preset, Scenario, ARCSEC};
-use crate::sim::settings::{Atmosphere, Simulation, SpotElongation, TurbulentLayer};
+use crate::sim::scenario::{LeastSquaresFit, Preset, PresetMode, Scenario};
+use crate::sim::settings::Simulation;
+use crate::sim::units::{arcsec_from_f32_radians, f32_radians_from_arcsec, ExactPair};
 
 /// The scenario as TOML text (see the module documentation for the schema).
 pub fn to_toml(scenario: &Scenario) -> String {
@@ -86,9 +79,9 @@ pub fn from_toml(text: &str) -> Result<Scenario, FileError> {
     Ok(scenario)
 }
 
-/// Parses a scenario from TOML text without checking its values' ranges (the schema, the
-/// structure and the seed's sign only): for round trips of any value, and for callers that
-/// check with [`crate::sim::check::check`] themselves.
+/// Parses a scenario from TOML text without checking its values' ranges (the schema and the
+/// reconstructor's structure only): for round trips of any value, and for callers that check
+/// with [`crate::sim::check::check`] themselves.
 pub fn parse(text: &str) -> Result<Scenario, FileError> {
     let document: Document = toml::from_str(text).map_err(|e| FileError::new(Problem::Toml(e.to_string())))?;
     document.into_scenario().map_err(|m| FileError::new(Problem::Structure(m)))
@@ -116,7 +109,7 @@ struct Document {
     mode: ModeDoc,
     solver: SolverDoc,
     control: ControlDoc,
-    simulation: SimulationDoc,
+    simulation: Simulation,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -308,173 +301,23 @@ fn piston_removal_default() -> bool {
     true
 }
 
-#[derive(Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct SimulationDoc {
-    loop_rate: f64,
-    steps: usize,
-    settle: usize,
-    evaluate_every: usize,
-    /// One evaluation wavelength, or a list (`wavelengths_um`): exactly one of the two.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    wavelength_um: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    wavelengths_um: Option<Vec<f64>>,
-    #[serde(deserialize_with = "pair::exact_list")]
-    probes_arcsec: Vec<[f64; 2]>,
-    pupil_samples: usize,
-    wfs_oversampling: usize,
-    lgs_jitter_arcsec: f64,
-    noise: bool,
-    seed: i64,
-    psf: bool,
-    /// Elongated laser spots in the simulated sensors (omit for round spots).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    elongated_spots: Option<SpotElongationDoc>,
-    atmosphere: AtmosphereDoc,
-}
-
-#[derive(Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct SpotElongationDoc {
-    /// Distance of the (side) launch positions from the axis, metres.
-    launch_radius: f64,
-    /// Sodium layer thickness, metres.
-    sodium_thickness: f64,
-    /// Round spot size, arcsec.
-    spot_size_arcsec: f64,
-}
-
-#[derive(Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct AtmosphereDoc {
-    /// The profile's name (optional; empty when omitted).
-    #[serde(default, skip_serializing_if = "String::is_empty")]
-    name: String,
-    r0: f64,
-    outer_scale: f64,
-    layers: Vec<TurbulentLayerDoc>,
-}
-
-#[derive(Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct TurbulentLayerDoc {
-    height: f64,
-    fraction: f64,
-    wind_speed: f64,
-    wind_direction_deg: f64,
-}
-
-/// `[x, y]` directions with exactly two values: serde's fixed-size arrays would take the
-/// first two of a longer list and drop the rest without a word.
+/// `[x, y]` directions of the reconstructor's tables with exactly two values
+/// ([`ExactPair`]).
 mod pair {
-    use serde::de::{self, Deserialize, Deserializer};
-
-    struct Exact([f64; 2]);
-
-    impl<'de> Deserialize<'de> for Exact {
-        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-            let values = Vec::<f64>::deserialize(d)?;
-            <[f64; 2]>::try_from(values.as_slice())
-                .map(Exact)
-                .map_err(|_| de::Error::invalid_length(values.len(), &"a direction of two values [x, y]"))
-        }
-    }
+    use super::ExactPair;
+    use serde::{Deserialize, Deserializer};
 
     pub(super) fn exact<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
-        Exact::deserialize(d).map(|p| p.0)
+        ExactPair::deserialize(d).map(|p| p.0)
     }
 
     pub(super) fn exact_option<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[f64; 2]>, D::Error> {
         exact(d).map(Some)
     }
 
-    pub(super) fn exact_list<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<[f64; 2]>, D::Error> {
-        Ok(Vec::<Exact>::deserialize(d)?.into_iter().map(|p| p.0).collect())
-    }
-
     pub(super) fn exact_list_option<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<[f64; 2]>>, D::Error> {
-        exact_list(d).map(Some)
+        Ok(Some(Vec::<ExactPair>::deserialize(d)?.into_iter().map(|p| p.0).collect()))
     }
-}
-
-// ---- unit conversions that round-trip exactly -------------------------------------------
-
-/// The shortest decimal `d` near `approx` with `back(d) == target` (compared with `same`);
-/// `approx` itself (or a neighbour of it) when no shorter one does; `approx` when none does.
-fn shortest<T: Copy>(approx: f64, target: T, back: impl Fn(f64) -> T, same: impl Fn(T, T) -> bool) -> f64 {
-    if !approx.is_finite() {
-        return approx;
-    }
-    for digits in 0..17 {
-        let candidate: f64 = format!("{approx:.digits$e}").parse().expect("a formatted float parses");
-        if same(back(candidate), target) {
-            return candidate;
-        }
-    }
-    let mut below = approx;
-    let mut above = approx;
-    for _ in 0..16 {
-        for candidate in [above, below] {
-            if same(back(candidate), target) {
-                return candidate;
-            }
-        }
-        below = step(below, -1);
-        above = step(above, 1);
-    }
-    approx
-}
-
-/// The next f64 up (`direction` 1) or down (-1) from a finite `x` (`f64::next_up` needs a
-/// newer Rust than this crate's minimum).
-fn step(x: f64, direction: i64) -> f64 {
-    if x == 0.0 {
-        return f64::from_bits(1) * direction as f64;
-    }
-    let bits = x.to_bits() as i64;
-    let away_from_zero = (x > 0.0) == (direction > 0);
-    f64::from_bits(if away_from_zero { bits + 1 } else { bits - 1 } as u64)
-}
-
-fn same_f32(a: f32, b: f32) -> bool {
-    a.to_bits() == b.to_bits() || a == b
-}
-
-fn same_f64(a: f64, b: f64) -> bool {
-    a.to_bits() == b.to_bits() || a == b
-}
-
-/// The file's value of a stored quantity (the shortest decimal that reads back to it).
-pub(crate) fn arcsec_from_f32_radians(r: f32) -> f64 {
-    shortest(r as f64 / ARCSEC, r, f32_radians_from_arcsec, same_f32)
-}
-
-fn f32_radians_from_arcsec(a: f64) -> f32 {
-    (a * ARCSEC) as f32
-}
-
-/// The file's value of a stored quantity (the shortest decimal that reads back to it).
-pub(crate) fn arcsec_from_radians(r: f64) -> f64 {
-    shortest(r / ARCSEC, r, radians_from_arcsec, same_f64)
-}
-
-fn radians_from_arcsec(a: f64) -> f64 {
-    a * ARCSEC
-}
-
-/// The file's value of a stored quantity (the shortest decimal that reads back to it).
-pub(crate) fn micrometres_from_metres(m: f64) -> f64 {
-    shortest(m * 1e6, m, metres_from_micrometres, same_f64)
-}
-
-fn metres_from_micrometres(um: f64) -> f64 {
-    um / 1e6
-}
-
-/// The file's value of a stored quantity (the shortest decimal that reads back to it).
-pub(crate) fn degrees_from_radians(r: f64) -> f64 {
-    shortest(r.to_degrees(), r, f64::to_radians, same_f64)
 }
 
 // ---- scenario <-> document ----------------------------------------------------------------
@@ -482,9 +325,7 @@ pub(crate) fn degrees_from_radians(r: f64) -> f64 {
 impl Document {
     fn from_scenario(s: &Scenario) -> Self {
         let p = &s.reconstructor;
-        let sim = &s.simulation;
         let pair32 = |d: [f32; 2]| [arcsec_from_f32_radians(d[0]), arcsec_from_f32_radians(d[1])];
-        let pair64 = |d: [f64; 2]| [arcsec_from_radians(d[0]), arcsec_from_radians(d[1])];
         let plain = |kind| ModeDoc {
             kind,
             direction_arcsec: None,
@@ -570,49 +411,12 @@ impl Document {
                 remove_piston: p.control.remove_piston,
                 leak: p.control.leak,
             },
-            simulation: SimulationDoc {
-                loop_rate: sim.loop_rate,
-                steps: sim.steps,
-                settle: sim.settle,
-                evaluate_every: sim.evaluate_every,
-                wavelength_um: (sim.wavelengths.len() == 1).then(|| micrometres_from_metres(sim.wavelengths[0])),
-                wavelengths_um: (sim.wavelengths.len() != 1)
-                    .then(|| sim.wavelengths.iter().map(|&w| micrometres_from_metres(w)).collect()),
-                probes_arcsec: sim.probes.iter().map(|&d| pair64(d)).collect(),
-                pupil_samples: sim.pupil_samples,
-                wfs_oversampling: sim.wfs_oversampling,
-                lgs_jitter_arcsec: arcsec_from_radians(sim.lgs_jitter),
-                noise: sim.noise,
-                seed: sim.seed as i64,
-                psf: sim.psf,
-                elongated_spots: sim.elongated_spots.map(|e| SpotElongationDoc {
-                    launch_radius: e.launch_radius,
-                    sodium_thickness: e.sodium_thickness,
-                    spot_size_arcsec: arcsec_from_radians(e.spot_size),
-                }),
-                atmosphere: AtmosphereDoc {
-                    name: sim.atmosphere.name.clone(),
-                    r0: sim.atmosphere.r0,
-                    outer_scale: sim.atmosphere.outer_scale,
-                    layers: sim
-                        .atmosphere
-                        .layers
-                        .iter()
-                        .map(|l| TurbulentLayerDoc {
-                            height: l.height,
-                            fraction: l.fraction,
-                            wind_speed: l.wind_speed,
-                            wind_direction_deg: degrees_from_radians(l.wind_direction),
-                        })
-                        .collect(),
-                },
-            },
+            simulation: s.simulation.clone(),
         }
     }
 
     fn into_scenario(self) -> Result<Scenario, String> {
         let pair32 = |d: [f64; 2]| [f32_radians_from_arcsec(d[0]), f32_radians_from_arcsec(d[1])];
-        let pair64 = |d: [f64; 2]| [radians_from_arcsec(d[0]), radians_from_arcsec(d[1])];
         let mut wfs = Vec::with_capacity(self.wfs.len());
         for (i, w) in self.wfs.into_iter().enumerate() {
             let guide_star = match (w.guide_star, w.height) {
@@ -700,29 +504,6 @@ impl Document {
             (Some(_), Some(_)) => return Err("solver: give exactly one of alpha_scale and alpha, not both".into()),
             (None, None) => return Err("solver: give one of alpha_scale (times the physical default) or alpha".into()),
         };
-        let sim = self.simulation;
-        if sim.seed < 0 {
-            return Err(format!("simulation.seed: is {}; accepted: [0, {}]", sim.seed, i64::MAX));
-        }
-        let wavelengths: Vec<f64> = match (sim.wavelength_um, sim.wavelengths_um) {
-            (Some(w), None) => vec![metres_from_micrometres(w)],
-            (None, Some(ws)) => ws.into_iter().map(metres_from_micrometres).collect(),
-            (Some(_), Some(_)) => {
-                return Err("simulation: give exactly one of wavelength_um and wavelengths_um, not both".into())
-            }
-            (None, None) => {
-                return Err("simulation: give wavelength_um = W or wavelengths_um = [W, ...] (micrometres)".into())
-            }
-        };
-        // The true atmosphere's fractions are fractions of the whole C_n^2: they sum to 1. (This
-        // also catches a file cut after one of its last `[[simulation.atmosphere.layers]]`.)
-        let total: f64 = sim.atmosphere.layers.iter().map(|l| l.fraction).sum();
-        if sim.atmosphere.layers.is_empty() || !total.is_finite() || (total - 1.0).abs() > 1e-6 {
-            return Err(format!(
-                "simulation.atmosphere.layers: the fraction values sum to {total} over {} tables; accepted: 1 within 1e-6",
-                sim.atmosphere.layers.len()
-            ));
-        }
         Ok(Scenario {
             reconstructor: Preset {
                 telescope: Telescope { diameter: self.telescope.diameter, obstruction: self.telescope.obstruction },
@@ -758,41 +539,7 @@ impl Document {
                     leak: self.control.leak,
                 },
             },
-            simulation: Simulation {
-                atmosphere: Atmosphere {
-                    name: sim.atmosphere.name,
-                    r0: sim.atmosphere.r0,
-                    outer_scale: sim.atmosphere.outer_scale,
-                    layers: sim
-                        .atmosphere
-                        .layers
-                        .into_iter()
-                        .map(|l| TurbulentLayer {
-                            height: l.height,
-                            fraction: l.fraction,
-                            wind_speed: l.wind_speed,
-                            wind_direction: l.wind_direction_deg.to_radians(),
-                        })
-                        .collect(),
-                },
-                loop_rate: sim.loop_rate,
-                steps: sim.steps,
-                settle: sim.settle,
-                evaluate_every: sim.evaluate_every,
-                wavelengths,
-                probes: sim.probes_arcsec.into_iter().map(pair64).collect(),
-                pupil_samples: sim.pupil_samples,
-                wfs_oversampling: sim.wfs_oversampling,
-                lgs_jitter: radians_from_arcsec(sim.lgs_jitter_arcsec),
-                noise: sim.noise,
-                seed: sim.seed as u64,
-                psf: sim.psf,
-                elongated_spots: sim.elongated_spots.map(|e| SpotElongation {
-                    launch_radius: e.launch_radius,
-                    sodium_thickness: e.sodium_thickness,
-                    spot_size: radians_from_arcsec(e.spot_size_arcsec),
-                }),
-            },
+            simulation: self.simulation,
         })
     }
 }

@@ -21,8 +21,9 @@
 //! rayon's pool.
 
 use super::run::{run_variant, Effects, Observer, RunError, RunResult};
+use super::scenario::Scenario;
+use super::units::ARCSEC;
 use crate::output::summary::in_central_arcmin;
-use crate::presets::{Scenario, ARCSEC};
 use serde::{Deserialize, Serialize};
 use std::sync::Mutex;
 

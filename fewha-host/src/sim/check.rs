@@ -18,8 +18,11 @@
 //! The bounds beyond physics (pupil sampling, run length, sizes) keep every allocation of a
 //! run finite and far from the machine's limits.
 
+use super::scenario::{Preset, PresetMode, Scenario};
 use super::settings::Simulation;
-use crate::presets::{Preset, PresetMode, Scenario, ARCSEC};
+use super::units::{
+    arcsec_from_f32_radians, arcsec_from_radians, degrees_from_radians, micrometres_from_metres, ARCSEC,
+};
 use core::fmt;
 use core::ops::RangeInclusive;
 use fewha_core::config::{Levels, Regularization, MAX_DMS, MAX_FIT_DIRECTIONS, MAX_ITERATIONS, MAX_LAYERS, MAX_WFS};
@@ -235,12 +238,12 @@ fn direction(field: &str, arcsec: [f64; 2]) -> Result<(), SettingError> {
 
 /// An f32 direction in radians, as the file writes it (arcsec).
 fn direction32(field: &str, radians: [f32; 2]) -> Result<(), SettingError> {
-    direction(field, radians.map(crate::files::scenario::arcsec_from_f32_radians))
+    direction(field, radians.map(arcsec_from_f32_radians))
 }
 
 /// An f64 direction in radians, as the file writes it (arcsec).
 fn direction64(field: &str, radians: [f64; 2]) -> Result<(), SettingError> {
-    direction(field, radians.map(crate::files::scenario::arcsec_from_radians))
+    direction(field, radians.map(arcsec_from_radians))
 }
 
 /// An array of tables, or a list, with `len` entries in `range`.
@@ -325,7 +328,7 @@ fn check_telescope_and_sensors(p: &Preset) -> Result<(), SettingError> {
             }
             launch(&k("elongation.launch"), [e.launch[0] as f64, e.launch[1] as f64], p.telescope.diameter)?;
             bounded32(&k("elongation.sodium_thickness"), e.sodium_thickness, &SODIUM_THICKNESS)?;
-            let spot = crate::files::scenario::arcsec_from_f32_radians(e.spot_size);
+            let spot = arcsec_from_f32_radians(e.spot_size);
             bounded64(&k("elongation.spot_size_arcsec"), spot, &SPOT_SIZE)?;
         }
     }
@@ -562,6 +565,18 @@ fn check_atmosphere(scenario: &Scenario) -> Result<(), SettingError> {
     if atmosphere.layers.is_empty() {
         return Err(error("simulation.atmosphere.layers", "has 0 tables; accepted: at least 1"));
     }
+    // The true atmosphere's fractions are fractions of the whole C_n^2: they sum to 1. (This
+    // also catches a file cut after one of its last `[[simulation.atmosphere.layers]]`.)
+    let total: f64 = atmosphere.layers.iter().map(|l| l.fraction).sum();
+    if !total.is_finite() || (total - 1.0).abs() > 1e-6 {
+        return Err(error(
+            "simulation.atmosphere.layers",
+            format!(
+                "the fraction values sum to {total} over {} tables; accepted: 1 within 1e-6",
+                atmosphere.layers.len()
+            ),
+        ));
+    }
     let lowest_laser = scenario
         .reconstructor
         .wfs
@@ -575,7 +590,6 @@ fn check_atmosphere(scenario: &Scenario) -> Result<(), SettingError> {
             Some((_, l)) if l <= h => low,
             _ => Some((g, h)),
         });
-    let mut total = 0.0;
     for (i, layer) in atmosphere.layers.iter().enumerate() {
         let k = |name: &str| key("simulation.atmosphere.layers", i, name);
         bounded64(&k("height"), layer.height, &LAYER_HEIGHT)?;
@@ -591,15 +605,8 @@ fn check_atmosphere(scenario: &Scenario) -> Result<(), SettingError> {
         }
         bounded64(&k("fraction"), layer.fraction, &TURBULENT_FRACTION)?;
         bounded64(&k("wind_speed"), layer.wind_speed, &WIND_SPEED)?;
-        let degrees = crate::files::scenario::degrees_from_radians(layer.wind_direction);
+        let degrees = degrees_from_radians(layer.wind_direction);
         bounded64(&k("wind_direction_deg"), degrees, &WIND_DIRECTION)?;
-        total += layer.fraction;
-    }
-    if !(total > 0.0 && total.is_finite()) {
-        return Err(error(
-            "simulation.atmosphere.layers",
-            "the fraction values are all 0; accepted: values summing to 1",
-        ));
     }
     Ok(())
 }
@@ -634,7 +641,6 @@ fn check_loop(sim: &Simulation) -> Result<(), SettingError> {
 }
 
 fn check_evaluation(sim: &Simulation) -> Result<(), SettingError> {
-    let single = sim.wavelengths.len() == 1;
     let list = "simulation.wavelengths_um";
     if sim.wavelengths.is_empty() || sim.wavelengths.len() > super::settings::MAX_WAVELENGTHS {
         return Err(error(
@@ -643,8 +649,7 @@ fn check_evaluation(sim: &Simulation) -> Result<(), SettingError> {
         ));
     }
     for (i, &w) in sim.wavelengths.iter().enumerate() {
-        let field = if single { "simulation.wavelength_um".to_string() } else { format!("{list}[{}]", i + 1) };
-        bounded64(&field, crate::files::scenario::micrometres_from_metres(w), &WAVELENGTH)?;
+        bounded64(&format!("{list}[{}]", i + 1), micrometres_from_metres(w), &WAVELENGTH)?;
     }
     if sim.probes.is_empty() {
         return Err(error("simulation.probes_arcsec", "has 0 directions; accepted: at least 1"));
@@ -658,22 +663,31 @@ fn check_evaluation(sim: &Simulation) -> Result<(), SettingError> {
 fn check_sensors(scenario: &Scenario) -> Result<(), SettingError> {
     let sim = &scenario.simulation;
     counted("simulation.wfs_oversampling", sim.wfs_oversampling, &WFS_OVERSAMPLING)?;
-    bounded64("simulation.lgs_jitter_arcsec", crate::files::scenario::arcsec_from_radians(sim.lgs_jitter), &JITTER)?;
+    bounded64("simulation.lgs_jitter_arcsec", arcsec_from_radians(sim.lgs_jitter), &JITTER)?;
     if let Some(spots) = &sim.elongated_spots {
         let diameter = scenario.reconstructor.telescope.diameter;
         let radius = Bounds::closed(0.0, diameter as f64, "m");
         bounded64("simulation.elongated_spots.launch_radius", spots.launch_radius, &radius)?;
         bounded64("simulation.elongated_spots.sodium_thickness", spots.sodium_thickness, &SODIUM_THICKNESS)?;
-        let spot = crate::files::scenario::arcsec_from_radians(spots.spot_size);
+        let spot = arcsec_from_radians(spots.spot_size);
         bounded64("simulation.elongated_spots.spot_size_arcsec", spot, &SPOT_SIZE)?;
     }
-    counted("simulation.seed", sim.seed, &SEED)
+    if !SEED.contains(&sim.seed) {
+        // Shown as the file writes it (a TOML integer: beyond i64::MAX, the negative of the
+        // same bits).
+        return Err(error(
+            "simulation.seed",
+            format!("is {}; accepted: [{}, {}]", sim.seed as i64, SEED.start(), SEED.end()),
+        ));
+    }
+    Ok(())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::presets::scenario;
+    use crate::sim::settings::SpotElongation;
     use fewha_core::{Error, Field};
 
     fn maory() -> Scenario {
@@ -689,12 +703,11 @@ mod tests {
         }
     }
 
-    /// The values the issue found panicking, aborting or giving wrong results are named
-    /// errors.
-    #[test]
-    fn bad_values_are_named_errors() {
-        type Mutation = Box<dyn Fn(&mut Scenario)>;
-        let cases: Vec<(&str, Mutation)> = vec![
+    type Mutation = Box<dyn Fn(&mut Scenario)>;
+
+    /// Values out of range of MAORY and the key each must be refused with.
+    fn bad_values() -> Vec<(&'static str, Mutation)> {
+        vec![
             ("simulation.atmosphere.r0", Box::new(|s| s.simulation.atmosphere.r0 = -0.1)),
             ("simulation.atmosphere.r0", Box::new(|s| s.simulation.atmosphere.r0 = f64::NAN)),
             ("simulation.atmosphere.outer_scale", Box::new(|s| s.simulation.atmosphere.outer_scale = 0.0)),
@@ -719,9 +732,9 @@ mod tests {
             ("simulation.probes_arcsec[1]", Box::new(|s| s.simulation.probes[0] = [1e6 * ARCSEC, 0.0])),
             ("simulation.pupil_samples", Box::new(|s| s.simulation.pupil_samples = 0)),
             ("simulation.pupil_samples", Box::new(|s| s.simulation.pupil_samples = 100_000)),
-            ("simulation.wavelength_um", Box::new(|s| s.simulation.wavelengths = vec![0.0])),
-            ("simulation.wavelength_um", Box::new(|s| s.simulation.wavelengths = vec![-2.2e-6])),
-            ("simulation.wavelength_um", Box::new(|s| s.simulation.wavelengths = vec![f64::NAN])),
+            ("simulation.wavelengths_um[1]", Box::new(|s| s.simulation.wavelengths = vec![0.0])),
+            ("simulation.wavelengths_um[1]", Box::new(|s| s.simulation.wavelengths = vec![-2.2e-6])),
+            ("simulation.wavelengths_um[1]", Box::new(|s| s.simulation.wavelengths = vec![f64::NAN])),
             ("simulation.lgs_jitter_arcsec", Box::new(|s| s.simulation.lgs_jitter = f64::NAN)),
             ("simulation.lgs_jitter_arcsec", Box::new(|s| s.simulation.lgs_jitter = -1e-7)),
             ("simulation.evaluate_every", Box::new(|s| s.simulation.evaluate_every = 0)),
@@ -749,12 +762,79 @@ mod tests {
             ),
             ("solver.levels", Box::new(|s| s.reconstructor.basis.levels = Levels::Fixed(9))),
             ("wfs", Box::new(|s| s.reconstructor.wfs = vec![s.reconstructor.wfs[0]; MAX_WFS + 1])),
-        ];
-        for (field, mutate) in cases {
+            ("simulation.atmosphere.layers", Box::new(|s| s.simulation.atmosphere.layers.clear())),
+            ("simulation.atmosphere.layers", Box::new(|s| s.simulation.atmosphere.layers[0].fraction += 0.5)),
+            (
+                "simulation.atmosphere.layers[2].fraction",
+                Box::new(|s| {
+                    let layers = &mut s.simulation.atmosphere.layers;
+                    layers[0].fraction += 0.5;
+                    layers[1].fraction -= 0.5;
+                }),
+            ),
+            (
+                "simulation.elongated_spots.launch_radius",
+                Box::new(|s| s.simulation.elongated_spots = Some(SpotElongation { launch_radius: 50.0, ..spots() })),
+            ),
+            (
+                "simulation.elongated_spots.sodium_thickness",
+                Box::new(|s| s.simulation.elongated_spots = Some(SpotElongation { sodium_thickness: -1.0, ..spots() })),
+            ),
+            (
+                "simulation.elongated_spots.spot_size_arcsec",
+                Box::new(|s| s.simulation.elongated_spots = Some(SpotElongation { spot_size: 0.0, ..spots() })),
+            ),
+        ]
+    }
+
+    fn spots() -> SpotElongation {
+        crate::presets::ELT_SPOTS
+    }
+
+    /// The values the issue found panicking, aborting or giving wrong results are named
+    /// errors.
+    #[test]
+    fn bad_values_are_named_errors() {
+        for (field, mutate) in bad_values() {
             let mut s = maory();
             mutate(&mut s);
             let e = check(&s).expect_err(field);
             assert_eq!(e.field, field, "{e}");
+        }
+    }
+
+    /// Every `[simulation]` key the checks name is one the declaration has (a renamed field
+    /// cannot leave a stale key in a message), and every number the declaration has is
+    /// checked by one of the cases above.
+    #[test]
+    fn the_simulation_keys_the_checks_name_are_declared() {
+        let declared: Vec<String> =
+            crate::sim::keys::simulation_keys().into_iter().map(|k| k.path.replace("[i]", "")).collect();
+        let without_indices = |key: &str| {
+            let mut out = String::new();
+            let mut skipping = false;
+            for c in key.chars() {
+                match c {
+                    '[' => skipping = true,
+                    ']' => skipping = false,
+                    _ if !skipping => out.push(c),
+                    _ => {}
+                }
+            }
+            out
+        };
+        let named: Vec<String> = bad_values()
+            .into_iter()
+            .map(|(field, _)| without_indices(field))
+            .filter(|k| k.starts_with("simulation."))
+            .collect();
+        for key in &named {
+            assert!(declared.contains(key), "a check names {key}, which the declaration does not have");
+        }
+        for k in crate::sim::keys::simulation_keys() {
+            let numeric = matches!(k.kind.as_str(), "float" | "integer" | "[float, ...]" | "[[x, y], ...]");
+            let key = k.path.replace("[i]", "");
+            assert!(!numeric || named.contains(&key), "{key}: no case checks its range");
         }
     }
 
@@ -797,7 +877,7 @@ mod tests {
                 "simulation.atmosphere.layers[2].wind_direction_deg: is 400 deg; accepted: [-360, 360] deg",
                 Box::new(|s| s.simulation.atmosphere.layers[1].wind_direction = 400f64.to_radians()),
             ),
-            ("simulation.seed: is 18446744073709551615; accepted: [0, 9223372036854775807]", Box::new(|s| s.simulation.seed = u64::MAX)),
+            ("simulation.seed: is -1; accepted: [0, 9223372036854775807]", Box::new(|s| s.simulation.seed = u64::MAX)),
         ];
         for (expected, mutate) in cases {
             let mut s = maory();

@@ -4,16 +4,21 @@
 //! errors): von Karman phase screens in frozen flow, geometric Shack-Hartmann sensors that
 //! average the true wavefront gradient over supersampled subapertures, deformable mirrors
 //! with bilinear influence, the two-step loop delay, and the evaluation of the residual
-//! wavefront in probe directions (RMS and Strehl).
+//! wavefront in probe directions (RMS and Strehl). What a run is given is a
+//! [`scenario::Scenario`]: the reconstructor's configuration and the [`settings`], whose
+//! declaration is also the scenario file's `[simulation]` table ([`units`], [`keys`]).
 
 pub mod atmosphere;
 pub mod budget;
 pub mod check;
 pub mod evaluation;
 pub mod fitting;
+pub mod keys;
 pub mod mirrors;
 pub mod psf;
 pub mod pupil;
 pub mod run;
+pub mod scenario;
 pub mod sensors;
 pub mod settings;
+pub mod units;

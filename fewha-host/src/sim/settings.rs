@@ -2,41 +2,60 @@
 //! the loop rate and length, the evaluation (probe directions, wavelength, pupil sampling),
 //! the sensor model's fidelity and noise sources, and the random seed.
 //!
-//! Units here are SI (metres, seconds, radians) except where a field says otherwise; phase
-//! and slopes are nanometres of optical path difference, as in the core.
+//! These types are the scenario file's `[simulation]` table as declared: their serde
+//! attributes give each key's name (`rename`), its unit in the file (`with`, see
+//! [`super::units`]: the values here are SI, metres, seconds and radians, and phase and slopes
+//! nanometres of optical path difference as in the core) and its default, and their doc
+//! comments are the key table of docs/simulation.md ([`super::keys`]). A new key is a field
+//! here with `#[serde(default)]` (older files stay readable), its value in
+//! [`Simulation::default`] (the base of every built-in scenario) and its range in
+//! `super::check`.
 
-/// One layer of the simulated (true) atmosphere.
-#[derive(Clone, Copy, Debug, PartialEq)]
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+use super::units::{Arcsec, Degrees, Hertz, Metres, MetresPerSecond, Micrometres, TomlInteger, ARCSEC};
+
+/// One layer of the simulated (true) atmosphere (`[[simulation.atmosphere.layers]]`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
 pub struct TurbulentLayer {
-    /// Height above the telescope, metres.
+    /// Height above the telescope.
+    #[serde(with = "Metres")]
     pub height: f64,
     /// Fraction of the total C_n^2 (the fractions of a profile sum to 1).
     pub fraction: f64,
-    /// Wind speed, m/s.
+    /// Wind speed.
+    #[serde(with = "MetresPerSecond")]
     pub wind_speed: f64,
-    /// Wind direction, radians from +x towards +y.
+    /// Wind direction, from +x towards +y.
+    #[serde(rename = "wind_direction_deg", with = "Degrees")]
     pub wind_direction: f64,
 }
 
-/// The simulated atmosphere.
-#[derive(Clone, Debug, PartialEq)]
+/// The simulated atmosphere (`[simulation.atmosphere]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
 pub struct Atmosphere {
     /// A name for the profile (the provenance of every output names it; may be empty).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
     pub name: String,
-    /// Fried parameter at 500 nm, metres (the whole profile).
+    /// Fried parameter at 500 nm (the whole profile).
+    #[serde(with = "Metres")]
     pub r0: f64,
-    /// Von Karman outer scale, metres.
+    /// Von Karman outer scale.
+    #[serde(with = "Metres")]
     pub outer_scale: f64,
-    /// The layers.
+    /// The layers, one `[[simulation.atmosphere.layers]]` table each.
     pub layers: Vec<TurbulentLayer>,
 }
 
-/// Settings of one simulation run.
-#[derive(Clone, Debug, PartialEq)]
+/// Settings of one simulation run (the `[simulation]` table).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
 pub struct Simulation {
-    /// The true atmosphere.
-    pub atmosphere: Atmosphere,
-    /// Loop rate, Hz (frozen flow moves each layer by `wind / rate` per step).
+    /// Loop rate (frozen flow moves each layer by `wind / rate` per step).
+    #[serde(with = "Hertz")]
     pub loop_rate: f64,
     /// Time steps to run.
     pub steps: usize,
@@ -44,40 +63,105 @@ pub struct Simulation {
     pub settle: usize,
     /// Evaluate the residual every this many steps.
     pub evaluate_every: usize,
-    /// Evaluation wavelengths, metres (K band: 2.2e-6), at least one: Strehl ratios and PSFs
-    /// are given at each; the first is the headline one (the single-valued Strehl figures,
-    /// the Strehl map).
+    /// Evaluation wavelengths (K band: 2.2 um), at least one: Strehl ratios and PSFs are given
+    /// at each; the first is the headline one (the single-valued Strehl figures, the Strehl
+    /// map). Older files give one as `wavelength_um = W`, which reads as `[W]`.
+    #[serde(rename = "wavelengths_um", alias = "wavelength_um", with = "Micrometres::<Vec<f64>>")]
     pub wavelengths: Vec<f64>,
-    /// Probe directions `[theta_x, theta_y]`, radians.
+    /// Probe directions `[[x, y], ...]` from the axis.
+    #[serde(rename = "probes_arcsec", with = "Arcsec::<Vec<[f64; 2]>>")]
     pub probes: Vec<[f64; 2]>,
     /// Samples across the diameter of the evaluation pupil grid.
     pub pupil_samples: usize,
     /// Samples per subaperture side of the geometric sensors (at least 4).
     pub wfs_oversampling: usize,
-    /// RMS tip and tilt jitter of each laser guide star per axis, radians (up-link jitter:
-    /// the laser sensor sees it, cannot tell it from turbulence, and is tip-tilt blind).
+    /// RMS tip and tilt jitter of each laser guide star per axis (up-link jitter: the laser
+    /// sensor sees it, cannot tell it from turbulence, and is tip-tilt blind).
+    #[serde(rename = "lgs_jitter_arcsec", with = "Arcsec")]
     pub lgs_jitter: f64,
     /// Add Gaussian measurement noise of each sensor's `noise_sigma`.
     pub noise: bool,
     /// Random seed of the atmosphere, jitter and noise.
+    #[serde(with = "TomlInteger")]
     pub seed: u64,
     /// Also compute long-exposure point-spread functions by FFT (slower).
     pub psf: bool,
     /// Elongated laser spots in the simulated sensors (the truth; the reconstructor models
-    /// them only if its sensors' `elongation` is set), or `None` for round spots.
+    /// them only if its sensors' `elongation` is set); round spots when the table is absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub elongated_spots: Option<SpotElongation>,
+    /// The true atmosphere.
+    pub atmosphere: Atmosphere,
 }
 
-/// Elongated laser spots with side launch: each laser is launched from the pupil edge
-/// region at `launch_radius` from the axis, in the azimuth of its guide star.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// Elongated laser spots with side launch (`[simulation.elongated_spots]`): each laser is
+/// launched from the pupil edge region at `launch_radius` from the axis, in the azimuth of
+/// its guide star.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
 pub struct SpotElongation {
-    /// Distance of the launch positions from the axis, metres.
+    /// Distance of the launch positions from the axis.
+    #[serde(with = "Metres")]
     pub launch_radius: f64,
-    /// Sodium layer thickness, metres.
+    /// Sodium layer thickness.
+    #[serde(with = "Metres")]
     pub sodium_thickness: f64,
-    /// Round spot size, radians.
+    /// Round spot size.
+    #[serde(rename = "spot_size_arcsec", with = "Arcsec")]
     pub spot_size: f64,
+}
+
+/// The base of every built-in scenario (each sets what it needs beyond it): a 500 Hz loop of
+/// 300 steps on the three-layer test atmosphere, evaluated on axis in K every second step on
+/// 64 pupil samples, 4 x 4 samples per subaperture, 0.1 arcsec laser jitter, noise on,
+/// seed 1, no PSFs, round spots. A key that files may omit (`#[serde(default)]`) has this
+/// value when they do.
+impl Default for Simulation {
+    fn default() -> Self {
+        Self {
+            loop_rate: 500.0,
+            steps: 300,
+            settle: 50,
+            evaluate_every: 2,
+            wavelengths: vec![2.2e-6],
+            probes: vec![[0.0, 0.0]],
+            pupil_samples: 64,
+            wfs_oversampling: 4,
+            lgs_jitter: 0.1 * ARCSEC,
+            noise: true,
+            seed: 1,
+            psf: false,
+            elongated_spots: None,
+            atmosphere: Atmosphere::default(),
+        }
+    }
+}
+
+/// The three-layer test atmosphere: r0 = 0.157 m, L0 = 25 m, 60 % of the C_n^2 at the
+/// ground, 25 % at 4 km and 15 % at 10 km.
+impl Default for Atmosphere {
+    fn default() -> Self {
+        let layer = |height, fraction, wind_speed, i| TurbulentLayer {
+            height,
+            fraction,
+            wind_speed,
+            wind_direction: TurbulentLayer::spread_direction(i),
+        };
+        Atmosphere {
+            name: "three layers".to_string(),
+            r0: 0.157,
+            outer_scale: 25.0,
+            layers: vec![layer(0.0, 0.6, 8.0, 0), layer(4000.0, 0.25, 12.0, 1), layer(10_000.0, 0.15, 20.0, 2)],
+        }
+    }
+}
+
+impl TurbulentLayer {
+    /// The wind direction of layer `i` of a built-in profile: the golden angle apart, a
+    /// deterministic spread of directions, radians.
+    pub fn spread_direction(i: usize) -> f64 {
+        (i as f64 * 137.507_764f64).rem_euclid(360.0).to_radians()
+    }
 }
 
 impl SpotElongation {
@@ -121,5 +205,33 @@ impl Simulation {
             }
         }
         probes
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A key a file may omit takes the value of [`Simulation::default`] when it does, the
+    /// same default the built-in scenarios start from; every other key is required.
+    #[test]
+    fn an_omitted_key_reads_as_the_default() {
+        let base = Simulation::default();
+        let toml::Value::Table(table) = toml::Value::try_from(&base).expect("serialises") else {
+            panic!("the simulation is a table")
+        };
+        for key in table.keys() {
+            let mut without = table.clone();
+            without.remove(key);
+            if let Ok(read) = toml::Value::Table(without).try_into::<Simulation>() {
+                assert_eq!(read, base, "{key} omitted");
+            }
+        }
+        for key in ["name"] {
+            let mut atmosphere = table["atmosphere"].as_table().expect("a table").clone();
+            atmosphere.remove(key);
+            let read: Atmosphere = toml::Value::Table(atmosphere).try_into().expect("optional");
+            assert_eq!(read, Atmosphere { name: String::new(), ..Atmosphere::default() });
+        }
     }
 }

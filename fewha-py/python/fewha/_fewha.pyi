@@ -69,6 +69,10 @@ class Scenario:
     def mirrors(self) -> list[dict[str, Any]]:
         """Per mirror: height_m, actuators, pitch_m, x_m, command_offset, command_count."""
     @property
+    def simulation(self) -> dict[str, Any]:
+        """The ``[simulation]`` table: keys, units and values as the scenario file writes them
+        (docs/simulation.md's key table)."""
+    @property
     def probes_arcsec(self) -> npt.NDArray[np.float64]:
         """The simulation's probe directions, an (n, 2) array in arcsec."""
     @property

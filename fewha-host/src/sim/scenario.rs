@@ -1,0 +1,124 @@
+//! What one simulation run is given: the reconstructor's configuration (a [`Preset`], which
+//! owns the lists a [`fewha_core::Config`] borrows) and the simulation's settings
+//! ([`Simulation`]), together a [`Scenario`]. The built-in ones are in `crate::presets`; the
+//! scenario file (`crate::files::scenario`) reads and writes them.
+
+use fewha_core::config::{Basis, Control, Dm, Layer, Mode, Solver, Telescope, Wfs};
+use fewha_core::Config;
+
+use super::settings::Simulation;
+
+/// A reconstructor configuration with the simulation around it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    /// The reconstructor.
+    pub reconstructor: Preset,
+    /// The simulation.
+    pub simulation: Simulation,
+}
+
+impl Scenario {
+    /// The grid the evaluation samples the pupil on: `pupil_samples` cell centres across the
+    /// telescope's annulus.
+    pub fn evaluation_grid(&self) -> super::pupil::PupilGrid {
+        let t = &self.reconstructor.telescope;
+        super::pupil::PupilGrid::cell_centres(t.diameter as f64, t.obstruction as f64, self.simulation.pupil_samples)
+    }
+
+    /// Runs `steps` time steps instead of the scenario's: a short run keeps at least three
+    /// quarters of its steps for the averages, so the settling time is shortened to a quarter
+    /// of the run where it was longer. Returns the settling time it replaced, if it did (the
+    /// caller says so); check the scenario again afterwards.
+    pub fn set_steps(&mut self, steps: usize) -> Option<usize> {
+        self.simulation.steps = steps;
+        let settle = self.simulation.settle.min(steps / 4);
+        let before = self.simulation.settle;
+        self.simulation.settle = settle;
+        (settle != before).then_some(before)
+    }
+}
+
+/// A configuration that owns its lists.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Preset {
+    /// Telescope.
+    pub telescope: Telescope,
+    /// Sensors.
+    pub wfs: Vec<Wfs>,
+    /// Layers.
+    pub layers: Vec<Layer>,
+    /// Mirrors.
+    pub dms: Vec<Dm>,
+    /// The AO mode and its directions.
+    pub mode: PresetMode,
+    /// The layers' wavelet basis.
+    pub basis: Basis,
+    /// Solver.
+    pub solver: Solver,
+    /// Control.
+    pub control: Control,
+}
+
+/// The AO mode of a preset, owning its direction lists (lent to [`fewha_core::Mode`]).
+#[derive(Clone, Debug, PartialEq)]
+pub enum PresetMode {
+    /// MCAO with as many layers as mirrors (direct fitting).
+    Mcao,
+    /// MCAO with the least-squares fit over optimisation directions (L > M).
+    McaoFit(LeastSquaresFit),
+    /// LTAO: one mirror correcting one science direction (radians).
+    Ltao([f32; 2]),
+    /// MOAO: one science direction per mirror (radians).
+    Moao(Vec<[f32; 2]>),
+}
+
+/// The least-squares fit's settings (`fewha_core::Mode::McaoFit`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LeastSquaresFit {
+    /// Optimisation directions, radians.
+    pub directions: Vec<[f32; 2]>,
+    /// Their weights.
+    pub weights: Vec<f32>,
+    /// CG iterations per step.
+    pub iterations: u32,
+}
+
+impl Preset {
+    /// The reconstructor's active-subaperture masks, `n_s^2` per sensor (1: its slopes are
+    /// used), from the same illumination measurement the plan makes
+    /// (`internals::plan::pupil::illuminate`), without building a plan.
+    pub fn active_masks(&self) -> Vec<Vec<u8>> {
+        self.wfs
+            .iter()
+            .map(|w| {
+                let ns = w.subapertures as usize * w.subapertures as usize;
+                let (mut cells, mut active, mut scale) =
+                    (vec![0u8; w.fine_cells() * w.fine_cells()], vec![0u8; ns], vec![0.0f32; ns]);
+                fewha_core::internals::plan::pupil::illuminate(&self.telescope, w, &mut cells, &mut active, &mut scale);
+                active
+            })
+            .collect()
+    }
+
+    /// The core configuration borrowing this preset's lists.
+    pub fn config(&self) -> Config<'_> {
+        let mode = match &self.mode {
+            PresetMode::McaoFit(f) => {
+                Mode::McaoFit { directions: &f.directions, weights: &f.weights, iterations: f.iterations }
+            }
+            PresetMode::Ltao(direction) => Mode::Ltao { direction: *direction },
+            PresetMode::Moao(directions) => Mode::Moao { directions },
+            PresetMode::Mcao => Mode::Mcao,
+        };
+        Config {
+            telescope: self.telescope,
+            wfs: &self.wfs,
+            layers: &self.layers,
+            dms: &self.dms,
+            mode,
+            basis: self.basis,
+            solver: self.solver,
+            control: self.control,
+        }
+    }
+}

@@ -39,8 +39,9 @@
 //! `from_toml(&to_toml(&s)) == s` bit for bit for every built-in scenario. The converted
 //! values (directions and spot sizes in arcsec, wavelengths in micrometres, wind directions in
 //! degrees) are written as the *shortest* decimal whose conversion back gives the stored value
-//! exactly ([`crate::sim::units`]). The seed is a TOML integer, 0 to 2^63 - 1 (a stored seed
-//! of 2^63 or above, which the checks refuse, is written as its two's-complement negative).
+//! exactly ([`crate::sim::units`]). The seed is a TOML integer, 0 to 2^63 - 1 (a negative one
+//! is refused; a stored seed of 2^63 or above, which the checks refuse, is written as its
+//! two's-complement negative).
 
 use std::fmt;
 use std::path::Path;
@@ -79,11 +80,18 @@ pub fn from_toml(text: &str) -> Result<Scenario, FileError> {
     Ok(scenario)
 }
 
-/// Parses a scenario from TOML text without checking its values' ranges (the schema and the
-/// reconstructor's structure only): for round trips of any value, and for callers that check
+/// Parses a scenario from TOML text without checking its values' ranges (the schema, the
+/// reconstructor's structure and the seed's sign only): for round trips of any value, and for callers that check
 /// with [`crate::sim::check::check`] themselves.
 pub fn parse(text: &str) -> Result<Scenario, FileError> {
     let document: Document = toml::from_str(text).map_err(|e| FileError::new(Problem::Toml(e.to_string())))?;
+    // The seed is a TOML integer read to the u64 of the same bits (`TomlInteger`): one beyond
+    // i64::MAX was negative in the file, and is refused as the file wrote it.
+    let seed = document.simulation.seed;
+    if seed > i64::MAX as u64 {
+        let message = format!("simulation.seed: is {}; accepted: [0, {}]", seed as i64, i64::MAX);
+        return Err(FileError::new(Problem::Structure(message)));
+    }
     document.into_scenario().map_err(|m| FileError::new(Problem::Structure(m)))
 }
 

@@ -672,15 +672,7 @@ fn check_sensors(scenario: &Scenario) -> Result<(), SettingError> {
         let spot = arcsec_from_radians(spots.spot_size);
         bounded64("simulation.elongated_spots.spot_size_arcsec", spot, &SPOT_SIZE)?;
     }
-    if !SEED.contains(&sim.seed) {
-        // Shown as the file writes it (a TOML integer: beyond i64::MAX, the negative of the
-        // same bits).
-        return Err(error(
-            "simulation.seed",
-            format!("is {}; accepted: [{}, {}]", sim.seed as i64, SEED.start(), SEED.end()),
-        ));
-    }
-    Ok(())
+    counted("simulation.seed", sim.seed, &SEED)
 }
 
 #[cfg(test)]
@@ -823,13 +815,18 @@ mod tests {
             }
             out
         };
-        let named: Vec<String> = bad_values()
-            .into_iter()
-            .map(|(field, _)| without_indices(field))
-            .filter(|k| k.starts_with("simulation."))
-            .collect();
-        for key in &named {
-            assert!(declared.contains(key), "a check names {key}, which the declaration does not have");
+        let keys = crate::sim::keys::simulation_keys();
+        let mut named = Vec::new();
+        for (field, mutate) in bad_values().into_iter().filter(|(f, _)| f.starts_with("simulation.")) {
+            let key = without_indices(field);
+            assert!(declared.contains(&key), "a check names {key}, which the declaration does not have");
+            // And gives the value in the declared unit.
+            let unit = keys.iter().find(|k| k.path.replace("[i]", "") == key).map_or("", |k| k.unit.as_str());
+            let mut s = maory();
+            mutate(&mut s);
+            let message = check(&s).expect_err(field).to_string();
+            assert!(unit.is_empty() || message.contains(&format!(" {unit}")), "{message}: not in {unit}");
+            named.push(key);
         }
         for k in crate::sim::keys::simulation_keys() {
             let numeric = matches!(k.kind.as_str(), "float" | "integer" | "[float, ...]" | "[[x, y], ...]");
@@ -877,7 +874,7 @@ mod tests {
                 "simulation.atmosphere.layers[2].wind_direction_deg: is 400 deg; accepted: [-360, 360] deg",
                 Box::new(|s| s.simulation.atmosphere.layers[1].wind_direction = 400f64.to_radians()),
             ),
-            ("simulation.seed: is -1; accepted: [0, 9223372036854775807]", Box::new(|s| s.simulation.seed = u64::MAX)),
+            ("simulation.seed: is 18446744073709551615; accepted: [0, 9223372036854775807]", Box::new(|s| s.simulation.seed = u64::MAX)),
         ];
         for (expected, mutate) in cases {
             let mut s = maory();

@@ -240,8 +240,8 @@ unit!(
 );
 
 /// A `u64` as a TOML integer (an i64): written as its two's-complement i64, read back to the
-/// same bits, so that a negative value in the file reaches the checks (which refuse it, and
-/// show it as the file writes it) instead of failing to parse.
+/// same bits (the scenario file's `parse` refuses a negative one, naming its key and the
+/// value as written).
 pub struct TomlInteger;
 
 impl TomlInteger {

@@ -21,7 +21,8 @@
 //! rayon's pool.
 
 use super::run::{run_variant, Effects, Observer, RunError, RunResult};
-use crate::presets::{Scenario, ARCSEC};
+use super::scenario::Scenario;
+use super::units::ARCSEC;
 use crate::sim::evaluation::in_central_arcmin;
 use serde::{Deserialize, Serialize};
 use std::sync::Mutex;

@@ -6,7 +6,7 @@
 // code) and keeps the fields in its own heads, so that rustc sees the declared ones unread.
 #![allow(clippy::mem_forget, dead_code)]
 
-use crate::presets::Preset;
+use super::scenario::Preset;
 use crate::storage::Storage;
 use fewha_core::Reconstructor;
 use ouroboros::self_referencing;

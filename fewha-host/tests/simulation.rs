@@ -5,7 +5,7 @@
 use fewha_core::config::{Telescope, Wfs};
 use fewha_host::presets::{scenario, Scenario};
 use fewha_host::sim::budget::{run_with_budget, BUDGET_TOLERANCE};
-use fewha_host::sim::run::{run, Quiet, RunResult};
+use fewha_host::sim::run::{run, Effects, Observer, Quiet, Run, RunResult};
 use fewha_host::sim::sensors::SensorModel;
 
 fn ltao_small() -> Scenario {
@@ -71,6 +71,48 @@ fn the_error_budget_adds_up_to_the_full_residual_on_ltao_small() {
     assert!(f.tomography_aliasing_nm > 0.0);
     assert!(f.noise_nm > 0.0);
     assert_eq!(budget.variants.len(), 8);
+}
+
+/// A caller stepping a [`Run`] itself (a host simulator driving fewha step by step) gets
+/// the bits of the whole run, and sees each step's slopes and commands as it goes.
+#[test]
+fn a_run_stepped_by_its_caller_is_the_whole_run() {
+    let mut s = ltao_small();
+    s.set_steps(40);
+    let whole = simulate(&s);
+    let mut run = Run::new(&s, &mut Quiet, None, Effects::ALL).expect("run starts");
+    let (mut steps, mut moved) = (0, false);
+    while run.step(&mut Quiet).expect("step") {
+        steps += 1;
+        assert_eq!(run.steps_done(), steps);
+        assert_eq!(run.slopes().len(), s.reconstructor.config().slope_len());
+        moved |= run.commands().iter().any(|c| *c != 0.0);
+    }
+    assert!(moved, "the mirrors never moved");
+    assert!(!run.step(&mut Quiet).expect("a finished run"), "no step after the last");
+    let stepped = run.finish();
+    assert_eq!(stepped.steps_done, 40);
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&stepped.last_commands), bits(&whole.last_commands));
+    assert_eq!(stepped.rms_series, whole.rms_series);
+    assert_eq!(stepped.open_rms_series, whole.open_rms_series);
+    let strehl = |r: &RunResult| r.probes.iter().map(|p| p.rms()).collect::<Vec<_>>();
+    assert_eq!(strehl(&stepped), strehl(&whole));
+
+    // An observer that stops the run: the run ends after that step with what it measured.
+    struct StopAt(usize);
+    impl Observer for StopAt {
+        fn step(&mut self, step: usize, _: usize) {
+            self.0 = self.0.saturating_sub(usize::from(step > 0));
+        }
+        fn stop(&self) -> bool {
+            self.0 == 0
+        }
+    }
+    let mut run = Run::new(&s, &mut Quiet, None, Effects::ALL).expect("run starts");
+    let mut stop = StopAt(10);
+    while run.step(&mut stop).expect("step") {}
+    assert_eq!(run.finish().steps_done, 11);
 }
 
 #[test]

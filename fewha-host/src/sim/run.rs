@@ -415,7 +415,8 @@ impl<'s> Run<'s> {
             chunks.push(head);
             rest = tail;
         }
-        let closed = self.scenario.reconstructor.control.loop_mode == LoopMode::Closed && effects.delay;
+        // The engine's configuration: a run without the delay reconstructs in open loop.
+        let closed = self.engine.borrow_preset().control.loop_mode == LoopMode::Closed;
         let mirrors = closed.then_some((&self.scenario.reconstructor.dms[..], &self.previous[..]));
         let turbulence = &self.turbulence;
         self.sensors

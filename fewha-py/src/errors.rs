@@ -81,7 +81,17 @@ pub fn run(e: RunError) -> PyErr {
     }
 }
 
+/// `executor="gpu"` in a build without the GPU executor.
+#[cfg(not(feature = "gpu"))]
+pub fn no_gpu() -> PyErr {
+    DeviceError::new_err(
+        "executor: \"gpu\": this build of fewha has no GPU executor (fewha.EXECUTORS); \
+         build it with the `gpu` feature: MATURIN_PEP517_ARGS=\"--features gpu\" pip install ./fewha-py",
+    )
+}
+
 /// A GPU failure.
+#[cfg(feature = "gpu")]
 pub fn device(e: fewha_gpu::GpuError) -> PyErr {
     match e {
         fewha_gpu::GpuError::Core(e) => core(e),

@@ -33,5 +33,6 @@ fn _fewha(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ConfigurationError", m.py().get_type::<errors::ConfigurationError>())?;
     m.add("DeviceError", m.py().get_type::<errors::DeviceError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("EXECUTORS", reconstructor::EXECUTORS)?;
     Ok(())
 }

@@ -6,6 +6,7 @@ use crate::scenario::{centred, Scenario};
 use crate::slopes;
 use fewha_core::layout::{Region, StateRegions};
 use fewha_core::{BadFrame, Breakdown, Frame, Reconstructor as CoreReconstructor, Serial, StepStatus};
+#[cfg(feature = "gpu")]
 use fewha_gpu::{Gpu, GpuReconstructor};
 use fewha_host::executor::Team;
 use fewha_host::layers::layer_phases;
@@ -16,6 +17,13 @@ use ouroboros::self_referencing;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
+
+/// The executors this build has (`fewha.EXECUTORS`): "gpu" only with the `gpu` feature.
+#[cfg(feature = "gpu")]
+pub const EXECUTORS: (&str, &str, &str) = ("serial", "threads", "gpu");
+/// The executors this build has (`fewha.EXECUTORS`): "gpu" only with the `gpu` feature.
+#[cfg(not(feature = "gpu"))]
+pub const EXECUTORS: (&str, &str) = ("serial", "threads");
 
 /// The configuration, its arenas and the core reconstructor built in them.
 #[self_referencing]
@@ -33,6 +41,7 @@ enum Backend {
     /// The team is used from one thread at a time (it is not `Sync`): the lock says so.
     Threads(std::sync::Mutex<Team>),
     /// The device keeps the state; `state` is read back with every step.
+    #[cfg(feature = "gpu")]
     Gpu {
         gpu: Box<GpuReconstructor>,
         commands: Vec<f32>,
@@ -49,7 +58,8 @@ enum Backend {
 /// - `"threads"`: the host's thread team (`threads` threads, all cores by default), the
 ///   same bits as serial;
 /// - `"gpu"`: the whole step on the GPU (wgpu); bit-identical to serial on lavapipe, within
-///   a documented bound elsewhere.
+///   a documented bound elsewhere. Only in a build with the `gpu` feature (`fewha.EXECUTORS`
+///   lists what this build has); otherwise it raises `DeviceError`.
 ///
 /// `step(slopes)` turns one slope vector (nm, `scenario.slope_count` values: all sensors in
 /// order, each its x then y slopes) into new mirror commands and returns a `StepResult`. A bad
@@ -112,6 +122,7 @@ impl Reconstructor {
                 let team = Team::new(threads).map_err(|e| PyValueError::new_err(format!("threads: {e}")))?;
                 (Backend::Threads(std::sync::Mutex::new(team)), "threads")
             }
+            #[cfg(feature = "gpu")]
             "gpu" => {
                 let gpu = py.detach(|| {
                     let device = Gpu::new()?;
@@ -122,6 +133,8 @@ impl Reconstructor {
                     .with_reconstructor(|r| (vec![0.0; r.commands().len()], vec![0.0; r.state().as_slice().len()]));
                 (Backend::Gpu { gpu: Box::new(gpu), commands, state }, "gpu")
             }
+            #[cfg(not(feature = "gpu"))]
+            "gpu" => return Err(errors::no_gpu()),
             other => {
                 return Err(PyValueError::new_err(format!(
                     "executor: {other:?}: expected \"serial\", \"threads\" or \"gpu\""
@@ -155,6 +168,7 @@ impl Reconstructor {
     /// A cold start with flat mirrors (zero state).
     fn reset(&mut self) {
         self.engine.with_reconstructor_mut(|r| r.reset());
+        #[cfg(feature = "gpu")]
         if let Backend::Gpu { gpu, commands, state } = &mut self.backend {
             gpu.reset();
             commands.fill(0.0);
@@ -258,6 +272,7 @@ impl Reconstructor {
                     team.get_mut().map_err(|_| PyValueError::new_err("the thread team failed in an earlier step"))?;
                 r.step(&*team, values).map_err(errors::core)
             }
+            #[cfg(feature = "gpu")]
             Backend::Gpu { gpu, commands, state } => {
                 gpu.step(r.plan(), values, commands, Some(state)).map_err(errors::device)
             }
@@ -265,17 +280,19 @@ impl Reconstructor {
     }
 
     fn commands_vec(&self) -> Vec<f32> {
-        match &self.backend {
-            Backend::Gpu { commands, .. } => commands.clone(),
-            _ => self.engine.with_reconstructor(|r| r.commands().to_vec()),
+        #[cfg(feature = "gpu")]
+        if let Backend::Gpu { commands, .. } = &self.backend {
+            return commands.clone();
         }
+        self.engine.with_reconstructor(|r| r.commands().to_vec())
     }
 
     fn state_vec(&self) -> Vec<f32> {
-        match &self.backend {
-            Backend::Gpu { state, .. } => state.clone(),
-            _ => self.engine.with_reconstructor(|r| r.state().as_slice().to_vec()),
+        #[cfg(feature = "gpu")]
+        if let Backend::Gpu { state, .. } = &self.backend {
+            return state.clone();
         }
+        self.engine.with_reconstructor(|r| r.state().as_slice().to_vec())
     }
 }
 

@@ -7,31 +7,17 @@
 //! whole state) and, for every other platform, `=` where its line is identical; any
 //! difference fails.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use crate::{firmware, firmware_a53};
 
-/// The workspace's target directory (`CARGO_TARGET_DIR`, else `target/` under the root).
-fn target_dir(root: &Path) -> std::path::PathBuf {
-    std::env::var_os("CARGO_TARGET_DIR").map_or_else(|| root.join("target"), std::path::PathBuf::from)
-}
-
 /// Runs the host executors and returns `(name, lines)` per executor. `fewha-equiv` is taken
-/// from the test suite's own build (`cargo test --workspace --no-run`, a no-op after the test
-/// step), so that no second feature set of the workspace is compiled.
+/// from the test suite's own build ([`crate::workspace::test_suite_binary`]).
 fn host_blocks(cargo: &str, root: &Path, args: &[&str]) -> Result<Vec<(String, Vec<String>)>, String> {
-    println!("$ cargo test --workspace --exclude fewha-py --no-run && target/debug/fewha-equiv {}", args.join(" "));
-    let built = Command::new(cargo)
-        .current_dir(root)
-        .args(["test", "--workspace", "--exclude", "fewha-py", "--no-run", "--quiet"])
-        .status()
-        .map_err(|e| format!("cannot run cargo: {e}"))?;
-    if !built.success() {
-        return Err("the test suite did not build".to_string());
-    }
-    let target = target_dir(root);
-    let out = Command::new(target.join("debug/fewha-equiv"))
+    let equiv = crate::workspace::test_suite_binary(cargo, root, "fewha-equiv")?;
+    println!("$ target/debug/fewha-equiv {}", args.join(" "));
+    let out = Command::new(equiv)
         .args(args)
         .current_dir(root)
         .output()
@@ -75,7 +61,7 @@ fn simd_blocks(cargo: &str, root: &Path, notes: &mut Vec<String>) -> Result<Vec<
         notes.push("SIMD widths: not an x86-64 host; only the default build was compared".to_string());
         return Ok(Vec::new());
     }
-    let target = target_dir(root);
+    let target = crate::workspace::target_dir(root);
     let mut blocks = Vec::new();
     for (name, cpu, flag) in X86_WIDTHS {
         if !cpu_has(flag) {
@@ -196,16 +182,42 @@ fn table(
     }
 }
 
-/// The MAORY sequence on the Cortex-A53 firmware (1 core under `-icount`, for the instruction
-/// counts; 4 cores) and the host's executors: the second table.
-fn maory(cargo: &str, root: &Path, notes: &mut Vec<String>, differences: &mut Vec<String>) -> Result<usize, String> {
+/// The Cortex-A53 firmware's one-core run, started before the reference table: under
+/// `-icount` QEMU runs one host thread for about a minute, which the reference table's builds
+/// and runs share the machine with instead of waiting for it.
+struct OneCoreRun {
+    elf: PathBuf,
+    run: std::thread::JoinHandle<Result<firmware_a53::Output, String>>,
+}
+
+/// Builds the Cortex-A53 firmware and starts its one-core run; `None` (with a note) without
+/// QEMU for aarch64.
+fn start_one_core_run(cargo: &str, root: &Path, notes: &mut Vec<String>) -> Result<Option<OneCoreRun>, String> {
     if let Some(reason) = firmware_a53::qemu_missing() {
         notes.push(format!("MAORY on the Cortex-A53: SKIP ({reason})"));
-        return Ok(0);
+        return Ok(None);
     }
     let elf = firmware_a53::build(cargo, root, &[])?;
-    let one = firmware_a53::run(&elf, 1, true)?;
+    let for_run = elf.clone();
+    let run = std::thread::spawn(move || firmware_a53::run(&for_run, 1, true));
+    Ok(Some(OneCoreRun { elf, run }))
+}
+
+/// The MAORY sequence on the Cortex-A53 firmware (1 core under `-icount`, for the instruction
+/// counts, started by [`start_one_core_run`]; 4 cores) and the host's executors: the second
+/// table.
+fn maory(
+    cargo: &str,
+    root: &Path,
+    started: Option<OneCoreRun>,
+    notes: &mut Vec<String>,
+    differences: &mut Vec<String>,
+) -> Result<usize, String> {
+    let Some(OneCoreRun { elf, run }) = started else {
+        return Ok(0);
+    };
     let four = firmware_a53::run(&elf, 4, false)?;
+    let one = run.join().map_err(|_| "the one-core QEMU run's thread panicked".to_string())??;
     if four.cores != 4 {
         differences.push(format!("the Cortex-A53 firmware started {} of 4 cores", four.cores));
     }
@@ -232,6 +244,8 @@ fn maory(cargo: &str, root: &Path, notes: &mut Vec<String>, differences: &mut Ve
 
 /// Builds and runs everything, prints the tables; `Err` on any difference.
 pub fn run(cargo: &str, root: &Path) -> Result<(), String> {
+    let mut notes = Vec::new();
+    let one_core_run = start_one_core_run(cargo, root, &mut notes)?;
     let elf = firmware::build(cargo, root)?;
     let fw = firmware::run(&elf)?;
     let mut blocks = host_blocks(cargo, root, &[])?;
@@ -239,14 +253,13 @@ pub fn run(cargo: &str, root: &Path) -> Result<(), String> {
     let mut others = vec![("firmware".to_string(), fw.steps)];
     // The GPU block: bit-identical on lavapipe; elsewhere its hashes differ and its largest
     // relative command difference must be under the documented bound.
-    let mut notes = Vec::new();
     others.extend(simd_blocks(cargo, root, &mut notes)?);
     let mut differences = Vec::new();
     sort_blocks(blocks, &mut others, &mut notes, &mut differences);
     table("reference sequence", (&reference_name, &reference), &others, &mut differences);
     let fault = firmware::check_fault_handler(cargo, root)?;
     notes.push(format!("HardFault handler: a deliberate undefined instruction gave `{fault}` and a failing exit"));
-    let maory_platforms = maory(cargo, root, &mut notes, &mut differences)?;
+    let maory_platforms = maory(cargo, root, one_core_run, &mut notes, &mut differences)?;
     for note in &notes {
         println!("{note}");
     }

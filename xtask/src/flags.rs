@@ -24,9 +24,10 @@ pub enum Command {
     /// per step).
     ///
     /// The steps: toolchain (rustup targets and components), fmt, codegen --check, clippy
-    /// (fewha-core with -D warnings, then the rest, then the CLI without its gpu feature), the
-    /// test suite (`cargo test --workspace ARGS`), the cross build, equiv (the firmwares, the
-    /// SIMD builds and lavapipe against the host) and python (the package and its tests).
+    /// (fewha-core with -D warnings, then the rest, then the CLI and the Python extension
+    /// without their gpu features), the test suite (`cargo test --workspace ARGS`), the cross
+    /// build, equiv (the firmwares, the SIMD builds and lavapipe against the host) and python
+    /// (the package and its tests).
     /// Exits non-zero if a step failed, or, with --strict, if a step was skipped.
     Test {
         /// A skipped step fails the run, and the GPU checks may not skip (FEWHA_REQUIRE_GPU).
@@ -52,8 +53,14 @@ pub enum Command {
     /// environment) and its pytest tests.
     ///
     /// Bit equality with the Rust lines, the CLI's summary, bad input, the GIL released,
-    /// zero-copy slopes. rustfmt and clippy of the extension come first.
-    Python,
+    /// zero-copy slopes. The package is built with its default features (no GPU executor);
+    /// the fmt and clippy steps check the extension's sources with and without `gpu`.
+    Python {
+        /// Build the package with its `gpu` feature (`MATURIN_PEP517_ARGS="--features gpu"`);
+        /// the GPU test may then not skip.
+        #[arg(long)]
+        gpu: bool,
+    },
     /// The static-memory audit: every buffer of the configuration, the MAORY worst cases, and
     /// the firmwares' ELF statics and stacks.
     ///

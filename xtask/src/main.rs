@@ -18,6 +18,7 @@ mod gpu;
 mod python;
 mod steps;
 mod tidy;
+mod workspace;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -43,7 +44,9 @@ fn main() -> ExitCode {
         }
         Command::Cross => steps::run_all(&steps::Ctx::new(root, Vec::new()), steps::CROSS_STEPS, false),
         Command::Equiv => steps::run_all(&steps::Ctx::new(root, Vec::new()), steps::EQUIV_STEPS, true),
-        Command::Python => steps::run_all(&steps::Ctx::new(root, Vec::new()), steps::PYTHON_STEPS, true),
+        Command::Python { gpu } => {
+            steps::run_all(&steps::Ctx::new(root, Vec::new()).with_python_gpu(gpu), steps::PYTHON_STEPS, true)
+        }
         Command::Footprint(args) => footprint::run(&root, &args),
         Command::Gpu { steps } => gpu::run_all(&root, steps),
         Command::Soak(args) => soak(&root, &args.forwarded()),

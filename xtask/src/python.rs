@@ -1,11 +1,15 @@
 //! `cargo xtask python` and the `python` step of `cargo xtask test`: the Python package built
 //! as a user builds it, into a fresh virtual environment (`pip install ./fewha-py`, which fetches
-//! maturin from the package index and compiles the extension in release mode), then its pytest
-//! tests (`fewha-py/tests`) against this checkout's CLI (`FEWHA_CLI`, the debug `fewha` the
-//! test step built) and the golden files in `tests/data`.
+//! maturin from the package index and compiles the extension in release mode, with the default
+//! features: no GPU executor, so no wgpu or naga), then its pytest tests (`fewha-py/tests`)
+//! against this checkout's CLI (`FEWHA_CLI`, the `fewha` of the test suite's build) and the
+//! golden files in `tests/data`. `--gpu` builds the package with its `gpu` feature
+//! (`MATURIN_PEP517_ARGS="--features gpu"`), which the GPU test then requires.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
+
+use crate::workspace::{target_dir, test_suite_binary};
 
 /// The interpreter: `$FEWHA_PYTHON`, else `python3`.
 pub fn interpreter() -> String {
@@ -22,10 +26,6 @@ pub fn missing() -> Option<String> {
     }
 }
 
-fn target_dir(root: &Path) -> PathBuf {
-    std::env::var_os("CARGO_TARGET_DIR").map_or_else(|| root.join("target"), PathBuf::from)
-}
-
 fn run(cmd: &mut Command) -> Result<(), String> {
     let shown = format!("{cmd:?}");
     println!("$ {shown}");
@@ -36,9 +36,10 @@ fn run(cmd: &mut Command) -> Result<(), String> {
     }
 }
 
-/// Builds the package into a fresh environment and runs the tests. (The extension's sources
-/// are a member of the workspace: the fmt and clippy steps check them.)
-pub fn run_tests(cargo: &str, root: &Path) -> Result<(), String> {
+/// Builds the package into a fresh environment and runs the tests; `gpu` builds it with the
+/// `gpu` feature. (The extension's sources are a member of the workspace: the fmt and clippy
+/// steps check them, with and without `gpu`.)
+pub fn run_tests(cargo: &str, root: &Path, gpu: bool) -> Result<(), String> {
     let target = target_dir(root);
     let venv = target.join("python-venv");
     if venv.exists() {
@@ -55,11 +56,18 @@ pub fn run_tests(cargo: &str, root: &Path) -> Result<(), String> {
     };
     // astropy: the test that reads every FITS file a run writes (verify, checksums, WCS).
     run(&mut pip(&["numpy", "pytest", "astropy"]))?;
-    run(&mut pip(&["./fewha-py"]))?;
-    // The CLI the summary comparison runs (built by the test step; a no-op then).
-    run(Command::new(cargo).current_dir(root).args(["build", "-p", "fewha-cli", "--bin", "fewha"]))?;
-    let cli = target.join("debug").join("fewha");
+    let mut install = pip(&["./fewha-py"]);
+    if gpu {
+        install.env("MATURIN_PEP517_ARGS", "--features gpu");
+    }
+    run(&mut install)?;
+    // The CLI the summary comparison runs.
+    let cli = test_suite_binary(cargo, root, "fewha")?;
     let mut pytest = Command::new(bin.join("python"));
     pytest.current_dir(root).args(["-m", "pytest", "-q", "-rs", "fewha-py/tests"]).env("FEWHA_CLI", &cli);
+    if !gpu {
+        // The default build has no GPU executor: the GPU test checks the error that says so.
+        pytest.env_remove("FEWHA_REQUIRE_GPU");
+    }
     run(&mut pytest)
 }

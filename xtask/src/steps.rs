@@ -26,13 +26,21 @@ pub struct Ctx {
     pub cargo: String,
     /// Extra arguments for `cargo test --workspace` (those after `--`).
     pub test_args: Vec<String>,
+    /// Whether the python step builds the package with its `gpu` feature.
+    pub python_gpu: bool,
 }
 
 impl Ctx {
     /// A context for the workspace at `root`.
     pub fn new(root: PathBuf, test_args: Vec<String>) -> Ctx {
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_string());
-        Ctx { root, cargo, test_args }
+        Ctx { root, cargo, test_args, python_gpu: false }
+    }
+
+    /// The same, with the python step building the package with (`true`) or without its `gpu`
+    /// feature.
+    pub fn with_python_gpu(self, python_gpu: bool) -> Ctx {
+        Ctx { python_gpu, ..self }
     }
 
     fn cargo(&self) -> Command {
@@ -77,7 +85,7 @@ fn skip_without_python(_: &Ctx) -> Option<String> {
 }
 
 fn run_python(ctx: &Ctx) -> Result<(), String> {
-    crate::python::run_tests(&ctx.cargo, &ctx.root)
+    crate::python::run_tests(&ctx.cargo, &ctx.root, ctx.python_gpu)
 }
 
 /// `cargo xtask cross`.
@@ -343,8 +351,10 @@ fn run_clippy_core(ctx: &Ctx) -> Result<(), String> {
 fn run_clippy_rest(ctx: &Ctx) -> Result<(), String> {
     // The core was linted (warnings denied) by the step before; warnings are allowed here, but
     // errors (including lints a crate sets to `deny`) fail the step.
+    // fewha-py's `gpu` feature on, so that its GPU executor's sources are linted too (the
+    // no-gpu step lints the CLI and the extension without it, which the python step builds).
     let mut cmd = ctx.cargo();
-    cmd.args(["clippy", "--workspace", "--exclude", "fewha-core", "--all-targets"]);
+    cmd.args(["clippy", "--workspace", "--exclude", "fewha-core", "--all-targets", "--features", "fewha-py/gpu"]);
     run(cmd)
 }
 
@@ -356,10 +366,12 @@ fn run_test(ctx: &Ctx) -> Result<(), String> {
     run(cmd)
 }
 
-/// The CLI without its default `gpu` feature (no wgpu): it must build and lint clean.
+/// The CLI and the Python extension without their `gpu` features (no wgpu): they must build
+/// and lint clean. (The extension keeps `extension-module`, its other default feature.)
 fn run_clippy_without_gpu(ctx: &Ctx) -> Result<(), String> {
     let mut cmd = ctx.cargo();
-    cmd.args(["clippy", "-p", "fewha-cli", "--no-default-features", "--all-targets", "--", "-D", "warnings"]);
+    cmd.args(["clippy", "-p", "fewha-cli", "-p", "fewha-py", "--no-default-features"]);
+    cmd.args(["--features", "fewha-py/extension-module", "--all-targets", "--", "-D", "warnings"]);
     run(cmd)
 }
 

@@ -8,7 +8,8 @@ code as the ``fewha`` command line tool) with numpy arrays at its edges:
 - :class:`Scenario`: a configuration and its simulation settings (a preset, a TOML file or
   text), with its geometry as Python values;
 - :class:`Reconstructor`: the real-time step on the serial executor, a thread team or the
-  GPU; ``step(slopes)`` returns a :class:`StepResult`;
+  GPU (a build with the ``gpu`` feature; :data:`EXECUTORS` lists this build's executors);
+  ``step(slopes)`` returns a :class:`StepResult`;
 - :func:`simulate`: the closed-loop simulation of ``fewha simulate``, returning a
   :class:`SimulationResult`.
 
@@ -21,6 +22,7 @@ Errors: a configuration value out of range raises :class:`ConfigurationError` (a
 """
 
 from ._fewha import (
+    EXECUTORS,
     ConfigurationError,
     DeviceError,
     Reconstructor,
@@ -35,6 +37,7 @@ from ._fewha import (
 )
 
 __all__ = [
+    "EXECUTORS",
     "ConfigurationError",
     "DeviceError",
     "Reconstructor",

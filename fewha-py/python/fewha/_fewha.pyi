@@ -8,6 +8,10 @@ import numpy.typing as npt
 
 __version__: str
 
+EXECUTORS: tuple[str, ...]
+"""The executors of this build: ("serial", "threads"), and "gpu" in a build with the ``gpu``
+feature (``MATURIN_PEP517_ARGS="--features gpu" pip install ./fewha-py``)."""
+
 class ConfigurationError(ValueError):
     """A configuration or scenario value is out of range; ``field`` names it
     (``control.gain``, ``simulation.atmosphere.r0``), as the Rust error does."""
@@ -104,7 +108,8 @@ class Reconstructor:
 
     def __init__(self, scenario: Scenario, executor: str = "serial", threads: Optional[int] = None) -> None:
         """Builds the plan and a zero state; ``executor`` is "serial", "threads" (``threads``
-        threads, all cores by default) or "gpu"."""
+        threads, all cores by default) or "gpu" (a build with the ``gpu`` feature; otherwise
+        ``DeviceError``)."""
     def step(self, slopes: npt.ArrayLike, *, convert: bool = False) -> StepResult:
         """One time step (slopes in nm; float32 is read in place, another dtype converted with
         a warning unless ``convert``). The GIL is released while it computes."""

@@ -26,10 +26,14 @@ pub fn missing() -> Option<String> {
     }
 }
 
+/// Runs `cmd` after echoing it, and says how long it took.
 fn run(cmd: &mut Command) -> Result<(), String> {
     let shown = format!("{cmd:?}");
     println!("$ {shown}");
-    match cmd.status() {
+    let start = std::time::Instant::now();
+    let status = cmd.status();
+    println!("  ({:.1} s)", start.elapsed().as_secs_f64());
+    match status {
         Ok(s) if s.success() => Ok(()),
         Ok(s) => Err(format!("{shown} failed ({s})")),
         Err(e) => Err(format!("{shown} could not start: {e}")),

@@ -66,7 +66,7 @@ fn masks(telescope: &Telescope, wfs: &Wfs) -> (Vec<u8>, Vec<u8>, Vec<f32>) {
     let mut illuminated = vec![0u8; nf * nf];
     let mut active = vec![0u8; ns * ns];
     let mut scale = vec![0.0f32; ns * ns];
-    illuminate(telescope, wfs, &mut illuminated, &mut active, &mut scale);
+    illuminate(telescope, wfs, None, &mut illuminated, &mut active, &mut scale);
     (illuminated, active, scale)
 }
 
@@ -283,6 +283,7 @@ proptest! {
             basis: fewha_core::Basis { wavelet, levels: Levels::Full },
             solver: Solver { iterations: 4, regularization: Regularization::Physical { scale: 1.0 }, r0: 0.157 },
             control: Control::closed(0.5),
+            subaperture_masks: None,
         };
         let layout = Layout::new(&config).expect("layout");
         let (mut f, mut u, mut b) = (vec![0.0; layout.plan_f32_len()], vec![0; layout.plan_u32_len()], vec![0; layout.plan_u8_len()]);

@@ -146,3 +146,141 @@ fn alpha_is_the_plans_and_follows_the_regularization() {
     let ratio = calmer.physical_alpha() / physical;
     assert!((ratio - 2f64.powf(5.0 / 3.0)).abs() < 1e-9, "{ratio}");
 }
+
+/// The pupil's masks of every sensor of `cfg`, concatenated (what `subaperture_masks` takes).
+fn measured_masks(cfg: &Config) -> Vec<u8> {
+    let mut all = Vec::new();
+    for w in cfg.wfs {
+        let n = w.subapertures as usize;
+        let (mut active, mut cells) = (vec![0u8; n * n], vec![0u8; w.illumination_scratch_len()]);
+        w.active_subapertures(&cfg.telescope, &mut active, &mut cells).expect("buffers of the right lengths");
+        all.extend(active);
+    }
+    all
+}
+
+/// `steps` steps of the reference sequence on `cfg`, with the slopes `poison` marks set to
+/// NaN: the commands' bits after each step.
+fn run_bits(cfg: Config<'static>, steps: usize, poison: &[usize]) -> Vec<Vec<u32>> {
+    let mut r = reconstructor(cfg);
+    let mut sequence = SlopeSequence::new(SEED);
+    let mut slopes = vec![0.0f32; cfg.slope_len()];
+    (0..steps)
+        .map(|_| {
+            sequence.fill(&mut slopes);
+            for &i in poison {
+                slopes[i] = f32::NAN;
+            }
+            assert!(!r.step(&Serial, &slopes).expect("a step").is_bad());
+            r.commands().iter().map(|v| v.to_bits()).collect()
+        })
+        .collect()
+}
+
+#[test]
+fn given_masks_equal_to_the_pupils_give_the_same_bits() {
+    let masks: &'static [u8] = measured_masks(&CONFIG).leak();
+    let given = Config { subaperture_masks: Some(masks), ..CONFIG };
+    assert_eq!(run_bits(given, 4, &[]), run_bits(CONFIG, 4, &[]));
+    let r = reconstructor(given);
+    for g in 0..CONFIG.wfs.len() {
+        assert_eq!(r.plan().operators().active(g), CONFIG.subaperture_mask_of(masks, g), "wfs {g}");
+    }
+}
+
+#[test]
+fn a_subaperture_the_given_mask_leaves_out_is_never_read() {
+    let mut masks = measured_masks(&CONFIG);
+    // The first active subaperture of sensor 0: its x and y slopes.
+    let s = masks.iter().position(|&v| v == 1).expect("an active subaperture");
+    masks[s] = 0;
+    let n = CONFIG.wfs[0].subapertures as usize;
+    let given = Config { subaperture_masks: Some(masks.leak()), ..CONFIG };
+    let poisoned = run_bits(given, 3, &[s, s + n * n]);
+    assert_eq!(poisoned, run_bits(given, 3, &[]), "NaN slopes of the dropped subaperture changed the commands");
+    assert_ne!(poisoned, run_bits(CONFIG, 3, &[]), "dropping a subaperture changed nothing");
+}
+
+#[test]
+fn a_given_subaperture_the_pupil_leaves_dark_is_modelled_fully_lit() {
+    let mut masks = measured_masks(&CONFIG);
+    // A corner of sensor 0: outside the annulus.
+    assert_eq!(masks[0], 0);
+    masks[0] = 1;
+    let given = Config { subaperture_masks: Some(masks.leak()), ..CONFIG };
+    let r = reconstructor(given);
+    assert_eq!(r.plan().operators().active(0)[0], 1);
+    assert!(run_bits(given, 2, &[]).iter().flatten().all(|b| f32::from_bits(*b).is_finite()));
+}
+
+#[test]
+fn given_masks_are_validated() {
+    let good = measured_masks(&CONFIG);
+    let invalid = |masks: Vec<u8>| {
+        let cfg = Config { subaperture_masks: Some(masks.leak()), ..CONFIG };
+        match cfg.validate() {
+            Err(Error::InvalidParameter { field, .. }) => format!("{field}"),
+            other => panic!("accepted: {other:?}"),
+        }
+    };
+    assert_eq!(invalid(good[1..].to_vec()), "config.subaperture_masks");
+    let mut two = good.clone();
+    two[0] = 2;
+    assert_eq!(invalid(two), "config.subaperture_masks");
+    let mut dark = good.clone();
+    let n0 = CONFIG.wfs[0].subapertures as usize;
+    dark[..n0 * n0].fill(0);
+    assert_eq!(invalid(dark), "wfs[0].subaperture_mask");
+    assert_eq!(Config { subaperture_masks: Some(good.leak()), ..CONFIG }.validate(), Ok(()));
+}
+
+/// The forward model is the one the closed-loop step uses: the right-hand side of the
+/// measured slopes through a^(-1) is, bit for bit, the open-loop right-hand side of the
+/// measured slopes plus `mirror_slopes(a^(-1))`.
+#[test]
+fn mirror_slopes_are_the_closed_loops_pseudo_open_loop_term() {
+    let (mut closed, slopes) = stepped();
+    let previous = closed.state().previous_commands().to_vec();
+    assert!(previous.iter().any(|v| *v != 0.0));
+    let mut b_closed = vec![0.0; CONFIG.coefficient_len()];
+    closed.right_hand_side(&Serial, &slopes, &mut b_closed).expect("b");
+
+    let plan = closed.plan();
+    let mut mirror = vec![f32::NAN; CONFIG.slope_len()];
+    let mut scratch = vec![f32::NAN; plan.mirror_slopes_scratch_len()];
+    plan.mirror_slopes(&previous, &mut mirror, &mut scratch).expect("mirror slopes");
+    let pseudo_open: Vec<f32> = slopes.iter().zip(&mirror).map(|(s, m)| s + m).collect();
+    let mut open = reconstructor(Config { control: fewha_core::Control::open(0.5), ..CONFIG });
+    let mut b_open = vec![0.0; CONFIG.coefficient_len()];
+    open.right_hand_side(&Serial, &pseudo_open, &mut b_open).expect("b");
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&b_closed), bits(&b_open));
+
+    // Inactive subapertures give 0; a flat (piston) command gives no slope.
+    for g in 0..CONFIG.wfs.len() {
+        let (o, n) = (CONFIG.slope_offset(g), CONFIG.wfs[g].subapertures as usize);
+        let active = plan.operators().active(g);
+        for (s, a) in mirror[o..o + 2 * n * n].iter().zip(active.iter().chain(active)) {
+            assert!(*a != 0 || *s == 0.0, "wfs {g}: an inactive subaperture's slope {s}");
+        }
+    }
+    // (The ground mirror's: the other's grid ends inside the off-axis footprints, where the
+    // bilinear model is 0.)
+    let mut flat = vec![0.0f32; CONFIG.command_len()];
+    flat[..CONFIG.dms[0].len()].fill(100.0);
+    plan.mirror_slopes(&flat, &mut mirror, &mut scratch).expect("mirror slopes");
+    assert!(
+        mirror.iter().all(|s| s.abs() < 1e-3),
+        "a piston gave slopes up to {:?}",
+        mirror.iter().fold(0.0f32, |m, s| m.max(s.abs()))
+    );
+    // Wrong lengths are refused.
+    assert!(matches!(
+        plan.mirror_slopes(&flat[1..], &mut mirror, &mut scratch),
+        Err(Error::BufferLength { buffer: "commands", .. })
+    ));
+    assert!(matches!(
+        plan.mirror_slopes(&flat, &mut mirror[1..], &mut scratch),
+        Err(Error::BufferLength { buffer: "slopes", .. })
+    ));
+}

@@ -162,6 +162,7 @@ pub fn ltao_small() -> Scenario {
             basis: Basis::DEFAULT,
             solver: Solver::new(4),
             control: Control::closed(0.5),
+            subaperture_masks: None,
         },
         // The base settings: 300 steps on the three-layer atmosphere, on axis in K.
         simulation: Simulation::default(),
@@ -302,6 +303,7 @@ pub fn maory_sized(layers: usize, iterations: u32, lgs_subapertures: u32) -> Pre
         basis: Basis::DEFAULT,
         solver: Solver::new(iterations),
         control: Control::closed(0.4),
+        subaperture_masks: None,
     }
 }
 

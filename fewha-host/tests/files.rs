@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use fewha_core::config::{Levels, LoopMode, Regularization, Wavelet};
 use fewha_host::files::fits::{self, Card, ImageHdu, BLOCK, CARD};
-use fewha_host::files::scenario::{from_toml, parse, to_toml};
+use fewha_host::files::scenario::{from_table, from_toml, parse, to_table, to_toml};
 use fewha_host::files::{npy, read_bounded, read_vector, Limit, OutputDir, Problem, TEMPORARY_PREFIX};
 use fewha_host::output::summary::{ConfigurationSummary, FieldMeans, ProbeRecord, TimeStats};
 use fewha_host::output::{self, Keep, Summary, Telemetry, TelemetryLayout};
@@ -38,6 +38,82 @@ fn every_builtin_scenario_round_trips_exactly() {
         // And the text is a fixed point.
         assert_eq!(to_toml(&back), text, "{name}");
     }
+}
+
+#[test]
+fn every_builtin_scenario_round_trips_as_a_table() {
+    for (name, _) in SCENARIOS {
+        let s = scenario(name).unwrap();
+        let back = from_table(&to_table(&s)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(back == s, "{name} does not round-trip as a table");
+    }
+    // A table is checked as a file is: a gain out of range is named with its key.
+    let mut table = to_table(&scenario("ltao-small").unwrap());
+    table["control"]["gain"] = toml::Value::Float(1.5);
+    let e = from_table(&table).expect_err("gain 1.5").to_string();
+    assert!(e.contains("control.gain"), "{e}");
+}
+
+/// A scenario for the reconstructor alone (a host simulator's adapter): no `[simulation]`
+/// table, which then takes the defaults of the key table.
+#[test]
+fn a_scenario_without_a_simulation_table_takes_the_defaults() {
+    let text = ltao_text();
+    let cut = text.find("[simulation]").expect("ltao-small writes a [simulation] table");
+    let alone = from_toml(&text[..cut]).unwrap_or_else(|e| panic!("{e}\n{}", &text[..cut]));
+    let full = scenario("ltao-small").unwrap();
+    assert!(alone.reconstructor == full.reconstructor);
+    assert!(alone.simulation == fewha_host::sim::settings::Simulation::default());
+}
+
+/// Given active-subaperture masks (a host simulator's valid subapertures): written as rows,
+/// read back to the same scenario, checked with the key named; a sensor without its own
+/// gets the pupil's.
+#[test]
+fn given_subaperture_masks_round_trip_and_are_checked() {
+    let mut s = scenario("ltao-small").unwrap();
+    let mut masks = s.reconstructor.measured_masks();
+    let first = masks[0].iter().position(|&v| v == 1).unwrap();
+    masks[0][first] = 0;
+    s.reconstructor.subaperture_masks = Some(masks.concat());
+    let text = to_toml(&s);
+    assert!(text.contains("active = ["), "{text}");
+    let back = from_toml(&text).unwrap_or_else(|e| panic!("{e}"));
+    assert!(back == s);
+    assert_eq!(back.reconstructor.active_masks()[0][first], 0);
+    // Rows as lists of booleans (a numpy mask's tolist()) read the same.
+    let mut table = to_table(&s);
+    let bools: Vec<toml::Value> = masks[0]
+        .chunks(16)
+        .map(|row| toml::Value::Array(row.iter().map(|&v| toml::Value::Boolean(v == 1)).collect()))
+        .collect();
+    table["wfs"][0]["active"] = toml::Value::Array(bools);
+    assert!(from_table(&table).unwrap() == s);
+    // Only the first sensor gives one: the others take the pupil's.
+    let only_first: String = {
+        let mut seen = 0;
+        text.lines()
+            .filter(|l| {
+                if l.starts_with("active = [") {
+                    seen += 1;
+                    seen == 1
+                } else {
+                    true
+                }
+            })
+            .map(|l| format!("{l}\n"))
+            .collect()
+    };
+    assert!(from_toml(&only_first).unwrap() == s);
+    // Wrong shapes and values name the key.
+    let e = toml_error(&text.replacen("active = [\"", "active = [\"1\", \"", 1));
+    assert!(e.contains("wfs[1].active") && e.contains("16 rows"), "{e}");
+    let e = toml_error(&text.replacen("active = [\"0", "active = [\"2", 1));
+    assert!(e.contains("wfs[1].active") && e.contains("0 (unused) or 1"), "{e}");
+    let dark = format!("active = [{}]", vec!["\"0000000000000000\""; 16].join(", "));
+    let first_line = text.lines().find(|l| l.starts_with("active = [")).unwrap();
+    let e = toml_error(&text.replacen(first_line, &dark, 1));
+    assert!(e.contains("wfs[1].active") && e.contains("no active subaperture"), "{e}");
 }
 
 /// The variants round-trip through `parse` (the schema, without the range checks: the MOAO

@@ -12,7 +12,7 @@ use fewha_host::executor::Team;
 use fewha_host::layers::layer_phases;
 use fewha_host::presets::Preset;
 use fewha_host::storage::Storage;
-use numpy::{PyArray1, PyArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use ouroboros::self_referencing;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -76,6 +76,31 @@ pub struct Reconstructor {
     regions: StateRegions,
     mirror_sides: Vec<usize>,
     slope_count: usize,
+}
+
+/// `value` as `expected` finite numbers (a 1-D array or a sequence), as float32; the errors
+/// name the argument.
+fn numbers(py: Python<'_>, value: &Bound<'_, PyAny>, name: &str, expected: usize) -> PyResult<Vec<f32>> {
+    let kwargs = PyDict::new(py);
+    kwargs.set_item("dtype", "float64")?;
+    let array = py
+        .import("numpy")?
+        .getattr("asarray")?
+        .call((value,), Some(&kwargs))
+        .map_err(|e| PyValueError::new_err(format!("{name}: not an array of numbers ({})", e.value(py))))?;
+    let values: Vec<f64> =
+        array.getattr("ravel")?.call0()?.extract().map_err(|e| PyValueError::new_err(format!("{name}: {e}")))?;
+    let ndim: usize = array.getattr("ndim")?.extract()?;
+    if ndim != 1 || values.len() != expected {
+        let shape = array.getattr("shape")?.str()?.to_string();
+        return Err(PyValueError::new_err(format!(
+            "{name}: shape {shape}: expected {expected} values in a 1-D vector"
+        )));
+    }
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        return Err(PyValueError::new_err(format!("{name}: value {i} is {}; expected finite numbers", values[i])));
+    }
+    Ok(values.into_iter().map(|v| v as f32).collect())
 }
 
 fn slice(v: &[f32], region: Region) -> &[f32] {
@@ -200,6 +225,60 @@ impl Reconstructor {
             d.set_item(name, PyArray1::from_slice(py, slice(&whole, at)))?;
         }
         Ok(d)
+    }
+
+    /// The forward model fewha assumes for its mirrors: the slopes (nm, all sensors in order,
+    /// x then y each; 0 on inactive subapertures) that the mirror commands `commands` (nm, all
+    /// mirrors in order, `scenario.command_count` values) give, `Gamma P^DM a`: the term the
+    /// closed-loop step adds to the measured slopes. Compare it with a host's own interaction
+    /// matrix (sign, axes, gain).
+    fn mirror_slopes<'py>(&self, py: Python<'py>, commands: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let count = self.engine.with_reconstructor(|r| r.plan().config().command_len());
+        let commands = numbers(py, commands, "commands", count)?;
+        let slopes = py.detach(|| {
+            self.engine.with_reconstructor(|r| {
+                let plan = r.plan();
+                let mut slopes = vec![0.0; plan.config().slope_len()];
+                let mut scratch = vec![0.0; plan.mirror_slopes_scratch_len()];
+                plan.mirror_slopes(&commands, &mut slopes, &mut scratch).map(|()| slopes)
+            })
+        });
+        Ok(PyArray1::from_vec(py, slopes.map_err(errors::core)?))
+    }
+
+    /// fewha's interaction matrix of mirror `mirror` (all mirrors when None): one column per
+    /// actuator, the `mirror_slopes` of a 1 nm poke, a (slope_count, actuators) float32
+    /// array. Memory: slope_count x actuators x 4 bytes.
+    #[pyo3(signature = (mirror = None))]
+    fn interaction_matrix<'py>(&self, py: Python<'py>, mirror: Option<usize>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let (columns, rows) = self.engine.with_reconstructor(|r| {
+            let cfg = r.plan().config();
+            let columns = match mirror {
+                None => Ok(0..cfg.command_len()),
+                Some(m) if m < cfg.dms.len() => Ok(cfg.command_offset(m)..cfg.command_offset(m) + cfg.dms[m].len()),
+                Some(m) => Err(PyValueError::new_err(format!("mirror: is {m}; there are {} (from 0)", cfg.dms.len()))),
+            };
+            (columns, cfg.slope_len())
+        });
+        let columns = columns?;
+        let matrix = py.detach(|| {
+            self.engine.with_reconstructor(|r| {
+                let plan = r.plan();
+                let mut matrix = vec![0.0f32; rows * columns.len()];
+                let (mut poke, mut slopes) = (vec![0.0; plan.config().command_len()], vec![0.0; rows]);
+                let mut scratch = vec![0.0; plan.mirror_slopes_scratch_len()];
+                for (j, actuator) in columns.clone().enumerate() {
+                    poke[actuator] = 1.0;
+                    plan.mirror_slopes(&poke, &mut slopes, &mut scratch)?;
+                    poke[actuator] = 0.0;
+                    for (i, s) in slopes.iter().enumerate() {
+                        matrix[i * columns.len() + j] = *s;
+                    }
+                }
+                Ok::<_, fewha_core::Error>(matrix)
+            })
+        });
+        PyArray1::from_vec(py, matrix.map_err(errors::core)?).reshape([rows, columns.len()])
     }
 
     /// The whole state vector (float32 copy), in the order of Rust's `State::as_slice`: what

@@ -6,6 +6,7 @@ use fewha_core::config::GuideStar;
 use fewha_host::files::scenario as toml_file;
 use fewha_host::presets::{self as host_presets, Scenario as HostScenario, ARCSEC};
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -19,8 +20,10 @@ pub fn centred(n: usize, spacing: f64) -> Vec<f64> {
 /// (`[simulation]`), exactly what `fewha preset NAME` prints and `fewha simulate --config`
 /// reads.
 ///
-/// Make one with `Scenario.preset("maory")`, `Scenario.from_file(path)` or
-/// `Scenario.from_toml(text)`; `Scenario(x)` takes a preset name or a path. Every value is
+/// Make one with `Scenario.preset("maory")`, `Scenario.from_file(path)`,
+/// `Scenario.from_toml(text)` or `Scenario.from_dict(values)`; `Scenario(x)` takes a preset
+/// name or a path. The `[simulation]` table is optional: without it the scenario is the
+/// reconstructor's alone, with the default simulation settings. Every value is
 /// checked when it is made: a value out of range raises `fewha.ConfigurationError` naming its
 /// key as the file writes it (`control.gain`, `simulation.atmosphere.r0`, `dms[3].height`,
 /// tables counted from 1), the value in the key's unit and the accepted range.
@@ -82,6 +85,35 @@ impl Scenario {
         Self::checked("<string>".to_string(), s)
     }
 
+    /// A scenario from Python values: a dict with the scenario file's tables and keys
+    /// (`to_dict()` gives one to start from), numbers, strings, booleans, lists and numpy
+    /// arrays. Read exactly as the TOML file is: the same keys, units, defaults (a dict
+    /// without "simulation" is a reconstruction-only scenario with the default simulation
+    /// settings) and `ConfigurationError`s naming the key.
+    #[staticmethod]
+    fn from_dict(py: Python<'_>, values: &Bound<'_, PyDict>) -> PyResult<Self> {
+        // numpy arrays and scalars become lists and numbers (`tolist()`); anything else JSON
+        // cannot hold is a TypeError naming its type.
+        let kwargs = PyDict::new(py);
+        kwargs.set_item("default", py.import("operator")?.getattr("methodcaller")?.call1(("tolist",))?)?;
+        kwargs.set_item("allow_nan", false)?;
+        let json = py.import("json")?.getattr("dumps")?.call((values,), Some(&kwargs)).map_err(|e| {
+            PyValueError::new_err(format!("values: not a table of numbers, strings, booleans and lists: {e}"))
+        })?;
+        let table: toml::Table = serde_json::from_str(&json.extract::<String>()?)
+            .map_err(|e| PyValueError::new_err(format!("values: not a scenario table: {e}")))?;
+        let s = toml_file::from_table(&table).map_err(errors::file)?;
+        Self::checked("<dict>".to_string(), s)
+    }
+
+    /// The scenario as a dict of the scenario file's tables and keys (the TOML `to_toml()`
+    /// writes, as Python values); `Scenario.from_dict` reads it back to the same scenario.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let text = serde_json::to_string(&toml_file::to_table(&self.inner))
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(format!("scenario: {e}")))?;
+        py.import("json")?.call_method1("loads", (text,))
+    }
+
     /// The preset name or the file it came from.
     #[getter]
     fn name(&self) -> &str {
@@ -122,7 +154,9 @@ impl Scenario {
     /// "natural"), `direction_arcsec` (x, y), `height_m` (None for a natural star),
     /// `subapertures` (n_s across), `active` (n_s x n_s bool array: the subapertures the
     /// reconstructor uses; the others are never read), `slope_offset` and `slope_count` (its
-    /// slice of the slope vector), `noise_sigma_nm`, `tip_tilt_blind`, `elongated`.
+    /// slice of the slope vector), `noise_sigma_nm`, `tip_tilt_blind`, `elongated`. `active`
+    /// is the given mask where the scenario gives one (`[[wfs]]`'s `active` rows, or a numpy
+    /// mask in `from_dict`), else the pupil's.
     #[getter]
     fn sensors<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
         let preset = &self.inner.reconstructor;

@@ -28,6 +28,86 @@ def test_presets_and_scenario_sources(tmp_path, ltao):
     assert fewha.Scenario("ltao-small").name == "ltao-small"
 
 
+def test_a_scenario_from_python_values(ltao):
+    values = ltao.to_dict()
+    assert fewha.Scenario.from_dict(values).to_toml() == ltao.to_toml()
+    # numpy values are taken as the numbers they hold.
+    values["wfs"][0]["direction_arcsec"] = np.array(values["wfs"][0]["direction_arcsec"])
+    values["control"]["gain"] = np.float32(0.5)
+    assert fewha.Scenario.from_dict(values).to_toml() == ltao.to_toml()
+    # Without "simulation": the reconstructor alone, with the default simulation settings.
+    del values["simulation"]
+    alone = fewha.Scenario.from_dict(values)
+    assert alone.slope_count == ltao.slope_count and alone.steps == 300
+    # Checked as a file is: the key, the value, the range.
+    values["control"]["gain"] = 1.5
+    with pytest.raises(fewha.ConfigurationError) as e:
+        fewha.Scenario.from_dict(values)
+    assert e.value.field == "control.gain"
+    values["control"]["gain"] = 0.5
+    values["control"]["colour"] = "red"
+    with pytest.raises(fewha.ConfigurationError, match="colour"):
+        fewha.Scenario.from_dict(values)
+    with pytest.raises(ValueError, match="values"):
+        fewha.Scenario.from_dict({"telescope": object()})
+
+
+def test_a_given_valid_subaperture_mask(ltao):
+    values = ltao.to_dict()
+    active = ltao.sensors[0]["active"].copy()
+    row, col = np.argwhere(active)[0]
+    active[row, col] = False
+    values["wfs"][0]["active"] = active  # a numpy bool array, as a host simulator has it
+    given = fewha.Scenario.from_dict(values)
+    np.testing.assert_array_equal(given.sensors[0]["active"], active)
+    # The other sensors keep the pupil's; the file writes every sensor's rows.
+    np.testing.assert_array_equal(given.sensors[1]["active"], ltao.sensors[1]["active"])
+    assert fewha.Scenario.from_toml(given.to_toml()).to_toml() == given.to_toml()
+    # The dropped subaperture's slopes are never read: NaN there is a good frame.
+    r = fewha.Reconstructor(given)
+    frame = fewha.reference_sequence(given.slope_count, 1)[0]
+    n = active.shape[0]
+    frame[row * n + col] = np.nan
+    frame[n * n + row * n + col] = np.nan
+    assert r.step(frame).good
+    values["wfs"][0]["active"] = np.zeros((n, n), bool)
+    with pytest.raises(fewha.ConfigurationError) as e:
+        fewha.Scenario.from_dict(values)
+    assert e.value.field == "wfs[1].active"
+
+
+def test_the_forward_model_of_the_mirrors(ltao):
+    r = fewha.Reconstructor(ltao)
+    (dm,) = ltao.mirrors
+    n = dm["actuators"]
+    # A tilt of 100 nm per metre along x: every active subaperture of every sensor (the
+    # mirror is at the ground: no cone compression) measures 100 nm/m x d in x, 0 in y.
+    x = np.tile(dm["x_m"], (n, 1))  # row-major, x along the row
+    slopes = r.mirror_slopes((100.0 * x).ravel())
+    assert slopes.dtype == np.float32 and slopes.shape == (ltao.slope_count,)
+    for sensor in ltao.sensors:
+        o, ns = sensor["slope_offset"], sensor["subapertures"]
+        active = sensor["active"].ravel()
+        sx, sy = slopes[o : o + ns * ns], slopes[o + ns * ns : o + 2 * ns * ns]
+        d = ltao.diameter / ns
+        np.testing.assert_allclose(sx[active], 100.0 * d, rtol=1e-5)
+        np.testing.assert_allclose(sy[active], 0.0, atol=1e-3)
+        assert not np.any(sx[~active]) and not np.any(sy[~active])
+    # The interaction matrix: one column per actuator, the model's slopes of a 1 nm poke.
+    matrix = r.interaction_matrix(0)
+    assert matrix.shape == (ltao.slope_count, n * n)
+    np.testing.assert_allclose(matrix @ (100.0 * x).ravel(), slopes, rtol=1e-4, atol=1e-2)
+    poke = np.zeros(n * n)
+    poke[n * n // 2] = 1.0
+    np.testing.assert_array_equal(matrix[:, n * n // 2], r.mirror_slopes(poke))
+    with pytest.raises(ValueError, match="commands"):
+        r.mirror_slopes(np.zeros(3))
+    with pytest.raises(ValueError, match="commands"):
+        r.mirror_slopes(np.full(n * n, np.nan))
+    with pytest.raises(ValueError, match="mirror"):
+        r.interaction_matrix(1)
+
+
 def test_geometry(ltao):
     sensors = ltao.sensors
     assert len(sensors) == 5

@@ -22,6 +22,7 @@ pub fn small_mcao() -> Preset {
         basis: fewha_core::Basis { wavelet: fewha_core::Wavelet::Db3, levels: Levels::Full },
         solver: Solver { iterations: 4, regularization: Regularization::Physical { scale: 1.0 }, r0: 0.157 },
         control: Control::closed(0.5),
+        subaperture_masks: None,
     }
 }
 

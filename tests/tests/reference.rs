@@ -37,6 +37,7 @@ fn reference_scenario() -> fewha_host::presets::Scenario {
         basis: CONFIG.basis,
         solver: CONFIG.solver,
         control: CONFIG.control,
+        subaperture_masks: None,
     };
     let mut simulation = fewha_host::presets::ltao_small().simulation;
     // The layers the simulation makes must stay below the guide stars' height and inside the

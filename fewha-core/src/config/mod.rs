@@ -446,9 +446,37 @@ pub struct Config<'a> {
     pub solver: Solver,
     /// The control law.
     pub control: Control,
+    /// The active-subaperture masks, when the caller gives them (a host simulator's valid
+    /// subapertures): every sensor's `n_s^2` values in sensor order, row-major, 1 where the
+    /// subaperture's slopes are used and 0 where they are not. `None` (the default) measures
+    /// them from the pupil and each sensor's `illumination_threshold`
+    /// ([`Wfs::active_subapertures`]). A given active subaperture whose fine cells the pupil
+    /// leaves all unlit is modelled as fully lit.
+    pub subaperture_masks: Option<&'a [u8]>,
 }
 
 impl Config<'_> {
+    /// Total active-subaperture mask values, the concatenation over WFS of `n_s^2` (the
+    /// length of [`Config::subaperture_masks`]).
+    pub const fn subaperture_mask_len(&self) -> usize {
+        let mut total = 0;
+        let mut g = 0;
+        while g < self.wfs.len() {
+            let n = self.wfs[g].subapertures as usize;
+            total += n * n;
+            g += 1;
+        }
+        total
+    }
+
+    /// Sensor g's slice of `masks` (a [`Config::subaperture_masks`] of the right length),
+    /// empty when it is too short.
+    pub fn subaperture_mask_of<'m>(&self, masks: &'m [u8], g: usize) -> &'m [u8] {
+        let offset: usize = self.wfs.iter().take(g).map(|w| w.subapertures as usize * w.subapertures as usize).sum();
+        let n = self.wfs.get(g).map_or(0, |w| w.subapertures as usize * w.subapertures as usize);
+        masks.get(offset..offset + n).unwrap_or(&[])
+    }
+
     /// Total slope values, the concatenation over WFS of `2 n_s^2`.
     pub const fn slope_len(&self) -> usize {
         let mut total = 0;

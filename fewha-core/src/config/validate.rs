@@ -64,6 +64,7 @@ impl Config<'_> {
         self.validate_telescope()?;
         self.validate_layers()?;
         self.validate_wfs()?;
+        self.validate_subaperture_masks()?;
         self.validate_dms()?;
         self.validate_mode()?;
         self.validate_solver()?;
@@ -117,6 +118,27 @@ impl Config<'_> {
         finite_non_negative(t.obstruction, obstruction)?;
         if t.obstruction >= 1.0 {
             return Err(Error::invalid(obstruction, "must be below 1 (a fraction of the diameter)"));
+        }
+        Ok(())
+    }
+
+    /// A given mask: the sensors' `n_s^2` values each, every value 0 or 1, and at least one
+    /// active subaperture per sensor.
+    fn validate_subaperture_masks(&self) -> Result<(), Error> {
+        let Some(masks) = self.subaperture_masks else {
+            return Ok(());
+        };
+        let field = Field::of("config", "subaperture_masks");
+        if masks.len() != self.subaperture_mask_len() {
+            return Err(Error::invalid(field, "must hold n_s^2 values for every sensor, in sensor order"));
+        }
+        if masks.iter().any(|&v| v > 1) {
+            return Err(Error::invalid(field, "values must be 0 (unused) or 1 (active)"));
+        }
+        for g in 0..self.wfs.len() {
+            if !self.subaperture_mask_of(masks, g).contains(&1) {
+                return Err(Error::invalid(Field::at("wfs", g, "subaperture_mask"), "has no active subaperture"));
+            }
         }
         Ok(())
     }

@@ -12,6 +12,7 @@
 //! [`Plan::residual_drift`] and [`Plan::right_hand_side`] (in `monitor.rs`); the state is
 //! [`State`].
 
+mod forward;
 mod monitor;
 mod state;
 mod status;

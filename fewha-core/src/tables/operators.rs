@@ -79,8 +79,9 @@ impl<'a> Operators<'a> {
         for (g, wfs) in config.wfs.iter().enumerate() {
             let own = layout.plan.wfs_tables[g].carve(&mut f);
             let mask = layout.plan.wfs_masks[g].carve(&mut b);
+            let given = config.subaperture_masks.map(|m| config.subaperture_mask_of(m, g));
             active_count[g] =
-                pupil::illuminate(&config.telescope, wfs, mask.illuminated, mask.active, own.subaperture_scale);
+                pupil::illuminate(&config.telescope, wfs, given, mask.illuminated, mask.active, own.subaperture_scale);
             elongation::inverse_covariance(&config.telescope, wfs, mask.active, own.noise_blocks);
         }
         active_count

@@ -15,16 +15,69 @@ use crate::error::Error;
 pub const SUPERSAMPLING: usize = 16;
 
 /// Fills the fine-cell mask ((k n_s)^2), the active mask (n_s^2) and the slope scales
-/// (n_s^2); returns the number of active subapertures.
+/// (n_s^2); returns the number of active subapertures. With `given` (the caller's n_s^2
+/// active mask, validated) the active subapertures are those, and a given one whose cells
+/// the pupil leaves all unlit has all its cells lit (a host's valid subaperture is modelled
+/// as fully illuminated rather than dropped).
 pub fn illuminate(
     telescope: &Telescope,
     wfs: &Wfs,
+    given: Option<&[u8]>,
     illuminated: &mut [u8],
     active: &mut [u8],
     scale: &mut [f32],
 ) -> u32 {
     illuminate_cells(telescope, wfs, illuminated);
-    activate(wfs, illuminated, active, scale)
+    match given {
+        None => activate(wfs, illuminated, active, scale),
+        Some(given) => {
+            light_given(wfs, given, illuminated);
+            activate_given(wfs, given, illuminated, active, scale)
+        }
+    }
+}
+
+/// Lights every cell of a given active subaperture that has none lit.
+fn light_given(wfs: &Wfs, given: &[u8], illuminated: &mut [u8]) {
+    let ns = wfs.subapertures as usize;
+    let k = wfs.nodes_per_subaperture as usize;
+    let nf = ns * k;
+    let cell = |si: usize, sj: usize, a: usize, b: usize| (si * k + a) * nf + sj * k + b;
+    for (s, _) in given.iter().enumerate().filter(|(_, v)| **v != 0) {
+        let (si, sj) = (s / ns, s % ns);
+        let lit = (0..k * k).any(|c| illuminated.get(cell(si, sj, c / k, c % k)).is_some_and(|v| *v != 0));
+        if !lit {
+            for c in 0..k * k {
+                if let Some(v) = illuminated.get_mut(cell(si, sj, c / k, c % k)) {
+                    *v = 1;
+                }
+            }
+        }
+    }
+}
+
+/// [`activate`] for a given mask: active where `given` is, the slope scale from the lit
+/// cells as always.
+fn activate_given(wfs: &Wfs, given: &[u8], illuminated: &[u8], active: &mut [u8], scale: &mut [f32]) -> u32 {
+    let ns = wfs.subapertures as usize;
+    let k = wfs.nodes_per_subaperture as usize;
+    let nf = ns * k;
+    let mut count = 0u32;
+    for (s, &wanted) in given.iter().enumerate().take(ns * ns) {
+        let (si, sj) = (s / ns, s % ns);
+        let cells: usize = (0..k * k)
+            .map(|c| illuminated.get((si * k + c / k) * nf + sj * k + c % k).copied().unwrap_or(0) as usize)
+            .sum();
+        let is_active = wanted != 0 && cells > 0;
+        if let Some(a) = active.get_mut(s) {
+            *a = u8::from(is_active);
+        }
+        if let Some(v) = scale.get_mut(s) {
+            *v = if is_active { (k as f64 / cells as f64) as f32 } else { 0.0 };
+        }
+        count += u32::from(is_active);
+    }
+    count
 }
 
 /// Fills the fine-cell mask ((k n_s)^2 elements): 1 where at least the threshold of the cell

@@ -10,7 +10,8 @@
 //!                         #   guide_star = "laser" | "natural", height (m, laser only),
 //!                         #   subapertures, nodes_per_subaperture, direction_arcsec = [x, y],
 //!                         #   noise_sigma (nm of OPD per subaperture), tip_tilt_blind,
-//!                         #   illumination_threshold
+//!                         #   illumination_threshold, active (optional: the given
+//!                         #   active subapertures, n_s rows of "0"/"1")
 //! [[layers]]              # height (m), cn2_fraction, size (points per side), spacing (m)
 //! [[dms]]                 # height (m), actuators (per side), pitch (m)
 //! [mode]                  # kind = "mcao" | "ltao" (direction_arcsec = [x, y])
@@ -19,6 +20,7 @@
 //!                         # wavelet = "db1".."db4", levels = "full" | integer
 //! [control]               # loop = "closed" | "open", gain
 //! [simulation]            # the simulation's settings: the key table of docs/simulation.md
+//!                         # (optional: a file without it takes the table's defaults)
 //! [simulation.atmosphere] #   (made from their declaration, crate::sim::settings)
 //! [[simulation.atmosphere.layers]]
 //! [simulation.elongated_spots]      # (optional)
@@ -95,6 +97,22 @@ pub fn parse(text: &str) -> Result<Scenario, FileError> {
     document.into_scenario().map_err(|m| FileError::new(Problem::Structure(m)))
 }
 
+/// Reads a scenario from a table of values (what TOML text parses to; the Python package's
+/// `Scenario.from_dict` passes a dict this way) and checks every value: the table is written
+/// as TOML and read by [`from_toml`], so the keys, defaults and errors are the file's (a
+/// syntax error's line and column are those of the table's TOML form).
+pub fn from_table(table: &toml::Table) -> Result<Scenario, FileError> {
+    let text = toml::to_string(table).map_err(|e| FileError::new(Problem::Toml(e.to_string())))?;
+    from_toml(&text)
+}
+
+/// The scenario as a table of values (what [`to_toml`] writes, before the text): for
+/// [`from_table`], and the Python package's `Scenario.to_dict`.
+pub fn to_table(scenario: &Scenario) -> toml::Table {
+    toml::Table::try_from(Document::from_scenario(scenario))
+        .expect("a scenario document always serialises (no map keys, no u64 > i64)")
+}
+
 /// Reads the scenario file at `path`: at most [`SCENARIO_FILE`](super::SCENARIO_FILE)
 /// (4 MiB) of UTF-8 text, a device or pipe included ([`read_bounded`](super::read_bounded)).
 pub fn read_file(path: impl AsRef<Path>) -> Result<Scenario, FileError> {
@@ -117,6 +135,9 @@ struct Document {
     mode: ModeDoc,
     solver: SolverDoc,
     control: ControlDoc,
+    /// Optional: a file for the reconstructor alone (a host simulator's adapter) takes the
+    /// defaults of docs/simulation.md's key table.
+    #[serde(default)]
     simulation: Simulation,
 }
 
@@ -150,6 +171,75 @@ struct WfsDoc {
     /// Laser spot elongation (omit for a round spot).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     elongation: Option<ElongationDoc>,
+    /// The active subapertures, when given (a host simulator's valid subapertures): n_s rows
+    /// of n_s characters, `1` active and `0` unused, the first row the lowest y (also read:
+    /// n_s rows of n_s booleans or of 0 and 1, what a numpy mask's `tolist()` gives). Omit it
+    /// to measure them from the pupil and `illumination_threshold`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    active: Option<MaskDoc>,
+}
+
+/// A given mask's rows, as the file writes them (`Text`) or as lists of values.
+#[derive(Serialize, Deserialize)]
+#[serde(untagged)]
+enum MaskDoc {
+    Text(Vec<String>),
+    Booleans(Vec<Vec<bool>>),
+    Numbers(Vec<Vec<u8>>),
+}
+
+/// A sensor's given mask as the file writes it: n_s rows of `0` and `1`.
+fn mask_rows(mask: &[u8], ns: usize) -> Vec<String> {
+    mask.chunks(ns.max(1)).map(|row| row.iter().map(|&v| if v != 0 { '1' } else { '0' }).collect()).collect()
+}
+
+/// A sensor's given mask from its rows; the error names `wfs[i].active` (from 1).
+fn mask_from_rows(rows: &MaskDoc, ns: usize, i: usize) -> Result<Vec<u8>, String> {
+    let key = format!("wfs[{}].active", i + 1);
+    let values: Vec<Vec<u8>> = match rows {
+        MaskDoc::Text(rows) => rows
+            .iter()
+            .map(|r| {
+                r.chars()
+                    .map(|c| {
+                        if c == '1' {
+                            1
+                        } else if c == '0' {
+                            0
+                        } else {
+                            u8::MAX
+                        }
+                    })
+                    .collect()
+            })
+            .collect(),
+        MaskDoc::Booleans(rows) => rows.iter().map(|r| r.iter().map(|&b| u8::from(b)).collect()).collect(),
+        MaskDoc::Numbers(rows) => rows.clone(),
+    };
+    if values.len() != ns || values.iter().any(|r| r.len() != ns) {
+        return Err(format!("{key}: must be {ns} rows of {ns} values (the sensor's subapertures)"));
+    }
+    if values.iter().flatten().any(|&v| v > 1) {
+        return Err(format!("{key}: every value must be 0 (unused) or 1 (active)"));
+    }
+    Ok(values.concat())
+}
+
+/// The preset's masks from each sensor's given one (`None` when no sensor gives one); a
+/// sensor without one gets the pupil's, so that the core's all-sensor mask is complete.
+fn given_masks(preset: &Preset, rows: &[Option<MaskDoc>]) -> Result<Option<Vec<u8>>, String> {
+    if rows.iter().all(Option::is_none) {
+        return Ok(None);
+    }
+    let measured = preset.measured_masks();
+    let mut all = Vec::new();
+    for (i, (w, own)) in preset.wfs.iter().zip(rows).enumerate() {
+        match own {
+            Some(rows) => all.extend(mask_from_rows(rows, w.subapertures as usize, i)?),
+            None => all.extend_from_slice(&measured[i]),
+        }
+    }
+    Ok(Some(all))
 }
 
 #[derive(Serialize, Deserialize)]
@@ -382,7 +472,13 @@ impl Document {
             wfs: p
                 .wfs
                 .iter()
-                .map(|w| {
+                .enumerate()
+                .map(|(g, w)| {
+                    let ns = w.subapertures as usize;
+                    let active = p
+                        .subaperture_masks
+                        .as_ref()
+                        .map(|m| MaskDoc::Text(mask_rows(p.config().subaperture_mask_of(m, g), ns)));
                     let (guide_star, height) = match w.guide_star {
                         GuideStar::Natural => (GuideStarKind::Natural, None),
                         GuideStar::Laser { height } => (GuideStarKind::Laser, Some(height)),
@@ -405,6 +501,7 @@ impl Document {
                                 ElongatedWeight::Projected => WeightDoc::Projected,
                             },
                         }),
+                        active,
                     }
                 })
                 .collect(),
@@ -439,7 +536,9 @@ impl Document {
     fn into_scenario(self) -> Result<Scenario, String> {
         let pair32 = |d: [f64; 2]| [f32_radians_from_arcsec(d[0]), f32_radians_from_arcsec(d[1])];
         let mut wfs = Vec::with_capacity(self.wfs.len());
-        for (i, w) in self.wfs.into_iter().enumerate() {
+        let mut rows = Vec::with_capacity(self.wfs.len());
+        for (i, mut w) in self.wfs.into_iter().enumerate() {
+            rows.push(w.active.take());
             let guide_star = match (w.guide_star, w.height) {
                 (GuideStarKind::Laser, Some(height)) => GuideStar::Laser { height },
                 (GuideStarKind::Laser, None) => {
@@ -525,34 +624,34 @@ impl Document {
             (Some(_), Some(_)) => return Err("solver: give exactly one of alpha_scale and alpha, not both".into()),
             (None, None) => return Err("solver: give one of alpha_scale (times the physical default) or alpha".into()),
         };
-        Ok(Scenario {
-            reconstructor: Preset {
-                telescope: Telescope { diameter: self.telescope.diameter, obstruction: self.telescope.obstruction },
-                wfs,
-                layers: self
-                    .layers
-                    .into_iter()
-                    .map(|l| Layer { height: l.height, cn2_fraction: l.cn2_fraction, size: l.size, spacing: l.spacing })
-                    .collect(),
-                dms: self
-                    .dms
-                    .into_iter()
-                    .map(|d| Dm { height: d.height, actuators: d.actuators, pitch: d.pitch })
-                    .collect(),
-                mode,
-                basis: Basis { wavelet: s.wavelet.0, levels: s.levels.0 },
-                solver: Solver { iterations: s.iterations, regularization, r0: s.r0 },
-                control: Control {
-                    loop_mode: match self.control.loop_mode {
-                        LoopDoc::Closed => LoopMode::Closed,
-                        LoopDoc::Open => LoopMode::Open,
-                    },
-                    gain: self.control.gain,
-                    remove_piston: self.control.remove_piston,
-                    leak: self.control.leak,
+        let mut reconstructor = Preset {
+            telescope: Telescope { diameter: self.telescope.diameter, obstruction: self.telescope.obstruction },
+            wfs,
+            layers: self
+                .layers
+                .into_iter()
+                .map(|l| Layer { height: l.height, cn2_fraction: l.cn2_fraction, size: l.size, spacing: l.spacing })
+                .collect(),
+            dms: self
+                .dms
+                .into_iter()
+                .map(|d| Dm { height: d.height, actuators: d.actuators, pitch: d.pitch })
+                .collect(),
+            mode,
+            basis: Basis { wavelet: s.wavelet.0, levels: s.levels.0 },
+            solver: Solver { iterations: s.iterations, regularization, r0: s.r0 },
+            control: Control {
+                loop_mode: match self.control.loop_mode {
+                    LoopDoc::Closed => LoopMode::Closed,
+                    LoopDoc::Open => LoopMode::Open,
                 },
+                gain: self.control.gain,
+                remove_piston: self.control.remove_piston,
+                leak: self.control.leak,
             },
-            simulation: self.simulation,
-        })
+            subaperture_masks: None,
+        };
+        reconstructor.subaperture_masks = given_masks(&reconstructor, &rows)?;
+        Ok(Scenario { reconstructor, simulation: self.simulation })
     }
 }

@@ -497,6 +497,7 @@ fn file_key(field: &fewha_core::Field, p: &Preset) -> String {
         ("wfs", "direction") => "direction_arcsec",
         ("wfs", "guide_star.height") => "height",
         ("wfs", "elongation.spot_size") => "elongation.spot_size_arcsec",
+        ("wfs", "subaperture_mask") => "active",
         ("mode", "directions") => "directions_arcsec",
         ("mode", "direction") => "direction_arcsec",
         ("mode", "iterations") => "fit_iterations",
@@ -512,6 +513,8 @@ fn file_key(field: &fewha_core::Field, p: &Preset) -> String {
         ("basis", name, _) => format!("solver.{name}"),
         (section, "list", None) | (section @ "layers", "cn2_fraction", None) => section.into(),
         ("layout", _, _) => "layers".into(),
+        // The core's all-sensor mask is the [[wfs]] tables' `active` rows.
+        ("config", "subaperture_masks", _) => "wfs.active".into(),
         ("mode", _, Some(i)) => format!("mode.{name}[{}]", i + 1),
         (section, _, Some(i)) => key(section, i, name),
         (section, _, None) => format!("{section}.{name}"),

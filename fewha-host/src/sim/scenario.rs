@@ -57,6 +57,10 @@ pub struct Preset {
     pub solver: Solver,
     /// Control.
     pub control: Control,
+    /// The active-subaperture masks the caller gives (`fewha_core::Config::subaperture_masks`:
+    /// every sensor's `n_s^2` values, 1 = active), for example a host simulator's valid
+    /// subapertures; `None` measures them from the pupil.
+    pub subaperture_masks: Option<Vec<u8>>,
 }
 
 /// The AO mode of a preset, owning its direction lists (lent to [`fewha_core::Mode`]).
@@ -85,9 +89,19 @@ pub struct LeastSquaresFit {
 
 impl Preset {
     /// The reconstructor's active-subaperture masks, `n_s^2` per sensor (1: its slopes are
-    /// used), from the same illumination measurement the plan makes
+    /// used): the given ones, else from the same illumination measurement the plan makes
     /// (`Wfs::active_subapertures`), without building a plan.
     pub fn active_masks(&self) -> Vec<Vec<u8>> {
+        if let Some(given) = &self.subaperture_masks {
+            let cfg = self.config();
+            return (0..self.wfs.len()).map(|g| cfg.subaperture_mask_of(given, g).to_vec()).collect();
+        }
+        self.measured_masks()
+    }
+
+    /// The masks the pupil gives (each sensor's `illumination_threshold`), whether or not
+    /// masks are given.
+    pub fn measured_masks(&self) -> Vec<Vec<u8>> {
         self.wfs
             .iter()
             .map(|w| {
@@ -120,6 +134,7 @@ impl Preset {
             basis: self.basis,
             solver: self.solver,
             control: self.control,
+            subaperture_masks: self.subaperture_masks.as_deref(),
         }
     }
 }

@@ -45,8 +45,15 @@ class Scenario:
     @staticmethod
     def from_toml(text: str) -> "Scenario":
         """A scenario from TOML text."""
+    @staticmethod
+    def from_dict(values: dict[str, Any]) -> "Scenario":
+        """A scenario from Python values: the file's tables and keys as a dict (numbers,
+        strings, booleans, lists, numpy arrays), read and checked exactly as the file is;
+        without "simulation", the reconstructor alone with the default simulation settings."""
     def to_toml(self) -> str:
         """The scenario as TOML."""
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as a dict of the file's tables and keys (``from_dict`` reads it back)."""
     @property
     def name(self) -> str:
         """The preset name or the file it came from."""
@@ -110,6 +117,12 @@ class Reconstructor:
         """Builds the plan and a zero state; ``executor`` is "serial", "threads" (``threads``
         threads, all cores by default) or "gpu" (a build with the ``gpu`` feature; otherwise
         ``DeviceError``)."""
+    def mirror_slopes(self, commands: npt.ArrayLike) -> npt.NDArray[np.float32]:
+        """The forward model of the mirrors: the slopes (nm) the commands (nm) give,
+        ``Gamma P^DM a`` (the term the closed-loop step adds to the measured slopes)."""
+    def interaction_matrix(self, mirror: Optional[int] = None) -> npt.NDArray[np.float32]:
+        """fewha's interaction matrix of one mirror (all when None): (slope_count,
+        actuators), one column per 1 nm actuator poke."""
     def step(self, slopes: npt.ArrayLike, *, convert: bool = False) -> StepResult:
         """One time step (slopes in nm; float32 is read in place, another dtype converted with
         a warning unless ``convert``). The GIL is released while it computes."""

@@ -28,27 +28,21 @@ pub fn illuminate(
     scale: &mut [f32],
 ) -> u32 {
     illuminate_cells(telescope, wfs, illuminated);
-    match given {
-        None => activate(wfs, illuminated, active, scale),
-        Some(given) => {
-            light_given(wfs, given, illuminated);
-            activate_given(wfs, given, illuminated, active, scale)
-        }
+    if let Some(given) = given {
+        light_given(wfs, given, illuminated);
     }
+    activate(wfs, given, illuminated, active, scale)
 }
 
 /// Lights every cell of a given active subaperture that has none lit.
 fn light_given(wfs: &Wfs, given: &[u8], illuminated: &mut [u8]) {
     let ns = wfs.subapertures as usize;
     let k = wfs.nodes_per_subaperture as usize;
-    let nf = ns * k;
-    let cell = |si: usize, sj: usize, a: usize, b: usize| (si * k + a) * nf + sj * k + b;
     for (s, _) in given.iter().enumerate().filter(|(_, v)| **v != 0) {
-        let (si, sj) = (s / ns, s % ns);
-        let lit = (0..k * k).any(|c| illuminated.get(cell(si, sj, c / k, c % k)).is_some_and(|v| *v != 0));
-        if !lit {
-            for c in 0..k * k {
-                if let Some(v) = illuminated.get_mut(cell(si, sj, c / k, c % k)) {
+        let cells = || subaperture_cells(ns, k, s);
+        if !cells().any(|c| illuminated.get(c).is_some_and(|v| *v != 0)) {
+            for c in cells() {
+                if let Some(v) = illuminated.get_mut(c) {
                     *v = 1;
                 }
             }
@@ -56,28 +50,11 @@ fn light_given(wfs: &Wfs, given: &[u8], illuminated: &mut [u8]) {
     }
 }
 
-/// [`activate`] for a given mask: active where `given` is, the slope scale from the lit
-/// cells as always.
-fn activate_given(wfs: &Wfs, given: &[u8], illuminated: &[u8], active: &mut [u8], scale: &mut [f32]) -> u32 {
-    let ns = wfs.subapertures as usize;
-    let k = wfs.nodes_per_subaperture as usize;
-    let nf = ns * k;
-    let mut count = 0u32;
-    for (s, &wanted) in given.iter().enumerate().take(ns * ns) {
-        let (si, sj) = (s / ns, s % ns);
-        let cells: usize = (0..k * k)
-            .map(|c| illuminated.get((si * k + c / k) * nf + sj * k + c % k).copied().unwrap_or(0) as usize)
-            .sum();
-        let is_active = wanted != 0 && cells > 0;
-        if let Some(a) = active.get_mut(s) {
-            *a = u8::from(is_active);
-        }
-        if let Some(v) = scale.get_mut(s) {
-            *v = if is_active { (k as f64 / cells as f64) as f32 } else { 0.0 };
-        }
-        count += u32::from(is_active);
-    }
-    count
+/// The fine-cell indices of subaperture `s` (row-major over the `n_s x n_s` subapertures) in
+/// the `(k n_s)^2` cell mask, row by row.
+fn subaperture_cells(ns: usize, k: usize, s: usize) -> impl Iterator<Item = usize> {
+    let (si, sj, nf) = (s / ns, s % ns, ns * k);
+    (0..k * k).map(move |c| (si * k + c / k) * nf + sj * k + c % k)
 }
 
 /// Fills the fine-cell mask ((k n_s)^2 elements): 1 where at least the threshold of the cell
@@ -117,31 +94,28 @@ fn illuminate_cells(telescope: &Telescope, wfs: &Wfs, illuminated: &mut [u8]) {
 }
 
 /// Fills the active mask (n_s^2) and, where `scale` has room, the slope scales from the
-/// fine-cell mask; returns the number of active subapertures.
-fn activate(wfs: &Wfs, illuminated: &[u8], active: &mut [u8], scale: &mut [f32]) -> u32 {
+/// fine-cell mask; returns the number of active subapertures. A subaperture is active when
+/// its lit cells cover the threshold of it, or, with `given`, when the given mask says so
+/// (and a cell is lit, which [`light_given`] ensured).
+fn activate(wfs: &Wfs, given: Option<&[u8]>, illuminated: &[u8], active: &mut [u8], scale: &mut [f32]) -> u32 {
     let ns = wfs.subapertures as usize;
     let k = wfs.nodes_per_subaperture as usize;
-    let nf = ns * k;
     let threshold = wfs.illumination_threshold as f64;
     let mut count = 0u32;
-    for si in 0..ns {
-        for sj in 0..ns {
-            let mut cells = 0usize;
-            for a in 0..k {
-                for b in 0..k {
-                    cells += illuminated.get((si * k + a) * nf + sj * k + b).copied().unwrap_or(0) as usize;
-                }
-            }
-            let s = si * ns + sj;
-            let is_active = cells > 0 && cells as f64 >= threshold * (k * k) as f64;
-            if let Some(a) = active.get_mut(s) {
-                *a = u8::from(is_active);
-            }
-            if let Some(v) = scale.get_mut(s) {
-                *v = if is_active { (k as f64 / cells as f64) as f32 } else { 0.0 };
-            }
-            count += u32::from(is_active);
+    for s in 0..ns * ns {
+        let cells: usize = subaperture_cells(ns, k, s).map(|c| illuminated.get(c).copied().unwrap_or(0) as usize).sum();
+        let wanted = match given {
+            None => cells as f64 >= threshold * (k * k) as f64,
+            Some(given) => given.get(s).is_some_and(|v| *v != 0),
+        };
+        let is_active = cells > 0 && wanted;
+        if let Some(a) = active.get_mut(s) {
+            *a = u8::from(is_active);
         }
+        if let Some(v) = scale.get_mut(s) {
+            *v = if is_active { (k as f64 / cells as f64) as f32 } else { 0.0 };
+        }
+        count += u32::from(is_active);
     }
     count
 }
@@ -175,6 +149,6 @@ impl Wfs {
             return Err(Error::BufferLength { buffer: "scratch", expected: cells, found: scratch.len() });
         };
         illuminate_cells(telescope, self, scratch);
-        Ok(activate(self, scratch, active, &mut []))
+        Ok(activate(self, None, scratch, active, &mut []))
     }
 }

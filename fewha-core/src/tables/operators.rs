@@ -21,6 +21,30 @@ fn outside(source: Grid, target: Target) -> impl Fn(interpolation::OutsideGrid) 
     move |e| Error::FootprintOutsideGrid { source, target, extent: e.extent as f32, limit: e.limit as f32 }
 }
 
+/// Builds the tables from every layer and every mirror to one target grid (a sensor's nodes,
+/// a fit direction's pupil points) with `build(offset, axes, edge)`: `geometry(height,
+/// source_n, source_spacing)` is the target's pair of axes seen at that height, `offsets`
+/// the tables' offsets of layer l and of mirror m. A layer must hold the target's footprint
+/// (the error names both); mirrors are finite: beyond their influence they correct nothing.
+fn from_layers_and_mirrors(
+    config: &Config,
+    target: Target,
+    geometry: impl Fn(f64, usize, f64) -> [AxisGeometry; 2],
+    offsets: (impl Fn(usize) -> usize, impl Fn(usize) -> usize),
+    build: &mut impl FnMut(usize, [AxisGeometry; 2], Edge) -> Result<(), interpolation::OutsideGrid>,
+) -> Result<(), Error> {
+    let (layer_offset, dm_offset) = offsets;
+    for (l, layer) in config.layers.iter().enumerate() {
+        let axes = geometry(layer.height as f64, layer.size as usize, layer.spacing as f64);
+        build(layer_offset(l), axes, Edge::Inside).map_err(outside(Grid::Layer(l), target))?;
+    }
+    for (m, dm) in config.dms.iter().enumerate() {
+        let axes = geometry(dm.height as f64, dm.actuators as usize, dm.pitch as f64);
+        let _outside_is_zero = build(dm_offset(m), axes, Edge::ZeroOutside);
+    }
+    Ok(())
+}
+
 /// The immutable operator tables of a validated configuration.
 #[derive(Clone, Copy, Debug)]
 pub struct Operators<'a> {
@@ -116,16 +140,8 @@ impl<'a> Operators<'a> {
                     (source_n, source_spacing),
                 )
             };
-            for (l, layer) in config.layers.iter().enumerate() {
-                let geometry = sensor_axes(layer.height as f64, layer.size as usize, layer.spacing as f64);
-                build(axes.wfs_layer(config, g, l), geometry, Edge::Inside)
-                    .map_err(outside(Grid::Layer(l), Target::Wfs(g)))?;
-            }
-            for (m, dm) in config.dms.iter().enumerate() {
-                let geometry = sensor_axes(dm.height as f64, dm.actuators as usize, dm.pitch as f64);
-                // Mirrors are finite: beyond their influence they correct nothing.
-                let _outside_is_zero = build(axes.wfs_dm(config, g, m), geometry, Edge::ZeroOutside);
-            }
+            let offsets = (|l| axes.wfs_layer(config, g, l), |m| axes.wfs_dm(config, g, m));
+            from_layers_and_mirrors(config, Target::Wfs(g), sensor_axes, offsets, &mut build)?;
         }
         for (m, dm) in config.dms.iter().enumerate() {
             let direction = config.fit_direction(m);
@@ -153,15 +169,8 @@ impl<'a> Operators<'a> {
                     (source_n, source_spacing),
                 )
             };
-            for (l, layer) in config.layers.iter().enumerate() {
-                let geometry = pupil_axes(layer.height as f64, layer.size as usize, layer.spacing as f64);
-                build(axes.direction_layer(config, t, l), geometry, Edge::Inside)
-                    .map_err(outside(Grid::Layer(l), Target::FitDirection(t)))?;
-            }
-            for (m, dm) in config.dms.iter().enumerate() {
-                let geometry = pupil_axes(dm.height as f64, dm.actuators as usize, dm.pitch as f64);
-                let _outside_is_zero = build(axes.direction_dm(config, t, m), geometry, Edge::ZeroOutside);
-            }
+            let offsets = (|l| axes.direction_layer(config, t, l), |m| axes.direction_dm(config, t, m));
+            from_layers_and_mirrors(config, Target::FitDirection(t), pupil_axes, offsets, &mut build)?;
         }
         Ok(())
     }

@@ -52,6 +52,7 @@ pub const CONFIG: Config<'static> = Config {
     solver: Solver::new(4),
     control: Control::closed(0.5),
     subaperture_masks: None,
+    noise_covariances: None,
 };
 
 const MAORY_LGS: f32 = 90_000.0;
@@ -98,6 +99,7 @@ pub const MAORY: Config<'static> = Config {
     solver: Solver { iterations: 4, regularization: Regularization::Physical { scale: 32.0 }, r0: 0.157 },
     control: Control::closed(0.4),
     subaperture_masks: None,
+    noise_covariances: None,
 };
 
 /// Steps of the MAORY sequence (from [`SlopeSequence::new`]`(`[`SEED`]`)`).

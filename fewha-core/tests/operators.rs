@@ -284,6 +284,7 @@ proptest! {
             solver: Solver { iterations: 4, regularization: Regularization::Physical { scale: 1.0 }, r0: 0.157 },
             control: Control::closed(0.5),
             subaperture_masks: None,
+            noise_covariances: None,
         };
         let layout = Layout::new(&config).expect("layout");
         let (mut f, mut u, mut b) = (vec![0.0; layout.plan_f32_len()], vec![0; layout.plan_u32_len()], vec![0; layout.plan_u8_len()]);

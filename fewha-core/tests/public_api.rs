@@ -234,6 +234,84 @@ fn given_masks_are_validated() {
     assert_eq!(Config { subaperture_masks: Some(good.leak()), ..CONFIG }.validate(), Ok(()));
 }
 
+/// The reference configuration with round spots (no elongation model), leaked for `'static`.
+fn round_spots() -> Config<'static> {
+    let wfs: Vec<_> = CONFIG.wfs.iter().map(|w| fewha_core::Wfs { elongation: None, ..*w }).collect();
+    Config { wfs: wfs.leak(), ..CONFIG }
+}
+
+/// `noise_sigma^2 I` on every subaperture, scaled by `scale(g)` per sensor.
+fn round_covariances(cfg: &Config, scale: impl Fn(usize) -> f32) -> Vec<f32> {
+    let mut all = Vec::new();
+    for (g, w) in cfg.wfs.iter().enumerate() {
+        let v = scale(g) * w.noise_sigma * w.noise_sigma;
+        let n = w.subapertures as usize * w.subapertures as usize;
+        all.extend((0..n).flat_map(|_| [v, 0.0, v]));
+    }
+    all
+}
+
+#[test]
+fn given_covariances_weigh_per_subaperture() {
+    let cfg = round_spots();
+    // sigma^2 I given: the same weights as the round model, to rounding (another path).
+    let same = Config { noise_covariances: Some(round_covariances(&cfg, |_| 1.0).leak()), ..cfg };
+    let round = run_bits(cfg, 4, &[]);
+    let given = run_bits(same, 4, &[]);
+    let worst = round
+        .iter()
+        .flatten()
+        .zip(given.iter().flatten())
+        .map(|(a, b)| (f32::from_bits(*a) - f32::from_bits(*b)).abs())
+        .fold(0.0, f32::max);
+    let size = round.iter().flatten().map(|a| f32::from_bits(*a).abs()).fold(0.0, f32::max);
+    assert!(worst <= 1e-4 * size, "sigma^2 I given moved the commands by {worst} of {size}");
+    // Four times the variance on sensor 0 is noise_sigma doubled there.
+    let quieter =
+        Config { noise_covariances: Some(round_covariances(&cfg, |g| if g == 0 { 4.0 } else { 1.0 }).leak()), ..cfg };
+    let mut doubled: Vec<_> = cfg.wfs.to_vec();
+    doubled[0].noise_sigma *= 2.0;
+    let doubled = run_bits(Config { wfs: doubled.leak(), ..cfg }, 4, &[]);
+    let quieter = run_bits(quieter, 4, &[]);
+    let worst = doubled
+        .iter()
+        .flatten()
+        .zip(quieter.iter().flatten())
+        .map(|(a, b)| (f32::from_bits(*a) - f32::from_bits(*b)).abs())
+        .fold(0.0, f32::max);
+    assert!(worst <= 1e-4 * size, "4 sigma^2 given differs from 2 sigma by {worst}");
+    assert_ne!(quieter, round);
+}
+
+#[test]
+fn given_covariances_are_validated() {
+    let cfg = round_spots();
+    let field = |c: Config| match c.validate() {
+        Err(Error::InvalidParameter { field, .. }) => format!("{field}"),
+        other => panic!("accepted: {other:?}"),
+    };
+    let good = round_covariances(&cfg, |_| 1.0);
+    assert_eq!(Config { noise_covariances: Some(good.clone().leak()), ..cfg }.validate(), Ok(()));
+    assert_eq!(field(Config { noise_covariances: Some(good[3..].to_vec().leak()), ..cfg }), "config.noise_covariances");
+    for bad in [[1.0, 2.0, 1.0], [-1.0, 0.0, 1.0], [f32::NAN, 0.0, 1.0], [1.0, 0.0, 0.0]] {
+        let mut c = good.clone();
+        c[..3].copy_from_slice(&bad);
+        assert_eq!(field(Config { noise_covariances: Some(c.leak()), ..cfg }), "wfs[0].noise_covariance", "{bad:?}");
+    }
+    // A subaperture the given mask leaves out is not read.
+    let mut masks = measured_masks(&cfg);
+    let s = masks.iter().position(|&v| v == 1).expect("an active subaperture");
+    masks[s] = 0;
+    let mut c = good.clone();
+    c[3 * s] = f32::NAN;
+    let masked = Config { subaperture_masks: Some(masks.leak()), noise_covariances: Some(c.leak()), ..cfg };
+    assert_eq!(masked.validate(), Ok(()));
+    // Not together with an elongation model.
+    let elongated = CONFIG.wfs.iter().position(|w| w.elongation.is_some()).expect("an elongated sensor");
+    let both = Config { noise_covariances: Some(good.leak()), ..CONFIG };
+    assert_eq!(field(both), format!("wfs[{elongated}].noise_covariance"));
+}
+
 /// The forward model is the one the closed-loop step uses: the right-hand side of the
 /// measured slopes through a^(-1) is, bit for bit, the open-loop right-hand side of the
 /// measured slopes plus `mirror_slopes(a^(-1))`.

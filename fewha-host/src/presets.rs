@@ -163,6 +163,7 @@ pub fn ltao_small() -> Scenario {
             solver: Solver::new(4),
             control: Control::closed(0.5),
             subaperture_masks: None,
+            noise_covariances: None,
         },
         // The base settings: 300 steps on the three-layer atmosphere, on axis in K.
         simulation: Simulation::default(),
@@ -304,6 +305,7 @@ pub fn maory_sized(layers: usize, iterations: u32, lgs_subapertures: u32) -> Pre
         solver: Solver::new(iterations),
         control: Control::closed(0.4),
         subaperture_masks: None,
+        noise_covariances: None,
     }
 }
 

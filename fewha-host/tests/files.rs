@@ -116,6 +116,51 @@ fn given_subaperture_masks_round_trip_and_are_checked() {
     assert!(e.contains("wfs[1].active") && e.contains("no active subaperture"), "{e}");
 }
 
+#[test]
+fn given_noise_covariances_round_trip_and_are_checked() {
+    let mut s = scenario("ltao-small").unwrap();
+    let wfs = s.reconstructor.wfs.clone();
+    let mut all = Vec::new();
+    for (g, w) in wfs.iter().enumerate() {
+        let n = w.subapertures as usize * w.subapertures as usize;
+        all.extend((0..n).flat_map(|i| [(g + 1) as f32 * 0.5 + i as f32 * 0.01, 0.125, 2.0]));
+    }
+    s.reconstructor.noise_covariances = Some(all.clone());
+    let text = to_toml(&s);
+    assert!(text.contains("noise_covariance = [["), "{text}");
+    let back = from_toml(&text).unwrap_or_else(|e| panic!("{e}"));
+    assert!(back == s);
+    // Rows of triples (a numpy (n_s, n_s, 3) array's tolist()) read the same.
+    let mut table = to_table(&s);
+    let ns = wfs[0].subapertures as usize;
+    let rows: Vec<toml::Value> = all[..3 * ns * ns]
+        .chunks(3 * ns)
+        .map(|row| {
+            toml::Value::Array(
+                row.chunks(3)
+                    .map(|t| toml::Value::Array(t.iter().map(|&v| toml::Value::Float(v as f64)).collect()))
+                    .collect(),
+            )
+        })
+        .collect();
+    table["wfs"][0]["noise_covariance"] = toml::Value::Array(rows);
+    assert!(from_table(&table).unwrap() == s);
+    // A sensor without them is weighted by its noise_sigma: sigma^2 on both axes.
+    table["wfs"][1].as_table_mut().unwrap().remove("noise_covariance");
+    let partial = from_table(&table).unwrap();
+    let sigma2 = wfs[1].noise_sigma * wfs[1].noise_sigma;
+    let pc = partial.reconstructor.config();
+    let second = pc.noise_covariance_of(partial.reconstructor.noise_covariances.as_ref().unwrap(), 1);
+    assert_eq!(&second[..3], &[sigma2, 0.0, sigma2]);
+    // Wrong length or values name the key.
+    let one = toml::Value::Array(vec![toml::Value::Array(vec![1.0.into(), 0.0.into(), 1.0.into()])]);
+    table["wfs"][1].as_table_mut().unwrap().insert("noise_covariance".into(), one);
+    let e = from_table(&table).err().expect("refused").to_string();
+    assert!(e.contains("wfs[2].noise_covariance") && e.contains("triples"), "{e}");
+    let e = toml_error(&text.replacen("noise_covariance = [[0.5,", "noise_covariance = [[-0.5,", 1));
+    assert!(e.contains("wfs[1].noise_covariance") && e.contains("positive definite"), "{e}");
+}
+
 /// The variants round-trip through `parse` (the schema, without the range checks: the MOAO
 /// directions here do not match the mirrors, which `from_toml` refuses).
 #[test]

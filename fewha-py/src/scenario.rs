@@ -154,9 +154,11 @@ impl Scenario {
     /// "natural"), `direction_arcsec` (x, y), `height_m` (None for a natural star),
     /// `subapertures` (n_s across), `active` (n_s x n_s bool array: the subapertures the
     /// reconstructor uses; the others are never read), `slope_offset` and `slope_count` (its
-    /// slice of the slope vector), `noise_sigma_nm`, `tip_tilt_blind`, `elongated`. `active`
-    /// is the given mask where the scenario gives one (`[[wfs]]`'s `active` rows, or a numpy
-    /// mask in `from_dict`), else the pupil's.
+    /// slice of the slope vector), `noise_sigma_nm`, `noise_covariance_nm2` (n_s x n_s x 3
+    /// float32 array of `[c_xx, c_xy, c_yy]` per subaperture where the scenario gives them,
+    /// else None: the weight is `noise_sigma_nm`), `tip_tilt_blind`, `elongated`. `active` is
+    /// the given mask where the scenario gives one (`[[wfs]]`'s `active` rows, or a numpy mask
+    /// in `from_dict`), else the pupil's.
     #[getter]
     fn sensors<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
         let preset = &self.inner.reconstructor;
@@ -179,6 +181,13 @@ impl Scenario {
             d.set_item("slope_offset", cfg.slope_offset(g))?;
             d.set_item("slope_count", w.slope_len())?;
             d.set_item("noise_sigma_nm", w.noise_sigma)?;
+            match &preset.noise_covariances {
+                Some(all) => {
+                    let own = cfg.noise_covariance_of(all, g).to_vec();
+                    d.set_item("noise_covariance_nm2", PyArray1::from_vec(py, own).reshape([n, n, 3])?)?
+                }
+                None => d.set_item("noise_covariance_nm2", py.None())?,
+            }
             d.set_item("tip_tilt_blind", w.tip_tilt_blind)?;
             d.set_item("elongated", w.elongation.is_some())?;
             list.append(d)?;

@@ -23,6 +23,7 @@ pub fn small_mcao() -> Preset {
         solver: Solver { iterations: 4, regularization: Regularization::Physical { scale: 1.0 }, r0: 0.157 },
         control: Control::closed(0.5),
         subaperture_masks: None,
+        noise_covariances: None,
     }
 }
 
@@ -45,6 +46,26 @@ pub fn small_mcao_elongated_projected() -> Preset {
     for e in p.wfs.iter_mut().filter_map(|w| w.elongation.as_mut()) {
         e.weight = fewha_core::ElongatedWeight::Projected;
     }
+    p
+}
+
+/// [`small_mcao`] with given per-subaperture noise covariances (`Config::noise_covariances`):
+/// on each sensor, variances that grow across the pupil (1 to 4 times `noise_sigma^2` in x,
+/// 0.5 to 2 times in y) and a correlation of up to 0.6, as a host's calibrated noise has.
+pub fn small_mcao_given_noise() -> Preset {
+    let mut p = small_mcao();
+    let mut all = Vec::new();
+    for w in &p.wfs {
+        let ns = w.subapertures as usize;
+        let v = w.noise_sigma * w.noise_sigma;
+        for s in 0..ns * ns {
+            let (x, y) = ((s % ns) as f32 / ns as f32, (s / ns) as f32 / ns as f32);
+            let (xx, yy) = (v * (1.0 + 3.0 * x), v * (0.5 + 1.5 * y));
+            let rho = 0.6 * (x - y);
+            all.extend([xx, rho * (xx * yy).sqrt(), yy]);
+        }
+    }
+    p.noise_covariances = Some(all);
     p
 }
 

@@ -59,10 +59,32 @@ pub fn elongated_covariance(telescope: &Telescope, wfs: &Wfs, s: usize) -> nalge
 /// with its tip-tilt of unbounded variance, the limit `B - B T (T^T B T)^-1 T^T B`, T the two
 /// tip-tilt columns (ones on the active x slopes, ones on the active y slopes).
 pub fn noise_of(telescope: &Telescope, wfs: &Wfs, active: &[u8]) -> DMatrix<f64> {
+    noise_from(wfs, active, |s| elongated_covariance(telescope, wfs, s))
+}
+
+/// `C^-1` of sensor `g` of `cfg`: [`noise_of`], or with the given covariances
+/// (`Config::noise_covariances`, each block `[c_xx, c_xy, c_yy]` widened to f64) in place of
+/// the physical ones.
+pub fn noise_of_config(cfg: &fewha_core::Config, g: usize, active: &[u8]) -> DMatrix<f64> {
+    let wfs = &cfg.wfs[g];
+    match cfg.noise_covariances {
+        Some(all) => {
+            let own = cfg.noise_covariance_of(all, g);
+            noise_from(wfs, active, |s| {
+                let [xx, xy, yy] = [own[3 * s] as f64, own[3 * s + 1] as f64, own[3 * s + 2] as f64];
+                nalgebra::Matrix2::new(xx, xy, xy, yy)
+            })
+        }
+        None => noise_of(&cfg.telescope, wfs, active),
+    }
+}
+
+/// `C^-1` from each active subaperture's 2 x 2 covariance `covariance(s)`.
+fn noise_from(wfs: &Wfs, active: &[u8], covariance: impl Fn(usize) -> nalgebra::Matrix2<f64>) -> DMatrix<f64> {
     let n = active.len();
     let mut b = DMatrix::zeros(2 * n, 2 * n);
     for s in (0..n).filter(|s| active[*s] != 0) {
-        let inverse = elongated_covariance(telescope, wfs, s).try_inverse().expect("SPD covariance");
+        let inverse = covariance(s).try_inverse().expect("SPD covariance");
         for (i, j) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
             b[(i * n + s, j * n + s)] = inverse[(i, j)];
         }
@@ -154,7 +176,7 @@ impl DenseSystem {
         }
         let mut noise = DMatrix::zeros(n_slopes, n_slopes);
         for (g, wfs) in cfg.wfs.iter().enumerate() {
-            let block = noise_of(&cfg.telescope, wfs, plan.operators().active(g));
+            let block = noise_of_config(cfg, g, plan.operators().active(g));
             let o = cfg.slope_offset(g);
             noise.view_mut((o, o), (block.nrows(), block.ncols())).copy_from(&block);
         }

@@ -2,13 +2,15 @@
 //! positive definite and are the inverses of the covariances the physics gives (dense f64
 //! oracle), the core's `C^-1` equals the dense MAP weight `B - B T (T^T B T)^-1 T^T B` (blind to
 //! tip-tilt), and the simulation's elongated noise
-//! has that covariance.
+//! has that covariance. Given per-subaperture covariances (`Config::noise_covariances`, a
+//! host's calibrated noise) take the same path: the core's weight equals the dense one built
+//! from them.
 
 use fewha_core::Wfs;
 use fewha_host::sim::sensors::SensorModel;
 use fewha_host::storage::Storage;
 use fewha_tests::configs::{small_mcao_elongated, Rng};
-use fewha_tests::dense::{elongated_covariance, noise_of, relative_error, widen};
+use fewha_tests::dense::{elongated_covariance, noise_of_config, relative_error, widen};
 use nalgebra::{DVector, Matrix2};
 use rand::SeedableRng;
 
@@ -55,6 +57,11 @@ fn the_projected_weight_equals_the_dense_p_b_p() {
     check_against_dense(fewha_tests::configs::small_mcao_elongated_projected());
 }
 
+#[test]
+fn given_covariances_weigh_as_the_dense_map_weight() {
+    check_against_dense(fewha_tests::configs::small_mcao_given_noise());
+}
+
 fn check_against_dense(preset: fewha_host::presets::Preset) {
     let cfg = preset.config();
     let mut storage = Storage::new(&cfg).expect("layout");
@@ -66,11 +73,12 @@ fn check_against_dense(preset: fewha_host::presets::Preset) {
         let mut applied = slopes.clone();
         let mut partials = vec![0.0f32; 2 * fewha_core::internals::reduce::block_count(wfs.slope_len() / 2)];
         noise.apply(&mut applied, &mut partials);
-        let dense = noise_of(&cfg.telescope, wfs, noise.active) * DVector::from_vec(widen(&slopes));
+        assert!(!noise.blocks.is_empty(), "WFS {g} should weigh by blocks");
+        let dense = noise_of_config(&cfg, g, noise.active) * DVector::from_vec(widen(&slopes));
         let e = relative_error(&widen(&applied), dense.as_slice());
         println!("WFS {g}: relative error {e:.2e}");
         assert!(e < 1e-5, "WFS {g}: C^-1 s differs from the dense MAP weight: {e}");
-        let m = noise_of(&cfg.telescope, wfs, noise.active);
+        let m = noise_of_config(&cfg, g, noise.active);
         assert!((&m - m.transpose()).norm() <= 1e-12 * m.norm(), "the weight is symmetric");
         if wfs.tip_tilt_blind {
             // Blind to tip-tilt: C^-1 T = 0 (dense), and the core's weight of a pure tip-tilt

@@ -118,6 +118,9 @@ fn energy_errors(mut preset: Preset, iterations: &[u32]) -> (DenseSystem, nalgeb
     for w in preset.wfs.iter_mut() {
         w.noise_sigma *= 30.0; // 30 nm on the LGS, 15 nm on the NGS: a realistic SNR
     }
+    for c in preset.noise_covariances.iter_mut().flatten() {
+        *c *= 900.0; // the same SNR for given covariances
+    }
     let mut storage = Storage::new(&preset.config()).expect("layout");
     let r = storage.build(preset.config()).expect("plan");
     let dense = DenseSystem::assemble(r.plan());
@@ -203,6 +206,16 @@ fn warm_restart_keeps_the_carried_residual_close_to_the_true_one() {
     }
     println!("60 warm steps: max ||r - (b - M c)|| / ||b|| = {worst:.2e}");
     assert!(worst < 1e-4, "carried residual drifted: {worst}");
+}
+
+/// Given per-subaperture noise covariances: the step converges to the dense direct solution
+/// of the system they weight (printed: the energy-norm errors after 4, 50, 400 and 800
+/// iterations; as with elongation, the weights J^-1 does not see slow the tail).
+#[test]
+fn given_noise_covariances_converge_to_their_direct_solution() {
+    let (_, _, errors) = energy_errors(fewha_tests::configs::small_mcao_given_noise(), &[4, 50, 400, 800]);
+    let last = errors.last().copied().unwrap_or(f64::INFINITY);
+    assert!(last < 1e-2, "energy-norm error after 800 iterations: {last}");
 }
 
 /// Both weights of an elongated tip-tilt-blind sensor (the exact MAP weight and `Pi B Pi`)

@@ -38,6 +38,7 @@ fn reference_scenario() -> fewha_host::presets::Scenario {
         solver: CONFIG.solver,
         control: CONFIG.control,
         subaperture_masks: None,
+        noise_covariances: None,
     };
     let mut simulation = fewha_host::presets::ltao_small().simulation;
     // The layers the simulation makes must stay below the guide stars' height and inside the

@@ -453,6 +453,14 @@ pub struct Config<'a> {
     /// ([`Wfs::active_subapertures`]). A given active subaperture whose fine cells the pupil
     /// leaves all unlit is modelled as fully lit.
     pub subaperture_masks: Option<&'a [u8]>,
+    /// The slope-noise covariance of every subaperture, when the caller gives it (a host's
+    /// calibrated noise-equivalent angles, per subaperture): every sensor's `n_s^2` triples
+    /// `[c_xx, c_xy, c_yy]` in sensor order, row-major, in slope units squared. The
+    /// weighting is then the inverse of each 2 x 2 block (docs/design.md §3.3) instead of
+    /// `noise_sigma^-2` (a sensor with one of these must not also model an elongation).
+    /// Values of inactive subapertures are not read. `None` (the default) uses
+    /// `noise_sigma` and the elongation model.
+    pub noise_covariances: Option<&'a [f32]>,
 }
 
 impl Config<'_> {
@@ -475,6 +483,27 @@ impl Config<'_> {
         let offset: usize = self.wfs.iter().take(g).map(|w| w.subapertures as usize * w.subapertures as usize).sum();
         let n = self.wfs.get(g).map_or(0, |w| w.subapertures as usize * w.subapertures as usize);
         masks.get(offset..offset + n).unwrap_or(&[])
+    }
+
+    /// Total noise-covariance values, `3 n_s^2` per WFS (the length of
+    /// [`Config::noise_covariances`]).
+    pub const fn noise_covariance_len(&self) -> usize {
+        3 * self.subaperture_mask_len()
+    }
+
+    /// Sensor g's `3 n_s^2` triples of `covariances` (a [`Config::noise_covariances`] of the
+    /// right length), empty when it is too short.
+    pub fn noise_covariance_of<'m>(&self, covariances: &'m [f32], g: usize) -> &'m [f32] {
+        let offset: usize =
+            self.wfs.iter().take(g).map(|w| 3 * w.subapertures as usize * w.subapertures as usize).sum();
+        let n = self.wfs.get(g).map_or(0, |w| 3 * w.subapertures as usize * w.subapertures as usize);
+        covariances.get(offset..offset + n).unwrap_or(&[])
+    }
+
+    /// Whether sensor g's noise weight has per-subaperture 2 x 2 blocks (an elongation model
+    /// or given covariances).
+    pub const fn noise_blocks_of(&self, g: usize) -> bool {
+        self.wfs[g].elongation.is_some() || self.noise_covariances.is_some()
     }
 
     /// Total slope values, the concatenation over WFS of `2 n_s^2`.

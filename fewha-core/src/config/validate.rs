@@ -65,6 +65,7 @@ impl Config<'_> {
         self.validate_layers()?;
         self.validate_wfs()?;
         self.validate_subaperture_masks()?;
+        self.validate_noise_covariances()?;
         self.validate_dms()?;
         self.validate_mode()?;
         self.validate_solver()?;
@@ -138,6 +139,42 @@ impl Config<'_> {
         for g in 0..self.wfs.len() {
             if !self.subaperture_mask_of(masks, g).contains(&1) {
                 return Err(Error::invalid(Field::at("wfs", g, "subaperture_mask"), "has no active subaperture"));
+            }
+        }
+        Ok(())
+    }
+
+    /// Given noise covariances: `3 n_s^2` values for every sensor; each block finite,
+    /// positive definite with a finite f32 inverse (checked where the masks may make the
+    /// subaperture active: on every subaperture, since a measured mask is only known later);
+    /// no sensor that also models an elongation.
+    fn validate_noise_covariances(&self) -> Result<(), Error> {
+        let Some(covariances) = self.noise_covariances else {
+            return Ok(());
+        };
+        let field = Field::of("config", "noise_covariances");
+        if covariances.len() != self.noise_covariance_len() {
+            return Err(Error::invalid(field, "must hold 3 n_s^2 values [c_xx, c_xy, c_yy] for every sensor"));
+        }
+        for (g, w) in self.wfs.iter().enumerate() {
+            let own = Field::at("wfs", g, "noise_covariance");
+            if w.elongation.is_some() {
+                return Err(Error::invalid(
+                    own,
+                    "is given for a sensor that models an elongation: give one of the two",
+                ));
+            }
+            let mask = self.subaperture_masks.map(|m| self.subaperture_mask_of(m, g));
+            for (s, block) in self.noise_covariance_of(covariances, g).chunks_exact(3).enumerate() {
+                if mask.is_some_and(|m| m[s] == 0) {
+                    continue;
+                }
+                if crate::tables::elongation::invert_block(block).is_none() {
+                    return Err(Error::invalid(
+                        own,
+                        "every used subaperture's [c_xx, c_xy, c_yy] must be finite and positive definite, with a finite f32 inverse",
+                    ));
+                }
             }
         }
         Ok(())

@@ -30,13 +30,14 @@ crate::regions! {
 
 crate::regions! {
     /// The f32 tables of one WFS.
-    pub struct WfsTableRegions => WfsTables<f32>, "plan.wfs", (subapertures: usize, elongated: bool) {
+    pub struct WfsTableRegions => WfsTables<f32>, "plan.wfs", (subapertures: usize, blocks: bool) {
         /// The slope scale k / (illuminated cells) of each subaperture, 0 if inactive.
         subaperture_scale = subapertures,
         /// The 2 x 2 inverse noise covariance of each subaperture as `[a, b, c]`
         /// (`[[a, b], [b, c]]`), then `(T^T B T)^-1` as `[g00, g01, g11]` (the exact MAP
-        /// weight of a tip-tilt-blind sensor); empty for a round spot.
-        noise_blocks = if elongated { 3 * subapertures + 3 } else { 0 },
+        /// weight of a tip-tilt-blind sensor); empty for a round spot without given
+        /// covariances.
+        noise_blocks = if blocks { 3 * subapertures + 3 } else { 0 },
     }
 }
 
@@ -185,7 +186,7 @@ impl PlanLayout {
             let wfs = &cfg.wfs[g];
             let ns = wfs.subapertures as usize;
             let nf = wfs.fine_cells();
-            wfs_tables[g] = WfsTableRegions::take(&mut f, ns * ns, wfs.elongation.is_some());
+            wfs_tables[g] = WfsTableRegions::take(&mut f, ns * ns, cfg.noise_blocks_of(g));
             wfs_masks[g] = WfsMaskRegions::take(&mut b, ns * ns, nf * nf);
             g += 1;
         }

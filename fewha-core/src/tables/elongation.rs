@@ -17,6 +17,10 @@
 //! over the stored (f32) blocks so that the weight of [`crate::operators::noise`] is blind to
 //! exactly the tip-tilt of the blocks it applies, and inverted in f64 (zeros when singular, no
 //! active subaperture).
+//!
+//! Given covariances ([`crate::config::Config::noise_covariances`], a host's calibrated
+//! per-subaperture noise) take the same path: each block is the f64 inverse of the given
+//! `[[c_xx, c_xy], [c_xy, c_yy]]`, then the same `G^-1`.
 
 use crate::config::{GuideStar, Telescope, Wfs};
 
@@ -49,7 +53,39 @@ pub fn inverse_covariance(telescope: &Telescope, wfs: &Wfs, active: &[u8], out: 
         block[1] = (w * (cos * sin * (q - 1.0))) as f32;
         block[2] = (w * (sin * sin * q + cos * cos)) as f32;
     }
-    // G = T^T B T over the stored blocks (inactive ones are zero), inverted in f64.
+    tip_tilt_inverse(blocks, inverse);
+}
+
+/// Writes the inverse of each given `[c_xx, c_xy, c_yy]` of `covariances` (validated) into
+/// `out` (zeros for inactive subapertures), then `[g00, g01, g11]` of `(T^T B T)^-1`.
+pub fn given_inverse_covariance(covariances: &[f32], active: &[u8], out: &mut [f32]) {
+    let (blocks, inverse) = out.split_at_mut(out.len().saturating_sub(3));
+    for ((block, given), on) in blocks.chunks_exact_mut(3).zip(covariances.chunks_exact(3)).zip(active) {
+        match invert_block(given) {
+            Some(b) if *on != 0 => block.copy_from_slice(&b),
+            _ => block.fill(0.0),
+        }
+    }
+    tip_tilt_inverse(blocks, inverse);
+}
+
+/// The inverse `[a, b, c]` of a covariance block `[c_xx, c_xy, c_yy]`, in f64 then rounded,
+/// or `None` unless the block is finite and positive definite with a finite normal f32
+/// inverse.
+pub fn invert_block(block: &[f32]) -> Option<[f32; 3]> {
+    let [xx, xy, yy] = [block[0] as f64, block[1] as f64, block[2] as f64];
+    let det = xx * yy - xy * xy;
+    if !(xx.is_finite() && xy.is_finite() && yy.is_finite() && xx > 0.0 && det > 0.0) {
+        return None;
+    }
+    let inverse = [(yy / det) as f32, (-xy / det) as f32, (xx / det) as f32];
+    let normal = |v: f32| v.is_finite() && v.abs() >= f32::MIN_POSITIVE;
+    (normal(inverse[0]) && normal(inverse[2]) && inverse[1].is_finite()).then_some(inverse)
+}
+
+/// `[g00, g01, g11]` of `(T^T B T)^-1` from the stored (f32) blocks (inactive ones are zero),
+/// summed and inverted in f64.
+fn tip_tilt_inverse(blocks: &[f32], inverse: &mut [f32]) {
     let (mut g00, mut g01, mut g11) = (0.0f64, 0.0f64, 0.0f64);
     for block in blocks.chunks_exact(3) {
         g00 += block[0] as f64;

@@ -106,7 +106,14 @@ impl<'a> Operators<'a> {
             let given = config.subaperture_masks.map(|m| config.subaperture_mask_of(m, g));
             active_count[g] =
                 pupil::illuminate(&config.telescope, wfs, given, mask.illuminated, mask.active, own.subaperture_scale);
-            elongation::inverse_covariance(&config.telescope, wfs, mask.active, own.noise_blocks);
+            match config.noise_covariances {
+                Some(c) => elongation::given_inverse_covariance(
+                    config.noise_covariance_of(c, g),
+                    mask.active,
+                    own.noise_blocks,
+                ),
+                None => elongation::inverse_covariance(&config.telescope, wfs, mask.active, own.noise_blocks),
+            }
         }
         active_count
     }

@@ -12,6 +12,8 @@
 //!                         #   noise_sigma (nm of OPD per subaperture), tip_tilt_blind,
 //!                         #   illumination_threshold, active (optional: the given
 //!                         #   active subapertures, n_s rows of "0"/"1")
+//!                         #   noise_covariance (optional: n_s^2 triples [xx, xy, yy],
+//!                         #   the per-subaperture slope-noise covariances, nm^2)
 //! [[layers]]              # height (m), cn2_fraction, size (points per side), spacing (m)
 //! [[dms]]                 # height (m), actuators (per side), pitch (m)
 //! [mode]                  # kind = "mcao" | "ltao" (direction_arcsec = [x, y])
@@ -177,6 +179,20 @@ struct WfsDoc {
     /// to measure them from the pupil and `illumination_threshold`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     active: Option<MaskDoc>,
+    /// The slope-noise covariance of each subaperture, when given (a host's calibrated
+    /// noise): n_s^2 triples `[c_xx, c_xy, c_yy]` in nm^2, row-major from the lowest y (the
+    /// values of unused subapertures are not read; also read: n_s rows of n_s triples, what
+    /// a numpy `(n_s, n_s, 3)` array's `tolist()` gives). Omit it to weight by `noise_sigma`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    noise_covariance: Option<CovarianceDoc>,
+}
+
+/// Given noise covariances, as the file writes them (`Triples`) or in rows.
+#[derive(Serialize, Deserialize)]
+#[serde(untagged)]
+enum CovarianceDoc {
+    Triples(Vec<[f32; 3]>),
+    Rows(Vec<Vec<[f32; 3]>>),
 }
 
 /// A given mask's rows, as the file writes them (`Text`) or as lists of values.
@@ -237,6 +253,38 @@ fn given_masks(preset: &Preset, rows: &[Option<MaskDoc>]) -> Result<Option<Vec<u
         match own {
             Some(rows) => all.extend(mask_from_rows(rows, w.subapertures as usize, i)?),
             None => all.extend_from_slice(&measured[i]),
+        }
+    }
+    Ok(Some(all))
+}
+
+/// The preset's noise covariances from each sensor's given ones (`None` when no sensor gives
+/// them); a sensor without them gets `noise_sigma^2` on both axes, its round weight.
+fn given_covariances(preset: &Preset, given: &[Option<CovarianceDoc>]) -> Result<Option<Vec<f32>>, String> {
+    if given.iter().all(Option::is_none) {
+        return Ok(None);
+    }
+    let mut all = Vec::new();
+    for (i, (w, own)) in preset.wfs.iter().zip(given).enumerate() {
+        let n = w.subapertures as usize * w.subapertures as usize;
+        let triples = match own {
+            Some(CovarianceDoc::Triples(t)) => Some(t.clone()),
+            Some(CovarianceDoc::Rows(rows)) if rows.iter().all(|r| r.len() == rows.len()) => Some(rows.concat()),
+            Some(CovarianceDoc::Rows(_)) => Some(Vec::new()),
+            None => None,
+        };
+        match triples {
+            Some(triples) if triples.len() == n => all.extend(triples.iter().flatten()),
+            Some(_) => {
+                return Err(format!(
+                    "wfs[{}].noise_covariance: must be {n} triples [c_xx, c_xy, c_yy] (one per subaperture)",
+                    i + 1
+                ))
+            }
+            None => {
+                let v = w.noise_sigma * w.noise_sigma;
+                all.extend((0..n).flat_map(|_| [v, 0.0, v]));
+            }
         }
     }
     Ok(Some(all))
@@ -479,6 +527,10 @@ impl Document {
                         .subaperture_masks
                         .as_ref()
                         .map(|m| MaskDoc::Text(mask_rows(p.config().subaperture_mask_of(m, g), ns)));
+                    let noise_covariance = p.noise_covariances.as_ref().map(|c| {
+                        let triples = p.config().noise_covariance_of(c, g).chunks_exact(3);
+                        CovarianceDoc::Triples(triples.map(|t| [t[0], t[1], t[2]]).collect())
+                    });
                     let (guide_star, height) = match w.guide_star {
                         GuideStar::Natural => (GuideStarKind::Natural, None),
                         GuideStar::Laser { height } => (GuideStarKind::Laser, Some(height)),
@@ -502,6 +554,7 @@ impl Document {
                             },
                         }),
                         active,
+                        noise_covariance,
                     }
                 })
                 .collect(),
@@ -537,8 +590,10 @@ impl Document {
         let pair32 = |d: [f64; 2]| [f32_radians_from_arcsec(d[0]), f32_radians_from_arcsec(d[1])];
         let mut wfs = Vec::with_capacity(self.wfs.len());
         let mut rows = Vec::with_capacity(self.wfs.len());
+        let mut covariances = Vec::with_capacity(self.wfs.len());
         for (i, mut w) in self.wfs.into_iter().enumerate() {
             rows.push(w.active.take());
+            covariances.push(w.noise_covariance.take());
             let guide_star = match (w.guide_star, w.height) {
                 (GuideStarKind::Laser, Some(height)) => GuideStar::Laser { height },
                 (GuideStarKind::Laser, None) => {
@@ -650,8 +705,10 @@ impl Document {
                 leak: self.control.leak,
             },
             subaperture_masks: None,
+            noise_covariances: None,
         };
         reconstructor.subaperture_masks = given_masks(&reconstructor, &rows)?;
+        reconstructor.noise_covariances = given_covariances(&reconstructor, &covariances)?;
         Ok(Scenario { reconstructor, simulation: self.simulation })
     }
 }

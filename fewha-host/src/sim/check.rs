@@ -515,6 +515,7 @@ fn file_key(field: &fewha_core::Field, p: &Preset) -> String {
         ("layout", _, _) => "layers".into(),
         // The core's all-sensor mask is the [[wfs]] tables' `active` rows.
         ("config", "subaperture_masks", _) => "wfs.active".into(),
+        ("config", "noise_covariances", _) => "wfs.noise_covariance".into(),
         ("mode", _, Some(i)) => format!("mode.{name}[{}]", i + 1),
         (section, _, Some(i)) => key(section, i, name),
         (section, _, None) => format!("{section}.{name}"),

@@ -61,6 +61,11 @@ pub struct Preset {
     /// every sensor's `n_s^2` values, 1 = active), for example a host simulator's valid
     /// subapertures; `None` measures them from the pupil.
     pub subaperture_masks: Option<Vec<u8>>,
+    /// The per-subaperture slope-noise covariances the caller gives
+    /// (`fewha_core::Config::noise_covariances`: every sensor's `n_s^2` triples
+    /// `[c_xx, c_xy, c_yy]`, nm^2), for example a host's calibrated noise; `None` uses each
+    /// sensor's `noise_sigma`.
+    pub noise_covariances: Option<Vec<f32>>,
 }
 
 /// The AO mode of a preset, owning its direction lists (lent to [`fewha_core::Mode`]).
@@ -135,6 +140,7 @@ impl Preset {
             solver: self.solver,
             control: self.control,
             subaperture_masks: self.subaperture_masks.as_deref(),
+            noise_covariances: self.noise_covariances.as_deref(),
         }
     }
 }

@@ -175,7 +175,7 @@ impl DenseSystem {
             }
         }
         let mut noise = DMatrix::zeros(n_slopes, n_slopes);
-        for (g, wfs) in cfg.wfs.iter().enumerate() {
+        for g in 0..cfg.wfs.len() {
             let block = noise_of_config(cfg, g, plan.operators().active(g));
             let o = cfg.slope_offset(g);
             noise.view_mut((o, o), (block.nrows(), block.ncols())).copy_from(&block);

@@ -1,7 +1,8 @@
 //! `cargo xtask python` and the `python` step of `cargo xtask test`: the Python package built
-//! as a user builds it, into a fresh virtual environment (`pip install ./fewha-py`, which fetches
-//! maturin from the package index and compiles the extension in release mode, with the default
-//! features: no GPU executor, so no wgpu or naga), then its pytest tests (`fewha-py/tests`)
+//! as a user builds it, into a fresh virtual environment (`pip install "./fewha-py[soapy,specula]"`,
+//! which fetches maturin from the package index and compiles the extension in release mode, with
+//! the default features: no GPU executor, so no wgpu or naga; the extras are the host simulators
+//! the adapters' tests run in), then its pytest tests (`fewha-py/tests`)
 //! against this checkout's CLI (`FEWHA_CLI`, the `fewha` of the test suite's build) and the
 //! golden files in `tests/data`. `--gpu` builds the package with its `gpu` feature
 //! (`MATURIN_PEP517_ARGS="--features gpu"`), which the GPU test then requires.
@@ -60,7 +61,8 @@ pub fn run_tests(cargo: &str, root: &Path, gpu: bool) -> Result<(), String> {
     };
     // astropy: the test that reads every FITS file a run writes (verify, checksums, WCS).
     run(&mut pip(&["numpy", "pytest", "astropy"]))?;
-    let mut install = pip(&["./fewha-py"]);
+    // The host simulators' extras: fewha.soapy's and fewha.specula's tests run in them.
+    let mut install = pip(&["./fewha-py[soapy,specula]"]);
     if gpu {
         install.env("MATURIN_PEP517_ARGS", "--features gpu");
     }

@@ -27,7 +27,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--settle", type=int, default=50, help="frames before the long exposure starts")
     args = parser.parse_args(argv)
     adapter = importlib.import_module(f"fewha.{args.host}")
-    own = {"soapy": "MVM", "specula": "host"}[args.host]
+    own = {"soapy": "MVM", "specula": "specula"}[args.host]
     print(f"| {args.host} configuration | frames (settle) | science | {own} Strehl | fewha Strehl | "
           f"{own} ms/step | fewha ms/step (own compute) |")
     print("|---|---|---|---|---|---|---|")
@@ -37,12 +37,18 @@ def main(argv: list[str]) -> int:
             return 2
         host = adapter.run(str(path), own, steps=args.steps, settle=args.settle)
         ours = adapter.run(str(path), "fewha", steps=args.steps, settle=args.settle)
+        # soapy lists its cameras' Strehl ratios; SPECULA names its PSF objects.
+        for run in (host, ours):
+            if isinstance(run["strehl"], dict):
+                run["names"] = list(run["strehl"])
+                run["strehl"] = list(run["strehl"].values())
         for i, (a, b) in enumerate(zip(host["strehl"], ours["strehl"])):
             name = path.stem if i == 0 else ""
             frames = f"{host['steps']} ({host['settle']})" if i == 0 else ""
             times = (f"{host['step_ms']:.3f} | {ours['step_ms']:.3f} ({ours['fewha']['step_ms']:.3f})"
                      if i == 0 else " | ")
-            print(f"| {name} | {frames} | {i} | {a:.3f} | {b:.3f} | {times} |")
+            science = host.get("names", range(len(host["strehl"])))[i]
+            print(f"| {name} | {frames} | {science} | {a:.3f} | {b:.3f} | {times} |")
         mean_host = sum(host["strehl"]) / len(host["strehl"])
         mean_ours = sum(ours["strehl"]) / len(ours["strehl"])
         if len(host["strehl"]) > 1:

@@ -1,12 +1,12 @@
 # A MORFEO-like MCAO case in soapy, reduced to run on a laptop CPU in a few minutes:
 # 39 m (obstruction 0.28), six sodium LGS (90 km) on a 45" radius, three NGS tip-tilt sensors
 # at 60-70", three mirrors at 600, 6500 and 17500 m, five turbulent layers; 500 Hz with fewha's
-# two-step delay. Reduced against MORFEO (docs/python.md): LGS 20 x 20 subapertures of
-# 1.95 m (MORFEO 68 x 68), 6 detector pixels each; mirrors 21, 11 and 11 actuators across
-# (MORFEO 80, 30, 35); five layers (the ESO profile has 35); no noise. Run it with
+# two-step delay. Reduced against MORFEO (docs/python.md): LGS 16 x 16 subapertures of
+# 2.44 m (MORFEO 68 x 68), 6 detector pixels of 0.2" each; mirrors 17, 9 and 9 actuators
+# across (MORFEO 80, 30, 35); five layers (the ESO profile has 35); no noise. Run it with
 #   python examples/compare.py soapy examples/soapy/morfeo_like.yaml
 simName: null
-pupilSize: 120
+pupilSize: 96
 simOversize: 1.1
 nGS: 9
 nDM: 3
@@ -43,9 +43,9 @@ WFS:
     type: ShackHartmann
     GSPosition: [0.000, 45.000]
     GSHeight: 90000
-    nxSubaps: 20
+    nxSubaps: 16
     pxlsPerSubap: 6
-    subapFOV: 3.0
+    subapFOV: 1.2
     wavelength: 589e-9
     removeTT: True
     lgs: {height: 90000}
@@ -53,9 +53,9 @@ WFS:
     type: ShackHartmann
     GSPosition: [38.971, 22.500]
     GSHeight: 90000
-    nxSubaps: 20
+    nxSubaps: 16
     pxlsPerSubap: 6
-    subapFOV: 3.0
+    subapFOV: 1.2
     wavelength: 589e-9
     removeTT: True
     lgs: {height: 90000}
@@ -63,9 +63,9 @@ WFS:
     type: ShackHartmann
     GSPosition: [38.971, -22.500]
     GSHeight: 90000
-    nxSubaps: 20
+    nxSubaps: 16
     pxlsPerSubap: 6
-    subapFOV: 3.0
+    subapFOV: 1.2
     wavelength: 589e-9
     removeTT: True
     lgs: {height: 90000}
@@ -73,9 +73,9 @@ WFS:
     type: ShackHartmann
     GSPosition: [0.000, -45.000]
     GSHeight: 90000
-    nxSubaps: 20
+    nxSubaps: 16
     pxlsPerSubap: 6
-    subapFOV: 3.0
+    subapFOV: 1.2
     wavelength: 589e-9
     removeTT: True
     lgs: {height: 90000}
@@ -83,9 +83,9 @@ WFS:
     type: ShackHartmann
     GSPosition: [-38.971, -22.500]
     GSHeight: 90000
-    nxSubaps: 20
+    nxSubaps: 16
     pxlsPerSubap: 6
-    subapFOV: 3.0
+    subapFOV: 1.2
     wavelength: 589e-9
     removeTT: True
     lgs: {height: 90000}
@@ -93,9 +93,9 @@ WFS:
     type: ShackHartmann
     GSPosition: [-38.971, 22.500]
     GSHeight: 90000
-    nxSubaps: 20
+    nxSubaps: 16
     pxlsPerSubap: 6
-    subapFOV: 3.0
+    subapFOV: 1.2
     wavelength: 589e-9
     removeTT: True
     lgs: {height: 90000}
@@ -129,7 +129,7 @@ DM:
     type: Piezo
     altitude: 600
     diameter: 39.5
-    nxActuators: 21
+    nxActuators: 17
     iMatValue: 500
     gain: 0.4
     svdConditioning: 0.05
@@ -138,7 +138,7 @@ DM:
     type: Piezo
     altitude: 6500
     diameter: 44.0
-    nxActuators: 11
+    nxActuators: 9
     iMatValue: 500
     gain: 0.4
     svdConditioning: 0.05
@@ -147,7 +147,7 @@ DM:
     type: Piezo
     altitude: 17500
     diameter: 52.0
-    nxActuators: 11
+    nxActuators: 9
     iMatValue: 500
     gain: 0.4
     svdConditioning: 0.05

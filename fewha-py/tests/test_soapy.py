@@ -2,15 +2,19 @@
 gains and the mirrors' fits, the calibration check through soapy's own sensor and mirrors,
 and a short closed loop of the 8 m LTAO example against soapy's own MVM.
 
-Skipped where soapy is not installed (``pip install "./fewha-py[soapy]"``; the python step
-of ``cargo xtask test`` installs it)."""
+Skipped where soapy is not installed (``pip install "./fewha-py[soapy]"``), except under
+``FEWHA_REQUIRE_HOSTS`` (the python step of ``cargo xtask test`` installs it and sets it)."""
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-pytest.importorskip("soapy")
+# `cargo xtask python` installs the extra and sets FEWHA_REQUIRE_HOSTS: there, a missing
+# soapy is a failure, not a skip.
+if not os.environ.get("FEWHA_REQUIRE_HOSTS"):
+    pytest.importorskip("soapy")
 import fewha.soapy as fs  # noqa: E402
 
 LTAO = str(Path(__file__).resolve().parents[2] / "examples" / "soapy" / "ltao_8m.yaml")

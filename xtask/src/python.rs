@@ -70,7 +70,9 @@ pub fn run_tests(cargo: &str, root: &Path, gpu: bool) -> Result<(), String> {
     // The CLI the summary comparison runs.
     let cli = test_suite_binary(cargo, root, "fewha")?;
     let mut pytest = Command::new(bin.join("python"));
-    pytest.current_dir(root).args(["-m", "pytest", "-q", "-rs", "fewha-py/tests"]).env("FEWHA_CLI", &cli);
+    pytest.current_dir(root).args(["-m", "pytest", "-q", "-rs", "--durations=10", "fewha-py/tests"]).env("FEWHA_CLI", &cli);
+    // The extras are installed: the host adapters' tests must run, not skip.
+    pytest.env("FEWHA_REQUIRE_HOSTS", "1");
     if !gpu {
         // The default build has no GPU executor: the GPU test checks the error that says so.
         pytest.env_remove("FEWHA_REQUIRE_GPU");

@@ -154,7 +154,8 @@ class Fewha(_SoapyReconstructor):
     ("serial"), ``threads``, ``slope_gain`` ("measured" or "nominal"), ``mirror_model``
     ("fit": through soapy's influence functions; "identity": node value = actuator command),
     ``extra_ring`` (fewha mirror nodes beyond soapy's on each side when its grid does not
-    reach the footprint: default 1 with "fit")."""
+    reach the footprint: default 1 with "fit"), ``ridge`` (the fit's regularisation,
+    relative to the mean of diag(H^T H): 1e-3)."""
 
     def __init__(self, soapy_config, dms, wfss, atmos, runWfsFunc=None):
         super().__init__(soapy_config, dms, wfss, atmos, runWfsFunc)
@@ -250,7 +251,10 @@ class Fewha(_SoapyReconstructor):
             tt = None
             if h == 0.0 and tip_tilt:
                 tt = influence_functions(self.dms[tip_tilt[0]])[:, inside.ravel()]
-            fit = InfluenceFit(nodes, shapes, xx[inside], yy[inside], tip_tilt=tt, identity=(model == "identity"))
+            ridge = float(self.options.get("ridge", 1e-3))
+            fit = InfluenceFit(
+                nodes, shapes, xx[inside], yy[inside], tip_tilt=tt, ridge=ridge, identity=(model == "identity")
+            )
             mirrors.append(m)
             fits.append(fit)
         self.fit_order = []
@@ -476,8 +480,10 @@ def calibration_check(sim, wavefront: np.ndarray, steps: int = 40) -> dict[str, 
     """Closes fewha's loop on a static ``wavefront`` (nm, on the ground screen, fewha's
     axes: x along axis 1) through soapy's own sensors and mirrors, with fewha's two-step
     delay, no atmosphere and no noise. Returns ``residual``: the rms over the pupil of the
-    wavefront less the mirrors' shape, over the wavefront's rms (piston removed), and
-    ``commands`` (the last applied soapy commands)."""
+    wavefront less the mirrors' shape, over the wavefront's rms (piston removed);
+    ``of_peak``: that rms over the wavefront's largest deviation (for a poke, its amplitude);
+    ``peak_residual``: the residual's largest deviation over the same; ``commands`` (the last
+    applied soapy commands)."""
     recon = sim.recon
     cfg = sim.config
     n_dms = recon.n_dms
@@ -508,7 +514,13 @@ def calibration_check(sim, wavefront: np.ndarray, steps: int = 40) -> dict[str, 
     residual = (wavefront - screens.sum(axis=0))[pupil]
     original = wavefront[pupil]
     ratio = np.std(residual) / np.std(original)
-    return {"residual": float(ratio), "commands": applied[0]}
+    peak = np.max(np.abs(original - original.mean()))
+    return {
+        "residual": float(ratio),
+        "of_peak": float(np.std(residual) / peak),
+        "peak_residual": float(np.max(np.abs(residual - residual.mean())) / peak),
+        "commands": applied[0],
+    }
 
 
 def model_versus_host(sim) -> dict[str, float]:

@@ -128,7 +128,7 @@ DM:
   0:
     type: Piezo
     altitude: 600
-    diameter: 39.5
+    diameter: 40.0
     nxActuators: 17
     iMatValue: 500
     gain: 0.4

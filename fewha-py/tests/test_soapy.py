@@ -92,14 +92,16 @@ def test_the_calibration_check_flattens_a_tilt(sim):
     for tilt in (np.tile(x, (size, 1)), np.tile(x[:, None], (1, size))):
         result = fs.calibration_check(sim, 50.0 * tilt)
         assert result["residual"] < 0.05, result["residual"]
+        assert result["of_peak"] < 0.02, result["of_peak"]
         # The tip-tilt mirror took it, with soapy's sign (one unit = -1 arcsec x iMatValue).
         assert abs(result["commands"][0]) + abs(result["commands"][1]) > 0.02
 
 
-def test_a_single_actuator_poke_is_partly_flattened(sim):
-    """The poke is the open gap of issue 32: fewha's bilinear nodes fitted to soapy's spline
-    influence functions flatten a single-actuator poke only to about half its rms (the goal
-    is 5 %). This guards the measured figure."""
+def test_a_single_actuator_poke_is_flattened_to_six_percent(sim):
+    """A 100 nm single-actuator poke of soapy's Piezo mirror: the residual's rms is 6.1 % of
+    the poke (the goal is 5 %; SPECULA's thin-plate splines reach 3.6 %), its peak 25 %, the
+    poked actuator comes back at 0.77 with neighbours to 0.35 (fewha's bilinear shape fitted
+    through soapy's quadratic splines). This guards the measured figures."""
     recon = sim.recon
     dm = recon.dms[1]
     n = int(dm.n_acts)
@@ -110,8 +112,9 @@ def test_a_single_actuator_poke_is_partly_flattened(sim):
     dm.dmFrame(np.zeros(n))
     result = fs.calibration_check(sim, wavefront)
     commands = result["commands"][recon._offsets[1] : recon._offsets[2]]
-    assert result["residual"] < 0.6, result["residual"]
-    assert commands[k] / 0.2 > 0.6 and np.argmax(commands) == k
+    assert result["of_peak"] < 0.07, result["of_peak"]
+    assert result["peak_residual"] < 0.3, result["peak_residual"]
+    assert commands[k] / 0.2 > 0.7 and np.argmax(commands) == k
 
 
 def test_fewhas_model_agrees_with_soapys_interaction_matrix(sim):

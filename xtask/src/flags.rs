@@ -49,11 +49,13 @@ pub enum Command {
     /// (1, 2, 7 threads), the GPU (bit for bit on lavapipe) and the core built for the x86-64
     /// baseline, AVX2 and AVX-512; then MAORY on the Cortex-A53 firmware (1 and 4 cores).
     Equiv,
-    /// The Python package as a user installs it (`pip install ./fewha-py` into a fresh virtual
-    /// environment) and its pytest tests.
+    /// The Python package as a user installs it (`pip install "./fewha-py[soapy,specula]"`
+    /// into a fresh virtual environment) and its pytest tests.
     ///
     /// Bit equality with the Rust lines, the CLI's summary, bad input, the GIL released,
-    /// zero-copy slopes. The package is built with its default features (no GPU executor);
+    /// zero-copy slopes, fewha inside soapy and SPECULA (the calibration checks and a short
+    /// LTAO loop against each host's own reconstructor). The package is built with its
+    /// default features (no GPU executor);
     /// the fmt and clippy steps check the extension's sources with and without `gpu`.
     Python {
         /// Build the package with its `gpu` feature (`MATURIN_PEP517_ARGS="--features gpu"`);

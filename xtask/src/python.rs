@@ -60,7 +60,8 @@ pub fn run_tests(cargo: &str, root: &Path, gpu: bool) -> Result<(), String> {
         cmd
     };
     // astropy: the test that reads every FITS file a run writes (verify, checksums, WCS).
-    run(&mut pip(&["numpy", "pytest", "astropy"]))?;
+    // pytest-xdist: the host simulators' test files run beside the others (one per core).
+    run(&mut pip(&["numpy", "pytest", "pytest-xdist", "astropy"]))?;
     // The host simulators' extras: fewha.soapy's and fewha.specula's tests run in them.
     let mut install = pip(&["./fewha-py[soapy,specula]"]);
     if gpu {
@@ -70,7 +71,10 @@ pub fn run_tests(cargo: &str, root: &Path, gpu: bool) -> Result<(), String> {
     // The CLI the summary comparison runs.
     let cli = test_suite_binary(cargo, root, "fewha")?;
     let mut pytest = Command::new(bin.join("python"));
-    pytest.current_dir(root).args(["-m", "pytest", "-q", "-rs", "--durations=10", "fewha-py/tests"]).env("FEWHA_CLI", &cli);
+    pytest
+        .current_dir(root)
+        .args(["-m", "pytest", "-q", "-rs", "--durations=10", "-n", "2", "--dist", "loadfile", "fewha-py/tests"])
+        .env("FEWHA_CLI", &cli);
     // The extras are installed: the host adapters' tests must run, not skip.
     pytest.env("FEWHA_REQUIRE_HOSTS", "1");
     if !gpu {

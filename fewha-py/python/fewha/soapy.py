@@ -193,9 +193,9 @@ class Fewha(_SoapyReconstructor):
         size = int(self.soapy_config.sim.scrnSize)
         x = screen_coordinates(self.soapy_config)
         heights = [float(self.dms[i].dmConfig.altitude) for i in range(self.n_dms)]
-        if 0.0 not in heights:
-            raise ValueError("fewha.soapy: measuring the sensors' gains needs a ground-conjugated mirror")
-        ground = heights.index(0.0)
+        # The tilt goes on the lowest mirror's screen; a laser star's cone sees it
+        # compressed by 1 - h / H.
+        ground = int(np.argmin(heights))
         gains = []
         for i in range(len(self.wfss)):
             wfs = self.wfss[i]
@@ -212,7 +212,9 @@ class Fewha(_SoapyReconstructor):
             k = int(masks[i].sum())
             sx = measured[0][:k] * scales[i]
             sy = measured[1][k : 2 * k] * scales[i]
-            gain = float(np.mean(np.concatenate([sx, sy]))) / (per_metre * d)
+            height = float(wfs.config.GSHeight)
+            cone = 1.0 - heights[ground] / height if height else 1.0
+            gain = float(np.mean(np.concatenate([sx, sy]))) / (per_metre * cone * d)
             gains.append(gain if np.isfinite(gain) and gain > 0.05 else 1.0)
         return gains
 

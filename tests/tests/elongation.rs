@@ -73,7 +73,7 @@ fn check_against_dense(preset: fewha_host::presets::Preset) {
         let mut applied = slopes.clone();
         let mut partials = vec![0.0f32; 2 * fewha_core::internals::reduce::block_count(wfs.slope_len() / 2)];
         noise.apply(&mut applied, &mut partials);
-        assert!(!noise.blocks.is_empty(), "WFS {g} should weigh by blocks");
+        assert_eq!(!noise.blocks.is_empty(), cfg.noise_blocks_of(g), "WFS {g}: blocks where the config has them");
         let dense = noise_of_config(&cfg, g, noise.active) * DVector::from_vec(widen(&slopes));
         let e = relative_error(&widen(&applied), dense.as_slice());
         println!("WFS {g}: relative error {e:.2e}");

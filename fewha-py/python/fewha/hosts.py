@@ -167,6 +167,66 @@ def scenario(
     return Scenario.from_dict(values)
 
 
+class SlopeMap:
+    """A host's slope vector as fewha's, by one precomputed scatter (the step's conversion).
+
+    ``orders[g]`` is each of host sensor g's measured subapertures, in the host's slope
+    order, as its row-major index in fewha's ``n x n`` grid (``sizes[g]`` across);
+    ``scales[g]`` nm of fewha's slope per host unit; ``interleave[g]`` when the host writes
+    ``x y x y`` rather than every x then every y. fewha's vector is, per sensor, the x then
+    the y slopes of the full grid, 0 where the host measures nothing. ``host`` names the
+    host in the errors."""
+
+    def __init__(
+        self,
+        orders: Sequence[np.ndarray],
+        sizes: Sequence[int],
+        scales: Sequence[float],
+        interleave: Optional[Sequence[bool]] = None,
+        host: str = "the host",
+    ) -> None:
+        interleave = list(interleave) if interleave is not None else [False] * len(orders)
+        destination, scale = [], []
+        offset = 0
+        for order, n, factor, inter in zip(orders, sizes, scales, interleave):
+            order = np.asarray(order, np.int64).ravel()
+            n2 = int(n) * int(n)
+            if order.size and (order.min() < 0 or order.max() >= n2):
+                raise ValueError(f"{host}: a subaperture index lies outside the {n} x {n} grid")
+            x, y = offset + order, offset + n2 + order
+            if inter:
+                both = np.empty(2 * order.size, np.int64)
+                both[0::2], both[1::2] = x, y
+                destination.append(both)
+            else:
+                destination.append(np.concatenate([x, y]))
+            scale.append(np.full(2 * order.size, float(factor)))
+            offset += 2 * n2
+        self.destination = np.concatenate(destination) if destination else np.zeros(0, np.int64)
+        self.scale = np.concatenate(scale) if scale else np.zeros(0)
+        self.length = offset
+        """fewha's slope count."""
+        self.host = host
+
+    def to_fewha(self, slopes: np.ndarray) -> np.ndarray:
+        """fewha's float32 slopes (nm) of the host's ``slopes``."""
+        slopes = np.asarray(slopes, np.float64).ravel()
+        if slopes.size != self.destination.size:
+            raise ValueError(
+                f"{self.host} gave {slopes.size} slopes, its sensors' valid subapertures make {self.destination.size}"
+            )
+        out = np.zeros(self.length, np.float32)
+        out[self.destination] = slopes * self.scale
+        return out
+
+    def from_fewha(self, slopes: np.ndarray) -> np.ndarray:
+        """The inverse of :meth:`to_fewha` on the subapertures the host measures."""
+        slopes = np.asarray(slopes, np.float64).ravel()
+        if slopes.size != self.length:
+            raise ValueError(f"{self.host}: fewha's slope vector has {slopes.size} values, the sensors make {self.length}")
+        return slopes[self.destination] / self.scale
+
+
 def bilinear_basis(nodes_m: np.ndarray, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
     """The ``(points, n*n)`` matrix of fewha's bilinear mirror shape (nodes ``nodes_m`` on
     both axes, row-major commands) at the points ``(x_m, y_m)``; zero outside the grid."""
@@ -273,10 +333,13 @@ class Loop:
     """fewha's step inside a host: the reconstructor plus each mirror's fit, timed.
 
     ``step(slopes_nm)`` takes fewha-ordered slopes in nm (the residual slopes the host
-    measured) and returns the list of each fit's host commands (``fits[m]`` maps fewha
+    measured) and returns the host's commands: every fit's outputs (``fits[m]`` maps fewha
     mirror m; a fit may cover several host mirrors, a tip-tilt mirror with its deformable
-    one). fewha's own closed-loop step runs the loop: its pseudo-open-loop slopes add its
-    bilinear model of its own commands, which the fits make the host's mirrors follow."""
+    one) in the fits' order, or, with ``placement``, output ``k`` of that order at index
+    ``placement[k]`` of a vector of ``outputs`` commands (the host's own order; the rest 0).
+    The fits are one matrix, applied in one product. fewha's own closed-loop step runs the
+    loop: its pseudo-open-loop slopes add its bilinear model of its own commands, which the
+    fits make the host's mirrors follow."""
 
     def __init__(
         self,
@@ -285,23 +348,41 @@ class Loop:
         *,
         executor: str = "serial",
         threads: Optional[int] = None,
+        placement: Optional[np.ndarray] = None,
+        outputs: Optional[int] = None,
     ) -> None:
         self.scenario = scenario
         self.reconstructor = Reconstructor(scenario, executor=executor, threads=threads)
         self.fits = list(fits)
         self.timer = Timer()
         self.bad_frames = 0
-        counts = [m["command_count"] for m in scenario.mirrors]
-        self._split = np.cumsum(counts)[:-1]
+        rows = sum(f.matrix.shape[0] for f in self.fits)
+        cols = sum(f.matrix.shape[1] for f in self.fits)
+        if cols != scenario.command_count:
+            raise ValueError(f"the fits take {cols} commands, the scenario's mirrors have {scenario.command_count}")
+        matrix = np.zeros((rows, cols))
+        r = c = 0
+        for f in self.fits:
+            matrix[r : r + f.matrix.shape[0], c : c + f.matrix.shape[1]] = f.matrix
+            r, c = r + f.matrix.shape[0], c + f.matrix.shape[1]
+        if placement is not None:
+            placement = np.asarray(placement, np.int64)
+            size = int(outputs) if outputs is not None else rows
+            if placement.shape != (rows,) or placement.min(initial=0) < 0 or placement.max(initial=-1) >= size:
+                raise ValueError(f"placement must give each of the fits' {rows} outputs an index below {size}")
+            placed = np.zeros((size, cols))
+            placed[placement] = matrix
+            matrix = placed
+        self.matrix = matrix
+        """The host commands of fewha's commands: ``matrix @ commands``."""
 
-    def step(self, slopes_nm: np.ndarray) -> list[np.ndarray]:
+    def step(self, slopes_nm: np.ndarray) -> np.ndarray:
         start = time.perf_counter()
         result = self.reconstructor.step(np.ascontiguousarray(slopes_nm, np.float32))
         self.timer.step_s.append(time.perf_counter() - start)
         if not result.good:
             self.bad_frames += 1  # fewha held its mirrors: so do the fits
-        per_mirror = np.split(result.commands, self._split)
-        return [fit(c) for fit, c in zip(self.fits, per_mirror)]
+        return self.matrix @ result.commands.astype(np.float64)
 
     def reset(self) -> None:
         self.reconstructor.reset()

@@ -39,7 +39,7 @@ from typing import Any, Optional
 import numpy as np
 
 from . import hosts
-from .hosts import ARCSEC, InfluenceFit, Loop, Mirror, Sensor
+from .hosts import ARCSEC, InfluenceFit, Loop, Mirror, Sensor, SlopeMap
 
 try:
     from soapy.reconstruction import Reconstructor as _SoapyReconstructor
@@ -70,39 +70,26 @@ def nm_per_pixel(wfs, diameter: float) -> float:
     return -pixel_scale_arcsec(wfs) * ARCSEC * d * 1e9
 
 
+def slope_map(masks: list[np.ndarray], scales: list[float]) -> SlopeMap:
+    """The scatter of soapy's slope vector (every sensor's axis-1 then axis-0 pixels of its
+    valid subapertures, row-major) onto fewha's (every sensor's x then y over its full
+    ``n x n`` grid, nm); ``scales[g]`` nm per pixel."""
+    return SlopeMap(
+        [np.flatnonzero(np.asarray(m, bool).ravel()) for m in masks],
+        [int(np.asarray(m).shape[0]) for m in masks],
+        scales,
+        host="soapy",
+    )
+
+
 def slopes_to_fewha(slopes: np.ndarray, masks: list[np.ndarray], scales: list[float]) -> np.ndarray:
-    """soapy's slope vector (every sensor's axis-1 then axis-0 pixels of its valid
-    subapertures) as fewha's (every sensor's x then y over its full ``n x n`` grid, nm, 0 on
-    the subapertures soapy does not measure); ``scales[g]`` nm per pixel."""
-    expected = sum(2 * int(m.sum()) for m in masks)
-    if len(slopes) != expected:
-        raise ValueError(f"soapy gave {len(slopes)} slopes, its sensors' valid subapertures make {expected}")
-    out = []
-    offset = 0
-    for mask, scale in zip(masks, scales):
-        k = int(mask.sum())
-        n2 = mask.size
-        flat = mask.ravel()
-        own = np.zeros(2 * n2, np.float32)
-        own[:n2][flat] = slopes[offset : offset + k] * scale
-        own[n2:][flat] = slopes[offset + k : offset + 2 * k] * scale
-        out.append(own)
-        offset += 2 * k
-    return np.concatenate(out)
+    """soapy's slope vector as fewha's (0 on the subapertures soapy does not measure)."""
+    return slope_map(masks, scales).to_fewha(slopes)
 
 
 def slopes_from_fewha(slopes: np.ndarray, masks: list[np.ndarray], scales: list[float]) -> np.ndarray:
     """The inverse of :func:`slopes_to_fewha` on the measured subapertures."""
-    out = []
-    offset = 0
-    for mask, scale in zip(masks, scales):
-        n2 = mask.size
-        flat = mask.ravel()
-        own = slopes[offset : offset + 2 * n2]
-        out.append(own[:n2][flat] / scale)
-        out.append(own[n2:][flat] / scale)
-        offset += 2 * n2
-    return np.concatenate(out)
+    return slope_map(masks, scales).from_fewha(slopes)
 
 
 def direction(wfs_or_sci) -> tuple[float, float]:
@@ -337,14 +324,20 @@ class Fewha(_SoapyReconstructor):
             wavelet=str(self.options.get("wavelet", "db3")),
         )
         self.scenario = scenario
+        sizes = [int(self.dms[i].n_acts) for i in range(self.n_dms)]
+        self._offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+        # The fits' outputs in fit_order ([tip-tilt] then the deformable mirror) placed at
+        # soapy's actuator indices, so that one product gives reconstruct()'s vector.
+        placement = np.concatenate([np.arange(self._offsets[i], self._offsets[i + 1]) for i in self.fit_order])
         self.loop = Loop(
             scenario,
             fits,
             executor=self.options.get("executor", "serial"),
             threads=self.options.get("threads"),
+            placement=placement,
+            outputs=int(self._offsets[-1]),
         )
-        sizes = [int(self.dms[i].n_acts) for i in range(self.n_dms)]
-        self._offsets = np.concatenate([[0], np.cumsum(sizes)])
+        self.slope_map = slope_map(masks, self.scales)
         self.actuator_values = np.zeros(int(self._offsets[-1]))
 
     def reconstruct(self, slopes):
@@ -352,19 +345,7 @@ class Fewha(_SoapyReconstructor):
         start = time.perf_counter()
         if self.loop is None:
             raise RuntimeError("fewha.soapy: Sim.makeIMat() must run before the loop")
-        fewha_slopes = slopes_to_fewha(np.asarray(slopes, float), self.masks, self.scales)
-        blocks = self.loop.step(fewha_slopes)
-        out = np.zeros_like(self.actuator_values)
-        # The fits' outputs in fit_order: [tip-tilt (2)] then the deformable mirror.
-        cursor = 0
-        for b in blocks:
-            used = 0
-            while used < b.size:
-                i = self.fit_order[cursor]
-                n = int(self.dms[i].n_acts)
-                out[self._offsets[i] : self._offsets[i] + n] = b[used : used + n]
-                used += n
-                cursor += 1
+        out = self.loop.step(self.slope_map.to_fewha(slopes))
         self.actuator_values = out
         self.loop.timer.call_s.append(time.perf_counter() - start)
         return out

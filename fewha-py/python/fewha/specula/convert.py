@@ -26,7 +26,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from ..hosts import ARCSEC
+from ..hosts import ARCSEC, SlopeMap
 
 
 def valid_mask(subapdata) -> np.ndarray:
@@ -67,6 +67,21 @@ def nm_per_unit(subap_npx: int, pixel_scale_arcsec: float, subaperture_m: float)
     return subap_npx / 2.0 * pixel_scale_arcsec * ARCSEC * subaperture_m * 1e9
 
 
+def slope_map(
+    orders: Sequence[np.ndarray],
+    sizes: Sequence[int],
+    scales: Sequence[float],
+    interleave: Optional[Sequence[bool]] = None,
+) -> SlopeMap:
+    """The scatter of SPECULA's concatenated slope vector onto fewha's.
+
+    ``orders[g]`` is sensor g's :func:`slope_order`, ``sizes[g]`` its subapertures across,
+    ``scales[g]`` nm per SPECULA unit; ``interleave[g]`` when its slope computer writes
+    ``xyxy``. fewha's vector is, per sensor, the x then the y slopes of the full
+    ``n x n`` grid, row-major, in nm, 0 where SPECULA measures nothing."""
+    return SlopeMap(orders, sizes, scales, interleave, host="fewha.specula: SPECULA")
+
+
 def slopes_to_fewha(
     slopes: np.ndarray,
     orders: Sequence[np.ndarray],
@@ -74,31 +89,8 @@ def slopes_to_fewha(
     scales: Sequence[float],
     interleave: Optional[Sequence[bool]] = None,
 ) -> np.ndarray:
-    """SPECULA's concatenated slope vector as fewha's.
-
-    ``orders[g]`` is sensor g's :func:`slope_order`, ``sizes[g]`` its subapertures across,
-    ``scales[g]`` nm per SPECULA unit; ``interleave[g]`` when its slope computer writes
-    ``xyxy``. fewha's vector is, per sensor, the x then the y slopes of the full
-    ``n x n`` grid, row-major, in nm, 0 where SPECULA measures nothing."""
-    slopes = np.asarray(slopes, np.float64).ravel()
-    interleave = interleave if interleave is not None else [False] * len(orders)
-    out = []
-    offset = 0
-    for order, n, scale, inter in zip(orders, sizes, scales, interleave):
-        k = len(order)
-        own = slopes[offset : offset + 2 * k]
-        if own.size != 2 * k:
-            break
-        sx, sy = (own[0::2], own[1::2]) if inter else (own[:k], own[k:])
-        full = np.zeros(2 * n * n, np.float32)
-        full[order] = sx * scale
-        full[n * n + order] = sy * scale
-        out.append(full)
-        offset += 2 * k
-    if offset != slopes.size or len(out) != len(orders):
-        expected = sum(2 * len(o) for o in orders)
-        raise ValueError(f"fewha.specula: SPECULA gave {slopes.size} slopes, the sensors' valid subapertures make {expected}")
-    return np.concatenate(out)
+    """SPECULA's concatenated slope vector as fewha's (:func:`slope_map`)."""
+    return slope_map(orders, sizes, scales, interleave).to_fewha(slopes)
 
 
 def slopes_from_fewha(
@@ -109,24 +101,7 @@ def slopes_from_fewha(
     interleave: Optional[Sequence[bool]] = None,
 ) -> np.ndarray:
     """The inverse of :func:`slopes_to_fewha` on the subapertures SPECULA measures."""
-    slopes = np.asarray(slopes, np.float64).ravel()
-    interleave = interleave if interleave is not None else [False] * len(orders)
-    expected = sum(2 * n * n for n in sizes)
-    if slopes.size != expected:
-        raise ValueError(f"fewha.specula: fewha's slope vector has {slopes.size} values, the sensors make {expected}")
-    out = []
-    offset = 0
-    for order, n, scale, inter in zip(orders, sizes, scales, interleave):
-        own = slopes[offset : offset + 2 * n * n]
-        sx, sy = own[:n * n][order] / scale, own[n * n :][order] / scale
-        if inter:
-            both = np.empty(2 * len(order))
-            both[0::2], both[1::2] = sx, sy
-            out.append(both)
-        else:
-            out.append(np.concatenate([sx, sy]))
-        offset += 2 * n * n
-    return np.concatenate(out)
+    return slope_map(orders, sizes, scales, interleave).from_fewha(slopes)
 
 
 def direction(source) -> tuple[float, float]:

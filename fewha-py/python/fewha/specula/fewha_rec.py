@@ -41,7 +41,7 @@ from specula.data_objects.simul_params import SimulParams
 from specula.processing_objects.base_modalrec import BaseModalrec
 
 from .. import hosts
-from ..hosts import ARCSEC, InfluenceFit, Loop, Mirror, Sensor
+from ..hosts import ARCSEC, InfluenceFit, Loop, Mirror, Sensor, SlopeMap
 from . import convert
 
 
@@ -144,6 +144,7 @@ class FewhaRec(BaseModalrec):
         self.loop: Optional[Loop] = None
         self.scenario = None
         self.gains: Optional[list[float]] = None
+        self.slope_map: Optional[SlopeMap] = None
         self.gain_check: list[dict] = []
         self.call_s: list[float] = []
 
@@ -336,13 +337,13 @@ class FewhaRec(BaseModalrec):
 
     def trigger_code(self):
         start = time.perf_counter()
-        if self.gains is None:
-            self.gains = self.measure_gains() if self.options["slope_gain"] == "measured" else [1.0] * len(self.sensors)
+        if self.slope_map is None:
+            if self.gains is None:
+                self.gains = self.measure_gains() if self.options["slope_gain"] == "measured" else [1.0] * len(self.sensors)
             self.scales = [s / g for s, g in zip(self.nominal, self.gains)]
-        slopes = np.asarray(convert._host(self.slopes), np.float64)
-        fewha_slopes = convert.slopes_to_fewha(slopes, self.orders, self.sizes, self.scales, self.interleave)
-        blocks = self.loop.step(fewha_slopes)
-        self.modes.value[:] = self.xp.asarray(np.concatenate(blocks), dtype=self.dtype)
+            self.slope_map = convert.slope_map(self.orders, self.sizes, self.scales, self.interleave)
+        commands = self.loop.step(self.slope_map.to_fewha(convert._host(self.slopes)))
+        self.modes.value[:] = self.xp.asarray(commands, dtype=self.dtype)
         self.modes.generation_time = self.current_time
         elapsed = time.perf_counter() - start
         self.loop.timer.call_s.append(elapsed)

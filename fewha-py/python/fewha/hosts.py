@@ -337,7 +337,7 @@ class Loop:
     mirror m; a fit may cover several host mirrors, a tip-tilt mirror with its deformable
     one) in the fits' order, or, with ``placement``, output ``k`` of that order at index
     ``placement[k]`` of a vector of ``outputs`` commands (the host's own order; the rest 0).
-    The fits are one matrix, applied in one product. fewha's own closed-loop step runs the
+    The fits are applied block by block in float32 (:meth:`host_commands`). fewha's own closed-loop step runs the
     loop: its pseudo-open-loop slopes add its bilinear model of its own commands, which the
     fits make the host's mirrors follow."""
 
@@ -360,21 +360,30 @@ class Loop:
         cols = sum(f.matrix.shape[1] for f in self.fits)
         if cols != scenario.command_count:
             raise ValueError(f"the fits take {cols} commands, the scenario's mirrors have {scenario.command_count}")
-        matrix = np.zeros((rows, cols))
+        if placement is None:
+            placement = np.arange(rows)
+        placement = np.asarray(placement, np.int64)
+        self.outputs = int(outputs) if outputs is not None else rows
+        """The length of the host's command vector."""
+        if placement.shape != (rows,) or placement.min(initial=0) < 0 or placement.max(initial=-1) >= self.outputs:
+            raise ValueError(f"placement must give each of the fits' {rows} outputs an index below {self.outputs}")
+        # One float32 block per fit (the fits are block-diagonal: a dense product of the
+        # whole would be mostly zeros, and twice the bytes), each with its commands' slice
+        # and its outputs' host indices.
+        self._blocks = []
         r = c = 0
         for f in self.fits:
-            matrix[r : r + f.matrix.shape[0], c : c + f.matrix.shape[1]] = f.matrix
-            r, c = r + f.matrix.shape[0], c + f.matrix.shape[1]
-        if placement is not None:
-            placement = np.asarray(placement, np.int64)
-            size = int(outputs) if outputs is not None else rows
-            if placement.shape != (rows,) or placement.min(initial=0) < 0 or placement.max(initial=-1) >= size:
-                raise ValueError(f"placement must give each of the fits' {rows} outputs an index below {size}")
-            placed = np.zeros((size, cols))
-            placed[placement] = matrix
-            matrix = placed
-        self.matrix = matrix
-        """The host commands of fewha's commands: ``matrix @ commands``."""
+            m, n = f.matrix.shape
+            self._blocks.append((np.ascontiguousarray(f.matrix, np.float32), slice(c, c + n), placement[r : r + m]))
+            r, c = r + m, c + n
+
+    def host_commands(self, commands: np.ndarray) -> np.ndarray:
+        """The host's command vector (float64, its actuator order) of fewha's ``commands``."""
+        commands = np.asarray(commands, np.float32)
+        out = np.zeros(self.outputs)
+        for matrix, columns, rows in self._blocks:
+            out[rows] = matrix @ commands[columns]
+        return out
 
     def step(self, slopes_nm: np.ndarray) -> np.ndarray:
         start = time.perf_counter()
@@ -382,7 +391,7 @@ class Loop:
         self.timer.step_s.append(time.perf_counter() - start)
         if not result.good:
             self.bad_frames += 1  # fewha held its mirrors: so do the fits
-        return self.matrix @ result.commands.astype(np.float64)
+        return self.host_commands(result.commands)
 
     def reset(self) -> None:
         self.reconstructor.reset()

@@ -10,6 +10,7 @@
 
 pub mod atmosphere;
 pub mod budget;
+pub mod centroid_noise;
 pub mod check;
 mod engine;
 pub mod evaluation;

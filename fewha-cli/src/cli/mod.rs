@@ -69,6 +69,11 @@ struct SimulateArgs {
     /// 2^63 - 1, the range a scenario file holds).
     #[arg(long, value_parser = clap::value_parser!(u64).range(0..=i64::MAX as u64))]
     seed: Option<u64>,
+    /// Observe at this zenith angle, degrees (0 to 70): the scenario's ranges (layers, laser
+    /// guide stars, sodium thickness) rescaled by the airmass and its r0 by cos(z)^(3/5),
+    /// from the angle it records (`simulation.zenith_angle_deg`); the mirrors stay.
+    #[arg(long, value_name = "DEG")]
+    zenith_angle: Option<f64>,
     /// Write summary.json, the Strehl map and RMS plots (PNG) and telemetry (FITS) here: a
     /// new or empty directory, or a previous run's with --force (built beside it and moved
     /// into place at the end; a symbolic link is followed).

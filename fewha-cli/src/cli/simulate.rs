@@ -113,10 +113,16 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     outcome(&summary, &place)
 }
 
-/// The scenario of `args` with `--steps` and `--seed` applied (and checked again), and its
+/// The scenario of `args` with `--zenith-angle`, `--steps` and `--seed` applied (and checked again), and its
 /// name.
 fn effective_scenario(args: &SimulateArgs) -> Result<(String, Scenario), CliError> {
     let (name, mut scenario) = load_scenario(&args.scenario)?;
+    if let Some(degrees) = args.zenith_angle {
+        let flag = |e: &dyn std::fmt::Display| CliError::usage(format!("--zenith-angle {degrees}: {e}"));
+        scenario = fewha_host::sim::zenith::observe_at(&scenario, degrees.to_radians()).map_err(|e| flag(&e))?;
+        // The layer grids must still cover the longer ranges' footprints.
+        fewha_host::sim::check::check(&scenario).map_err(|e| flag(&e))?;
+    }
     if let Some(steps) = args.steps {
         let steps = steps as usize;
         let shortened = scenario.set_steps(steps);

@@ -123,6 +123,9 @@ pub const LEAK: Bounds = Bounds::below(0.0, 1.0, "");
 pub const WAVELENGTH: Bounds = Bounds::closed(0.3, 5.0, "um");
 /// Loop rate, Hz: 1 Hz to 100 kHz.
 pub const LOOP_RATE: Bounds = Bounds::closed(1.0, 100_000.0, "Hz");
+/// Zenith angle, degrees: the zenith to 70 deg (airmass 2.9; beyond it the plane-parallel
+/// airmass of the scaling no longer holds).
+pub const ZENITH_ANGLE: Bounds = Bounds::closed(0.0, 70.0, "deg");
 /// LGS up-link jitter, RMS per axis, arcsec.
 pub const JITTER: Bounds = Bounds::closed(0.0, 10.0, "arcsec");
 /// Wind speed, m/s (jet-stream peaks are about 100 m/s).
@@ -617,6 +620,7 @@ fn check_atmosphere(scenario: &Scenario) -> Result<(), SettingError> {
 
 fn check_loop(sim: &Simulation) -> Result<(), SettingError> {
     bounded64("simulation.loop_rate", sim.loop_rate, &LOOP_RATE)?;
+    bounded64("simulation.zenith_angle_deg", degrees_from_radians(sim.zenith_angle), &ZENITH_ANGLE)?;
     counted("simulation.steps", sim.steps, &(1..=MAX_STEPS))?;
     if sim.settle >= sim.steps {
         return Err(error(
@@ -708,6 +712,8 @@ mod tests {
             ("simulation.atmosphere.r0", Box::new(|s| s.simulation.atmosphere.r0 = f64::NAN)),
             ("simulation.atmosphere.outer_scale", Box::new(|s| s.simulation.atmosphere.outer_scale = 0.0)),
             ("simulation.loop_rate", Box::new(|s| s.simulation.loop_rate = 0.0)),
+            ("simulation.zenith_angle_deg", Box::new(|s| s.simulation.zenith_angle = 75f64.to_radians())),
+            ("simulation.zenith_angle_deg", Box::new(|s| s.simulation.zenith_angle = f64::NAN)),
             ("simulation.wfs_oversampling", Box::new(|s| s.simulation.wfs_oversampling = 0)),
             (
                 "simulation.atmosphere.layers[1].wind_speed",

@@ -24,3 +24,4 @@ pub mod scenario;
 pub mod sensors;
 pub mod settings;
 pub mod units;
+pub mod zenith;

@@ -90,6 +90,13 @@ pub struct Simulation {
     /// them only if its sensors' `elongation` is set); round spots when the table is absent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub elongated_spots: Option<SpotElongation>,
+    /// The zenith angle the scenario is observed at, which its heights and r0 already
+    /// include: every height (the true and the reconstructed layers, the laser guide stars'
+    /// ranges, the sodium layer's thickness) is a range along the line of sight and every r0
+    /// is the line of sight's (`fewha simulate --zenith-angle` rescales a scenario to another
+    /// angle: ranges by the airmass, r0 by cos(z)^(3/5); the mirrors' conjugation ranges stay).
+    #[serde(default, rename = "zenith_angle_deg", with = "Degrees")]
+    pub zenith_angle: f64,
     /// The true atmosphere.
     pub atmosphere: Atmosphere,
 }
@@ -132,6 +139,7 @@ impl Default for Simulation {
             seed: 1,
             psf: false,
             elongated_spots: None,
+            zenith_angle: 0.0,
             atmosphere: Atmosphere::default(),
         }
     }

@@ -126,6 +126,8 @@ pub const LOOP_RATE: Bounds = Bounds::closed(1.0, 100_000.0, "Hz");
 /// Zenith angle, degrees: the zenith to 70 deg (airmass 2.9; beyond it the plane-parallel
 /// airmass of the scaling no longer holds).
 pub const ZENITH_ANGLE: Bounds = Bounds::closed(0.0, 70.0, "deg");
+/// The simulated mirrors' Gaussian coupling (their influence at the neighbouring actuator).
+pub const MIRROR_COUPLING: Bounds = Bounds::above(0.0, super::mirrors::MAX_COUPLING, "");
 /// LGS up-link jitter, RMS per axis, arcsec.
 pub const JITTER: Bounds = Bounds::closed(0.0, 10.0, "arcsec");
 /// Wind speed, m/s (jet-stream peaks are about 100 m/s).
@@ -621,6 +623,9 @@ fn check_atmosphere(scenario: &Scenario) -> Result<(), SettingError> {
 fn check_loop(sim: &Simulation) -> Result<(), SettingError> {
     bounded64("simulation.loop_rate", sim.loop_rate, &LOOP_RATE)?;
     bounded64("simulation.zenith_angle_deg", degrees_from_radians(sim.zenith_angle), &ZENITH_ANGLE)?;
+    if let Some(coupling) = sim.mirror_coupling {
+        bounded64("simulation.mirror_coupling", coupling, &MIRROR_COUPLING)?;
+    }
     counted("simulation.steps", sim.steps, &(1..=MAX_STEPS))?;
     if sim.settle >= sim.steps {
         return Err(error(
@@ -714,6 +719,8 @@ mod tests {
             ("simulation.loop_rate", Box::new(|s| s.simulation.loop_rate = 0.0)),
             ("simulation.zenith_angle_deg", Box::new(|s| s.simulation.zenith_angle = 75f64.to_radians())),
             ("simulation.zenith_angle_deg", Box::new(|s| s.simulation.zenith_angle = f64::NAN)),
+            ("simulation.mirror_coupling", Box::new(|s| s.simulation.mirror_coupling = Some(0.0))),
+            ("simulation.mirror_coupling", Box::new(|s| s.simulation.mirror_coupling = Some(0.9))),
             ("simulation.wfs_oversampling", Box::new(|s| s.simulation.wfs_oversampling = 0)),
             (
                 "simulation.atmosphere.layers[1].wind_speed",

@@ -6,9 +6,8 @@
 //! (seeing-limited) values come from the same samples without the mirrors.
 
 use super::atmosphere::Turbulence;
-use super::mirrors::subtract_mirrors;
+use super::mirrors::TrueMirrors;
 use super::pupil::PupilGrid;
-use fewha_core::config::Dm;
 
 /// The RMS of a residual wavefront (nm): piston removed, piston and tip-tilt removed, and of
 /// the tip-tilt alone (`tip_tilt^2 + tip_tilt_removed^2 = piston_removed^2`).
@@ -108,10 +107,10 @@ pub fn wavefront(grid: &PupilGrid, turbulence: &Turbulence, theta: [f64; 2], out
     }
 }
 
-/// Subtracts from `wave`, sampled on `grid` in direction `theta`, the surfaces of `dms` with
-/// `commands` as that direction sees them.
-pub fn correct(grid: &PupilGrid, theta: [f64; 2], dms: &[Dm], commands: &[f32], wave: &mut [f32]) {
-    subtract_mirrors(dms, commands, conjugate_plane(grid, theta), grid.n, wave);
+/// Subtracts from `wave`, sampled on `grid` in direction `theta`, the surfaces of `mirrors`
+/// with the actuator values `drive` ([`TrueMirrors::drive`]) as that direction sees them.
+pub fn correct(grid: &PupilGrid, theta: [f64; 2], mirrors: &TrueMirrors, drive: &[f32], wave: &mut [f32]) {
+    mirrors.subtract(drive, conjugate_plane(grid, theta), grid.n, wave);
 }
 
 /// The evaluation grid seen in direction `theta` in the plane conjugated to height `h`:

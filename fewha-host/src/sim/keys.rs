@@ -162,7 +162,8 @@ mod tests {
         rows.sort();
         let spots =
             crate::sim::settings::SpotElongation { launch_radius: 22.0, sodium_thickness: 1e4, spot_size: 5e-6 };
-        let simulation = Simulation { elongated_spots: Some(spots), ..Simulation::default() };
+        let simulation =
+            Simulation { elongated_spots: Some(spots), mirror_coupling: Some(0.2), ..Simulation::default() };
         let table = toml::Value::try_from(&simulation).expect("serialises");
         let mut written = Vec::new();
         fn walk(value: &toml::Value, path: String, out: &mut Vec<String>) {
@@ -177,7 +178,7 @@ mod tests {
                 walk(v, key, out);
             }
         }
-        // Every optional key is written here (the atmosphere's name and the spots are set).
+        // Every optional key is written here (the atmosphere's name, the spots and the coupling are set).
         walk(&table, "simulation".into(), &mut written);
         written.sort();
         assert_eq!(rows, written);

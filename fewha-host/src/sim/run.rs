@@ -10,6 +10,7 @@ use super::atmosphere::{screen_side, wind_velocity, Turbulence, GENERATION_BYTES
 use super::engine::{Engine, EngineTryBuilder};
 use super::evaluation::{self, ProbeStatistics};
 use super::fitting::MirrorFit;
+use super::mirrors::TrueMirrors;
 use super::psf::{Psf, PsfSet};
 use super::pupil::PupilGrid;
 use super::scenario::{Preset, Scenario};
@@ -254,6 +255,10 @@ pub struct Run<'s> {
     /// The commands applied at this step, and those of the step before (the two-step delay).
     current: Vec<f32>,
     previous: Vec<f32>,
+    /// The simulated mirrors, and their actuators' values for `current` and `previous`.
+    mirrors: TrueMirrors,
+    drive_current: Vec<f32>,
+    drive_previous: Vec<f32>,
     slopes: Vec<f32>,
     /// Each sensor's wavefront on its own grid, and its own random stream.
     waves: Vec<Vec<f32>>,
@@ -326,6 +331,9 @@ impl<'s> Run<'s> {
             turbulence,
             current: vec![0.0; n_act],
             previous: vec![0.0; n_act],
+            mirrors: TrueMirrors::new(&scenario.reconstructor.dms, sim.mirror_influence()),
+            drive_current: vec![0.0; n_act],
+            drive_previous: vec![0.0; n_act],
             slopes: vec![0.0; n_slopes],
             result: RunResult::empty(sim.steps, threads, alpha),
             t: 0,
@@ -372,7 +380,8 @@ impl<'s> Run<'s> {
         // The atmosphere at t in the probe directions, for the evaluation whichever shape it
         // evaluates (and for the fitting run's fit).
         if evaluated {
-            Evaluation::at(self.scenario, &self.grid, &self.turbulence, t).open_waves(&mut self.sums.open);
+            Evaluation::at(self.scenario, &self.grid, &self.turbulence, &self.mirrors, t)
+                .open_waves(&mut self.sums.open);
         }
         let mut simulated = step_started.elapsed().as_secs_f64() * 1e3;
         // With the delay, the residual at t is that of the shape applied at t (before this
@@ -380,6 +389,7 @@ impl<'s> Run<'s> {
         if evaluated && self.effects.delay {
             if let Some(fit) = &mut self.fit {
                 self.current = fit.fit(&self.sums.open);
+                self.mirrors.drive(&self.current, &mut self.drive_current);
             }
             simulated += self.record(t, dt);
         }
@@ -417,7 +427,7 @@ impl<'s> Run<'s> {
         }
         // The engine's configuration: a run without the delay reconstructs in open loop.
         let closed = self.engine.borrow_preset().control.loop_mode == LoopMode::Closed;
-        let mirrors = closed.then_some((&self.scenario.reconstructor.dms[..], &self.previous[..]));
+        let mirrors = closed.then_some((&self.mirrors, &self.drive_previous[..]));
         let turbulence = &self.turbulence;
         self.sensors
             .par_iter()
@@ -442,16 +452,18 @@ impl<'s> Run<'s> {
             self.result.bad_frames += 1;
         }
         std::mem::swap(&mut self.previous, &mut self.current);
+        std::mem::swap(&mut self.drive_previous, &mut self.drive_current);
         let current = &mut self.current;
         self.engine.with_reconstructor(|r| current.copy_from_slice(r.state().commands()));
+        self.mirrors.drive(&self.current, &mut self.drive_current);
         Ok(())
     }
 
     /// Evaluates the shape on the mirrors at step `t`; returns the time it took, ms.
     fn record(&mut self, t: usize, dt: f64) -> f64 {
         let started = Instant::now();
-        Evaluation::at(self.scenario, &self.grid, &self.turbulence, t).record(
-            &self.current,
+        Evaluation::at(self.scenario, &self.grid, &self.turbulence, &self.mirrors, t).record(
+            &self.drive_current,
             &mut self.sums,
             t as f64 * dt,
             &mut self.result,
@@ -619,23 +631,22 @@ struct Evaluation<'a> {
     grid: &'a PupilGrid,
     turbulence: &'a Turbulence,
     probes: &'a [[f64; 2]],
-    dms: &'a [fewha_core::config::Dm],
+    mirrors: &'a TrueMirrors,
     settled: bool,
     wavelengths: &'a [f64],
 }
 
 impl<'a> Evaluation<'a> {
     /// The evaluation of step `t` of `scenario`.
-    fn at(scenario: &'a Scenario, grid: &'a PupilGrid, turbulence: &'a Turbulence, t: usize) -> Self {
+    fn at(
+        scenario: &'a Scenario,
+        grid: &'a PupilGrid,
+        turbulence: &'a Turbulence,
+        mirrors: &'a TrueMirrors,
+        t: usize,
+    ) -> Self {
         let sim = &scenario.simulation;
-        Self {
-            grid,
-            turbulence,
-            probes: &sim.probes,
-            dms: &scenario.reconstructor.dms,
-            settled: t >= sim.settle,
-            wavelengths: &sim.wavelengths,
-        }
+        Self { grid, turbulence, probes: &sim.probes, mirrors, settled: t >= sim.settle, wavelengths: &sim.wavelengths }
     }
 
     /// The atmosphere alone in every probe direction.
@@ -647,11 +658,11 @@ impl<'a> Evaluation<'a> {
             .for_each(|(theta, wave)| evaluation::wavefront(grid, turbulence, *theta, wave));
     }
 
-    /// Evaluates the shape `commands` at time `time` into `result` and `sums`, on the
+    /// Evaluates the shape of the actuator values `drive` at time `time` into `result` and `sums`, on the
     /// atmosphere [`Self::open_waves`] left in `sums.open`.
-    fn record(&self, commands: &[f32], sums: &mut Accumulators, time: f64, result: &mut RunResult) {
+    fn record(&self, drive: &[f32], sums: &mut Accumulators, time: f64, result: &mut RunResult) {
         let Accumulators { waves, open, stats, psfs, mean_sums } = sums;
-        let (grid, dms) = (self.grid, self.dms);
+        let (grid, mirrors) = (self.grid, self.mirrors);
         let values: Vec<(evaluation::Residual, evaluation::Residual)> = self
             .probes
             .par_iter()
@@ -659,7 +670,7 @@ impl<'a> Evaluation<'a> {
             .zip(open.par_iter())
             .map(|((theta, wave), open)| {
                 wave.copy_from_slice(open);
-                evaluation::correct(grid, *theta, dms, commands, wave);
+                evaluation::correct(grid, *theta, mirrors, drive, wave);
                 (evaluation::residual(grid, wave), evaluation::residual(grid, open))
             })
             .collect();

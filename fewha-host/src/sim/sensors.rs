@@ -14,9 +14,9 @@
 //! noise of its `noise_sigma`.
 
 use super::atmosphere::Turbulence;
-use super::mirrors::subtract_mirrors;
+use super::mirrors::TrueMirrors;
 use super::pupil::in_annulus;
-use fewha_core::config::{Dm, GuideStar, Telescope, Wfs};
+use fewha_core::config::{GuideStar, Telescope, Wfs};
 use rand::Rng;
 use rand_distr::StandardNormal;
 
@@ -123,8 +123,9 @@ impl SensorModel {
     }
 
     /// The residual wavefront on the sample grid: the atmosphere minus the mirrors (when
-    /// given), through this sensor's cone, in nm.
-    pub fn wavefront(&self, turbulence: &Turbulence, mirrors: Option<(&[Dm], &[f32])>, out: &mut [f32]) {
+    /// given, with their actuators' values: [`TrueMirrors::drive`]), through this sensor's
+    /// cone, in nm.
+    pub fn wavefront(&self, turbulence: &Turbulence, mirrors: Option<(&TrueMirrors, &[f32])>, out: &mut [f32]) {
         let n = self.nodes();
         let half = self.diameter / 2.0;
         for (l, layer) in turbulence.layers().iter().enumerate() {
@@ -134,12 +135,12 @@ impl SensorModel {
             let y0 = -c * half + self.direction[1] * h;
             turbulence.sample_grid(l, x0, y0, c * self.step, n, n, out, l > 0);
         }
-        if let Some((dms, commands)) = mirrors {
+        if let Some((mirrors, drive)) = mirrors {
             let grid = |h: f64| {
                 let c = self.cone(h);
                 (-c * half + self.direction[0] * h, -c * half + self.direction[1] * h, c * self.step)
             };
-            subtract_mirrors(dms, commands, grid, n, out);
+            mirrors.subtract(drive, grid, n, out);
         }
     }
 

@@ -90,6 +90,13 @@ pub struct Simulation {
     /// them only if its sensors' `elongation` is set); round spots when the table is absent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub elongated_spots: Option<SpotElongation>,
+    /// Gaussian influence functions on the simulated mirrors with this coupling (the
+    /// influence's value at the neighbouring actuator, (0, 0.75]); absent: bilinear, the
+    /// reconstructor's own model. The reconstructor's bilinear commands drive them through a
+    /// per-axis least-squares fit computed once, as a real system's fitting targets its
+    /// mirrors' measured influence.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mirror_coupling: Option<f64>,
     /// The zenith angle the scenario is observed at, which its heights and r0 already
     /// include: every height (the true and the reconstructed layers, the laser guide stars'
     /// ranges, the sodium layer's thickness) is a range along the line of sight and every r0
@@ -140,6 +147,7 @@ impl Default for Simulation {
             psf: false,
             elongated_spots: None,
             zenith_angle: 0.0,
+            mirror_coupling: None,
             atmosphere: Atmosphere::default(),
         }
     }
@@ -198,6 +206,14 @@ pub const K_H_J: [f64; 3] = [2.2 / 1e6, 1.65 / 1e6, 1.25 / 1e6];
 pub const MAX_WAVELENGTHS: usize = 16;
 
 impl Simulation {
+    /// The simulated mirrors' influence functions.
+    pub fn mirror_influence(&self) -> super::mirrors::Influence {
+        match self.mirror_coupling {
+            Some(coupling) => super::mirrors::Influence::Gaussian { coupling },
+            None => super::mirrors::Influence::Bilinear,
+        }
+    }
+
     /// The headline evaluation wavelength (the first), metres.
     pub fn wavelength(&self) -> f64 {
         self.wavelengths.first().copied().unwrap_or(f64::NAN)

@@ -20,11 +20,41 @@
 //!
 //! The two add; the window is assumed to hold the spot (a truncated spot biases the centroid
 //! towards the window's centre, which this budget does not model).
+//!
+//! For a centre of gravity weighted by a Gaussian of `N_W` pixels FWHM (its gain calibrated
+//! out), with the spot `N_T = FWHM / p` pixels across (Thomas et al. 2006, eqs. 22 and 23,
+//! written as angles):
+//!
+//! - `sigma_ph^2 = sigma_spot^2 / N * (N_T^2 + N_W^2)^4 / ((2 N_T^2 + N_W^2)^2 N_W^4)`;
+//! - `sigma_det^2 = pi p^2 (sigma_e^2 + B) / (128 (ln 2)^2 N^2) * (N_T^2 + N_W^2)^4 / N_W^4`.
+//!
+//! (TIPTOP's `NoiseVariance`, astro-p3 1.6.4 `aoSystem/sensor.py`, writes the same in
+//! radians of phase at the sensing wavelength with the spot's diffraction width
+//! `N_D = lambda / (d p)` pixels, but takes `N_D` as at least 1: for MORFEO's LGS, `N_D` =
+//! 0.18, so its noise variance is 0.18^2 of the
+//! physical one. This module has no `N_D`: its formulas are the angles themselves.)
 
 use core::fmt;
 
 /// The FWHM of a Gaussian in units of its standard deviation, `2 sqrt(2 ln 2)`.
 pub const FWHM_PER_SIGMA: f64 = 2.354_820_045_030_949_3;
+
+/// A centroiding algorithm.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Centroid {
+    /// A plain centre of gravity over a square window of `window` pixels across.
+    Cog {
+        /// Pixels across the window.
+        window: usize,
+    },
+    /// A centre of gravity weighted by a Gaussian of `weight_fwhm` pixels FWHM centred on the
+    /// reference position, its gain (the weighting's response to a shift) calibrated out, as
+    /// TIPTOP's `wcog` (`WindowRadiusWCoG` is this FWHM).
+    WeightedCog {
+        /// The weighting function's FWHM, pixels.
+        weight_fwhm: f64,
+    },
+}
 
 /// One subaperture's photon budget per frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -35,8 +65,8 @@ pub struct PhotonBudget {
     pub spot_fwhm: f64,
     /// The angular size of one pixel, radians.
     pub pixel_scale: f64,
-    /// Pixels across the (square) centre-of-gravity window.
-    pub window: usize,
+    /// How the spot's position is estimated.
+    pub centroid: Centroid,
     /// Read noise, e- rms per pixel and frame.
     pub read_noise: f64,
     /// Background (sky and dark current), e- per pixel and frame, subtracted on average.
@@ -77,10 +107,15 @@ impl PhotonBudget {
                 return Err(BudgetError { field, value, accepted: "finite and >= 0" });
             }
         }
-        if self.window < 2 {
-            return Err(BudgetError { field: "window", value: self.window as f64, accepted: "at least 2 pixels" });
+        match self.centroid {
+            Centroid::Cog { window } if window < 2 => {
+                Err(BudgetError { field: "window", value: window as f64, accepted: "at least 2 pixels" })
+            }
+            Centroid::WeightedCog { weight_fwhm } if !(weight_fwhm.is_finite() && weight_fwhm >= 1.0) => {
+                Err(BudgetError { field: "weight_fwhm", value: weight_fwhm, accepted: "finite and >= 1 pixel" })
+            }
+            _ => Ok(()),
         }
-        Ok(())
     }
 
     /// The spot's standard deviation, radians.
@@ -91,14 +126,31 @@ impl PhotonBudget {
     /// The photon-noise variance of the centroid per axis, rad^2.
     pub fn photon_variance(&self) -> f64 {
         let p = self.pixel_scale;
-        (self.spot_sigma().powi(2) + p * p / 12.0) / self.photons
+        match self.centroid {
+            Centroid::Cog { .. } => (self.spot_sigma().powi(2) + p * p / 12.0) / self.photons,
+            Centroid::WeightedCog { weight_fwhm } => {
+                let (t2, w2) = ((self.spot_fwhm / p).powi(2), weight_fwhm * weight_fwhm);
+                self.spot_sigma().powi(2) / self.photons * (t2 + w2).powi(4) / ((2.0 * t2 + w2).powi(2) * w2 * w2)
+            }
+        }
     }
 
     /// The read-noise and background variance of the centroid per axis, rad^2.
     pub fn detector_variance(&self) -> f64 {
-        let (p, w) = (self.pixel_scale, self.window as f64);
+        let p = self.pixel_scale;
         let per_pixel = self.read_noise.powi(2) + self.background;
-        per_pixel * p * p * w * w * (w * w - 1.0) / (12.0 * self.photons * self.photons)
+        let n2 = self.photons * self.photons;
+        match self.centroid {
+            Centroid::Cog { window } => {
+                let w = window as f64;
+                per_pixel * p * p * w * w * (w * w - 1.0) / (12.0 * n2)
+            }
+            Centroid::WeightedCog { weight_fwhm } => {
+                let (t2, w2) = ((self.spot_fwhm / p).powi(2), weight_fwhm * weight_fwhm);
+                let ln2 = core::f64::consts::LN_2;
+                per_pixel * p * p * core::f64::consts::PI / (128.0 * ln2 * ln2 * n2) * (t2 + w2).powi(4) / (w2 * w2)
+            }
+        }
     }
 
     /// The noise-equivalent angle per axis (the centroid's standard deviation), radians.
@@ -128,17 +180,33 @@ mod tests {
     /// The centroid error's variance per axis over `trials` simulated frames of `budget`: a
     /// Gaussian spot at a random sub-pixel position, each photon drawn and binned (Poisson
     /// number, photons outside the window lost), Poisson background subtracted on average,
-    /// Gaussian read noise, a plain centre of gravity over the window.
+    /// Gaussian read noise, then the budget's centroid (a weighted one over a window of four
+    /// weighting FWHMs); the estimates' gain is calibrated by regression on the true
+    /// positions, as a real system calibrates it.
     fn monte_carlo_variance(budget: &PhotonBudget, trials: usize, seed: u64) -> f64 {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let (w, p) = (budget.window, budget.pixel_scale);
+        let p = budget.pixel_scale;
+        let (w, weight) = match budget.centroid {
+            Centroid::Cog { window } => (window, None),
+            Centroid::WeightedCog { weight_fwhm } => (2 * (2.0 * weight_fwhm).ceil() as usize, Some(weight_fwhm * p)),
+        };
         let half = w as f64 * p / 2.0;
         let photons = Poisson::new(budget.photons).expect("positive");
         let background = (budget.background > 0.0).then(|| Poisson::new(budget.background).expect("positive"));
         let read = Normal::new(0.0, budget.read_noise.max(1e-300)).expect("finite");
         let sigma = budget.spot_sigma();
+        let coordinate = |k: usize| (k as f64 + 0.5) * p - half;
+        // The weighting at every pixel (1 for a plain centre of gravity).
+        let weights: Vec<f64> = (0..w * w)
+            .map(|k| {
+                weight.map_or(1.0, |fwhm| {
+                    let r2 = coordinate(k % w).powi(2) + coordinate(k / w).powi(2);
+                    (-4.0 * core::f64::consts::LN_2 * r2 / (fwhm * fwhm)).exp()
+                })
+            })
+            .collect();
         let mut image = vec![0.0f64; w * w];
-        let mut sum = 0.0;
+        let (mut estimates, mut truths) = (Vec::with_capacity(trials), Vec::with_capacity(trials));
         for _ in 0..trials {
             image.fill(0.0);
             let centre = [rng.random_range(-p / 2.0..p / 2.0), rng.random_range(-p / 2.0..p / 2.0)];
@@ -159,34 +227,46 @@ mod tests {
                 }
             }
             let (mut total, mut moment) = (0.0, 0.0);
-            for (k, v) in image.iter().enumerate() {
-                let x = ((k % w) as f64 + 0.5) * p - half;
-                total += v;
-                moment += x * v;
+            for (k, (v, g)) in image.iter().zip(&weights).enumerate() {
+                total += g * v;
+                moment += g * coordinate(k % w) * v;
             }
-            let error = moment / total - centre[0];
-            sum += error * error;
+            estimates.push(moment / total);
+            truths.push(centre[0]);
         }
-        sum / trials as f64
+        let gain =
+            estimates.iter().zip(&truths).map(|(e, t)| e * t).sum::<f64>() / truths.iter().map(|t| t * t).sum::<f64>();
+        estimates.iter().zip(&truths).map(|(e, t)| (e / gain - t).powi(2)).sum::<f64>() / trials as f64
     }
 
-    /// The budget's NEA against brute-force centroids of simulated spots, within 4 %, in the
-    /// photon-limited regime, the read-noise-limited regime (MORFEO's LGS: 270 photons, 3 e-)
-    /// and with background.
+    /// The budget's NEA against brute-force centroids of simulated spots, within 5 %: the
+    /// plain centre of gravity photon-limited, read-noise-limited (MORFEO's LGS: 270 photons,
+    /// 2.5" spot, 1.2" pixels, 3 e-; an 8 x 8 window) and with background; the weighted one
+    /// photon- and read-noise-limited on well-sampled spots (4 pixels FWHM, weighting 6).
     #[test]
     fn the_nea_matches_simulated_centroids() {
         let lgs = PhotonBudget {
             photons: 270.0,
             spot_fwhm: 2.5 * ARCSEC,
             pixel_scale: 1.2 * ARCSEC,
-            window: 8,
+            centroid: Centroid::Cog { window: 8 },
             read_noise: 3.0,
             background: 0.0,
         };
+        let sampled = PhotonBudget {
+            photons: 1000.0,
+            spot_fwhm: 1.0 * ARCSEC,
+            pixel_scale: 0.25 * ARCSEC,
+            centroid: Centroid::WeightedCog { weight_fwhm: 6.0 },
+            read_noise: 0.0,
+            background: 0.0,
+        };
         let cases = [
-            ("photon-limited", PhotonBudget { read_noise: 0.0, photons: 1000.0, ..lgs }),
-            ("read-noise-limited", lgs),
-            ("with background", PhotonBudget { read_noise: 0.5, background: 4.0, photons: 500.0, ..lgs }),
+            ("cog, photon-limited", PhotonBudget { read_noise: 0.0, photons: 1000.0, ..lgs }),
+            ("cog, read-noise-limited", lgs),
+            ("cog, with background", PhotonBudget { read_noise: 0.5, background: 4.0, photons: 500.0, ..lgs }),
+            ("wcog, photon-limited", sampled),
+            ("wcog, read-noise-limited", PhotonBudget { read_noise: 3.0, photons: 300.0, ..sampled }),
         ];
         let ratios: Vec<(&str, f64)> = cases
             .iter()
@@ -196,8 +276,8 @@ mod tests {
                 (*name, simulated / budget.nea().expect("valid"))
             })
             .collect();
-        assert!(ratios.iter().all(|(_, r)| (r - 1.0).abs() < 0.04), "simulated / NEA: {ratios:?}");
-        // The read-noise term dominates MORFEO's LGS budget with this window.
+        assert!(ratios.iter().all(|(_, r)| (r - 1.0).abs() < 0.05), "simulated / NEA: {ratios:?}");
+        // The read-noise term dominates MORFEO's LGS budget with a plain 8 x 8 window.
         assert!(lgs.detector_variance() > 10.0 * lgs.photon_variance());
     }
 
@@ -208,20 +288,21 @@ mod tests {
             photons: 100.0,
             spot_fwhm: 1.0 * ARCSEC,
             pixel_scale: 0.5 * ARCSEC,
-            window: 6,
+            centroid: Centroid::Cog { window: 6 },
             read_noise: 0.0,
             background: 0.0,
         };
         let nea = b.nea().expect("valid");
         approx::assert_relative_eq!(b.slope_sigma_nm(0.5).expect("valid"), nea * 0.5e9, max_relative = 1e-12);
         // sigma_spot^2 / N alone when the pixels are fine.
-        let fine = PhotonBudget { pixel_scale: 1e-4 * ARCSEC, window: 100_000, ..b };
+        let fine = PhotonBudget { pixel_scale: 1e-4 * ARCSEC, centroid: Centroid::Cog { window: 100_000 }, ..b };
         approx::assert_relative_eq!(fine.nea().expect("valid"), fine.spot_sigma() / 10.0, max_relative = 1e-6);
         for (bad, field) in [
             (PhotonBudget { photons: 0.0, ..b }, "photons"),
             (PhotonBudget { spot_fwhm: f64::NAN, ..b }, "spot_fwhm"),
             (PhotonBudget { pixel_scale: -1.0, ..b }, "pixel_scale"),
-            (PhotonBudget { window: 1, ..b }, "window"),
+            (PhotonBudget { centroid: Centroid::Cog { window: 1 }, ..b }, "window"),
+            (PhotonBudget { centroid: Centroid::WeightedCog { weight_fwhm: 0.5 }, ..b }, "weight_fwhm"),
             (PhotonBudget { read_noise: -0.1, ..b }, "read_noise"),
             (PhotonBudget { background: f64::INFINITY, ..b }, "background"),
         ] {

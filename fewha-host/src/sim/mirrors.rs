@@ -1,7 +1,10 @@
 //! Deformable mirrors in the simulation: bilinear influence on the actuator grid (the
 //! surface is the bilinear interpolant of the commands, falling to zero one pitch beyond the
-//! edge actuators), conjugated at the mirror's height and seen through the cone of a laser
-//! guide star. Commands and surfaces are nanometres of optical path.
+//! edge actuators; the reconstructor's model) or Gaussian influence functions of a given
+//! coupling, driven through a least-squares map from the reconstructor's bilinear commands
+//! ([`TrueMirrors`]); conjugated at the mirror's height and seen through the cone of a laser
+//! guide star. Commands and surfaces are nanometres of optical path (docs/simulation.md,
+//! "Mirror influence functions").
 
 use fewha_core::config::Dm;
 

@@ -3,7 +3,7 @@
 //! It models the physics independently of the core (so it can catch the core's modelling
 //! errors): von Karman phase screens in frozen flow, geometric Shack-Hartmann sensors that
 //! average the true wavefront gradient over supersampled subapertures, deformable mirrors
-//! with bilinear influence, the two-step loop delay, and the evaluation of the residual
+//! with bilinear or Gaussian influence, the two-step loop delay, and the evaluation of the residual
 //! wavefront in probe directions (RMS and Strehl). What a run is given is a
 //! [`scenario::Scenario`]: the reconstructor's configuration and the [`settings`], whose
 //! declaration is also the scenario file's `[simulation]` table ([`units`], [`keys`]).

@@ -141,7 +141,7 @@ const MESSAGES: &[(&str, &str, &str, &str)] = &[
         "maory",
         "height = 12659.282\nactuators = 54",
         "height = inf\nactuators = 54",
-        "dms[6].height: is inf m; accepted: [0, 30000] m",
+        "dms[6].height: is inf m; accepted: [0, 90000] m",
     ),
     ("maory", "seed = 1", "seed = -1", "simulation.seed: is -1; accepted: [0, 9223372036854775807]"),
     (

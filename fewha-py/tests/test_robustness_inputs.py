@@ -24,7 +24,7 @@ CASES = [
     ("lgs_jitter_arcsec = 0.1", "lgs_jitter_arcsec = -1.0", "simulation.lgs_jitter_arcsec",
      "simulation.lgs_jitter_arcsec: is -1 arcsec; accepted: [0, 10] arcsec"),
     ("height = 12659.282\nactuators = 54", "height = inf\nactuators = 54", "dms[6].height",
-     "dms[6].height: is inf m; accepted: [0, 30000] m"),
+     "dms[6].height: is inf m; accepted: [0, 90000] m"),
     ("alpha_scale = 32.0", "alpha_scale = -1.0", "solver.alpha_scale",
      "solver.alpha_scale: is -1; accepted: [0.000000000001, 1000000000000]"),
     ("levels = \"full\"", "levels = 9", "solver.levels",

@@ -26,8 +26,8 @@ pub const MAX_LAYERS: usize = 16;
 pub const MAX_DMS: usize = 16;
 /// Most PCG iterations per step (`solver.iterations`, and the run-time override).
 pub const MAX_ITERATIONS: u32 = 10_000;
-/// Most optimisation directions of [`Mode::McaoFit`].
-pub const MAX_FIT_DIRECTIONS: usize = 16;
+/// Most optimisation directions of [`Mode::McaoFit`] (MORFEO's TIPTOP file fits over 17).
+pub const MAX_FIT_DIRECTIONS: usize = 32;
 
 /// The telescope aperture: an annulus.
 #[derive(Clone, Copy, Debug, PartialEq)]

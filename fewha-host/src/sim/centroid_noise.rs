@@ -13,12 +13,13 @@
 //! - photon noise: `sigma_ph^2 = (sigma_spot^2 + p^2 / 12) / N`, each photon's pixel-centre
 //!   coordinate having the spot's variance (`sigma_spot = FWHM / (2 sqrt(2 ln 2))` for a
 //!   Gaussian spot) plus the pixel's quantisation variance;
-//! - detector noise: `sigma_det^2 = (sigma_e^2 + B) p^2 N_w^2 (N_w^2 - 1) / (12 N^2)`, the read
+//! - detector noise: `sigma_det^2 = (sigma_e^2 + F B) p^2 N_w^2 (N_w^2 - 1) / (12 N^2)`, the read
 //!   noise `sigma_e` (e- rms) and the background's Poisson noise (`B` e- per pixel and frame,
 //!   sky and dark) of every pixel weighted by its squared coordinate: the sum over the window
 //!   of `x^2` is `N_w p^2 N_w (N_w^2 - 1) / 12`.
 //!
-//! The two add; the window is assumed to hold the spot (a truncated spot biases the centroid
+//! The two add (with a detector's excess noise factor F, a variance factor, on the photon
+//! term and on B); the window is assumed to hold the spot (a truncated spot biases the centroid
 //! towards the window's centre, which this budget does not model).
 //!
 //! For a centre of gravity weighted by a Gaussian of `N_W` pixels FWHM (its gain calibrated
@@ -71,6 +72,9 @@ pub struct PhotonBudget {
     pub read_noise: f64,
     /// Background (sky and dark current), e- per pixel and frame, subtracted on average.
     pub background: f64,
+    /// The detector's excess noise factor, as a variance factor on the photon and background
+    /// noise (1 for a CCD or CMOS; TIPTOP's `ExcessNoiseFactor`, 1.3 for MORFEO's LO sensors).
+    pub excess: f64,
 }
 
 /// A budget value out of its range: the field and why.
@@ -107,6 +111,9 @@ impl PhotonBudget {
                 return Err(BudgetError { field, value, accepted: "finite and >= 0" });
             }
         }
+        if !(self.excess.is_finite() && self.excess >= 1.0) {
+            return Err(BudgetError { field: "excess", value: self.excess, accepted: "finite and >= 1" });
+        }
         match self.centroid {
             Centroid::Cog { window } if window < 2 => {
                 Err(BudgetError { field: "window", value: window as f64, accepted: "at least 2 pixels" })
@@ -126,19 +133,20 @@ impl PhotonBudget {
     /// The photon-noise variance of the centroid per axis, rad^2.
     pub fn photon_variance(&self) -> f64 {
         let p = self.pixel_scale;
-        match self.centroid {
-            Centroid::Cog { .. } => (self.spot_sigma().powi(2) + p * p / 12.0) / self.photons,
-            Centroid::WeightedCog { weight_fwhm } => {
-                let (t2, w2) = ((self.spot_fwhm / p).powi(2), weight_fwhm * weight_fwhm);
-                self.spot_sigma().powi(2) / self.photons * (t2 + w2).powi(4) / ((2.0 * t2 + w2).powi(2) * w2 * w2)
+        self.excess
+            * match self.centroid {
+                Centroid::Cog { .. } => (self.spot_sigma().powi(2) + p * p / 12.0) / self.photons,
+                Centroid::WeightedCog { weight_fwhm } => {
+                    let (t2, w2) = ((self.spot_fwhm / p).powi(2), weight_fwhm * weight_fwhm);
+                    self.spot_sigma().powi(2) / self.photons * (t2 + w2).powi(4) / ((2.0 * t2 + w2).powi(2) * w2 * w2)
+                }
             }
-        }
     }
 
     /// The read-noise and background variance of the centroid per axis, rad^2.
     pub fn detector_variance(&self) -> f64 {
         let p = self.pixel_scale;
-        let per_pixel = self.read_noise.powi(2) + self.background;
+        let per_pixel = self.read_noise.powi(2) + self.excess * self.background;
         let n2 = self.photons * self.photons;
         match self.centroid {
             Centroid::Cog { window } => {
@@ -252,6 +260,7 @@ mod tests {
             centroid: Centroid::Cog { window: 8 },
             read_noise: 3.0,
             background: 0.0,
+            excess: 1.0,
         };
         let sampled = PhotonBudget {
             photons: 1000.0,
@@ -260,6 +269,7 @@ mod tests {
             centroid: Centroid::WeightedCog { weight_fwhm: 6.0 },
             read_noise: 0.0,
             background: 0.0,
+            excess: 1.0,
         };
         let cases = [
             ("cog, photon-limited", PhotonBudget { read_noise: 0.0, photons: 1000.0, ..lgs }),
@@ -291,9 +301,13 @@ mod tests {
             centroid: Centroid::Cog { window: 6 },
             read_noise: 0.0,
             background: 0.0,
+            excess: 1.0,
         };
         let nea = b.nea().expect("valid");
         approx::assert_relative_eq!(b.slope_sigma_nm(0.5).expect("valid"), nea * 0.5e9, max_relative = 1e-12);
+        // The excess noise factor scales the photon noise's variance.
+        let amplified = PhotonBudget { excess: 1.3, ..b };
+        approx::assert_relative_eq!(amplified.photon_variance(), 1.3 * b.photon_variance(), max_relative = 1e-12);
         // sigma_spot^2 / N alone when the pixels are fine.
         let fine = PhotonBudget { pixel_scale: 1e-4 * ARCSEC, centroid: Centroid::Cog { window: 100_000 }, ..b };
         approx::assert_relative_eq!(fine.nea().expect("valid"), fine.spot_sigma() / 10.0, max_relative = 1e-6);
@@ -305,6 +319,7 @@ mod tests {
             (PhotonBudget { centroid: Centroid::WeightedCog { weight_fwhm: 0.5 }, ..b }, "weight_fwhm"),
             (PhotonBudget { read_noise: -0.1, ..b }, "read_noise"),
             (PhotonBudget { background: f64::INFINITY, ..b }, "background"),
+            (PhotonBudget { excess: 0.5, ..b }, "excess"),
         ] {
             assert_eq!(bad.nea().map_err(|e| e.field), Err(field));
         }

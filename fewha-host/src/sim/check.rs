@@ -87,9 +87,11 @@ pub const OBSTRUCTION: Bounds = Bounds::closed(0.0, 0.9, "");
 /// Laser guide star height, m: Rayleigh beacons at 8 km and up, the sodium layer at about
 /// 90 km (up to 200 km allows for the zenith angle's stretch).
 pub const LASER_HEIGHT: Bounds = Bounds::closed(5_000.0, 200_000.0, "m");
-/// Height of a turbulence layer (reconstructed or simulated) or of a mirror's conjugation,
-/// m: the tropopause and the jet stream lie below 20 km; nothing turbulent above 30 km.
-pub const LAYER_HEIGHT: Bounds = Bounds::closed(0.0, 30_000.0, "m");
+/// Range of a turbulence layer (reconstructed or simulated) or of a mirror's conjugation,
+/// m: the tropopause and the jet stream lie below 20 km, nothing turbulent above 30 km, and
+/// a range along the line of sight is up to 2.92 times that at the largest zenith angle
+/// (70 deg, `simulation.zenith_angle_deg`).
+pub const LAYER_HEIGHT: Bounds = Bounds::closed(0.0, 90_000.0, "m");
 /// Angle of a guide star, science, optimisation or probe direction from the axis, arcsec
 /// (30 arcmin: wider than any AO field).
 pub const FIELD_RADIUS: Bounds = Bounds::closed(0.0, 1800.0, "arcsec");
@@ -862,7 +864,7 @@ mod tests {
                 "simulation.lgs_jitter_arcsec: is -1 arcsec; accepted: [0, 10] arcsec",
                 Box::new(|s| s.simulation.lgs_jitter = -ARCSEC),
             ),
-            ("dms[6].height: is inf m; accepted: [0, 30000] m", Box::new(|s| s.reconstructor.dms[5].height = f32::INFINITY)),
+            ("dms[6].height: is inf m; accepted: [0, 90000] m", Box::new(|s| s.reconstructor.dms[5].height = f32::INFINITY)),
             (
                 "wfs[1].height: is 10000 m, not above layers[6].height = 12659.282 m; accepted: above every layer and mirror height (the cone would invert)",
                 Box::new(|s| s.reconstructor.wfs[0].guide_star = GuideStar::Laser { height: 10_000.0 }),

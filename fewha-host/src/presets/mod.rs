@@ -11,6 +11,8 @@ pub use crate::sim::scenario::{LeastSquaresFit, Preset, PresetMode, Scenario};
 use crate::sim::settings::{Atmosphere, Simulation, SpotElongation, TurbulentLayer, K_H_J};
 pub use crate::sim::units::ARCSEC;
 
+pub mod morfeo;
+
 /// The ESO 35-layer median wind speeds, m/s.
 pub const ESO_WIND: [f64; 35] = [
     5.5, 5.5, 5.1, 5.5, 5.6, 5.7, 5.8, 6.0, 6.5, 7.0, 7.5, 8.5, 9.5, 11.5, 17.5, 23.0, 26.0, 29.0, 32.0, 27.0, 22.0,
@@ -36,8 +38,11 @@ pub fn eso35() -> Atmosphere {
 }
 
 /// The built-in scenarios: name and a line about each.
-pub const SCENARIOS: [(&str, &str); 7] = [
-    ("maory", "MAORY MCAO on the ELT: 6 LGS + 3 NGS, L = M = 6, 4 PCG iterations (docs/design.md §5)"),
+pub const SCENARIOS: [(&str, &str); 8] = [
+    (
+        "maory",
+        "the FEWHA paper's MAORY-like setup: 6 layer-conjugated mirrors, 6 LGS (80 x 80) at 60\" + 3 NGS, 4 PCG iterations (not the instrument: see morfeo)",
+    ),
     ("maory-quality", "MAORY with 8 PCG iterations"),
     ("maory-l9m3", "MAORY with L = 9 layers and M = 3 mirrors (0, 6.5, 17.5 km), least-squares fit over 9 directions"),
     (
@@ -47,6 +52,10 @@ pub const SCENARIOS: [(&str, &str); 7] = [
     ("maory-elongated", "MAORY with elongated LGS spots (side launch), simulated and modelled in C_eta^-1"),
     ("maory-elongated-unmodelled", "MAORY with elongated LGS spots simulated, round spots modelled"),
     ("ltao-small", "an 8 m LTAO system (4 LGS, 1 NGS, 3 layers) that runs in seconds"),
+    (
+        "morfeo",
+        "MORFEO as TIPTOP's MORFEO.ini gives it: 38.5 m at 30 deg, 6 LGS (68 x 68, photon noise) at 45\", 3 NGS, 3 Gaussian mirrors, 10 layers (2-step delay, NGS at 500 Hz)",
+    ),
 ];
 
 /// A built-in scenario by name.
@@ -64,6 +73,7 @@ pub fn scenario(name: &str) -> Option<Scenario> {
         "maory-elongated" => Some(maory_elongated(true)),
         "maory-elongated-unmodelled" => Some(maory_elongated(false)),
         "ltao-small" => Some(ltao_small()),
+        "morfeo" => Some(morfeo::scenario()),
         _ => None,
     }
 }

@@ -181,14 +181,19 @@ fn a_run_directory_reproduces_its_run_and_says_where_it_comes_from() {
     assert_eq!(provenance["fewha_version"], env!("CARGO_PKG_VERSION"));
     assert!(provenance["git_commit"].as_str().is_some_and(|c| !c.is_empty()));
     assert!(provenance["date_utc"].as_str().is_some_and(|d| d.len() == 20 && d.ends_with('Z')));
+    // The run's start is not after the summary's time (both ISO 8601 UTC: they sort as text).
+    let started = provenance["started_utc"].as_str().expect("started_utc");
+    assert!(started.len() == 20 && started <= provenance["date_utc"].as_str().expect("date_utc"));
+    assert_eq!(provenance["diameter_m"], 8.0);
+    assert_eq!(provenance["loop_rate_hz"], 500.0);
     assert_eq!(provenance["seed"], 1);
     assert_eq!(provenance["atmosphere"], "three layers");
     assert!(provenance["r0_m"].as_f64().is_some_and(|r0| r0 > 0.0));
     for name in ["commands.fits", "residuals.fits", "slopes.fits", "maps.fits", "strehl.fits"] {
         let header = String::from_utf8_lossy(&std::fs::read(first.join(name)).expect("FITS")[..2880]).into_owned();
         for keyword in [
-            "FEWHAVER", "COMMIT  ", "DATE    ", "SCENARIO", "SEED    ", "R0      ", "L0      ", "ATMOS   ", "CHECKSUM",
-            "DATASUM ",
+            "FEWHAVER", "COMMIT  ", "DATE    ", "DATE-BEG", "SCENARIO", "SEED    ", "DIAMETER", "OBSCUR  ", "ZENANGLE",
+            "LOOPRATE", "LOOPGAIN", "R0      ", "L0      ", "ATMOS   ", "CHECKSUM", "DATASUM ",
         ] {
             assert!(header.contains(&format!("{keyword}=")), "{name}: no {keyword}");
         }

@@ -816,7 +816,7 @@ fn summary_json_round_trips() {
         reconstruction_ms: t,
         simulation_ms: TimeStats::from_samples(&[]),
         telemetry: Some(output::summary::TelemetryRows { kept: 100, dropped: 20, every: 5 }),
-        provenance: output::provenance::Provenance::now("ltao-small", &s),
+        provenance: output::provenance::Provenance::now("ltao-small", &s, None),
         settling_time_s: Some(0.05),
         budget: None,
     };

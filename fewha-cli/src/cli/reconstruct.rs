@@ -300,7 +300,7 @@ fn write_result(
     let relative = relative_residual(residual, written.rhs_norm);
     // Where the result comes from: fewha's version and commit, the date, the scenario file (as
     // SCENARIO), the slopes file and row.
-    let mut cards = Provenance::now(&args.config.display().to_string(), scenario).cards();
+    let mut cards = Provenance::now(&args.config.display().to_string(), scenario, None).cards();
     cards.extend([
         Card::new("SLOPES", fits_text(&args.slopes.display().to_string()), "the slopes file"),
         Card::new("SLOPEROW", args.row.unwrap_or(1) as i64, "its row (from 1)"),

@@ -20,6 +20,10 @@ pub(super) fn configuration(name: &str, c: &ConfigurationSummary, alpha: f64, lo
         c.dms.len(),
         c.iterations
     );
+    // A built-in scenario says what it is (the paper's case is not the instrument).
+    if let Some((_, about)) = fewha_host::presets::SCENARIOS.iter().find(|(n, _)| *n == name) {
+        let _ = writeln!(s, "  {about}");
+    }
     let _ = writeln!(s, "\nwavefront sensors");
     let _ = writeln!(
         s,
@@ -193,8 +197,8 @@ fn timings(s: &mut String, summary: &Summary, bad_frames: usize, threads: usize)
     let held = if bad_frames > 0 { " (the reconstructor rejected them and held the mirrors)" } else { "" };
     let _ = writeln!(
         s,
-        "simulation time per step: median {:.1} ms; bad frames: {bad_frames} of {}{held}",
-        t.median, summary.steps_done
+        "simulation time per step: mean {:.1} ms over all {} steps (evaluations included; median {:.1}); bad frames: {bad_frames} of {}{held}",
+        t.mean, t.count, t.median, summary.steps_done
     );
 }
 

@@ -15,8 +15,12 @@ pub struct Provenance {
     pub fewha_version: String,
     /// The git commit of the build (`-dirty`: with uncommitted changes; `unknown` outside git).
     pub git_commit: String,
-    /// When the run's summary was made (its end), UTC, ISO 8601 (`2026-12-15T10:09:00Z`).
+    /// When the run's summary was made (its end, when its files are written), UTC, ISO 8601
+    /// (`2026-12-15T10:09:00Z`).
     pub date_utc: String,
+    /// When the run started, UTC, ISO 8601 (empty where there was no run).
+    #[serde(default)]
+    pub started_utc: String,
     /// The scenario's name (a built-in name or the configuration file).
     pub scenario: String,
     /// The seed of the atmosphere, noise and jitter.
@@ -30,16 +34,39 @@ pub struct Provenance {
     /// Its name (`[simulation.atmosphere] name`; empty when the scenario gives none).
     #[serde(default)]
     pub atmosphere: String,
+    /// The telescope's diameter, metres.
+    #[serde(default)]
+    pub diameter_m: f64,
+    /// Its central obstruction (diameter ratio).
+    #[serde(default)]
+    pub obstruction: f64,
+    /// The zenith angle the scenario's ranges and r0 are for, degrees.
+    #[serde(default)]
+    pub zenith_angle_deg: f64,
+    /// The loop rate, Hz.
+    #[serde(default)]
+    pub loop_rate_hz: f64,
+    /// The integrator's gain.
+    #[serde(default)]
+    pub loop_gain: f64,
 }
 
 impl Provenance {
-    /// The provenance of a run of `scenario` named `name`, dated now.
-    pub fn now(name: &str, scenario: &Scenario) -> Self {
+    /// The provenance of a run of `scenario` named `name`, dated now; `started` when the
+    /// run began (None: not a run).
+    pub fn now(name: &str, scenario: &Scenario, started: Option<SystemTime>) -> Self {
         let atmosphere = &scenario.simulation.atmosphere;
+        let telescope = &scenario.reconstructor.telescope;
         Provenance {
             fewha_version: env!("CARGO_PKG_VERSION").to_string(),
             git_commit: env!("FEWHA_GIT_COMMIT").to_string(),
             date_utc: iso_8601(SystemTime::now()),
+            started_utc: started.map(iso_8601).unwrap_or_default(),
+            diameter_m: f64::from(telescope.diameter),
+            obstruction: f64::from(telescope.obstruction),
+            zenith_angle_deg: scenario.simulation.zenith_angle.to_degrees(),
+            loop_rate_hz: scenario.simulation.loop_rate,
+            loop_gain: f64::from(scenario.reconstructor.control.gain),
             scenario: name.to_string(),
             seed: scenario.simulation.seed,
             r0_m: atmosphere.r0,
@@ -49,7 +76,8 @@ impl Provenance {
         }
     }
 
-    /// The FITS primary-header cards. `DATE` in the standard's form (UTC, no zone letter);
+    /// The FITS primary-header cards. `DATE` (when the file was written) and `DATE-BEG`
+    /// (the run's start, where there was a run) in the standard's form (UTC, no zone letter);
     /// the scenario name is cut to the 68 characters of a string card.
     pub fn cards(&self) -> Vec<Card> {
         let name = fits_text(&self.scenario);
@@ -57,17 +85,28 @@ impl Provenance {
             Ok(seed) => Card::new("SEED", seed, "seed of atmosphere, noise and jitter"),
             Err(_) => Card::new("SEED", self.seed.to_string(), "seed of atmosphere, noise and jitter"),
         };
-        vec![
+        let mut cards = vec![
             Card::new("FEWHAVER", self.fewha_version.as_str(), "fewha version"),
             Card::new("COMMIT", self.git_commit.as_str(), "git commit of the fewha build"),
-            Card::new("DATE", self.date_utc.trim_end_matches('Z'), "UTC start of the run"),
+            Card::new("DATE", self.date_utc.trim_end_matches('Z'), "UTC when this file was written"),
+        ];
+        if !self.started_utc.is_empty() {
+            cards.push(Card::new("DATE-BEG", self.started_utc.trim_end_matches('Z'), "UTC start of the run"));
+        }
+        cards.extend([
             Card::new("SCENARIO", name, "scenario name or file"),
             seed,
-            Card::new("R0", self.r0_m, "[m] Fried parameter at 500 nm"),
+            Card::new("DIAMETER", self.diameter_m, "[m] telescope diameter"),
+            Card::new("OBSCUR", self.obstruction, "central obstruction (diameter ratio)"),
+            Card::new("ZENANGLE", self.zenith_angle_deg, "[deg] zenith angle"),
+            Card::new("LOOPRATE", self.loop_rate_hz, "[Hz] loop rate"),
+            Card::new("LOOPGAIN", self.loop_gain, "integrator gain"),
+            Card::new("R0", self.r0_m, "[m] Fried parameter at 500 nm, line of sight"),
             Card::new("L0", self.outer_scale_m, "[m] outer scale"),
             Card::new("NATMLAY", self.atmosphere_layers, "turbulent layers of the atmosphere"),
             Card::new("ATMOS", fits_text(&self.atmosphere), "name of the atmosphere profile"),
-        ]
+        ]);
+        cards
     }
 }
 

@@ -137,7 +137,7 @@ impl Summary {
                 }
             })
             .collect();
-        let provenance = Provenance::now(&name, scenario);
+        let provenance = Provenance::now(&name, scenario, Some(result.started));
         Ok(Summary {
             provenance,
             scenario: name,

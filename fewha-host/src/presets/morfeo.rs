@@ -35,7 +35,7 @@ use super::{compress_profile, ESO_FRACTIONS, ESO_HEIGHTS, ESO_WIND};
 use crate::sim::centroid_noise::{Centroid, PhotonBudget};
 use crate::sim::scenario::{LeastSquaresFit, Preset, PresetMode, Scenario};
 use crate::sim::settings::{Atmosphere, Simulation, SpotElongation, TurbulentLayer, K_H_J};
-use crate::sim::units::ARCSEC;
+use crate::sim::units::{radians_from_arcsec, ARCSEC};
 use crate::sim::zenith::observe_at;
 
 /// The telescope's diameter, m.
@@ -185,10 +185,15 @@ fn zenith_scenario() -> Scenario {
         subaperture_masks: None,
         noise_covariances: None,
     };
-    // TIPTOP's science directions: on axis and 10 ... 80" at three azimuths.
+    // TIPTOP's science directions: on axis and 10 ... 80" at three azimuths, at a
+    // micro-arcsecond (the scenario file's arcsec then read back as these very radians).
     let mut probes = vec![[0.0, 0.0]];
     for radius in [10.0, 20.0, 30.0, 45.0, 55.0, 70.0, 80.0] {
-        probes.extend(ring(radius, [30.0, 150.0, -90.0]));
+        probes.extend(
+            ring(radius, [30.0, 150.0, -90.0])
+                .into_iter()
+                .map(|d| d.map(|v| radians_from_arcsec((v / ARCSEC * 1e6).round() / 1e6))),
+        );
     }
     let simulation = Simulation {
         atmosphere: atmosphere(),

@@ -37,6 +37,8 @@ pub struct RunResult {
     pub step_ms: Vec<f64>,
     /// Threads of the reconstruction's thread pool.
     pub threads: usize,
+    /// When the run started (its setup done), UTC.
+    pub started: std::time::SystemTime,
     /// Wall time of the rest of each step (atmosphere, sensors, evaluation), ms.
     pub simulation_ms: Vec<f64>,
     /// Frames the reconstructor rejected.
@@ -72,6 +74,7 @@ impl RunResult {
             rms_series: Vec::new(),
             step_ms: Vec::with_capacity(steps),
             threads,
+            started: std::time::SystemTime::now(),
             simulation_ms: Vec::with_capacity(steps),
             bad_frames: 0,
             alpha,

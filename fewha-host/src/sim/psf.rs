@@ -179,6 +179,80 @@ pub struct PsfFigures {
 /// 0.5 to 50 `lambda / D`.
 pub const EE_RADII: [f64; 12] = [1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0, 24.0, 32.0, 48.0, 100.0];
 
+/// The encircled energy of a centred `n x n` image (about pixel `(n/2, n/2)`) at any radius
+/// up to `n / 2` pixels, from its transfer function: for an image sampled without aliasing
+/// (an FFT PSF is band-limited), `EE(r) = (1 / n^2) sum_f Re OTF(f) r J1(2 pi |f| r) / |f|`
+/// over the FFT's frequencies f (cycles per pixel; `pi r^2` at f = 0), the exact integral of
+/// the interpolated image over the disc. The OTF is summed in bins of `1 / (16 n)` in `|f|`
+/// once, so that each radius costs a few thousand Bessel functions. (Whole pixels put a
+/// Nyquist-sampled diffraction-limited EE50 at exactly 1 pixel, 0.500 lambda / D, where the
+/// 0.28-obstructed pupil's is 0.586.)
+struct EncircledEnergy {
+    /// Mean `|f|` of each bin, and the sum of `Re OTF / n^2` over it.
+    bins: Vec<(f64, f64)>,
+}
+
+impl EncircledEnergy {
+    const BINS_PER_UNIT: f64 = 16.0;
+
+    fn new(image: &[f64], n: usize) -> Self {
+        let fft = FftPlanner::<f64>::new().plan_fft_forward(n);
+        // The image with its centre pixel at index 0 (the inverse of fftshift).
+        let half = n / 2;
+        let mut field: Vec<Complex<f64>> = vec![Complex::new(0.0, 0.0); n * n];
+        for i in 0..n {
+            for j in 0..n {
+                field[((i + n - half) % n) * n + (j + n - half) % n] = Complex::new(image[i * n + j], 0.0);
+            }
+        }
+        for row in field.chunks_exact_mut(n) {
+            fft.process(row);
+        }
+        let mut column = vec![Complex::new(0.0, 0.0); n];
+        for j in 0..n {
+            for i in 0..n {
+                column[i] = field[i * n + j];
+            }
+            fft.process(&mut column);
+            for i in 0..n {
+                field[i * n + j] = column[i];
+            }
+        }
+        let frequency = |k: usize| if k <= n / 2 { k as f64 } else { k as f64 - n as f64 } / n as f64;
+        let width = 1.0 / (Self::BINS_PER_UNIT * n as f64);
+        let count = (core::f64::consts::FRAC_1_SQRT_2 / width).ceil() as usize + 2;
+        let (mut sum_f, mut members, mut otf) = (vec![0.0; count], vec![0usize; count], vec![0.0; count]);
+        let scale = 1.0 / (n * n) as f64;
+        for i in 0..n {
+            for j in 0..n {
+                let f = frequency(i).hypot(frequency(j));
+                // Bin 0 holds f = 0 alone.
+                let b = if f == 0.0 { 0 } else { 1 + (f / width) as usize };
+                sum_f[b] += f;
+                members[b] += 1;
+                otf[b] += field[i * n + j].re * scale;
+            }
+        }
+        let bins = (0..count).filter(|&b| members[b] > 0).map(|b| (sum_f[b] / members[b] as f64, otf[b])).collect();
+        Self { bins }
+    }
+
+    /// The energy within `r` pixels of the centre.
+    fn at(&self, r: f64) -> f64 {
+        self.bins
+            .iter()
+            .map(|&(f, otf)| {
+                let kernel = if f == 0.0 {
+                    core::f64::consts::PI * r * r
+                } else {
+                    r * libm::j1(2.0 * core::f64::consts::PI * f * r) / f
+                };
+                otf * kernel
+            })
+            .sum()
+    }
+}
+
 /// The [`PsfFigures`] of a centred, unit-sum `n x n` image.
 pub fn figures(image: &[f64], n: usize) -> PsfFigures {
     let (mut peak_at, mut peak) = (0, f64::MIN);
@@ -224,22 +298,41 @@ pub fn figures(image: &[f64], n: usize) -> PsfFigures {
             cumulative[k - 1].1
         }
     };
-    let ee50_radius = match cumulative.iter().position(|(_, e)| *e >= 0.5) {
-        Some(0) | None => cumulative.first().map_or(0.0, |c| c.0),
-        Some(k) => {
-            let (r0, e0) = cumulative[k - 1];
-            let (r1, e1) = cumulative[k];
-            if e1 > e0 {
-                r0 + (0.5 - e0) / (e1 - e0) * (r1 - r0)
+    // Below half the box the encircled energy is the image's own, at any radius (from its
+    // transfer function); beyond, whole pixels (the light there is what is left).
+    let exact = EncircledEnergy::new(image, n);
+    let limit = n as f64 / 2.0;
+    let encircled_at = |r: f64| if r <= limit { exact.at(r) } else { within(r) };
+    let ee50_radius = if exact.at(limit) >= 0.5 {
+        let (mut lo, mut hi) = (0.0, limit);
+        for _ in 0..48 {
+            let mid = 0.5 * (lo + hi);
+            if exact.at(mid) < 0.5 {
+                lo = mid;
             } else {
-                r1
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    } else {
+        // Half the light lies beyond half the box: whole pixels, interpolated.
+        match cumulative.iter().position(|(_, e)| *e >= 0.5) {
+            Some(0) | None => cumulative.first().map_or(0.0, |c| c.0),
+            Some(k) => {
+                let (r0, e0) = cumulative[k - 1];
+                let (r1, e1) = cumulative[k];
+                if e1 > e0 {
+                    r0 + (0.5 - e0) / (e1 - e0) * (r1 - r0)
+                } else {
+                    r1
+                }
             }
         }
     };
     PsfFigures {
         fwhm: 0.5 * (width_x + width_y),
         ee50_radius,
-        encircled: EE_RADII.iter().map(|&r| within(r)).collect(),
+        encircled: EE_RADII.iter().map(|&r| encircled_at(r)).collect(),
     }
 }
 
@@ -289,8 +382,21 @@ mod tests {
         let f = psf.figures();
         // An unobstructed disc: FWHM 1.029 lambda/D; a 14 % obstruction narrows it slightly.
         assert!(f.fwhm > 0.95 * 2.0 && f.fwhm < 1.06 * 2.0, "FWHM {} px", f.fwhm);
-        // Half the light within about 0.5 lambda / D (an Airy disc: 0.51 lambda / D).
+        // Half the light within about 0.5 lambda / D (an Airy disc: 0.535 lambda / D).
         assert!(f.ee50_radius > 0.8 && f.ee50_radius < 1.3, "EE50 {} px", f.ee50_radius);
+        // The 0.28-obstructed pupil (the ELT's, MORFEO's) on 128 samples: EE50 0.586 lambda /
+        // D (the OTF-integrated encircled energy of the analytic annulus, 0.5859; whole
+        // pixels gave exactly 1 pixel, 0.500), and the unobstructed disc's Airy value 0.5348
+        // (1 - J0^2 - J1^2 = 1/2 at pi r D / lambda = 1.680).
+        for (obstruction, ee50) in [(0.28, 0.5859), (0.0, 0.5348)] {
+            let grid = PupilGrid::cell_centres(38.5, obstruction, 128);
+            let f = Psf::diffraction_limited(&grid, 2.2e-6).figures();
+            let in_lambda_over_d = f.ee50_radius / PADDING as f64;
+            assert!(
+                (in_lambda_over_d - ee50).abs() < 0.005,
+                "obstruction {obstruction}: EE50 {in_lambda_over_d} lambda/D"
+            );
+        }
         assert!(f.encircled.windows(2).all(|w| w[1] >= w[0]));
         assert!(*f.encircled.last().unwrap() > 0.97);
     }

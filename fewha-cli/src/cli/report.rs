@@ -99,24 +99,36 @@ pub(super) fn results(summary: &Summary, bad_frames: usize, threads: usize) -> S
         timings(&mut s, summary, bad_frames, threads);
         return s;
     }
+    // Where PSFs were computed, the headline is the long-exposure PSF's Strehl (its peak over
+    // the diffraction-limited peak), the extended Marechal figure beside it.
+    let with_psf = summary.probes.iter().all(|p| p.psf_strehl.is_some()) && !summary.probes.is_empty();
+    let headline = if with_psf {
+        "long-exposure PSF peak / diffraction-limited peak; extended Marechal beside it"
+    } else {
+        "extended Marechal"
+    };
     let _ = writeln!(
         s,
-        "\nStrehl at {:.2} um (extended Marechal, long exposure over steps {}..{}{partial})",
+        "\nStrehl at {:.2} um ({headline}, long exposure over steps {}..{}{partial})",
         summary.wavelength_um, summary.settle, summary.steps_done
     );
+    let marechal_head = if with_psf { format!(" {:>8}", "Marechal") } else { String::new() };
     let _ = writeln!(
         s,
-        "  {:>23}  {:>7} {:>8} {:>7} {:>8}   {:>11} {:>8}",
+        "  {:>23}  {:>7}{marechal_head} {:>8} {:>7} {:>8}   {:>11} {:>8}",
         "direction (\")", "Strehl", "RMS nm", "TT nm", "no-TT nm", "uncorrected", "RMS nm"
     );
     for p in &summary.probes {
-        let psf = p.psf_strehl.map_or(String::new(), |v| format!("   PSF Strehl {v:.3}"));
+        let (headline, marechal) = match p.psf_strehl {
+            Some(psf) if with_psf => (psf, format!(" {:>8.3}", p.strehl)),
+            _ => (p.strehl, String::new()),
+        };
         let _ = writeln!(
             s,
-            "  {:>14.1},{:>8.1}  {:>7.3} {:>8.1} {:>7.1} {:>8.1}   {:>11.2e} {:>8.1}{psf}",
+            "  {:>14.1},{:>8.1}  {:>7.3}{marechal} {:>8.1} {:>7.1} {:>8.1}   {:>11.2e} {:>8.1}",
             p.direction_arcsec[0],
             p.direction_arcsec[1],
-            p.strehl,
+            headline,
             p.rms_nm,
             p.tip_tilt_rms_nm,
             p.tip_tilt_removed_rms_nm,
@@ -124,14 +136,34 @@ pub(super) fn results(summary: &Summary, bad_frames: usize, threads: usize) -> S
             p.uncorrected_rms_nm
         );
     }
-    for (label, means) in
-        [("mean over the field", &summary.field.all), ("mean, central 1 arcmin", &summary.field.central_arcmin)]
-    {
+    // The field means of the PSF Strehl: over every probe, and over those within 30" of the
+    // axis (the central arcminute's probes, as the summary's means take them).
+    let psf_mean = |central: bool| -> String {
+        if !with_psf {
+            return String::new();
+        }
+        let values: Vec<f64> = summary
+            .probes
+            .iter()
+            .filter(|p| !central || fewha_host::sim::evaluation::in_central_arcmin(p.direction_arcsec))
+            .filter_map(|p| p.psf_strehl)
+            .collect();
+        format!(" {:>7.3}", values.iter().sum::<f64>() / values.len().max(1) as f64)
+    };
+    for (label, means, central) in [
+        ("mean over the field", &summary.field.all, false),
+        ("mean, central 1 arcmin", &summary.field.central_arcmin, true),
+    ] {
         if let Some(m) = means {
+            let (headline, marechal) = if with_psf {
+                (psf_mean(central), format!(" {:>8.3}", m.strehl))
+            } else {
+                (format!(" {:>7.3}", m.strehl), String::new())
+            };
             let _ = writeln!(
                 s,
-                "  {:<23}  {:>7.3} {:>8.1} {:>7} {:>8}   {:>11.2e} {:>8.1}   ({} probes)",
-                label, m.strehl, m.rms_nm, "", "", m.uncorrected_strehl, m.uncorrected_rms_nm, m.probes
+                "  {:<23} {headline}{marechal} {:>8.1} {:>7} {:>8}   {:>11.2e} {:>8.1}   ({} probes)",
+                label, m.rms_nm, "", "", m.uncorrected_strehl, m.uncorrected_rms_nm, m.probes
             );
         }
     }

@@ -397,11 +397,12 @@ pub struct Means {
     pub probes: usize,
     /// Mean corrected Strehl.
     pub strehl: f64,
-    /// Mean corrected RMS, nm.
+    /// The field's corrected RMS, nm: the square root of the probes' mean variance (one
+    /// definition with the error budget's field terms and `RunResult::field_rms`).
     pub rms_nm: f64,
     /// Mean uncorrected Strehl.
     pub uncorrected_strehl: f64,
-    /// Mean uncorrected RMS, nm.
+    /// The field's uncorrected RMS, nm (the square root of the mean variance).
     pub uncorrected_rms_nm: f64,
     /// Mean corrected Strehl at each evaluation wavelength.
     #[serde(default)]
@@ -461,18 +462,18 @@ impl Means {
             m.strehl_by_wavelength.resize(r.strehl_by_wavelength.len(), 0.0);
             m.strehl_by_wavelength.iter_mut().zip(&r.strehl_by_wavelength).for_each(|(a, b)| *a += b);
             m.strehl += r.strehl;
-            m.rms_nm += r.rms_nm;
+            m.rms_nm += r.rms_nm * r.rms_nm;
             m.uncorrected_strehl += r.uncorrected_strehl;
-            m.uncorrected_rms_nm += r.uncorrected_rms_nm;
+            m.uncorrected_rms_nm += r.uncorrected_rms_nm * r.uncorrected_rms_nm;
         }
         if m.probes == 0 {
             return None;
         }
         let n = m.probes as f64;
         m.strehl /= n;
-        m.rms_nm /= n;
+        m.rms_nm = (m.rms_nm / n).sqrt();
         m.uncorrected_strehl /= n;
-        m.uncorrected_rms_nm /= n;
+        m.uncorrected_rms_nm = (m.uncorrected_rms_nm / n).sqrt();
         m.strehl_by_wavelength.iter_mut().for_each(|s| *s /= n);
         Some(m)
     }

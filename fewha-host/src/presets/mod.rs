@@ -21,17 +21,23 @@ pub const ESO_WIND: [f64; 35] = [
 
 /// The ESO 35-layer median atmosphere (r0 = 0.157 m at 500 nm, L0 = 25 m).
 pub fn eso35() -> Atmosphere {
+    eso35_profile("ESO 35-layer median", 0.157, TurbulentLayer::spread_direction)
+}
+
+/// The ESO 35-layer median profile (heights, fractions, wind speeds; L0 = 25 m) named `name`,
+/// with Fried parameter `r0` (500 nm) and layer `i` blowing towards `direction(i)` radians.
+pub fn eso35_profile(name: &str, r0: f64, direction: impl Fn(usize) -> f64) -> Atmosphere {
     let total: f64 = ESO_FRACTIONS.iter().sum();
     Atmosphere {
-        name: "ESO 35-layer median".to_string(),
-        r0: 0.157,
+        name: name.to_string(),
+        r0,
         outer_scale: 25.0,
         layers: (0..35)
             .map(|i| TurbulentLayer {
                 height: ESO_HEIGHTS[i],
                 fraction: ESO_FRACTIONS[i] / total,
                 wind_speed: ESO_WIND[i],
-                wind_direction: TurbulentLayer::spread_direction(i),
+                wind_direction: direction(i),
             })
             .collect(),
     }

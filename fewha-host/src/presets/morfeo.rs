@@ -31,10 +31,10 @@
 
 use fewha_core::config::{default_nodes_per_subaperture, Basis, Control, Dm, Layer, Solver, Telescope, Wfs};
 
-use super::{compress_profile, ESO_FRACTIONS, ESO_HEIGHTS, ESO_WIND};
+use super::{compress_profile, eso35_profile};
 use crate::sim::centroid_noise::{Centroid, PhotonBudget};
 use crate::sim::scenario::{LeastSquaresFit, Preset, PresetMode, Scenario};
-use crate::sim::settings::{Atmosphere, Simulation, SpotElongation, TurbulentLayer, K_H_J};
+use crate::sim::settings::{Atmosphere, Simulation, SpotElongation, K_H_J};
 use crate::sim::units::{radians_from_arcsec, ARCSEC};
 use crate::sim::zenith::observe_at;
 
@@ -106,20 +106,9 @@ pub fn ngs_budget(photons: f64) -> PhotonBudget {
 
 /// The ESO median profile with TIPTOP's wind directions, r0 from the 0.641" seeing.
 fn atmosphere() -> Atmosphere {
-    let total: f64 = ESO_FRACTIONS.iter().sum();
-    Atmosphere {
-        name: "ESO 35-layer median (TIPTOP MORFEO.ini)".to_string(),
-        r0: r0_from_seeing(SEEING),
-        outer_scale: 25.0,
-        layers: (0..35)
-            .map(|i| TurbulentLayer {
-                height: ESO_HEIGHTS[i],
-                fraction: ESO_FRACTIONS[i] / total,
-                wind_speed: ESO_WIND[i],
-                wind_direction: WIND_DIRECTIONS_DEG[i].to_radians(),
-            })
-            .collect(),
-    }
+    eso35_profile("ESO 35-layer median (TIPTOP MORFEO.ini)", r0_from_seeing(SEEING), |i| {
+        WIND_DIRECTIONS_DEG[i].to_radians()
+    })
 }
 
 /// Directions at `radius` arcsec in the azimuths `azimuths_deg`, radians.

@@ -155,7 +155,7 @@ fn given_noise_covariances_round_trip_and_are_checked() {
     // Wrong length or values name the key.
     let one = toml::Value::Array(vec![toml::Value::Array(vec![1.0.into(), 0.0.into(), 1.0.into()])]);
     table["wfs"][1].as_table_mut().unwrap().insert("noise_covariance".into(), one);
-    let e = from_table(&table).err().expect("refused").to_string();
+    let e = from_table(&table).expect_err("refused").to_string();
     assert!(e.contains("wfs[2].noise_covariance") && e.contains("triples"), "{e}");
     let e = toml_error(&text.replacen("noise_covariance = [[0.5,", "noise_covariance = [[-0.5,", 1));
     assert!(e.contains("wfs[1].noise_covariance") && e.contains("positive definite"), "{e}");

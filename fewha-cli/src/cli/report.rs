@@ -8,6 +8,29 @@ use std::fmt::Write as _;
 /// Bytes per MiB (every size the CLI prints is in MiB, as `fewha footprint`'s).
 const MIB: f64 = (1u64 << 20) as f64;
 
+/// The simulated atmosphere as it is observed: r0 along the line of sight, the isoplanatic
+/// angle and coherence time the profile gives (500 nm), and the seeing-limited FWHM at every
+/// evaluation wavelength (what the uncorrected telescope delivers; its Marechal "Strehl" is
+/// no figure of merit).
+pub(super) fn atmosphere(sim: &fewha_host::sim::settings::Simulation) -> String {
+    let a = &sim.atmosphere;
+    let arcsec = fewha_host::presets::ARCSEC;
+    let seeing: Vec<String> = std::iter::once(500e-9)
+        .chain(sim.wavelengths.iter().copied())
+        .map(|w| format!("{:.3}\" at {:.2} um", a.seeing_fwhm(w) / arcsec, w * 1e6))
+        .collect();
+    format!(
+        "\natmosphere ({}): r0 {:.4} m at 500 nm along the line of sight (zenith angle {:.1} deg), L0 {} m, theta0 {:.2}\", tau0 {:.2} ms\n  seeing-limited FWHM (with L0): {}\n",
+        if a.name.is_empty() { "unnamed" } else { &a.name },
+        a.r0,
+        sim.zenith_angle.to_degrees(),
+        a.outer_scale,
+        a.isoplanatic_angle() / arcsec,
+        a.coherence_time() * 1e3,
+        seeing.join(", ")
+    )
+}
+
 /// The configuration summary.
 pub(super) fn configuration(name: &str, c: &ConfigurationSummary, alpha: f64, loop_desc: &str) -> String {
     let mut s = String::new();
@@ -115,8 +138,8 @@ pub(super) fn results(summary: &Summary, bad_frames: usize, threads: usize) -> S
     let marechal_head = if with_psf { format!(" {:>8}", "Marechal") } else { String::new() };
     let _ = writeln!(
         s,
-        "  {:>23}  {:>7}{marechal_head} {:>8} {:>7} {:>8}   {:>11} {:>8}",
-        "direction (\")", "Strehl", "RMS nm", "TT nm", "no-TT nm", "uncorrected", "RMS nm"
+        "  {:>23}  {:>7}{marechal_head} {:>8} {:>7} {:>8}   {:>15}",
+        "direction (\")", "Strehl", "RMS nm", "TT nm", "no-TT nm", "uncorrected nm"
     );
     for p in &summary.probes {
         let (headline, marechal) = match p.psf_strehl {
@@ -125,14 +148,13 @@ pub(super) fn results(summary: &Summary, bad_frames: usize, threads: usize) -> S
         };
         let _ = writeln!(
             s,
-            "  {:>14.1},{:>8.1}  {:>7.3}{marechal} {:>8.1} {:>7.1} {:>8.1}   {:>11.2e} {:>8.1}",
+            "  {:>14.1},{:>8.1}  {:>7.3}{marechal} {:>8.1} {:>7.1} {:>8.1}   {:>15.1}",
             p.direction_arcsec[0],
             p.direction_arcsec[1],
             headline,
             p.rms_nm,
             p.tip_tilt_rms_nm,
             p.tip_tilt_removed_rms_nm,
-            p.uncorrected_strehl,
             p.uncorrected_rms_nm
         );
     }
@@ -162,8 +184,8 @@ pub(super) fn results(summary: &Summary, bad_frames: usize, threads: usize) -> S
             };
             let _ = writeln!(
                 s,
-                "  {:<23} {headline}{marechal} {:>8.1} {:>7} {:>8}   {:>11.2e} {:>8.1}   ({} probes)",
-                label, m.rms_nm, "", "", m.uncorrected_strehl, m.uncorrected_rms_nm, m.probes
+                "  {:<23} {headline}{marechal} {:>8.1} {:>7} {:>8}   {:>15.1}   ({} probes)",
+                label, m.rms_nm, "", "", m.uncorrected_rms_nm, m.probes
             );
         }
     }

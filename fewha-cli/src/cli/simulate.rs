@@ -152,7 +152,8 @@ fn print_header(args: &SimulateArgs, name: &str, scenario: &Scenario) -> Result<
         LoopMode::Closed => format!("closed loop, gain {}", control.gain),
         LoopMode::Open => format!("open loop, gain {}", control.gain),
     };
-    let header = report::configuration(name, &configuration, alpha, &loop_desc);
+    let header =
+        report::configuration(name, &configuration, alpha, &loop_desc) + &report::atmosphere(&scenario.simulation);
     if args.json {
         fewha_host::note!("{}", header.trim_end());
     } else {

@@ -447,7 +447,8 @@ mod tests {
         let gaussian = TrueMirrors::new(&mirrors, Influence::Gaussian { coupling: 0.2 });
         let bilinear = TrueMirrors::new(&mirrors, Influence::Bilinear);
         let half = (n as f64 - 1.0) / 2.0;
-        let shapes: [(&str, Box<dyn Fn(f64, f64) -> f64>); 2] =
+        type Shape = Box<dyn Fn(f64, f64) -> f64>;
+        let shapes: [(&str, Shape); 2] =
             [("tilt", Box::new(|x, _| x)), ("smooth", Box::new(|x, y| (0.4 * x).sin() * (0.3 * y + 0.5).cos() * 3.0))];
         for (name, f) in shapes {
             let commands: Vec<f32> =

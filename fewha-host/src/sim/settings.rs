@@ -172,6 +172,36 @@ impl Default for Atmosphere {
     }
 }
 
+impl Atmosphere {
+    /// The C_n^2-weighted 5/3 moment `(sum c x^(5/3) / sum c)^(3/5)` of `value(layer)`.
+    fn moment(&self, value: impl Fn(&TurbulentLayer) -> f64) -> f64 {
+        let total: f64 = self.layers.iter().map(|l| l.fraction).sum();
+        let sum: f64 = self.layers.iter().map(|l| l.fraction * value(l).powf(5.0 / 3.0)).sum();
+        (sum / total).powf(0.6)
+    }
+
+    /// The isoplanatic angle at 500 nm, radians: `0.314 r0 / h` with `h` the profile's 5/3
+    /// moment of the (line-of-sight) heights (Roddier 1981; Fried 1982).
+    pub fn isoplanatic_angle(&self) -> f64 {
+        0.314 * self.r0 / self.moment(|l| l.height)
+    }
+
+    /// The coherence time at 500 nm, seconds: `0.314 r0 / v` with `v` the 5/3 moment of the
+    /// wind speeds.
+    pub fn coherence_time(&self) -> f64 {
+        0.314 * self.r0 / self.moment(|l| l.wind_speed)
+    }
+
+    /// The seeing-limited long-exposure FWHM at `wavelength`, radians: `0.976 lambda / r0`
+    /// (r0 at that wavelength) reduced by the outer scale as Tokovinin (2002, PASP 114, 1156)
+    /// fits it, `sqrt(1 - 2.183 (r0 / L0)^0.356)`.
+    pub fn seeing_fwhm(&self, wavelength: f64) -> f64 {
+        let r0 = self.r0 * (wavelength / 500e-9).powf(1.2);
+        let reduction = 1.0 - 2.183 * (r0 / self.outer_scale).powf(0.356);
+        0.976 * wavelength / r0 * reduction.max(0.0).sqrt()
+    }
+}
+
 impl TurbulentLayer {
     /// The wind direction of layer `i` of a built-in profile: the golden angle apart, a
     /// deterministic spread of directions, radians.
@@ -235,6 +265,25 @@ impl Simulation {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// theta0, tau0 and the seeing of a single layer against their formulas, and the outer
+    /// scale's reduction of the FWHM (Tokovinin 2002: 0.641" becomes about 0.51" for r0 =
+    /// 0.157 m and L0 = 25 m at 500 nm).
+    #[test]
+    fn turbulence_figures() {
+        let one = Atmosphere {
+            name: String::new(),
+            r0: 0.1,
+            outer_scale: 1e9,
+            layers: vec![TurbulentLayer { height: 10_000.0, fraction: 1.0, wind_speed: 20.0, wind_direction: 0.0 }],
+        };
+        approx::assert_relative_eq!(one.isoplanatic_angle(), 0.314 * 0.1 / 10_000.0, max_relative = 1e-12);
+        approx::assert_relative_eq!(one.coherence_time(), 0.314 * 0.1 / 20.0, max_relative = 1e-12);
+        approx::assert_relative_eq!(one.seeing_fwhm(500e-9), 0.976 * 500e-9 / 0.1, max_relative = 1e-3);
+        let eso = Atmosphere { r0: 0.157, outer_scale: 25.0, ..one };
+        let fwhm = eso.seeing_fwhm(500e-9) / ARCSEC;
+        assert!((0.49..0.53).contains(&fwhm), "{fwhm} arcsec");
+    }
 
     /// A key a file may omit takes the value of [`Simulation::default`] when it does, the
     /// same default the built-in scenarios start from; every other key is required.

@@ -374,6 +374,26 @@ const LINE_COLOURS: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
 ];
 
+/// Ticks of a logarithmic axis from `bottom` to `top`: 1, 2 and 5 times the powers of ten
+/// in the range (1 and 3 where that makes more than 12; every decade where even those do),
+/// so that a range within one or two decades has several labels.
+fn log_ticks(bottom: f64, top: f64) -> Vec<f64> {
+    let ticks = |mantissas: &[f64]| -> Vec<f64> {
+        let (first, last) = (bottom.log10().floor() as i32, top.log10().ceil() as i32);
+        (first..=last)
+            .flat_map(|e| mantissas.iter().map(move |m| m * 10f64.powi(e)))
+            .filter(|v| (bottom..=top).contains(v))
+            .collect()
+    };
+    for mantissas in [&[1.0, 2.0, 5.0][..], &[1.0, 3.0], &[1.0]] {
+        let t = ticks(mantissas);
+        if t.len() <= 12 {
+            return t;
+        }
+    }
+    ticks(&[1.0])
+}
+
 /// A line plot of residual RMS (nm) against time (s) on a logarithmic RMS axis, one line per
 /// named series with a legend, and a dashed vertical line at each `(label, time)` of
 /// `markers` (the settling time, say). Each series has one value per entry of `time_s`;
@@ -409,7 +429,7 @@ pub fn rms_over_time_png(
             .margin(16)
             .x_label_area_size(56)
             .y_label_area_size(80)
-            .build_cartesian_2d(t0..t1, (bottom..top).log_scale())
+            .build_cartesian_2d(t0..t1, (bottom..top).log_scale().with_key_points(log_ticks(bottom, top)))
             .map_err(fail)?;
         chart
             .configure_mesh()
@@ -555,6 +575,16 @@ pub fn maps_png(panels: &[Panel<'_>], title: &str, unit: &str) -> Result<Vec<u8>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A corrected range of 150 to 1500 nm has 1-2-5 ticks (not only 1000); a wide one keeps
+    /// to at most 12.
+    #[test]
+    fn log_ticks_label_the_corrected_range() {
+        assert_eq!(log_ticks(150.0, 1500.0), vec![200.0, 500.0, 1000.0]);
+        assert_eq!(log_ticks(90.0, 400.0), vec![100.0, 200.0]);
+        let wide = log_ticks(0.01, 1e5);
+        assert!(wide.len() <= 12 && wide.contains(&1.0) && wide.contains(&1e4), "{wide:?}");
+    }
     use fewha_host::sim::settings::Simulation;
 
     #[test]

@@ -237,7 +237,7 @@ fn write_maps(
         ];
         cards.extend(axis(1, "DMX", "m", 1.0, first, pitch, "actuator x at the conjugate height"));
         cards.extend(axis(2, "DMY", "m", 1.0, first, pitch, "actuator y"));
-        cards.push(Card::comment("Actuator commands (mirror surface, OPD) applied at the end of the run."));
+        cards.push(Card::comment("Commands at the end: nm of wavefront OPD (the surface moves half)."));
         hdus.push(with_cards(ImageHdu::f32(&format!("DM{}", m + 1), &[*na, *na], values).unit("nm"), cards));
     }
     let masks: Vec<Vec<i32>> =

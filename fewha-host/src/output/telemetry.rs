@@ -293,7 +293,7 @@ impl Telemetry {
         )
         .unit("nm")
         .card(Card::new("NDM", l.actuators.len(), "deformable mirrors"))
-        .card(Card::comment("Per DM: NA^2 actuator commands, row-major; OPD."));
+        .card(Card::comment("Per DM: NA^2 commands, row-major; nm of wavefront OPD (surface: half)."));
         let mut offset = 0;
         for (m, &na) in l.actuators.iter().enumerate() {
             let len = na as usize * na as usize;

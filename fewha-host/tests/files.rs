@@ -767,6 +767,7 @@ fn probe(x: f64, y: f64, strehl: f64) -> ProbeRecord {
         uncorrected_strehl: 0.01,
         uncorrected_rms_nm: 900.0,
         tip_tilt_rms_nm: 40.0,
+        tip_tilt_jitter_mas: 0.5,
         tip_tilt_removed_rms_nm: 150.0,
         uncorrected_tip_tilt_rms_nm: 600.0,
         uncorrected_tip_tilt_removed_rms_nm: 670.0,

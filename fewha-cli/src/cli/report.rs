@@ -138,8 +138,8 @@ pub(super) fn results(summary: &Summary, bad_frames: usize, threads: usize) -> S
     let marechal_head = if with_psf { format!(" {:>8}", "Marechal") } else { String::new() };
     let _ = writeln!(
         s,
-        "  {:>23}  {:>7}{marechal_head} {:>8} {:>7} {:>8}   {:>15}",
-        "direction (\")", "Strehl", "RMS nm", "TT nm", "no-TT nm", "uncorrected nm"
+        "  {:>23}  {:>7}{marechal_head} {:>8} {:>7} {:>7} {:>8}   {:>15}",
+        "direction (\")", "Strehl", "RMS nm", "TT nm", "TT mas", "no-TT nm", "uncorrected nm"
     );
     for p in &summary.probes {
         let (headline, marechal) = match p.psf_strehl {
@@ -148,12 +148,13 @@ pub(super) fn results(summary: &Summary, bad_frames: usize, threads: usize) -> S
         };
         let _ = writeln!(
             s,
-            "  {:>14.1},{:>8.1}  {:>7.3}{marechal} {:>8.1} {:>7.1} {:>8.1}   {:>15.1}",
+            "  {:>14.1},{:>8.1}  {:>7.3}{marechal} {:>8.1} {:>7.1} {:>7.2} {:>8.1}   {:>15.1}",
             p.direction_arcsec[0],
             p.direction_arcsec[1],
             headline,
             p.rms_nm,
             p.tip_tilt_rms_nm,
+            p.tip_tilt_jitter_mas,
             p.tip_tilt_removed_rms_nm,
             p.uncorrected_rms_nm
         );
@@ -184,8 +185,8 @@ pub(super) fn results(summary: &Summary, bad_frames: usize, threads: usize) -> S
             };
             let _ = writeln!(
                 s,
-                "  {:<23} {headline}{marechal} {:>8.1} {:>7} {:>8}   {:>15.1}   ({} probes)",
-                label, m.rms_nm, "", "", m.uncorrected_rms_nm, m.probes
+                "  {:<23} {headline}{marechal} {:>8.1} {:>7} {:>7} {:>8}   {:>15.1}   ({} probes)",
+                label, m.rms_nm, "", "", "", m.uncorrected_rms_nm, m.probes
             );
         }
     }

@@ -96,6 +96,7 @@ impl Summary {
         telemetry: Option<TelemetryRows>,
     ) -> Result<Self, fewha_core::Error> {
         let sim = &scenario.simulation;
+        let grid = scenario.evaluation_grid();
         let probes: Vec<ProbeRecord> = result
             .probes
             .iter()
@@ -110,6 +111,7 @@ impl Summary {
                     uncorrected_strehl: p.open_strehl(),
                     uncorrected_rms_nm: open.piston_removed,
                     tip_tilt_rms_nm: corrected.tip_tilt,
+                    tip_tilt_jitter_mas: grid.jitter_per_axis(corrected.tip_tilt) / ARCSEC * 1e3,
                     tip_tilt_removed_rms_nm: corrected.tip_tilt_removed,
                     uncorrected_tip_tilt_rms_nm: open.tip_tilt,
                     uncorrected_tip_tilt_removed_rms_nm: open.tip_tilt_removed,
@@ -324,6 +326,10 @@ pub struct ProbeRecord {
     /// The corrected residual's tip-tilt (its least-squares plane) RMS, nm.
     #[serde(default)]
     pub tip_tilt_rms_nm: f64,
+    /// The corrected residual's tip-tilt as the image's jitter: RMS per axis, mas
+    /// (`PupilGrid::jitter_per_axis` of `tip_tilt_rms_nm`).
+    #[serde(default)]
+    pub tip_tilt_jitter_mas: f64,
     /// The corrected residual's RMS with piston and tip-tilt removed, nm
     /// (`tip_tilt^2 + tip_tilt_removed^2 = rms^2`).
     #[serde(default)]

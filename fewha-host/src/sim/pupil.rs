@@ -47,10 +47,46 @@ impl PupilGrid {
         let sum: f64 = values.iter().zip(&self.mask).filter(|(_, m)| **m).map(|(v, _)| (*v).into()).sum();
         sum / self.inside.max(1) as f64
     }
+
+    /// The mean of `x^2` over the points inside (that of `y^2` is the same), m^2: a tilt of
+    /// `theta` rad along x has the RMS `theta sqrt(mean x^2)` over the pupil
+    /// (`D^2 (1 + obstruction^2) / 16` for the continuous annulus).
+    pub fn mean_square_coordinate(&self) -> f64 {
+        let x = |k: usize| self.origin + (k % self.n) as f64 * self.step;
+        let sum: f64 = self.mask.iter().enumerate().filter(|(_, m)| **m).map(|(k, _)| x(k) * x(k)).sum();
+        sum / self.inside.max(1) as f64
+    }
+
+    /// The RMS tip-tilt jitter per axis, radians, of a tip-tilt residual of `rms_nm` over this
+    /// pupil (the least-squares plane's RMS: `theta_x^2 + theta_y^2 = rms^2 / mean x^2`, and
+    /// the per-axis value is their mean's square root).
+    pub fn jitter_per_axis(&self, rms_nm: f64) -> f64 {
+        rms_nm * 1e-9 / (2.0 * self.mean_square_coordinate()).sqrt()
+    }
 }
 
 /// Whether the point (x, y) is inside the annulus.
 pub fn in_annulus(x: f64, y: f64, diameter: f64, obstruction: f64) -> bool {
     let r = (x * x + y * y).sqrt();
     r <= diameter / 2.0 && r >= obstruction * diameter / 2.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The sampled annulus's mean x^2 is the continuous one's, D^2 (1 + e^2) / 16, to 1 %; a
+    /// tilt of theta along x, as a residual RMS, is a jitter of theta / sqrt(2) per axis.
+    #[test]
+    fn jitter_of_a_tilt() {
+        let (d, e) = (8.0, 0.14);
+        let grid = PupilGrid::cell_centres(d, e, 64);
+        let continuous = d * d * (1.0 + e * e) / 16.0;
+        assert!((grid.mean_square_coordinate() / continuous - 1.0).abs() < 0.01);
+        let theta = 5e-8;
+        let tilt: Vec<f64> = (0..64 * 64).map(|k| theta * (grid.origin + (k % 64) as f64 * grid.step) * 1e9).collect();
+        let rms = grid.mean_inside(&tilt.iter().map(|v| v * v).collect::<Vec<_>>()).sqrt();
+        let jitter = grid.jitter_per_axis(rms);
+        assert!((jitter / (theta / 2f64.sqrt()) - 1.0).abs() < 1e-9, "{jitter}");
+    }
 }

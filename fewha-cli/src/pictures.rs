@@ -36,7 +36,7 @@ pub fn write_pictures(
 ) -> Result<Vec<&'static str>, PictureError> {
     let sim = &scenario.simulation;
     let context = format!(
-        "{} steps, r0 {} m, seed {}, {:.2} um",
+        "{} steps, r0 {:.4} m, seed {}, {:.2} um",
         summary.steps_done, sim.atmosphere.r0, sim.seed, summary.wavelength_um
     );
     let arcsec: Vec<[f64; 2]> = summary.probes.iter().map(|p| p.direction_arcsec).collect();
@@ -69,7 +69,7 @@ pub fn write_pictures(
             ("uncorrected, field mean", mean(&result.open_rms_series)),
         ],
         &format!(
-            "{}: residual RMS ({} steps, r0 {} m, seed {})",
+            "{}: residual RMS ({} steps, r0 {:.4} m, seed {})",
             summary.scenario, summary.steps_done, sim.atmosphere.r0, sim.seed
         ),
         &markers,
@@ -82,9 +82,13 @@ pub fn write_pictures(
         let d = sim.probes[p];
         format!("({:.0}\", {:.0}\")", d[0] / ARCSEC, d[1] / ARCSEC)
     };
+    // The residual maps are nm of optical path (achromatic: no wavelength), the pupil as the
+    // panels show it, the telescope's diameter across.
+    let diameter = scenario.reconstructor.telescope.diameter;
+    let maps_context = format!("{} steps, r0 {:.4} m, seed {}", summary.steps_done, sim.atmosphere.r0, sim.seed);
     for (file, set, what) in [
-        ("residual_maps.png", &maps.last, "residual phase at the last evaluation"),
-        ("mean_residual_maps.png", &maps.mean, "long-exposure mean residual"),
+        ("residual_maps.png", &maps.last, "residual wavefront at the last evaluation"),
+        ("mean_residual_maps.png", &maps.mean, "long-exposure mean residual wavefront"),
     ] {
         if set.is_empty() {
             continue;
@@ -94,9 +98,12 @@ pub fn write_pictures(
         order.sort_by(|&a, &b| {
             sim.probes[b][1].total_cmp(&sim.probes[a][1]).then(sim.probes[a][0].total_cmp(&sim.probes[b][0]))
         });
-        let panels: Vec<Panel<'_>> =
-            order.iter().map(|&p| Panel { label: label(p), values: &set[p], side: n }).collect();
-        dir.write(file, &maps_png(&panels, &format!("{}: {what} ({context})", summary.scenario), "nm")?)?;
+        let panels: Vec<Panel<'_>> = order
+            .iter()
+            .map(|&p| Panel { label: format!("{}  D = {diameter} m", label(p)), values: &set[p], side: n })
+            .collect();
+        let title = format!("{}: {what}, nm of OPD ({maps_context})", summary.scenario);
+        dir.write(file, &maps_png(&panels, &title, "nm OPD")?)?;
         names.push(file);
     }
     let panels: Vec<Panel<'_>> = scenario
@@ -108,8 +115,11 @@ pub fn write_pictures(
         .map(|(m, (dm, (na, v)))| Panel { label: format!("DM{} at {:.0} m", m + 1, dm.height), values: v, side: *na })
         .collect();
     if !panels.is_empty() {
-        let title = format!("{}: mirror commands at the end ({} steps)", summary.scenario, summary.steps_done);
-        dir.write("dm_surfaces.png", &maps_png(&panels, &title, "nm")?)?;
+        let title = format!(
+            "{}: mirror commands at the end, nm of wavefront OPD ({} steps)",
+            summary.scenario, summary.steps_done
+        );
+        dir.write("dm_surfaces.png", &maps_png(&panels, &title, "nm OPD")?)?;
         names.push("dm_surfaces.png");
     }
     Ok(names)

@@ -4,12 +4,14 @@
 //!
 //! - [`scenario`]: `fewha.Scenario` and `fewha.presets()`;
 //! - [`reconstructor`]: `fewha.Reconstructor` and `fewha.StepResult`;
+//! - [`host_map`]: `fewha.HostMap`, a host simulator's slopes and commands converted in Rust;
 //! - [`simulate`]: `fewha.simulate` and `fewha.SimulationResult`;
 //! - [`reference`]: the reference slope sequence and the fingerprint of the equivalence lines;
 //! - [`slopes`]: the slope argument (zero-copy float32, converted otherwise);
 //! - [`errors`]: the exceptions and the conversion of every Rust error.
 
 mod errors;
+mod host_map;
 mod reconstructor;
 mod reference;
 mod scenario;
@@ -26,6 +28,7 @@ fn _fewha(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<reconstructor::Reconstructor>()?;
     m.add_class::<reconstructor::StepResult>()?;
     m.add_class::<simulate::SimulationResult>()?;
+    m.add_class::<host_map::HostMap>()?;
     m.add_function(wrap_pyfunction!(scenario::presets, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(reference::reference_sequence, m)?)?;

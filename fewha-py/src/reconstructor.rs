@@ -2,6 +2,7 @@
 //! executor, the host's thread team or the GPU, with the GIL released while it computes.
 
 use crate::errors;
+use crate::host_map::{host_slopes, HostMap};
 use crate::scenario::{centred, Scenario};
 use crate::slopes;
 use fewha_core::layout::{Region, StateRegions};
@@ -76,6 +77,8 @@ pub struct Reconstructor {
     regions: StateRegions,
     mirror_sides: Vec<usize>,
     slope_count: usize,
+    /// `step_host`'s fewha-ordered slopes (made once, reused every step).
+    host_scratch: Vec<f32>,
 }
 
 /// `value` as `expected` finite numbers (a 1-D array or a sequence), as float32; the errors
@@ -166,7 +169,8 @@ impl Reconstructor {
                 )))
             }
         };
-        Ok(Self { engine, backend, executor: name, threads, regions, mirror_sides, slope_count })
+        let host_scratch = vec![0.0; slope_count];
+        Ok(Self { engine, backend, executor: name, threads, regions, mirror_sides, slope_count, host_scratch })
     }
 
     /// One time step: the slope vector (nm; float32, read in place when contiguous; another
@@ -188,6 +192,39 @@ impl Reconstructor {
         });
         let commands = self.commands_vec();
         StepResult::new(py, status?, commands, &self.mirror_sides, (input.borrowed, address), seconds * 1e3)
+    }
+
+    /// One time step inside a host simulator, the conversions included: the host's `slopes`
+    /// (its own order and units, float64; read in place when contiguous float64) through
+    /// `map` (a `fewha.HostMap`) into fewha's, the step, and fewha's new commands through the
+    /// map's fits into the host's command vector, all in one call without the GIL.
+    ///
+    /// Returns `(commands, good, compute_ms)`: the host's commands (float64; the held ones
+    /// after a bad frame, as `step` holds), whether the frame was good, and the time of the
+    /// step itself. Raises `ValueError` when the map was made for another configuration or
+    /// the slope count is not the map's.
+    fn step_host<'py>(
+        &mut self,
+        py: Python<'py>,
+        map: &HostMap,
+        slopes: &Bound<'py, PyAny>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, bool, f64)> {
+        let commands = self.engine.with_reconstructor(|r| r.commands().len());
+        map.check(self.slope_count, commands)?;
+        let input = host_slopes(py, slopes)?;
+        let values = input.as_slice().map_err(|e| PyValueError::new_err(format!("slopes: {e}")))?;
+        let mut scratch = core::mem::take(&mut self.host_scratch);
+        let outcome = py.detach(|| {
+            map.scatter(values, &mut scratch)?;
+            let start = std::time::Instant::now();
+            let status = self.step_slice(&scratch);
+            let seconds = start.elapsed().as_secs_f64();
+            let status = status?;
+            Ok::<_, PyErr>((self.with_commands(|c| map.commands(c)), !status.is_bad(), seconds * 1e3))
+        });
+        self.host_scratch = scratch;
+        let (host, good, ms) = outcome?;
+        Ok((PyArray1::from_vec(py, host), good, ms))
     }
 
     /// A cold start with flat mirrors (zero state).
@@ -359,11 +396,16 @@ impl Reconstructor {
     }
 
     fn commands_vec(&self) -> Vec<f32> {
+        self.with_commands(<[f32]>::to_vec)
+    }
+
+    /// `f` of the latest commands, where they lie (the GPU's read-back copy or the state).
+    fn with_commands<T>(&self, f: impl FnOnce(&[f32]) -> T) -> T {
         #[cfg(feature = "gpu")]
         if let Backend::Gpu { commands, .. } = &self.backend {
-            return commands.clone();
+            return f(commands);
         }
-        self.engine.with_reconstructor(|r| r.commands().to_vec())
+        self.engine.with_reconstructor(|r| f(r.commands()))
     }
 
     fn state_vec(&self) -> Vec<f32> {

@@ -5,7 +5,6 @@ import signal
 import warnings
 
 import numpy as np
-import pytest
 
 import fewha
 

@@ -1,7 +1,7 @@
 """Type stubs of the extension module (the classes the ``fewha`` package re-exports)."""
 
 from os import PathLike
-from typing import Any, Optional, Union
+from typing import Any, Optional, Sequence, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -126,6 +126,9 @@ class Reconstructor:
     def step(self, slopes: npt.ArrayLike, *, convert: bool = False) -> StepResult:
         """One time step (slopes in nm; float32 is read in place, another dtype converted with
         a warning unless ``convert``). The GIL is released while it computes."""
+    def step_host(self, map: HostMap, slopes: npt.ArrayLike) -> tuple[npt.NDArray[np.float64], bool, float]:
+        """One step inside a host: the host's slopes through ``map`` into fewha's, the step,
+        the commands through the map's fits; ``(host commands, good, compute_ms)``."""
     def reset(self) -> None:
         """A cold start with flat mirrors."""
     def state_vector(self) -> npt.NDArray[np.float32]:
@@ -145,6 +148,28 @@ class Reconstructor:
     @property
     def alpha(self) -> float:
         """The prior weight of the plan."""
+
+class HostMap:
+    """A host simulator's slopes into fewha's and fewha's commands into the host's, compiled
+    once for ``Reconstructor.step_host``."""
+
+    def __init__(
+        self,
+        destination: npt.ArrayLike,
+        scale: npt.ArrayLike,
+        slope_count: int,
+        blocks: Sequence[tuple[npt.ArrayLike, int, npt.ArrayLike]],
+        outputs: int,
+        host: str = "the host",
+    ) -> None: ...
+    @property
+    def host_slopes(self) -> int: ...
+    @property
+    def slope_count(self) -> int: ...
+    @property
+    def command_count(self) -> int: ...
+    @property
+    def outputs(self) -> int: ...
 
 class SimulationResult:
     """What a simulation measured (see ``fewha.simulate``)."""

@@ -23,12 +23,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 from typing import Optional, Sequence
 
 import numpy as np
 
-from ._fewha import Reconstructor, Scenario
+from ._fewha import HostMap, Reconstructor, Scenario
 
 ARCSEC = math.pi / 180.0 / 3600.0
 """One arcsecond in radians."""
@@ -313,15 +312,17 @@ def _ridge_solve(h: np.ndarray, b: np.ndarray, ridge: float) -> np.ndarray:
 
 
 class Timer:
-    """Wall-clock time of the adapter's steps: fewha's own step and the whole call."""
+    """Wall-clock time of the adapter's steps: fewha's own step (the Rust step itself, as
+    ``StepResult.compute_ms`` measures it) and the host's whole call (the conversions, the
+    Python around them and the step)."""
 
     def __init__(self) -> None:
         self.step_s: list[float] = []
         self.call_s: list[float] = []
 
     def summary(self) -> dict[str, float]:
-        """Medians in milliseconds (``step_ms``: fewha's step; ``call_ms``: with the
-        conversions; ``overhead``: their relative difference)."""
+        """Medians in milliseconds (``step_ms``: fewha's step; ``call_ms``: the host's call;
+        ``overhead``: their relative difference, what the adapter adds to the step)."""
         if not self.call_s:
             return {"step_ms": float("nan"), "call_ms": float("nan"), "overhead": float("nan")}
         step = float(np.median(self.step_s)) * 1e3
@@ -337,9 +338,13 @@ class Loop:
     mirror m; a fit may cover several host mirrors, a tip-tilt mirror with its deformable
     one) in the fits' order, or, with ``placement``, output ``k`` of that order at index
     ``placement[k]`` of a vector of ``outputs`` commands (the host's own order; the rest 0).
-    The fits are applied block by block in float32 (:meth:`host_commands`). fewha's own closed-loop step runs the
-    loop: its pseudo-open-loop slopes add its bilinear model of its own commands, which the
-    fits make the host's mirrors follow."""
+    The fits are applied block by block in float32 (:meth:`host_commands`). fewha's own
+    closed-loop step runs the loop: its pseudo-open-loop slopes add its bilinear model of its
+    own commands, which the fits make the host's mirrors follow.
+
+    With ``slope_map`` (the host's :class:`SlopeMap`), ``step_host(slopes)`` takes the host's
+    own slope vector and does the scatter, the step and the fits in one call into Rust
+    (:class:`fewha.HostMap`), without the GIL: what the adapters run every step."""
 
     def __init__(
         self,
@@ -350,6 +355,7 @@ class Loop:
         threads: Optional[int] = None,
         placement: Optional[np.ndarray] = None,
         outputs: Optional[int] = None,
+        slope_map: Optional[SlopeMap] = None,
     ) -> None:
         self.scenario = scenario
         self.reconstructor = Reconstructor(scenario, executor=executor, threads=threads)
@@ -376,6 +382,27 @@ class Loop:
             m, n = f.matrix.shape
             self._blocks.append((np.ascontiguousarray(f.matrix, np.float32), slice(c, c + n), placement[r : r + m]))
             r, c = r + m, c + n
+        self.slope_map: Optional[SlopeMap] = None
+        self.host_map: Optional[HostMap] = None
+        if slope_map is not None:
+            self.set_slope_map(slope_map)
+
+    def set_slope_map(self, slope_map: SlopeMap) -> None:
+        """The host's slope conversion ``step_host`` uses from now on (a host that measures
+        its sensors' gains in its first step sets it then)."""
+        if slope_map.length != self.scenario.slope_count:
+            raise ValueError(
+                f"{slope_map.host}: the slope map makes {slope_map.length} slopes, the scenario has {self.scenario.slope_count}"
+            )
+        self.slope_map = slope_map
+        self.host_map = HostMap(
+            slope_map.destination,
+            slope_map.scale,
+            slope_map.length,
+            [(matrix, columns.start, rows) for matrix, columns, rows in self._blocks],
+            self.outputs,
+            host=slope_map.host,
+        )
 
     def host_commands(self, commands: np.ndarray) -> np.ndarray:
         """The host's command vector (float64, its actuator order) of fewha's ``commands``."""
@@ -386,12 +413,22 @@ class Loop:
         return out
 
     def step(self, slopes_nm: np.ndarray) -> np.ndarray:
-        start = time.perf_counter()
         result = self.reconstructor.step(np.ascontiguousarray(slopes_nm, np.float32))
-        self.timer.step_s.append(time.perf_counter() - start)
+        self.timer.step_s.append(result.compute_ms * 1e-3)
         if not result.good:
             self.bad_frames += 1  # fewha held its mirrors: so do the fits
         return self.host_commands(result.commands)
+
+    def step_host(self, slopes: np.ndarray) -> np.ndarray:
+        """The host's commands (float64, its order) of the host's own ``slopes``: the slope
+        map, the step and the fits in one call (needs ``slope_map``)."""
+        if self.host_map is None:
+            raise RuntimeError("Loop.step_host needs the host's slope_map")
+        commands, good, compute_ms = self.reconstructor.step_host(self.host_map, slopes)
+        self.timer.step_s.append(compute_ms * 1e-3)
+        if not good:
+            self.bad_frames += 1
+        return commands
 
     def reset(self) -> None:
         self.reconstructor.reset()

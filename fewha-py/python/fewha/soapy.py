@@ -336,8 +336,9 @@ class Fewha(_SoapyReconstructor):
             threads=self.options.get("threads"),
             placement=placement,
             outputs=int(self._offsets[-1]),
+            slope_map=slope_map(masks, self.scales),
         )
-        self.slope_map = slope_map(masks, self.scales)
+        self.slope_map = self.loop.slope_map
         self.actuator_values = np.zeros(int(self._offsets[-1]))
 
     def reconstruct(self, slopes):
@@ -345,7 +346,7 @@ class Fewha(_SoapyReconstructor):
         start = time.perf_counter()
         if self.loop is None:
             raise RuntimeError("fewha.soapy: Sim.makeIMat() must run before the loop")
-        out = self.loop.step(self.slope_map.to_fewha(slopes))
+        out = self.loop.step_host(slopes)
         self.actuator_values = out
         self.loop.timer.call_s.append(time.perf_counter() - start)
         return out

@@ -342,7 +342,8 @@ class FewhaRec(BaseModalrec):
                 self.gains = self.measure_gains() if self.options["slope_gain"] == "measured" else [1.0] * len(self.sensors)
             self.scales = [s / g for s, g in zip(self.nominal, self.gains)]
             self.slope_map = convert.slope_map(self.orders, self.sizes, self.scales, self.interleave)
-        commands = self.loop.step(self.slope_map.to_fewha(convert._host(self.slopes)))
+            self.loop.set_slope_map(self.slope_map)
+        commands = self.loop.step_host(convert._host(self.slopes))
         self.modes.value[:] = self.xp.asarray(commands, dtype=self.dtype)
         self.modes.generation_time = self.current_time
         elapsed = time.perf_counter() - start

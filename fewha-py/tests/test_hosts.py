@@ -1,0 +1,107 @@
+"""What the host adapters share (``fewha.hosts``), without a host installed: the step inside a
+host in one call (``Loop.step_host`` through ``fewha.HostMap``) against the same conversions
+done in numpy around ``Reconstructor.step``, its errors, and its bad frames."""
+
+import numpy as np
+import pytest
+
+import fewha
+from fewha import hosts
+
+
+def small_loop(seed=0):
+    """A 2-sensor MCAO scenario with two mirrors, and random fits of the shapes a host gives
+    (a tip-tilt mirror beside the first, host commands in a shuffled order)."""
+    rng = np.random.default_rng(seed)
+    active = np.ones((8, 8), bool)
+    active[0, 0] = active[7, 7] = active[0, 7] = False
+    sensors = [
+        hosts.Sensor((10.0, 0.0), 8, active, height_m=90e3, noise_nm=20.0),
+        hosts.Sensor((-5.0, 8.0), 8, active, noise_nm=10.0),
+    ]
+    mirrors = [hosts.Mirror(0.0, 9, 1.0), hosts.Mirror(8000.0, 7, 1.6)]
+    scenario = hosts.scenario(8.0, 0.1, sensors, mirrors, [0.0, 8000.0], [0.7, 0.3], 0.16,
+                              science_arcsec=[(0.0, 0.0), (10.0, 0.0)])
+
+    class Fit:
+        def __init__(self, rows, cols):
+            self.matrix = rng.normal(size=(rows, cols))
+
+    fits = [Fit(83, 81), Fit(49, 49)]  # the first with two tip-tilt rows
+    fits[1].matrix[:, [0, 6, 48]] = 0.0  # corner nodes no host shape reaches (left out)
+    outputs = 83 + 49 + 5  # and five host actuators fewha does not drive
+    placement = rng.permutation(outputs)[: 83 + 49]
+    # The host measures each active subaperture, interleaved x y for the second sensor.
+    order = np.flatnonzero(active.ravel())
+    slope_map = hosts.SlopeMap([rng.permutation(order), order], [8, 8], [2.5, -0.5], [False, True], host="test host")
+    loop = hosts.Loop(scenario, fits, placement=placement, outputs=outputs, slope_map=slope_map)
+    return loop, slope_map, rng
+
+
+def test_one_call_equals_the_conversions_around_the_step():
+    one, slope_map, rng = small_loop()
+    two, _, _ = small_loop()
+    for _ in range(6):
+        host = rng.normal(scale=3.0, size=slope_map.destination.size)
+        a = one.step_host(host)
+        b = two.step(slope_map.to_fewha(host))
+        assert a.dtype == np.float64 and a.shape == (one.outputs,)
+        # The fits are stored in 16 bits with a scale per row (HostMap): each host command
+        # within half a step of the row's scale times sum |a|, plus float32 rounding.
+        commands = two.reconstructor.commands.astype(float)
+        bound = np.zeros(one.outputs)
+        for matrix, columns, rows in two._blocks:
+            x = commands[columns]
+            step = np.abs(matrix).max(axis=1) / 32767.0
+            bound[rows] = 0.5 * step * np.abs(x).sum() + 1e-5 * (np.abs(matrix) @ np.abs(x))
+        assert np.all(np.abs(a - b) <= bound + 1e-12), np.max(np.abs(a - b) / (bound + 1e-30))
+        np.testing.assert_array_equal(one.reconstructor.state_vector(), two.reconstructor.state_vector())
+    # The host actuators no fit reaches stay 0.
+    unused = np.setdiff1d(np.arange(one.outputs), one._blocks[0][2].tolist() + one._blocks[1][2].tolist())
+    assert unused.size == 5 and not a[unused].any()
+    # The timer holds the Rust step's own time of each call (the adapter adds the call's).
+    assert len(one.timer.step_s) == 6 and min(one.timer.step_s) > 0
+
+
+def test_a_float32_or_listed_host_vector_is_converted():
+    one, slope_map, rng = small_loop()
+    two, _, _ = small_loop()
+    host = rng.normal(size=slope_map.destination.size)
+    np.testing.assert_array_equal(one.step_host(host.astype(np.float32)), two.step_host(host.astype(np.float32).astype(float)))
+    one.reset(), two.reset()
+    np.testing.assert_array_equal(one.step_host(list(host)), two.step_host(host))
+
+
+def test_a_bad_frame_holds_the_host_commands():
+    loop, slope_map, rng = small_loop()
+    first = loop.step_host(rng.normal(size=slope_map.destination.size))
+    host = rng.normal(size=slope_map.destination.size)
+    host[3] = np.nan
+    held = loop.step_host(host)
+    np.testing.assert_array_equal(held, first)
+    assert loop.bad_frames == 1
+
+
+def test_wrong_lengths_and_maps_are_named():
+    loop, slope_map, _ = small_loop()
+    with pytest.raises(ValueError, match="test host: gave 5 slopes"):
+        loop.step_host(np.zeros(5))
+    other = fewha.Reconstructor(fewha.Scenario.preset("ltao-small"))
+    with pytest.raises(ValueError, match="the map was made for"):
+        other.step_host(loop.host_map, np.zeros(slope_map.destination.size))
+    with pytest.raises(ValueError, match="destination: index"):
+        fewha.HostMap([0, 10], [1.0, 1.0], 10, [], 0, host="h")
+    with pytest.raises(ValueError, match="scale 1 is NaN"):
+        fewha.HostMap([0, 1], [1.0, float("nan")], 10, [], 0, host="h")
+    with pytest.raises(ValueError, match="block 1: starts at command 3"):
+        fewha.HostMap([0], [1.0], 10, [(np.ones((2, 2)), 0, [0, 1]), (np.ones((2, 2)), 3, [2, 3])], 4, host="h")
+    with pytest.raises(ValueError, match="block 0: 1 placements for 2 rows"):
+        fewha.HostMap([0], [1.0], 10, [(np.ones((2, 2)), 0, [0])], 4, host="h")
+    with pytest.raises(ValueError, match="placement: index 4"):
+        fewha.HostMap([0], [1.0], 10, [(np.ones((2, 2)), 0, [0, 4])], 4, host="h")
+    with pytest.raises(ValueError, match="the scenario has"):
+        loop.set_slope_map(hosts.SlopeMap([np.arange(3)], [4], [1.0]))
+    bare = hosts.Loop(loop.scenario, [type("F", (), {"matrix": f[0].astype(float)})() for f in loop._blocks],
+                      outputs=loop.outputs, placement=np.concatenate([f[2] for f in loop._blocks]))
+    with pytest.raises(RuntimeError, match="slope_map"):
+        bare.step_host(np.zeros(slope_map.destination.size))

@@ -105,3 +105,22 @@ def test_wrong_lengths_and_maps_are_named():
                       outputs=loop.outputs, placement=np.concatenate([f[2] for f in loop._blocks]))
     with pytest.raises(RuntimeError, match="slope_map"):
         bare.step_host(np.zeros(slope_map.destination.size))
+
+
+def test_the_fit_refined_in_slope_space_makes_the_models_slopes():
+    rng = np.random.default_rng(3)
+    nodes = np.linspace(-2.0, 2.0, 5)
+    x, y = [v.ravel() for v in np.meshgrid(np.linspace(-2, 2, 21), np.linspace(-2, 2, 21))]
+    # Host shapes: Gaussians on a 4 x 4 grid; host sensor: a random (60, 16) interaction.
+    centres = np.linspace(-1.5, 1.5, 4)
+    influence = np.array([np.exp(-((x - cx) ** 2 + (y - cy) ** 2) / 0.8) for cy in centres for cx in centres])
+    fit = hosts.InfluenceFit(nodes, influence, x, y)
+    host = rng.normal(size=(60, 16))
+    wanted = rng.normal(size=(16, 25))
+    model = host @ wanted  # the slopes fewha's model assumes, reachable by the host's mirror
+    fit.refine_in_slopes(host, model, weight=1e-8)
+    before, after = fit.slope_error
+    assert before > 0.5 and after < 1e-6
+    np.testing.assert_allclose(fit.matrix, wanted, atol=1e-5)
+    with pytest.raises(ValueError, match="do not fit a map"):
+        fit.refine_in_slopes(host[:, :3], model)

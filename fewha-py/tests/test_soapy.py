@@ -97,11 +97,7 @@ def test_the_calibration_check_flattens_a_tilt(sim):
         assert abs(result["commands"][0]) + abs(result["commands"][1]) > 0.02
 
 
-def test_a_single_actuator_poke_is_flattened_to_six_percent(sim):
-    """A 100 nm single-actuator poke of soapy's Piezo mirror: the residual's rms is 6.1 % of
-    the poke (the goal is 5 %; SPECULA's thin-plate splines reach 3.6 %), its peak 25 %, the
-    poked actuator comes back at 0.77 with neighbours to 0.35 (fewha's bilinear shape fitted
-    through soapy's quadratic splines). This guards the measured figures."""
+def poke_check(sim):
     recon = sim.recon
     dm = recon.dms[1]
     n = int(dm.n_acts)
@@ -112,9 +108,26 @@ def test_a_single_actuator_poke_is_flattened_to_six_percent(sim):
     dm.dmFrame(np.zeros(n))
     result = fs.calibration_check(sim, wavefront)
     commands = result["commands"][recon._offsets[1] : recon._offsets[2]]
-    assert result["of_peak"] < 0.07, result["of_peak"]
+    return result, commands[k] / 0.2, np.argmax(commands) == k
+
+
+def test_a_single_actuator_poke_is_flattened_to_six_percent(sim):
+    """A 100 nm single-actuator poke of soapy's Piezo mirror: the residual's rms is 6.05 % of
+    the poke (the goal is 5 %; SPECULA's thin-plate splines reach 3.6 %), its peak 25 %, the
+    poked actuator comes back at 0.77 (docs/python.md: the pseudo-open loop's fixed point and
+    the layer grid's half-spacing offset). With the fits refined in slope space
+    (``mirror_model: slopes``) 5.07 %, peak 20 %. This guards the measured figures."""
+    result, height, centred = poke_check(sim)
+    assert result["of_peak"] < 0.065, result["of_peak"]
     assert result["peak_residual"] < 0.3, result["peak_residual"]
-    assert commands[k] / 0.2 > 0.7 and np.argmax(commands) == k
+    assert height > 0.7 and centred
+    refined = fs.build(LTAO, {"mirror_model": "slopes"})
+    result, height, centred = poke_check(refined)
+    assert result["of_peak"] < 0.055, result["of_peak"]
+    assert result["peak_residual"] < 0.22, result["peak_residual"]
+    assert height > 0.7 and centred
+    before, after = refined.recon.loop.fits[0].slope_error
+    assert after < 0.4 * before, (before, after)
 
 
 def test_fewhas_model_agrees_with_soapys_interaction_matrix(sim):

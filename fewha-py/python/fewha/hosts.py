@@ -302,6 +302,27 @@ class InfluenceFit:
         """The host commands of fewha's ``commands`` of this mirror."""
         return self.matrix @ np.asarray(commands, np.float64)
 
+    def refine_in_slopes(self, host: np.ndarray, model: np.ndarray, weight: float = 1e-3) -> None:
+        """Refits the map where the sensors see it: ``host`` is the host's interaction matrix
+        of this fit's host commands (the slopes its own sensors measure, in fewha's units,
+        ``(slopes, host commands)``), ``model`` fewha's of this mirror's commands
+        (``Reconstructor.interaction_matrix``). The map becomes ``argmin |host M - model|^2 +
+        weight s |M - M_phase|^2`` (s the mean of diag(host^T host)): the host's mirror then
+        makes the slopes fewha's pseudo-open loop assumes, and the phase fit keeps what no
+        sensor sees. ``slope_error`` is ``|host M - model| / |model|`` before and after."""
+        host = np.asarray(host, float)
+        model = np.asarray(model, float)
+        if host.shape != (model.shape[0], self.matrix.shape[0]) or model.shape[1] != self.matrix.shape[1]:
+            raise ValueError(
+                f"refine_in_slopes: host {host.shape} and model {model.shape} do not fit a map {self.matrix.shape}"
+            )
+        norm = float(np.linalg.norm(model)) or 1.0
+        before = float(np.linalg.norm(host @ self.matrix - model)) / norm
+        gram = host.T @ host
+        scale = weight * float(np.trace(gram)) / max(gram.shape[0], 1)
+        self.matrix = np.linalg.solve(gram + scale * np.eye(gram.shape[0]), host.T @ model + scale * self.matrix)
+        self.slope_error = (before, float(np.linalg.norm(host @ self.matrix - model)) / norm)
+
 
 
 def _ridge_solve(h: np.ndarray, b: np.ndarray, ridge: float) -> np.ndarray:

@@ -211,6 +211,8 @@ class Fewha(_SoapyReconstructor):
         fits' outputs, in order."""
         cfg = self.soapy_config
         model = self.options.get("mirror_model", "fit")
+        if model not in ("fit", "slopes", "identity"):
+            raise ValueError(f'fewha.soapy: mirror_model: {model!r}; expected "fit", "slopes" or "identity"')
         x = screen_coordinates(cfg)
         xx, yy = np.meshgrid(x, x)
         tip_tilt = [i for i in range(self.n_dms) if self.dms[i].dmConfig.type == "TT"]
@@ -231,7 +233,7 @@ class Fewha(_SoapyReconstructor):
                 reach = max(reach, cfg.tel.telDiam / 2.0 + h * math.hypot(*d) * ARCSEC)
             inside = np.hypot(xx, yy) <= reach
             extra = int(self.options.get("extra_ring", 0 if model == "identity" else 1))
-            if model == "fit" and (n - 1) / 2 * pitch >= reach:
+            if model != "identity" and (n - 1) / 2 * pitch >= reach:
                 extra = 0
             # fewha's nodes: soapy's grid and `extra` rings around it.
             m = Mirror(h, n + 2 * extra, pitch)
@@ -329,15 +331,30 @@ class Fewha(_SoapyReconstructor):
         # The fits' outputs in fit_order ([tip-tilt] then the deformable mirror) placed at
         # soapy's actuator indices, so that one product gives reconstruct()'s vector.
         placement = np.concatenate([np.arange(self._offsets[i], self._offsets[i + 1]) for i in self.fit_order])
-        self.loop = Loop(
-            scenario,
-            fits,
-            executor=self.options.get("executor", "serial"),
-            threads=self.options.get("threads"),
-            placement=placement,
-            outputs=int(self._offsets[-1]),
-            slope_map=slope_map(masks, self.scales),
-        )
+
+        def loop(fits):
+            return Loop(
+                scenario,
+                fits,
+                executor=self.options.get("executor", "serial"),
+                threads=self.options.get("threads"),
+                placement=placement,
+                outputs=int(self._offsets[-1]),
+                slope_map=slope_map(masks, self.scales),
+            )
+
+        self.loop = loop(fits)
+        if self.options.get("mirror_model", "fit") == "slopes":
+            # The phase fits refined where soapy's sensors see them (InfluenceFit.refine_in_slopes).
+            host = self.measure_interaction()
+            host = np.asarray(host.todense())
+            model = np.asarray(self.loop.reconstructor.interaction_matrix(), float)
+            r = c = 0
+            for f in fits:
+                m, n = f.matrix.shape
+                f.refine_in_slopes(host[:, r : r + m], model[:, c : c + n], float(self.options.get("slope_weight", 1e-4)))
+                r, c = r + m, c + n
+            self.loop = loop(fits)
         self.slope_map = self.loop.slope_map
         self.actuator_values = np.zeros(int(self._offsets[-1]))
 

@@ -295,9 +295,6 @@ impl Block {
             }
             row_scale.push(quantise(&row, q));
         }
-        if used.is_empty() {
-            row_scale = vec![1.0; rows];
-        }
         let used = used
             .into_iter()
             .map(|j| u32::try_from(column_start + j))

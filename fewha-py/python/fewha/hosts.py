@@ -394,6 +394,17 @@ class Loop:
         """The length of the host's command vector."""
         if placement.shape != (rows,) or placement.min(initial=0) < 0 or placement.max(initial=-1) >= self.outputs:
             raise ValueError(f"placement must give each of the fits' {rows} outputs an index below {self.outputs}")
+        self._placement = placement
+        self.slope_map: Optional[SlopeMap] = None
+        self.host_map: Optional[HostMap] = None
+        self.refit()
+        if slope_map is not None:
+            self.set_slope_map(slope_map)
+
+    def refit(self) -> None:
+        """Takes the fits' matrices as they are now (an adapter that refines them in place,
+        :meth:`InfluenceFit.refine_in_slopes`, calls it; their shapes stay): the float32
+        blocks and, with a slope map, the host map are made again; the reconstructor stays."""
         # One float32 block per fit (the fits are block-diagonal: a dense product of the
         # whole would be mostly zeros, and twice the bytes), each with its commands' slice
         # and its outputs' host indices.
@@ -401,12 +412,10 @@ class Loop:
         r = c = 0
         for f in self.fits:
             m, n = f.matrix.shape
-            self._blocks.append((np.ascontiguousarray(f.matrix, np.float32), slice(c, c + n), placement[r : r + m]))
+            self._blocks.append((np.ascontiguousarray(f.matrix, np.float32), slice(c, c + n), self._placement[r : r + m]))
             r, c = r + m, c + n
-        self.slope_map: Optional[SlopeMap] = None
-        self.host_map: Optional[HostMap] = None
-        if slope_map is not None:
-            self.set_slope_map(slope_map)
+        if self.slope_map is not None:
+            self.set_slope_map(self.slope_map)
 
     def set_slope_map(self, slope_map: SlopeMap) -> None:
         """The host's slope conversion ``step_host`` uses from now on (a host that measures

@@ -331,19 +331,15 @@ class Fewha(_SoapyReconstructor):
         # The fits' outputs in fit_order ([tip-tilt] then the deformable mirror) placed at
         # soapy's actuator indices, so that one product gives reconstruct()'s vector.
         placement = np.concatenate([np.arange(self._offsets[i], self._offsets[i + 1]) for i in self.fit_order])
-
-        def loop(fits):
-            return Loop(
-                scenario,
-                fits,
-                executor=self.options.get("executor", "serial"),
-                threads=self.options.get("threads"),
-                placement=placement,
-                outputs=int(self._offsets[-1]),
-                slope_map=slope_map(masks, self.scales),
-            )
-
-        self.loop = loop(fits)
+        self.loop = Loop(
+            scenario,
+            fits,
+            executor=self.options.get("executor", "serial"),
+            threads=self.options.get("threads"),
+            placement=placement,
+            outputs=int(self._offsets[-1]),
+            slope_map=slope_map(masks, self.scales),
+        )
         if self.options.get("mirror_model", "fit") == "slopes":
             # The phase fits refined where soapy's sensors see them (InfluenceFit.refine_in_slopes).
             host = self.measure_interaction()
@@ -354,7 +350,7 @@ class Fewha(_SoapyReconstructor):
                 m, n = f.matrix.shape
                 f.refine_in_slopes(host[:, r : r + m], model[:, c : c + n], float(self.options.get("slope_weight", 1e-4)))
                 r, c = r + m, c + n
-            self.loop = loop(fits)
+            self.loop.refit()
         self.slope_map = self.loop.slope_map
         self.actuator_values = np.zeros(int(self._offsets[-1]))
 

@@ -108,7 +108,8 @@ mod tables;
 mod wavelet;
 
 pub use config::{
-    Basis, Config, Control, Dm, ElongatedWeight, Elongation, GuideStar, Layer, Levels, LoopMode, Mode, Regularization,
+    Basis, Config, Control, Dm, ElongatedWeight, Elongation, GridOrigin, GuideStar, Layer, Levels, LoopMode, Mode,
+    Regularization,
     Solver, Telescope, Wavelet, Wfs,
 };
 pub use error::{Error, Field};

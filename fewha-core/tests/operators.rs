@@ -71,9 +71,13 @@ fn masks(telescope: &Telescope, wfs: &Wfs) -> (Vec<u8>, Vec<u8>, Vec<f32>) {
 }
 
 fn geometry_strategy() -> impl Strategy<Value = ([AxisGeometry; 2], bool)> {
-    (2usize..40, 0.1f64..2.0, 0.3f64..1.0, -3.0f64..3.0, -3.0f64..3.0, 4usize..48, 0.2f64..2.0, any::<bool>()).prop_map(
-        |(target_n, target_spacing, scale, sx, sy, source_n, source_spacing, zero_outside)| {
-            let axis = |shift: f64| AxisGeometry { target_n, target_spacing, scale, shift, source_n, source_spacing };
+    let sizes = (2usize..40, 0.1f64..2.0, 0.3f64..1.0, -3.0f64..3.0, -3.0f64..3.0, 4usize..48, 0.2f64..2.0);
+    (sizes, any::<bool>(), any::<bool>()).prop_map(
+        |((target_n, target_spacing, scale, sx, sy, source_n, source_spacing), node_on_axis, zero_outside)| {
+            // A centred source grid, or a layer's with a node on the axis.
+            let source_axis = if node_on_axis { (source_n / 2) as f64 } else { (source_n as f64 - 1.0) / 2.0 };
+            let axis =
+                |shift: f64| AxisGeometry { target_n, target_spacing, scale, shift, source_n, source_spacing, source_axis };
             ([axis(sx), axis(sy)], zero_outside)
         },
     )
@@ -119,8 +123,10 @@ proptest! {
         let tables = tables.unwrap();
         let (ns, nt) = (geometry[0].source_n, geometry[0].target_n);
         let coordinate = |i: usize, n: usize, d: f64| (i as f64 - (n as f64 - 1.0) / 2.0) * d;
+        // The source's own coordinates: index minus the index of the axis, in spacings.
+        let at = |i: usize| (i as f64 - geometry[0].source_axis) * geometry[0].source_spacing;
         let src: Vec<f32> = (0..ns * ns)
-            .map(|k| (a + b * coordinate(k % ns, ns, geometry[0].source_spacing) + c * coordinate(k / ns, ns, geometry[0].source_spacing)) as f32)
+            .map(|k| (a + b * at(k % ns) + c * at(k / ns)) as f32)
             .collect();
         let mut out = vec![0.0; nt * nt];
         tables.separable().apply(&src, &mut out, false);

@@ -3,7 +3,7 @@
 
 use crate::errors;
 use crate::host_map::{host_slopes, HostMap};
-use crate::scenario::{centred, Scenario};
+use crate::scenario::{layer_coordinates, Scenario};
 use crate::slopes;
 use fewha_core::layout::{Region, StateRegions};
 use fewha_core::{BadFrame, Breakdown, Frame, Reconstructor as CoreReconstructor, Serial, StepStatus};
@@ -346,7 +346,7 @@ impl Reconstructor {
                     phi.get(o..o + n * n).unwrap_or(&[]).iter().map(|v| f64::from(*v) * scale).collect();
                 let d = PyDict::new(py);
                 d.set_item("phase", PyArray1::from_vec(py, phase).reshape([n, n])?)?;
-                d.set_item("x_m", PyArray1::from_vec(py, centred(n, layer.spacing as f64)))?;
+                d.set_item("x_m", PyArray1::from_vec(py, layer_coordinates(layer)))?;
                 d.set_item("height_m", layer.height)?;
                 list.append(d)?;
             }

@@ -10,9 +10,14 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-/// Centred grid coordinates `x_j = (j - (n - 1) / 2) delta` (the core's convention).
+/// Centred grid coordinates `x_j = (j - (n - 1) / 2) delta` (the core's convention for mirrors).
 pub fn centred(n: usize, spacing: f64) -> Vec<f64> {
     (0..n).map(|j| (j as f64 - (n as f64 - 1.0) / 2.0) * spacing).collect()
+}
+
+/// A layer grid's coordinates: centred, or with node `n / 2` on the axis (its `grid_origin`).
+pub fn layer_coordinates(layer: &fewha_core::Layer) -> Vec<f64> {
+    (0..layer.size as usize).map(|j| layer.coordinate(j)).collect()
 }
 
 /// A scenario: the reconstructor's configuration (`[telescope]`, `[[wfs]]`, `[[layers]]`,
@@ -196,7 +201,8 @@ impl Scenario {
     }
 
     /// The reconstructed layers: one dict each with `height_m`, `cn2_fraction`, `size` (n,
-    /// the grid is n x n), `spacing_m`, `x_m` (the grid's coordinates, the same along y).
+    /// the grid is n x n), `spacing_m`, `grid_origin` ("centred" or "node_on_axis") and `x_m`
+    /// (the grid's coordinates, the same along y).
     #[getter]
     fn layers<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
         let list = PyList::empty(py);
@@ -206,7 +212,12 @@ impl Scenario {
             d.set_item("cn2_fraction", l.cn2_fraction)?;
             d.set_item("size", l.size)?;
             d.set_item("spacing_m", l.spacing)?;
-            d.set_item("x_m", PyArray1::from_vec(py, centred(l.size as usize, l.spacing as f64)))?;
+            let origin = match l.origin {
+                fewha_core::GridOrigin::Centred => "centred",
+                fewha_core::GridOrigin::NodeOnAxis => "node_on_axis",
+            };
+            d.set_item("grid_origin", origin)?;
+            d.set_item("x_m", PyArray1::from_vec(py, layer_coordinates(l)))?;
             list.append(d)?;
         }
         Ok(list)

@@ -93,6 +93,14 @@ pub fn small_ltao() -> Preset {
     p
 }
 
+/// The LTAO system with its ground layer's nodes on the axis (`GridOrigin::NodeOnAxis`): on
+/// the subaperture corners of its sensors and the actuators of its mirror.
+pub fn small_ltao_node_on_axis() -> Preset {
+    let mut p = small_ltao();
+    p.layers[0] = p.layers[0].with_origin(fewha_core::GridOrigin::NodeOnAxis);
+    p
+}
+
 /// The same system in MOAO: two ground mirrors for two science directions.
 pub fn small_moao() -> Preset {
     let mut p = small_mcao();

@@ -6,10 +6,10 @@ use fewha_core::config::Dm;
 use fewha_core::internals::solver::system::fitting;
 use fewha_core::internals::solver::workspace::carve;
 use fewha_core::internals::wavelet;
-use fewha_core::{Control, Plan, Serial};
+use fewha_core::{Control, GridOrigin, Plan, Serial};
 use fewha_host::presets::Preset;
 use fewha_host::storage::Storage;
-use fewha_tests::configs::{small_ltao, small_mcao, small_moao, Rng};
+use fewha_tests::configs::{small_ltao, small_ltao_node_on_axis, small_mcao, small_moao, Rng};
 use fewha_tests::dense::{relative_error, rhs_matrix_free, widen};
 
 /// The fitted commands a~ = F W^T c of the core's fitting phase.
@@ -163,7 +163,7 @@ fn fitting_follows_each_mode_geometry() {
     // Linear layers phi_l(x, y) = a_l + b_l x + c_l y; the fitted commands at actuator (x, y)
     // of a mirror at height h_m correcting direction theta are
     // sum over the fitted layers of phi_l(x + theta (h_l - h_m), y + ...).
-    for preset in [small_mcao(), small_ltao(), small_moao()] {
+    for preset in [small_mcao(), small_ltao(), small_ltao_node_on_axis(), small_moao()] {
         let mut storage = Storage::new(&preset.config()).expect("layout");
         let r = storage.build(preset.config()).expect("plan");
         let cfg = preset.config();
@@ -173,7 +173,12 @@ fn fitting_follows_each_mode_geometry() {
             let n = layer.size as usize;
             let o = cfg.coefficient_offset(l);
             let [a, b, cc] = coefficients_of(l);
-            let x = |i: usize| (i as f64 - (n as f64 - 1.0) / 2.0) * layer.spacing as f64;
+            // Centred, or (GridOrigin::NodeOnAxis) node n / 2 on the axis.
+            let axis = match layer.origin {
+                GridOrigin::Centred => (n as f64 - 1.0) / 2.0,
+                GridOrigin::NodeOnAxis => (n / 2) as f64,
+            };
+            let x = |i: usize| (i as f64 - axis) * layer.spacing as f64;
             for i in 0..n {
                 for j in 0..n {
                     c[o + i * n + j] = (a + b * x(j) + cc * x(i)) as f32;
@@ -203,5 +208,44 @@ fn fitting_follows_each_mode_geometry() {
                 }
             }
         }
+    }
+}
+
+/// With its nodes on the axis, a ground layer of the mirror's pitch is fitted onto the
+/// co-located actuators as the identity (the paper's L = M fit, section 4): any pattern,
+/// a single node included, comes back node for node. Centred, the same layer is read half a
+/// spacing off every actuator: the mean of four nodes.
+#[test]
+fn a_ground_layer_with_a_node_on_the_axis_is_fitted_as_the_identity() {
+    for (preset, identity) in [(small_ltao_node_on_axis(), true), (small_ltao(), false)] {
+        let mut storage = Storage::new(&preset.config()).expect("layout");
+        let r = storage.build(preset.config()).expect("plan");
+        let cfg = preset.config();
+        let (layer, dm) = (&cfg.layers[0], &cfg.dms[0]);
+        assert_eq!((layer.spacing, dm.height), (dm.pitch, 0.0));
+        let (n, na) = (layer.size as usize, dm.actuators as usize);
+        let mut rng = Rng(5);
+        let grid: Vec<f32> = rng.vector(n * n);
+        let mut c = vec![0.0f32; cfg.coefficient_len()];
+        c[..n * n].copy_from_slice(&grid);
+        let mut scratch = vec![0.0; wavelet::scratch_len(n)];
+        wavelet::forward_2d(cfg.basis.wavelet, cfg.levels_of(0), n, &mut c[..n * n], &mut scratch);
+        let got = fitted(r.plan(), &c);
+        // Actuator (i, j) sits at ((j - (na - 1) / 2) p, ...): node j + n / 2 - (na - 1) / 2.
+        let first = n / 2 - (na - 1) / 2;
+        let mut worst = 0.0f64;
+        for i in 0..na {
+            for j in 0..na {
+                let node = |di: usize, dj: usize| grid[(first + i - di) * n + first + j - dj] as f64;
+                let expected = if identity {
+                    node(0, 0)
+                } else {
+                    (node(0, 0) + node(0, 1) + node(1, 0) + node(1, 1)) / 4.0
+                };
+                worst = worst.max((got[i * na + j] as f64 - expected).abs());
+            }
+        }
+        println!("identity {identity}: largest difference {worst:.2e}");
+        assert!(worst < 1e-5, "identity {identity}: {worst}");
     }
 }

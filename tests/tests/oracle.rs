@@ -6,7 +6,7 @@
 use fewha_core::{Control, Serial};
 use fewha_host::presets::Preset;
 use fewha_host::storage::Storage;
-use fewha_tests::configs::{small_ltao, small_mcao, small_mcao_elongated, small_moao, Rng};
+use fewha_tests::configs::{small_ltao, small_ltao_node_on_axis, small_mcao, small_mcao_elongated, small_moao, Rng};
 use fewha_tests::dense::{apply_matrix_free, relative_error, rhs_matrix_free, widen, DenseSystem};
 use nalgebra::DVector;
 
@@ -16,7 +16,7 @@ fn slopes_for(preset: &Preset, rng: &mut Rng) -> Vec<f32> {
 
 #[test]
 fn matrix_free_system_and_rhs_equal_dense_assembly() {
-    for preset in [small_mcao(), small_ltao(), small_moao(), small_mcao_elongated()] {
+    for preset in [small_mcao(), small_ltao(), small_ltao_node_on_axis(), small_moao(), small_mcao_elongated()] {
         let mut storage = Storage::new(&preset.config()).expect("layout");
         let r = storage.build(preset.config()).expect("plan");
         let dense = DenseSystem::assemble(r.plan());

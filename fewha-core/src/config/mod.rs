@@ -206,7 +206,19 @@ pub const fn default_nodes_per_subaperture(subapertures: u32, finest_subaperture
     }
 }
 
-/// One reconstructed turbulent layer, discretised on a centred n x n grid.
+/// Where a layer grid's nodes sit relative to the telescope axis (docs/design.md §2).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum GridOrigin {
+    /// Centred like every other grid, `x_j = (j - (n - 1) / 2) delta`: with n even, no node
+    /// on the axis, so a ground layer's nodes fall half a spacing off the subaperture corners.
+    #[default]
+    Centred,
+    /// A node on the axis, `x_j = (j - n / 2) delta` (one node more on the negative side):
+    /// a ground layer of the subapertures' spacing then has its nodes on their corners.
+    NodeOnAxis,
+}
+
+/// One reconstructed turbulent layer, discretised on an n x n grid.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Layer {
     /// Height above the telescope in metres.
@@ -217,12 +229,33 @@ pub struct Layer {
     pub size: u32,
     /// Grid spacing in metres.
     pub spacing: f32,
+    /// Where the grid's nodes sit relative to the axis.
+    pub origin: GridOrigin,
 }
 
 impl Layer {
-    /// A layer at `height` with C_n^2 fraction, n x n points of `spacing` metres.
+    /// A layer at `height` with C_n^2 fraction, n x n centred points of `spacing` metres.
     pub const fn new(height: f32, cn2_fraction: f32, size: u32, spacing: f32) -> Self {
-        Self { height, cn2_fraction, size, spacing }
+        Self { height, cn2_fraction, size, spacing, origin: GridOrigin::Centred }
+    }
+
+    /// The same layer with its nodes placed by `origin`.
+    pub const fn with_origin(self, origin: GridOrigin) -> Self {
+        Self { origin, ..self }
+    }
+
+    /// The (fractional) grid index of the coordinate 0: `(n - 1) / 2` centred, `n / 2` with a
+    /// node on the axis.
+    pub const fn axis_index(&self) -> f64 {
+        match self.origin {
+            GridOrigin::Centred => (self.size as f64 - 1.0) / 2.0,
+            GridOrigin::NodeOnAxis => (self.size / 2) as f64,
+        }
+    }
+
+    /// The coordinate of grid index `j` along either axis, metres.
+    pub fn coordinate(&self, j: usize) -> f64 {
+        (j as f64 - self.axis_index()) * self.spacing as f64
     }
 
     /// Grid values of the layer, n^2.

@@ -2,9 +2,11 @@
 //!
 //! A target axis of `target_n` points with spacing `target_spacing`, centred, is mapped into
 //! source coordinates by `u = scale * x + shift` (the cone factor and the direction offset);
-//! the source grid has `source_n` centred points of `source_spacing`. The fractional source
-//! position `pos = u / source_spacing + (source_n - 1) / 2` gives index `floor(pos)` and weights
-//! `1 - f`, `f`. Computed in f64 (IEEE on every target), stored as u32 and f32.
+//! the source grid has `source_n` points of `source_spacing` whose index `source_axis` is the
+//! coordinate 0 (`(source_n - 1) / 2` for a centred grid, `source_n / 2` for a layer with a node
+//! on the axis). The fractional source position `pos = u / source_spacing + source_axis` gives
+//! index `floor(pos)` and weights `1 - f`, `f`. Computed in f64 (IEEE on every target), stored
+//! as u32 and f32.
 
 use crate::operators::propagation::Axis;
 
@@ -23,6 +25,31 @@ pub struct AxisGeometry {
     pub source_n: usize,
     /// Source spacing, metres.
     pub source_spacing: f64,
+    /// The source index of the coordinate 0.
+    pub source_axis: f64,
+}
+
+/// A square source grid: points per side, spacing (metres) and the index of the coordinate 0.
+#[derive(Clone, Copy, Debug)]
+pub struct SourceGrid {
+    /// Points per side.
+    pub n: usize,
+    /// Spacing, metres.
+    pub spacing: f64,
+    /// The (fractional) index of the coordinate 0.
+    pub axis: f64,
+}
+
+impl SourceGrid {
+    /// A centred grid (a mirror's actuators).
+    pub fn centred(n: usize, spacing: f64) -> Self {
+        Self { n, spacing, axis: (n as f64 - 1.0) / 2.0 }
+    }
+
+    /// A layer's grid, centred or with a node on the axis.
+    pub fn layer(layer: &crate::config::Layer) -> Self {
+        Self { n: layer.size as usize, spacing: layer.spacing as f64, axis: layer.axis_index() }
+    }
 }
 
 /// What happens to target points beyond the source grid.
@@ -50,15 +77,16 @@ pub fn axes(
     target_spacing: f64,
     scale: f64,
     shift: [f64; 2],
-    source: (usize, f64),
+    source: SourceGrid,
 ) -> [AxisGeometry; 2] {
     [0, 1].map(|a| AxisGeometry {
         target_n,
         target_spacing,
         scale,
         shift: shift[a],
-        source_n: source.0,
-        source_spacing: source.1,
+        source_n: source.n,
+        source_spacing: source.spacing,
+        source_axis: source.axis,
     })
 }
 
@@ -66,14 +94,15 @@ impl AxisGeometry {
     fn position(&self, j: usize) -> (f64, f64) {
         let x = (j as f64 - (self.target_n as f64 - 1.0) / 2.0) * self.target_spacing;
         let u = self.scale * x + self.shift;
-        (u, u / self.source_spacing + (self.source_n as f64 - 1.0) / 2.0)
+        (u, u / self.source_spacing + self.source_axis)
     }
 
     /// Writes the table (`target_n` entries each) or reports the footprint outside the grid.
     pub fn build(&self, edge: Edge, index: &mut [u32], w0: &mut [f32], w1: &mut [f32]) -> Result<(), OutsideGrid> {
         let last = self.source_n as f64 - 1.0;
         if edge == Edge::Inside {
-            let limit = ((self.source_n as f64 - 1.0) / 2.0 - 1.0) * self.source_spacing;
+            // The nearer edge less one point: the largest distance from the axis usable both ways.
+            let limit = (self.source_axis.min(last - self.source_axis) - 1.0) * self.source_spacing;
             let mut extent = 0.0f64;
             let mut outside = false;
             for j in 0..self.target_n {

@@ -3,7 +3,7 @@
 //! preconditioner J is measured on these by [`crate::plan`] and kept next to them in the
 //! [`crate::Plan`]; the solver takes the tables and J as two arguments.
 
-use super::interpolation::{self, AxisGeometry, Edge};
+use super::interpolation::{self, AxisGeometry, Edge, SourceGrid};
 use super::BlockConstants;
 use super::{elongation, pupil};
 use crate::arena::{region, Carver};
@@ -23,23 +23,23 @@ fn outside(source: Grid, target: Target) -> impl Fn(interpolation::OutsideGrid) 
 
 /// Builds the tables from every layer and every mirror to one target grid (a sensor's nodes,
 /// a fit direction's pupil points) with `build(offset, axes, edge)`: `geometry(height,
-/// source_n, source_spacing)` is the target's pair of axes seen at that height, `offsets`
+/// source)` is the target's pair of axes seen at that height on that source grid, `offsets`
 /// the tables' offsets of layer l and of mirror m. A layer must hold the target's footprint
 /// (the error names both); mirrors are finite: beyond their influence they correct nothing.
 fn from_layers_and_mirrors(
     config: &Config,
     target: Target,
-    geometry: impl Fn(f64, usize, f64) -> [AxisGeometry; 2],
+    geometry: impl Fn(f64, SourceGrid) -> [AxisGeometry; 2],
     offsets: (impl Fn(usize) -> usize, impl Fn(usize) -> usize),
     build: &mut impl FnMut(usize, [AxisGeometry; 2], Edge) -> Result<(), interpolation::OutsideGrid>,
 ) -> Result<(), Error> {
     let (layer_offset, dm_offset) = offsets;
     for (l, layer) in config.layers.iter().enumerate() {
-        let axes = geometry(layer.height as f64, layer.size as usize, layer.spacing as f64);
+        let axes = geometry(layer.height as f64, SourceGrid::layer(layer));
         build(layer_offset(l), axes, Edge::Inside).map_err(outside(Grid::Layer(l), target))?;
     }
     for (m, dm) in config.dms.iter().enumerate() {
-        let axes = geometry(dm.height as f64, dm.actuators as usize, dm.pitch as f64);
+        let axes = geometry(dm.height as f64, SourceGrid::centred(dm.actuators as usize, dm.pitch as f64));
         let _outside_is_zero = build(dm_offset(m), axes, Edge::ZeroOutside);
     }
     Ok(())
@@ -137,14 +137,14 @@ impl<'a> Operators<'a> {
         for (g, wfs) in config.wfs.iter().enumerate() {
             let nodes = wfs.nodes();
             let spacing = diameter / wfs.fine_cells() as f64;
-            let sensor_axes = |height: f64, source_n: usize, source_spacing: f64| {
+            let sensor_axes = |height: f64, source: SourceGrid| {
                 let shift = wfs.direction.map(|d| d as f64 * height);
                 interpolation::axes(
                     nodes,
                     spacing,
                     wfs.guide_star.cone_factor(height),
                     shift,
-                    (source_n, source_spacing),
+                    source,
                 )
             };
             let offsets = (|l| axes.wfs_layer(config, g, l), |m| axes.wfs_dm(config, g, m));
@@ -156,7 +156,7 @@ impl<'a> Operators<'a> {
                 let layer = &config.layers[l];
                 let lever = layer.height as f64 - dm.height as f64;
                 let shift = direction.map(|d| d as f64 * lever);
-                let source = (layer.size as usize, layer.spacing as f64);
+                let source = SourceGrid::layer(layer);
                 let geometry = interpolation::axes(dm.actuators as usize, dm.pitch as f64, 1.0, shift, source);
                 build(axes.fitting(config, m, l), geometry, Edge::Inside)
                     .map_err(outside(Grid::Layer(l), Target::Dm(m)))?;
@@ -167,13 +167,13 @@ impl<'a> Operators<'a> {
         let points = config.fit_grid_side();
         for (t, direction) in config.fit_directions().iter().enumerate() {
             let spacing = diameter / (points.max(2) - 1) as f64;
-            let pupil_axes = |height: f64, source_n: usize, source_spacing: f64| {
+            let pupil_axes = |height: f64, source: SourceGrid| {
                 interpolation::axes(
                     points,
                     spacing,
                     1.0,
                     direction.map(|d| d as f64 * height),
-                    (source_n, source_spacing),
+                    source,
                 )
             };
             let offsets = (|l| axes.direction_layer(config, t, l), |m| axes.direction_dm(config, t, m));

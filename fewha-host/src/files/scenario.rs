@@ -14,7 +14,8 @@
 //!                         #   active subapertures, n_s rows of "0"/"1")
 //!                         #   noise_covariance (optional: n_s^2 triples [xx, xy, yy],
 //!                         #   the per-subaperture slope-noise covariances, nm^2)
-//! [[layers]]              # height (m), cn2_fraction, size (points per side), spacing (m)
+//! [[layers]]              # height (m), cn2_fraction, size (points per side), spacing (m),
+//!                         #   grid_origin = "centred" (default) | "node_on_axis" (optional)
 //! [[dms]]                 # height (m), actuators (per side), pitch (m)
 //! [mode]                  # kind = "mcao" | "ltao" (direction_arcsec = [x, y])
 //!                         #      | "moao" (directions_arcsec = [[x, y], ...])
@@ -51,7 +52,7 @@ use std::fmt;
 use std::path::Path;
 
 use fewha_core::config::{
-    Basis, Control, Dm, ElongatedWeight, Elongation, GuideStar, Layer, Levels, LoopMode, Regularization, Solver,
+    Basis, Control, Dm, ElongatedWeight, Elongation, GridOrigin, GuideStar, Layer, Levels, LoopMode, Regularization, Solver,
     Telescope, Wavelet, Wfs,
 };
 use serde::de::{self, Visitor};
@@ -320,6 +321,23 @@ struct LayerDoc {
     cn2_fraction: f32,
     size: u32,
     spacing: f32,
+    /// Optional: "centred" (the default, left out when written) or "node_on_axis".
+    #[serde(default, skip_serializing_if = "OriginDoc::is_centred")]
+    grid_origin: OriginDoc,
+}
+
+#[derive(Serialize, Deserialize, Clone, Copy, Default, PartialEq)]
+#[serde(rename_all = "snake_case")]
+enum OriginDoc {
+    #[default]
+    Centred,
+    NodeOnAxis,
+}
+
+impl OriginDoc {
+    fn is_centred(&self) -> bool {
+        *self == OriginDoc::Centred
+    }
 }
 
 #[derive(Serialize, Deserialize)]
@@ -561,7 +579,16 @@ impl Document {
             layers: p
                 .layers
                 .iter()
-                .map(|l| LayerDoc { height: l.height, cn2_fraction: l.cn2_fraction, size: l.size, spacing: l.spacing })
+                .map(|l| LayerDoc {
+                    height: l.height,
+                    cn2_fraction: l.cn2_fraction,
+                    size: l.size,
+                    spacing: l.spacing,
+                    grid_origin: match l.origin {
+                        GridOrigin::Centred => OriginDoc::Centred,
+                        GridOrigin::NodeOnAxis => OriginDoc::NodeOnAxis,
+                    },
+                })
                 .collect(),
             dms: p.dms.iter().map(|d| DmDoc { height: d.height, actuators: d.actuators, pitch: d.pitch }).collect(),
             mode,
@@ -685,7 +712,12 @@ impl Document {
             layers: self
                 .layers
                 .into_iter()
-                .map(|l| Layer { height: l.height, cn2_fraction: l.cn2_fraction, size: l.size, spacing: l.spacing })
+                .map(|l| {
+                    Layer::new(l.height, l.cn2_fraction, l.size, l.spacing).with_origin(match l.grid_origin {
+                        OriginDoc::Centred => GridOrigin::Centred,
+                        OriginDoc::NodeOnAxis => GridOrigin::NodeOnAxis,
+                    })
+                })
                 .collect(),
             dms: self
                 .dms

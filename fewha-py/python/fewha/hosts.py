@@ -104,12 +104,21 @@ def scenario(
     gain: float = 0.5,
     alpha_scale: float = 1.0,
     wavelet: str = "db3",
+    ground_grid_origin: str = "node_on_axis",
 ) -> Scenario:
     """A reconstruction-only :class:`fewha.Scenario` from a host's geometry.
 
     One mirror: LTAO towards the first science direction. Several: MCAO, by direct fitting
     when the layers are the mirrors' heights, else the least-squares fit over the science
-    directions (``science_weights``, default equal). ``r0`` in metres at 500 nm."""
+    directions (``science_weights``, default equal). ``r0`` in metres at 500 nm.
+
+    ``ground_grid_origin`` places the nodes of a layer at height 0: "node_on_axis" (the
+    default: on the finest sensors' subaperture corners, so that a structure at the
+    subaperture scale, a single actuator's poke, is reconstructed rather than averaged over
+    four nodes) or "centred" (the core's default, half a spacing off the corners).
+    docs/python.md, "The ground layer's grid", gives what each costs in every example."""
+    if ground_grid_origin not in ("node_on_axis", "centred"):
+        raise ValueError(f"ground_grid_origin must be 'node_on_axis' or 'centred', got {ground_grid_origin!r}")
     fractions = np.asarray(layer_fractions, float)
     fractions = fractions / fractions.sum()
     field = max(math.hypot(*d) for d in science_arcsec)
@@ -155,7 +164,13 @@ def scenario(
         "telescope": {"diameter": float(diameter), "obstruction": float(obstruction)},
         "wfs": wfs,
         "layers": [
-            {"height": float(h), "cn2_fraction": float(f), "size": int(n), "spacing": float(d)}
+            {
+                "height": float(h),
+                "cn2_fraction": float(f),
+                "size": int(n),
+                "spacing": float(d),
+                "grid_origin": ground_grid_origin if h == 0.0 else "centred",
+            }
             for h, f, (n, d) in zip(layer_heights, fractions, grids)
         ],
         "dms": [{"height": float(m.height_m), "actuators": int(m.actuators), "pitch": float(m.pitch_m)} for m in mirrors],

@@ -142,7 +142,8 @@ class Fewha(_SoapyReconstructor):
     ("fit": through soapy's influence functions; "identity": node value = actuator command),
     ``extra_ring`` (fewha mirror nodes beyond soapy's on each side when its grid does not
     reach the footprint: default 1 with "fit"), ``ridge`` (the fit's regularisation,
-    relative to the mean of diag(H^T H): 1e-3)."""
+    relative to the mean of diag(H^T H): 1e-3), ``ground_grid_origin`` ("node_on_axis": the
+    ground layer's nodes on the subaperture corners, or "centred"; :func:`fewha.hosts.scenario`)."""
 
     def __init__(self, soapy_config, dms, wfss, atmos, runWfsFunc=None):
         super().__init__(soapy_config, dms, wfss, atmos, runWfsFunc)
@@ -324,6 +325,7 @@ class Fewha(_SoapyReconstructor):
             gain=float(self.options.get("gain", 0.5)),
             alpha_scale=float(self.options.get("alpha_scale", 1.0)),
             wavelet=str(self.options.get("wavelet", "db3")),
+            ground_grid_origin=str(self.options.get("ground_grid_origin", "node_on_axis")),
         )
         self.scenario = scenario
         sizes = [int(self.dms[i].n_acts) for i in range(self.n_dms)]

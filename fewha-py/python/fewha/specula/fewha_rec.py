@@ -66,7 +66,9 @@ class FewhaRec(BaseModalrec):
     - ``mirror_model``: "fit" (fewha's bilinear shape fitted through SPECULA's influence
       functions by least squares, default) or "identity" (each actuator's command is fewha's
       node value); ``extra_ring``: fewha mirror nodes beyond SPECULA's actuators on each
-      side, with "fit" (0)."""
+      side, with "fit" (0);
+    - ``ground_grid_origin``: "node_on_axis" (the ground layer's nodes on the subaperture
+      corners, default) or "centred" (:func:`fewha.hosts.scenario`)."""
 
     def __init__(
         self,
@@ -96,6 +98,7 @@ class FewhaRec(BaseModalrec):
         extra_ring: int = 0,
         mirror_model: str = "fit",
         gain_probe_pixels: float = 0.1,
+        ground_grid_origin: str = "node_on_axis",
         target_device_idx: int = None,
         precision: int = None,
     ):
@@ -112,6 +115,8 @@ class FewhaRec(BaseModalrec):
             raise ValueError(f"FewhaRec: mirror_model must be 'fit' or 'identity', got {mirror_model!r}")
         if mirror_model == "identity" and extra_ring:
             raise ValueError("FewhaRec: mirror_model 'identity' needs fewha's grid equal to SPECULA's (extra_ring 0)")
+        if ground_grid_origin not in ("node_on_axis", "centred"):
+            raise ValueError(f"FewhaRec: ground_grid_origin must be 'node_on_axis' or 'centred', got {ground_grid_origin!r}")
         if slope_gain not in ("measured", "nominal"):
             raise ValueError(f"FewhaRec: slope_gain must be 'measured' or 'nominal', got {slope_gain!r}")
         noise = list(noise_nm) if isinstance(noise_nm, (list, tuple)) else [float(noise_nm)] * n
@@ -137,7 +142,7 @@ class FewhaRec(BaseModalrec):
             gain=float(gain), alpha_scale=float(alpha_scale), wavelet=str(wavelet), noise_nm=[float(v) for v in noise],
             executor=str(executor), threads=threads, slope_gain=slope_gain,
             lgs_tip_tilt_blind=bool(lgs_tip_tilt_blind), extra_ring=int(extra_ring), mirror_model=mirror_model,
-            gain_probe_pixels=float(gain_probe_pixels),
+            gain_probe_pixels=float(gain_probe_pixels), ground_grid_origin=str(ground_grid_origin),
         )
         self.command_sizes = [int(dm.nmodes) for dm in self.dms]
         self.modes.value = self.xp.zeros(sum(self.command_sizes), dtype=self.dtype)
@@ -268,6 +273,7 @@ class FewhaRec(BaseModalrec):
             iterations=self.options["iterations"], fit_iterations=self.options["fit_iterations"],
             gain=self.options["gain"],
             alpha_scale=self.options["alpha_scale"], wavelet=self.options["wavelet"],
+            ground_grid_origin=self.options["ground_grid_origin"],
         )
         self.loop = Loop(self.scenario, fits, executor=self.options["executor"], threads=self.options["threads"])
         self.nominal = self._pixel_scales()

@@ -124,3 +124,29 @@ def test_the_fit_refined_in_slope_space_makes_the_models_slopes():
     np.testing.assert_allclose(fit.matrix, wanted, atol=1e-5)
     with pytest.raises(ValueError, match="do not fit a map"):
         fit.refine_in_slopes(host[:, :3], model)
+
+
+def test_the_ground_layer_has_a_node_on_the_axis_by_default():
+    """``hosts.scenario`` puts the ground layer's nodes on the subaperture corners (node n / 2
+    at 0), the others centred; ``ground_grid_origin="centred"`` keeps the core's default, and
+    anything else is a ValueError naming the choices."""
+    active = np.ones((8, 8), bool)
+    sensors = [hosts.Sensor((10.0, 0.0), 8, active, height_m=90e3, noise_nm=20.0)]
+    mirrors = [hosts.Mirror(0.0, 9, 1.0)]
+
+    def layers(**kw):
+        return hosts.scenario(8.0, 0.1, sensors, mirrors, [0.0, 8000.0], [0.7, 0.3], 0.16, **kw).layers
+
+    ground, high = layers()
+    assert ground["grid_origin"] == "node_on_axis" and high["grid_origin"] == "centred"
+    n = ground["size"]
+    assert ground["x_m"][n // 2] == 0.0 and ground["x_m"][0] == -(n // 2) * ground["spacing_m"]
+    assert high["x_m"][0] == -(n - 1) / 2 * high["spacing_m"]
+    centred, _ = layers(ground_grid_origin="centred")
+    assert centred["grid_origin"] == "centred" and 0.0 not in list(centred["x_m"])
+    with pytest.raises(ValueError, match="node_on_axis"):
+        layers(ground_grid_origin="shifted")
+    # The scenario file writes the key only where it is not the default, and reads it back.
+    text = hosts.scenario(8.0, 0.1, sensors, mirrors, [0.0, 8000.0], [0.7, 0.3], 0.16).to_toml()
+    assert text.count('grid_origin = "node_on_axis"') == 1 and "centred" not in text
+    assert fewha.Scenario.from_toml(text).layers[0]["grid_origin"] == "node_on_axis"

@@ -111,23 +111,28 @@ def poke_check(sim):
     return result, commands[k] / 0.2, np.argmax(commands) == k
 
 
-def test_a_single_actuator_poke_is_flattened_to_six_percent(sim):
-    """A 100 nm single-actuator poke of soapy's Piezo mirror: the residual's rms is 6.05 % of
-    the poke (the goal is 5 %; SPECULA's thin-plate splines reach 3.6 %), its peak 25 %, the
-    poked actuator comes back at 0.77 (docs/python.md: the pseudo-open loop's fixed point and
-    the layer grid's half-spacing offset). With the fits refined in slope space
-    (``mirror_model: slopes``) 5.07 %, peak 20 %. This guards the measured figures."""
+def test_a_single_actuator_poke_is_flattened_below_five_percent(sim):
+    """A 100 nm single-actuator poke of soapy's Piezo mirror, the calibration check's goal
+    under 5 %: the residual's rms is 1.64 % of the poke, its peak 11.5 %, the poked actuator
+    comes back at 0.87 (fits refined in slope space, ``mirror_model: slopes``: 1.45 %, peak
+    9.6 %). The ground layer's nodes on the subaperture corners (``ground_grid_origin``, the
+    default) make it; centred, half a spacing off, each corner is the mean of four nodes and
+    the poke stays at 6.05 % (docs/python.md, "The ground layer's grid")."""
     result, height, centred = poke_check(sim)
-    assert result["of_peak"] < 0.065, result["of_peak"]
-    assert result["peak_residual"] < 0.3, result["peak_residual"]
-    assert height > 0.7 and centred
+    assert result["of_peak"] < 0.05, result["of_peak"]
+    assert result["peak_residual"] < 0.15, result["peak_residual"]
+    assert height > 0.8 and centred
     refined = fs.build(LTAO, {"mirror_model": "slopes"})
     result, height, centred = poke_check(refined)
-    assert result["of_peak"] < 0.055, result["of_peak"]
-    assert result["peak_residual"] < 0.22, result["peak_residual"]
-    assert height > 0.7 and centred
+    assert result["of_peak"] < 0.05, result["of_peak"]
+    assert result["peak_residual"] < 0.15, result["peak_residual"]
+    assert height > 0.8 and centred
     before, after = refined.recon.loop.fits[0].slope_error
     assert after < 0.4 * before, (before, after)
+    offset = fs.build(LTAO, {"ground_grid_origin": "centred"})
+    result, height, centred = poke_check(offset)
+    assert result["of_peak"] > 0.055, result["of_peak"]
+    assert height < 0.8 and centred
 
 
 def test_fewhas_model_agrees_with_soapys_interaction_matrix(sim):

@@ -3,7 +3,11 @@
 # is the one SPECULA's own MMSE prior uses). With the atmosphere's four layers fitted onto the
 # two mirrors over the three science directions (fewha's "mcao-fit", the default without
 # layer_heights) the long-exposure Strehl on this file was 0.34 on axis, and the loop
-# diverged with 12 PCG iterations.
+# diverged with 12 PCG iterations. Two finite-element nodes per subaperture side
+# (sensor_nodes: 2) model the 8 km mirror's slopes without aliasing its pitch (1.014 m against
+# the 1 m subapertures, 0.91 m through the cone) into structure SPECULA's sensors do not see:
+# 0.542 / 0.557 / 0.508 against 0.531 / 0.545 / 0.492 with 1, and the loop stays stable with
+# 8 iterations (0.541) and gain 0.7 (0.545), where with 1 node it diverges (docs/python.md).
 #   specula mcao_8m.yml mcao_8m_fewha.yml --cpu --overrides "{main.root_dir: $PWD/calib/mcao_8m}"
 # (needs only the subaperture calibration, mcao_8m_calib_subaps.yml). fewha reads the
 # geometry from SPECULA's objects below and outputs absolute commands, so the integrator
@@ -29,6 +33,7 @@ fewha:
   layer_fractions:   [0.65, 0.35]
   iterations:        4
   gain:              0.5
+  sensor_nodes:      2
   inputs:
     in_slopes_list:  ['slopec_lgs1.out_slopes', 'slopec_lgs2.out_slopes', 'slopec_lgs3.out_slopes', 'slopec_ngs.out_slopes']
   outputs:           ['out_modes']

@@ -150,3 +150,24 @@ def test_the_ground_layer_has_a_node_on_the_axis_by_default():
     text = hosts.scenario(8.0, 0.1, sensors, mirrors, [0.0, 8000.0], [0.7, 0.3], 0.16).to_toml()
     assert text.count('grid_origin = "node_on_axis"') == 1 and "centred" not in text
     assert fewha.Scenario.from_toml(text).layers[0]["grid_origin"] == "node_on_axis"
+
+
+def test_sensor_nodes_refine_every_sensor_alike():
+    """``sensor_nodes`` multiplies every sensor's nodes per subaperture side (the coarse
+    sensor keeps its ratio to the finest); outside 1..8 it is a ValueError."""
+    active = np.ones((8, 8), bool)
+    sensors = [
+        hosts.Sensor((10.0, 0.0), 8, active, height_m=90e3, noise_nm=20.0),
+        hosts.Sensor((0.0, 10.0), 2, np.ones((2, 2), bool), noise_nm=10.0),
+    ]
+    mirrors = [hosts.Mirror(0.0, 9, 1.0), hosts.Mirror(8000.0, 10, 1.0139)]
+
+    def nodes(**kw):
+        s = hosts.scenario(8.0, 0.1, sensors, mirrors, [0.0, 8000.0], [0.7, 0.3], 0.16, **kw)
+        return [w["nodes_per_subaperture"] for w in s.to_dict()["wfs"]]
+
+    assert nodes() == [1, 4]
+    assert nodes(sensor_nodes=2) == [2, 8]
+    for bad in (0, 9, 1.5, "2"):
+        with pytest.raises(ValueError, match="sensor_nodes"):
+            nodes(sensor_nodes=bad)

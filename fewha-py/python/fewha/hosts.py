@@ -105,6 +105,7 @@ def scenario(
     alpha_scale: float = 1.0,
     wavelet: str = "db3",
     ground_grid_origin: str = "node_on_axis",
+    sensor_nodes: int = 1,
 ) -> Scenario:
     """A reconstruction-only :class:`fewha.Scenario` from a host's geometry.
 
@@ -116,7 +117,15 @@ def scenario(
     default: on the finest sensors' subaperture corners, so that a structure at the
     subaperture scale, a single actuator's poke, is reconstructed rather than averaged over
     four nodes) or "centred" (the core's default, half a spacing off the corners).
-    docs/python.md, "The ground layer's grid", gives what each costs in every example."""
+    docs/python.md, "The ground layer's grid", gives what each costs in every example.
+
+    ``sensor_nodes`` is the finest sensors' finite-element nodes per subaperture side (1, the
+    paper's model; coarser sensors get as many more as their subapertures are larger): with
+    2, a mirror whose pitch is close to but not the subapertures' (a high mirror seen through
+    the cone) is no longer aliased by the corner model into slopes the host's sensors do not
+    measure (docs/python.md, "Nodes per subaperture")."""
+    if not (isinstance(sensor_nodes, (int, np.integer)) and 1 <= int(sensor_nodes) <= 8):
+        raise ValueError(f"sensor_nodes must be an integer from 1 to 8, got {sensor_nodes!r}")
     if ground_grid_origin not in ("node_on_axis", "centred"):
         raise ValueError(f"ground_grid_origin must be 'node_on_axis' or 'centred', got {ground_grid_origin!r}")
     fractions = np.asarray(layer_fractions, float)
@@ -130,7 +139,7 @@ def scenario(
         entry = {
             "guide_star": "laser" if s.height_m else "natural",
             "subapertures": int(s.subapertures),
-            "nodes_per_subaperture": max(1, -(-finest // int(s.subapertures))),
+            "nodes_per_subaperture": int(sensor_nodes) * max(1, -(-finest // int(s.subapertures))),
             "direction_arcsec": [float(s.direction_arcsec[0]), float(s.direction_arcsec[1])],
             "noise_sigma": float(s.noise_nm),
             "tip_tilt_blind": bool(blind),

@@ -326,6 +326,7 @@ class Fewha(_SoapyReconstructor):
             alpha_scale=float(self.options.get("alpha_scale", 1.0)),
             wavelet=str(self.options.get("wavelet", "db3")),
             ground_grid_origin=str(self.options.get("ground_grid_origin", "node_on_axis")),
+            sensor_nodes=int(self.options.get("sensor_nodes", 1)),
         )
         self.scenario = scenario
         sizes = [int(self.dms[i].n_acts) for i in range(self.n_dms)]

@@ -99,6 +99,7 @@ class FewhaRec(BaseModalrec):
         mirror_model: str = "fit",
         gain_probe_pixels: float = 0.1,
         ground_grid_origin: str = "node_on_axis",
+        sensor_nodes: int = 1,
         target_device_idx: int = None,
         precision: int = None,
     ):
@@ -143,6 +144,7 @@ class FewhaRec(BaseModalrec):
             executor=str(executor), threads=threads, slope_gain=slope_gain,
             lgs_tip_tilt_blind=bool(lgs_tip_tilt_blind), extra_ring=int(extra_ring), mirror_model=mirror_model,
             gain_probe_pixels=float(gain_probe_pixels), ground_grid_origin=str(ground_grid_origin),
+            sensor_nodes=int(sensor_nodes),
         )
         self.command_sizes = [int(dm.nmodes) for dm in self.dms]
         self.modes.value = self.xp.zeros(sum(self.command_sizes), dtype=self.dtype)
@@ -273,7 +275,7 @@ class FewhaRec(BaseModalrec):
             iterations=self.options["iterations"], fit_iterations=self.options["fit_iterations"],
             gain=self.options["gain"],
             alpha_scale=self.options["alpha_scale"], wavelet=self.options["wavelet"],
-            ground_grid_origin=self.options["ground_grid_origin"],
+            ground_grid_origin=self.options["ground_grid_origin"], sensor_nodes=self.options["sensor_nodes"],
         )
         self.loop = Loop(self.scenario, fits, executor=self.options["executor"], threads=self.options["threads"])
         self.nominal = self._pixel_scales()

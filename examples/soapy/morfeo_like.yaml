@@ -156,6 +156,12 @@ DM:
 Reconstructor:
   type: MVM
   svdConditioning: 0.05
+  # fewha's options (soapy's own MVM ignores them). The least-squares fit weights the on-axis
+  # camera 3 to 1, as MORFEO weights its central directions: 200 frames give K Strehl
+  # 0.154 / 0.159 (on axis / 30"), with equal weights 0.137 / 0.178; soapy's MVM, which
+  # optimises no direction, 0.159 / 0.119.
+  fewha:
+    fit_weights: [3, 1]
 
 Science:
   0:

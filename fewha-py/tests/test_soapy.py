@@ -152,3 +152,10 @@ def test_a_short_ltao_loop_is_as_good_as_soapys_mvm():
     assert ours["strehl"][0] >= own["strehl"][0] - 0.05
     assert ours["strehl"][0] > 3.0 * none
     assert ours["fewha"]["bad_frames"] == 0
+
+
+def test_fit_weights_are_one_per_science_camera():
+    with pytest.raises(ValueError, match="fit_weights"):
+        fs.build(LTAO, {"fit_weights": [1.0, 2.0]})
+    with pytest.raises(ValueError, match="fit_weights"):
+        fs.build(LTAO, {"fit_weights": [-1.0]})

@@ -140,7 +140,8 @@ class Fewha(_SoapyReconstructor):
     ``noise_nm`` (the weighting's sigma when soapy models no noise: 10), ``executor``
     ("serial"), ``threads``, ``slope_gain`` ("measured" or "nominal"), ``mirror_model``
     ("fit": through soapy's influence functions; "identity": node value = actuator command),
-    ``extra_ring`` (fewha mirror nodes beyond soapy's on each side when its grid does not
+    ``fit_weights`` (one per science camera: the least-squares fit's weights of their
+    directions; default equal), ``extra_ring`` (fewha mirror nodes beyond soapy's on each side when its grid does not
     reach the footprint: default 1 with "fit"), ``ridge`` (the fit's regularisation,
     relative to the mean of diag(H^T H): 1e-3), ``ground_grid_origin`` ("node_on_axis": the
     ground layer's nodes on the subaperture corners, or "centred"; :func:`fewha.hosts.scenario`)."""
@@ -205,6 +206,20 @@ class Fewha(_SoapyReconstructor):
             gain = float(np.mean(np.concatenate([sx, sy]))) / (per_metre * cone * d)
             gains.append(gain if np.isfinite(gain) and gain > 0.05 else 1.0)
         return gains
+
+    def _fit_weights(self):
+        """The ``fit_weights`` option, checked against the science cameras (None: equal)."""
+        weights = self.options.get("fit_weights")
+        if weights is None:
+            return None
+        weights = [float(w) for w in weights]
+        cameras = len(self._science())
+        if len(weights) != cameras or not all(math.isfinite(w) and w >= 0.0 for w in weights) or sum(weights) <= 0.0:
+            raise ValueError(
+                f"fewha soapy option fit_weights: {cameras} finite non-negative weights (one per science camera, "
+                f"not all zero), got {weights}"
+            )
+        return weights
 
     def _mirrors_and_fits(self, sensors) -> tuple[list[Mirror], list[InfluenceFit]]:
         """fewha's mirrors (one per soapy deformable mirror; a TT mirror joins the ground
@@ -321,6 +336,7 @@ class Fewha(_SoapyReconstructor):
             fractions,
             float(atmos.r0),
             science_arcsec=self._science(),
+            science_weights=self._fit_weights(),
             iterations=int(self.options.get("iterations", 4)),
             gain=float(self.options.get("gain", 0.5)),
             alpha_scale=float(self.options.get("alpha_scale", 1.0)),

@@ -820,6 +820,7 @@ fn summary_json_round_trips() {
         provenance: output::provenance::Provenance::now("ltao-small", &s, None),
         settling_time_s: Some(0.05),
         budget: None,
+        stroke: Vec::new(),
     };
     let json = output::to_json(&summary);
     assert!(json.contains("\"central_arcmin\""));

@@ -255,6 +255,27 @@ fn timings(s: &mut String, summary: &Summary, bad_frames: usize, threads: usize)
         "simulation time per step: mean {:.1} ms over all {} steps (evaluations included; median {:.1}); bad frames: {bad_frames} of {}{held}",
         t.mean, t.count, t.median, summary.steps_done
     );
+    stroke(s, summary);
+}
+
+/// One line per mirror: the largest stroke any step asked for, against the limits.
+fn stroke(s: &mut String, summary: &Summary) {
+    for (m, st) in summary.stroke.iter().enumerate() {
+        let beyond = |limit: Option<f64>, steps: usize| match limit {
+            Some(l) => format!(" (limit {l} um: {steps} steps beyond)"),
+            None => String::new(),
+        };
+        let _ = writeln!(
+            s,
+            "mirror {} at {} m: stroke {:.3} um peak to valley{}, {:.3} um between neighbours{} (surface, largest of any step)",
+            m + 1,
+            st.height_m,
+            st.peak_to_valley_um,
+            beyond(st.limit_um, st.steps_beyond_limit),
+            st.inter_actuator_um,
+            beyond(st.inter_actuator_limit_um, st.steps_beyond_inter_actuator_limit),
+        );
+    }
 }
 
 /// The error budget table: RMS nm per term, per probe and over the field, with the

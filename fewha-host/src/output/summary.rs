@@ -79,6 +79,55 @@ pub struct Summary {
     /// The error budget (`simulate --budget`; absent without it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub budget: Option<ErrorBudget>,
+    /// What the run asked of each mirror's stroke, in configuration order (docs/simulation.md,
+    /// "Mirror stroke").
+    #[serde(default)]
+    pub stroke: Vec<StrokeSummary>,
+}
+
+/// One mirror's stroke over every step of the run, micrometres of the mechanical surface
+/// (half the commands' optical path).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StrokeSummary {
+    /// The mirror's conjugation height, m.
+    pub height_m: f64,
+    /// The largest peak to valley of its actuators' pushes in one step.
+    pub peak_to_valley_um: f64,
+    /// The largest difference between neighbouring actuators in one step.
+    pub inter_actuator_um: f64,
+    /// The scenario's limit (`simulation.mirror_stroke_um`), absent without one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limit_um: Option<f64>,
+    /// The scenario's inter-actuator limit, absent without one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inter_actuator_limit_um: Option<f64>,
+    /// Steps that asked more than `limit_um` (0 without a limit).
+    pub steps_beyond_limit: usize,
+    /// Steps that asked more than `inter_actuator_limit_um`.
+    pub steps_beyond_inter_actuator_limit: usize,
+}
+
+impl StrokeSummary {
+    /// One record per mirror of `result`'s stroke, with `sim`'s limits.
+    fn of_run(scenario: &Scenario, result: &RunResult) -> Vec<Self> {
+        let sim = &scenario.simulation;
+        let um = |metres: Option<f64>| metres.map(crate::sim::units::micrometres_from_metres);
+        scenario
+            .reconstructor
+            .dms
+            .iter()
+            .zip(&result.stroke.mirrors)
+            .map(|(dm, s)| StrokeSummary {
+                height_m: decimal(dm.height),
+                peak_to_valley_um: s.peak_to_valley_nm / 1e3,
+                inter_actuator_um: s.inter_actuator_nm / 1e3,
+                limit_um: um(sim.mirror_stroke),
+                inter_actuator_limit_um: um(sim.inter_actuator_stroke),
+                steps_beyond_limit: s.steps_beyond_stroke,
+                steps_beyond_inter_actuator_limit: s.steps_beyond_inter_actuator,
+            })
+            .collect()
+    }
 }
 
 impl Summary {
@@ -172,6 +221,7 @@ impl Summary {
             probes,
             reconstruction_ms: TimeStats::from_samples(&result.step_ms),
             simulation_ms: TimeStats::from_samples(&result.simulation_ms),
+            stroke: StrokeSummary::of_run(scenario, result),
             telemetry,
             settling_time_s: settling_time(result),
             budget: None,

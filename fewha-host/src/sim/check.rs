@@ -130,6 +130,9 @@ pub const LOOP_RATE: Bounds = Bounds::closed(1.0, 100_000.0, "Hz");
 pub const ZENITH_ANGLE: Bounds = Bounds::closed(0.0, 70.0, "deg");
 /// The simulated mirrors' Gaussian coupling (their influence at the neighbouring actuator).
 pub const MIRROR_COUPLING: Bounds = Bounds::above(0.0, super::mirrors::MAX_COUPLING, "");
+/// A mirror's stroke limits (peak to valley, inter-actuator), micrometres of surface: above 0,
+/// at most a millimetre.
+pub const STROKE: Bounds = Bounds::above(0.0, 1000.0, "um");
 /// LGS up-link jitter, RMS per axis, arcsec.
 pub const JITTER: Bounds = Bounds::closed(0.0, 10.0, "arcsec");
 /// Wind speed, m/s (jet-stream peaks are about 100 m/s).
@@ -628,6 +631,11 @@ fn check_loop(sim: &Simulation) -> Result<(), SettingError> {
     if let Some(coupling) = sim.mirror_coupling {
         bounded64("simulation.mirror_coupling", coupling, &MIRROR_COUPLING)?;
     }
+    for (key, limit) in [("simulation.mirror_stroke_um", sim.mirror_stroke), ("simulation.inter_actuator_stroke_um", sim.inter_actuator_stroke)] {
+        if let Some(metres) = limit {
+            bounded64(key, metres * 1e6, &STROKE)?;
+        }
+    }
     counted("simulation.steps", sim.steps, &(1..=MAX_STEPS))?;
     if sim.settle >= sim.steps {
         return Err(error(
@@ -723,6 +731,9 @@ mod tests {
             ("simulation.zenith_angle_deg", Box::new(|s| s.simulation.zenith_angle = f64::NAN)),
             ("simulation.mirror_coupling", Box::new(|s| s.simulation.mirror_coupling = Some(0.0))),
             ("simulation.mirror_coupling", Box::new(|s| s.simulation.mirror_coupling = Some(0.9))),
+            ("simulation.mirror_stroke_um", Box::new(|s| s.simulation.mirror_stroke = Some(0.0))),
+            ("simulation.mirror_stroke_um", Box::new(|s| s.simulation.mirror_stroke = Some(f64::NAN))),
+            ("simulation.inter_actuator_stroke_um", Box::new(|s| s.simulation.inter_actuator_stroke = Some(2e-3))),
             ("simulation.wfs_oversampling", Box::new(|s| s.simulation.wfs_oversampling = 0)),
             (
                 "simulation.atmosphere.layers[1].wind_speed",

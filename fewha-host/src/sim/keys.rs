@@ -162,8 +162,13 @@ mod tests {
         rows.sort();
         let spots =
             crate::sim::settings::SpotElongation { launch_radius: 22.0, sodium_thickness: 1e4, spot_size: 5e-6 };
-        let simulation =
-            Simulation { elongated_spots: Some(spots), mirror_coupling: Some(0.2), ..Simulation::default() };
+        let simulation = Simulation {
+            elongated_spots: Some(spots),
+            mirror_coupling: Some(0.2),
+            mirror_stroke: Some(8e-6),
+            inter_actuator_stroke: Some(1.5e-6),
+            ..Simulation::default()
+        };
         let table = toml::Value::try_from(&simulation).expect("serialises");
         let mut written = Vec::new();
         fn walk(value: &toml::Value, path: String, out: &mut Vec<String>) {
@@ -178,7 +183,8 @@ mod tests {
                 walk(v, key, out);
             }
         }
-        // Every optional key is written here (the atmosphere's name, the spots and the coupling are set).
+        // Every optional key is written here (the atmosphere's name, the spots, the coupling and the
+        // stroke limits are set).
         walk(&table, "simulation".into(), &mut written);
         written.sort();
         assert_eq!(rows, written);
@@ -188,6 +194,10 @@ mod tests {
         assert_eq!(unit("simulation.atmosphere.layers[i].wind_direction_deg").as_deref(), Some("deg"));
         assert_eq!(unit("simulation.loop_rate").as_deref(), Some("Hz"));
         assert_eq!(unit("simulation.steps").as_deref(), Some(""));
+        assert_eq!(unit("simulation.mirror_stroke_um").as_deref(), Some("um"));
+        // An optional value in the file's unit reads back to the same stored metres.
+        let back: Simulation = toml::Value::try_from(&simulation).expect("serialises").try_into().expect("reads");
+        assert_eq!((back.mirror_stroke, back.inter_actuator_stroke), (Some(8e-6), Some(1.5e-6)));
     }
 
     /// A key's suffix says its unit, as everywhere in the file.

@@ -23,5 +23,6 @@ pub mod run;
 pub mod scenario;
 pub mod sensors;
 pub mod settings;
+pub mod stroke;
 pub mod units;
 pub mod zenith;

@@ -11,6 +11,7 @@ use super::engine::{Engine, EngineTryBuilder};
 use super::evaluation::{self, ProbeStatistics};
 use super::fitting::MirrorFit;
 use super::mirrors::TrueMirrors;
+use super::stroke::{StrokeLimits, StrokeRecord};
 use super::psf::{Psf, PsfSet};
 use super::pupil::PupilGrid;
 use super::scenario::{Preset, Scenario};
@@ -60,6 +61,8 @@ pub struct RunResult {
     pub open_rms_series: Vec<Vec<f64>>,
     /// The last commands applied (nm).
     pub last_commands: Vec<f32>,
+    /// What every step asked of the mirrors' stroke.
+    pub stroke: StrokeRecord,
     /// Steps run: the settings' `steps`, or fewer when the observer stopped the run.
     pub steps_done: usize,
 }
@@ -84,6 +87,7 @@ impl RunResult {
             mean_residuals: Vec::new(),
             open_rms_series: Vec::new(),
             last_commands: Vec::new(),
+            stroke: StrokeRecord::default(),
             steps_done: 0,
         }
     }
@@ -459,6 +463,10 @@ impl<'s> Run<'s> {
         let current = &mut self.current;
         self.engine.with_reconstructor(|r| current.copy_from_slice(r.state().commands()));
         self.mirrors.drive(&self.current, &mut self.drive_current);
+        let sim = &self.scenario.simulation;
+        let nm = |metres: Option<f64>| metres.map(|m| m * 1e9);
+        let limits = StrokeLimits { peak_to_valley_nm: nm(sim.mirror_stroke), inter_actuator_nm: nm(sim.inter_actuator_stroke) };
+        self.result.stroke.record(self.mirrors.dms(), &self.drive_current, limits);
         Ok(())
     }
 

@@ -97,6 +97,22 @@ pub struct Simulation {
     /// mirrors' measured influence.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mirror_coupling: Option<f64>,
+    /// The mirrors' stroke limit: the peak to valley of one mirror's actuator pushes in one
+    /// step, of the mechanical surface (half the commands' optical path). The summary counts,
+    /// per mirror, the steps that asked more (`stroke`); absent: no limit, the stroke is still
+    /// reported.
+    #[serde(default, rename = "mirror_stroke_um", with = "Micrometres::<Option<f64>>", skip_serializing_if = "Option::is_none")]
+    pub mirror_stroke: Option<f64>,
+    /// The inter-actuator stroke limit: the largest surface difference between two
+    /// neighbouring actuators (along a row or a column) in one step, counted as
+    /// `mirror_stroke_um` is; absent: no limit.
+    #[serde(
+        default,
+        rename = "inter_actuator_stroke_um",
+        with = "Micrometres::<Option<f64>>",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub inter_actuator_stroke: Option<f64>,
     /// The zenith angle the scenario is observed at, which its heights and r0 already
     /// include: every height (the true and the reconstructed layers, the laser guide stars'
     /// ranges, the sodium layer's thickness) is a range along the line of sight and every r0
@@ -148,6 +164,8 @@ impl Default for Simulation {
             elongated_spots: None,
             zenith_angle: 0.0,
             mirror_coupling: None,
+            mirror_stroke: None,
+            inter_actuator_stroke: None,
             atmosphere: Atmosphere::default(),
         }
     }

@@ -62,7 +62,7 @@ impl StrokeRecord {
             let (pv, neighbours) = (pv / 2.0, neighbours / 2.0);
             stroke.peak_to_valley_nm = stroke.peak_to_valley_nm.max(pv);
             stroke.inter_actuator_nm = stroke.inter_actuator_nm.max(neighbours);
-            let beyond = |v: f64, limit: Option<f64>| limit.is_some_and(|l| !(v <= l));
+            let beyond = |v: f64, limit: Option<f64>| limit.is_some_and(|l| v.is_nan() || v > l);
             stroke.steps_beyond_stroke += usize::from(beyond(pv, limits.peak_to_valley_nm));
             stroke.steps_beyond_inter_actuator += usize::from(beyond(neighbours, limits.inter_actuator_nm));
         }

@@ -109,8 +109,7 @@ mod wavelet;
 
 pub use config::{
     Basis, Config, Control, Dm, ElongatedWeight, Elongation, GridOrigin, GuideStar, Layer, Levels, LoopMode, Mode,
-    Regularization,
-    Solver, Telescope, Wavelet, Wfs,
+    Regularization, Solver, Telescope, Wavelet, Wfs,
 };
 pub use error::{Error, Field};
 pub use executor::{Executor, Job, Serial};

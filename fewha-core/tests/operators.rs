@@ -76,8 +76,15 @@ fn geometry_strategy() -> impl Strategy<Value = ([AxisGeometry; 2], bool)> {
         |((target_n, target_spacing, scale, sx, sy, source_n, source_spacing), node_on_axis, zero_outside)| {
             // A centred source grid, or a layer's with a node on the axis.
             let source_axis = if node_on_axis { (source_n / 2) as f64 } else { (source_n as f64 - 1.0) / 2.0 };
-            let axis =
-                |shift: f64| AxisGeometry { target_n, target_spacing, scale, shift, source_n, source_spacing, source_axis };
+            let axis = |shift: f64| AxisGeometry {
+                target_n,
+                target_spacing,
+                scale,
+                shift,
+                source_n,
+                source_spacing,
+                source_axis,
+            };
             ([axis(sx), axis(sy)], zero_outside)
         },
     )

@@ -237,11 +237,8 @@ fn a_ground_layer_with_a_node_on_the_axis_is_fitted_as_the_identity() {
         for i in 0..na {
             for j in 0..na {
                 let node = |di: usize, dj: usize| grid[(first + i - di) * n + first + j - dj] as f64;
-                let expected = if identity {
-                    node(0, 0)
-                } else {
-                    (node(0, 0) + node(0, 1) + node(1, 0) + node(1, 1)) / 4.0
-                };
+                let expected =
+                    if identity { node(0, 0) } else { (node(0, 0) + node(0, 1) + node(1, 0) + node(1, 1)) / 4.0 };
                 worst = worst.max((got[i * na + j] as f64 - expected).abs());
             }
         }

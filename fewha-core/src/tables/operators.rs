@@ -139,13 +139,7 @@ impl<'a> Operators<'a> {
             let spacing = diameter / wfs.fine_cells() as f64;
             let sensor_axes = |height: f64, source: SourceGrid| {
                 let shift = wfs.direction.map(|d| d as f64 * height);
-                interpolation::axes(
-                    nodes,
-                    spacing,
-                    wfs.guide_star.cone_factor(height),
-                    shift,
-                    source,
-                )
+                interpolation::axes(nodes, spacing, wfs.guide_star.cone_factor(height), shift, source)
             };
             let offsets = (|l| axes.wfs_layer(config, g, l), |m| axes.wfs_dm(config, g, m));
             from_layers_and_mirrors(config, Target::Wfs(g), sensor_axes, offsets, &mut build)?;
@@ -168,13 +162,7 @@ impl<'a> Operators<'a> {
         for (t, direction) in config.fit_directions().iter().enumerate() {
             let spacing = diameter / (points.max(2) - 1) as f64;
             let pupil_axes = |height: f64, source: SourceGrid| {
-                interpolation::axes(
-                    points,
-                    spacing,
-                    1.0,
-                    direction.map(|d| d as f64 * height),
-                    source,
-                )
+                interpolation::axes(points, spacing, 1.0, direction.map(|d| d as f64 * height), source)
             };
             let offsets = (|l| axes.direction_layer(config, t, l), |m| axes.direction_dm(config, t, m));
             from_layers_and_mirrors(config, Target::FitDirection(t), pupil_axes, offsets, &mut build)?;

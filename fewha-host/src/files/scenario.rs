@@ -52,8 +52,8 @@ use std::fmt;
 use std::path::Path;
 
 use fewha_core::config::{
-    Basis, Control, Dm, ElongatedWeight, Elongation, GridOrigin, GuideStar, Layer, Levels, LoopMode, Regularization, Solver,
-    Telescope, Wavelet, Wfs,
+    Basis, Control, Dm, ElongatedWeight, Elongation, GridOrigin, GuideStar, Layer, Levels, LoopMode, Regularization,
+    Solver, Telescope, Wavelet, Wfs,
 };
 use serde::de::{self, Visitor};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};

@@ -631,7 +631,10 @@ fn check_loop(sim: &Simulation) -> Result<(), SettingError> {
     if let Some(coupling) = sim.mirror_coupling {
         bounded64("simulation.mirror_coupling", coupling, &MIRROR_COUPLING)?;
     }
-    for (key, limit) in [("simulation.mirror_stroke_um", sim.mirror_stroke), ("simulation.inter_actuator_stroke_um", sim.inter_actuator_stroke)] {
+    for (key, limit) in [
+        ("simulation.mirror_stroke_um", sim.mirror_stroke),
+        ("simulation.inter_actuator_stroke_um", sim.inter_actuator_stroke),
+    ] {
         if let Some(metres) = limit {
             bounded64(key, metres * 1e6, &STROKE)?;
         }

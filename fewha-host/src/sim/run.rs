@@ -11,12 +11,12 @@ use super::engine::{Engine, EngineTryBuilder};
 use super::evaluation::{self, ProbeStatistics};
 use super::fitting::MirrorFit;
 use super::mirrors::TrueMirrors;
-use super::stroke::{StrokeLimits, StrokeRecord};
 use super::psf::{Psf, PsfSet};
 use super::pupil::PupilGrid;
 use super::scenario::{Preset, Scenario};
 use super::sensors::{Applied, SensorModel};
 use super::settings::Simulation;
+use super::stroke::{StrokeLimits, StrokeRecord};
 use crate::executor::GlobalPool;
 use crate::storage::Storage;
 use fewha_core::{Error, LoopMode, StepOptions};
@@ -465,7 +465,8 @@ impl<'s> Run<'s> {
         self.mirrors.drive(&self.current, &mut self.drive_current);
         let sim = &self.scenario.simulation;
         let nm = |metres: Option<f64>| metres.map(|m| m * 1e9);
-        let limits = StrokeLimits { peak_to_valley_nm: nm(sim.mirror_stroke), inter_actuator_nm: nm(sim.inter_actuator_stroke) };
+        let limits =
+            StrokeLimits { peak_to_valley_nm: nm(sim.mirror_stroke), inter_actuator_nm: nm(sim.inter_actuator_stroke) };
         self.result.stroke.record(self.mirrors.dms(), &self.drive_current, limits);
         Ok(())
     }

@@ -101,7 +101,12 @@ pub struct Simulation {
     /// step, of the mechanical surface (half the commands' optical path). The summary counts,
     /// per mirror, the steps that asked more (`stroke`); absent: no limit, the stroke is still
     /// reported.
-    #[serde(default, rename = "mirror_stroke_um", with = "Micrometres::<Option<f64>>", skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        rename = "mirror_stroke_um",
+        with = "Micrometres::<Option<f64>>",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub mirror_stroke: Option<f64>,
     /// The inter-actuator stroke limit: the largest surface difference between two
     /// neighbouring actuators (along a row or a column) in one step, counted as

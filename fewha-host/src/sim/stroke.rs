@@ -113,7 +113,10 @@ mod tests {
         let tilt = [-100.0, 0.0, 100.0, -100.0, 0.0, 100.0, -100.0, 0.0, 100.0];
         let drive: Vec<f32> = tilt.iter().copied().chain([0.0, -400.0, 0.0, 0.0]).collect();
         record.record(&dms, &drive, limits);
-        assert_eq!(record.mirrors[0], MirrorStroke { peak_to_valley_nm: 100.0, inter_actuator_nm: 50.0, ..Default::default() });
+        assert_eq!(
+            record.mirrors[0],
+            MirrorStroke { peak_to_valley_nm: 100.0, inter_actuator_nm: 50.0, ..Default::default() }
+        );
         assert_eq!(
             record.mirrors[1],
             MirrorStroke {

@@ -7,7 +7,7 @@
 //! closed form (Gradshteyn & Ryzhik 6.565.4) is
 //! `D(r) = (12 pi / 5) C (L0/r0)^(5/3) [1 - 2^(1/6) / Gamma(5/6) x^(5/6) K_{5/6}(x)]`,
 //! `x = 2 pi r / L0`; `(12 pi/5) 0.023 = 0.17342` (0.17253 with the exact 0.02290), and
-//! `2^(1/6) / Gamma(5/6) = 0.99440 = 1 / 1.00563`. `K_nu` is computed here from its integral
+//! `2^(1/6) / Gamma(5/6) = 0.99440 = 1 / 1.00563`. `K_nu` is computed (`fewha_host::sim::von_karman`) from its integral
 //! `K_nu(x) = int_0^inf exp(-x cosh t) cosh(nu t) dt` (trapezoid, spectrally accurate), and the
 //! closed form is checked against the direct integral of the PSD and against the Kolmogorov
 //! limit `6.88 (r/r0)^(5/3)` for `r << L0`.
@@ -16,41 +16,14 @@ use std::f64::consts::PI;
 
 use fewha_host::sim::atmosphere::{von_karman_screen, ScreenSpec, Turbulence, NM_PER_RAD, PSD_COEFFICIENT};
 use fewha_host::sim::settings::{Atmosphere, TurbulentLayer};
+use fewha_host::sim::von_karman::{bessel_k, measured_structure_function, structure_function, GAMMA_5_6};
 
 const R0: f64 = 0.157;
 const L0: f64 = 25.0;
-const GAMMA_5_6: f64 = 1.128_787_029_908_126;
-
-/// Modified Bessel function of the second kind, `K_nu(x)`, x > 0.
-fn bessel_k(nu: f64, x: f64) -> f64 {
-    let t_max = (60.0 / x).max(1.0).acosh() + 1.0;
-    let h = 0.005;
-    let steps = (t_max / h).ceil() as usize;
-    let f = |t: f64| (-x * t.cosh()).exp() * (nu * t).cosh();
-    let mut sum = 0.5 * f(0.0);
-    for k in 1..=steps {
-        sum += f(k as f64 * h);
-    }
-    sum * h
-}
-
 /// Bessel function `J0(z)` by the trapezoid rule on its periodic integral.
 fn bessel_j0(z: f64) -> f64 {
     let n = z.abs() as usize + 40;
     (0..n).map(|k| (z * (2.0 * PI * k as f64 / n as f64).sin()).cos()).sum::<f64>() / n as f64
-}
-
-/// Von Karman phase structure function, rad^2, closed form.
-fn structure_function(r: f64, r0: f64, l0: f64) -> f64 {
-    if r == 0.0 {
-        return 0.0;
-    }
-    let x = 2.0 * PI * r / l0;
-    let c = 2f64.powf(1.0 / 6.0) / GAMMA_5_6;
-    12.0 * PI / 5.0
-        * PSD_COEFFICIENT
-        * (l0 / r0).powf(5.0 / 3.0)
-        * (1.0 - c * x.powf(5.0 / 6.0) * bessel_k(5.0 / 6.0, x))
 }
 
 /// The same by direct numerical integration of the PSD (Simpson, with the Kolmogorov tail).
@@ -106,32 +79,6 @@ fn theory_closed_form_is_consistent() {
         println!("D({r}) closed {closed:.5} integral {integral:.5}");
         assert!((closed / integral - 1.0).abs() < 2e-3, "closed form vs integral at r = {r}");
     }
-}
-
-/// Measured structure function (nm^2) of one screen at separations `lags` (samples), averaged
-/// over all pairs in x and y.
-fn measured_structure_function(screen: &[f32], n: usize, lags: &[usize]) -> Vec<f64> {
-    lags.iter()
-        .map(|&lag| {
-            let mut sum = 0.0f64;
-            let mut count = 0usize;
-            for i in 0..n {
-                for j in 0..n - lag {
-                    let dx = (screen[i * n + j + lag] - screen[i * n + j]) as f64;
-                    sum += dx * dx;
-                }
-                count += n - lag;
-            }
-            for i in 0..n - lag {
-                for j in 0..n {
-                    let dy = (screen[(i + lag) * n + j] - screen[i * n + j]) as f64;
-                    sum += dy * dy;
-                }
-                count += n;
-            }
-            sum / count as f64
-        })
-        .collect()
 }
 
 /// Ratios measured / theory of the structure function, averaged over `seeds` screens.
@@ -389,4 +336,35 @@ fn time_35_screens_of_1024() {
         "sample_grid: {:.2} ns per sample (step 0.03 m on 0.125 m screens, one thread)",
         sampling.as_secs_f64() * 1e9 / (35 * nx * nx) as f64
     );
+}
+
+/// The r0 the screens realise (`Turbulence::realised_layer_r0`, the summary's
+/// `realised_atmosphere`): the default three-layer atmosphere's screens, over four seeds,
+/// within 6 % of the requested per layer and in their mean; the requested layers' r0s give
+/// back the requested atmosphere; a layer of no strength realises an infinite r0.
+#[test]
+fn screens_realise_the_requested_r0() {
+    let atmosphere = Atmosphere::default();
+    let total: f64 = atmosphere.layers.iter().map(|l| l.fraction).sum();
+    let requested: Vec<f64> =
+        atmosphere.layers.iter().map(|l| atmosphere.r0 * (l.fraction / total).powf(-3.0 / 5.0)).collect();
+    let mut mean = vec![0.0; requested.len()];
+    for seed in 0..4 {
+        let turbulence = Turbulence::new(&atmosphere, 0.125, &|_| 6.0, 0.5, 10 + seed);
+        for (m, r) in mean.iter_mut().zip(turbulence.realised_layer_r0(&atmosphere)) {
+            *m += r / 4.0;
+        }
+    }
+    for (got, asked) in mean.iter().zip(&requested) {
+        println!("layer r0 realised {got:.4} m, requested {asked:.4} m");
+        assert!((got / asked - 1.0).abs() < 0.06, "{got} vs {asked}");
+    }
+    let same = atmosphere.realised(&requested);
+    assert!((same.r0 / atmosphere.r0 - 1.0).abs() < 1e-12);
+    assert!((same.isoplanatic_angle() / atmosphere.isoplanatic_angle() - 1.0).abs() < 1e-12);
+    assert!((same.coherence_time() / atmosphere.coherence_time() - 1.0).abs() < 1e-12);
+    let mut calm = one_layer(10.0, 0.0);
+    calm.layers.push(TurbulentLayer { height: 5000.0, fraction: 0.0, wind_speed: 5.0, wind_direction: 0.0 });
+    let turbulence = Turbulence::new(&calm, 0.25, &|_| 4.0, 0.2, 1);
+    assert!(turbulence.realised_layer_r0(&calm)[1].is_infinite());
 }

@@ -821,6 +821,7 @@ fn summary_json_round_trips() {
         settling_time_s: Some(0.05),
         budget: None,
         stroke: Vec::new(),
+        realised_atmosphere: None,
     };
     let json = output::to_json(&summary);
     assert!(json.contains("\"central_arcmin\""));

@@ -256,6 +256,19 @@ fn timings(s: &mut String, summary: &Summary, bad_frames: usize, threads: usize)
         t.mean, t.count, t.median, summary.steps_done
     );
     stroke(s, summary);
+    if let Some(a) = &summary.realised_atmosphere {
+        let shown = |v: Option<f64>, digits: usize| v.map_or("-".to_string(), |v| format!("{v:.digits$}"));
+        let _ = writeln!(
+            s,
+            "the screens realise r0 {} m (asked {:.4}), theta0 {}\" (asked {:.2}), tau0 {} ms (asked {:.2}) at 500 nm",
+            shown(a.r0_m, 4),
+            a.requested_r0_m,
+            shown(a.theta0_arcsec, 2),
+            a.requested_theta0_arcsec,
+            shown(a.tau0_ms, 2),
+            a.requested_tau0_ms
+        );
+    }
 }
 
 /// One line per mirror: the largest stroke any step asked for, against the limits.

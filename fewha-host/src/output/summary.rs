@@ -83,6 +83,52 @@ pub struct Summary {
     /// "Mirror stroke").
     #[serde(default)]
     pub stroke: Vec<StrokeSummary>,
+    /// The atmosphere the screens realise beside the one requested (docs/simulation.md,
+    /// "The realised atmosphere"); absent in summaries written before it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub realised_atmosphere: Option<RealisedAtmosphere>,
+}
+
+/// r0, theta0 and tau0 at 500 nm along the line of sight, requested (the profile's) and
+/// realised (the screens'), and each true layer's realised r0 (`None`: a layer of no
+/// strength, or one too small to measure).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RealisedAtmosphere {
+    /// The requested r0, m.
+    pub requested_r0_m: f64,
+    /// The realised r0, m.
+    pub r0_m: Option<f64>,
+    /// The requested isoplanatic angle, arcsec.
+    pub requested_theta0_arcsec: f64,
+    /// The realised isoplanatic angle, arcsec.
+    pub theta0_arcsec: Option<f64>,
+    /// The requested coherence time, ms.
+    pub requested_tau0_ms: f64,
+    /// The realised coherence time, ms.
+    pub tau0_ms: Option<f64>,
+    /// Each true layer's realised r0, m.
+    pub layer_r0_m: Vec<Option<f64>>,
+}
+
+impl RealisedAtmosphere {
+    /// The requested and realised figures of `result`'s screens (`None` before any screen).
+    fn of_run(scenario: &Scenario, result: &RunResult) -> Option<Self> {
+        if result.realised_layer_r0.is_empty() {
+            return None;
+        }
+        let asked = &scenario.simulation.atmosphere;
+        let got = asked.realised(&result.realised_layer_r0);
+        let finite = |v: f64| v.is_finite().then_some(v);
+        Some(RealisedAtmosphere {
+            requested_r0_m: asked.r0,
+            r0_m: finite(got.r0),
+            requested_theta0_arcsec: asked.isoplanatic_angle() / ARCSEC,
+            theta0_arcsec: finite(got.isoplanatic_angle() / ARCSEC),
+            requested_tau0_ms: asked.coherence_time() * 1e3,
+            tau0_ms: finite(got.coherence_time() * 1e3),
+            layer_r0_m: result.realised_layer_r0.iter().map(|&r| finite(r)).collect(),
+        })
+    }
 }
 
 /// One mirror's stroke over every step of the run, micrometres of the mechanical surface
@@ -222,6 +268,7 @@ impl Summary {
             reconstruction_ms: TimeStats::from_samples(&result.step_ms),
             simulation_ms: TimeStats::from_samples(&result.simulation_ms),
             stroke: StrokeSummary::of_run(scenario, result),
+            realised_atmosphere: RealisedAtmosphere::of_run(scenario, result),
             telemetry,
             settling_time_s: settling_time(result),
             budget: None,

@@ -402,6 +402,20 @@ impl Turbulence {
         (&s.data, s.n, self.spacing)
     }
 
+    /// The r0 (m, 500 nm) each layer's screen realises against what `atmosphere` (the one the
+    /// screens were made from) asks of it (`von_karman::realised_r0`), in layer order.
+    pub fn realised_layer_r0(&self, atmosphere: &Atmosphere) -> Vec<f64> {
+        let total: f64 = atmosphere.layers.iter().map(|l| l.fraction).sum();
+        self.screens
+            .iter()
+            .zip(&atmosphere.layers)
+            .map(|(s, l)| {
+                let requested = atmosphere.r0 * (l.fraction / total).powf(-3.0 / 5.0);
+                super::von_karman::realised_r0(&s.data, s.n, self.spacing, requested, atmosphere.outer_scale)
+            })
+            .collect()
+    }
+
     /// Screen sample spacing, metres.
     pub fn spacing(&self) -> f64 {
         self.spacing

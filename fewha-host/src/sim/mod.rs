@@ -25,4 +25,5 @@ pub mod sensors;
 pub mod settings;
 pub mod stroke;
 pub mod units;
+pub mod von_karman;
 pub mod zenith;

@@ -63,6 +63,8 @@ pub struct RunResult {
     pub last_commands: Vec<f32>,
     /// What every step asked of the mirrors' stroke.
     pub stroke: StrokeRecord,
+    /// The r0 (m, 500 nm) each true layer's screen realises (`Turbulence::realised_layer_r0`).
+    pub realised_layer_r0: Vec<f64>,
     /// Steps run: the settings' `steps`, or fewer when the observer stopped the run.
     pub steps_done: usize,
 }
@@ -88,6 +90,7 @@ impl RunResult {
             open_rms_series: Vec::new(),
             last_commands: Vec::new(),
             stroke: StrokeRecord::default(),
+            realised_layer_r0: Vec::new(),
             steps_done: 0,
         }
     }
@@ -485,7 +488,8 @@ impl<'s> Run<'s> {
 
     /// What the run measured, over the steps it ran.
     pub fn finish(self) -> RunResult {
-        let Self { mut result, sums, current, turbulence, .. } = self;
+        let Self { mut result, sums, current, turbulence, scenario, .. } = self;
+        result.realised_layer_r0 = turbulence.realised_layer_r0(&scenario.simulation.atmosphere);
         let evaluations = sums.stats.first().map_or(0, |s| s.count).max(1) as f64;
         result.mean_residuals =
             sums.mean_sums.iter().map(|sum| sum.iter().map(|v| (v / evaluations) as f32).collect()).collect();

@@ -215,6 +215,21 @@ impl Atmosphere {
         0.314 * self.r0 / self.moment(|l| l.wind_speed)
     }
 
+    /// The atmosphere that layers of these r0 (m, one per layer, as the screens realise
+    /// them) make: each layer's fraction `r0_l^(-5/3)` of the total and the total r0
+    /// `(sum r0_l^(-5/3))^(-3/5)`; heights and winds kept, so its theta0 and tau0 are the
+    /// realised ones.
+    pub fn realised(&self, layer_r0: &[f64]) -> Atmosphere {
+        let strengths: Vec<f64> = layer_r0.iter().map(|r| r.powf(-5.0 / 3.0)).collect();
+        let total: f64 = strengths.iter().sum();
+        let mut realised = self.clone();
+        realised.r0 = total.powf(-0.6);
+        for (layer, s) in realised.layers.iter_mut().zip(&strengths) {
+            layer.fraction = s / total;
+        }
+        realised
+    }
+
     /// The seeing-limited long-exposure FWHM at `wavelength`, radians: `0.976 lambda / r0`
     /// (r0 at that wavelength) reduced by the outer scale as Tokovinin (2002, PASP 114, 1156)
     /// fits it, `sqrt(1 - 2.183 (r0 / L0)^0.356)`.

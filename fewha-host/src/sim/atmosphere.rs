@@ -366,7 +366,7 @@ impl Turbulence {
                 let spec = ScreenSpec {
                     n,
                     spacing,
-                    r0: atmosphere.r0 * layer.fraction.powf(-3.0 / 5.0),
+                    r0: atmosphere.layer_r0(layer),
                     outer_scale: atmosphere.outer_scale,
                     subharmonics: true,
                 };
@@ -402,16 +402,15 @@ impl Turbulence {
         (&s.data, s.n, self.spacing)
     }
 
-    /// The r0 (m, 500 nm) each layer's screen realises against what `atmosphere` (the one the
-    /// screens were made from) asks of it (`von_karman::realised_r0`), in layer order.
+    /// The r0 (m, 500 nm) each layer's screen realises against the r0 it was made with from
+    /// `atmosphere` (`Atmosphere::layer_r0`, `von_karman::realised_r0`), in layer order.
     pub fn realised_layer_r0(&self, atmosphere: &Atmosphere) -> Vec<f64> {
-        let total: f64 = atmosphere.layers.iter().map(|l| l.fraction).sum();
         self.screens
             .iter()
             .zip(&atmosphere.layers)
             .map(|(s, l)| {
-                let requested = atmosphere.r0 * (l.fraction / total).powf(-3.0 / 5.0);
-                super::von_karman::realised_r0(&s.data, s.n, self.spacing, requested, atmosphere.outer_scale)
+                let made = atmosphere.layer_r0(l);
+                super::von_karman::realised_r0(&s.data, s.n, self.spacing, made, atmosphere.outer_scale)
             })
             .collect()
     }

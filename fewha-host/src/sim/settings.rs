@@ -215,6 +215,12 @@ impl Atmosphere {
         0.314 * self.r0 / self.moment(|l| l.wind_speed)
     }
 
+    /// The r0 (m, 500 nm) of `layer` alone, the one its screen is made with:
+    /// `r0 fraction^(-3/5)`.
+    pub fn layer_r0(&self, layer: &TurbulentLayer) -> f64 {
+        self.r0 * layer.fraction.powf(-3.0 / 5.0)
+    }
+
     /// The atmosphere that layers of these r0 (m, one per layer, as the screens realise
     /// them) make: each layer's fraction `r0_l^(-5/3)` of the total and the total r0
     /// `(sum r0_l^(-5/3))^(-3/5)`; heights and winds kept, so its theta0 and tau0 are the

@@ -8,6 +8,10 @@
 # the 1 m subapertures, 0.91 m through the cone) into structure SPECULA's sensors do not see:
 # 0.542 / 0.557 / 0.508 against 0.531 / 0.545 / 0.492 with 1, and the loop stays stable with
 # 8 iterations (0.541) and gain 0.7 (0.545), where with 1 node it diverges (docs/python.md).
+# SPECULA simulates no laser up-link, so the lasers' tilt is information, and SPECULA's own
+# reconstructor uses it: so does fewha here (lgs_tip_tilt_blind: false; 0.580 / 0.592 / 0.560
+# against 0.542 / 0.557 / 0.509 blind, with the reference slopes measured at the first step).
+# On a real telescope, or in a host that models the up-link's jitter, leave the default.
 #   specula mcao_8m.yml mcao_8m_fewha.yml --cpu --overrides "{main.root_dir: $PWD/calib/mcao_8m}"
 # (needs only the subaperture calibration, mcao_8m_calib_subaps.yml). fewha reads the
 # geometry from SPECULA's objects below and outputs absolute commands, so the integrator
@@ -34,6 +38,7 @@ fewha:
   iterations:        4
   gain:              0.5
   sensor_nodes:      2
+  lgs_tip_tilt_blind: false
   inputs:
     in_slopes_list:  ['slopec_lgs1.out_slopes', 'slopec_lgs2.out_slopes', 'slopec_lgs3.out_slopes', 'slopec_ngs.out_slopes']
   outputs:           ['out_modes']

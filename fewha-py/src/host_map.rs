@@ -2,8 +2,9 @@
 //! the host's, compiled once so that `Reconstructor.step_host` does both around the step in
 //! one call, without the GIL (docs/python.md, "Inside a host simulator").
 //!
-//! The slopes: host slope `i` times `scale[i]` (nm of fewha's slope per host unit) lands at
-//! index `destination[i]` of fewha's vector, every other fewha slope is 0 (what
+//! The slopes: host slope `i`, less its reference `reference[i]` (what the host's sensor
+//! reads on a flat wavefront; 0 unless given), times `scale[i]` (nm of fewha's slope per host
+//! unit) lands at index `destination[i]` of fewha's vector, every other fewha slope is 0 (what
 //! `fewha.hosts.SlopeMap.to_fewha` computes, the same float32 bits). The commands: each block
 //! is given as a dense matrix (its rows host actuators, its columns one fewha mirror's
 //! commands, contiguous from `column_start`), its rows placed at `placement` in a vector of
@@ -39,6 +40,8 @@ pub struct HostMap {
     destination: Vec<u32>,
     /// Runs of equal scale: `(end, scale)`, host slopes `previous end..end` scaled by `scale`.
     scale_runs: Vec<(usize, f64)>,
+    /// Each host slope's reference (host units), subtracted before the scale.
+    reference: Vec<f64>,
     slope_count: usize,
     command_count: usize,
     blocks: Vec<Block>,
@@ -76,6 +79,20 @@ fn indices(py: Python<'_>, value: &Bound<'_, PyAny>, name: &str, bound: usize, h
         .collect()
 }
 
+/// `value` as `len` finite float64 values, one per host slope (`name` in the errors).
+fn per_slope(py: Python<'_>, value: &Bound<'_, PyAny>, name: &str, len: usize, host: &str) -> PyResult<Vec<f64>> {
+    let a = array(py, value, "float64", name)?;
+    let a: PyReadonlyArray1<'_, f64> = a.extract().map_err(|_| err(host, format!("{name}: expected a 1-D array")))?;
+    let a = a.as_slice().map_err(|e| err(host, format!("{name}: {e}")))?.to_vec();
+    if a.len() != len {
+        return Err(err(host, format!("{} values of {name} for {len} slopes", a.len())));
+    }
+    if let Some(i) = a.iter().position(|v| !v.is_finite()) {
+        return Err(err(host, format!("{name} {i} is {}; expected a finite number", a[i])));
+    }
+    Ok(a)
+}
+
 /// Quantises one row to 16 bits: the integers and the scale they are multiplied by.
 fn quantise(row: &[f32], out: &mut [i16]) -> f32 {
     let largest = row.iter().fold(0.0f32, |m, v| m.max(v.abs()));
@@ -108,13 +125,16 @@ fn row_dot(row: &[i16], x: &[f32]) -> f32 {
 
 #[pymethods]
 impl HostMap {
-    /// `HostMap(destination, scale, slope_count, blocks, outputs, host="the host")`:
-    /// `destination` (int) and `scale` (float) one per host slope, `slope_count` fewha's
-    /// slope count; `blocks` a sequence of `(matrix, column_start, placement)` (a 2-D float32
-    /// matrix, the first of its mirror's commands, its rows' host indices below `outputs`),
-    /// whose columns cover fewha's commands in order. `host` names the host in the errors.
+    /// `HostMap(destination, scale, slope_count, blocks, outputs, host="the host",
+    /// reference=None)`: `destination` (int) and `scale` (float) one per host slope,
+    /// `slope_count` fewha's slope count; `blocks` a sequence of `(matrix, column_start,
+    /// placement)` (a 2-D float32 matrix, the first of its mirror's commands, its rows' host
+    /// indices below `outputs`), whose columns cover fewha's commands in order. `host` names
+    /// the host in the errors; `reference` (float, one per host slope) is subtracted from the
+    /// host's slopes before the scale.
     #[new]
-    #[pyo3(signature = (destination, scale, slope_count, blocks, outputs, host = "the host".to_string()))]
+    #[pyo3(signature = (destination, scale, slope_count, blocks, outputs, host = "the host".to_string(), reference = None))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         destination: &Bound<'_, PyAny>,
@@ -123,18 +143,14 @@ impl HostMap {
         blocks: &Bound<'_, PyAny>,
         outputs: usize,
         host: String,
+        reference: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let destination = indices(py, destination, "destination", slope_count, &host)?;
-        let scale = array(py, scale, "float64", "scale")?;
-        let scale: PyReadonlyArray1<'_, f64> =
-            scale.extract().map_err(|_| err(&host, "scale: expected a 1-D array".into()))?;
-        let scale = scale.as_slice().map_err(|e| err(&host, format!("scale: {e}")))?.to_vec();
-        if scale.len() != destination.len() {
-            return Err(err(&host, format!("{} scales for {} slopes", scale.len(), destination.len())));
-        }
-        if let Some(i) = scale.iter().position(|s| !s.is_finite()) {
-            return Err(err(&host, format!("scale {i} is {}; expected a finite number", scale[i])));
-        }
+        let scale = per_slope(py, scale, "scale", destination.len(), &host)?;
+        let reference = match reference {
+            None => vec![0.0; destination.len()],
+            Some(r) => per_slope(py, r, "reference", destination.len(), &host)?,
+        };
         let mut scale_runs: Vec<(usize, f64)> = Vec::new();
         for (i, &s) in scale.iter().enumerate() {
             match scale_runs.last_mut() {
@@ -173,6 +189,7 @@ impl HostMap {
         Ok(Self {
             destination,
             scale_runs,
+            reference,
             slope_count,
             command_count: next_column,
             blocks: compiled,
@@ -250,9 +267,9 @@ impl HostMap {
         let mut start = 0;
         for &(end, scale) in &self.scale_runs {
             let run = self.destination.get(start..end).unwrap_or(&[]).iter().zip(slopes.get(start..end).unwrap_or(&[]));
-            for (&d, &v) in run {
+            for ((&d, &v), &r) in run.zip(self.reference.get(start..end).unwrap_or(&[])) {
                 if let Some(o) = out.get_mut(d as usize) {
-                    *o = (v * scale) as f32;
+                    *o = ((v - r) * scale) as f32;
                 }
             }
             start = end;

@@ -9,9 +9,10 @@ import fewha
 from fewha import hosts
 
 
-def small_loop(seed=0):
+def small_loop(seed=0, reference=False):
     """A 2-sensor MCAO scenario with two mirrors, and random fits of the shapes a host gives
-    (a tip-tilt mirror beside the first, host commands in a shuffled order)."""
+    (a tip-tilt mirror beside the first, host commands in a shuffled order); with
+    ``reference``, random reference slopes."""
     rng = np.random.default_rng(seed)
     active = np.ones((8, 8), bool)
     active[0, 0] = active[7, 7] = active[0, 7] = False
@@ -33,7 +34,9 @@ def small_loop(seed=0):
     placement = rng.permutation(outputs)[: 83 + 49]
     # The host measures each active subaperture, interleaved x y for the second sensor.
     order = np.flatnonzero(active.ravel())
-    slope_map = hosts.SlopeMap([rng.permutation(order), order], [8, 8], [2.5, -0.5], [False, True], host="test host")
+    flat = rng.normal(scale=0.1, size=4 * order.size) if reference else None
+    slope_map = hosts.SlopeMap([rng.permutation(order), order], [8, 8], [2.5, -0.5], [False, True], host="test host",
+                               reference=flat)
     loop = hosts.Loop(scenario, fits, placement=placement, outputs=outputs, slope_map=slope_map)
     return loop, slope_map, rng
 
@@ -61,6 +64,33 @@ def test_one_call_equals_the_conversions_around_the_step():
     assert unused.size == 5 and not a[unused].any()
     # The timer holds the Rust step's own time of each call (the adapter adds the call's).
     assert len(one.timer.step_s) == 6 and min(one.timer.step_s) > 0
+
+
+def test_reference_slopes_are_subtracted_before_the_scale():
+    """A host's slopes of a flat wavefront (its reference slopes) are fewha's zero, in numpy
+    (SlopeMap) and in the one call (HostMap) alike, bit for bit."""
+    one, slope_map, rng = small_loop(reference=True)
+    two, _, _ = small_loop(reference=True)
+    assert not slope_map.to_fewha(slope_map.reference).any()
+    host = rng.normal(size=slope_map.destination.size)
+    np.testing.assert_allclose(slope_map.from_fewha(slope_map.to_fewha(host)), host, rtol=1e-6, atol=1e-6)
+    for _ in range(3):
+        host = rng.normal(size=slope_map.destination.size)
+        one.step_host(host)
+        two.step(slope_map.to_fewha(host))
+        np.testing.assert_array_equal(one.reconstructor.state_vector(), two.reconstructor.state_vector())
+    # Without the reference the same slopes give another state.
+    three, plain, _ = small_loop()
+    three.step_host(host)
+    assert not np.array_equal(three.reconstructor.state_vector(), two.reconstructor.state_vector())
+    with pytest.raises(ValueError, match="test host: 3 reference slopes for"):
+        hosts.SlopeMap(*[[np.arange(4)], [2], [1.0]], host="test host", reference=np.zeros(3))
+    with pytest.raises(ValueError, match="reference slopes must be finite"):
+        hosts.SlopeMap([np.arange(2)], [2], [1.0], reference=[0.0, 0.0, np.inf, 0.0])
+    with pytest.raises(ValueError, match="h: 1 values of reference for 2 slopes"):
+        fewha.HostMap([0, 1], [1.0, 1.0], 10, [], 0, host="h", reference=[0.0])
+    with pytest.raises(ValueError, match="reference 1 is NaN"):
+        fewha.HostMap([0, 1], [1.0, 1.0], 10, [], 0, host="h", reference=[0.0, float("nan")])
 
 
 def test_a_float32_or_listed_host_vector_is_converted():

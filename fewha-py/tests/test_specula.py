@@ -236,6 +236,11 @@ def test_calibration_check_tilt(root):
         assert abs(check["cross_x"]) < 0.01 and abs(check["cross_y"]) < 0.01
     rms = float(np.sqrt(np.mean(residual**2)))
     assert rms < 0.05 * 200.0, f"tilt residual {rms:.2f} nm RMS of 200"
+    # The sensors' slopes of a flat wavefront, measured with the gains, are the reference:
+    # fewha's zero (SPECULA's laser stars read a flat wavefront as about 3 nm of slope).
+    assert rec.flat_slopes.shape == (sum(2 * len(o) for o in rec.orders),)
+    assert not rec.slope_map.to_fewha(rec.flat_slopes).any()
+    assert rec.loop.host_map is not None
 
 
 def test_calibration_check_poke(root):

@@ -198,7 +198,9 @@ class SlopeMap:
     ``scales[g]`` nm of fewha's slope per host unit; ``interleave[g]`` when the host writes
     ``x y x y`` rather than every x then every y. fewha's vector is, per sensor, the x then
     the y slopes of the full grid, 0 where the host measures nothing. ``host`` names the
-    host in the errors."""
+    host in the errors. ``reference`` (one per host slope, host units) is what the host's
+    sensors read on a flat wavefront, subtracted before the scale (a real system's
+    reference slopes; 0 when not given)."""
 
     def __init__(
         self,
@@ -207,6 +209,7 @@ class SlopeMap:
         scales: Sequence[float],
         interleave: Optional[Sequence[bool]] = None,
         host: str = "the host",
+        reference: Optional[np.ndarray] = None,
     ) -> None:
         interleave = list(interleave) if interleave is not None else [False] * len(orders)
         destination, scale = [], []
@@ -230,6 +233,14 @@ class SlopeMap:
         self.length = offset
         """fewha's slope count."""
         self.host = host
+        if reference is None:
+            self.reference = np.zeros(self.destination.size)
+        else:
+            self.reference = np.asarray(reference, np.float64).ravel()
+            if self.reference.size != self.destination.size:
+                raise ValueError(f"{host}: {self.reference.size} reference slopes for {self.destination.size} slopes")
+            if not np.all(np.isfinite(self.reference)):
+                raise ValueError(f"{host}: the reference slopes must be finite")
 
     def to_fewha(self, slopes: np.ndarray) -> np.ndarray:
         """fewha's float32 slopes (nm) of the host's ``slopes``."""
@@ -239,7 +250,7 @@ class SlopeMap:
                 f"{self.host} gave {slopes.size} slopes, its sensors' valid subapertures make {self.destination.size}"
             )
         out = np.zeros(self.length, np.float32)
-        out[self.destination] = slopes * self.scale
+        out[self.destination] = (slopes - self.reference) * self.scale
         return out
 
     def from_fewha(self, slopes: np.ndarray) -> np.ndarray:
@@ -247,7 +258,7 @@ class SlopeMap:
         slopes = np.asarray(slopes, np.float64).ravel()
         if slopes.size != self.length:
             raise ValueError(f"{self.host}: fewha's slope vector has {slopes.size} values, the sensors make {self.length}")
-        return slopes[self.destination] / self.scale
+        return slopes[self.destination] / self.scale + self.reference
 
 
 def bilinear_basis(nodes_m: np.ndarray, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
@@ -456,6 +467,7 @@ class Loop:
             [(matrix, columns.start, rows) for matrix, columns, rows in self._blocks],
             self.outputs,
             host=slope_map.host,
+            reference=slope_map.reference,
         )
 
     def host_commands(self, commands: np.ndarray) -> np.ndarray:

@@ -72,14 +72,16 @@ def slope_map(
     sizes: Sequence[int],
     scales: Sequence[float],
     interleave: Optional[Sequence[bool]] = None,
+    reference: Optional[np.ndarray] = None,
 ) -> SlopeMap:
     """The scatter of SPECULA's concatenated slope vector onto fewha's.
 
     ``orders[g]`` is sensor g's :func:`slope_order`, ``sizes[g]`` its subapertures across,
     ``scales[g]`` nm per SPECULA unit; ``interleave[g]`` when its slope computer writes
     ``xyxy``. fewha's vector is, per sensor, the x then the y slopes of the full
-    ``n x n`` grid, row-major, in nm, 0 where SPECULA measures nothing."""
-    return SlopeMap(orders, sizes, scales, interleave, host="fewha.specula: SPECULA")
+    ``n x n`` grid, row-major, in nm, 0 where SPECULA measures nothing. ``reference``
+    (SPECULA's concatenated slopes of a flat wavefront) is subtracted first."""
+    return SlopeMap(orders, sizes, scales, interleave, host="fewha.specula: SPECULA", reference=reference)
 
 
 def slopes_to_fewha(

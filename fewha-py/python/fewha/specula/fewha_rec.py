@@ -62,6 +62,9 @@ class FewhaRec(BaseModalrec):
     - ``slope_gain``: "measured" (each sensor's optical gain measured through SPECULA's own
       SH and slope computer at the first step, default) or "nominal" (the CoG's nominal
       scale); ``gain_probe_pixels``: the measuring tilt, detector pixels of spot shift (0.1);
+    - ``reference_slopes``: "measured" (each sensor's slopes of a flat wavefront, measured with
+      the gains, are subtracted from its slopes, as a real system's reference slopes are;
+      default) or "none";
     - ``lgs_tip_tilt_blind`` (True: the laser stars' tilt is projected out);
     - ``mirror_model``: "fit" (fewha's bilinear shape fitted through SPECULA's influence
       functions by least squares, default) or "identity" (each actuator's command is fewha's
@@ -98,6 +101,7 @@ class FewhaRec(BaseModalrec):
         extra_ring: int = 0,
         mirror_model: str = "fit",
         gain_probe_pixels: float = 0.1,
+        reference_slopes: str = "measured",
         ground_grid_origin: str = "node_on_axis",
         sensor_nodes: int = 1,
         target_device_idx: int = None,
@@ -120,6 +124,8 @@ class FewhaRec(BaseModalrec):
             raise ValueError(f"FewhaRec: ground_grid_origin must be 'node_on_axis' or 'centred', got {ground_grid_origin!r}")
         if slope_gain not in ("measured", "nominal"):
             raise ValueError(f"FewhaRec: slope_gain must be 'measured' or 'nominal', got {slope_gain!r}")
+        if reference_slopes not in ("measured", "none"):
+            raise ValueError(f"FewhaRec: reference_slopes must be 'measured' or 'none', got {reference_slopes!r}")
         noise = list(noise_nm) if isinstance(noise_nm, (list, tuple)) else [float(noise_nm)] * n
         if len(noise) != n:
             raise ValueError(f"FewhaRec: noise_nm has {len(noise)} values for {n} sensors")
@@ -143,7 +149,8 @@ class FewhaRec(BaseModalrec):
             gain=float(gain), alpha_scale=float(alpha_scale), wavelet=str(wavelet), noise_nm=[float(v) for v in noise],
             executor=str(executor), threads=threads, slope_gain=slope_gain,
             lgs_tip_tilt_blind=bool(lgs_tip_tilt_blind), extra_ring=int(extra_ring), mirror_model=mirror_model,
-            gain_probe_pixels=float(gain_probe_pixels), ground_grid_origin=str(ground_grid_origin),
+            gain_probe_pixels=float(gain_probe_pixels), reference_slopes=reference_slopes,
+            ground_grid_origin=str(ground_grid_origin),
             sensor_nodes=int(sensor_nodes),
         )
         self.command_sizes = [int(dm.nmodes) for dm in self.dms]
@@ -153,6 +160,8 @@ class FewhaRec(BaseModalrec):
         self.gains: Optional[list[float]] = None
         self.slope_map: Optional[SlopeMap] = None
         self.gain_check: list[dict] = []
+        self.flat_slopes: Optional[np.ndarray] = None
+        """SPECULA's concatenated slopes of a flat wavefront, measured with the gains."""
         self.call_s: list[float] = []
 
     # --- geometry ---------------------------------------------------------------------
@@ -288,8 +297,9 @@ class FewhaRec(BaseModalrec):
         for a small tilt of the wavefront (``gain_probe_pixels`` of spot shift, along x then
         y), over the nominal slopes. Runs on the sensors' current input fields (their pupil),
         noiselessly (the SH's intensity goes straight to the CoG, no detector), and restores
-        every output it touches, so the loop's data are unchanged."""
-        gains, self.gain_check = [], []
+        every output it touches, so the loop's data are unchanged. The slopes of the flat
+        wavefront it starts from are kept as ``flat_slopes``."""
+        gains, self.gain_check, flats = [], [], []
         for sh, slopec, scale, n in zip(self.sensors, self.slopecs, self.nominal, self.sizes):
             xp = sh.xp
             ef = sh.local_inputs["in_ef"]
@@ -322,6 +332,7 @@ class FewhaRec(BaseModalrec):
             k = len(self.orders[len(gains)])
             inter = self.interleave[len(gains)]
             split = (lambda v: (v[0::2], v[1::2])) if inter else (lambda v: (v[:k], v[k:]))
+            flats.append(measured[0])
             flat_x, flat_y = split(measured[0])
             x_x, x_y = split(measured[1] - measured[0])
             y_x, y_y = split(measured[2] - measured[0])
@@ -339,6 +350,7 @@ class FewhaRec(BaseModalrec):
                     f"with gain {gain:.3g} (x {gx:.3g}, y {gy:.3g}): its slopes are not the wavefront's gradient"
                 )
             gains.append(gain)
+        self.flat_slopes = np.concatenate(flats)
         return gains
 
     # --- the step -----------------------------------------------------------------------
@@ -347,9 +359,11 @@ class FewhaRec(BaseModalrec):
         start = time.perf_counter()
         if self.slope_map is None:
             if self.gains is None:
-                self.gains = self.measure_gains() if self.options["slope_gain"] == "measured" else [1.0] * len(self.sensors)
+                measured = self.measure_gains()
+                self.gains = measured if self.options["slope_gain"] == "measured" else [1.0] * len(self.sensors)
             self.scales = [s / g for s, g in zip(self.nominal, self.gains)]
-            self.slope_map = convert.slope_map(self.orders, self.sizes, self.scales, self.interleave)
+            reference = self.flat_slopes if self.options["reference_slopes"] == "measured" else None
+            self.slope_map = convert.slope_map(self.orders, self.sizes, self.scales, self.interleave, reference)
             self.loop.set_slope_map(self.slope_map)
         commands = self.loop.step_host(convert._host(self.slopes))
         self.modes.value[:] = self.xp.asarray(commands, dtype=self.dtype)

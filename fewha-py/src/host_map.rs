@@ -18,6 +18,10 @@ use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyAnyMethods, PyDict};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// The next map's identity.
+static NEXT_ID: AtomicU64 = AtomicU64::new(0);
 
 /// One fit, as it is applied: the commands its matrix reads (the columns not wholly zero)
 /// and its rows, each stored as 16-bit integers times its own float32 scale (the row's largest
@@ -40,8 +44,11 @@ pub struct HostMap {
     destination: Vec<u32>,
     /// Runs of equal scale: `(end, scale)`, host slopes `previous end..end` scaled by `scale`.
     scale_runs: Vec<(usize, f64)>,
-    /// Each host slope's reference (host units), subtracted before the scale.
-    reference: Vec<f64>,
+    /// Each host slope's reference (host units), subtracted before the scale, when given.
+    reference: Option<Vec<f64>>,
+    /// This map's identity among the maps made in this process (`Reconstructor.step_host`
+    /// zeroes its unmeasured slopes once per map, not every step).
+    id: u64,
     slope_count: usize,
     command_count: usize,
     blocks: Vec<Block>,
@@ -147,10 +154,7 @@ impl HostMap {
     ) -> PyResult<Self> {
         let destination = indices(py, destination, "destination", slope_count, &host)?;
         let scale = per_slope(py, scale, "scale", destination.len(), &host)?;
-        let reference = match reference {
-            None => vec![0.0; destination.len()],
-            Some(r) => per_slope(py, r, "reference", destination.len(), &host)?,
-        };
+        let reference = reference.map(|r| per_slope(py, r, "reference", destination.len(), &host)).transpose()?;
         let mut scale_runs: Vec<(usize, f64)> = Vec::new();
         for (i, &s) in scale.iter().enumerate() {
             match scale_runs.last_mut() {
@@ -190,6 +194,7 @@ impl HostMap {
             destination,
             scale_runs,
             reference,
+            id: NEXT_ID.fetch_add(1, Ordering::Relaxed),
             slope_count,
             command_count: next_column,
             blocks: compiled,
@@ -251,8 +256,15 @@ impl HostMap {
         Ok(())
     }
 
-    /// The host's `slopes` as fewha's (`out`: `slope_count` values).
-    pub fn scatter(&self, slopes: &[f64], out: &mut [f32]) -> PyResult<()> {
+    /// This map's identity: two maps made apart never share it.
+    pub fn id(&self) -> u64 {
+        self.id
+    }
+
+    /// The host's `slopes` as fewha's into `out` (`slope_count` values). Only the measured
+    /// slopes are written: with `zero_unmeasured` every other value is set to 0 first, which
+    /// a caller that keeps `out` between calls of the same map needs only once.
+    pub fn scatter(&self, slopes: &[f64], out: &mut [f32], zero_unmeasured: bool) -> PyResult<()> {
         if slopes.len() != self.destination.len() {
             return Err(err(
                 &self.host,
@@ -263,13 +275,28 @@ impl HostMap {
                 ),
             ));
         }
-        out.fill(0.0);
+        if zero_unmeasured {
+            out.fill(0.0);
+        }
         let mut start = 0;
         for &(end, scale) in &self.scale_runs {
-            let run = self.destination.get(start..end).unwrap_or(&[]).iter().zip(slopes.get(start..end).unwrap_or(&[]));
-            for ((&d, &v), &r) in run.zip(self.reference.get(start..end).unwrap_or(&[])) {
-                if let Some(o) = out.get_mut(d as usize) {
-                    *o = ((v - r) * scale) as f32;
+            let destination = self.destination.get(start..end).unwrap_or(&[]);
+            let values = slopes.get(start..end).unwrap_or(&[]);
+            match &self.reference {
+                None => {
+                    for (&d, &v) in destination.iter().zip(values) {
+                        if let Some(o) = out.get_mut(d as usize) {
+                            *o = (v * scale) as f32;
+                        }
+                    }
+                }
+                Some(reference) => {
+                    let reference = reference.get(start..end).unwrap_or(&[]);
+                    for ((&d, &v), &r) in destination.iter().zip(values).zip(reference) {
+                        if let Some(o) = out.get_mut(d as usize) {
+                            *o = ((v - r) * scale) as f32;
+                        }
+                    }
                 }
             }
             start = end;

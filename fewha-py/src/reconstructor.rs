@@ -79,6 +79,8 @@ pub struct Reconstructor {
     slope_count: usize,
     /// `step_host`'s fewha-ordered slopes (made once, reused every step).
     host_scratch: Vec<f32>,
+    /// The `HostMap` whose measured slopes `host_scratch` last held (its other values are 0).
+    host_scratch_map: Option<u64>,
 }
 
 /// `value` as `expected` finite numbers (a 1-D array or a sequence), as float32; the errors
@@ -170,7 +172,17 @@ impl Reconstructor {
             }
         };
         let host_scratch = vec![0.0; slope_count];
-        Ok(Self { engine, backend, executor: name, threads, regions, mirror_sides, slope_count, host_scratch })
+        Ok(Self {
+            engine,
+            backend,
+            executor: name,
+            threads,
+            regions,
+            mirror_sides,
+            slope_count,
+            host_scratch,
+            host_scratch_map: None,
+        })
     }
 
     /// One time step: the slope vector (nm; float32, read in place when contiguous; another
@@ -214,8 +226,12 @@ impl Reconstructor {
         let input = host_slopes(py, slopes)?;
         let values = input.as_slice().map_err(|e| PyValueError::new_err(format!("slopes: {e}")))?;
         let mut scratch = core::mem::take(&mut self.host_scratch);
+        // The unmeasured slopes are zeroed when the map changes; the same map writes the
+        // same destinations every step.
+        let zero_unmeasured = self.host_scratch_map != Some(map.id());
+        self.host_scratch_map = None;
         let outcome = py.detach(|| {
-            map.scatter(values, &mut scratch)?;
+            map.scatter(values, &mut scratch, zero_unmeasured)?;
             let start = std::time::Instant::now();
             let status = self.step_slice(&scratch);
             let seconds = start.elapsed().as_secs_f64();
@@ -223,6 +239,9 @@ impl Reconstructor {
             Ok::<_, PyErr>((self.with_commands(|c| map.commands(c)), !status.is_bad(), seconds * 1e3))
         });
         self.host_scratch = scratch;
+        if outcome.is_ok() {
+            self.host_scratch_map = Some(map.id());
+        }
         let (host, good, ms) = outcome?;
         Ok((PyArray1::from_vec(py, host), good, ms))
     }

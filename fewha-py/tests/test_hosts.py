@@ -93,6 +93,25 @@ def test_reference_slopes_are_subtracted_before_the_scale():
         fewha.HostMap([0, 1], [1.0, 1.0], 10, [], 0, host="h", reference=[0.0, float("nan")])
 
 
+def test_a_new_map_leaves_no_slope_of_the_old_one():
+    """The one call writes only the measured slopes of fewha's vector and zeroes the rest once
+    per map: after a map that measures fewer subapertures, the old ones read 0 again, bit
+    for bit as numpy's conversion around the step."""
+    one, slope_map, rng = small_loop()
+    two, _, _ = small_loop()
+    host = rng.normal(size=slope_map.destination.size)
+    one.step_host(host)
+    two.step(slope_map.to_fewha(host))
+    every = np.arange(64)
+    smaller = hosts.SlopeMap([every[10:40], every[20:50]], [8, 8], [1.5, 2.0], host="test host")
+    one.set_slope_map(smaller)
+    for _ in range(3):
+        host = rng.normal(size=smaller.destination.size)
+        one.step_host(host)
+        two.step(smaller.to_fewha(host))
+        np.testing.assert_array_equal(one.reconstructor.state_vector(), two.reconstructor.state_vector())
+
+
 def test_a_float32_or_listed_host_vector_is_converted():
     one, slope_map, rng = small_loop()
     two, _, _ = small_loop()

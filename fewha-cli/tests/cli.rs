@@ -656,11 +656,18 @@ fn simulate_budget_prints_the_table_and_writes_it_into_the_summary() {
     assert!(o.status.success(), "{}", stderr(&o));
     let summary: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
     let field = &summary["budget"]["field"];
-    for key in ["fitting_nm", "tomography_aliasing_nm", "noise_nm", "ngs_tip_tilt_nm", "lgs_tip_tilt_nm", "temporal_nm"]
-    {
+    for key in [
+        "fitting_nm",
+        "tomography_aliasing_nm",
+        "noise_nm",
+        "ngs_tip_tilt_nm",
+        "lgs_tip_tilt_nm",
+        "temporal_nm",
+        "controller_nm",
+    ] {
         assert!(field[key].as_f64().is_some_and(f64::is_finite), "{key}: {}", field[key]);
     }
-    assert_eq!(summary["budget"]["variants"].as_array().map(Vec::len), Some(8));
+    assert_eq!(summary["budget"]["variants"].as_array().map(Vec::len), Some(9));
     let o = fewha(&["simulate", "--preset", "ltao-small", "--steps", "40", "--budget"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let table = String::from_utf8_lossy(&o.stdout);
@@ -868,4 +875,53 @@ fn headers_built_to_exhaust_the_parser_are_refused_naming_the_bound() {
         assert_refused(&reconstruct(&config, &path, &out, &[]), 2, &path, message_end);
     }
     assert_nothing_written(&dir, &out);
+}
+
+/// `--seeds N` runs the seed and the N - 1 after it: every figure of summary.json gets its
+/// mean and sample standard deviation, equal to those of the seeds run one by one; the
+/// table adds them; a count out of range, or seeds beyond the range a file holds, are usage
+/// errors.
+#[test]
+fn several_seeds_give_every_figure_as_mean_and_spread() {
+    let run = |extra: &[&str]| -> serde_json::Value {
+        let mut args = vec!["simulate", "--preset", "ltao-small", "--steps", "40", "--json"];
+        args.extend_from_slice(extra);
+        let o = fewha(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_slice(&o.stdout).expect("JSON")
+    };
+    let both = run(&["--seed", "5", "--seeds", "2"]);
+    let (five, six) = (run(&["--seed", "5"]), run(&["--seed", "6"]));
+    let seeds = &both["seeds"];
+    assert_eq!(seeds["seeds"], serde_json::json!([5, 6]));
+    // The summary itself is the first seed's run.
+    assert_eq!(both["probes"], five["probes"]);
+    for path in [
+        &["probes", "0", "strehl"][..],
+        &["probes", "0", "rms_nm"],
+        &["field", "all", "rms_nm"],
+        &["reconstruction_ms", "count"],
+    ] {
+        let at = |v: &serde_json::Value| {
+            path.iter().fold(v.clone(), |v, k| k.parse::<usize>().map_or(v[k].clone(), |i| v[i].clone()))
+        };
+        let (a, b) = (at(&five).as_f64().expect("a number"), at(&six).as_f64().expect("a number"));
+        let mean = at(&seeds["mean"]).as_f64().expect("the mean");
+        let std = at(&seeds["std"]).as_f64().expect("the spread");
+        assert!((mean - (a + b) / 2.0).abs() <= 1e-12 * mean.abs().max(1.0), "{path:?}: {mean} against {a}, {b}");
+        assert!((std - (a - b).abs() / 2f64.sqrt()).abs() <= 1e-12 * std.max(1.0), "{path:?}: {std} against {a}, {b}");
+    }
+    assert_ne!(seeds["std"]["probes"][0]["strehl"], 0.0, "two atmospheres give two Strehls");
+    assert_eq!(seeds["mean"]["steps"], 40);
+    let table = fewha(&["simulate", "--preset", "ltao-small", "--steps", "40", "--seeds", "2"]);
+    assert!(table.status.success(), "{}", stderr(&table));
+    let text = String::from_utf8_lossy(&table.stdout);
+    assert!(text.contains("over 2 seeds (1 to 2): mean +- standard deviation"), "{text}");
+    for bad in [&["--seeds", "0"][..], &["--seeds", "1001"], &["--seed", "9223372036854775807", "--seeds", "2"]] {
+        let mut args = vec!["simulate", "--preset", "ltao-small", "--steps", "10"];
+        args.extend_from_slice(bad);
+        let o = fewha(&args);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains("--seeds"), "{bad:?}: {}", stderr(&o));
+    }
 }

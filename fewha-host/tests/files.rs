@@ -822,6 +822,7 @@ fn summary_json_round_trips() {
         budget: None,
         stroke: Vec::new(),
         realised_atmosphere: None,
+        seeds: None,
     };
     let json = output::to_json(&summary);
     assert!(json.contains("\"central_arcmin\""));

@@ -70,7 +70,10 @@ fn the_error_budget_adds_up_to_the_full_residual_on_ltao_small() {
     assert!(f.fitting_nm > 0.0 && f.fitting_nm < f.full_nm);
     assert!(f.tomography_aliasing_nm > 0.0);
     assert!(f.noise_nm > 0.0);
-    assert_eq!(budget.variants.len(), 8);
+    // The latency costs something with the same controller (the old variant, open loop at
+    // gain 1, made the paper's case's term negative).
+    assert!(f.temporal_nm > 0.0, "temporal {}", f.temporal_nm);
+    assert_eq!(budget.variants.len(), 9);
 }
 
 /// A caller stepping a [`Run`] itself (a host simulator driving fewha step by step) gets
@@ -312,4 +315,129 @@ fn tip_tilt_split_of_a_residual() {
     let sum = r.tip_tilt.powi(2) + r.tip_tilt_removed.powi(2);
     assert!((sum - r.piston_removed.powi(2)).abs() < 1e-9 * sum, "{r:?}");
     assert!((r.tip_tilt_removed - b.piston_removed).abs() < 1e-3 * b.piston_removed, "{r:?} vs {b:?}");
+}
+
+/// One frozen-flow layer on the ground seen by one on-axis sensor: the science's latency of
+/// one step costs what the servo-lag law says. Open loop at gain 1, noiseless and converged,
+/// the commands of step t are the reconstruction of the atmosphere at t; with the latency
+/// they correct the atmosphere at t + 1, shifted by `v / f` along the wind. The variance that
+/// adds is the structure function at that shift, `(tau / tau0)^(5/3) = 6.88 (v tau / r0)^(5/3)`
+/// for Kolmogorov, here von Karman's with the outer scale (`sim::von_karman`) less the
+/// variance of the difference's mean over the pupil (the residual is piston-removed), within
+/// 20 %.
+#[test]
+fn the_latency_of_one_step_costs_the_servo_lag_law_on_a_frozen_layer() {
+    use fewha_host::files::scenario::from_toml;
+    use fewha_host::sim::run::run_variant;
+    use fewha_host::sim::von_karman::structure_function;
+    // A shift of two pitches a step: the mirror's bilinear response beyond its pitch loses
+    // 26 % of the law at half that shift, 10 % here.
+    let (r0, l0, wind, rate) = (0.157, 25.0, 10.0, 10.0);
+    let toml = format!(
+        r#"
+[telescope]
+diameter = 8.0
+obstruction = 0.14
+[[wfs]]
+guide_star = "natural"
+subapertures = 16
+nodes_per_subaperture = 1
+direction_arcsec = [0.0, 0.0]
+noise_sigma = 1.0
+tip_tilt_blind = false
+illumination_threshold = 0.5
+[[layers]]
+height = 0.0
+cn2_fraction = 1.0
+size = 32
+spacing = 0.5
+grid_origin = "node_on_axis"
+[[dms]]
+height = 0.0
+actuators = 17
+pitch = 0.5
+[mode]
+kind = "ltao"
+direction_arcsec = [0.0, 0.0]
+[solver]
+iterations = 12
+alpha_scale = 1.0
+r0 = {r0}
+wavelet = "db3"
+levels = "full"
+[control]
+loop = "open"
+gain = 1.0
+remove_piston = true
+leak = 0.0
+[simulation]
+loop_rate = {rate}
+steps = 240
+settle = 20
+evaluate_every = 1
+wavelengths_um = [2.2]
+probes_arcsec = [[0.0, 0.0]]
+pupil_samples = 64
+wfs_oversampling = 4
+lgs_jitter_arcsec = 0.0
+noise = false
+seed = 1
+psf = false
+zenith_angle_deg = 0.0
+[simulation.atmosphere]
+name = "one frozen layer"
+r0 = {r0}
+outer_scale = {l0}
+[[simulation.atmosphere.layers]]
+height = 0.0
+fraction = 1.0
+wind_speed = {wind}
+wind_direction_deg = 0.0
+"#
+    );
+    let s = from_toml(&toml).expect("the frozen-layer scenario");
+    let open = Effects { controller: false, iteration_limit: false, ..Effects::ALL };
+    let with = run_variant(&s, &mut Quiet, None, open).expect("run with the latency");
+    let without = run_variant(&s, &mut Quiet, None, Effects { latency: false, ..open }).expect("run without");
+    let nm2_per_rad2 = (500.0 / (2.0 * std::f64::consts::PI)).powi(2);
+    let shift = wind / rate;
+    let law = (structure_function(shift, r0, l0) - piston_of_difference(shift, r0, l0, 8.0, 0.14)) * nm2_per_rad2;
+    let measured = with.probes[0].rms().powi(2) - without.probes[0].rms().powi(2);
+    println!(
+        "latency of one step: {:.1} nm RMS against the law's {:.1} nm ({:.1} nm with, {:.1} nm without)",
+        measured.max(0.0).sqrt(),
+        law.sqrt(),
+        with.probes[0].rms(),
+        without.probes[0].rms()
+    );
+    assert!((measured / law - 1.0).abs() < 0.2, "measured {measured:.0} nm^2, law {law:.0} nm^2");
+}
+
+/// The variance (rad^2) of the mean over an annular pupil of `phi(x) - phi(x - shift)` for a
+/// von Karman phase: `<C(x - y)>` over pairs of pupil points, `C(r) = (D(r + s) + D(r - s)) / 2
+/// - D(r)` the difference's covariance, on a 32 x 32 grid of points and a table of D.
+fn piston_of_difference(shift: f64, r0: f64, l0: f64, diameter: f64, obstruction: f64) -> f64 {
+    use fewha_host::sim::von_karman::structure_function;
+    let step = 0.005;
+    let table: Vec<f64> =
+        (0..=(2.0 * diameter / step) as usize).map(|i| structure_function(i as f64 * step, r0, l0)).collect();
+    let d = |r: f64| {
+        let t = r / step;
+        let i = (t as usize).min(table.len() - 2);
+        table[i] + (t - i as f64) * (table[i + 1] - table[i])
+    };
+    let n = 32;
+    let points: Vec<(f64, f64)> = (0..n * n)
+        .map(|k| ((k % n) as f64 + 0.5, (k / n) as f64 + 0.5))
+        .map(|(i, j)| ((i / n as f64 - 0.5) * diameter, (j / n as f64 - 0.5) * diameter))
+        .filter(|&(x, y)| (x.hypot(y) <= diameter / 2.0) && (x.hypot(y) >= obstruction * diameter / 2.0))
+        .collect();
+    let mut sum = 0.0;
+    for &(xa, ya) in &points {
+        for &(xb, yb) in &points {
+            let (dx, dy) = (xa - xb, ya - yb);
+            sum += 0.5 * (d((dx + shift).hypot(dy)) + d((dx - shift).hypot(dy))) - d(dx.hypot(dy));
+        }
+    }
+    sum / (points.len() * points.len()) as f64
 }

@@ -6,6 +6,7 @@ use crate::errors;
 use crate::scenario::Scenario;
 use fewha_host::output::progress::ProgressLog;
 use fewha_host::output::run_files::strehl_series;
+use fewha_host::output::seeds::{run_seeds, SeedStatistics, MAX_SEEDS};
 use fewha_host::output::summary::{to_json, Summary, TelemetryRows};
 use fewha_host::output::telemetry::{Keep, Telemetry, TelemetryLayout};
 use fewha_host::presets::ARCSEC;
@@ -107,6 +108,14 @@ impl SimulationResult {
     }
 }
 
+/// A simulation's error as Python's: the core's named by the scenario's field.
+fn run_error(e: fewha_host::sim::run::RunError, s: &fewha_host::presets::Scenario) -> PyErr {
+    match e {
+        fewha_host::sim::run::RunError::Core(c) => errors::core_of(&c, &s.reconstructor),
+        other => errors::run(other),
+    }
+}
+
 /// A (rows, columns) float array from rows of equal length.
 fn matrix<'py, T: numpy::Element + Copy>(
     py: Python<'py>,
@@ -121,11 +130,14 @@ fn matrix<'py, T: numpy::Element + Copy>(
 /// override the scenario's (a short run's settling time is shortened to a quarter of it, as
 /// the CLI does, with a note on stderr); `progress` prints a line on stderr every 5 s;
 /// `telemetry_mib` caps the telemetry kept (the latest rows); `budget` also runs the error
-/// budget's seven variant runs and puts the budget in `summary["budget"]`. The GIL is released during the
+/// budget's eight variant runs and puts the budget in `summary["budget"]`; `seeds` above 1
+/// also runs the seeds after the first and puts every figure's mean and standard deviation
+/// over all of them in `summary["seeds"]` (the arrays and the rest are the first seed's).
+/// The GIL is released during the
 /// run; Ctrl-C stops it at the next step and raises `KeyboardInterrupt`... unless
 /// `keep_partial=True`, which returns what was measured with `complete` False.
 #[pyfunction]
-#[pyo3(signature = (scenario, steps = None, seed = None, progress = true, telemetry_mib = 64, keep_partial = false, budget = false))]
+#[pyo3(signature = (scenario, steps = None, seed = None, progress = true, telemetry_mib = 64, keep_partial = false, budget = false, seeds = 1))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate(
     py: Python<'_>,
@@ -136,7 +148,11 @@ pub fn simulate(
     telemetry_mib: usize,
     keep_partial: bool,
     budget: bool,
+    seeds: u32,
 ) -> PyResult<SimulationResult> {
+    if seeds == 0 || seeds > MAX_SEEDS {
+        return Err(PyValueError::new_err(format!("seeds: {seeds}: must be in 1..={MAX_SEEDS}")));
+    }
     let mut s = scenario.inner.clone();
     if let Some(steps) = steps {
         if steps == 0 || steps > 100_000_000 {
@@ -166,10 +182,7 @@ pub fn simulate(
                 run_within(&s, &mut watch, None).map(|r| (r, None))
             }
         })
-        .map_err(|e| match e {
-            fewha_host::sim::run::RunError::Core(c) => errors::core_of(&c, &s.reconstructor),
-            other => errors::run(other),
-        })?;
+        .map_err(|e| run_error(e, &s))?;
     if watch.stop() && !keep_partial {
         return Err(PyKeyboardInterrupt::new_err(format!(
             "the simulation was interrupted after {} of {} steps (keep_partial=True returns what was measured)",
@@ -180,6 +193,30 @@ pub fn simulate(
     let rows = TelemetryRows { kept: t.len(), dropped: t.dropped(), every: t.keep().every };
     let mut summary = Summary::of_run(scenario.name.clone(), &s, &result, Some(rows)).map_err(errors::core)?;
     summary.budget = error_budget;
+    if seeds > 1 && summary.complete {
+        let first = s.simulation.seed;
+        let last = first
+            .checked_add(u64::from(seeds) - 1)
+            .filter(|&l| l <= i64::MAX as u64)
+            .ok_or_else(|| PyValueError::new_err(format!("seeds: {seeds}: the seeds after {first} pass 2^63 - 1")))?;
+        let others: Vec<u64> = (first + 1..=last).collect();
+        let more = py
+            .detach(|| run_seeds(&s, &scenario.name, &others, None, budget, &|| interrupted.load(Ordering::SeqCst)))
+            .map_err(|e| run_error(e, &s))?;
+        match more {
+            Some(more) => {
+                let mut all = vec![summary.clone()];
+                all.extend(more);
+                summary.seeds = Some(SeedStatistics::of((first..=last).collect(), &all));
+            }
+            None if !keep_partial => {
+                return Err(PyKeyboardInterrupt::new_err(
+                    "the simulation was interrupted in the runs of the further seeds (keep_partial=True returns the first seed's)",
+                ))
+            }
+            None => {}
+        }
+    }
     // A figure that was not measured is None in the summary; the run says so.
     if let Some(why) = &summary.not_measured {
         let message = format!("fewha.simulate: the figures are not measured: {why}");

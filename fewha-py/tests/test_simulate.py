@@ -133,4 +133,24 @@ def test_the_error_budget_is_in_the_summary_and_adds_up():
     assert abs(field["full_nm"] - result.summary["field"]["all"]["rms_nm"]) < 1e-6
     assert abs(field["quadrature_sum_nm"] - field["full_nm"]) <= 0.05 * field["full_nm"]
     assert 0 < field["fitting_nm"] < field["full_nm"]
-    assert len(budget["probes"]) == 1 and len(budget["variants"]) == 8
+    assert len(budget["probes"]) == 1 and len(budget["variants"]) == 9
+
+
+def test_several_seeds_give_the_mean_and_spread_of_every_figure():
+    """``seeds=2`` runs the seed and the next one: the summary is the first's, and
+    ``summary["seeds"]`` holds every figure's mean and sample standard deviation over both,
+    those of the two runs made one by one."""
+    scenario = fewha.Scenario.preset("ltao-small")
+    both = fewha.simulate(scenario, steps=40, seed=7, seeds=2, progress=False)
+    one = [fewha.simulate(scenario, steps=40, seed=s, progress=False).summary for s in (7, 8)]
+    stats = both.summary["seeds"]
+    assert stats["seeds"] == [7, 8]
+    assert both.summary["probes"] == one[0]["probes"]
+    for pick in (lambda d: d["probes"][0]["strehl"], lambda d: d["field"]["all"]["rms_nm"]):
+        a, b = pick(one[0]), pick(one[1])
+        assert pick(stats["mean"]) == pytest.approx((a + b) / 2, rel=1e-12)
+        assert pick(stats["std"]) == pytest.approx(abs(a - b) / 2**0.5, rel=1e-12)
+    assert pick(stats["std"]) > 0
+    for bad in (0, 1001):
+        with pytest.raises(ValueError, match="seeds"):
+            fewha.simulate(scenario, steps=10, seeds=bad, progress=False)

@@ -69,6 +69,11 @@ struct SimulateArgs {
     /// 2^63 - 1, the range a scenario file holds).
     #[arg(long, value_parser = clap::value_parser!(u64).range(0..=i64::MAX as u64))]
     seed: Option<u64>,
+    /// Run this many atmospheres (1 to 1000): the seed and the ones after it. The report adds
+    /// every probe's and the field's figures as mean and standard deviation over them, and
+    /// summary.json every figure (`seeds`); the run directory's files are the first seed's.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=fewha_host::output::seeds::MAX_SEEDS as i64))]
+    seeds: u32,
     /// Observe at this zenith angle, degrees (0 to 70): the scenario's ranges (layers, laser
     /// guide stars, sodium thickness) rescaled by the airmass and its r0 by cos(z)^(3/5),
     /// from the angle it records (`simulation.zenith_angle_deg`); the mirrors stay.
@@ -93,10 +98,11 @@ struct SimulateArgs {
     /// Print the summary as JSON on stdout instead of the table.
     #[arg(long)]
     json: bool,
-    /// Also measure the error budget: seven variant runs beside the full one, on the same
+    /// Also measure the error budget: eight variant runs beside the full one, on the same
     /// atmosphere and seed, each with one effect removed (fitting, tomography and aliasing,
-    /// noise, NGS and LGS tip-tilt, temporal, iterations); printed as a table and written
-    /// into summary.json. About eight times the work of the run, on the same thread pool.
+    /// noise, NGS and LGS tip-tilt, temporal, controller, iterations); printed as a table and
+    /// written into summary.json. About nine times the work of the run, on the same thread
+    /// pool.
     #[arg(long)]
     budget: bool,
 }

@@ -325,7 +325,7 @@ pub(super) fn budget(b: &ErrorBudget) -> String {
     );
     let _ = writeln!(s, "  variant runs (field means):");
     for v in &b.variants {
-        let _ = writeln!(s, "    {:<52} {:>8.1} nm  Strehl {:.3}", v.variant, v.rms_nm, v.strehl);
+        let _ = writeln!(s, "    {:<56} {:>8.1} nm  Strehl {:.3}", v.variant, v.rms_nm, v.strehl);
     }
     s
 }
@@ -337,6 +337,75 @@ fn short(name: &str) -> &str {
         "NGS tip-tilt" => "NGS TT",
         "LGS tip-tilt" => "LGS TT",
         "iterations" => "iter.",
+        "controller" => "control",
         other => other,
     }
+}
+
+/// The figures of every probe and of the field over several seeds, mean and standard
+/// deviation (the first seed's run is the table above): the extended Marechal Strehl at
+/// each wavelength, the long-exposure PSF's where PSFs are computed, and the RMS.
+pub(super) fn seeds(seeds: &[u64], all: &[Summary]) -> String {
+    use fewha_host::output::seeds::mean_std;
+    use fewha_host::output::summary::{Means, ProbeRecord};
+    let mut s = String::new();
+    let (Some(first), Some(last), Some(head)) = (seeds.first(), seeds.last(), all.first()) else {
+        return s;
+    };
+    let waves = head.wavelengths_um.len();
+    let psfs = head.probes.first().map_or(0, |p| p.psf.len());
+    let _ = writeln!(s, "\nover {} seeds ({first} to {last}): mean +- standard deviation", all.len());
+    let mut title = format!("  {:>17}", "direction (\")");
+    for w in &head.wavelengths_um {
+        let _ = write!(title, " {:>17}", format!("Marechal {w:.2} um"));
+    }
+    for psf in head.probes.first().map_or(&[][..], |p| &p.psf[..]) {
+        let _ = write!(title, " {:>17}", format!("PSF {:.2} um", psf.wavelength_um));
+    }
+    let _ = writeln!(s, "{title} {:>17}", "RMS nm");
+    let cell = |values: Vec<f64>, digits: usize| {
+        if values.is_empty() {
+            return format!(" {:>17}", "-");
+        }
+        let (m, d) = mean_std(&values);
+        format!(" {:>17}", format!("{m:.digits$} +- {d:.digits$}"))
+    };
+    // One row: the Marechal Strehls, the PSF Strehls and the RMS of each seed's record.
+    let row = |label: String,
+               marechal: &dyn Fn(&Summary, usize) -> Option<f64>,
+               psf: &dyn Fn(&Summary, usize) -> Option<f64>,
+               rms: &dyn Fn(&Summary) -> Option<f64>| {
+        let mut l = format!("  {label:>17}");
+        for w in 0..waves {
+            l.push_str(&cell(all.iter().filter_map(|x| marechal(x, w)).collect(), 3));
+        }
+        for w in 0..psfs {
+            l.push_str(&cell(all.iter().filter_map(|x| psf(x, w)).collect(), 3));
+        }
+        l.push_str(&cell(all.iter().filter_map(rms).collect(), 1));
+        l + "\n"
+    };
+    let probe = |x: &Summary, p: usize| -> Option<ProbeRecord> { x.probes.get(p).cloned() };
+    for (p, record) in head.probes.iter().enumerate() {
+        s.push_str(&row(
+            format!("{:.1},{:.1}", record.direction_arcsec[0], record.direction_arcsec[1]),
+            &|x, w| probe(x, p).and_then(|q| q.strehl_by_wavelength.get(w).copied()),
+            &|x, w| probe(x, p).and_then(|q| q.psf.get(w).map(|r| r.strehl)),
+            &|x| probe(x, p).map(|q| q.rms_nm),
+        ));
+    }
+    type Pick = fn(&Summary) -> Option<Means>;
+    let sets: [(&str, Pick); 2] =
+        [("field", |x| x.field.all.clone()), ("central 1'", |x| x.field.central_arcmin.clone())];
+    for (label, pick) in sets {
+        if pick(head).is_some() {
+            s.push_str(&row(
+                label.to_string(),
+                &|x, w| pick(x).and_then(|m| m.strehl_by_wavelength.get(w).copied()),
+                &|_, _| None,
+                &|x| pick(x).map(|m| m.rms_nm),
+            ));
+        }
+    }
+    s
 }

@@ -9,6 +9,7 @@ use fewha_host::output::console::StdoutError;
 use fewha_host::output::progress::ProgressLog;
 use fewha_host::output::run_dir::previous_run;
 use fewha_host::output::run_files;
+use fewha_host::output::seeds::{run_seeds, SeedStatistics};
 use fewha_host::output::summary::{to_json, ConfigurationSummary, Summary, TelemetryRows};
 use fewha_host::output::telemetry::{Keep, Telemetry, TelemetryLayout};
 use fewha_host::presets::Scenario;
@@ -88,8 +89,12 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
 
     let rows =
         watch.telemetry.as_ref().map(|t| TelemetryRows { kept: t.len(), dropped: t.dropped(), every: t.keep().every });
-    let mut summary = Summary::of_run(name, &scenario, &result, rows)?;
+    let mut summary = Summary::of_run(name.clone(), &scenario, &result, rows)?;
     summary.budget = budget;
+    let seeds = further_seeds(args, &name, &scenario, &summary, max_bytes)?;
+    if let Some((list, all)) = &seeds {
+        summary.seeds = Some(SeedStatistics::of(list.clone(), all));
+    }
     say_dropped_rows(args, &summary);
     if result.out_of_screen > 0 {
         fewha_host::note!("fewha: warning: {} samples fell outside the phase screens", result.out_of_screen);
@@ -98,7 +103,10 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     // The report first: a run directory that cannot be moved into place (its files are then
     // kept where they were staged) must not cost the table. A standard output that cannot be
     // written (a full disk) must not cost the run directory: its error comes after the move.
-    let printed = print_results(args, &summary, &result);
+    let printed = print_results(args, &summary, &result).and_then(|()| match &seeds {
+        Some((list, all)) if !args.json => fewha_host::out!("{}", report::seeds(list, all)),
+        _ => Ok(()),
+    });
     let written = match out {
         Some(staged) => {
             let run = Finished { scenario: &scenario, result: &result, summary: &summary };
@@ -111,6 +119,47 @@ pub(super) fn run(args: &SimulateArgs) -> Result<(), CliError> {
     };
     printed.map_err(|e| CliError::failed(format!("{e}{}", place("the run"))))?;
     outcome(&summary, &place)
+}
+
+/// Every seed of a run and its summary, the first's first.
+type Seeds = (Vec<u64>, Vec<Summary>);
+
+/// With `--seeds N` above 1: the runs of the seeds after the first (said on stderr), and
+/// every seed with its summary, the first's first. `None` with one seed, or when a run was
+/// stopped (the first seed's results stand).
+fn further_seeds(
+    args: &SimulateArgs,
+    name: &str,
+    scenario: &Scenario,
+    summary: &Summary,
+    max_bytes: Option<u64>,
+) -> Result<Option<Seeds>, CliError> {
+    if args.seeds <= 1 || !summary.complete || STOP.load(Ordering::SeqCst) {
+        return Ok(None);
+    }
+    let first = scenario.simulation.seed;
+    let last = last_seed(args, scenario)?;
+    let others: Vec<u64> = (first + 1..=last).collect();
+    fewha_host::note!("fewha: running seeds {} to {last} ({} more runs)", first + 1, others.len());
+    let Some(more) = run_seeds(scenario, name, &others, max_bytes, args.budget, &|| STOP.load(Ordering::SeqCst))
+        .map_err(|e| super::run_error(e, scenario))?
+    else {
+        fewha_host::note!("fewha: interrupted: the statistics over the seeds are left out");
+        return Ok(None);
+    };
+    let mut all = Vec::with_capacity(more.len() + 1);
+    all.push(summary.clone());
+    all.extend(more);
+    Ok(Some(((first..=last).collect(), all)))
+}
+
+/// The last of the `--seeds` seeds, checked against the range a scenario file holds.
+fn last_seed(args: &SimulateArgs, scenario: &Scenario) -> Result<u64, CliError> {
+    let first = scenario.simulation.seed;
+    first
+        .checked_add(u64::from(args.seeds.max(1)) - 1)
+        .filter(|&l| l <= i64::MAX as u64)
+        .ok_or_else(|| CliError::usage(format!("--seeds {}: the seeds after {first} pass 2^63 - 1", args.seeds)))
 }
 
 /// The scenario of `args` with `--zenith-angle`, `--steps` and `--seed` applied (and checked again), and its
@@ -138,6 +187,7 @@ fn effective_scenario(args: &SimulateArgs) -> Result<(String, Scenario), CliErro
     if let Some(seed) = args.seed {
         scenario.simulation.seed = seed;
     }
+    last_seed(args, &scenario)?;
     Ok((name, scenario))
 }
 

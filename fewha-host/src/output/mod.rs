@@ -7,6 +7,7 @@ pub mod progress;
 pub mod provenance;
 pub mod run_dir;
 pub mod run_files;
+pub mod seeds;
 pub mod summary;
 pub mod telemetry;
 

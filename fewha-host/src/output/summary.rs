@@ -87,6 +87,10 @@ pub struct Summary {
     /// "The realised atmosphere"); absent in summaries written before it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub realised_atmosphere: Option<RealisedAtmosphere>,
+    /// With several seeds: every figure's mean and standard deviation over them (this
+    /// summary is the first seed's run; docs/simulation.md, "Several seeds").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seeds: Option<super::seeds::SeedStatistics>,
 }
 
 /// r0, theta0 and tau0 at 500 nm along the line of sight, requested (the profile's) and
@@ -272,6 +276,7 @@ impl Summary {
             telemetry,
             settling_time_s: settling_time(result),
             budget: None,
+            seeds: None,
         })
     }
 }

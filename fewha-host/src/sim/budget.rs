@@ -5,11 +5,12 @@
 //! | term | variance | variant run |
 //! |---|---|---|
 //! | fitting | `s2(fit)` | no sensors: the true atmosphere fitted onto the mirrors by least squares over the probes ([`super::fitting`]) |
-//! | tomography and aliasing | `s2(ideal) - s2(fit)` | no noise, no jitter, no delay, a converged solve |
+//! | tomography and aliasing | `s2(ideal) - s2(fit)` | no noise, no jitter, no latency, open loop at gain 1, a converged solve |
 //! | noise | `s2(full) - s2(no LGS noise)` | the laser sensors without noise |
 //! | NGS tip-tilt | `s2(full) - s2(no NGS noise)` | the natural (tip-tilt) sensors without noise |
 //! | LGS tip-tilt | `s2(full) - s2(no jitter)` | the lasers without up-link jitter |
-//! | temporal | `s2(full) - s2(no delay)` | each step corrected by its own measurement, gain 1 |
+//! | temporal | `s2(full) - s2(no latency)` | the same controller, each step's commands correcting its own atmosphere |
+//! | controller | `s2(no latency) - s2(open loop)` | no latency, and the sensors' open-loop reconstruction at gain 1 instead of the integrator |
 //! | iterations | `s2(full) - s2(converged)` | a converged solve every step |
 //!
 //! `s2` is a probe's long-exposure piston-removed residual variance (nm^2). The terms are
@@ -39,17 +40,19 @@ enum Variant {
     NoLgsNoise,
     NoNgsNoise,
     NoJitter,
-    NoDelay,
+    NoLatency,
+    OpenLoop,
     Converged,
 }
 
-const VARIANTS: [Variant; 7] = [
+const VARIANTS: [Variant; 8] = [
     Variant::Fitting,
     Variant::Ideal,
     Variant::NoLgsNoise,
     Variant::NoNgsNoise,
     Variant::NoJitter,
-    Variant::NoDelay,
+    Variant::NoLatency,
+    Variant::OpenLoop,
     Variant::Converged,
 ];
 
@@ -62,14 +65,16 @@ impl Variant {
                 lgs_noise: false,
                 ngs_noise: false,
                 lgs_jitter: false,
-                delay: false,
+                latency: false,
+                controller: false,
                 iteration_limit: false,
                 sensing: true,
             },
             Variant::NoLgsNoise => Effects { lgs_noise: false, ..all },
             Variant::NoNgsNoise => Effects { ngs_noise: false, ..all },
             Variant::NoJitter => Effects { lgs_jitter: false, ..all },
-            Variant::NoDelay => Effects { delay: false, ..all },
+            Variant::NoLatency => Effects { latency: false, ..all },
+            Variant::OpenLoop => Effects { latency: false, controller: false, ..all },
             Variant::Converged => Effects { iteration_limit: false, ..all },
         }
     }
@@ -77,11 +82,12 @@ impl Variant {
     fn name(self) -> &'static str {
         match self {
             Variant::Fitting => "fitting (mirrors fitted to the atmosphere)",
-            Variant::Ideal => "ideal (no noise, no jitter, no delay, converged)",
+            Variant::Ideal => "ideal (no noise, jitter, latency or controller; converged)",
             Variant::NoLgsNoise => "no LGS noise",
             Variant::NoNgsNoise => "no NGS noise",
             Variant::NoJitter => "no LGS jitter",
-            Variant::NoDelay => "no delay (gain 1)",
+            Variant::NoLatency => "no latency (the same controller)",
+            Variant::OpenLoop => "no latency, open loop at gain 1",
             Variant::Converged => "converged solve",
         }
     }
@@ -101,8 +107,12 @@ pub struct BudgetTerms {
     pub ngs_tip_tilt_nm: f64,
     /// LGS tip-tilt: the lasers' up-link jitter.
     pub lgs_tip_tilt_nm: f64,
-    /// Temporal: the two-step delay and the controller.
+    /// Temporal: the science's latency, with the same controller.
     pub temporal_nm: f64,
+    /// The controller: the integrator at the configured gain against the open-loop
+    /// reconstruction at gain 1, both without latency (its bandwidth against its noise
+    /// filtering: negative when the filtering wins).
+    pub controller_nm: f64,
     /// Iterations: the configured PCG iterations against a converged solve.
     pub iterations_nm: f64,
     /// The terms added in quadrature.
@@ -125,19 +135,20 @@ pub fn signed_variance(rms: f64) -> f64 {
 
 impl BudgetTerms {
     /// The terms of one set of variances: full, then the variants in [`VARIANTS`] order.
-    fn of(full: f64, v: &[f64; 7]) -> Self {
-        let [fit, ideal, no_lgs_noise, no_ngs_noise, no_jitter, no_delay, converged] = *v;
+    fn of(full: f64, v: &[f64; VARIANTS.len()]) -> Self {
+        let [fit, ideal, no_lgs_noise, no_ngs_noise, no_jitter, no_latency, open_loop, converged] = *v;
         let terms = [
             fit,
             ideal - fit,
             full - no_lgs_noise,
             full - no_ngs_noise,
             full - no_jitter,
-            full - no_delay,
+            full - no_latency,
+            no_latency - open_loop,
             full - converged,
         ];
         let sum: f64 = terms.iter().sum();
-        let [fitting_nm, tomography_aliasing_nm, noise_nm, ngs_tip_tilt_nm, lgs_tip_tilt_nm, temporal_nm, iterations_nm] =
+        let [fitting_nm, tomography_aliasing_nm, noise_nm, ngs_tip_tilt_nm, lgs_tip_tilt_nm, temporal_nm, controller_nm, iterations_nm] =
             terms.map(signed_rms);
         BudgetTerms {
             fitting_nm,
@@ -146,6 +157,7 @@ impl BudgetTerms {
             ngs_tip_tilt_nm,
             lgs_tip_tilt_nm,
             temporal_nm,
+            controller_nm,
             iterations_nm,
             quadrature_sum_nm: signed_rms(sum),
             full_nm: full.sqrt(),
@@ -154,7 +166,7 @@ impl BudgetTerms {
     }
 
     /// The terms in table order, with their names.
-    pub fn named(&self) -> [(&'static str, f64); 7] {
+    pub fn named(&self) -> [(&'static str, f64); 8] {
         [
             ("fitting", self.fitting_nm),
             ("tomography+aliasing", self.tomography_aliasing_nm),
@@ -162,6 +174,7 @@ impl BudgetTerms {
             ("NGS tip-tilt", self.ngs_tip_tilt_nm),
             ("LGS tip-tilt", self.lgs_tip_tilt_nm),
             ("temporal", self.temporal_nm),
+            ("controller", self.controller_nm),
             ("iterations", self.iterations_nm),
         ]
     }
@@ -271,7 +284,8 @@ fn budget_of(scenario: &Scenario, full: &RunResult, variants: &[RunResult]) -> E
         }
         let k = set.len() as f64;
         let f = set.iter().map(|&p| variance(full, p)).sum::<f64>() / k;
-        let v: [f64; 7] = core::array::from_fn(|i| set.iter().map(|&p| variance(&variants[i], p)).sum::<f64>() / k);
+        let v: [f64; VARIANTS.len()] =
+            core::array::from_fn(|i| set.iter().map(|&p| variance(&variants[i], p)).sum::<f64>() / k);
         Some(BudgetTerms::of(f, &v))
     };
     let arcsec = |p: usize| [probes_dir[p][0] / ARCSEC, probes_dir[p][1] / ARCSEC];
@@ -281,7 +295,7 @@ fn budget_of(scenario: &Scenario, full: &RunResult, variants: &[RunResult]) -> E
         .collect();
     let all: Vec<usize> = (0..probes_dir.len()).collect();
     let central: Vec<usize> = all.iter().copied().filter(|&p| in_central_arcmin(arcsec(p))).collect();
-    let field = mean_over(&all).unwrap_or(BudgetTerms::of(f64::NAN, &[f64::NAN; 7]));
+    let field = mean_over(&all).unwrap_or(BudgetTerms::of(f64::NAN, &[f64::NAN; VARIANTS.len()]));
     let record = |name: &str, r: &RunResult| {
         let k = r.probes.len().max(1) as f64;
         VariantRecord {
@@ -303,8 +317,10 @@ mod tests {
     fn signed_values_round_trip_and_the_terms_add_up() {
         assert_eq!(signed_rms(-4.0), -2.0);
         assert_eq!(signed_variance(-2.0), -4.0);
-        let t = BudgetTerms::of(100.0, &[30.0, 50.0, 90.0, 99.0, 95.0, 80.0, 110.0]);
-        // 30 + 20 + 10 + 1 + 5 + 20 - 10 = 76.
+        let t = BudgetTerms::of(100.0, &[30.0, 50.0, 90.0, 99.0, 95.0, 90.0, 80.0, 110.0]);
+        // 30 + 20 + 10 + 1 + 5 + 10 (latency) + 10 (controller) - 10 = 76.
+        assert!((t.temporal_nm - 10f64.sqrt()).abs() < 1e-12);
+        assert!((t.controller_nm - 10f64.sqrt()).abs() < 1e-12);
         assert!((t.quadrature_sum_nm - 76f64.sqrt()).abs() < 1e-12);
         assert!((t.unaccounted_nm - 24f64.sqrt()).abs() < 1e-12);
         assert!((t.iterations_nm + 10f64.sqrt()).abs() < 1e-12);

@@ -191,10 +191,14 @@ pub struct Effects {
     pub ngs_noise: bool,
     /// The lasers' up-link tip-tilt jitter.
     pub lgs_jitter: bool,
-    /// The loop's two-step delay and its controller. Without them each step's commands are
-    /// reconstructed from what the sensors see of the atmosphere at that step (open loop)
-    /// and evaluated at once, with gain 1.
-    pub delay: bool,
+    /// The science's latency: with it, the residual at step t is that of the commands
+    /// applied at t, reconstructed at t - 1; without it, this step's commands correct this
+    /// step's atmosphere (the sensors and the controller unchanged).
+    pub latency: bool,
+    /// The controller: the closed loop's pseudo-open-loop integrator at the configured
+    /// gain. Without it the sensors see the atmosphere of the step (open loop) and the
+    /// commands are its reconstruction, gain 1.
+    pub controller: bool,
     /// The configured PCG iterations; without the limit every step runs
     /// [`CONVERGED_ITERATIONS`] (a converged solve).
     pub iteration_limit: bool,
@@ -209,7 +213,8 @@ impl Effects {
         lgs_noise: true,
         ngs_noise: true,
         lgs_jitter: true,
-        delay: true,
+        latency: true,
+        controller: true,
         iteration_limit: true,
         sensing: true,
     };
@@ -299,11 +304,11 @@ impl<'s> Run<'s> {
     ) -> Result<Self, RunError> {
         super::check::check(scenario)?;
         let mut preset = scenario.reconstructor.clone();
-        if !effects.delay {
+        if !effects.controller {
             preset.control.loop_mode = LoopMode::Open;
         }
         let options = StepOptions {
-            gain: (!effects.delay).then_some(1.0),
+            gain: (!effects.controller).then_some(1.0),
             iterations: (!effects.iteration_limit).then_some(CONVERGED_ITERATIONS),
             keep_last_iterate: !effects.iteration_limit,
             ..StepOptions::default()
@@ -394,9 +399,9 @@ impl<'s> Run<'s> {
                 .open_waves(&mut self.sums.open);
         }
         let mut simulated = step_started.elapsed().as_secs_f64() * 1e3;
-        // With the delay, the residual at t is that of the shape applied at t (before this
+        // With the latency, the residual at t is that of the shape applied at t (before this
         // step's reconstruction); the fitting run fits the atmosphere at t.
-        if evaluated && self.effects.delay {
+        if evaluated && self.effects.latency {
             if let Some(fit) = &mut self.fit {
                 self.current = fit.fit(&self.sums.open);
                 self.mirrors.drive(&self.current, &mut self.drive_current);
@@ -406,8 +411,8 @@ impl<'s> Run<'s> {
         if self.effects.sensing {
             self.reconstruct()?;
         }
-        // Without the delay, this step's commands correct this step's atmosphere.
-        if evaluated && !self.effects.delay {
+        // Without the latency, this step's commands correct this step's atmosphere.
+        if evaluated && !self.effects.latency {
             simulated += self.record(t, dt);
         }
         self.result.simulation_ms.push(simulated);

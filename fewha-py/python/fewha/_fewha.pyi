@@ -204,6 +204,9 @@ def simulate(
     telemetry_mib: int = 64,
     keep_partial: bool = False,
     budget: bool = False,
+    seeds: int = 1,
 ) -> SimulationResult:
     """The closed loop of ``fewha simulate``; the GIL is released while it runs. ``budget``
-    adds the error budget (``summary["budget"]``, as ``fewha simulate --budget``)."""
+    adds the error budget (``summary["budget"]``, as ``fewha simulate --budget``); ``seeds``
+    (1 to 1000) runs that many atmospheres, the seed and those after it, and adds every
+    figure's mean and standard deviation over them (``summary["seeds"]``, as ``--seeds``)."""

@@ -775,6 +775,8 @@ fn probe(x: f64, y: f64, strehl: f64) -> ProbeRecord {
         strehl_by_wavelength: vec![strehl, strehl * 0.8],
         uncorrected_strehl_by_wavelength: vec![0.01, 0.005],
         psf: Vec::new(),
+        zernike_order_rms_nm: vec![40.0, 20.0],
+        uncorrected_zernike_order_rms_nm: vec![400.0, 200.0],
     }
 }
 

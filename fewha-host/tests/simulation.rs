@@ -441,3 +441,30 @@ fn piston_of_difference(shift: f64, r0: f64, l0: f64, diameter: f64, obstruction
     }
     sum / (points.len() * points.len()) as f64
 }
+
+/// The modal spectrum of a closed loop: its first radial order is the tip-tilt the
+/// evaluation fits as a plane (the same least squares on the annulus), the orders hold no
+/// more than the piston-removed variance, and the correction lowers every low order.
+#[test]
+fn the_modal_spectrum_holds_the_tip_tilt_and_no_more_than_the_residual() {
+    let mut s = ltao_small();
+    s.set_steps(120);
+    let r = simulate(&s);
+    let p = &r.probes[0];
+    let (corrected, open) = p.order_rms();
+    assert_eq!(corrected.len(), fewha_host::sim::modes::RADIAL_ORDERS);
+    println!("orders: {corrected:.1?}\nuncorrected: {open:.1?}");
+    approx::assert_relative_eq!(corrected[0], p.residual().tip_tilt, max_relative = 1e-6);
+    approx::assert_relative_eq!(open[0], p.open_residual().tip_tilt, max_relative = 1e-6);
+    let held: f64 = corrected.iter().map(|v| v * v).sum();
+    assert!(held <= p.rms().powi(2) * (1.0 + 1e-9), "{held} > {}", p.rms().powi(2));
+    for order in 0..4 {
+        assert!(
+            corrected[order] < 0.5 * open[order],
+            "order {}: {} against {}",
+            order + 1,
+            corrected[order],
+            open[order]
+        );
+    }
+}

@@ -256,6 +256,7 @@ fn timings(s: &mut String, summary: &Summary, bad_frames: usize, threads: usize)
         t.mean, t.count, t.median, summary.steps_done
     );
     stroke(s, summary);
+    modal_spectrum(s, summary);
     if let Some(a) = &summary.realised_atmosphere {
         let shown = |v: Option<f64>, digits: usize| v.map_or("-".to_string(), |v| format!("{v:.digits$}"));
         let _ = writeln!(
@@ -269,6 +270,28 @@ fn timings(s: &mut String, summary: &Summary, bad_frames: usize, threads: usize)
             a.requested_tau0_ms
         );
     }
+}
+
+/// The modal spectrum of the probe nearest the axis: the residual's RMS per Zernike radial
+/// order, corrected and uncorrected (every probe's is in summary.json).
+fn modal_spectrum(s: &mut String, summary: &Summary) {
+    let nearest = summary.probes.iter().min_by(|a, b| {
+        let r = |p: &fewha_host::output::summary::ProbeRecord| p.direction_arcsec[0].hypot(p.direction_arcsec[1]);
+        r(a).total_cmp(&r(b))
+    });
+    let Some(p) = nearest.filter(|p| !p.zernike_order_rms_nm.is_empty()) else {
+        return;
+    };
+    let list = |v: &[f64]| v.iter().map(|x| format!("{x:.1}")).collect::<Vec<_>>().join(" ");
+    let _ = writeln!(
+        s,
+        "modal spectrum at ({:.1}, {:.1}) arcsec, nm RMS per Zernike radial order 1 to {}: {} (uncorrected {})",
+        p.direction_arcsec[0],
+        p.direction_arcsec[1],
+        p.zernike_order_rms_nm.len(),
+        list(&p.zernike_order_rms_nm),
+        list(&p.uncorrected_zernike_order_rms_nm)
+    );
 }
 
 /// One line per mirror: the largest stroke any step asked for, against the limits.

@@ -215,6 +215,8 @@ impl Summary {
                     uncorrected_tip_tilt_rms_nm: open.tip_tilt,
                     uncorrected_tip_tilt_removed_rms_nm: open.tip_tilt_removed,
                     psf_strehl: result.psfs.first().and_then(|set| set.corrected.get(i)).map(|psf| psf.strehl()),
+                    zernike_order_rms_nm: p.order_rms().0,
+                    uncorrected_zernike_order_rms_nm: p.order_rms().1,
                     strehl_by_wavelength: (0..sim.wavelengths.len()).map(|k| p.strehl_at(k)).collect(),
                     uncorrected_strehl_by_wavelength: (0..sim.wavelengths.len()).map(|k| p.open_strehl_at(k)).collect(),
                     psf: result
@@ -455,6 +457,13 @@ pub struct ProbeRecord {
     /// The FFT PSFs' figures per wavelength, when computed.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub psf: Vec<PsfRecord>,
+    /// The corrected residual's RMS per Zernike radial order, 1 (tip-tilt) first, nm: the
+    /// modal spectrum (docs/simulation.md, "The modal spectrum").
+    #[serde(default)]
+    pub zernike_order_rms_nm: Vec<f64>,
+    /// The same without correction.
+    #[serde(default)]
+    pub uncorrected_zernike_order_rms_nm: Vec<f64>,
 }
 
 /// A probe's long-exposure PSF at one wavelength, corrected and uncorrected.

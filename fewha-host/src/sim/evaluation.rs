@@ -133,6 +133,11 @@ pub struct ProbeStatistics {
     pub open_variance_sum: [f64; 3],
     /// Evaluations averaged.
     pub count: usize,
+    /// Sums of the corrected residual's variance per Zernike radial order (1 first), nm^2
+    /// ([`super::modes`]).
+    pub order_sums: Vec<f64>,
+    /// The same without correction.
+    pub open_order_sums: Vec<f64>,
 }
 
 /// The squares of a residual's three RMS values, added to `sum`.
@@ -155,6 +160,22 @@ impl ProbeStatistics {
         add_variances(&mut self.variance_sum, corrected);
         add_variances(&mut self.open_variance_sum, open);
         self.count += 1;
+    }
+
+    /// Adds one evaluation's variances per radial order, corrected and uncorrected (after
+    /// [`Self::add`] of the same evaluation).
+    pub fn add_orders(&mut self, corrected: &[f64], open: &[f64]) {
+        for (sums, values) in [(&mut self.order_sums, corrected), (&mut self.open_order_sums, open)] {
+            sums.resize(values.len(), 0.0);
+            sums.iter_mut().zip(values).for_each(|(s, v)| *s += v);
+        }
+    }
+
+    /// The RMS per radial order over the evaluations, nm (corrected, uncorrected; 1 first).
+    pub fn order_rms(&self) -> (Vec<f64>, Vec<f64>) {
+        let n = self.count.max(1) as f64;
+        let rms = |sums: &[f64]| sums.iter().map(|s| (s / n).sqrt()).collect();
+        (rms(&self.order_sums), rms(&self.open_order_sums))
     }
 
     fn mean_rms(&self, sums: &[f64; 3]) -> Residual {

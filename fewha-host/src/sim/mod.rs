@@ -17,6 +17,7 @@ pub mod evaluation;
 pub mod fitting;
 pub mod keys;
 pub mod mirrors;
+pub mod modes;
 pub mod psf;
 pub mod pupil;
 pub mod run;

@@ -11,6 +11,7 @@ use super::engine::{Engine, EngineTryBuilder};
 use super::evaluation::{self, ProbeStatistics};
 use super::fitting::MirrorFit;
 use super::mirrors::TrueMirrors;
+use super::modes::{ModalBasis, RADIAL_ORDERS};
 use super::psf::{Psf, PsfSet};
 use super::pupil::PupilGrid;
 use super::scenario::{Preset, Scenario};
@@ -625,6 +626,7 @@ struct Accumulators {
     stats: Vec<ProbeStatistics>,
     psfs: Vec<PsfSet>,
     mean_sums: Vec<Vec<f64>>,
+    modes: ModalBasis,
 }
 
 impl Accumulators {
@@ -636,6 +638,7 @@ impl Accumulators {
             waves: zeros(),
             open: zeros(),
             stats: vec![ProbeStatistics::default(); sim.probes.len()],
+            modes: ModalBasis::new(grid, grid.n as f64 * grid.step / 2.0, RADIAL_ORDERS),
             psfs: if sim.psf {
                 sim.wavelengths.iter().map(|&w| PsfSet::new(grid, w, sim.probes.len())).collect()
             } else {
@@ -645,6 +648,10 @@ impl Accumulators {
         }
     }
 }
+
+/// One probe's evaluation: the corrected and the uncorrected residual, and their variances
+/// per radial order (zero before the settling time).
+type Evaluated = (evaluation::Residual, evaluation::Residual, (Vec<f64>, Vec<f64>));
 
 /// The evaluation of one step: the residual in every probe direction of the shape on the
 /// mirrors, its statistics after the settling time, and the PSFs.
@@ -682,9 +689,10 @@ impl<'a> Evaluation<'a> {
     /// Evaluates the shape of the actuator values `drive` at time `time` into `result` and `sums`, on the
     /// atmosphere [`Self::open_waves`] left in `sums.open`.
     fn record(&self, drive: &[f32], sums: &mut Accumulators, time: f64, result: &mut RunResult) {
-        let Accumulators { waves, open, stats, psfs, mean_sums } = sums;
-        let (grid, mirrors) = (self.grid, self.mirrors);
-        let values: Vec<(evaluation::Residual, evaluation::Residual)> = self
+        let Accumulators { waves, open, stats, psfs, mean_sums, modes } = sums;
+        let (grid, mirrors, settled) = (self.grid, self.mirrors, self.settled);
+        let modes = &*modes;
+        let values: Vec<Evaluated> = self
             .probes
             .par_iter()
             .zip(waves.par_iter_mut())
@@ -692,7 +700,13 @@ impl<'a> Evaluation<'a> {
             .map(|((theta, wave), open)| {
                 wave.copy_from_slice(open);
                 evaluation::correct(grid, *theta, mirrors, drive, wave);
-                (evaluation::residual(grid, wave), evaluation::residual(grid, open))
+                // The modal spectrum counts only in the long exposure.
+                let mut orders = (vec![0.0; RADIAL_ORDERS], vec![0.0; RADIAL_ORDERS]);
+                if settled {
+                    modes.add_order_variances(wave, &mut orders.0);
+                    modes.add_order_variances(open, &mut orders.1);
+                }
+                (evaluation::residual(grid, wave), evaluation::residual(grid, open), orders)
             })
             .collect();
         if self.settled {
@@ -701,8 +715,9 @@ impl<'a> Evaluation<'a> {
                 corrected.par_iter_mut().zip(waves.par_iter()).for_each(|(psf, wave)| psf.add(grid, wave));
                 uncorrected.par_iter_mut().zip(open.par_iter()).for_each(|(psf, wave)| psf.add(grid, wave));
             }
-            for (s, (corrected, open)) in stats.iter_mut().zip(&values) {
+            for (s, (corrected, open, (orders, open_orders))) in stats.iter_mut().zip(&values) {
                 s.add(*corrected, *open, self.wavelengths);
+                s.add_orders(orders, open_orders);
             }
             for (sum, wave) in mean_sums.iter_mut().zip(waves.iter()) {
                 sum.iter_mut().zip(wave).for_each(|(s, w)| *s += *w as f64);

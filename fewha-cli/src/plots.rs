@@ -157,8 +157,29 @@ struct MapField {
     /// Half the side of a cell, arcsec: just under half the closest spacing of two probes.
     half: f64,
     /// `[x0, x1, y0, y1]`, arcsec: square axes that hold every cell, every guide star and the
-    /// central 1 arcmin circle, with a margin.
+    /// central 1 arcmin circle, with a margin, and a band at the bottom for the legend.
     axes: [f64; 4],
+    /// The guide stars' directions, arcsec: the cells' labels keep clear of them.
+    guide_stars: Vec<[f64; 2]>,
+}
+
+/// The legend's band below the map, as a fraction of the half-extent of the axes.
+const LEGEND_BAND: f64 = 0.3;
+
+impl MapField {
+    /// Where a cell's label goes: its centre, or its upper or lower part when a guide star's
+    /// marker (a radius of about 3.5 arcsec on the map) would cover the label there (about
+    /// 1.4 by 0.5 half-cells).
+    fn label_at(&self, p: [f64; 2]) -> (f64, f64) {
+        let (width, height, marker) = (0.7 * self.half, 0.25 * self.half, 3.5);
+        let clear = |y: f64| {
+            self.guide_stars.iter().all(|g| (g[0] - p[0]).abs() > width + marker || (g[1] - y).abs() > height + marker)
+        };
+        [p[1], p[1] + 0.62 * self.half, p[1] - 0.62 * self.half]
+            .into_iter()
+            .find(|&y| clear(y))
+            .map_or((p[0], p[1]), |y| (p[0], y))
+    }
 }
 
 impl MapField {
@@ -186,11 +207,20 @@ impl MapField {
         }
         let centre = [(x0 + x1) / 2.0, (y0 + y1) / 2.0];
         let extent = (x1 - x0).max(y1 - y0).max(2.0 * 30.0 + 2.0 * half.min(10.0)) * 1.12 / 2.0;
-        Self { half, axes: [centre[0] - extent, centre[0] + extent, centre[1] - extent, centre[1] + extent] }
+        // A band below everything for the legend (the axes stay square, so the cells do).
+        let band = LEGEND_BAND * extent;
+        let (cx, cy) = (centre[0], centre[1]);
+        Self {
+            half,
+            axes: [cx - extent - band / 2.0, cx + extent + band / 2.0, cy - extent - band, cy + extent],
+            guide_stars: guide_stars.iter().map(|g| g.direction_arcsec).collect(),
+        }
     }
 }
 
-/// The colour scale of the finite Strehl values, at least 0.01 wide (0 to 1 when none is).
+/// The colour scale of the finite Strehl values, at least [`MIN_SCALE`] wide and within 0 to
+/// 1 (0 to 1 when none is finite): a single probe, or a field of nearly equal values, gets a
+/// scale that does not show a spread it does not have.
 fn strehl_range(strehl: &[f64]) -> (f64, f64) {
     let finite: Vec<f64> = strehl.iter().copied().filter(|v| v.is_finite()).collect();
     let (mut lo, mut hi) = if finite.is_empty() {
@@ -198,13 +228,16 @@ fn strehl_range(strehl: &[f64]) -> (f64, f64) {
     } else {
         (finite.iter().copied().fold(f64::INFINITY, f64::min), finite.iter().copied().fold(f64::NEG_INFINITY, f64::max))
     };
-    if hi - lo < 0.01 {
-        let mid = (hi + lo) / 2.0;
-        lo = mid - 0.005;
-        hi = mid + 0.005;
+    if hi - lo < MIN_SCALE {
+        let mid = ((hi + lo) / 2.0).clamp(MIN_SCALE / 2.0, 1.0 - MIN_SCALE / 2.0);
+        lo = mid - MIN_SCALE / 2.0;
+        hi = mid + MIN_SCALE / 2.0;
     }
     (lo, hi)
 }
+
+/// The narrowest colour scale of a Strehl map (10 points of Strehl).
+const MIN_SCALE: f64 = 0.1;
 
 /// A cell's fill, its label's colour (black on light fills) and its label.
 fn cell_style(v: f64, colour: &dyn Fn(f64) -> RGBColor) -> (RGBColor, RGBColor, String) {
@@ -249,7 +282,7 @@ fn draw_cells(
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
     chart
         .draw_series(probes_arcsec.iter().zip(cells).map(|(p, (_, text, label))| {
-            Text::new(label.clone(), (p[0], p[1]), font(label_size).color(text).pos(text_anchor()))
+            Text::new(label.clone(), field.label_at(*p), font(label_size).color(text).pos(text_anchor()))
         }))
         .map_err(fail)?;
     Ok(())
@@ -575,6 +608,16 @@ pub fn maps_png(panels: &[Panel<'_>], title: &str, unit: &str) -> Result<Vec<u8>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_single_value_gets_a_scale_ten_points_wide_within_zero_and_one() {
+        let (lo, hi) = strehl_range(&[0.794]);
+        assert!((hi - lo - 0.1).abs() < 1e-12 && lo < 0.794 && 0.794 < hi);
+        let (lo, hi) = strehl_range(&[0.99]);
+        assert!((lo - 0.9).abs() < 1e-12 && hi == 1.0, "{lo} {hi}");
+        assert_eq!(strehl_range(&[0.3, 0.6]), (0.3, 0.6));
+        assert_eq!(strehl_range(&[f64::NAN]), (0.0, 1.0));
+    }
 
     /// A corrected range of 150 to 1500 nm has 1-2-5 ticks (not only 1000); a wide one keeps
     /// to at most 12.

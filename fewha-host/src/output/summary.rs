@@ -15,6 +15,7 @@ use crate::presets::{Preset, Scenario, ARCSEC};
 use crate::sim::budget::ErrorBudget;
 use crate::sim::evaluation::in_central_arcmin;
 use crate::sim::run::RunResult;
+use crate::sim::seeing_psf::SeeingPsf;
 
 /// The summary of one run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -196,6 +197,18 @@ impl Summary {
     ) -> Result<Self, fewha_core::Error> {
         let sim = &scenario.simulation;
         let grid = scenario.evaluation_grid();
+        // The uncorrected PSF is the ensemble's, analytic (docs/simulation.md, "The
+        // uncorrected PSF"): the same in every direction, once per wavelength computed.
+        let telescope = &scenario.reconstructor.telescope;
+        let seeing: Vec<SeeingPsf> = result
+            .psfs
+            .iter()
+            .map(|set| {
+                let atmosphere = &sim.atmosphere;
+                let (d, obstruction) = (f64::from(telescope.diameter), f64::from(telescope.obstruction));
+                SeeingPsf::new(d, obstruction, atmosphere.r0, atmosphere.outer_scale, set.wavelength())
+            })
+            .collect();
         let probes: Vec<ProbeRecord> = result
             .probes
             .iter()
@@ -222,18 +235,19 @@ impl Summary {
                     psf: result
                         .psfs
                         .iter()
-                        .filter_map(|set| {
-                            let (c, o) = (set.corrected.get(i)?, set.open.get(i)?);
+                        .zip(&seeing)
+                        .filter_map(|(set, open)| {
+                            let c = set.corrected.get(i)?;
                             let mas = set.diffraction.pixel_radians() / ARCSEC * 1e3;
-                            let (fc, fo) = (c.figures(), o.figures());
+                            let fc = c.figures();
                             Some(PsfRecord {
                                 wavelength_um: set.wavelength() * 1e6,
                                 strehl: c.strehl(),
                                 fwhm_mas: fc.fwhm * mas,
                                 ee50_radius_mas: fc.ee50_radius * mas,
-                                uncorrected_strehl: o.strehl(),
-                                uncorrected_fwhm_mas: fo.fwhm * mas,
-                                uncorrected_ee50_radius_mas: fo.ee50_radius * mas,
+                                uncorrected_strehl: open.strehl,
+                                uncorrected_fwhm_mas: open.fwhm / ARCSEC * 1e3,
+                                uncorrected_ee50_radius_mas: open.ee50_radius / ARCSEC * 1e3,
                             })
                         })
                         .collect(),
@@ -477,11 +491,13 @@ pub struct PsfRecord {
     pub fwhm_mas: f64,
     /// Corrected: radius about the axis enclosing half the light, milliarcseconds.
     pub ee50_radius_mas: f64,
-    /// Uncorrected (open loop): peak over the diffraction-limited peak.
+    /// Uncorrected: the seeing-limited long exposure's peak over the diffraction-limited
+    /// peak (the ensemble PSF from the telescope's and the atmosphere's OTF, analytic, with
+    /// no field of view to wrap around: [`crate::sim::seeing_psf`]).
     pub uncorrected_strehl: f64,
-    /// Uncorrected: FWHM, milliarcseconds.
+    /// Uncorrected: the seeing-limited FWHM, milliarcseconds.
     pub uncorrected_fwhm_mas: f64,
-    /// Uncorrected: half-light radius, milliarcseconds.
+    /// Uncorrected: the seeing-limited half-light radius, milliarcseconds.
     pub uncorrected_ee50_radius_mas: f64,
 }
 

@@ -22,6 +22,7 @@ pub mod psf;
 pub mod pupil;
 pub mod run;
 pub mod scenario;
+pub mod seeing_psf;
 pub mod sensors;
 pub mod settings;
 pub mod stroke;

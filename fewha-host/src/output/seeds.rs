@@ -12,8 +12,8 @@
 //! seed is null.
 
 use super::summary::Summary;
-use crate::sim::budget::{run_with_budget, ErrorBudget};
-use crate::sim::run::{run_within, Observer, RunError};
+use crate::sim::budget::{run_with_budget, ErrorBudget, Follow};
+use crate::sim::run::{run_within, RunError};
 use crate::sim::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -139,12 +139,6 @@ pub fn run_seeds(
     budget: bool,
     stop: &(dyn Fn() -> bool + Sync),
 ) -> Result<Option<Vec<Summary>>, RunError> {
-    struct Follow<'a>(&'a (dyn Fn() -> bool + Sync));
-    impl Observer for Follow<'_> {
-        fn stop(&self) -> bool {
-            (self.0)()
-        }
-    }
     let mut summaries = Vec::with_capacity(seeds.len());
     for &seed in seeds {
         let mut s = scenario.clone();

@@ -220,8 +220,9 @@ pub struct ErrorBudget {
     pub variants: Vec<VariantRecord>,
 }
 
-/// Stops the variant runs with the full run.
-struct Follow<'a>(&'a (dyn Fn() -> bool + Sync));
+/// An observer that only stops when its function says so (the variant runs stop with the
+/// full run; the further seeds' runs with the first).
+pub(crate) struct Follow<'a>(pub(crate) &'a (dyn Fn() -> bool + Sync));
 
 impl Observer for Follow<'_> {
     fn stop(&self) -> bool {

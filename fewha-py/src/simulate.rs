@@ -6,7 +6,7 @@ use crate::errors;
 use crate::scenario::Scenario;
 use fewha_host::output::progress::ProgressLog;
 use fewha_host::output::run_files::strehl_series;
-use fewha_host::output::seeds::{run_seeds, SeedStatistics, MAX_SEEDS};
+use fewha_host::output::seeds::{run_seeds, seed_list, SeedStatistics, MAX_SEEDS};
 use fewha_host::output::summary::{to_json, Summary, TelemetryRows};
 use fewha_host::output::telemetry::{Keep, Telemetry, TelemetryLayout};
 use fewha_host::presets::ARCSEC;
@@ -169,6 +169,10 @@ pub fn simulate(
         s.simulation.seed = seed;
     }
     fewha_host::sim::check::check(&s).map_err(errors::setting)?;
+    // The seed itself is checked first (a scenario's field); then the ones after it.
+    let first = s.simulation.seed;
+    let seeds = seed_list(first, seeds)
+        .ok_or_else(|| PyValueError::new_err(format!("seeds: {seeds}: the seeds after {first} pass 2^63 - 1")))?;
     let layout = TelemetryLayout::from_scenario(&s);
     let keep = Keep::within(telemetry_mib.saturating_mul(1 << 20), s.simulation.evaluate_every.max(1), &layout);
     let progress = progress.then(|| ProgressLog::new(Duration::from_secs(5)));
@@ -193,22 +197,14 @@ pub fn simulate(
     let rows = TelemetryRows { kept: t.len(), dropped: t.dropped(), every: t.keep().every };
     let mut summary = Summary::of_run(scenario.name.clone(), &s, &result, Some(rows)).map_err(errors::core)?;
     summary.budget = error_budget;
-    if seeds > 1 && summary.complete {
-        let first = s.simulation.seed;
-        let last = first
-            .checked_add(u64::from(seeds) - 1)
-            .filter(|&l| l <= i64::MAX as u64)
-            .ok_or_else(|| PyValueError::new_err(format!("seeds: {seeds}: the seeds after {first} pass 2^63 - 1")))?;
-        let others: Vec<u64> = (first + 1..=last).collect();
-        let more = py
-            .detach(|| run_seeds(&s, &scenario.name, &others, None, budget, &|| interrupted.load(Ordering::SeqCst)))
+    if seeds.len() > 1 && summary.complete {
+        let all = py
+            .detach(|| {
+                run_seeds(&s, &scenario.name, &summary, &seeds, None, budget, &|| interrupted.load(Ordering::SeqCst))
+            })
             .map_err(|e| run_error(e, &s))?;
-        match more {
-            Some(more) => {
-                let mut all = vec![summary.clone()];
-                all.extend(more);
-                summary.seeds = Some(SeedStatistics::of((first..=last).collect(), &all));
-            }
+        match all {
+            Some(all) => summary.seeds = Some(SeedStatistics::of(seeds, &all)),
             None if !keep_partial => {
                 return Err(PyKeyboardInterrupt::new_err(
                     "the simulation was interrupted in the runs of the further seeds (keep_partial=True returns the first seed's)",

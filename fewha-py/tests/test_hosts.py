@@ -84,7 +84,7 @@ def test_reference_slopes_are_subtracted_before_the_scale():
     three.step_host(host)
     assert not np.array_equal(three.reconstructor.state_vector(), two.reconstructor.state_vector())
     with pytest.raises(ValueError, match="test host: 3 reference slopes for"):
-        hosts.SlopeMap(*[[np.arange(4)], [2], [1.0]], host="test host", reference=np.zeros(3))
+        hosts.SlopeMap([np.arange(4)], [2], [1.0], host="test host", reference=np.zeros(3))
     with pytest.raises(ValueError, match="reference slopes must be finite"):
         hosts.SlopeMap([np.arange(2)], [2], [1.0], reference=[0.0, 0.0, np.inf, 0.0])
     with pytest.raises(ValueError, match="h: 1 values of reference for 2 slopes"):

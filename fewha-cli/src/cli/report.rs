@@ -370,7 +370,7 @@ fn short(name: &str) -> &str {
 /// each wavelength, the long-exposure PSF's where PSFs are computed, and the RMS.
 pub(super) fn seeds(seeds: &[u64], all: &[Summary]) -> String {
     use fewha_host::output::seeds::mean_std;
-    use fewha_host::output::summary::{Means, ProbeRecord};
+    use fewha_host::output::summary::Means;
     let mut s = String::new();
     let (Some(first), Some(last), Some(head)) = (seeds.first(), seeds.last(), all.first()) else {
         return s;
@@ -408,18 +408,17 @@ pub(super) fn seeds(seeds: &[u64], all: &[Summary]) -> String {
         l.push_str(&cell(all.iter().filter_map(rms).collect(), 1));
         l + "\n"
     };
-    let probe = |x: &Summary, p: usize| -> Option<ProbeRecord> { x.probes.get(p).cloned() };
     for (p, record) in head.probes.iter().enumerate() {
         s.push_str(&row(
             format!("{:.1},{:.1}", record.direction_arcsec[0], record.direction_arcsec[1]),
-            &|x, w| probe(x, p).and_then(|q| q.strehl_by_wavelength.get(w).copied()),
-            &|x, w| probe(x, p).and_then(|q| q.psf.get(w).map(|r| r.strehl)),
-            &|x| probe(x, p).map(|q| q.rms_nm),
+            &|x, w| x.probes.get(p).and_then(|q| q.strehl_by_wavelength.get(w).copied()),
+            &|x, w| x.probes.get(p).and_then(|q| q.psf.get(w).map(|r| r.strehl)),
+            &|x| x.probes.get(p).map(|q| q.rms_nm),
         ));
     }
-    type Pick = fn(&Summary) -> Option<Means>;
+    type Pick = fn(&Summary) -> Option<&Means>;
     let sets: [(&str, Pick); 2] =
-        [("field", |x| x.field.all.clone()), ("central 1'", |x| x.field.central_arcmin.clone())];
+        [("field", |x| x.field.all.as_ref()), ("central 1'", |x| x.field.central_arcmin.as_ref())];
     for (label, pick) in sets {
         if pick(head).is_some() {
             s.push_str(&row(

@@ -9,7 +9,7 @@ use fewha_host::output::console::StdoutError;
 use fewha_host::output::progress::ProgressLog;
 use fewha_host::output::run_dir::previous_run;
 use fewha_host::output::run_files;
-use fewha_host::output::seeds::{run_seeds, SeedStatistics};
+use fewha_host::output::seeds::{run_seeds, seed_list, SeedStatistics};
 use fewha_host::output::summary::{to_json, ConfigurationSummary, Summary, TelemetryRows};
 use fewha_host::output::telemetry::{Keep, Telemetry, TelemetryLayout};
 use fewha_host::presets::Scenario;
@@ -137,28 +137,21 @@ fn further_seeds(
     if args.seeds <= 1 || !summary.complete || STOP.load(Ordering::SeqCst) {
         return Ok(None);
     }
-    let first = scenario.simulation.seed;
-    let last = last_seed(args, scenario)?;
-    let others: Vec<u64> = (first + 1..=last).collect();
-    fewha_host::note!("fewha: running seeds {} to {last} ({} more runs)", first + 1, others.len());
-    let Some(more) = run_seeds(scenario, name, &others, max_bytes, args.budget, &|| STOP.load(Ordering::SeqCst))
-        .map_err(|e| super::run_error(e, scenario))?
-    else {
+    let list = seeds_of(args, scenario)?;
+    fewha_host::note!("fewha: running seeds {} to {} ({} more runs)", list[1], list[list.len() - 1], list.len() - 1);
+    let stop = || STOP.load(Ordering::SeqCst);
+    let all = run_seeds(scenario, name, summary, &list, max_bytes, args.budget, &stop)
+        .map_err(|e| super::run_error(e, scenario))?;
+    if all.is_none() {
         fewha_host::note!("fewha: interrupted: the statistics over the seeds are left out");
-        return Ok(None);
-    };
-    let mut all = Vec::with_capacity(more.len() + 1);
-    all.push(summary.clone());
-    all.extend(more);
-    Ok(Some(((first..=last).collect(), all)))
+    }
+    Ok(all.map(|all| (list, all)))
 }
 
-/// The last of the `--seeds` seeds, checked against the range a scenario file holds.
-fn last_seed(args: &SimulateArgs, scenario: &Scenario) -> Result<u64, CliError> {
+/// The `--seeds` seeds from the scenario's, checked against the range a scenario file holds.
+fn seeds_of(args: &SimulateArgs, scenario: &Scenario) -> Result<Vec<u64>, CliError> {
     let first = scenario.simulation.seed;
-    first
-        .checked_add(u64::from(args.seeds.max(1)) - 1)
-        .filter(|&l| l <= i64::MAX as u64)
+    seed_list(first, args.seeds)
         .ok_or_else(|| CliError::usage(format!("--seeds {}: the seeds after {first} pass 2^63 - 1", args.seeds)))
 }
 
@@ -187,7 +180,7 @@ fn effective_scenario(args: &SimulateArgs) -> Result<(String, Scenario), CliErro
     if let Some(seed) = args.seed {
         scenario.simulation.seed = seed;
     }
-    last_seed(args, &scenario)?;
+    seeds_of(args, &scenario)?;
     Ok((name, scenario))
 }
 

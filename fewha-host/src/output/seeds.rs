@@ -124,23 +124,32 @@ fn number(v: f64) -> Value {
     serde_json::Number::from_f64(v).map_or(Value::Null, Value::Number)
 }
 
-/// Runs `scenario` again with each of `seeds` (its summary named `name`), quietly, with
-/// the error budget when `budget`: the summaries in order, or `None` when `stop` ended a
-/// run early.
+/// The `count` seeds from `first` on, or `None` when they pass 2^63 - 1 (the range a
+/// scenario file holds).
+pub fn seed_list(first: u64, count: u32) -> Option<Vec<u64>> {
+    let last = first.checked_add(u64::from(count.max(1)) - 1).filter(|&l| l <= i64::MAX as u64)?;
+    Some((first..=last).collect())
+}
+
+/// Every seed's summary, `first` (the run of `seeds[0]`) first: `scenario` run again with
+/// each of the other `seeds` (the summaries named `name`), quietly, with the error budget
+/// when `budget`; or `None` when `stop` ended a run early.
 ///
 /// # Errors
 ///
-/// The first run's [`RunError`].
+/// The first failed run's [`RunError`].
 pub fn run_seeds(
     scenario: &Scenario,
     name: &str,
+    first: &Summary,
     seeds: &[u64],
     max_bytes: Option<u64>,
     budget: bool,
     stop: &(dyn Fn() -> bool + Sync),
 ) -> Result<Option<Vec<Summary>>, RunError> {
     let mut summaries = Vec::with_capacity(seeds.len());
-    for &seed in seeds {
+    summaries.push(first.clone());
+    for &seed in seeds.iter().skip(1) {
         let mut s = scenario.clone();
         s.simulation.seed = seed;
         let (result, error_budget): (_, Option<ErrorBudget>) = if budget {
@@ -184,5 +193,14 @@ mod tests {
         approx::assert_relative_eq!(s, (5.0f64 / 3.0).sqrt(), max_relative = 1e-15);
         assert_eq!(mean_std(&[7.0]), (7.0, 0.0));
         assert!(mean_std(&[]).0.is_nan());
+    }
+
+    #[test]
+    fn seeds_stay_within_the_range_a_file_holds() {
+        assert_eq!(seed_list(5, 3), Some(vec![5, 6, 7]));
+        assert_eq!(seed_list(5, 1), Some(vec![5]));
+        assert_eq!(seed_list(i64::MAX as u64, 1), Some(vec![i64::MAX as u64]));
+        assert_eq!(seed_list(i64::MAX as u64, 2), None);
+        assert_eq!(seed_list(u64::MAX, 2), None);
     }
 }

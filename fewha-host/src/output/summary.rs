@@ -216,6 +216,7 @@ impl Summary {
             .enumerate()
             .map(|(i, (p, d))| {
                 let (corrected, open) = (p.residual(), p.open_residual());
+                let (order_rms, open_order_rms) = p.order_rms();
                 ProbeRecord {
                     direction_arcsec: [d[0] / ARCSEC, d[1] / ARCSEC],
                     strehl: p.strehl(),
@@ -228,8 +229,8 @@ impl Summary {
                     uncorrected_tip_tilt_rms_nm: open.tip_tilt,
                     uncorrected_tip_tilt_removed_rms_nm: open.tip_tilt_removed,
                     psf_strehl: result.psfs.first().and_then(|set| set.corrected.get(i)).map(|psf| psf.strehl()),
-                    zernike_order_rms_nm: p.order_rms().0,
-                    uncorrected_zernike_order_rms_nm: p.order_rms().1,
+                    zernike_order_rms_nm: order_rms,
+                    uncorrected_zernike_order_rms_nm: open_order_rms,
                     strehl_by_wavelength: (0..sim.wavelengths.len()).map(|k| p.strehl_at(k)).collect(),
                     uncorrected_strehl_by_wavelength: (0..sim.wavelengths.len()).map(|k| p.open_strehl_at(k)).collect(),
                     psf: result

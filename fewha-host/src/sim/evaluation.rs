@@ -7,7 +7,11 @@
 
 use super::atmosphere::Turbulence;
 use super::mirrors::TrueMirrors;
+use super::modes::RADIAL_ORDERS;
 use super::pupil::PupilGrid;
+
+/// A residual's variance per Zernike radial order, 1 first, nm^2.
+pub type OrderVariances = [f64; RADIAL_ORDERS];
 
 /// The RMS of a residual wavefront (nm): piston removed, piston and tip-tilt removed, and of
 /// the tip-tilt alone (`tip_tilt^2 + tip_tilt_removed^2 = piston_removed^2`).
@@ -135,9 +139,9 @@ pub struct ProbeStatistics {
     pub count: usize,
     /// Sums of the corrected residual's variance per Zernike radial order (1 first), nm^2
     /// ([`super::modes`]).
-    pub order_sums: Vec<f64>,
+    pub order_sums: OrderVariances,
     /// The same without correction.
-    pub open_order_sums: Vec<f64>,
+    pub open_order_sums: OrderVariances,
 }
 
 /// The squares of a residual's three RMS values, added to `sum`.
@@ -164,16 +168,19 @@ impl ProbeStatistics {
 
     /// Adds one evaluation's variances per radial order, corrected and uncorrected (after
     /// [`Self::add`] of the same evaluation).
-    pub fn add_orders(&mut self, corrected: &[f64], open: &[f64]) {
+    pub fn add_orders(&mut self, corrected: &OrderVariances, open: &OrderVariances) {
         for (sums, values) in [(&mut self.order_sums, corrected), (&mut self.open_order_sums, open)] {
-            sums.resize(values.len(), 0.0);
             sums.iter_mut().zip(values).for_each(|(s, v)| *s += v);
         }
     }
 
-    /// The RMS per radial order over the evaluations, nm (corrected, uncorrected; 1 first).
+    /// The RMS per radial order over the evaluations, nm (corrected, uncorrected; 1 first;
+    /// empty before the first evaluation).
     pub fn order_rms(&self) -> (Vec<f64>, Vec<f64>) {
-        let n = self.count.max(1) as f64;
+        if self.count == 0 {
+            return (Vec::new(), Vec::new());
+        }
+        let n = self.count as f64;
         let rms = |sums: &[f64]| sums.iter().map(|s| (s / n).sqrt()).collect();
         (rms(&self.order_sums), rms(&self.open_order_sums))
     }

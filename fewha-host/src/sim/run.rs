@@ -8,7 +8,7 @@
 
 use super::atmosphere::{screen_side, wind_velocity, Turbulence, GENERATION_BYTES_PER_SAMPLE};
 use super::engine::{Engine, EngineTryBuilder};
-use super::evaluation::{self, ProbeStatistics};
+use super::evaluation::{self, OrderVariances, ProbeStatistics};
 use super::fitting::MirrorFit;
 use super::mirrors::TrueMirrors;
 use super::modes::{ModalBasis, RADIAL_ORDERS};
@@ -651,7 +651,7 @@ impl Accumulators {
 
 /// One probe's evaluation: the corrected and the uncorrected residual, and their variances
 /// per radial order (zero before the settling time).
-type Evaluated = (evaluation::Residual, evaluation::Residual, (Vec<f64>, Vec<f64>));
+type Evaluated = (evaluation::Residual, evaluation::Residual, (OrderVariances, OrderVariances));
 
 /// The evaluation of one step: the residual in every probe direction of the shape on the
 /// mirrors, its statistics after the settling time, and the PSFs.
@@ -701,7 +701,7 @@ impl<'a> Evaluation<'a> {
                 wave.copy_from_slice(open);
                 evaluation::correct(grid, *theta, mirrors, drive, wave);
                 // The modal spectrum counts only in the long exposure.
-                let mut orders = (vec![0.0; RADIAL_ORDERS], vec![0.0; RADIAL_ORDERS]);
+                let mut orders = ([0.0; RADIAL_ORDERS], [0.0; RADIAL_ORDERS]);
                 if settled {
                     modes.add_order_variances(wave, &mut orders.0);
                     modes.add_order_variances(open, &mut orders.1);

@@ -200,7 +200,8 @@ class SlopeMap:
     the y slopes of the full grid, 0 where the host measures nothing. ``host`` names the
     host in the errors. ``reference`` (one per host slope, host units) is what the host's
     sensors read on a flat wavefront, subtracted before the scale (a real system's
-    reference slopes; 0 when not given)."""
+    reference slopes; none when not given, and then neither the conversion here nor the
+    one call reads any)."""
 
     def __init__(
         self,
@@ -233,9 +234,9 @@ class SlopeMap:
         self.length = offset
         """fewha's slope count."""
         self.host = host
-        if reference is None:
-            self.reference = np.zeros(self.destination.size)
-        else:
+        self.reference: Optional[np.ndarray] = None
+        """The host's reference slopes (host units), or None."""
+        if reference is not None:
             self.reference = np.asarray(reference, np.float64).ravel()
             if self.reference.size != self.destination.size:
                 raise ValueError(f"{host}: {self.reference.size} reference slopes for {self.destination.size} slopes")
@@ -250,7 +251,9 @@ class SlopeMap:
                 f"{self.host} gave {slopes.size} slopes, its sensors' valid subapertures make {self.destination.size}"
             )
         out = np.zeros(self.length, np.float32)
-        out[self.destination] = (slopes - self.reference) * self.scale
+        if self.reference is not None:
+            slopes = slopes - self.reference
+        out[self.destination] = slopes * self.scale
         return out
 
     def from_fewha(self, slopes: np.ndarray) -> np.ndarray:
@@ -258,7 +261,8 @@ class SlopeMap:
         slopes = np.asarray(slopes, np.float64).ravel()
         if slopes.size != self.length:
             raise ValueError(f"{self.host}: fewha's slope vector has {slopes.size} values, the sensors make {self.length}")
-        return slopes[self.destination] / self.scale + self.reference
+        host = slopes[self.destination] / self.scale
+        return host if self.reference is None else host + self.reference
 
 
 def bilinear_basis(nodes_m: np.ndarray, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:

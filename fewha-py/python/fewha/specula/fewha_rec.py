@@ -358,12 +358,17 @@ class FewhaRec(BaseModalrec):
     def trigger_code(self):
         start = time.perf_counter()
         if self.slope_map is None:
+            gains = self.gains is None and self.options["slope_gain"] == "measured"
+            reference = self.options["reference_slopes"] == "measured"
+            if gains or (reference and self.flat_slopes is None):
+                measured = self.measure_gains()  # and the flat-wavefront slopes
+                if gains:
+                    self.gains = measured
             if self.gains is None:
-                measured = self.measure_gains()
-                self.gains = measured if self.options["slope_gain"] == "measured" else [1.0] * len(self.sensors)
+                self.gains = [1.0] * len(self.sensors)
             self.scales = [s / g for s, g in zip(self.nominal, self.gains)]
-            reference = self.flat_slopes if self.options["reference_slopes"] == "measured" else None
-            self.slope_map = convert.slope_map(self.orders, self.sizes, self.scales, self.interleave, reference)
+            flat = self.flat_slopes if reference else None
+            self.slope_map = convert.slope_map(self.orders, self.sizes, self.scales, self.interleave, flat)
             self.loop.set_slope_map(self.slope_map)
         commands = self.loop.step_host(convert._host(self.slopes))
         self.modes.value[:] = self.xp.asarray(commands, dtype=self.dtype)

@@ -1,14 +1,16 @@
 //! The `wide` row helpers and the vector Shack-Hartmann kernels equal their scalar
 //! definitions bit for bit (any length, so both the vector body, 8 or 16 lanes as the build
 //! has them, and the scalar tail are covered, and any f32 bit pattern, NaN and infinities
-//! included).
+//! included; a NaN result must be a NaN, of any payload: which operand's payload an add of
+//! two NaNs keeps is the hardware's and the operand order LLVM chose, not the definition's).
 #![allow(clippy::panic, clippy::unwrap_used)]
 
 use fewha_core::internals::simd::{add_scaled, add_weighted_pair, scaled_from_zero};
 use proptest::prelude::*;
 
+/// The bits of each value, every NaN as the one canonical quiet NaN.
 fn bits(v: &[f32]) -> Vec<u32> {
-    v.iter().map(|x| x.to_bits()).collect()
+    v.iter().map(|x| if x.is_nan() { f32::NAN.to_bits() } else { x.to_bits() }).collect()
 }
 
 fn vectors(n: usize) -> impl Strategy<Value = (Vec<f32>, Vec<f32>, Vec<f32>)> {

@@ -269,6 +269,24 @@ fn malformed_toml_has_a_line_number() {
     assert!(e.contains("column"), "{e}");
 }
 
+/// Every TOML error is one line, `TOML parse error at line L, column C: MESSAGE` (the CLI's
+/// errors are `fewha: PATH: MESSAGE`, one line): an empty file, a syntax error after a
+/// multi-byte character, and a schema error.
+#[test]
+fn toml_errors_are_one_line_with_the_position() {
+    for (text, expected) in [
+        ("", "TOML parse error at line 1, column 1: missing field `telescope`"),
+        ("\n\n", "TOML parse error at line 1, column 1: missing field `telescope`"),
+        ("a = 1\nb = \"\u{e9}\u{e9}\" = 2\n", "TOML parse error at line 2, column 10: "),
+    ] {
+        let e = toml_error(text);
+        assert!(e.starts_with(expected), "{e:?}");
+        assert_eq!(e.lines().count(), 1, "{e:?}");
+    }
+    let e = toml_error(&ltao_text().replacen("gain = 0.5\n", "gain = \"high\"\n", 1));
+    assert_eq!(e.lines().count(), 1, "{e:?}");
+}
+
 #[test]
 fn missing_field_is_named() {
     let e = toml_error(&ltao_text().replacen("gain = 0.5\n", "", 1));

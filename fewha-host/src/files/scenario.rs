@@ -89,7 +89,7 @@ pub fn from_toml(text: &str) -> Result<Scenario, FileError> {
 /// reconstructor's structure and the seed's sign only): for round trips of any value, and for callers that check
 /// with [`crate::sim::check::check`] themselves.
 pub fn parse(text: &str) -> Result<Scenario, FileError> {
-    let document: Document = toml::from_str(text).map_err(|e| FileError::new(Problem::Toml(e.to_string())))?;
+    let document: Document = toml::from_str(text).map_err(|e| FileError::new(Problem::Toml(one_line(text, &e))))?;
     // The seed is a TOML integer read to the u64 of the same bits (`TomlInteger`): one beyond
     // i64::MAX was negative in the file, and is refused as the file wrote it.
     let seed = document.simulation.seed;
@@ -98,6 +98,24 @@ pub fn parse(text: &str) -> Result<Scenario, FileError> {
         return Err(FileError::new(Problem::Structure(message)));
     }
     document.into_scenario().map_err(|m| FileError::new(Problem::Structure(m)))
+}
+
+/// A TOML error as one line, `line L, column C: MESSAGE` (the parser's own display is a
+/// multi-line snippet with a caret; the CLI's errors are one line each, `fewha: PATH: MESSAGE`).
+/// The message's own line breaks become `; `.
+fn one_line(text: &str, error: &toml::de::Error) -> String {
+    let message = error.message().lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join("; ");
+    match error.span() {
+        Some(span) => {
+            // The span is a byte offset; a start inside a UTF-8 sequence counts from its char.
+            let start = (0..=span.start.min(text.len())).rev().find(|&i| text.is_char_boundary(i)).unwrap_or(0);
+            let before = &text[..start];
+            let line = before.matches('\n').count() + 1;
+            let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+            format!("TOML parse error at line {line}, column {column}: {message}")
+        }
+        None => format!("TOML parse error: {message}"),
+    }
 }
 
 /// Reads a scenario from a table of values (what TOML text parses to; the Python package's

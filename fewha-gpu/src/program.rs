@@ -295,7 +295,14 @@ pub fn step(cfg: &Config, up: &Upload) -> Vec<Dispatch> {
             b.remove_piston(work.fit + cfg.command_offset(m), piston::mirror_region(cfg, m));
         }
     }
-    b.vector(ext.commands, |n| call::commit(CommitArgs { n, fit, a0, a1 }));
+    // Commit a good frame: the history one step older, oldest first (a commit whose `fit` is
+    // its `a0` copies a0 into a1 alone), then a^(-1) = a^(0), a^(0) = fit.
+    let slot = |k: usize| u(state.history + k * cfg.command_len());
+    for k in (1..state.history_len).rev() {
+        b.vector(ext.commands, |n| call::commit(CommitArgs { n, fit: slot(k - 1), a0: slot(k - 1), a1: slot(k) }));
+    }
+    let newest = if state.history_len == 0 { a0 } else { slot(0) };
+    b.vector(ext.commands, |n| call::commit(CommitArgs { n, fit, a0, a1: newest }));
     b.vector(n, |n| call::reset_warm_start(ResetArgs { n, c: u(state.c), r: u(state.r), b: u(state.b) }));
     if let Some(fit) = &up.fit {
         let x = u(fit.x);

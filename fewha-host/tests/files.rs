@@ -292,7 +292,7 @@ fn missing_field_is_named() {
     let e = toml_error(&ltao_text().replacen("gain = 0.5\n", "", 1));
     assert!(e.contains("missing field") && e.contains("gain"), "{e}");
     let e = toml_error(&ltao_text().replacen(
-        "[control]\nloop = \"closed\"\ngain = 0.5\nremove_piston = true\nleak = 0.0\n",
+        "[control]\nloop = \"closed\"\ngain = 0.5\nremove_piston = true\nleak = 0.0\ndelay = 2\n",
         "",
         1,
     ));

@@ -318,13 +318,13 @@ fn tip_tilt_split_of_a_residual() {
 }
 
 /// One frozen-flow layer on the ground seen by one on-axis sensor: the science's latency of
-/// one step costs what the servo-lag law says. Open loop at gain 1, noiseless and converged,
-/// the commands of step t are the reconstruction of the atmosphere at t; with the latency
-/// they correct the atmosphere at t + 1, shifted by `v / f` along the wind. The variance that
-/// adds is the structure function at that shift, `(tau / tau0)^(5/3) = 6.88 (v tau / r0)^(5/3)`
-/// for Kolmogorov, here von Karman's with the outer scale (`sim::von_karman`) less the
-/// variance of the difference's mean over the pupil (the residual is piston-removed), within
-/// 20 %.
+/// one step (the two-step delay), and of two (a loop delay of 3), costs what the servo-lag
+/// law says. Open loop at gain 1, noiseless and converged, the commands of step t are the
+/// reconstruction of the atmosphere at t; with the latency they correct the atmosphere at
+/// t + delay - 1, shifted by `(delay - 1) v / f` along the wind. The variance that adds is
+/// the structure function at that shift, `(tau / tau0)^(5/3) = 6.88 (v tau / r0)^(5/3)` for
+/// Kolmogorov, here von Karman's with the outer scale (`sim::von_karman`) less the variance
+/// of the difference's mean over the pupil (the residual is piston-removed), within 20 %.
 #[test]
 fn the_latency_of_one_step_costs_the_servo_lag_law_on_a_frozen_layer() {
     use fewha_host::files::scenario::from_toml;
@@ -395,22 +395,41 @@ wind_speed = {wind}
 wind_direction_deg = 0.0
 "#
     );
-    let s = from_toml(&toml).expect("the frozen-layer scenario");
+    let mut s = from_toml(&toml).expect("the frozen-layer scenario");
     let open = Effects { controller: false, iteration_limit: false, ..Effects::ALL };
-    let with = run_variant(&s, &mut Quiet, None, open).expect("run with the latency");
     let without = run_variant(&s, &mut Quiet, None, Effects { latency: false, ..open }).expect("run without");
-    let nm2_per_rad2 = (500.0 / (2.0 * std::f64::consts::PI)).powi(2);
-    let shift = wind / rate;
-    let law = (structure_function(shift, r0, l0) - piston_of_difference(shift, r0, l0, 8.0, 0.14)) * nm2_per_rad2;
-    let measured = with.probes[0].rms().powi(2) - without.probes[0].rms().powi(2);
-    println!(
-        "latency of one step: {:.1} nm RMS against the law's {:.1} nm ({:.1} nm with, {:.1} nm without)",
-        measured.max(0.0).sqrt(),
-        law.sqrt(),
-        with.probes[0].rms(),
-        without.probes[0].rms()
-    );
-    assert!((measured / law - 1.0).abs() < 0.2, "measured {measured:.0} nm^2, law {law:.0} nm^2");
+    for delay in [2, 3] {
+        s.reconstructor.control.delay = delay;
+        let with = run_variant(&s, &mut Quiet, None, open).expect("run with the latency");
+        let nm2_per_rad2 = (500.0 / (2.0 * std::f64::consts::PI)).powi(2);
+        let shift = f64::from(delay - 1) * wind / rate;
+        let law = (structure_function(shift, r0, l0) - piston_of_difference(shift, r0, l0, 8.0, 0.14)) * nm2_per_rad2;
+        let measured = with.probes[0].rms().powi(2) - without.probes[0].rms().powi(2);
+        println!(
+            "delay {delay}, latency of {} step(s): {:.1} nm RMS against the law's {:.1} nm ({:.1} nm with, {:.1} nm without)",
+            delay - 1,
+            measured.max(0.0).sqrt(),
+            law.sqrt(),
+            with.probes[0].rms(),
+            without.probes[0].rms()
+        );
+        assert!((measured / law - 1.0).abs() < 0.2, "delay {delay}: measured {measured:.0} nm^2, law {law:.0} nm^2");
+    }
+    // The closed loop at gain 0.5 through the pseudo-open-loop slopes of the commands the
+    // sensors saw, at a tenth of the wind: stable with each delay, and each frame of delay
+    // costs.
+    s.reconstructor.control = fewha_core::Control::closed(0.5);
+    s.simulation.atmosphere.layers[0].wind_speed = wind / 10.0;
+    let mut residuals = Vec::new();
+    for delay in [1, 2, 3] {
+        s.reconstructor.control.delay = delay;
+        let closed = run_variant(&s, &mut Quiet, None, Effects::ALL).expect("closed loop");
+        let (rms, open) = (closed.probes[0].rms(), closed.probes[0].open_rms());
+        println!("closed loop, delay {delay}: {rms:.1} nm of {open:.1} nm");
+        assert!(rms.is_finite() && rms < 0.5 * open, "delay {delay}: {rms} of {open}");
+        residuals.push(rms);
+    }
+    assert!(residuals.windows(2).all(|w| w[0] < w[1]), "{residuals:?}");
 }
 
 /// The variance (rad^2) of the mean over an annular pupil of `phi(x) - phi(x - shift)` for a

@@ -1,6 +1,7 @@
 //! The reconstruction loop of Algorithm 1: the closed- and open-loop control laws with the
-//! two-step delay, the pseudo-open-loop slopes through a^(-1), and the fitting geometry of
-//! MCAO, LTAO and MOAO.
+//! two-step delay and with delays of 1 and 3 frames, the pseudo-open-loop slopes through
+//! the commands the slopes were measured through (a^(-1) with the two-step delay), the
+//! command history, and the fitting geometry of MCAO, LTAO and MOAO.
 
 use fewha_core::config::Dm;
 use fewha_core::internals::solver::system::fitting;
@@ -35,7 +36,9 @@ fn check_control_law(preset: Preset) {
     for step in 0..6 {
         let s: Vec<f32> = rng.vector(cfg.slope_len()).iter().map(|v| v * 5.0).collect();
         let a0 = r.state().commands().to_vec();
-        let am1 = r.state().previous_commands().to_vec();
+        let am1 = r.state().measured_commands().to_vec();
+        let history = r.state().previous_commands().to_vec();
+        assert_eq!(history.len(), (control.delay as usize - 1) * a0.len());
         let status = r.step(&Serial, &s).expect("step");
         assert!(!status.is_bad());
         let tilde = fitted(r.plan(), r.state().coefficients());
@@ -49,7 +52,12 @@ fn check_control_law(preset: Preset) {
             })
             .collect();
         let commands = r.state().commands();
-        assert_eq!(r.state().previous_commands(), &a0[..], "a^(-1) must become a^(0)");
+        // The history one step older: a^(-1) = a^(0), a^(-k) = a^(-k+1).
+        let older: Vec<f32> = a0.iter().chain(&history).copied().take(history.len()).collect();
+        assert_eq!(r.state().previous_commands(), &older[..], "a^(-1) must become a^(0)");
+        if control.delay == 1 {
+            assert_eq!(r.state().measured_commands(), commands, "a delay of 1 measures through a^(0)");
+        }
         if !control.remove_piston {
             for i in 0..a0.len() {
                 assert_eq!(commands[i].to_bits(), law[i].to_bits(), "step {step}, command {i}");
@@ -86,6 +94,30 @@ fn closed_loop_control_law_with_two_step_delay() {
     }
 }
 
+/// The law with the slopes measured through a^(0) (a delay of 1) and a^(-2) (3 frames), and
+/// the history of 7 (the longest).
+#[test]
+fn closed_loop_control_law_with_other_delays() {
+    for delay in [1, 3, Control::MAX_DELAY] {
+        for preset in [small_mcao(), small_ltao()] {
+            let mut delayed = preset;
+            delayed.control = delayed.control.with_delay(delay).with_piston_removal(delay != 3);
+            check_control_law(delayed);
+        }
+    }
+}
+
+#[test]
+fn a_delay_out_of_range_is_refused_with_the_field() {
+    for delay in [0, Control::MAX_DELAY + 1, u32::MAX] {
+        let mut preset = small_ltao();
+        preset.control = preset.control.with_delay(delay);
+        let e = Storage::new(&preset.config()).err().map(|e| e.to_string()).unwrap_or_default()
+            + &preset.config().validate().err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(e.contains("control.delay"), "delay {delay}: {e}");
+    }
+}
+
 #[test]
 fn open_loop_control_law() {
     for mut preset in [small_mcao(), small_ltao(), small_moao()] {
@@ -106,31 +138,48 @@ fn partial_depth_layers_lose_the_mean_of_their_approximation_block() {
 
 #[test]
 fn pseudo_open_loop_slopes_use_the_commands_of_two_steps_before() {
+    pseudo_open_loop_slopes_use_the_measured_commands(Control::TWO_STEP_DELAY);
+}
+
+#[test]
+fn pseudo_open_loop_slopes_use_the_commands_of_delay_steps_before() {
+    for delay in [1, 3, 4] {
+        pseudo_open_loop_slopes_use_the_measured_commands(delay);
+    }
+}
+
+/// The closed-loop right-hand side of each step is that of the slopes plus the mirrors'
+/// slopes of the commands `delay` steps before.
+fn pseudo_open_loop_slopes_use_the_measured_commands(delay: u32) {
     // Mirrors whose actuator grids are the layer grids without their border points: then the
     // mirror surface of commands a (bilinear, zero one pitch beyond the edge actuators) is
     // the layer phi = a embedded in a zero border, and the closed-loop right-hand side must
-    // be b(s + A phi(a^(-1))).
+    // be b(s + A phi(a^(1 - delay))).
     let mut preset = small_mcao();
+    preset.control = preset.control.with_delay(delay);
     preset.dms = preset.layers.iter().map(|l| Dm::new(l.height, l.size - 2, l.spacing)).collect();
     let mut storage = Storage::new(&preset.config()).expect("layout");
     let mut r = storage.build(preset.config()).expect("plan");
     let cfg = preset.config();
     let mut rng = Rng(4);
-    for step in 0..4 {
+    // The commands of every step, newest last, so that the measured ones are known here.
+    let mut produced = vec![vec![0.0f32; cfg.command_len()]; delay as usize];
+    for step in 0..6 {
         let s: Vec<f32> = rng.vector(cfg.slope_len()).iter().map(|v| v * 5.0).collect();
-        let am1 = r.state().commands().to_vec(); // becomes a^(-1) of the next step
+        let measured = produced[produced.len() - delay as usize].clone();
+        assert_eq!(r.state().measured_commands(), &measured[..], "step {step}");
         let mut through_mirrors = vec![0.0f32; cfg.coefficient_len()];
         for (l, layer) in cfg.layers.iter().enumerate() {
             let (n, na) = (layer.size as usize, layer.size as usize - 2);
             let (o, om) = (cfg.coefficient_offset(l), cfg.command_offset(l));
             for i in 0..na {
                 for j in 0..na {
-                    through_mirrors[o + (i + 1) * n + j + 1] = r.state().previous_commands()[om + i * na + j];
+                    through_mirrors[o + (i + 1) * n + j + 1] = measured[om + i * na + j];
                 }
             }
         }
-        if step >= 2 {
-            assert!(through_mirrors.iter().any(|v| *v != 0.0), "a^(-1) must be non-zero from step 2 on");
+        if step >= delay as usize {
+            assert!(through_mirrors.iter().any(|v| *v != 0.0), "a^(1 - delay) must be non-zero from step {delay} on");
         }
         r.step(&Serial, &s).expect("step");
         // Slopes of the layers phi = a^(-1) used in this step, by the layer operators.
@@ -152,9 +201,9 @@ fn pseudo_open_loop_slopes_use_the_commands_of_two_steps_before() {
         }
         let expected = widen(&rhs_matrix_free(r.plan(), &pol));
         let e = relative_error(&widen(r.state().rhs()), &expected);
-        println!("step {step}: closed-loop b vs b(s + A a^(-1)): relative difference {e:.2e}");
+        println!("delay {delay}, step {step}: closed-loop b vs b(s + A a^(1 - delay)): relative difference {e:.2e}");
         assert!(e < 1e-5, "step {step}: {e}");
-        assert_eq!(r.state().previous_commands(), &am1[..]);
+        produced.push(r.state().commands().to_vec());
     }
 }
 

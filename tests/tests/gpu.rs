@@ -36,6 +36,12 @@ fn every_mode_and_loop_matches_the_core_step_by_step() {
     let mut open = small_mcao();
     open.control = fewha_core::Control::open(0.5);
     let ltao = scenario("ltao-small").expect("preset").reconstructor;
+    let mut delayed = small_mcao();
+    delayed.control = delayed.control.with_delay(3);
+    let mut immediate = small_ltao();
+    immediate.control = immediate.control.with_delay(1);
+    let mut fit_delayed = small_fit(4);
+    fit_delayed.control = fit_delayed.control.with_delay(4);
     for (name, preset) in [
         ("small_mcao", small_mcao()),
         ("small_ltao", small_ltao()),
@@ -46,6 +52,9 @@ fn every_mode_and_loop_matches_the_core_step_by_step() {
         ("elongated-projected", small_mcao_elongated_projected()),
         ("L > M fit", small_fit(4)),
         ("L > M fit, converging", small_fit(60)),
+        ("delay 3", delayed),
+        ("delay 1", immediate),
+        ("L > M fit, delay 4", fit_delayed),
     ] {
         let mut rng = Rng(7);
         let n = preset.config().slope_len();
@@ -58,7 +67,16 @@ fn every_mode_and_loop_matches_the_core_step_by_step() {
 #[test]
 fn bad_frames_behave_as_on_the_cpu() {
     let Some(_) = gpu_or_skip() else { return };
-    let preset = small_mcao();
+    for delay in [2, 3] {
+        let mut preset = small_mcao();
+        preset.control = preset.control.with_delay(delay);
+        bad_frames_of(&preset);
+    }
+}
+
+/// A NaN frame and a breakdown frame among good ones: the same verdicts, commands and state
+/// (the command history included) as the CPU's.
+fn bad_frames_of(preset: &fewha_host::presets::Preset) {
     let n = preset.config().slope_len();
     let mut rng = Rng(11);
     let mut frames: Vec<Vec<f32>> = (0..10).map(|_| rng.vector(n).iter().map(|v| 20.0 * v).collect()).collect();
@@ -66,8 +84,8 @@ fn bad_frames_behave_as_on_the_cpu() {
     // the PCG's scalars overflow (a breakdown on the device), then good frames again.
     frames[3][20] = f32::NAN; // the subaperture at (2, 4) of the first LGS, inside the pupil
     frames[5].iter_mut().for_each(|s| *s *= 1e36);
-    let run = compare(&preset, &frames).expect("the GPU runs");
-    println!("bad frames: {} ({:?})", run.summary, run.frames);
+    let run = compare(preset, &frames).expect("the GPU runs");
+    println!("bad frames, delay {}: {} ({:?})", preset.control.delay, run.summary, run.frames);
     assert!(matches!(run.frames[3], Frame::Bad(BadFrame::NonFiniteSlope { wfs: 0, index: 20 })), "{:?}", run.frames[3]);
     assert!(matches!(run.frames[5], Frame::Bad(_)), "{:?}", run.frames[5]);
     assert!(run.frames.iter().filter(|f| **f == Frame::Good).count() == 8);

@@ -425,17 +425,40 @@ pub struct Control {
     /// Leak of the integrator in [0, 1): the new commands start from `(1 - leak) a^(0)`, which
     /// bounds every mode the loop does not drive, seen or not. 0 (no leak) by default.
     pub leak: f32,
+    /// The loop's delay in frames, 1 to [`Control::MAX_DELAY`]: the slopes given to a step
+    /// were measured through the commands that the step `delay` steps before produced (2 by
+    /// default, fewha's two-step delay: the slopes of step t see the commands of step t - 2,
+    /// a frame of integration and a frame of read-out and computation). The closed loop's
+    /// pseudo-open-loop slopes and its integrator use those commands, a^(1 - delay); the
+    /// state keeps the `delay - 1` before a^(0) (docs/design.md §3.10).
+    pub delay: u32,
 }
 
 impl Control {
-    /// Closed loop with the given gain, piston removal on, no leak.
+    /// The longest loop delay, frames.
+    pub const MAX_DELAY: u32 = 8;
+
+    /// The default loop delay, frames: the slopes of step t see the commands of step t - 2.
+    pub const TWO_STEP_DELAY: u32 = 2;
+
+    /// Closed loop with the given gain, piston removal on, no leak, the two-step delay.
     pub const fn closed(gain: f32) -> Self {
-        Self { loop_mode: LoopMode::Closed, gain, remove_piston: true, leak: 0.0 }
+        Self { loop_mode: LoopMode::Closed, gain, remove_piston: true, leak: 0.0, delay: Self::TWO_STEP_DELAY }
     }
 
-    /// Open loop with the given gain, piston removal on, no leak.
+    /// Open loop with the given gain, piston removal on, no leak, the two-step delay.
     pub const fn open(gain: f32) -> Self {
-        Self { loop_mode: LoopMode::Open, gain, remove_piston: true, leak: 0.0 }
+        Self { loop_mode: LoopMode::Open, gain, remove_piston: true, leak: 0.0, delay: Self::TWO_STEP_DELAY }
+    }
+
+    /// This law with the given loop delay, frames.
+    pub const fn with_delay(self, delay: u32) -> Self {
+        Self { delay, ..self }
+    }
+
+    /// How many earlier command vectors the state keeps: `delay - 1` (0 for an invalid 0).
+    pub const fn history_len(&self) -> usize {
+        self.delay.saturating_sub(1) as usize
     }
 
     /// This law with the piston removal on or off.

@@ -2,7 +2,9 @@
 //! the first [`Error`] found, naming the field. Geometric footprint checks need the
 //! interpolation tables and are done by the plan.
 
-use super::{Config, GuideStar, Levels, Mode, Regularization, MAX_DMS, MAX_FIT_DIRECTIONS, MAX_LAYERS, MAX_WFS};
+use super::{
+    Config, Control, GuideStar, Levels, Mode, Regularization, MAX_DMS, MAX_FIT_DIRECTIONS, MAX_LAYERS, MAX_WFS,
+};
 use crate::error::{Error, Field};
 
 /// Largest grid side accepted anywhere (keeps every index and length far from overflow).
@@ -347,6 +349,9 @@ impl Config<'_> {
         let leak = self.control.leak;
         if !(leak.is_finite() && (0.0..1.0).contains(&leak)) {
             return Err(Error::invalid(Field::of("control", "leak"), "must be finite, in [0, 1)"));
+        }
+        if !(1..=Control::MAX_DELAY).contains(&self.control.delay) {
+            return Err(Error::invalid(Field::of("control", "delay"), "must be in [1, 8] frames"));
         }
         Ok(())
     }

@@ -80,7 +80,7 @@ impl Cursor {
 crate::regions! {
     /// The carried state: what one step leaves for the next (the regions of
     /// [`Layout::state`]).
-    pub struct StateRegions => StateWork<f32>, "state", (coefficients: usize, commands: usize, least_squares: usize) {
+    pub struct StateRegions => StateWork<f32>, "state", (coefficients: usize, commands: usize, history: usize, least_squares: usize) {
         /// Wavelet coefficients c of the latest solve.
         coefficients = coefficients,
         /// Carried PCG residual r = b - M c.
@@ -89,8 +89,9 @@ crate::regions! {
         rhs = coefficients,
         /// Current DM commands a^(0) (the latest output).
         commands = commands,
-        /// Previous DM commands a^(-1).
-        previous_commands = commands,
+        /// The earlier DM commands a^(-1), ..., a^(1 - delay), newest first (`delay - 1`
+        /// command vectors: a^(-1) alone with the two-step delay, none with a delay of 1).
+        previous_commands = history,
         /// The previous step's least-squares fitted commands, the CG's warm start (empty
         /// unless `Mode::McaoFit`).
         least_squares_commands = least_squares,
@@ -137,7 +138,8 @@ impl Layout {
         let commands = cfg.command_len();
         let least_squares = if cfg.fit_directions().is_empty() { 0 } else { commands };
         let mut s = Cursor::at(0);
-        let state = StateRegions::take(&mut s, coefficients, commands, least_squares);
+        let history = cfg.control.history_len().saturating_mul(commands);
+        let state = StateRegions::take(&mut s, coefficients, commands, history, least_squares);
         let Some(state_len) = s.len() else {
             return Err(too_large("state"));
         };

@@ -4,7 +4,7 @@
 //! A host compares it with its own interaction matrix (the sign, the axes, the gain of its
 //! sensor model); one column per actuator is fewha's interaction matrix.
 
-use crate::error::Error;
+use crate::error::{Error, Field};
 use crate::plan::Plan;
 
 impl Plan<'_> {
@@ -27,16 +27,45 @@ impl Plan<'_> {
         Error::check_len("commands", cfg.command_len(), commands.len())?;
         Error::check_len("slopes", cfg.slope_len(), slopes.len())?;
         Error::check_len("scratch", self.mirror_slopes_scratch_len(), scratch.len())?;
-        let operators = self.operators();
-        for (g, wfs) in cfg.wfs.iter().enumerate() {
-            let wavefront = &mut scratch[..wfs.nodes() * wfs.nodes()];
-            for (m, dm) in cfg.dms.iter().enumerate() {
-                let a = &commands[cfg.command_offset(m)..cfg.command_offset(m) + dm.len()];
-                operators.mirror_propagation(g, m).apply(a, wavefront, m > 0);
-            }
+        for g in 0..cfg.wfs.len() {
             let offset = cfg.slope_offset(g);
-            operators.shack_hartmann(g).apply(wavefront, &mut slopes[offset..offset + wfs.slope_len()]);
+            self.sensor_mirror_slopes(g, commands, &mut slopes[offset..offset + cfg.wfs[g].slope_len()], scratch)?;
         }
+        Ok(())
+    }
+
+    /// [`Plan::mirror_slopes`] of sensor `g` alone: its `slopes` (of
+    /// [`crate::config::Wfs::slope_len`] elements) for `commands`, with `scratch` of at least
+    /// its node grid ([`Plan::mirror_slopes_scratch_len`] is enough).
+    ///
+    /// # Errors
+    ///
+    /// [`Error::InvalidParameter`] for a sensor index out of range; [`Error::BufferLength`]
+    /// for commands, slopes or scratch of the wrong length; nothing is written then.
+    pub fn sensor_mirror_slopes(
+        &self,
+        g: usize,
+        commands: &[f32],
+        slopes: &mut [f32],
+        scratch: &mut [f32],
+    ) -> Result<(), Error> {
+        let cfg = self.config();
+        let Some(wfs) = cfg.wfs.get(g) else {
+            return Err(Error::invalid(Field::of("mirror_slopes", "wfs"), "no such sensor"));
+        };
+        Error::check_len("commands", cfg.command_len(), commands.len())?;
+        Error::check_len("slopes", wfs.slope_len(), slopes.len())?;
+        let nodes = wfs.nodes() * wfs.nodes();
+        if scratch.len() < nodes {
+            return Err(Error::BufferLength { buffer: "scratch", expected: nodes, found: scratch.len() });
+        }
+        let operators = self.operators();
+        let wavefront = &mut scratch[..nodes];
+        for (m, dm) in cfg.dms.iter().enumerate() {
+            let a = &commands[cfg.command_offset(m)..cfg.command_offset(m) + dm.len()];
+            operators.mirror_propagation(g, m).apply(a, wavefront, m > 0);
+        }
+        operators.shack_hartmann(g).apply(wavefront, slopes);
         Ok(())
     }
 }

@@ -43,7 +43,7 @@ impl Plan<'_> {
 
     /// The right-hand side `b = W A^T C^-1 s~` that the next [`Plan::step`] on `state` forms
     /// from `slopes` (`s~` = the slopes in open loop, the pseudo-open-loop slopes
-    /// `s + Gamma P^DM a^(-1)` with the state's previous commands in closed loop), written
+    /// `s + Gamma P^DM a^(1 - delay)` with [`State::measured_commands`] in closed loop), written
     /// into `b` ([`crate::Config::coefficient_len`] elements) with the step's arithmetic,
     /// using `scratch` (of `layout().scratch_len()` elements; its contents do not matter).
     /// `||b||` scales the step's residual norm into a relative residual. The slopes are not
@@ -72,7 +72,7 @@ impl Plan<'_> {
         }
         let (_, mut ws) = carve(cfg, layout, scratch);
         let commands = match cfg.control.loop_mode {
-            LoopMode::Closed => Some(state.previous_commands()),
+            LoopMode::Closed => Some(state.measured_commands()),
             LoopMode::Open => None,
         };
         right_hand_side(self.operators(), exec, slopes, commands, b, &mut ws);

@@ -47,9 +47,18 @@ impl<'a> State<'a> {
         region(self.buffer, self.regions.commands)
     }
 
-    /// The commands before, a^(-1).
+    /// The earlier commands a^(-1), ..., a^(1 - delay), newest first ([`crate::Control::delay`]
+    /// `- 1` vectors of [`crate::Config::command_len`]: a^(-1) alone with the default
+    /// two-step delay, empty with a delay of 1).
     pub fn previous_commands(&self) -> &[f32] {
         region(self.buffer, self.regions.previous_commands)
+    }
+
+    /// The commands the latest slopes were measured through, a^(1 - delay): the oldest of
+    /// [`Self::previous_commands`], or a^(0) with a delay of 1. The closed loop's
+    /// pseudo-open-loop slopes add the mirrors' slopes of these.
+    pub fn measured_commands(&self) -> &[f32] {
+        measured(self.commands(), self.previous_commands())
     }
 
     /// The wavelet coefficients c of the latest solve.
@@ -78,7 +87,29 @@ impl<'a> State<'a> {
     }
 
     /// The regions, carved.
+    ///
+    /// [`measured`] and [`commit`] read and advance the command history in it.
     pub(crate) fn parts(&mut self) -> StateWork<'_> {
         self.regions.carve(&mut Carver::new(&mut *self.buffer))
     }
+}
+
+/// The commands the slopes were measured through, from a^(0) and the history a^(-1), ...:
+/// the history's oldest vector, or a^(0) when there is none (a delay of 1).
+pub(crate) fn measured<'b>(commands: &'b [f32], history: &'b [f32]) -> &'b [f32] {
+    match history.len().checked_sub(commands.len()) {
+        Some(oldest) if !history.is_empty() => &history[oldest..],
+        _ => commands,
+    }
+}
+
+/// Advances the history by one step before a^(0) is overwritten: a^(-k) = a^(-k+1) for the
+/// older vectors, then a^(-1) = a^(0) (nothing with a delay of 1).
+pub(crate) fn commit(commands: &[f32], history: &mut [f32]) {
+    let n = commands.len();
+    if n == 0 || history.len() < n {
+        return;
+    }
+    history.copy_within(..history.len() - n, n);
+    history[..n].copy_from_slice(commands);
 }

@@ -6,14 +6,16 @@
 //!
 //! 1. reject the frame if a slope of an active subaperture is not finite (inactive ones are
 //!    never read, so a NaN there changes nothing);
-//! 2. closed loop: pseudo-open-loop slopes `s + Gamma P^DM a^(-1)` (two-step delay: the
-//!    slopes were measured through a^(-1));
+//! 2. closed loop: pseudo-open-loop slopes `s + Gamma P^DM a^(m)`, a^(m) = a^(1 - delay) the
+//!    commands the slopes were measured through ([`crate::Control::delay`]; a^(-1) with the
+//!    default two-step delay);
 //! 3. `b = W A^T C^-1 s`; warm restart `r = (b - b_old) + r`, `b_old = b`;
 //! 4. the PCG from the previous c;
 //! 5. fitting `a~ = F W^T c` (for MCAO with L > M, the least-squares fit over the
 //!    optimisation directions, warm-started: [`crate::solver::least_squares`]);
-//! 6. control: closed loop `a^(1) = (1 - leak) a^(0) + gain (a~ - a^(-1))`, open loop
-//!    `a^(1) = (1 - gain)(1 - leak) a^(0) + gain a~`; then `a^(-1) = a^(0)`, `a^(0) = a^(1)`.
+//! 6. control: closed loop `a^(1) = (1 - leak) a^(0) + gain (a~ - a^(m))`, open loop
+//!    `a^(1) = (1 - gain)(1 - leak) a^(0) + gain a~`; then the history moves one step
+//!    (`a^(-k) = a^(-k+1)`, `a^(-1) = a^(0)`) and `a^(0) = a^(1)`.
 //!
 //! With [`crate::Control::remove_piston`] (the default) the PCG's search directions carry no
 //! layer piston and each mirror's mean leaves a^(1) after step 6 ([`crate::solver::piston`]): no sensor
@@ -26,7 +28,7 @@
 //! command resets the warm start (c = r = b_old = 0, a consistent state: r = b - M c for
 //! b = 0) so that the next good frame starts cold; the commands hold.
 
-use super::state::State;
+use super::state::{commit, measured, State};
 use super::status::{BadFrame, Frame, StepOptions, StepStatus};
 use crate::config::{LoopMode, Mode};
 use crate::error::{Error, Field};
@@ -136,7 +138,7 @@ impl Plan<'_> {
         let (mut pcg, mut ws) = carve(cfg, layout, scratch);
         let s = state.parts();
         let commands = match cfg.control.loop_mode {
-            LoopMode::Closed => Some(&*s.previous_commands),
+            LoopMode::Closed => Some(measured(s.commands, s.previous_commands)),
             LoopMode::Open => None,
         };
         right_hand_side(operators, exec, slopes, commands, pcg.z, &mut ws);
@@ -163,10 +165,11 @@ impl Plan<'_> {
         }
         let retain = cfg.control.retain(gain);
         let mut bad_command = None;
+        let through = measured(s.commands, s.previous_commands);
         for (m, dm) in ws.dms.iter_mut().enumerate() {
             let offset = cfg.command_offset(m);
             let current = &s.commands[offset..offset + dm.fitted.len()];
-            let previous = &s.previous_commands[offset..offset + dm.fitted.len()];
+            let previous = &through[offset..offset + dm.fitted.len()];
             for (i, ((new, current), previous)) in dm.fitted.iter_mut().zip(current).zip(previous).enumerate() {
                 *new = match cfg.control.loop_mode {
                     LoopMode::Closed => retain * *current + gain * (*new - *previous),
@@ -187,8 +190,8 @@ impl Plan<'_> {
             }
         }
 
-        // Commit: a^(-1) = a^(0), a^(0) = a^(1).
-        s.previous_commands.copy_from_slice(s.commands);
+        // Commit: the history one step older (a^(-1) = a^(0)), then a^(0) = a^(1).
+        commit(s.commands, s.previous_commands);
         for (m, dm) in ws.dms.iter().enumerate() {
             let offset = cfg.command_offset(m);
             s.commands[offset..offset + dm.fitted.len()].copy_from_slice(dm.fitted);

@@ -53,22 +53,34 @@ pub struct CoreState {
     pub c: usize,
     pub r: usize,
     pub b: usize,
-    /// The commands a^(0) and a^(-1).
+    /// The commands a^(0), and those the slopes were measured through, a^(1 - delay) (the
+    /// history's oldest; a^(0) itself with a delay of 1).
     pub a0: usize,
     pub a1: usize,
+    /// The command history a^(-1), ..., a^(1 - delay), newest first: its start and the
+    /// number of command vectors in it.
+    pub history: usize,
+    pub history_len: usize,
     /// The least-squares fit's commands x (its warm start; `Mode::McaoFit`).
     pub fit_x: usize,
 }
 
 /// The core's state offsets: the one place this crate reads the core's state regions.
 pub fn core_state(layout: &Layout) -> CoreState {
+    let (commands, history) = (layout.state.commands, layout.state.previous_commands);
+    let history_len = history.len.checked_div(commands.len).unwrap_or(0) as usize;
     CoreState {
         len: layout.state_len(),
         c: layout.state.coefficients.start(),
         r: layout.state.residual.start(),
         b: layout.state.rhs.start(),
         a0: layout.state.commands.start(),
-        a1: layout.state.previous_commands.start(),
+        a1: match history_len {
+            0 => commands.start(),
+            n => history.start() + (n - 1) * commands.len as usize,
+        },
+        history: history.start(),
+        history_len,
         fit_x: layout.state.least_squares_commands.start(),
     }
 }

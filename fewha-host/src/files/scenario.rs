@@ -21,7 +21,8 @@
 //!                         #      | "moao" (directions_arcsec = [[x, y], ...])
 //! [solver]                # iterations, alpha_scale or alpha (exactly one), r0 (m at 500 nm),
 //!                         # wavelet = "db1".."db4", levels = "full" | integer
-//! [control]               # loop = "closed" | "open", gain
+//! [control]               # loop = "closed" | "open", gain, remove_piston, leak (optional),
+//!                         #   delay (frames, optional: 2, the two-step delay)
 //! [simulation]            # the simulation's settings: the key table of docs/simulation.md
 //!                         # (optional: a file without it takes the table's defaults)
 //! [simulation.atmosphere] #   (made from their declaration, crate::sim::settings)
@@ -495,6 +496,13 @@ struct ControlDoc {
     /// The integrator's leak in [0, 1) (0 when absent).
     #[serde(default)]
     leak: f32,
+    /// The loop's delay in frames, 1 to 8 (2, the two-step delay, when absent).
+    #[serde(default = "delay_default")]
+    delay: u32,
+}
+
+fn delay_default() -> u32 {
+    Control::TWO_STEP_DELAY
 }
 
 fn piston_removal_default() -> bool {
@@ -626,6 +634,7 @@ impl Document {
                 gain: p.control.gain,
                 remove_piston: p.control.remove_piston,
                 leak: p.control.leak,
+                delay: p.control.delay,
             },
             simulation: s.simulation.clone(),
         }
@@ -753,6 +762,7 @@ impl Document {
                 gain: self.control.gain,
                 remove_piston: self.control.remove_piston,
                 leak: self.control.leak,
+                delay: self.control.delay,
             },
             subaperture_masks: None,
             noise_covariances: None,

@@ -60,7 +60,7 @@ pub const SCENARIOS: [(&str, &str); 8] = [
     ("ltao-small", "an 8 m LTAO system (4 LGS, 1 NGS, 3 layers) that runs in seconds"),
     (
         "morfeo",
-        "MORFEO as TIPTOP's MORFEO.ini gives it: 38.5 m at 30 deg, 6 LGS (68 x 68, photon noise) at 45\", 3 NGS, 3 Gaussian mirrors, 10 layers (2-step delay, NGS at 500 Hz)",
+        "MORFEO as TIPTOP's MORFEO.ini gives it: 38.5 m at 30 deg, 6 LGS (68 x 68, photon noise) at 45\", 3 NGS, 3 Gaussian mirrors, 10 layers, 500 Hz with 3 frames of delay, NGS at 250 Hz",
     ),
 ];
 

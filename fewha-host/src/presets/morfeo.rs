@@ -22,12 +22,12 @@
 //!   1.4 m, Gaussian influence of coupling 0.2 on the simulated mirrors;
 //! - 10 reconstructed layers (the profile compressed), the mirrors fitted by least squares
 //!   over TIPTOP's weighted directions (on axis 10, eight at 10" 20 each, eight at 80" 1 each);
-//! - the high-order loop at 500 Hz, gain 0.25.
+//! - the high-order loop at 500 Hz, gain 0.25, 3 frames of delay as TIPTOP counts them
+//!   (`Control::delay`: the sensors see the commands of three steps before); the low-order
+//!   loop's NGS at 250 Hz (frames of two steps) with 2 of their frames of delay (one step
+//!   more than the loop's 3: `sim::low_order`).
 //!
-//! Not modelled yet, and said by the scenario's line: the loop delay is fewha's two steps
-//! (TIPTOP counts 3 frames), the NGS run at the loop's 500 Hz with their 250 Hz photon budget
-//! (their noise is that of a 250 Hz frame), no global focus sensors, no static aberrations,
-//! no wind shake.
+//! Not modelled yet: no global focus sensors, no static aberrations, no wind shake.
 
 use fewha_core::config::{default_nodes_per_subaperture, Basis, Control, Dm, Layer, Solver, Telescope, Wfs};
 
@@ -55,6 +55,13 @@ pub const WIND_DIRECTIONS_DEG: [f64; 35] = [
 pub const NGS: [(f64, f64, f64); 3] = [(66.6, 221.7, 155_400.0), (79.3, 321.2, 894.0), (69.0, 106.6, 4700.0)];
 /// The mirrors: height (m), actuators across, pitch (m).
 pub const MIRRORS: [(f32, u32, f32); 3] = [(600.0, 80, 0.5), (6500.0, 30, 1.4), (17_500.0, 35, 1.4)];
+/// The high-order loop's delay, frames (TIPTOP's `LoopDelaySteps_HO`).
+pub const DELAY: u32 = 3;
+/// The low-order loop: the NGS at 250 Hz, two 500 Hz frames each.
+pub const NGS_FRAME_STEPS: usize = 2;
+/// The low-order loop's delay, TIPTOP's `LoopDelaySteps_LO` of 2 frames of 250 Hz (4 loop
+/// frames), is the loop's 3 and one more step.
+pub const NGS_EXTRA_DELAY: usize = 2 * 2 - DELAY as usize;
 /// The simulated mirrors' Gaussian coupling.
 pub const COUPLING: f64 = 0.2;
 /// The elongated spots: launch 15.2 m from the axis, a 10 km sodium layer, the 2.5" spot.
@@ -170,7 +177,7 @@ fn zenith_scenario() -> Scenario {
         mode: PresetMode::McaoFit(LeastSquaresFit { directions, weights, iterations: 4 }),
         basis: Basis::DEFAULT,
         solver,
-        control: Control::closed(0.25),
+        control: Control::closed(0.25).with_delay(DELAY),
         subaperture_masks: None,
         noise_covariances: None,
     };
@@ -196,6 +203,8 @@ fn zenith_scenario() -> Scenario {
         psf: true,
         elongated_spots: Some(SPOTS),
         mirror_coupling: Some(COUPLING),
+        ngs_frame_steps: NGS_FRAME_STEPS,
+        ngs_extra_delay_steps: NGS_EXTRA_DELAY,
         ..Simulation::default()
     };
     Scenario { reconstructor, simulation }
@@ -237,5 +246,7 @@ mod tests {
         assert_eq!(fit.weights.iter().sum::<f32>(), 10.0 + 8.0 * 20.0 + 8.0);
         assert_eq!(s.simulation.atmosphere.layers.len(), 35);
         assert_eq!(s.simulation.mirror_coupling, Some(0.2));
+        assert_eq!(p.control.delay, 3);
+        assert_eq!((s.simulation.ngs_frame_steps, s.simulation.ngs_extra_delay_steps), (2, 1));
     }
 }

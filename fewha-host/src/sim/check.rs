@@ -119,6 +119,8 @@ pub const ALPHA: Bounds = Bounds::closed(1e-12, 1e12, "");
 pub const FIT_WEIGHT: Bounds = Bounds::closed(0.0, 1e6, "");
 /// Integrator gain.
 pub const GAIN: Bounds = Bounds::above(0.0, 1.0, "");
+/// The loop's delay, frames.
+pub const DELAY: RangeInclusive<u32> = 1..=fewha_core::Control::MAX_DELAY;
 /// Integrator leak.
 pub const LEAK: Bounds = Bounds::below(0.0, 1.0, "");
 /// Evaluation wavelength, um: from the near UV (0.3 um) to the M band (5 um).
@@ -161,6 +163,10 @@ pub const FIT_ITERATIONS: RangeInclusive<u32> = 1..=200;
 pub const PUPIL_SAMPLES: RangeInclusive<usize> = 8..=4096;
 /// Sensor samples per subaperture side accepted.
 pub const WFS_OVERSAMPLING: RangeInclusive<usize> = 1..=64;
+/// The natural sensors' frame, loop frames.
+pub const NGS_FRAME_STEPS: RangeInclusive<usize> = 1..=100;
+/// The natural sensors' extra delay, loop frames.
+pub const NGS_EXTRA_DELAY_STEPS: RangeInclusive<usize> = 0..=100;
 /// Longest run accepted, steps.
 pub const MAX_STEPS: usize = 100_000_000;
 /// Seeds a scenario file can hold (a TOML integer, not negative).
@@ -472,7 +478,8 @@ fn check_solver(p: &Preset) -> Result<(), SettingError> {
         }
     }
     bounded32("control.gain", p.control.gain, &GAIN)?;
-    bounded32("control.leak", p.control.leak, &LEAK)
+    bounded32("control.leak", p.control.leak, &LEAK)?;
+    counted("control.delay", p.control.delay, &DELAY)
 }
 
 /// Every laser guide star above every layer and mirror (else the cone would invert).
@@ -689,6 +696,8 @@ fn check_evaluation(sim: &Simulation) -> Result<(), SettingError> {
 fn check_sensors(scenario: &Scenario) -> Result<(), SettingError> {
     let sim = &scenario.simulation;
     counted("simulation.wfs_oversampling", sim.wfs_oversampling, &WFS_OVERSAMPLING)?;
+    counted("simulation.ngs_frame_steps", sim.ngs_frame_steps, &NGS_FRAME_STEPS)?;
+    counted("simulation.ngs_extra_delay_steps", sim.ngs_extra_delay_steps, &NGS_EXTRA_DELAY_STEPS)?;
     bounded64("simulation.lgs_jitter_arcsec", arcsec_from_radians(sim.lgs_jitter), &JITTER)?;
     if let Some(spots) = &sim.elongated_spots {
         let diameter = scenario.reconstructor.telescope.diameter;
@@ -738,6 +747,8 @@ mod tests {
             ("simulation.mirror_stroke_um", Box::new(|s| s.simulation.mirror_stroke = Some(f64::NAN))),
             ("simulation.inter_actuator_stroke_um", Box::new(|s| s.simulation.inter_actuator_stroke = Some(2e-3))),
             ("simulation.wfs_oversampling", Box::new(|s| s.simulation.wfs_oversampling = 0)),
+            ("simulation.ngs_frame_steps", Box::new(|s| s.simulation.ngs_frame_steps = 0)),
+            ("simulation.ngs_extra_delay_steps", Box::new(|s| s.simulation.ngs_extra_delay_steps = 101)),
             (
                 "simulation.atmosphere.layers[1].wind_speed",
                 Box::new(|s| s.simulation.atmosphere.layers[0].wind_speed = f64::NAN),

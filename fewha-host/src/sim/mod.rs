@@ -16,6 +16,7 @@ mod engine;
 pub mod evaluation;
 pub mod fitting;
 pub mod keys;
+pub mod low_order;
 pub mod mirrors;
 pub mod modes;
 pub mod psf;

@@ -10,6 +10,7 @@ use super::atmosphere::{screen_side, wind_velocity, Turbulence, GENERATION_BYTES
 use super::engine::{Engine, EngineTryBuilder};
 use super::evaluation::{self, OrderVariances, ProbeStatistics};
 use super::fitting::MirrorFit;
+use super::low_order::LowOrder;
 use super::mirrors::TrueMirrors;
 use super::modes::{ModalBasis, RADIAL_ORDERS};
 use super::psf::{Psf, PsfSet};
@@ -24,6 +25,7 @@ use fewha_core::{Error, LoopMode, StepOptions};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
+use std::collections::VecDeque;
 use std::time::Instant;
 
 /// What a run measured.
@@ -268,19 +270,21 @@ pub struct Run<'s> {
     sensors: Vec<SensorModel>,
     grid: PupilGrid,
     turbulence: Turbulence,
-    /// The commands applied at this step, and those of the step before (the two-step delay).
+    /// The latest commands.
     current: Vec<f32>,
-    previous: Vec<f32>,
-    /// The simulated mirrors, and their actuators' values for `current` and `previous`.
+    /// The simulated mirrors, and their actuators' values for the latest `delay` commands,
+    /// newest first: the sensors see the oldest, the science the one after it (the loop's
+    /// timing, docs/simulation.md).
     mirrors: TrueMirrors,
-    drive_current: Vec<f32>,
-    drive_previous: Vec<f32>,
+    drives: VecDeque<Vec<f32>>,
     slopes: Vec<f32>,
     /// Each sensor's wavefront on its own grid, and its own random stream.
     waves: Vec<Vec<f32>>,
     rngs: Vec<ChaCha8Rng>,
     /// The fitting run's least-squares fit of the atmosphere (without sensing).
     fit: Option<MirrorFit>,
+    /// The natural sensors' own frame and delay, when they are not the loop's.
+    low_order: Option<LowOrder>,
     sums: Accumulators,
     result: RunResult,
     /// The next step.
@@ -332,6 +336,14 @@ impl<'s> Run<'s> {
         let turbulence = Turbulence::new(&sim.atmosphere, finest, &geometry.radius(), geometry.duration, sim.seed);
         let (n_act, n_slopes) = engine.with_preset(|p| (p.config().command_len(), p.config().slope_len()));
         let alpha = engine.with_reconstructor(|r| r.plan().alpha());
+        let natural: Vec<(usize, usize, usize)> = sensors
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.laser_height.is_none())
+            .map(|(g, s)| (g, engine.with_preset(|p| p.config().slope_offset(g)), s.slope_len()))
+            .collect();
+        let low_order = engine
+            .with_reconstructor(|r| LowOrder::new(r.plan(), &natural, sim.ngs_frame_steps, sim.ngs_extra_delay_steps));
         Ok(Self {
             scenario,
             effects,
@@ -342,14 +354,13 @@ impl<'s> Run<'s> {
             rngs: (0..sensors.len()).map(|g| ChaCha8Rng::seed_from_u64(sim.seed ^ (0x5EED_0000 + g as u64))).collect(),
             sensors,
             fit: (!effects.sensing).then(|| MirrorFit::new(&scenario.reconstructor.dms, &grid, &sim.probes)),
+            low_order,
             sums: Accumulators::new(sim, &grid),
             grid,
             turbulence,
             current: vec![0.0; n_act],
-            previous: vec![0.0; n_act],
             mirrors: TrueMirrors::new(&scenario.reconstructor.dms, sim.mirror_influence()),
-            drive_current: vec![0.0; n_act],
-            drive_previous: vec![0.0; n_act],
+            drives: (0..scenario.reconstructor.control.delay.max(1)).map(|_| vec![0.0; n_act]).collect(),
             slopes: vec![0.0; n_slopes],
             result: RunResult::empty(sim.steps, threads, alpha),
             t: 0,
@@ -400,21 +411,20 @@ impl<'s> Run<'s> {
                 .open_waves(&mut self.sums.open);
         }
         let mut simulated = step_started.elapsed().as_secs_f64() * 1e3;
-        // With the latency, the residual at t is that of the shape applied at t (before this
-        // step's reconstruction); the fitting run fits the atmosphere at t.
-        if evaluated && self.effects.latency {
-            if let Some(fit) = &mut self.fit {
-                self.current = fit.fit(&self.sums.open);
-                self.mirrors.drive(&self.current, &mut self.drive_current);
+        // With the latency, the residual at t is that of the commands of step t - delay + 1
+        // (before this step's reconstruction, unless the delay is 1); without it, this step's
+        // commands correct this step's atmosphere.
+        let science = if self.effects.latency { self.drives.len().checked_sub(2) } else { None };
+        if evaluated {
+            if let Some(index) = science {
+                simulated += self.record(t, dt, index);
             }
-            simulated += self.record(t, dt);
         }
         if self.effects.sensing {
             self.reconstruct()?;
         }
-        // Without the latency, this step's commands correct this step's atmosphere.
-        if evaluated && !self.effects.latency {
-            simulated += self.record(t, dt);
+        if evaluated && science.is_none() {
+            simulated += self.record(t, dt, 0);
         }
         self.result.simulation_ms.push(simulated);
         let rms_now = if evaluated { self.result.rms_series.last().map(|v| v.as_slice()) } else { None };
@@ -443,22 +453,37 @@ impl<'s> Run<'s> {
         }
         // The engine's configuration: a run without the delay reconstructs in open loop.
         let closed = self.engine.borrow_preset().control.loop_mode == LoopMode::Closed;
-        let mirrors = closed.then_some((&self.mirrors, &self.drive_previous[..]));
+        let mirrors = closed.then(|| self.drives.back().map(|oldest| (&self.mirrors, &oldest[..]))).flatten();
         let turbulence = &self.turbulence;
+        let low_order = self.low_order.as_ref();
         self.sensors
             .par_iter()
+            .enumerate()
             .zip(self.waves.par_iter_mut())
             .zip(self.rngs.par_iter_mut())
             .zip(chunks.into_par_iter())
-            .for_each(|(((sensor, wave), rng), out)| {
+            .for_each(|((((g, sensor), wave), rng), out)| {
                 sensor.wavefront(turbulence, mirrors, wave);
                 sensor.slopes(wave, out);
-                sensor.perturb_some(rng, sim.lgs_jitter, sim.noise, applied(sensor), out);
+                // The low-order frames draw their noise once per measurement.
+                if !low_order.is_some_and(|l| l.handles(g)) {
+                    sensor.perturb_some(rng, sim.lgs_jitter, sim.noise, applied(sensor), out);
+                }
             });
+        if let Some(low_order) = &mut self.low_order {
+            let (sensors, rngs, t) = (&self.sensors, &mut self.rngs, self.t);
+            let slopes = &mut self.slopes;
+            self.engine.with_reconstructor(|r| {
+                let measured = closed.then(|| r.state().measured_commands());
+                low_order.step(r.plan(), t, measured, slopes, |g, mean| {
+                    sensors[g].perturb_some(&mut rngs[g], sim.lgs_jitter, sim.noise, applied(&sensors[g]), mean);
+                });
+            });
+        }
     }
 
-    /// The reconstruction of this step's slopes: the commands of the step before move to
-    /// `previous`, the new ones to `current`.
+    /// The reconstruction of this step's slopes: the new commands to `current` and the
+    /// newest of the mirrors' history.
     fn reconstruct(&mut self) -> Result<(), RunError> {
         let (pool, slopes, options) = (&self.pool, &self.slopes, &self.options);
         let started = Instant::now();
@@ -467,24 +492,35 @@ impl<'s> Run<'s> {
         if status.is_bad() {
             self.result.bad_frames += 1;
         }
-        std::mem::swap(&mut self.previous, &mut self.current);
-        std::mem::swap(&mut self.drive_previous, &mut self.drive_current);
         let current = &mut self.current;
         self.engine.with_reconstructor(|r| current.copy_from_slice(r.state().commands()));
-        self.mirrors.drive(&self.current, &mut self.drive_current);
+        self.push_drive();
         let sim = &self.scenario.simulation;
         let nm = |metres: Option<f64>| metres.map(|m| m * 1e9);
         let limits =
             StrokeLimits { peak_to_valley_nm: nm(sim.mirror_stroke), inter_actuator_nm: nm(sim.inter_actuator_stroke) };
-        self.result.stroke.record(self.mirrors.dms(), &self.drive_current, limits);
+        self.result.stroke.record(self.mirrors.dms(), &self.drives[0], limits);
         Ok(())
     }
 
-    /// Evaluates the shape on the mirrors at step `t`; returns the time it took, ms.
-    fn record(&mut self, t: usize, dt: f64) -> f64 {
+    /// The mirrors driven by `current`, as the newest of the history (its oldest dropped).
+    fn push_drive(&mut self) {
+        if let Some(mut oldest) = self.drives.pop_back() {
+            self.mirrors.drive(&self.current, &mut oldest);
+            self.drives.push_front(oldest);
+        }
+    }
+
+    /// Evaluates the shape of the commands `index` steps before the newest at step `t` (the
+    /// fitting run's fit of the atmosphere at t instead); returns the time it took, ms.
+    fn record(&mut self, t: usize, dt: f64, index: usize) -> f64 {
         let started = Instant::now();
+        if let Some(fit) = &mut self.fit {
+            self.current = fit.fit(&self.sums.open);
+            self.mirrors.drive(&self.current, &mut self.drives[index]);
+        }
         Evaluation::at(self.scenario, &self.grid, &self.turbulence, &self.mirrors, t).record(
-            &self.drive_current,
+            &self.drives[index],
             &mut self.sums,
             t as f64 * dt,
             &mut self.result,

@@ -118,6 +118,20 @@ pub struct Simulation {
         skip_serializing_if = "Option::is_none"
     )]
     pub inter_actuator_stroke: Option<f64>,
+    /// The natural guide stars' frame, in loop frames (the low-order loop's rate is the
+    /// loop's divided by it): each natural sensor integrates this many frames, each through
+    /// that frame's mirrors, and its measurement (one noise draw) reaches the reconstructor
+    /// at the end of the last frame plus `ngs_extra_delay_steps`; until the next one the
+    /// reconstructor is given that measurement's pseudo-open-loop slopes again. 1: every
+    /// step, as the lasers.
+    #[serde(default = "one")]
+    pub ngs_frame_steps: usize,
+    /// Steps between the end of a natural sensor's frame and the reconstruction that first
+    /// uses it, beyond the loop's: with the loop's delay of d frames, the low-order loop's
+    /// delay is d + this many loop frames (MORFEO's 2 frames of 250 Hz at a 500 Hz loop of
+    /// delay 3: 1).
+    #[serde(default)]
+    pub ngs_extra_delay_steps: usize,
     /// The zenith angle the scenario is observed at, which its heights and r0 already
     /// include: every height (the true and the reconstructed layers, the laser guide stars'
     /// ranges, the sodium layer's thickness) is a range along the line of sight and every r0
@@ -171,6 +185,8 @@ impl Default for Simulation {
             mirror_coupling: None,
             mirror_stroke: None,
             inter_actuator_stroke: None,
+            ngs_frame_steps: 1,
+            ngs_extra_delay_steps: 0,
             atmosphere: Atmosphere::default(),
         }
     }
@@ -275,6 +291,10 @@ impl SpotElongation {
 /// The MAORY presets' evaluation bands: K first (the headline), then H and J, metres (as
 /// the scenario file's micrometres convert, so that they are written back as 2.2, 1.65, 1.25).
 pub const K_H_J: [f64; 3] = [2.2 / 1e6, 1.65 / 1e6, 1.25 / 1e6];
+
+fn one() -> usize {
+    1
+}
 
 /// Most evaluation wavelengths of a run.
 pub const MAX_WAVELENGTHS: usize = 16;

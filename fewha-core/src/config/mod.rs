@@ -430,7 +430,7 @@ pub struct Control {
     /// default, fewha's two-step delay: the slopes of step t see the commands of step t - 2,
     /// a frame of integration and a frame of read-out and computation). The closed loop's
     /// pseudo-open-loop slopes and its integrator use those commands, a^(1 - delay); the
-    /// state keeps the `delay - 1` before a^(0) (docs/design.md §3.10).
+    /// state keeps the `delay - 1` before a^(0) (docs/design.md §3.8).
     pub delay: u32,
 }
 

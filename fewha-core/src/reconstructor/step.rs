@@ -169,10 +169,10 @@ impl Plan<'_> {
         for (m, dm) in ws.dms.iter_mut().enumerate() {
             let offset = cfg.command_offset(m);
             let current = &s.commands[offset..offset + dm.fitted.len()];
-            let previous = &through[offset..offset + dm.fitted.len()];
-            for (i, ((new, current), previous)) in dm.fitted.iter_mut().zip(current).zip(previous).enumerate() {
+            let seen = &through[offset..offset + dm.fitted.len()];
+            for (i, ((new, current), seen)) in dm.fitted.iter_mut().zip(current).zip(seen).enumerate() {
                 *new = match cfg.control.loop_mode {
-                    LoopMode::Closed => retain * *current + gain * (*new - *previous),
+                    LoopMode::Closed => retain * *current + gain * (*new - *seen),
                     LoopMode::Open => retain * *current + gain * *new,
                 };
                 if !new.is_finite() && bad_command.is_none() {

@@ -17,6 +17,7 @@
 
 use std::collections::VecDeque;
 
+use fewha_core::config::GuideStar;
 use fewha_core::Plan;
 
 /// One natural sensor's place in the slope vector.
@@ -48,14 +49,18 @@ pub struct LowOrder {
 }
 
 impl LowOrder {
-    /// The natural sensors `natural` (index, slope offset, slope length) of `plan`, when
-    /// their frame is longer than a step or their measurements come later: `None` otherwise
-    /// (then they are the lasers' like, every step).
-    pub fn new(plan: &Plan, natural: &[(usize, usize, usize)], frame_steps: usize, extra_delay: usize) -> Option<Self> {
-        if (frame_steps <= 1 && extra_delay == 0) || natural.is_empty() {
+    /// The natural sensors of `plan`, when their frame is longer than a step or their
+    /// measurements come later: `None` otherwise (then they are the lasers' like, every
+    /// step), or when there is none.
+    pub fn new(plan: &Plan, frame_steps: usize, extra_delay: usize) -> Option<Self> {
+        let cfg = plan.config();
+        let sensors: Vec<Natural> = (cfg.wfs.iter().enumerate())
+            .filter(|(_, w)| w.guide_star == GuideStar::Natural)
+            .map(|(g, w)| Natural { g, offset: cfg.slope_offset(g), len: w.slope_len() })
+            .collect();
+        if (frame_steps <= 1 && extra_delay == 0) || sensors.is_empty() {
             return None;
         }
-        let sensors: Vec<Natural> = natural.iter().map(|&(g, offset, len)| Natural { g, offset, len }).collect();
         Some(Self {
             frame_steps: frame_steps.max(1),
             extra_delay,
@@ -154,11 +159,11 @@ mod tests {
         let mut storage = Storage::new(&cfg).expect("layout");
         let r = storage.build(preset.config()).expect("plan");
         let plan = r.plan();
-        let g = cfg.wfs.iter().position(|w| w.guide_star == fewha_core::config::GuideStar::Natural).expect("an NGS");
+        let g = cfg.wfs.iter().position(|w| w.guide_star == GuideStar::Natural).expect("an NGS");
         let (offset, len) = (cfg.slope_offset(g), cfg.wfs[g].slope_len());
-        let mut low = LowOrder::new(plan, &[(g, offset, len)], 2, 1).expect("handled");
+        let mut low = LowOrder::new(plan, 2, 1).expect("handled");
         assert!(low.handles(g) && !low.handles(0));
-        assert!(LowOrder::new(plan, &[(g, offset, len)], 1, 0).is_none());
+        assert!(LowOrder::new(plan, 1, 0).is_none());
         let model_of = |commands: &[f32]| {
             let mut model = vec![0.0; len];
             let mut scratch = vec![0.0; plan.mirror_slopes_scratch_len()];
@@ -198,7 +203,7 @@ mod tests {
             }
         }
         // Open loop: no model slopes, the held mean itself.
-        let mut open = LowOrder::new(plan, &[(g, offset, len)], 2, 0).expect("handled");
+        let mut open = LowOrder::new(plan, 2, 0).expect("handled");
         let mut slopes = vec![0.0f32; cfg.slope_len()];
         for (t, frame) in measured.iter().take(2).enumerate() {
             slopes[offset..offset + len].copy_from_slice(frame);

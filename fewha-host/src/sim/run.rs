@@ -194,9 +194,10 @@ pub struct Effects {
     pub ngs_noise: bool,
     /// The lasers' up-link tip-tilt jitter.
     pub lgs_jitter: bool,
-    /// The science's latency: with it, the residual at step t is that of the commands
-    /// applied at t, reconstructed at t - 1; without it, this step's commands correct this
-    /// step's atmosphere (the sensors and the controller unchanged).
+    /// The science's latency: with it, the residual at step t is that of the commands of
+    /// step t - delay + 1 (`Control::delay`; t - 1 with the two-step delay); without it, this
+    /// step's commands correct this step's atmosphere (the sensors and the controller
+    /// unchanged).
     pub latency: bool,
     /// The controller: the closed loop's pseudo-open-loop integrator at the configured
     /// gain. Without it the sensors see the atmosphere of the step (open loop) and the
@@ -336,14 +337,8 @@ impl<'s> Run<'s> {
         let turbulence = Turbulence::new(&sim.atmosphere, finest, &geometry.radius(), geometry.duration, sim.seed);
         let (n_act, n_slopes) = engine.with_preset(|p| (p.config().command_len(), p.config().slope_len()));
         let alpha = engine.with_reconstructor(|r| r.plan().alpha());
-        let natural: Vec<(usize, usize, usize)> = sensors
-            .iter()
-            .enumerate()
-            .filter(|(_, s)| s.laser_height.is_none())
-            .map(|(g, s)| (g, engine.with_preset(|p| p.config().slope_offset(g)), s.slope_len()))
-            .collect();
-        let low_order = engine
-            .with_reconstructor(|r| LowOrder::new(r.plan(), &natural, sim.ngs_frame_steps, sim.ngs_extra_delay_steps));
+        let low_order =
+            engine.with_reconstructor(|r| LowOrder::new(r.plan(), sim.ngs_frame_steps, sim.ngs_extra_delay_steps));
         Ok(Self {
             scenario,
             effects,
@@ -451,9 +446,10 @@ impl<'s> Run<'s> {
             chunks.push(head);
             rest = tail;
         }
-        // The engine's configuration: a run without the delay reconstructs in open loop.
+        // The engine's configuration: a run without the controller reconstructs in open loop.
+        // The sensors see the oldest commands of the history.
         let closed = self.engine.borrow_preset().control.loop_mode == LoopMode::Closed;
-        let mirrors = closed.then(|| self.drives.back().map(|oldest| (&self.mirrors, &oldest[..]))).flatten();
+        let mirrors = self.drives.back().filter(|_| closed).map(|oldest| (&self.mirrors, &oldest[..]));
         let turbulence = &self.turbulence;
         let low_order = self.low_order.as_ref();
         self.sensors

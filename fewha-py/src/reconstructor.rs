@@ -265,7 +265,9 @@ impl Reconstructor {
 
     /// The carried state, as float32 copies: `coefficients` (the wavelet coefficients c of
     /// every layer, in order), `residual` (the carried PCG residual r), `rhs` (the latest
-    /// right-hand side b), `commands` (a^(0)) and `previous_commands` (a^(-1)).
+    /// right-hand side b), `commands` (a^(0)) and `previous_commands` (a^(-1), ...,
+    /// a^(1 - delay), newest first: `control.delay - 1` command vectors, a^(-1) alone with
+    /// the default two-step delay).
     #[getter]
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let whole = self.state_vec();
